@@ -20,7 +20,12 @@ impl BBox {
     /// A box from its corners; the corners are sorted, so any two opposite corners work.
     #[must_use]
     pub fn new(x1: f32, y1: f32, x2: f32, y2: f32) -> Self {
-        Self { x1: x1.min(x2), y1: y1.min(y2), x2: x1.max(x2), y2: y1.max(y2) }
+        Self {
+            x1: x1.min(x2),
+            y1: y1.min(y2),
+            x2: x1.max(x2),
+            y2: y1.max(y2),
+        }
     }
 
     /// A box from its left, top, width and height (the MOTChallenge layout).
@@ -32,7 +37,12 @@ impl BBox {
     /// A box from its centre and size (the YOLO layout).
     #[must_use]
     pub fn from_cxcywh(cx: f32, cy: f32, width: f32, height: f32) -> Self {
-        Self::new(cx - width / 2.0, cy - height / 2.0, cx + width / 2.0, cy + height / 2.0)
+        Self::new(
+            cx - width / 2.0,
+            cy - height / 2.0,
+            cx + width / 2.0,
+            cy + height / 2.0,
+        )
     }
 
     /// Width in pixels (never negative).
@@ -62,7 +72,12 @@ impl BBox {
     /// The box moved by `(dx, dy)` pixels.
     #[must_use]
     pub fn translated(&self, dx: f32, dy: f32) -> Self {
-        Self { x1: self.x1 + dx, y1: self.y1 + dy, x2: self.x2 + dx, y2: self.y2 + dy }
+        Self {
+            x1: self.x1 + dx,
+            y1: self.y1 + dy,
+            x2: self.x2 + dx,
+            y2: self.y2 + dy,
+        }
     }
 
     /// The overlap of two boxes, or `None` when they do not overlap with positive area.
@@ -89,10 +104,16 @@ impl BBox {
     /// Intersection over union in `[0, 1]`; `0` when either box is empty.
     #[must_use]
     pub fn iou(&self, other: &Self) -> f32 {
-        let Some(inter) = self.intersection(other) else { return 0.0 };
+        let Some(inter) = self.intersection(other) else {
+            return 0.0;
+        };
         let inter = inter.area();
         let union = self.area() + other.area() - inter;
-        if union > 0.0 { (inter / union).clamp(0.0, 1.0) } else { 0.0 }
+        if union > 0.0 {
+            (inter / union).clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
     }
 
     /// Whether the point lies inside the box (edges included).
@@ -125,7 +146,9 @@ mod tests {
             let r = (state % 10_000) as f32 / 100.0;
             r
         };
-        (0..200).map(|_| BBox::new(next(), next(), next(), next())).collect()
+        (0..200)
+            .map(|_| BBox::new(next(), next(), next(), next()))
+            .collect()
     }
 
     #[test]

@@ -27,7 +27,14 @@ impl Intrinsics {
     /// Intrinsics from image size, focal lengths and principal point.
     #[must_use]
     pub fn new(width: u32, height: u32, fx: f64, fy: f64, cx: f64, cy: f64) -> Self {
-        Self { width, height, fx, fy, cx, cy }
+        Self {
+            width,
+            height,
+            fx,
+            fy,
+            cx,
+            cy,
+        }
     }
 
     /// Intrinsics with the principal point at the image centre.
@@ -35,7 +42,14 @@ impl Intrinsics {
     pub fn centered(width: u32, height: u32, fx: f64, fy: f64) -> Self {
         let cx = (f64::from(width) - 1.0) / 2.0;
         let cy = (f64::from(height) - 1.0) / 2.0;
-        Self { width, height, fx, fy, cx, cy }
+        Self {
+            width,
+            height,
+            fx,
+            fy,
+            cx,
+            cy,
+        }
     }
 
     /// The pixel `(u, v)` a camera-frame point projects to, or `None` for points not in front of the camera.
@@ -48,7 +62,11 @@ impl Intrinsics {
     /// The camera-frame point at pixel `(u, v)` whose depth (z) is `depth_m` — seed 000 eq. 2.
     #[must_use]
     pub fn deproject(&self, u: f64, v: f64, depth_m: f64) -> [f64; 3] {
-        [depth_m * (u - self.cx) / self.fx, depth_m * (v - self.cy) / self.fy, depth_m]
+        [
+            depth_m * (u - self.cx) / self.fx,
+            depth_m * (v - self.cy) / self.fy,
+            depth_m,
+        ]
     }
 
     /// The ray through pixel `(u, v)`, scaled so its z component is 1.
@@ -148,11 +166,19 @@ mod tests {
     #[test]
     fn project_inverts_deproject() {
         let c = cam();
-        for &(u, v, d) in &[(0.0, 0.0, 0.3), (639.5, 359.5, 0.45), (1279.0, 719.0, 1.3), (100.25, 600.75, 4.0)] {
+        for &(u, v, d) in &[
+            (0.0, 0.0, 0.3),
+            (639.5, 359.5, 0.45),
+            (1279.0, 719.0, 1.3),
+            (100.25, 600.75, 4.0),
+        ] {
             let p = c.deproject(u, v, d);
             assert!((p[2] - d).abs() < 1e-12);
             let (pu, pv) = c.project(p).unwrap_or((f64::NAN, f64::NAN));
-            assert!((pu - u).abs() < 1e-9 && (pv - v).abs() < 1e-9, "({u},{v}) -> ({pu},{pv})");
+            assert!(
+                (pu - u).abs() < 1e-9 && (pv - v).abs() < 1e-9,
+                "({u},{v}) -> ({pu},{pv})"
+            );
         }
     }
 
@@ -183,8 +209,14 @@ mod tests {
 
     #[test]
     fn odometry_displacement() {
-        let a = Odometry { x_m: 1.0, ..Odometry::default() };
-        let b = Odometry { x_m: 1.02, ..Odometry::default() };
+        let a = Odometry {
+            x_m: 1.0,
+            ..Odometry::default()
+        };
+        let b = Odometry {
+            x_m: 1.02,
+            ..Odometry::default()
+        };
         assert!((b.along_track_since(&a) - 0.02).abs() < 1e-12);
     }
 }

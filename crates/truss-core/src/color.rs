@@ -33,13 +33,21 @@ const LINEAR_FROM_XYZ: [[f64; 3]; 3] = [
 /// sRGB transfer function: an encoded value in `[0, 1]` to linear light.
 #[must_use]
 pub fn linear_from_srgb(c: f64) -> f64 {
-    if c <= 0.040_45 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+    if c <= 0.040_45 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
 }
 
 /// Inverse sRGB transfer function: linear light in `[0, 1]` to an encoded value.
 #[must_use]
 pub fn srgb_from_linear(c: f64) -> f64 {
-    if c <= 0.003_130_8 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 }
+    if c <= 0.003_130_8 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    }
 }
 
 fn mul(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
@@ -55,9 +63,23 @@ fn mul(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
 pub fn lab_from_srgb(rgb: [u8; 3]) -> Lab {
     let linear = rgb.map(|c| linear_from_srgb(f64::from(c) / 255.0));
     let xyz = mul(&XYZ_FROM_LINEAR, linear);
-    let f = |t: f64| if t > LAB_EPSILON { t.cbrt() } else { (LAB_KAPPA * t + 16.0) / 116.0 };
-    let [fx, fy, fz] = [f(xyz[0] / WHITE_D65[0]), f(xyz[1] / WHITE_D65[1]), f(xyz[2] / WHITE_D65[2])];
-    Lab { l: 116.0 * fy - 16.0, a: 500.0 * (fx - fy), b: 200.0 * (fy - fz) }
+    let f = |t: f64| {
+        if t > LAB_EPSILON {
+            t.cbrt()
+        } else {
+            (LAB_KAPPA * t + 16.0) / 116.0
+        }
+    };
+    let [fx, fy, fz] = [
+        f(xyz[0] / WHITE_D65[0]),
+        f(xyz[1] / WHITE_D65[1]),
+        f(xyz[2] / WHITE_D65[2]),
+    ];
+    Lab {
+        l: 116.0 * fy - 16.0,
+        a: 500.0 * (fx - fy),
+        b: 200.0 * (fy - fz),
+    }
 }
 
 /// The 8-bit sRGB colour of a CIELAB value (D65 white), clamped to the sRGB gamut.
@@ -68,12 +90,22 @@ pub fn srgb_from_lab(lab: Lab) -> [u8; 3] {
     let fz = fy - lab.b / 200.0;
     let finv = |f: f64| {
         let t = f * f * f;
-        if t > LAB_EPSILON { t } else { (116.0 * f - 16.0) / LAB_KAPPA }
+        if t > LAB_EPSILON {
+            t
+        } else {
+            (116.0 * f - 16.0) / LAB_KAPPA
+        }
     };
-    let xyz = [finv(fx) * WHITE_D65[0], finv(fy) * WHITE_D65[1], finv(fz) * WHITE_D65[2]];
+    let xyz = [
+        finv(fx) * WHITE_D65[0],
+        finv(fy) * WHITE_D65[1],
+        finv(fz) * WHITE_D65[2],
+    ];
     mul(&LINEAR_FROM_XYZ, xyz).map(|c| {
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to [0, 255] first
-        let v = (srgb_from_linear(c.clamp(0.0, 1.0)) * 255.0).round().clamp(0.0, 255.0) as u8;
+        let v = (srgb_from_linear(c.clamp(0.0, 1.0)) * 255.0)
+            .round()
+            .clamp(0.0, 255.0) as u8;
         v
     })
 }

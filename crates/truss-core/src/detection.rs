@@ -47,7 +47,9 @@ impl Class {
         Self::ALL
             .into_iter()
             .find(|c| c.name() == name)
-            .ok_or_else(|| CoreError::UnknownClass { name: name.to_owned() })
+            .ok_or_else(|| CoreError::UnknownClass {
+                name: name.to_owned(),
+            })
     }
 }
 

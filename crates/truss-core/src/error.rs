@@ -5,7 +5,9 @@
 #[non_exhaustive]
 pub enum CoreError {
     /// An image buffer whose length does not match `width * height * channels`.
-    #[error("image buffer holds {found} values, but {width}x{height} with {channels} channel(s) needs {expected}")]
+    #[error(
+        "image buffer holds {found} values, but {width}x{height} with {channels} channel(s) needs {expected}"
+    )]
     BufferSize {
         /// Image width in pixels.
         width: u32,

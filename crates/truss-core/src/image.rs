@@ -23,7 +23,13 @@ impl RgbImage {
     pub fn new(width: u32, height: u32, data: Vec<u8>) -> Result<Self, CoreError> {
         let expected = buffer_len(width, height, 3);
         if data.len() != expected {
-            return Err(CoreError::BufferSize { width, height, channels: 3, expected, found: data.len() });
+            return Err(CoreError::BufferSize {
+                width,
+                height,
+                channels: 3,
+                expected,
+                found: data.len(),
+            });
         }
         Ok(Self { width, height, data })
     }
@@ -31,7 +37,11 @@ impl RgbImage {
     /// A black image.
     #[must_use]
     pub fn black(width: u32, height: u32) -> Self {
-        Self { width, height, data: vec![0; buffer_len(width, height, 3)] }
+        Self {
+            width,
+            height,
+            data: vec![0; buffer_len(width, height, 3)],
+        }
     }
 
     /// Width in pixels.
@@ -91,9 +101,20 @@ impl DepthImage {
     pub fn new(width: u32, height: u32, data: Vec<u16>, scale_m: f64) -> Result<Self, CoreError> {
         let expected = buffer_len(width, height, 1);
         if data.len() != expected {
-            return Err(CoreError::BufferSize { width, height, channels: 1, expected, found: data.len() });
+            return Err(CoreError::BufferSize {
+                width,
+                height,
+                channels: 1,
+                expected,
+                found: data.len(),
+            });
         }
-        Ok(Self { width, height, data, scale_m })
+        Ok(Self {
+            width,
+            height,
+            data,
+            scale_m,
+        })
     }
 
     /// Width in pixels.
@@ -129,7 +150,9 @@ impl DepthImage {
     /// Depth in metres at `(x, y)`, or `None` outside the image or where the sensor gave no depth.
     #[must_use]
     pub fn depth_m(&self, x: u32, y: u32) -> Option<f64> {
-        self.raw(x, y).filter(|&d| d != 0).map(|d| f64::from(d) * self.scale_m)
+        self.raw(x, y)
+            .filter(|&d| d != 0)
+            .map(|d| f64::from(d) * self.scale_m)
     }
 
     /// Median depth in metres of the valid pixels in the `(2r+1)²` window around `(x, y)` — robust to holes.
@@ -159,7 +182,10 @@ mod tests {
     #[test]
     fn sizes_are_checked() {
         assert!(RgbImage::new(2, 2, vec![0; 12]).is_ok());
-        assert!(matches!(RgbImage::new(2, 2, vec![0; 11]), Err(CoreError::BufferSize { expected: 12, .. })));
+        assert!(matches!(
+            RgbImage::new(2, 2, vec![0; 11]),
+            Err(CoreError::BufferSize { expected: 12, .. })
+        ));
         assert!(DepthImage::new(3, 2, vec![0; 5], 0.001).is_err());
     }
 

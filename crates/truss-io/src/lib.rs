@@ -1,1 +1,42 @@
-//! stub
+//! Reading and writing truss's files: run directories (`camera.yaml`, `frames.csv`, `rgb/`, `depth/`, `gt/`),
+//! camera files and MOTChallenge text files — the formats of DESIGN.md §3.
+//!
+//! Runs are streamed frame by frame: [`RunReader`] holds one CSV line and one frame in memory at a time, so
+//! runs of any length can be processed. Every error names the file (and line, where there is one) and the
+//! offending value.
+//!
+//! ```no_run
+//! use truss_io::{FrameSource, RunReader};
+//! let mut run = RunReader::open("run/")?;
+//! while let Some(frame) = run.next_frame() {
+//!     let frame = frame?;
+//!     println!("frame {} at {:.2} s", frame.index, frame.timestamp_s);
+//! }
+//! # Ok::<(), truss_io::IoError>(())
+//! ```
+
+mod camera_file;
+mod csv;
+mod error;
+mod gt;
+mod mot;
+mod run;
+
+pub use camera_file::{read_camera, write_camera};
+pub use error::IoError;
+pub use gt::{
+    GroundTruth, GtFruit, GtPose, GtTruss, files as gt_files, read_fruits, read_poses, read_trusses,
+    write_fruits, write_poses, write_trusses,
+};
+pub use mot::{MotRecord, MotWriter, read_mot};
+pub use run::{FrameRecord, RunReader, RunWriter, paths, write_depth_png, write_rgb_png};
+
+use truss_core::{Camera, Frame};
+
+/// A stream of frames from one camera: a run directory, a recording, a live camera.
+pub trait FrameSource {
+    /// The camera the frames come from.
+    fn camera(&self) -> &Camera;
+    /// The next frame, `None` at the end of the stream.
+    fn next_frame(&mut self) -> Option<Result<Frame, IoError>>;
+}
