@@ -1,1 +1,44 @@
-fn main() {}
+//! `truss`: the command-line tool of the truss toolkit. Thin: parses flags, calls the libraries, prints.
+
+mod bench;
+mod sim;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+/// Greenhouse tomato perception: count trusses and fruit, locate them, and simulate greenhouse runs.
+#[derive(Parser)]
+#[command(name = "truss", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a greenhouse row: write a run directory with RGB-D frames, odometry and ground truth.
+    Sim(sim::SimArgs),
+    /// Run the main job on the bundled default: simulate a short row and report what is in it.
+    Demo(sim::DemoArgs),
+    /// Measure speed.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Sim(args) => sim::sim(&args),
+        Command::Demo(args) => sim::demo(&args),
+        Command::Bench(cmd) => bench::bench(&cmd),
+    }
+}

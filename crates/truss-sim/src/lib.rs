@@ -1,1 +1,283 @@
-//! stub
+//! The synthetic greenhouse: a procedural tomato crop on three ridges, a robot driving along the track with
+//! a RealSense-like RGB-D camera and noisy odometry, and exact ground truth — the test bench of every truss
+//! pipeline.
+//!
+//! The scene follows seed 000 §2.1–2.2: plants every 25–35 cm, trusses of 4–14 fruit in the camera's height
+//! band, the camera 40–50 cm from the ridge looking perpendicular to it, the robot at 0.1 m/s and 5
+//! frames/s; behind the target ridge, the far side of the same ridge and the next ridge, both beyond the
+//! 70 cm depth gate. The same seed and settings give byte-identical runs.
+//!
+//! ```
+//! use truss_sim::{Preset, SimConfig, Simulation};
+//! let mut config = SimConfig::preset(Preset::RowShort, 7).with_size(320, 180);
+//! config.length_m = 0.1;
+//! let sim = Simulation::new(config)?;
+//! let first = sim.render(&sim.plan()[0]);
+//! assert_eq!(first.frame.rgb.width(), 320);
+//! # Ok::<(), truss_sim::SimError>(())
+//! ```
+
+mod config;
+pub mod render;
+mod rng;
+pub mod scene;
+
+use std::path::Path;
+
+use rayon::prelude::*;
+use truss_core::{Camera, Frame, Intrinsics, Odometry};
+use truss_io::{GtPose, IoError, MotRecord, MotWriter, RunWriter, gt_files, paths};
+
+pub use config::{
+    Lighting, LightingPreset, OdometryNoise, Preset, REFERENCE_FOCAL_PX, REFERENCE_WIDTH, SimConfig,
+    WHITE_BALANCE_STRENGTH,
+};
+pub use render::Rendered;
+pub use rng::{BOUNDED_NORMAL_MAX, Rng};
+pub use scene::{MATURE_RIPENESS, Scene};
+
+/// What can go wrong making a simulated run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimError {
+    /// A setting out of range.
+    #[error("invalid simulation settings: {0}")]
+    Config(String),
+    /// Writing the run failed.
+    #[error(transparent)]
+    Io(#[from] IoError),
+}
+
+/// One frame the robot records: when, where it truly is, and what its odometry says.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FramePlan {
+    /// Frame index (gaps are dropped frames).
+    pub index: u64,
+    /// Capture time, seconds.
+    pub timestamp_s: f64,
+    /// True camera position along the track, metres.
+    pub true_x_m: f64,
+    /// The odometry reading.
+    pub odometry: Odometry,
+}
+
+/// A rendered frame with everything known about it.
+#[derive(Debug, Clone)]
+pub struct SimFrame {
+    /// The frame as a camera and odometry would record it.
+    pub frame: Frame,
+    /// The exact depth and labels behind each pixel.
+    pub rendered: Rendered,
+    /// Ground-truth boxes of the target-ridge trusses in view (MOTChallenge, 1-based frame).
+    pub boxes: Vec<MotRecord>,
+}
+
+/// Totals of a written run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RunSummary {
+    /// Frames written.
+    pub frames: u64,
+    /// Target-ridge trusses seen in at least one frame.
+    pub trusses: u64,
+    /// Mature fruit on those trusses.
+    pub mature: u64,
+    /// Immature fruit on those trusses.
+    pub immature: u64,
+    /// Of those trusses, how many are scored (`consider = 1`) in at least one frame.
+    pub scored_trusses: u64,
+}
+
+/// A simulated run: the scene, the camera and the robot's frame schedule.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    config: SimConfig,
+    scene: Scene,
+    camera: Camera,
+    plan: Vec<FramePlan>,
+}
+
+/// Hash stream of the robot's odometry and frame drops.
+const STREAM_ROBOT: u64 = 0x0D0;
+
+impl Simulation {
+    /// Generates the scene and the robot's schedule.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] for settings out of range.
+    pub fn new(config: SimConfig) -> Result<Self, SimError> {
+        config.validate()?;
+        let scene = Scene::generate(config.seed, config.length_m, config.ridge_distance_m);
+        let k = Intrinsics::centered(config.width, config.height, config.focal_px, config.focal_px);
+        let plan = plan_frames(&config);
+        Ok(Self {
+            config,
+            scene,
+            camera: Camera::pinhole(k),
+            plan,
+        })
+    }
+
+    /// The settings.
+    #[must_use]
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The scene.
+    #[must_use]
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The camera.
+    #[must_use]
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The frames that will be recorded, in order.
+    #[must_use]
+    pub fn plan(&self) -> &[FramePlan] {
+        &self.plan
+    }
+
+    /// Renders one planned frame.
+    #[must_use]
+    pub fn render(&self, plan: &FramePlan) -> SimFrame {
+        let k = &self.camera.intrinsics;
+        let light = self.config.lighting.lighting();
+        let rendered = render::render(
+            &self.scene,
+            k,
+            plan.true_x_m,
+            &light,
+            self.config.seed,
+            plan.index,
+        );
+        let depth = render::sense_depth(
+            &rendered,
+            k,
+            self.camera.depth_scale_m,
+            self.config.seed,
+            plan.index,
+        );
+        let boxes = render::truss_boxes(&self.scene, &rendered, k, plan.true_x_m, plan.index);
+        let frame = Frame {
+            index: plan.index,
+            timestamp_s: plan.timestamp_s,
+            rgb: rendered.rgb.clone(),
+            depth: Some(depth),
+            odometry: Some(plan.odometry),
+        };
+        SimFrame {
+            frame,
+            rendered,
+            boxes,
+        }
+    }
+
+    /// Writes the run directory of DESIGN.md §3 with its ground truth, rendering frames in parallel (in
+    /// bounded batches, so memory does not grow with the run). `progress` is called with the number of
+    /// frames done.
+    ///
+    /// # Errors
+    /// Files that cannot be written.
+    pub fn write_run(&self, dir: &Path, progress: impl Fn(u64) + Sync) -> Result<RunSummary, SimError> {
+        let mut writer = RunWriter::create(dir, &self.camera)?;
+        let gt_dir = dir.join(paths::GT_DIR);
+        self.scene.truth.write(&gt_dir)?;
+        let poses: Vec<GtPose> = self
+            .plan
+            .iter()
+            .map(|p| GtPose {
+                frame: p.index,
+                x_m: p.true_x_m,
+                y_m: 0.0,
+                yaw_rad: 0.0,
+            })
+            .collect();
+        truss_io::write_poses(&gt_dir.join(gt_files::POSES), &poses)?;
+        let mut mot = MotWriter::create(&gt_dir.join(gt_files::TRUSSES_MOT))?;
+        let batch = 2 * rayon::current_num_threads();
+        let mut seen = std::collections::BTreeMap::<u64, bool>::new();
+        let mut done = 0;
+        for chunk in self.plan.chunks(batch) {
+            let results: Vec<Result<_, IoError>> = chunk
+                .par_iter()
+                .map(|p| {
+                    let f = self.render(p);
+                    writer.write_images(&f.frame).map(|record| (record, f.boxes))
+                })
+                .collect();
+            for r in results {
+                let (record, boxes) = r?;
+                writer.push(&record)?;
+                for b in &boxes {
+                    mot.write(b)?;
+                    *seen.entry(b.id).or_default() |= b.mark > 0.0;
+                }
+                done += 1;
+                progress(done);
+            }
+        }
+        writer.finish()?;
+        mot.finish()?;
+        let mut summary = RunSummary {
+            frames: done,
+            ..RunSummary::default()
+        };
+        for (id, scored) in seen {
+            let Some(t) = self.scene.truth.trusses.iter().find(|t| t.id == id) else {
+                continue;
+            };
+            summary.trusses += 1;
+            summary.scored_trusses += u64::from(scored);
+            summary.mature += u64::from(t.mature);
+            summary.immature += u64::from(t.immature);
+        }
+        Ok(summary)
+    }
+}
+
+/// The robot's schedule: true positions at constant speed, odometry with scale error, random-walk drift
+/// and slips, and dropped frames. Every frame draws the same random numbers whether or not it is dropped.
+fn plan_frames(config: &SimConfig) -> Vec<FramePlan> {
+    let mut rng = Rng::new(config.seed, STREAM_ROBOT);
+    let noise = &config.odometry_noise;
+    let step = config.step_m();
+    let mut odo = Odometry::default();
+    let mut plan = Vec::new();
+    for n in 0..config.frame_count() {
+        let (drift, slip_coin, slip, lateral, yaw, drop) = (
+            rng.normal(),
+            rng.unit(),
+            rng.uniform(-1.0, 1.0),
+            rng.normal(),
+            rng.normal(),
+            rng.unit(),
+        );
+        if n > 0 {
+            let mut reported = step * (1.0 + noise.scale_error) + drift * noise.drift_per_step * step;
+            if slip_coin < noise.slip_probability {
+                reported += slip * noise.slip_max_steps * step;
+            }
+            odo.x_m += reported;
+            odo.y_m += lateral * noise.drift_per_step * step;
+            odo.yaw_rad += yaw * noise.yaw_drift_rad;
+        }
+        if drop < config.drop_rate {
+            continue;
+        }
+        #[allow(clippy::cast_precision_loss)]
+        let t = n as f64 / config.fps;
+        #[allow(clippy::cast_precision_loss)]
+        let true_x_m = n as f64 * step;
+        plan.push(FramePlan {
+            index: n,
+            timestamp_s: t,
+            true_x_m,
+            odometry: odo,
+        });
+    }
+    plan
+}

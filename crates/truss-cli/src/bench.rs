@@ -1,0 +1,98 @@
+//! `truss bench`: speed measurements reported as rates and ratios within one run.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::{Args, Subcommand};
+use rayon::prelude::*;
+use truss_sim::{Preset, SimConfig, Simulation};
+
+/// What to measure.
+#[derive(Subcommand)]
+pub enum BenchCommand {
+    /// Simulator frames/s at a preset's settings: rendering alone, and rendering plus PNG encoding, on one
+    /// thread and on all threads.
+    Sim(BenchSimArgs),
+}
+
+/// Flags of `truss bench sim`.
+#[derive(Args)]
+pub struct BenchSimArgs {
+    /// Preset whose scene and camera are measured.
+    #[arg(long, default_value = "row-full")]
+    preset: String,
+    /// Frames to render per measurement.
+    #[arg(long, default_value_t = 40)]
+    frames: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `truss bench ...`.
+pub fn bench(cmd: &BenchCommand) -> Result<()> {
+    match cmd {
+        BenchCommand::Sim(args) => bench_sim(args),
+    }
+}
+
+fn bench_sim(args: &BenchSimArgs) -> Result<()> {
+    let sim = Simulation::new(SimConfig::preset(Preset::from_name(&args.preset)?, args.seed))?;
+    // Frames spread along the row, so the measurement sees the whole scene's variety.
+    let stride = (sim.plan().len() / args.frames.max(1)).max(1);
+    let plans: Vec<_> = sim
+        .plan()
+        .iter()
+        .step_by(stride)
+        .take(args.frames.max(1))
+        .copied()
+        .collect();
+    let dir = std::env::temp_dir().join(format!("truss-bench-sim-{}", std::process::id()));
+    let writer = truss_io::RunWriter::create(&dir, sim.camera())?;
+    let n = plans.len();
+    let time = |f: &dyn Fn()| {
+        let t = Instant::now();
+        f();
+        #[allow(clippy::cast_precision_loss)]
+        let fps = n as f64 / t.elapsed().as_secs_f64();
+        fps
+    };
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let render_1 = one.install(|| time(&|| plans.iter().for_each(|p| drop(sim.render(p)))));
+    let render_all = time(&|| plans.par_iter().for_each(|p| drop(sim.render(p))));
+    let full_all = time(&|| {
+        plans.par_iter().for_each(|p| {
+            let _ = writer.write_images(&sim.render(p).frame);
+        });
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+    let threads = rayon::current_num_threads();
+    let k = sim.camera().intrinsics;
+    if args.json {
+        println!(
+            "{{\"frames\": {n}, \"width\": {}, \"height\": {}, \"threads\": {threads}, \"render_fps_1_thread\": {render_1:.2}, \
+             \"render_fps\": {render_all:.2}, \"render_and_write_fps\": {full_all:.2}}}",
+            k.width, k.height
+        );
+    } else {
+        println!(
+            "truss bench sim: {n} frames of {} at {}x{}",
+            args.preset, k.width, k.height
+        );
+        println!("| measurement | frames/s | vs render on 1 thread |");
+        println!("|---|---:|---:|");
+        println!("| render, 1 thread | {render_1:.2} | 1.00x |");
+        println!(
+            "| render, {threads} threads | {render_all:.2} | {:.2}x |",
+            render_all / render_1
+        );
+        println!(
+            "| render + PNG write, {threads} threads | {full_all:.2} | {:.2}x |",
+            full_all / render_1
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,157 @@
+//! `truss sim` and `truss demo`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use truss_sim::{LightingPreset, OdometryNoise, Preset, RunSummary, SimConfig, Simulation};
+
+/// Flags of `truss sim`.
+#[derive(Args)]
+pub struct SimArgs {
+    /// Run length: row-short (6 m, 300 frames) or row-full (60 m, 3000 frames).
+    #[arg(long, default_value = "row-short")]
+    preset: String,
+    /// Seed of every random choice; the same seed and flags give byte-identical files.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Output run directory.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    scene: SceneArgs,
+}
+
+/// Flags shared by `truss sim` and `truss demo`.
+#[derive(Args)]
+pub struct SceneArgs {
+    /// Lighting: morning, noon or evening.
+    #[arg(long, default_value = "noon")]
+    lighting: String,
+    /// Odometry error level: scale error and per-step drift as a share of travel, plus slips (0.02 = 2%).
+    #[arg(long, default_value_t = 0.0)]
+    odometry_noise: f64,
+    /// Probability that a frame is dropped.
+    #[arg(long, default_value_t = 0.0)]
+    drop_rate: f64,
+    /// Track length in metres (overrides the preset's).
+    #[arg(long)]
+    length_m: Option<f64>,
+    /// Image width; the focal length scales with it (823.88 px at 1280).
+    #[arg(long, default_value_t = 1280)]
+    width: u32,
+    /// Image height.
+    #[arg(long, default_value_t = 720)]
+    height: u32,
+    /// Distance from the camera to the target ridge, metres (default: drawn in 0.40–0.50).
+    #[arg(long)]
+    ridge_distance_m: Option<f64>,
+}
+
+impl SceneArgs {
+    fn config(&self, preset: &str, seed: u64) -> Result<SimConfig> {
+        let preset = Preset::from_name(preset)?;
+        let mut c = SimConfig::preset(preset, seed).with_size(self.width, self.height);
+        c.lighting = LightingPreset::from_name(&self.lighting)?;
+        c.odometry_noise = OdometryNoise::from_level(self.odometry_noise);
+        c.drop_rate = self.drop_rate;
+        c.ridge_distance_m = self.ridge_distance_m;
+        if let Some(l) = self.length_m {
+            c.length_m = l;
+        }
+        c.validate()?;
+        Ok(c)
+    }
+}
+
+/// Writes a run with a progress bar on stderr.
+fn write_run(config: SimConfig, out: &Path) -> Result<(Simulation, RunSummary, f64)> {
+    let sim = Simulation::new(config)?;
+    let bar = ProgressBar::new(sim.plan().len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} rendering [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let start = std::time::Instant::now();
+    let summary = sim
+        .write_run(out, |n| bar.set_position(n))
+        .with_context(|| format!("writing {}", out.display()))?;
+    bar.finish_and_clear();
+    Ok((sim, summary, start.elapsed().as_secs_f64()))
+}
+
+fn print_summary(sim: &Simulation, summary: &RunSummary, seconds: f64, out: &Path) {
+    let c = sim.config();
+    #[allow(clippy::cast_precision_loss)]
+    let fps = summary.frames as f64 / seconds.max(1e-9);
+    println!(
+        "wrote {} ({} frames, {}x{}, {} light, ridge at {:.3} m) in {seconds:.1} s ({fps:.1} frames/s)",
+        out.display(),
+        summary.frames,
+        c.width,
+        c.height,
+        c.lighting.name(),
+        sim.scene().ridge_distance_m
+    );
+    println!();
+    println!("ground truth of the target ridge (trusses seen in the run)");
+    println!("| trusses | scored trusses | mature fruit | immature fruit | fruit |");
+    println!("|--------:|---------------:|-------------:|---------------:|------:|");
+    println!(
+        "| {:>7} | {:>14} | {:>12} | {:>14} | {:>5} |",
+        summary.trusses,
+        summary.scored_trusses,
+        summary.mature,
+        summary.immature,
+        summary.mature + summary.immature
+    );
+}
+
+/// `truss sim`.
+pub fn sim(args: &SimArgs) -> Result<()> {
+    let config = args.scene.config(&args.preset, args.seed)?;
+    let (sim, summary, seconds) = write_run(config, &args.out)?;
+    print_summary(&sim, &summary, seconds, &args.out);
+    Ok(())
+}
+
+/// Flags of `truss demo`.
+#[derive(Args)]
+pub struct DemoArgs {
+    /// Where to write the simulated run and the report.
+    #[arg(long, default_value = "truss-demo")]
+    out: PathBuf,
+    /// Seed of the simulated row.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    #[command(flatten)]
+    scene: SceneArgs,
+}
+
+/// `truss demo`: simulate `row-short`, print the ground-truth totals, write a report.
+pub fn demo(args: &DemoArgs) -> Result<()> {
+    let config = args.scene.config("row-short", args.seed)?;
+    let run_dir = args.out.join("run");
+    let (sim, summary, seconds) = write_run(config, &run_dir)?;
+    print_summary(&sim, &summary, seconds, &run_dir);
+    let report = args.out.join("report.md");
+    let text = format!(
+        "# truss demo\n\nSimulated row: `{}` (seed {}, {} frames, {} light).\n\n\
+         | trusses | scored trusses | mature fruit | immature fruit |\n|---:|---:|---:|---:|\n| {} | {} | {} | {} |\n\n\
+         First frame: `run/rgb/{:06}.png`. Ground truth: `run/gt/`.\n",
+        run_dir.display(),
+        args.seed,
+        summary.frames,
+        sim.config().lighting.name(),
+        summary.trusses,
+        summary.scored_trusses,
+        summary.mature,
+        summary.immature,
+        sim.plan().first().map_or(0, |p| p.index)
+    );
+    std::fs::write(&report, text).with_context(|| format!("writing {}", report.display()))?;
+    println!("\nreport: {}", report.display());
+    Ok(())
+}

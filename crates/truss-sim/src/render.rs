@@ -1,0 +1,619 @@
+//! The renderer: a z-buffer rasteriser that ray-casts each primitive inside its projected bounds, a
+//! RealSense-like depth model, and the per-frame ground-truth boxes.
+
+use std::collections::BTreeMap;
+
+use truss_core::{BBox, DepthImage, Intrinsics, RgbImage, srgb_from_linear};
+use truss_io::MotRecord;
+
+use crate::config::{Lighting, WHITE_BALANCE_STRENGTH};
+use crate::rng::{bounded_normal, hash3};
+use crate::scene::{Kind, Material, Primitive, Scene, Shape, label, unlabel};
+
+/// Distance of the greenhouse's end wall and roof behind the crop, metres.
+const WALL_Z_M: f32 = 4.0;
+/// Height of the camera above the floor, metres (the floor is at `y = +this`).
+const CAMERA_HEIGHT_M: f32 = 1.0;
+/// Primitives nearer than this to the camera plane are not drawn (none are in the generated scene).
+const NEAR_PLANE_M: f32 = 0.05;
+
+/// RealSense D435 depth noise: standard deviation `DEPTH_NOISE_PER_M * z²` (about 1.2 mm at 0.45 m,
+/// 10 mm at 1.3 m), the quadratic growth of stereo depth error.
+pub const DEPTH_NOISE_PER_M: f32 = 0.006;
+/// Nearest depth the sensor reports, metres (D435 minimum range at 1280x720).
+pub const MIN_SENSOR_DEPTH_M: f32 = 0.16;
+/// Farthest depth the sensor reports, metres.
+pub const MAX_SENSOR_DEPTH_M: f32 = 6.0;
+/// Baseline of the D435's infrared stereo pair, metres: background just left of a near object is seen by
+/// only one infrared camera and gets no depth.
+const IR_BASELINE_M: f32 = 0.05;
+/// Probability that a pixel has no depth for no visible reason (speckle dropouts).
+const DEPTH_DROPOUT: f64 = 0.004;
+/// Probability that a saturated (specular) pixel has no depth.
+const SPECULAR_DROPOUT: f64 = 0.5;
+/// A pixel whose every channel is at least this is saturated.
+const SATURATED_LEVEL: u8 = 250;
+/// Peak amplitude of the colour sensor's noise, in 8-bit levels (triangular distribution).
+const COLOR_NOISE_LEVELS: f32 = 3.0;
+
+/// Hash streams, so that different noises of one frame are independent.
+const STREAM_COLOR: u64 = 1;
+const STREAM_DEPTH: u64 = 2;
+const STREAM_TEXTURE: u64 = 3;
+
+/// One rendered view: the colour image as the camera records it, and the exact scene behind each pixel.
+#[derive(Debug, Clone)]
+pub struct Rendered {
+    /// The colour image (white-balanced, sRGB, with sensor noise).
+    pub rgb: RgbImage,
+    /// True depth (z) of the surface seen at each pixel, metres.
+    pub depth_m: Vec<f32>,
+    /// Label of the surface seen at each pixel ([`crate::scene::label`]).
+    pub labels: Vec<u32>,
+}
+
+/// Pixel rays: `x / z` per column and `y / z` per row.
+struct Rays {
+    x: Vec<f32>,
+    y: Vec<f32>,
+}
+
+impl Rays {
+    fn new(k: &Intrinsics) -> Self {
+        #[allow(clippy::cast_possible_truncation)]
+        let x = (0..k.width)
+            .map(|u| ((f64::from(u) - k.cx) / k.fx) as f32)
+            .collect();
+        #[allow(clippy::cast_possible_truncation)]
+        let y = (0..k.height)
+            .map(|v| ((f64::from(v) - k.cy) / k.fy) as f32)
+            .collect();
+        Self { x, y }
+    }
+}
+
+fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn scale(a: [f32; 3], s: f32) -> [f32; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+fn normalize(a: [f32; 3]) -> [f32; 3] {
+    scale(a, 1.0 / dot(a, a).sqrt())
+}
+
+/// The pixel rectangle `(u0, u1, v0, v1)` (inclusive) that a camera-frame box may cover, clipped to the
+/// image when `clip`; `None` when it is off-image or crosses the near plane.
+pub(crate) fn pixel_bounds(
+    lo: [f32; 3],
+    hi: [f32; 3],
+    k: &Intrinsics,
+    clip: bool,
+) -> Option<(i32, i32, i32, i32)> {
+    if lo[2] <= NEAR_PLANE_M {
+        return None;
+    }
+    #[allow(clippy::cast_possible_truncation)]
+    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+    let (mut u_lo, mut u_hi, mut v_lo, mut v_hi) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
+    // The box's projection is the hull of its corners' projections.
+    for x in [lo[0], hi[0]] {
+        for z in [lo[2], hi[2]] {
+            let u = fx * x / z + cx;
+            u_lo = u_lo.min(u);
+            u_hi = u_hi.max(u);
+        }
+    }
+    for y in [lo[1], hi[1]] {
+        for z in [lo[2], hi[2]] {
+            let v = fy * y / z + cy;
+            v_lo = v_lo.min(v);
+            v_hi = v_hi.max(v);
+        }
+    }
+    #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+    let (w, h) = (k.width as i32, k.height as i32);
+    #[allow(clippy::cast_possible_truncation)] // bounded by the clamps below
+    let (mut u0, mut u1, mut v0, mut v1) = (
+        u_lo.floor().max(-1e6) as i32,
+        u_hi.ceil().min(1e6) as i32,
+        v_lo.floor().max(-1e6) as i32,
+        v_hi.ceil().min(1e6) as i32,
+    );
+    if clip {
+        (u0, u1, v0, v1) = (u0.max(0), u1.min(w - 1), v0.max(0), v1.min(h - 1));
+    }
+    (u0 <= u1 && v0 <= v1).then_some((u0, u1, v0, v1))
+}
+
+/// Depth `z` of the first hit of the ray `(rx, ry, 1)` with a sphere, if any.
+#[inline]
+pub(crate) fn hit_sphere(rx: f32, ry: f32, c: [f32; 3], r: f32) -> Option<f32> {
+    let a = rx * rx + ry * ry + 1.0;
+    let b = rx * c[0] + ry * c[1] + c[2];
+    let cc = dot(c, c) - r * r;
+    let disc = b * b - a * cc;
+    (disc >= 0.0).then(|| (b - disc.sqrt()) / a)
+}
+
+/// Depth and unnormalised outward normal of the first hit of the ray `(rx, ry, 1)` with a capsule
+/// (after Quílez's ray–capsule intersection, for a ray from the origin with an unnormalised direction).
+#[inline]
+fn hit_capsule(rd: [f32; 3], pa: [f32; 3], pb: [f32; 3], r: f32) -> Option<(f32, [f32; 3])> {
+    let ba = sub(pb, pa);
+    let oa = scale(pa, -1.0);
+    let baba = dot(ba, ba);
+    let bard = dot(ba, rd);
+    let baoa = dot(ba, oa);
+    let rdoa = dot(rd, oa);
+    let oaoa = dot(oa, oa);
+    let rdrd = dot(rd, rd);
+    let a = baba * rdrd - bard * bard;
+    let b = baba * rdoa - baoa * bard;
+    let c = baba * oaoa - baoa * baoa - r * r * baba;
+    let h = b * b - a * c;
+    if h < 0.0 || a <= f32::EPSILON * baba * rdrd {
+        return None;
+    }
+    let t = (-b - h.sqrt()) / a;
+    let y = baoa + t * bard;
+    if y > 0.0 && y < baba {
+        let p = scale(rd, t);
+        let axis = [
+            pa[0] + ba[0] * y / baba,
+            pa[1] + ba[1] * y / baba,
+            pa[2] + ba[2] * y / baba,
+        ];
+        return Some((t * rd[2], sub(p, axis)));
+    }
+    // The caps are spheres at the ends.
+    let cap = if y <= 0.0 { pa } else { pb };
+    let b = dot(rd, cap);
+    let c = dot(cap, cap) - r * r;
+    let h = b * b - rdrd * c;
+    if h <= 0.0 {
+        return None;
+    }
+    let t = (b - h.sqrt()) / rdrd;
+    Some((t * rd[2], sub(scale(rd, t), cap)))
+}
+
+/// Depth and normal of a hit of the ray with a lens-shaped leaflet.
+#[inline]
+fn hit_leaflet(rd: [f32; 3], c: [f32; 3], e1: [f32; 3], e2: [f32; 3], n: [f32; 3]) -> Option<f32> {
+    let denom = dot(n, rd);
+    if denom.abs() < 1e-6 {
+        return None;
+    }
+    let t = dot(n, c) / denom;
+    let d = sub(scale(rd, t), c);
+    let s = dot(d, e1) / dot(e1, e1);
+    let q = dot(d, e2) / dot(e2, e2);
+    (t > 0.0 && s.abs() <= 1.0 && q.abs() <= 1.0 - s * s).then_some(t * rd[2])
+}
+
+/// Blinn–Phong shading of a surface point seen along `rd` with unit normal `n`, linear RGB.
+#[inline]
+fn shade(m: &Material, n: [f32; 3], rd: [f32; 3], light: &Lighting) -> [f32; 3] {
+    let l = light.direction;
+    let ndl = dot(n, l).max(0.0);
+    let mut spec = 0.0;
+    if m.specular > 0.0 && ndl > 0.0 {
+        let v = scale(normalize(rd), -1.0);
+        let mut s = dot(n, normalize([l[0] + v[0], l[1] + v[1], l[2] + v[2]])).max(0.0);
+        for _ in 0..m.sharpness {
+            s *= s;
+        }
+        spec = m.specular * light.specular * s;
+    }
+    let diffuse = light.ambient + light.intensity * ndl;
+    std::array::from_fn(|i| (m.albedo[i] * diffuse + spec * light.intensity) * light.color[i])
+}
+
+/// A primitive moved into the camera frame of a camera at `camera_x` along the track.
+fn to_camera(shape: &Shape, camera_x: f32) -> Shape {
+    let m = |p: [f32; 3]| [p[0] - camera_x, p[1], p[2]];
+    match *shape {
+        Shape::Sphere { center, radius } => Shape::Sphere {
+            center: m(center),
+            radius,
+        },
+        Shape::Capsule { a, b, radius } => Shape::Capsule {
+            a: m(a),
+            b: m(b),
+            radius,
+        },
+        Shape::Leaflet {
+            center,
+            along,
+            across,
+        } => Shape::Leaflet {
+            center: m(center),
+            along,
+            across,
+        },
+    }
+}
+
+/// The frame buffers while drawing.
+struct Buffers {
+    width: usize,
+    z: Vec<f32>,
+    color: Vec<[f32; 3]>,
+    labels: Vec<u32>,
+}
+
+impl Buffers {
+    #[inline]
+    fn write(&mut self, i: usize, z: f32, color: [f32; 3], label: u32) {
+        self.z[i] = z;
+        self.color[i] = color;
+        self.labels[i] = label;
+    }
+}
+
+/// Texture value in `[0, 1)` of a 2D cell, for the floor and wall.
+fn texture(seed: u64, a: f32, b: f32) -> f32 {
+    #[allow(clippy::cast_possible_truncation)]
+    let h = hash3(
+        seed ^ STREAM_TEXTURE,
+        a.floor() as i64 as u64,
+        b.floor() as i64 as u64,
+    );
+    #[allow(clippy::cast_precision_loss)]
+    let t = (h >> 40) as f32 / (1u64 << 24) as f32;
+    t
+}
+
+/// Draws the floor and the far wall behind everything.
+fn draw_background(buf: &mut Buffers, rays: &Rays, camera_x: f32, light: &Lighting, seed: u64) {
+    const FLOOR: [f32; 3] = [0.42, 0.42, 0.38];
+    const WALL: [f32; 3] = [0.50, 0.55, 0.58];
+    /// Floor and wall texture cells, metres.
+    const CELL_M: f32 = 0.05;
+    for (v, &ry) in rays.y.iter().enumerate() {
+        for (u, &rx) in rays.x.iter().enumerate() {
+            let floor_z = if ry > 0.0 {
+                CAMERA_HEIGHT_M / ry
+            } else {
+                f32::INFINITY
+            };
+            let (z, albedo, normal, kind, tex) = if floor_z < WALL_Z_M {
+                let t = texture(seed, (camera_x + rx * floor_z) / CELL_M, floor_z / CELL_M);
+                (floor_z, FLOOR, [0.0, -1.0, 0.0], Kind::Ground, t)
+            } else {
+                let t = texture(
+                    seed,
+                    (camera_x + rx * WALL_Z_M) / (4.0 * CELL_M),
+                    ry * WALL_Z_M / (4.0 * CELL_M),
+                );
+                (WALL_Z_M, WALL, [0.0, 0.0, -1.0], Kind::Background, t)
+            };
+            let m = Material {
+                albedo: albedo.map(|c| c * (0.8 + 0.4 * tex)),
+                specular: 0.0,
+                sharpness: 0,
+            };
+            let color = shade(&m, normal, [rx, ry, 1.0], light);
+            buf.write(v * buf.width + u, z, color, label(kind, 0));
+        }
+    }
+}
+
+/// Draws one primitive into the buffers of a camera at `camera_x` along the track.
+fn draw(buf: &mut Buffers, rays: &Rays, p: &Primitive, camera_x: f32, k: &Intrinsics, light: &Lighting) {
+    let shape = to_camera(&p.shape, camera_x);
+    let (lo, hi) = p.bounds;
+    let lo = [lo[0] - camera_x, lo[1], lo[2]];
+    let hi = [hi[0] - camera_x, hi[1], hi[2]];
+    let Some((u0, u1, v0, v1)) = pixel_bounds(lo, hi, k, true) else {
+        return;
+    };
+    #[allow(clippy::cast_sign_loss)] // clipped to the image, so non-negative
+    let (u0, u1, v0, v1) = (u0 as usize, u1 as usize, v0 as usize, v1 as usize);
+    for v in v0..=v1 {
+        let ry = rays.y[v];
+        for u in u0..=u1 {
+            let rx = rays.x[u];
+            let rd = [rx, ry, 1.0];
+            let i = v * buf.width + u;
+            let hit = match shape {
+                Shape::Sphere { center, radius } => hit_sphere(rx, ry, center, radius)
+                    .filter(|&z| z < buf.z[i])
+                    .map(|z| (z, scale(sub(scale(rd, z), center), 1.0 / radius))),
+                Shape::Capsule { a, b, radius } => hit_capsule(rd, a, b, radius)
+                    .filter(|&(z, _)| z < buf.z[i])
+                    .map(|(z, n)| (z, normalize(n))),
+                Shape::Leaflet {
+                    center,
+                    along,
+                    across,
+                } => {
+                    let n = normalize([
+                        along[1] * across[2] - along[2] * across[1],
+                        along[2] * across[0] - along[0] * across[2],
+                        along[0] * across[1] - along[1] * across[0],
+                    ]);
+                    hit_leaflet(rd, center, along, across, n)
+                        .filter(|&z| z < buf.z[i])
+                        // Two-sided: the normal faces the viewer.
+                        .map(|z| (z, if dot(n, rd) > 0.0 { scale(n, -1.0) } else { n }))
+                }
+            };
+            if let Some((z, n)) = hit {
+                let color = shade(&p.material, n, rd, light);
+                buf.write(i, z, color, p.label);
+            }
+        }
+    }
+}
+
+/// Linear light to 8-bit sRGB, tabulated: the final pass converts a million pixels per frame.
+struct SrgbTable([u8; SRGB_TABLE_SIZE]);
+
+/// Entries of the sRGB table over linear `[0, 1]` (steps of 1/4096 keep every 8-bit level reachable).
+const SRGB_TABLE_SIZE: usize = 4096;
+
+impl SrgbTable {
+    fn new() -> Self {
+        #[allow(
+            clippy::cast_precision_loss,
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss
+        )]
+        Self(std::array::from_fn(|i| {
+            let c = i as f64 / (SRGB_TABLE_SIZE - 1) as f64;
+            (srgb_from_linear(c) * 255.0).round() as u8
+        }))
+    }
+
+    #[inline]
+    fn get(&self, linear: f32) -> u8 {
+        #[allow(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            clippy::cast_precision_loss
+        )]
+        let i = (linear.clamp(0.0, 1.0) * (SRGB_TABLE_SIZE - 1) as f32 + 0.5) as usize;
+        self.0[i.min(SRGB_TABLE_SIZE - 1)]
+    }
+}
+
+/// Renders the view of a camera at `camera_x` (metres along the track) for frame `frame`.
+///
+/// Steps: 1. floor and wall for every pixel; 2. every primitive near the view, ray-cast inside its
+/// projected bounds against the z-buffer; 3. white balance, sRGB encoding and sensor noise.
+#[must_use]
+pub fn render(
+    scene: &Scene,
+    k: &Intrinsics,
+    camera_x: f64,
+    light: &Lighting,
+    seed: u64,
+    frame: u64,
+) -> Rendered {
+    let (w, h) = (k.width as usize, k.height as usize);
+    let rays = Rays::new(k);
+    let mut buf = Buffers {
+        width: w,
+        z: vec![f32::INFINITY; w * h],
+        color: vec![[0.0; 3]; w * h],
+        labels: vec![0; w * h],
+    };
+    #[allow(clippy::cast_possible_truncation)]
+    let cam_x = camera_x as f32;
+    // 1. Background.
+    draw_background(&mut buf, &rays, cam_x, light, seed);
+    // 2. The crop: everything within the widest view of the nearest ridges.
+    #[allow(clippy::cast_possible_truncation)]
+    let half_view = scene.max_z() * (k.cx.max(f64::from(k.width) - k.cx) / k.fx) as f32;
+    for p in scene.primitives_between(cam_x - half_view, cam_x + half_view) {
+        draw(&mut buf, &rays, p, cam_x, k, light);
+    }
+    // 3. Camera: white balance (partial), sRGB, noise.
+    let table = SrgbTable::new();
+    let gain = light.color.map(|c| c.powf(-WHITE_BALANCE_STRENGTH));
+    let gain = [gain[0] / gain[1], 1.0, gain[2] / gain[1]];
+    let mut rgb = Vec::with_capacity(w * h * 3);
+    for (i, c) in buf.color.iter().enumerate() {
+        let noise = hash3(seed ^ STREAM_COLOR, frame, i as u64);
+        for ch in 0..3 {
+            let a = ((noise >> (16 * ch)) & 0xFF) as f32;
+            let b = ((noise >> (16 * ch + 8)) & 0xFF) as f32;
+            let n = (a + b - 255.0) / 255.0 * COLOR_NOISE_LEVELS;
+            let level = f32::from(table.get(c[ch] * gain[ch])) + n;
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped
+            rgb.push(level.round().clamp(0.0, 255.0) as u8);
+        }
+    }
+    let rgb = RgbImage::new(k.width, k.height, rgb).unwrap_or_else(|_| unreachable!("buffer sized from k"));
+    Rendered {
+        rgb,
+        depth_m: buf.z,
+        labels: buf.labels,
+    }
+}
+
+/// The depth image a RealSense D435 would record of a rendered view.
+///
+/// Steps per row: 1. infrared-stereo occlusion (background seen by one infrared camera only); 2. range
+/// limits; 3. dropouts on saturated highlights and random speckle; 4. noise growing with z²; 5. quantising
+/// to the depth scale.
+#[must_use]
+pub fn sense_depth(r: &Rendered, k: &Intrinsics, scale_m: f64, seed: u64, frame: u64) -> DepthImage {
+    let (w, h) = (k.width as usize, k.height as usize);
+    #[allow(clippy::cast_possible_truncation)]
+    let (bf, scale) = (IR_BASELINE_M * k.fx as f32, scale_m as f32);
+    let mut out = vec![0u16; w * h];
+    let rgb = r.rgb.as_bytes();
+    for v in 0..h {
+        let row = v * w;
+        // Leftmost position in the right infrared image reached so far by pixels to the right.
+        let mut min_right = f32::INFINITY;
+        for u in (0..w).rev() {
+            let i = row + u;
+            let z = r.depth_m[i];
+            #[allow(clippy::cast_precision_loss)]
+            let x_right = u as f32 - bf / z;
+            let occluded = min_right < x_right - 0.5;
+            min_right = min_right.min(x_right);
+            if occluded || !(MIN_SENSOR_DEPTH_M..=MAX_SENSOR_DEPTH_M).contains(&z) {
+                continue;
+            }
+            let hsh = hash3(seed ^ STREAM_DEPTH, frame, i as u64);
+            #[allow(clippy::cast_precision_loss)]
+            let coin = (hsh >> 11) as f64 / (1u64 << 53) as f64;
+            let saturated = rgb[3 * i..3 * i + 3].iter().all(|&c| c >= SATURATED_LEVEL);
+            if coin < DEPTH_DROPOUT || (saturated && coin < SPECULAR_DROPOUT) {
+                continue;
+            }
+            let noisy = z + DEPTH_NOISE_PER_M * z * z * bounded_normal(mix_again(hsh));
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to u16
+            let units = (noisy / scale).round().clamp(1.0, f32::from(u16::MAX)) as u16;
+            out[i] = units;
+        }
+    }
+    DepthImage::new(k.width, k.height, out, scale_m).unwrap_or_else(|_| unreachable!("buffer sized from k"))
+}
+
+/// A second independent hash from the first (the dropout coin and the noise must not share bits).
+fn mix_again(h: u64) -> u64 {
+    crate::rng::mix64(h ^ 0xD1B5_4A32_D192_ED03)
+}
+
+/// Pixels of one truss: how many are visible and their bounding rectangle.
+#[derive(Debug, Clone, Copy)]
+struct Extent {
+    pixels: u32,
+    u0: i32,
+    u1: i32,
+    v0: i32,
+    v1: i32,
+}
+
+impl Extent {
+    fn new() -> Self {
+        Self {
+            pixels: 0,
+            u0: i32::MAX,
+            u1: i32::MIN,
+            v0: i32::MAX,
+            v1: i32::MIN,
+        }
+    }
+
+    fn add(&mut self, u: i32, v: i32) {
+        self.pixels += 1;
+        self.u0 = self.u0.min(u);
+        self.u1 = self.u1.max(u);
+        self.v0 = self.v0.min(v);
+        self.v1 = self.v1.max(v);
+    }
+
+    #[allow(clippy::cast_precision_loss)]
+    fn bbox(&self) -> BBox {
+        BBox::new(
+            self.u0 as f32 - 0.5,
+            self.v0 as f32 - 0.5,
+            self.u1 as f32 + 0.5,
+            self.v1 as f32 + 0.5,
+        )
+    }
+}
+
+/// The pixels a truss's fruit would cover with nothing in front and no image border.
+fn full_extent(scene: &Scene, truss: usize, k: &Intrinsics, camera_x: f32) -> Extent {
+    let spheres: Vec<([f32; 3], f32)> = scene
+        .truss_fruits(truss)
+        .map(|f| {
+            let (c, r) = scene.fruit_sphere(f);
+            ([c[0] - camera_x, c[1], c[2]], r)
+        })
+        .collect();
+    let mut ext = Extent::new();
+    let Some((u0, u1, v0, v1)) = spheres
+        .iter()
+        .filter_map(|&(c, r)| pixel_bounds(c.map(|x| x - r), c.map(|x| x + r), k, false))
+        .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1), a.2.min(b.2), a.3.max(b.3)))
+    else {
+        return ext;
+    };
+    for v in v0..=v1 {
+        #[allow(clippy::cast_possible_truncation)]
+        let ry = ((f64::from(v) - k.cy) / k.fy) as f32;
+        for u in u0..=u1 {
+            #[allow(clippy::cast_possible_truncation)]
+            let rx = ((f64::from(u) - k.cx) / k.fx) as f32;
+            if spheres.iter().any(|&(c, r)| hit_sphere(rx, ry, c, r).is_some()) {
+                ext.add(u, v);
+            }
+        }
+    }
+    ext
+}
+
+/// The box a target truss's fruit would cover in a view with nothing in front and no image border, or
+/// `None` when none of it is in front of the camera.
+#[must_use]
+pub fn unoccluded_box(scene: &Scene, truss: usize, k: &Intrinsics, camera_x: f64) -> Option<BBox> {
+    #[allow(clippy::cast_possible_truncation)]
+    let ext = full_extent(scene, truss, k, camera_x as f32);
+    (ext.pixels > 0).then(|| ext.bbox())
+}
+
+/// Share of a truss's unoccluded area below which it is not scored (seed 000 §2.1 labels only trusses
+/// that are at least half visible).
+pub const MIN_SCORED_VISIBILITY: f32 = 0.5;
+/// MOTChallenge class of a truss in truss's ground truth.
+pub const TRUSS_MOT_CLASS: i32 = 1;
+
+/// The MOTChallenge ground-truth boxes of the target-ridge trusses seen in a rendered view: tight around
+/// each truss's visible fruit pixels; `consider = 0` when the truss is cut by the image border or less than
+/// half visible; visibility = visible / unoccluded pixels.
+#[must_use]
+pub fn truss_boxes(scene: &Scene, r: &Rendered, k: &Intrinsics, camera_x: f64, frame: u64) -> Vec<MotRecord> {
+    let w = k.width as usize;
+    let mut visible: BTreeMap<usize, Extent> = BTreeMap::new();
+    for (i, &l) in r.labels.iter().enumerate() {
+        let (kind, fruit) = unlabel(l);
+        if kind != Kind::Fruit {
+            continue;
+        }
+        let truss = scene.fruit_truss[fruit];
+        if scene.truth.trusses[truss].ridge == 0 {
+            #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+            visible
+                .entry(truss)
+                .or_insert_with(Extent::new)
+                .add((i % w) as i32, (i / w) as i32);
+        }
+    }
+    #[allow(clippy::cast_possible_truncation)]
+    let cam_x = camera_x as f32;
+    #[allow(clippy::cast_possible_wrap)]
+    let (wi, hi) = (k.width as i32, k.height as i32);
+    visible
+        .into_iter()
+        .map(|(truss, seen)| {
+            let full = full_extent(scene, truss, k, cam_x);
+            #[allow(clippy::cast_precision_loss)]
+            let visibility = (seen.pixels as f32 / full.pixels.max(seen.pixels) as f32).min(1.0);
+            let cut = full.u0 < 0 || full.v0 < 0 || full.u1 >= wi || full.v1 >= hi;
+            let consider = !cut && visibility >= MIN_SCORED_VISIBILITY;
+            MotRecord {
+                frame: frame + 1,
+                id: scene.truth.trusses[truss].id,
+                bbox: seen.bbox(),
+                mark: if consider { 1.0 } else { 0.0 },
+                class: TRUSS_MOT_CLASS,
+                visibility,
+            }
+        })
+        .collect()
+}
