@@ -1,6 +1,7 @@
 //! `truss`: the command-line tool of the truss toolkit. Thin: parses flags, calls the libraries, prints.
 
 mod bench;
+mod show;
 mod sim;
 
 use anyhow::Result;
@@ -20,6 +21,8 @@ enum Command {
     Sim(sim::SimArgs),
     /// Run the main job on the bundled default: simulate a short row and report what is in it.
     Demo(sim::DemoArgs),
+    /// Draw one frame of a run: colour with ground-truth boxes, above false-colour depth.
+    Show(show::ShowArgs),
     /// Measure speed.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -39,6 +42,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Sim(args) => sim::sim(&args),
         Command::Demo(args) => sim::demo(&args),
+        Command::Show(args) => show::show(&args),
         Command::Bench(cmd) => bench::bench(&cmd),
     }
 }

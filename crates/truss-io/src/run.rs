@@ -416,10 +416,10 @@ impl RunWriter {
                 });
             }
         }
-        let odom = record
-            .odometry
-            .map(|o| format!("{:.6},{:.6},{:.6}", o.x_m, o.y_m, o.yaw_rad))
-            .unwrap_or_else(|| ",,".to_owned());
+        let odom = record.odometry.map_or_else(
+            || ",,".to_owned(),
+            |o| format!("{:.6},{:.6},{:.6}", o.x_m, o.y_m, o.yaw_rad),
+        );
         writeln!(
             self.frames,
             "{},{:.6},{},{},{odom}",

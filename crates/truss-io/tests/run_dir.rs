@@ -1,5 +1,7 @@
 //! Run directories: round trips through the writer and reader, and the errors users will meet.
 
+#![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
+
 use std::path::{Path, PathBuf};
 
 use truss_core::{BBox, Camera, DepthImage, Frame, Intrinsics, Odometry, RgbImage};
@@ -18,7 +20,7 @@ fn temp_dir(name: &str) -> PathBuf {
 
 fn frame(index: u64) -> Frame {
     #[allow(clippy::cast_possible_truncation)]
-    let rgb: Vec<u8> = (0..W * H * 3).map(|i| (i as u64 * 7 + index) as u8).collect();
+    let rgb: Vec<u8> = (0..W * H * 3).map(|i| (u64::from(i) * 7 + index) as u8).collect();
     #[allow(clippy::cast_possible_truncation)]
     let depth: Vec<u16> = (0..W * H)
         .map(|i| if i % 11 == 0 { 0 } else { 400 + (i as u16) * 3 })

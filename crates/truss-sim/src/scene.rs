@@ -24,7 +24,7 @@ const FRUIT_DIAMETER_M: (f64, f64) = (0.04, 0.07);
 const SECOND_TRUSS_PROBABILITY: f64 = 0.45;
 /// Ripeness stage of a whole truss, drawn uniformly; with the proximal–distal gradient below this gives
 /// about a quarter of the fruit mature.
-const TRUSS_STAGE: (f64, f64) = (-0.15, 0.7);
+const TRUSS_STAGE: (f64, f64) = (-0.14, 0.74);
 /// Ripeness difference between the proximal and the distal fruit of a truss (proximal fruit ripen first).
 const PROXIMAL_DISTAL_GRADIENT: f64 = 0.6;
 /// Depth of the far side of the target ridge behind its near plane, metres: the double row of a ridge.
@@ -38,7 +38,13 @@ const NEXT_RIDGE_OFFSET_M: (f64, f64) = (0.80, 0.95);
 /// Extra length of scene beyond both ends of the track, metres, so that the first and last frames are full.
 const SCENE_MARGIN_M: f64 = 1.6;
 /// Height band of truss centroids around the camera axis, metres (standard deviation, limit).
-const TRUSS_HEIGHT_BAND_M: (f64, f64) = (0.07, 0.15);
+const TRUSS_HEIGHT_BAND_M: (f64, f64) = (0.05, 0.10);
+/// Fruit spacing in a truss relative to its mean diameter: the largest fruit is 8% above the mean plus
+/// noise, so 1.12 keeps fruit from intersecting.
+const TRUSS_PACKING: f64 = 1.12;
+
+/// Random stream of the scene's layout; ridges use the next three.
+const SCENE_STREAM: u64 = 0x5CE4E;
 
 /// Kind of surface, in the top bits of a pixel label.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -377,15 +383,21 @@ impl Builder {
             let pos = if n > 1 { i as f64 / (n - 1) as f64 } else { 0.0 };
             let d = (mean_d * (1.08 - 0.16 * pos) + rng.normal() * 0.002)
                 .clamp(FRUIT_DIAMETER_M.0, FRUIT_DIAMETER_M.1);
-            let along = 0.5 * mean_d * i as f64 + 0.45 * mean_d;
+            // Three columns of fruit along the rachis, the middle one set back: spacing in units of the
+            // largest fruit, so neighbours touch but never intersect.
+            let unit = TRUSS_PACKING * mean_d;
+            let along = 0.36 * unit * i as f64 + 0.45 * unit;
             // Rachis sags under the fruit's weight.
             let on_rachis = add(add(p1, scale(rachis_dir, along)), [0.0, 0.4 * along * along, 0.0]);
-            let lateral = if i % 2 == 0 { 0.45 } else { -0.45 } * d;
-            // Fruit hang on the aisle side of the rachis, which they mostly hide.
-            let toward_aisle = -facing * rng.uniform(0.0, 0.35) * d;
+            let (lateral, back) = match i % 3 {
+                0 => (-0.8 * unit, -rng.uniform(0.0, 0.2) * unit),
+                1 => (0.0, 0.55 * unit),
+                _ => (0.8 * unit, -rng.uniform(0.0, 0.2) * unit),
+            };
+            // Side columns hang on the aisle side of the rachis, which they mostly hide.
             let center = add(
                 on_rachis,
-                [perp[0] * lateral, perp[1] * lateral + 0.3 * d, toward_aisle],
+                [perp[0] * lateral, perp[1] * lateral + 0.3 * d, -facing * back],
             );
             let ripeness =
                 (stage + PROXIMAL_DISTAL_GRADIENT * (0.5 - pos) + rng.normal() * 0.05).clamp(0.0, 1.0);
@@ -412,14 +424,14 @@ impl Builder {
         self.capsule(attach, p1w, 0.003, STEM, ped);
         let last = fruit.last().map_or(p1w, |f| add(attach, f.0));
         self.capsule(p1w, last, 0.0025, STEM, ped);
-        let (mut mature, mut immature, mut sum) = (0, 0, [0.0; 3]);
+        let (mut mature, mut immature, mut sum) = (0_u32, 0_u32, [0.0; 3]);
         for (on_rachis, center, d, ripeness) in fruit {
             let c = add(attach, center);
             let is_mature = ripeness >= MATURE_RIPENESS;
             if is_mature {
-                mature += 1
+                mature += 1;
             } else {
-                immature += 1
+                immature += 1;
             }
             sum = add(sum, c);
             self.capsule(add(attach, on_rachis), c, 0.0015, STEM, ped);
@@ -449,7 +461,7 @@ impl Builder {
             self.fruit_truss.push(truss_index);
         }
         #[allow(clippy::cast_precision_loss)]
-        let position_m = scale(sum, 1.0 / (mature + immature) as f64);
+        let position_m = scale(sum, 1.0 / f64::from(mature + immature));
         self.truth.trusses.push(GtTruss {
             id: truss_index as u64 + 1,
             plant,
@@ -465,7 +477,7 @@ impl Scene {
     /// Generates the greenhouse along `length_m` of track for a seed.
     #[must_use]
     pub fn generate(seed: u64, length_m: f64, ridge_distance_m: Option<f64>) -> Self {
-        let mut rng = Rng::new(seed, 0x5CE4E);
+        let mut rng = Rng::new(seed, SCENE_STREAM);
         let d = ridge_distance_m.unwrap_or_else(|| rng.uniform(0.40, 0.50));
         let far_side = d + rng.uniform(FAR_SIDE_OFFSET_M.0, FAR_SIDE_OFFSET_M.1);
         let next_ridge = d + rng.uniform(NEXT_RIDGE_OFFSET_M.0, NEXT_RIDGE_OFFSET_M.1);
@@ -477,9 +489,12 @@ impl Scene {
             next_plant: 1,
         };
         let (x0, x1) = (-SCENE_MARGIN_M, length_m + SCENE_MARGIN_M);
-        b.ridge(0, d, x0, x1);
-        b.ridge(1, far_side, x0, x1);
-        b.ridge(2, next_ridge, x0, x1);
+        // Each ridge draws from its own stream, planted from the start of the row, so a longer run of the
+        // same seed begins with exactly the same greenhouse.
+        for (ridge, plane) in [(0, d), (1, far_side), (2, next_ridge)] {
+            b.rng = Rng::new(seed, SCENE_STREAM + 1 + u64::from(ridge));
+            b.ridge(ridge, plane, x0, x1);
+        }
         b.primitives
             .sort_by(|p, q| p.bounds.0[0].total_cmp(&q.bounds.0[0]));
         let max_width_x = b
@@ -537,7 +552,6 @@ impl Scene {
     }
 
     /// The primitives whose bounds overlap `x_lo..=x_hi` along the track.
-    #[must_use]
     pub fn primitives_between(&self, x_lo: f32, x_hi: f32) -> impl Iterator<Item = &Primitive> {
         let start = self
             .primitives

@@ -1,6 +1,8 @@
 //! The simulator against its own exact scene, checked with geometry computed here independently of the
 //! renderer: ray–sphere depth, tangent-plane projections of spheres, and the robot's true path.
 
+#![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
+
 use std::path::{Path, PathBuf};
 
 use truss_core::Intrinsics;
@@ -300,15 +302,16 @@ fn files(dir: &Path) -> Vec<PathBuf> {
 
 #[test]
 fn same_seed_gives_byte_identical_runs() {
-    let run = |seed: u64, name: &str| {
+    let run_of = |seed: u64, name: &str, length_m: f64| {
         let dir = temp_dir(name);
         let mut c = SimConfig::preset(Preset::RowShort, seed).with_size(320, 180);
-        c.length_m = 0.08;
+        c.length_m = length_m;
         c.odometry_noise = OdometryNoise::from_level(0.05);
         c.lighting = LightingPreset::Evening;
         Simulation::new(c).unwrap().write_run(&dir, |_| {}).unwrap();
         dir
     };
+    let run = |seed: u64, name: &str| run_of(seed, name, 0.08);
     let (a, b, other) = (run(9, "det-a"), run(9, "det-b"), run(10, "det-c"));
     let (fa, fb) = (files(&a), files(&b));
     assert_eq!(fa.len(), fb.len());
@@ -329,4 +332,12 @@ fn same_seed_gives_byte_identical_runs() {
         std::fs::read(a.join("rgb/000000.png")).unwrap(),
         std::fs::read(other.join("rgb/000000.png")).unwrap()
     );
+    // A longer run of the same seed drives through the same greenhouse.
+    let longer = run_of(9, "det-d", 0.5);
+    for f in ["rgb/000003.png", "depth/000003.png"] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(longer.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
 }
