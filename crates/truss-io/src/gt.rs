@@ -20,6 +20,8 @@ pub mod files {
     pub const TRUSSES_MOT: &str = "trusses_mot.txt";
     /// The camera's true pose per frame.
     pub const POSES: &str = "poses.csv";
+    /// Every visible truss and fruit per frame, on every ridge.
+    pub const BOXES: &str = "boxes.csv";
 }
 
 const TRUSSES_HEADER: &str = "id,plant,x_m,y_m,z_m,mature,immature,ridge";
@@ -226,5 +228,152 @@ impl GroundTruth {
         std::fs::create_dir_all(gt_dir).map_err(|e| IoError::os(gt_dir, e))?;
         write_trusses(&gt_dir.join(files::TRUSSES), &self.trusses)?;
         write_fruits(&gt_dir.join(files::FRUITS), &self.fruits)
+    }
+}
+
+const BOXES_HEADER: &str = "frame,class,id,ridge,x1,y1,x2,y2,visibility,cut";
+
+/// One object seen in one frame of a synthetic run (`gt/boxes.csv`): every truss and fruit on every ridge
+/// with visible pixels. This is what a perfect detector would see; the oracle detector degrades it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GtBox {
+    /// Frame index (0-based, as in `frames.csv`).
+    pub frame: u64,
+    /// What the object is (fruit classes by their ground-truth maturity).
+    pub class: truss_core::Class,
+    /// Truss or fruit id (`trusses.csv` / `fruits.csv`).
+    pub id: u64,
+    /// Ridge of the object (0 = target).
+    pub ridge: u8,
+    /// Tight box around its visible pixels.
+    pub bbox: truss_core::BBox,
+    /// Visible share of its unoccluded, unclipped pixels.
+    pub visibility: f32,
+    /// Whether the image border cuts it.
+    pub cut: bool,
+}
+
+/// Writes `gt/boxes.csv` frame by frame.
+pub struct BoxesWriter {
+    path: std::path::PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl BoxesWriter {
+    /// Creates the file and writes its header.
+    ///
+    /// # Errors
+    /// The file cannot be created.
+    pub fn create(path: &Path) -> Result<Self, IoError> {
+        let mut out = create(path)?;
+        writeln!(out, "{BOXES_HEADER}").map_err(|e| IoError::os(path, e))?;
+        Ok(Self {
+            path: path.to_owned(),
+            out,
+        })
+    }
+
+    /// Appends one box.
+    ///
+    /// # Errors
+    /// The write fails.
+    pub fn write(&mut self, b: &GtBox) -> Result<(), IoError> {
+        let r = &b.bbox;
+        writeln!(
+            self.out,
+            "{},{},{},{},{:.1},{:.1},{:.1},{:.1},{:.4},{}",
+            b.frame,
+            b.class.name(),
+            b.id,
+            b.ridge,
+            r.x1,
+            r.y1,
+            r.x2,
+            r.y2,
+            b.visibility,
+            u8::from(b.cut)
+        )
+        .map_err(|e| IoError::os(&self.path, e))
+    }
+
+    /// Flushes the file.
+    ///
+    /// # Errors
+    /// The final write fails.
+    pub fn finish(mut self) -> Result<(), IoError> {
+        self.out.flush().map_err(|e| IoError::os(&self.path, e))
+    }
+}
+
+/// Streams `gt/boxes.csv` frame by frame (rows must be in frame order, as the simulator writes them).
+pub struct BoxesReader {
+    lines: CsvLines,
+    pending: Option<GtBox>,
+    done: bool,
+}
+
+impl BoxesReader {
+    /// Opens the file and checks its header.
+    ///
+    /// # Errors
+    /// A missing file or a wrong header.
+    pub fn open(path: &Path) -> Result<Self, IoError> {
+        Ok(Self {
+            lines: CsvLines::open(path, Some(BOXES_HEADER), "gt/")?,
+            pending: None,
+            done: false,
+        })
+    }
+
+    fn next_box(&mut self) -> Result<Option<GtBox>, IoError> {
+        let Some(r) = self.lines.next_row(10)? else {
+            return Ok(None);
+        };
+        let class = truss_core::Class::from_name(r.fields[1]).map_err(|e| r.error(e.to_string()))?;
+        let f = |i, name| {
+            r.parse_f64(i, name).map(|v| {
+                #[allow(clippy::cast_possible_truncation)] // pixel coordinates fit f32
+                let v = v as f32;
+                v
+            })
+        };
+        Ok(Some(GtBox {
+            frame: r.parse(0, "frame")?,
+            class,
+            id: r.parse(2, "id")?,
+            ridge: r.parse(3, "ridge")?,
+            bbox: truss_core::BBox::new(f(4, "x1")?, f(5, "y1")?, f(6, "x2")?, f(7, "y2")?),
+            visibility: f(8, "visibility")?,
+            cut: r.parse_flag(9, "cut")?,
+        }))
+    }
+
+    /// The boxes of `frame`, skipping earlier frames. Frames must be asked for in increasing order.
+    ///
+    /// # Errors
+    /// A malformed row.
+    pub fn boxes_for(&mut self, frame: u64, out: &mut Vec<GtBox>) -> Result<(), IoError> {
+        out.clear();
+        loop {
+            let b = match self.pending.take() {
+                Some(b) => b,
+                None if self.done => return Ok(()),
+                None => match self.next_box()? {
+                    Some(b) => b,
+                    None => {
+                        self.done = true;
+                        return Ok(());
+                    }
+                },
+            };
+            if b.frame < frame {
+                continue;
+            }
+            if b.frame > frame {
+                self.pending = Some(b);
+                return Ok(());
+            }
+            out.push(b);
+        }
     }
 }

@@ -25,8 +25,8 @@ mod run;
 pub use camera_file::{read_camera, write_camera};
 pub use error::IoError;
 pub use gt::{
-    GroundTruth, GtFruit, GtPose, GtTruss, files as gt_files, read_fruits, read_poses, read_trusses,
-    write_fruits, write_poses, write_trusses,
+    BoxesReader, BoxesWriter, GroundTruth, GtBox, GtFruit, GtPose, GtTruss, files as gt_files, read_fruits,
+    read_poses, read_trusses, write_fruits, write_poses, write_trusses,
 };
 pub use mot::{MotRecord, MotWriter, read_mot};
 pub use run::{FrameRecord, RunReader, RunWriter, paths, write_depth_png, write_rgb_png};

@@ -26,7 +26,7 @@ use std::path::Path;
 
 use rayon::prelude::*;
 use truss_core::{Camera, Frame, Intrinsics, Odometry};
-use truss_io::{GtPose, IoError, MotRecord, MotWriter, RunWriter, gt_files, paths};
+use truss_io::{BoxesWriter, GtBox, GtPose, IoError, MotRecord, MotWriter, RunWriter, gt_files, paths};
 
 pub use config::{
     Lighting, LightingPreset, OdometryNoise, Preset, REFERENCE_FOCAL_PX, REFERENCE_WIDTH, SimConfig,
@@ -70,6 +70,8 @@ pub struct SimFrame {
     pub rendered: Rendered,
     /// Ground-truth boxes of the target-ridge trusses in view (MOTChallenge, 1-based frame).
     pub boxes: Vec<MotRecord>,
+    /// Every truss and fruit in view, on every ridge (`gt/boxes.csv`).
+    pub objects: Vec<GtBox>,
 }
 
 /// Totals of a written run.
@@ -161,7 +163,8 @@ impl Simulation {
             self.config.seed,
             plan.index,
         );
-        let boxes = render::truss_boxes(&self.scene, &rendered, k, plan.true_x_m, plan.index);
+        let objects = render::object_boxes(&self.scene, &rendered, k, plan.true_x_m, plan.index);
+        let boxes = render::truss_boxes(&objects);
         let frame = Frame {
             index: plan.index,
             timestamp_s: plan.timestamp_s,
@@ -173,6 +176,7 @@ impl Simulation {
             frame,
             rendered,
             boxes,
+            objects,
         }
     }
 
@@ -198,6 +202,7 @@ impl Simulation {
             .collect();
         truss_io::write_poses(&gt_dir.join(gt_files::POSES), &poses)?;
         let mut mot = MotWriter::create(&gt_dir.join(gt_files::TRUSSES_MOT))?;
+        let mut objects = BoxesWriter::create(&gt_dir.join(gt_files::BOXES))?;
         let batch = 2 * rayon::current_num_threads();
         let mut seen = std::collections::BTreeMap::<u64, bool>::new();
         let mut done = 0;
@@ -206,11 +211,16 @@ impl Simulation {
                 .par_iter()
                 .map(|p| {
                     let f = self.render(p);
-                    writer.write_images(&f.frame).map(|record| (record, f.boxes))
+                    writer
+                        .write_images(&f.frame)
+                        .map(|record| (record, f.boxes, f.objects))
                 })
                 .collect();
             for r in results {
-                let (record, boxes) = r?;
+                let (record, boxes, objs) = r?;
+                for o in &objs {
+                    objects.write(o)?;
+                }
                 writer.push(&record)?;
                 for b in &boxes {
                     mot.write(b)?;
@@ -222,6 +232,7 @@ impl Simulation {
         }
         writer.finish()?;
         mot.finish()?;
+        objects.finish()?;
         let mut summary = RunSummary {
             frames: done,
             ..RunSummary::default()

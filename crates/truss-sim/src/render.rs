@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 
-use truss_core::{BBox, DepthImage, Intrinsics, RgbImage, srgb_from_linear};
-use truss_io::MotRecord;
+use truss_core::{BBox, Class, DepthImage, Intrinsics, RgbImage, srgb_from_linear};
+use truss_io::{GtBox, MotRecord};
 
 use crate::config::{Lighting, WHITE_BALANCE_STRENGTH};
 use crate::rng::{bounded_normal, hash3};
@@ -527,15 +527,8 @@ impl Extent {
     }
 }
 
-/// The pixels a truss's fruit would cover with nothing in front and no image border.
-fn full_extent(scene: &Scene, truss: usize, k: &Intrinsics, camera_x: f32) -> Extent {
-    let spheres: Vec<([f32; 3], f32)> = scene
-        .truss_fruits(truss)
-        .map(|f| {
-            let (c, r) = scene.fruit_sphere(f);
-            ([c[0] - camera_x, c[1], c[2]], r)
-        })
-        .collect();
+/// The pixels a set of spheres (camera frame) would cover with nothing in front and no image border.
+fn coverage(spheres: &[([f32; 3], f32)], k: &Intrinsics) -> Extent {
     let mut ext = Extent::new();
     let Some((u0, u1, v0, v1)) = spheres
         .iter()
@@ -558,6 +551,21 @@ fn full_extent(scene: &Scene, truss: usize, k: &Intrinsics, camera_x: f32) -> Ex
     ext
 }
 
+/// Camera-frame sphere of a fruit.
+fn fruit_in_camera(scene: &Scene, fruit: usize, camera_x: f32) -> ([f32; 3], f32) {
+    let (c, r) = scene.fruit_sphere(fruit);
+    ([c[0] - camera_x, c[1], c[2]], r)
+}
+
+/// The pixels a truss's fruit would cover with nothing in front and no image border.
+fn full_extent(scene: &Scene, truss: usize, k: &Intrinsics, camera_x: f32) -> Extent {
+    let spheres: Vec<([f32; 3], f32)> = scene
+        .truss_fruits(truss)
+        .map(|f| fruit_in_camera(scene, f, camera_x))
+        .collect();
+    coverage(&spheres, k)
+}
+
 /// The box a target truss's fruit would cover in a view with nothing in front and no image border, or
 /// `None` when none of it is in front of the camera.
 #[must_use]
@@ -573,46 +581,87 @@ pub const MIN_SCORED_VISIBILITY: f32 = 0.5;
 /// MOTChallenge class of a truss in truss's ground truth.
 pub const TRUSS_MOT_CLASS: i32 = 1;
 
-/// The MOTChallenge ground-truth boxes of the target-ridge trusses seen in a rendered view: tight around
-/// each truss's visible fruit pixels; `consider = 0` when the truss is cut by the image border or less than
-/// half visible; visibility = visible / unoccluded pixels.
+/// Every truss and fruit, on every ridge, with visible pixels in a rendered view: a box tight around its
+/// visible (fruit) pixels, its visible share of its unoccluded, unclipped pixels, and whether the image border
+/// cuts it. Trusses come first, then fruit, each in id order.
 #[must_use]
-pub fn truss_boxes(scene: &Scene, r: &Rendered, k: &Intrinsics, camera_x: f64, frame: u64) -> Vec<MotRecord> {
+pub fn object_boxes(scene: &Scene, r: &Rendered, k: &Intrinsics, camera_x: f64, frame: u64) -> Vec<GtBox> {
     let w = k.width as usize;
-    let mut visible: BTreeMap<usize, Extent> = BTreeMap::new();
+    let mut trusses: BTreeMap<usize, Extent> = BTreeMap::new();
+    let mut fruits: BTreeMap<usize, Extent> = BTreeMap::new();
     for (i, &l) in r.labels.iter().enumerate() {
         let (kind, fruit) = unlabel(l);
         if kind != Kind::Fruit {
             continue;
         }
-        let truss = scene.fruit_truss[fruit];
-        if scene.truth.trusses[truss].ridge == 0 {
-            #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
-            visible
-                .entry(truss)
-                .or_insert_with(Extent::new)
-                .add((i % w) as i32, (i / w) as i32);
-        }
+        #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+        let (u, v) = ((i % w) as i32, (i / w) as i32);
+        trusses
+            .entry(scene.fruit_truss[fruit])
+            .or_insert_with(Extent::new)
+            .add(u, v);
+        fruits.entry(fruit).or_insert_with(Extent::new).add(u, v);
     }
     #[allow(clippy::cast_possible_truncation)]
     let cam_x = camera_x as f32;
     #[allow(clippy::cast_possible_wrap)]
     let (wi, hi) = (k.width as i32, k.height as i32);
-    visible
-        .into_iter()
-        .map(|(truss, seen)| {
-            let full = full_extent(scene, truss, k, cam_x);
-            #[allow(clippy::cast_precision_loss)]
-            let visibility = (seen.pixels as f32 / full.pixels.max(seen.pixels) as f32).min(1.0);
-            let cut = full.u0 < 0 || full.v0 < 0 || full.u1 >= wi || full.v1 >= hi;
-            let consider = !cut && visibility >= MIN_SCORED_VISIBILITY;
+    let make = |class: Class, id: u64, ridge: u8, seen: &Extent, full: &Extent| {
+        #[allow(clippy::cast_precision_loss)]
+        let visibility = (seen.pixels as f32 / full.pixels.max(seen.pixels) as f32).min(1.0);
+        let cut = full.u0 < 0 || full.v0 < 0 || full.u1 >= wi || full.v1 >= hi;
+        GtBox {
+            frame,
+            class,
+            id,
+            ridge,
+            bbox: seen.bbox(),
+            visibility,
+            cut,
+        }
+    };
+    let mut out = Vec::with_capacity(trusses.len() + fruits.len());
+    for (&t, seen) in &trusses {
+        let truth = &scene.truth.trusses[t];
+        out.push(make(
+            Class::Truss,
+            truth.id,
+            truth.ridge,
+            seen,
+            &full_extent(scene, t, k, cam_x),
+        ));
+    }
+    for (&f, seen) in &fruits {
+        let truth = &scene.truth.fruits[f];
+        let class = if truth.mature {
+            Class::FruitMature
+        } else {
+            Class::FruitImmature
+        };
+        let ridge = scene.truth.trusses[scene.fruit_truss[f]].ridge;
+        let full = coverage(&[fruit_in_camera(scene, f, cam_x)], k);
+        out.push(make(class, truth.id, ridge, seen, &full));
+    }
+    out
+}
+
+/// The MOTChallenge ground-truth boxes of the target-ridge trusses among a view's objects: tight around each
+/// truss's visible fruit pixels; `consider = 0` when the truss is cut by the image border or less than half
+/// visible; visibility = visible / unoccluded pixels. Frames are 1-based.
+#[must_use]
+pub fn truss_boxes(objects: &[GtBox]) -> Vec<MotRecord> {
+    objects
+        .iter()
+        .filter(|b| b.class == Class::Truss && b.ridge == 0)
+        .map(|b| {
+            let consider = !b.cut && b.visibility >= MIN_SCORED_VISIBILITY;
             MotRecord {
-                frame: frame + 1,
-                id: scene.truth.trusses[truss].id,
-                bbox: seen.bbox(),
+                frame: b.frame + 1,
+                id: b.id,
+                bbox: b.bbox,
                 mark: if consider { 1.0 } else { 0.0 },
                 class: TRUSS_MOT_CLASS,
-                visibility,
+                visibility: b.visibility,
             }
         })
         .collect()

@@ -141,7 +141,7 @@ fn truss_boxes_are_tight_around_visible_fruit() {
     let s = sim(21, LightingPreset::Noon, 3.0);
     let k = s.camera().intrinsics;
     let scene = s.scene();
-    let (mut full_checked, mut boxes) = (0, 0);
+    let (mut full_checked, mut boxes, mut fruits_checked) = (0, 0, 0);
     for plan in s.plan().iter().step_by(6) {
         let f = s.render(plan);
         // The visible pixels of each target truss, read off the label image with the fruit-to-truss links
@@ -159,6 +159,32 @@ fn truss_boxes_are_tight_around_visible_fruit() {
             *e = (e.0.min(x), e.1.max(x), e.2.min(y), e.3.max(y));
         }
         assert_eq!(seen.len(), f.boxes.len(), "one box per truss with visible fruit");
+        // gt/boxes.csv: every fully visible fruit's box is its exact projected extent.
+        for o in f.objects.iter().filter(|o| o.class.is_fruit()) {
+            let fruit = &scene.truth.fruits[(o.id - 1) as usize];
+            assert_eq!(o.class == truss_core::Class::FruitMature, fruit.mature);
+            if o.visibility >= 0.999 && !o.cut {
+                let c = [
+                    fruit.position_m[0] - plan.true_x_m,
+                    fruit.position_m[1],
+                    fruit.position_m[2],
+                ];
+                let (u0, u1, v0, v1) = sphere_extent(&k, c, fruit.diameter_m / 2.0);
+                let bb = o.bbox;
+                let err = [
+                    f64::from(bb.x1) - u0,
+                    f64::from(bb.x2) - u1,
+                    f64::from(bb.y1) - v0,
+                    f64::from(bb.y2) - v1,
+                ];
+                assert!(
+                    err.iter().all(|e| e.abs() <= 1.5),
+                    "fruit {} box {bb:?} vs exact {u0} {u1} {v0} {v1}",
+                    o.id
+                );
+                fruits_checked += 1;
+            }
+        }
         for b in &f.boxes {
             let (px0, px1, py0, py1) = seen[&b.id];
             let tight = [
