@@ -271,6 +271,10 @@ fn truss_boxes_are_tight_around_visible_fruit() {
         full_checked >= 50,
         "only {full_checked} unoccluded extents checked"
     );
+    assert!(
+        fruits_checked >= 50,
+        "only {fruits_checked} fully visible fruit checked"
+    );
 }
 
 #[test]
