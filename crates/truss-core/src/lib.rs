@@ -21,6 +21,7 @@ mod detection;
 mod error;
 mod frame;
 mod image;
+pub mod rng;
 
 pub use bbox::BBox;
 pub use camera::{Camera, Distortion, Intrinsics, Odometry, Stereo};

@@ -17,12 +17,14 @@
 
 mod camera_file;
 mod csv;
+mod detections;
 mod error;
 mod gt;
 mod mot;
 mod run;
 
 pub use camera_file::{read_camera, write_camera};
+pub use detections::{DETECTIONS_HEADER, DetectionsReader, DetectionsWriter};
 pub use error::IoError;
 pub use gt::{
     BoxesReader, BoxesWriter, GroundTruth, GtBox, GtFruit, GtPose, GtTruss, files as gt_files, read_fruits,

@@ -220,3 +220,51 @@ fn ground_truth_round_trips() {
             .contains("1-based")
     );
 }
+
+#[test]
+fn detections_round_trip_and_errors() {
+    use truss_core::{Class, Detection};
+    use truss_io::{DetectionsReader, DetectionsWriter};
+    let dir = temp_dir("detections");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("detections.csv");
+    let a = Detection {
+        class: Class::Truss,
+        score: 0.9,
+        bbox: BBox::new(1.0, 2.0, 30.5, 40.25),
+    };
+    let b = Detection {
+        class: Class::FruitMature,
+        score: 0.5,
+        bbox: BBox::new(5.0, 6.0, 7.0, 8.0),
+    };
+    let mut w = DetectionsWriter::create(&path).unwrap();
+    w.write(0, &[a, b]).unwrap();
+    w.write(3, &[b]).unwrap();
+    w.finish().unwrap();
+    let mut r = DetectionsReader::open(&path).unwrap();
+    let mut out = Vec::new();
+    for (frame, expected) in [(0, vec![a, b]), (1, vec![]), (3, vec![b]), (4, vec![])] {
+        out.clear();
+        r.detections_for(frame, &mut out).unwrap();
+        assert_eq!(out, expected, "frame {frame}");
+    }
+    std::fs::write(
+        &path,
+        "frame,class,score,x1,y1,x2,y2\n2,truss,0.9,1,1,5,5\n1,truss,0.9,1,1,5,5\n",
+    )
+    .unwrap();
+    let mut r = DetectionsReader::open(&path).unwrap();
+    out.clear();
+    let e = (0..3).find_map(|f| r.detections_for(f, &mut out).err()).unwrap();
+    assert!(e.to_string().contains("detections.csv:3"), "{e}");
+    std::fs::write(&path, "frame,class,score,x1,y1,x2,y2\n0,banana,0.9,1,1,5,5\n").unwrap();
+    let e = DetectionsReader::open(&path)
+        .unwrap()
+        .detections_for(0, &mut out)
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("banana") && e.to_string().contains(":2"),
+        "{e}"
+    );
+}

@@ -19,7 +19,6 @@
 
 mod config;
 pub mod render;
-mod rng;
 pub mod scene;
 
 use std::path::Path;
@@ -33,8 +32,8 @@ pub use config::{
     WHITE_BALANCE_STRENGTH,
 };
 pub use render::Rendered;
-pub use rng::{BOUNDED_NORMAL_MAX, Rng};
 pub use scene::{MATURE_RIPENESS, Scene};
+pub use truss_core::rng::{BOUNDED_NORMAL_MAX, Rng};
 
 /// What can go wrong making a simulated run.
 #[derive(Debug, thiserror::Error)]

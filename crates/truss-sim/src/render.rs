@@ -7,8 +7,8 @@ use truss_core::{BBox, Class, DepthImage, Intrinsics, RgbImage, srgb_from_linear
 use truss_io::{GtBox, MotRecord};
 
 use crate::config::{Lighting, WHITE_BALANCE_STRENGTH};
-use crate::rng::{bounded_normal, hash3};
 use crate::scene::{Kind, Material, Primitive, Scene, Shape, label, unlabel};
+use truss_core::rng::{bounded_normal, hash3};
 
 /// Distance of the greenhouse's end wall and roof behind the crop, metres.
 const WALL_Z_M: f32 = 4.0;
@@ -484,7 +484,7 @@ pub fn sense_depth(r: &Rendered, k: &Intrinsics, scale_m: f64, seed: u64, frame:
 
 /// A second independent hash from the first (the dropout coin and the noise must not share bits).
 fn mix_again(h: u64) -> u64 {
-    crate::rng::mix64(h ^ 0xD1B5_4A32_D192_ED03)
+    truss_core::rng::mix64(h ^ 0xD1B5_4A32_D192_ED03)
 }
 
 /// Pixels of one truss: how many are visible and their bounding rectangle.

@@ -6,7 +6,7 @@
 
 use truss_io::{GroundTruth, GtFruit, GtTruss};
 
-use crate::rng::Rng;
+use truss_core::rng::Rng;
 
 /// A fruit is mature (red) from this ripeness on; below it is immature (green). The fruit's colour crosses
 /// from green-dominant to red-dominant exactly here, so the label matches what an annotator sees.

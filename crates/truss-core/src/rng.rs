@@ -1,4 +1,5 @@
-//! Deterministic randomness: a SplitMix64 generator and a stateless per-pixel hash.
+//! Deterministic randomness: a SplitMix64 generator and a stateless hash, shared by the simulator and the
+//! oracle detector.
 //!
 //! The simulator owns its generator so that a seed gives byte-identical runs on every platform and every
 //! future version of its dependencies, and so that frames rendered in parallel draw the same numbers as

@@ -1,0 +1,165 @@
+//! Detection files: `frame,class,score,x1,y1,x2,y2`, one detection per row, frames in increasing order
+//! (frames without detections have no rows). Classes by name: `truss`, `fruit_mature`, `fruit_immature`.
+//! This is the format `truss detect` writes and `truss count --detector file:PATH` reads, so any outside
+//! model can feed truss.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use truss_core::{BBox, Class, Detection, FrameIndex};
+
+use crate::IoError;
+use crate::csv::{CsvLines, create};
+
+/// Header of a detections file.
+pub const DETECTIONS_HEADER: &str = "frame,class,score,x1,y1,x2,y2";
+
+/// Streams a detections file frame by frame.
+pub struct DetectionsReader {
+    lines: CsvLines,
+    path: PathBuf,
+    pending: Option<(FrameIndex, Detection, usize)>,
+    last_frame: Option<FrameIndex>,
+    done: bool,
+}
+
+impl DetectionsReader {
+    /// Opens the file and checks its header.
+    ///
+    /// # Errors
+    /// A missing file or a wrong header.
+    pub fn open(path: &Path) -> Result<Self, IoError> {
+        Ok(Self {
+            lines: CsvLines::open(path, Some(DETECTIONS_HEADER), "--detector file:")?,
+            path: path.to_owned(),
+            pending: None,
+            last_frame: None,
+            done: false,
+        })
+    }
+
+    fn next_row(&mut self) -> Result<Option<(FrameIndex, Detection, usize)>, IoError> {
+        let Some(r) = self.lines.next_row(7)? else {
+            return Ok(None);
+        };
+        let class = Class::from_name(r.fields[1]).map_err(|e| r.error(e.to_string()))?;
+        let f = |i, name| {
+            r.parse_f64(i, name).map(|v| {
+                #[allow(clippy::cast_possible_truncation)] // pixel coordinates and scores fit f32
+                let v = v as f32;
+                v
+            })
+        };
+        let score = f(2, "score")?;
+        if !(0.0..=1.0).contains(&score) {
+            return Err(r.error(format!("score {score} is outside [0, 1]")));
+        }
+        let (x1, y1, x2, y2) = (f(3, "x1")?, f(4, "y1")?, f(5, "x2")?, f(6, "y2")?);
+        if x2 < x1 || y2 < y1 {
+            return Err(r.error(format!("box ({x1}, {y1})-({x2}, {y2}) has its corners swapped")));
+        }
+        let frame: FrameIndex = r.parse(0, "frame")?;
+        Ok(Some((
+            frame,
+            Detection {
+                class,
+                score,
+                bbox: BBox::new(x1, y1, x2, y2),
+            },
+            r.line,
+        )))
+    }
+
+    /// Appends the detections of `frame` to `out`. Frames must be asked for in increasing order; rows of
+    /// frames never asked for are skipped.
+    ///
+    /// # Errors
+    /// A malformed row, or rows whose frames go backwards.
+    pub fn detections_for(&mut self, frame: FrameIndex, out: &mut Vec<Detection>) -> Result<(), IoError> {
+        loop {
+            let (f, d, line) = match self.pending.take() {
+                Some(p) => p,
+                None if self.done => return Ok(()),
+                None => match self.next_row()? {
+                    Some(p) => p,
+                    None => {
+                        self.done = true;
+                        return Ok(());
+                    }
+                },
+            };
+            if let Some(last) = self.last_frame
+                && f < last
+            {
+                #[allow(clippy::cast_precision_loss)] // only for the message
+                return Err(IoError::NotMonotonic {
+                    path: self.path.clone(),
+                    line,
+                    what: "frame",
+                    previous: last as f64,
+                    found: f as f64,
+                });
+            }
+            self.last_frame = Some(f);
+            if f < frame {
+                continue;
+            }
+            if f > frame {
+                self.pending = Some((f, d, line));
+                return Ok(());
+            }
+            out.push(d);
+        }
+    }
+}
+
+/// Writes a detections file.
+pub struct DetectionsWriter {
+    path: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl DetectionsWriter {
+    /// Creates the file and writes its header.
+    ///
+    /// # Errors
+    /// The file cannot be created.
+    pub fn create(path: &Path) -> Result<Self, IoError> {
+        let mut out = create(path)?;
+        writeln!(out, "{DETECTIONS_HEADER}").map_err(|e| IoError::os(path, e))?;
+        Ok(Self {
+            path: path.to_owned(),
+            out,
+        })
+    }
+
+    /// Appends the detections of one frame.
+    ///
+    /// # Errors
+    /// The write fails.
+    pub fn write(&mut self, frame: FrameIndex, detections: &[Detection]) -> Result<(), IoError> {
+        for d in detections {
+            let b = &d.bbox;
+            writeln!(
+                self.out,
+                "{frame},{},{:.4},{:.2},{:.2},{:.2},{:.2}",
+                d.class.name(),
+                d.score,
+                b.x1,
+                b.y1,
+                b.x2,
+                b.y2
+            )
+            .map_err(|e| IoError::os(&self.path, e))?;
+        }
+        Ok(())
+    }
+
+    /// Flushes the file.
+    ///
+    /// # Errors
+    /// The final write fails.
+    pub fn finish(mut self) -> Result<(), IoError> {
+        self.out.flush().map_err(|e| IoError::os(&self.path, e))
+    }
+}
