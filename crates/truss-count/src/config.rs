@@ -1,0 +1,140 @@
+//! Settings of the counting pipeline: every threshold of seed 000 as a named field, and each improvement
+//! beyond the paper as a switch.
+
+/// How detections are paired with predicted tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Assignment {
+    /// Highest IoU first (seed 000 §2.3.2).
+    Greedy,
+    /// Globally optimal (Hungarian, maximum total IoU).
+    Hungarian,
+}
+
+/// Which maturity a fruit is counted with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RipenessSource {
+    /// The detector's class (mature / immature).
+    Detector,
+    /// The colour index k of seed 000 eqs. 5–6.
+    KIndex,
+}
+
+/// How a truss's fruit are counted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FruitCount {
+    /// The fruit of the single view with the most fruit (seed 000 Figs. 6–7).
+    BestView,
+    /// Distinct 3D fruit positions over all views of the truss (track frame from depth and odometry).
+    Distinct3d,
+}
+
+/// The counting pipeline's settings. [`CountConfig::paper`] is seed 000 as published; `Default` adds the
+/// improvements that measurably help on the synthetic benchmark.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CountConfig {
+    /// Fruit farther than this are background (seed 000 §2.3.1: 70 cm).
+    pub fruit_max_depth_m: f64,
+    /// Trusses whose mean fruit depth D exceeds this are background (seed 000 §2.3.1: 70 cm).
+    pub truss_max_depth_m: f64,
+    /// Trusses whose box centre x is below this, at width 1280, are cut by the left edge (seed 000 §2.3.1:
+    /// 100); scaled with the image width.
+    pub edge_min_x_px: f64,
+    /// Trusses whose box centre x is above this, at width 1280, are cut by the right edge (seed 000: 1180).
+    pub edge_max_x_px: f64,
+    /// Half-size of the window whose valid depths' median is a fruit's depth, pixels (7x7 at 3: robust to
+    /// the sensor's holes).
+    pub depth_window_px: u32,
+    /// Detections below this score are ignored.
+    pub min_score: f32,
+    /// Same truss when the predicted and detected boxes overlap by more than this (seed 000 §2.3.2: 0.7).
+    pub iou_threshold: f32,
+    /// Tracks are compared over the last `t` frames and final after (seed 000 §2.3.2: t = 70).
+    pub max_track_frames: u64,
+    /// Pairing method.
+    pub assignment: Assignment,
+    /// Correct the odometry from the matched boxes' median image shift (slips, scale error).
+    pub odometry_correction: bool,
+    /// Loose IoU at which boxes are paired to estimate the odometry correction.
+    pub correction_iou: f32,
+    /// Largest odometry correction per frame, metres (a slip of up to 3 steps at 2 cm per frame).
+    pub max_correction_m: f64,
+    /// Frames a track keeps reporting its predicted box while its detections are missed (0 = never).
+    pub coast_frames: u64,
+    /// Frames a truss must be matched in before it is counted (1 = every tuple counts, as in the paper).
+    pub min_hits: u32,
+    /// Where a fruit's maturity comes from.
+    pub ripeness_source: RipenessSource,
+    /// Normalisation range of k = (R + a*) / G (seed 000 eq. 6): the k of a fully green and a fully red
+    /// fruit. Measured on the simulator's fruit colours (see `truss-count` docs); replace for real data.
+    pub k_range: (f64, f64),
+    /// Normalised k at and above which a fruit is mature (seed 000 §2.3.3: 0.74).
+    pub k_mature: f64,
+    /// How fruit are counted.
+    pub fruit_count: FruitCount,
+    /// Two fruit observations of one truss closer than this in 3D are the same fruit, metres (about half a
+    /// fruit diameter).
+    pub fruit_merge_m: f64,
+    /// A 3D fruit must be seen in at least this many frames to count (spurious detections do not repeat).
+    pub fruit_min_views: u32,
+    /// Compensate trusses cut by the top or bottom image edge (seed 000 Fig. 8).
+    pub edge_compensation: bool,
+    /// Compensate trusses hidden behind a neighbour from the neighbour's fruit density (seed 000 Fig. 8).
+    pub occlusion_compensation: bool,
+    /// Boxes of two trusses overlapping by more than this IoU are an occlusion (seed 000's IoU filter).
+    pub occlusion_min_iou: f32,
+    /// A box within this many pixels of the top or bottom edge touches it.
+    pub edge_touch_px: f32,
+    /// Odometry that goes back by more than this between frames is an error, metres.
+    pub max_backward_m: f64,
+}
+
+impl CountConfig {
+    /// Seed 000 §2.3 as published.
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            fruit_max_depth_m: 0.70,
+            truss_max_depth_m: 0.70,
+            edge_min_x_px: 100.0,
+            edge_max_x_px: 1180.0,
+            depth_window_px: 3,
+            min_score: 0.25,
+            iou_threshold: 0.7,
+            max_track_frames: 70,
+            assignment: Assignment::Greedy,
+            odometry_correction: false,
+            correction_iou: 0.1,
+            max_correction_m: 0.06,
+            coast_frames: 0,
+            min_hits: 1,
+            ripeness_source: RipenessSource::Detector,
+            k_range: DEFAULT_K_RANGE,
+            k_mature: 0.74,
+            fruit_count: FruitCount::BestView,
+            fruit_merge_m: 0.025,
+            fruit_min_views: 2,
+            edge_compensation: true,
+            occlusion_compensation: true,
+            occlusion_min_iou: 0.1,
+            edge_touch_px: 2.0,
+            max_backward_m: 0.05,
+        }
+    }
+}
+
+/// k of the simulator's fully green and fully red fruit under the three lighting presets.
+pub const DEFAULT_K_RANGE: (f64, f64) = (0.0, 4.0);
+
+impl Default for CountConfig {
+    fn default() -> Self {
+        Self {
+            iou_threshold: 0.3,
+            assignment: Assignment::Hungarian,
+            odometry_correction: true,
+            coast_frames: 8,
+            min_hits: 3,
+            fruit_count: FruitCount::Distinct3d,
+            ..Self::paper()
+        }
+    }
+}

@@ -1,0 +1,409 @@
+//! Tracking and counting with odometry-based inter-frame prediction (seed 000 §2.3.2): association of
+//! each frame's tuples with the stored tracks, retention of the tuple with the most fruit, post-processing,
+//! and finalisation once a track can no longer match.
+
+use truss_core::{BBox, Camera, Detection, Frame, FrameIndex, Intrinsics};
+
+use crate::config::{Assignment, FruitCount};
+use crate::tuple::{FrameInput, FrameStats, Tuple, build_tuples};
+use crate::{CountConfig, CountError, CountSummary, Counter, TrackBox, TrussRecord, hungarian};
+
+/// A fruit of a track in the track frame, merged over views.
+#[derive(Debug, Clone, Copy)]
+struct FruitPoint {
+    position_m: [f64; 3],
+    views: u32,
+    mature_votes: i32,
+}
+
+/// One truss being tracked.
+#[derive(Debug, Clone)]
+struct Track {
+    id: u64,
+    /// The latest observation: the base of the prediction.
+    last: Tuple,
+    /// The observation with the most fruit (seed 000 Figs. 6–7).
+    best: Tuple,
+    first_frame: FrameIndex,
+    hits: u32,
+    fruits: Vec<FruitPoint>,
+}
+
+/// Running means of complete trusses' shape and fruit density, the references of post-processing.
+#[derive(Debug, Clone, Copy, Default)]
+struct Reference {
+    aspect_sum: f64,
+    density_sum: f64,
+    n: u32,
+}
+
+/// Height / width of a truss box before any complete truss is seen (the simulator's mean is about 1.3).
+const PRIOR_ASPECT: f64 = 1.3;
+/// Fruit per square metre of truss box before any complete truss is seen.
+const PRIOR_DENSITY_PER_M2: f64 = 300.0;
+
+impl Reference {
+    fn aspect(&self) -> f64 {
+        if self.n == 0 { PRIOR_ASPECT } else { self.aspect_sum / f64::from(self.n) }
+    }
+
+    fn density(&self) -> f64 {
+        if self.n == 0 { PRIOR_DENSITY_PER_M2 } else { self.density_sum / f64::from(self.n) }
+    }
+}
+
+/// truss's counter: seed 000's tracker with the improvements of [`CountConfig`].
+pub struct TrussCounter {
+    config: CountConfig,
+    k: Intrinsics,
+    tracks: Vec<Track>,
+    next_id: u64,
+    finals: Vec<TrussRecord>,
+    frame_boxes: Vec<TrackBox>,
+    stats: FrameStats,
+    summary: CountSummary,
+    /// Correction added to the odometry, metres.
+    odometry_offset_m: f64,
+    last_odometry: Option<(FrameIndex, f64)>,
+    reference: Reference,
+}
+
+fn median(values: &mut [f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mid = values.len() / 2;
+    let (_, m, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(*m)
+}
+
+impl TrussCounter {
+    /// A counter for frames of `camera`.
+    #[must_use]
+    pub fn new(config: CountConfig, camera: &Camera) -> Self {
+        Self {
+            config,
+            k: camera.intrinsics,
+            tracks: Vec::new(),
+            next_id: 1,
+            finals: Vec::new(),
+            frame_boxes: Vec::new(),
+            stats: FrameStats::default(),
+            summary: CountSummary::default(),
+            odometry_offset_m: 0.0,
+            last_odometry: None,
+            reference: Reference::default(),
+        }
+    }
+
+    /// The settings.
+    #[must_use]
+    pub fn config(&self) -> &CountConfig {
+        &self.config
+    }
+
+    /// A track's box predicted at robot position `s` (seed 000 eqs. 3–4: constant depth, shift by the
+    /// displacement).
+    fn predict(&self, t: &Track, s: f64) -> BBox {
+        #[allow(clippy::cast_possible_truncation)]
+        let du = (-(s - t.last.odometry_m) * self.k.fx / t.last.depth_m) as f32;
+        t.last.bbox.translated(du, 0.0)
+    }
+
+    /// Pairs of (track, tuple) with IoU above `threshold`, by the configured method.
+    fn pair(&self, predicted: &[BBox], tuples: &[Tuple], threshold: f32, method: Assignment) -> Vec<(usize, usize)> {
+        let iou: Vec<Vec<f32>> = predicted.iter().map(|p| tuples.iter().map(|t| p.iou(&t.bbox)).collect()).collect();
+        match method {
+            Assignment::Greedy => {
+                let mut cand: Vec<(f32, usize, usize)> = Vec::new();
+                for (i, row) in iou.iter().enumerate() {
+                    for (j, &v) in row.iter().enumerate() {
+                        if v > threshold {
+                            cand.push((v, i, j));
+                        }
+                    }
+                }
+                cand.sort_by(|a, b| b.0.total_cmp(&a.0));
+                let (mut used_t, mut used_d) = (vec![false; predicted.len()], vec![false; tuples.len()]);
+                let mut out = Vec::new();
+                for (_, i, j) in cand {
+                    if !used_t[i] && !used_d[j] {
+                        used_t[i] = true;
+                        used_d[j] = true;
+                        out.push((i, j));
+                    }
+                }
+                out
+            }
+            Assignment::Hungarian => {
+                /// Cost of a pair below the threshold: larger than any sum of real costs.
+                const FORBIDDEN: f64 = 1e6;
+                let costs: Vec<Vec<f64>> = iou
+                    .iter()
+                    .map(|row| row.iter().map(|&v| if v > threshold { 1.0 - f64::from(v) } else { FORBIDDEN }).collect())
+                    .collect();
+                hungarian::assign(&costs)
+                    .into_iter()
+                    .enumerate()
+                    .filter_map(|(i, j)| j.filter(|&j| iou[i][j] > threshold).map(|j| (i, j)))
+                    .collect()
+            }
+        }
+    }
+
+    /// Marks tuples hidden behind an overlapping neighbour and updates the references from complete ones.
+    fn post_process_frame(&mut self, tuples: &mut [Tuple]) {
+        let n = tuples.len();
+        let mut occluded = vec![None; n];
+        for i in 0..n {
+            for j in 0..n {
+                let (a, b) = (&tuples[i], &tuples[j]);
+                if i != j && a.bbox.iou(&b.bbox) > self.config.occlusion_min_iou && a.depth_m > b.depth_m {
+                    // a is behind b: estimate a's fruit from b's density over a's area.
+                    let density = f64::from(b.fruit()) / (b.w_m * b.h_m).max(1e-6);
+                    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // non-negative, small
+                    let estimate = (density * a.w_m * a.h_m).round() as u32;
+                    occluded[i] = Some(estimate.max(occluded[i].unwrap_or(0)));
+                }
+            }
+        }
+        for (t, est) in tuples.iter_mut().zip(occluded) {
+            t.occlusion_estimate = est;
+            if est.is_none() && !t.touches_edge && t.fruit() > 0 {
+                self.reference.aspect_sum += t.h_m / t.w_m.max(1e-6);
+                self.reference.density_sum += f64::from(t.fruit()) / (t.w_m * t.h_m).max(1e-6);
+                self.reference.n += 1;
+            }
+        }
+    }
+
+    /// Adds a tuple's fruit to a track's 3D fruit set (track frame: camera x plus the robot's position).
+    fn add_fruits(config: &CountConfig, track: &mut Track, tuple: &Tuple) {
+        for f in &tuple.fruits {
+            let p = [f.point_m[0] + tuple.odometry_m, f.point_m[1], f.point_m[2]];
+            let near = track.fruits.iter_mut().find(|q| {
+                let d = [q.position_m[0] - p[0], q.position_m[1] - p[1], q.position_m[2] - p[2]];
+                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() < config.fruit_merge_m
+            });
+            let vote = if f.mature { 1 } else { -1 };
+            match near {
+                Some(q) => {
+                    let w = f64::from(q.views);
+                    q.position_m = std::array::from_fn(|i| (q.position_m[i] * w + p[i]) / (w + 1.0));
+                    q.views += 1;
+                    q.mature_votes += vote;
+                }
+                None => track.fruits.push(FruitPoint { position_m: p, views: 1, mature_votes: vote }),
+            }
+        }
+    }
+
+    /// The final record of a track, with post-processing; `None` for unconfirmed tracks.
+    fn finalise(&mut self, t: Track) -> Option<TrussRecord> {
+        let c = &self.config;
+        if t.hits < c.min_hits {
+            self.summary.unconfirmed_tracks += 1;
+            return None;
+        }
+        let best = &t.best;
+        let (mut mature, mut immature) = (best.mature, best.immature);
+        if c.fruit_count == FruitCount::Distinct3d {
+            let seen: Vec<&FruitPoint> = t.fruits.iter().filter(|f| f.views >= c.fruit_min_views).collect();
+            if !seen.is_empty() {
+                mature = u32::try_from(seen.iter().filter(|f| f.mature_votes > 0).count()).unwrap_or(u32::MAX);
+                immature = u32::try_from(seen.len()).unwrap_or(u32::MAX) - mature;
+            }
+        }
+        let counted = mature + immature;
+        let mut edge = 0;
+        if c.edge_compensation && best.touches_edge {
+            // The part cut off by the edge, from the reference shape, filled at the reference density.
+            let hidden_h = (self.reference.aspect() * best.w_m - best.h_m).max(0.0);
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // non-negative, small
+            let e = (self.reference.density() * best.w_m * hidden_h).round() as u32;
+            edge = e;
+        }
+        let mut occlusion = 0;
+        if c.occlusion_compensation
+            && let Some(est) = best.occlusion_estimate
+        {
+            occlusion = est.saturating_sub(counted);
+        }
+        // Compensation splits like the counted fruit.
+        let extra = edge + occlusion;
+        let extra_mature = if counted > 0 { (f64::from(extra) * f64::from(mature) / f64::from(counted)).round() } else { 0.0 };
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // in 0..=extra
+        let extra_mature = (extra_mature as u32).min(extra);
+        let mut tuple = t.best.clone();
+        tuple.id = t.id;
+        Some(TrussRecord {
+            id: t.id,
+            tuple,
+            mature: mature + extra_mature,
+            immature: immature + extra - extra_mature,
+            first_frame: t.first_frame,
+            last_frame: t.last.frame,
+            hits: t.hits,
+            edge_compensated: edge,
+            occlusion_compensated: occlusion,
+        })
+    }
+
+    fn emit(&mut self, t: Track) {
+        if let Some(r) = self.finalise(t) {
+            self.summary.trusses += 1;
+            self.summary.mature += u64::from(r.mature);
+            self.summary.immature += u64::from(r.immature);
+            self.finals.push(r);
+        }
+    }
+}
+
+impl Counter for TrussCounter {
+    /// Steps: 1. check the frame and odometry; 2. tuples (depth, gates, ripeness); 3. predict every track
+    /// seen in the last t frames; 4. correct the odometry from the matched boxes' median shift; 5. associate
+    /// by IoU; 6. update, create and coast tracks; 7. finalise tracks that can no longer match.
+    fn push(&mut self, frame: &Frame, detections: &[Detection]) -> Result<(), CountError> {
+        let c = self.config.clone();
+        // 1. Inputs.
+        if frame.rgb.width() != self.k.width || frame.rgb.height() != self.k.height {
+            return Err(CountError::FrameSize {
+                frame: frame.index,
+                width: frame.rgb.width(),
+                height: frame.rgb.height(),
+                expected_width: self.k.width,
+                expected_height: self.k.height,
+            });
+        }
+        let odo = frame.odometry.ok_or(CountError::NoOdometry { frame: frame.index })?;
+        if let Some((prev_frame, prev)) = self.last_odometry {
+            if frame.index <= prev_frame {
+                return Err(CountError::FrameOrder { frame: frame.index, previous: prev_frame });
+            }
+            if odo.x_m < prev - c.max_backward_m {
+                return Err(CountError::OdometryBackwards { frame: frame.index, x_m: odo.x_m, previous_m: prev });
+            }
+        }
+        self.last_odometry = Some((frame.index, odo.x_m));
+        self.summary.frames += 1;
+        if frame.depth.is_none() {
+            self.summary.frames_without_depth += 1;
+        }
+        // 2. Tuples.
+        let mut s = odo.x_m + self.odometry_offset_m;
+        let input = FrameInput { frame: frame.index, rgb: &frame.rgb, depth: frame.depth.as_ref(), detections };
+        let (mut tuples, stats) = build_tuples(&c, &self.k, &input, s);
+        self.stats.add(&stats);
+        // 3. Candidates: tracks seen within the last t frames.
+        let live: Vec<usize> =
+            (0..self.tracks.len()).filter(|&i| frame.index - self.tracks[i].last.frame <= c.max_track_frames).collect();
+        let mut predicted: Vec<BBox> = live.iter().map(|&i| self.predict(&self.tracks[i], s)).collect();
+        // 4. Odometry correction: the median image shift between loosely paired boxes.
+        if c.odometry_correction && !tuples.is_empty() && !predicted.is_empty() {
+            let pairs = self.pair(&predicted, &tuples, c.correction_iou, Assignment::Greedy);
+            let mut shifts: Vec<f64> = pairs
+                .iter()
+                .map(|&(i, j)| (tuples[j].x_px - f64::from(predicted[i].center().0)) * self.tracks[live[i]].last.depth_m / self.k.fx)
+                .collect();
+            if let Some(shift_m) = median(&mut shifts) {
+                // Objects move left as the robot moves on: a box further left means the robot went further.
+                let ds = (-shift_m).clamp(-c.max_correction_m, c.max_correction_m);
+                self.odometry_offset_m += ds;
+                self.summary.odometry_correction_m += ds.abs();
+                s += ds;
+                for t in &mut tuples {
+                    t.odometry_m = s;
+                }
+                predicted = live.iter().map(|&i| self.predict(&self.tracks[i], s)).collect();
+            }
+        }
+        if c.occlusion_compensation || c.edge_compensation {
+            self.post_process_frame(&mut tuples);
+        }
+        // 5. Association.
+        let pairs = self.pair(&predicted, &tuples, c.iou_threshold, c.assignment);
+        // 6. Update matched tracks, create new ones, coast the missed.
+        self.frame_boxes.clear();
+        let mut matched_track = vec![false; live.len()];
+        let mut matched_tuple = vec![false; tuples.len()];
+        for &(i, j) in &pairs {
+            matched_track[i] = true;
+            matched_tuple[j] = true;
+        }
+        let mut tuples: Vec<Option<Tuple>> = tuples.into_iter().map(Some).collect();
+        for &(i, j) in &pairs {
+            let Some(mut tuple) = tuples[j].take() else { continue };
+            let track = &mut self.tracks[live[i]];
+            tuple.id = track.id;
+            track.hits += 1;
+            if c.fruit_count == FruitCount::Distinct3d {
+                Self::add_fruits(&c, track, &tuple);
+            }
+            if track.hits >= c.min_hits {
+                self.frame_boxes.push(TrackBox { id: track.id, bbox: tuple.bbox, predicted: false });
+            }
+            if tuple.fruit() > track.best.fruit() {
+                track.best = tuple.clone();
+            }
+            track.last = tuple;
+        }
+        for (i, &m) in matched_track.iter().enumerate() {
+            let t = &self.tracks[live[i]];
+            if !m && t.hits >= c.min_hits && frame.index - t.last.frame <= c.coast_frames {
+                let b = predicted[i];
+                let (u, _) = b.center();
+                #[allow(clippy::cast_precision_loss)]
+                if u >= 0.0 && u < self.k.width as f32 {
+                    self.frame_boxes.push(TrackBox { id: t.id, bbox: b, predicted: true });
+                }
+            }
+        }
+        for tuple in tuples.into_iter().flatten() {
+            let id = self.next_id;
+            self.next_id += 1;
+            let mut tuple = tuple;
+            tuple.id = id;
+            let mut track = Track { id, last: tuple.clone(), best: tuple.clone(), first_frame: frame.index, hits: 1, fruits: Vec::new() };
+            if c.fruit_count == FruitCount::Distinct3d {
+                Self::add_fruits(&c, &mut track, &tuple);
+            }
+            if c.min_hits <= 1 {
+                self.frame_boxes.push(TrackBox { id, bbox: tuple.bbox, predicted: false });
+            }
+            self.tracks.push(track);
+        }
+        let _ = matched_tuple;
+        // 7. Finalise tracks that can no longer match: older than t frames, or predicted out of the image.
+        let mut i = 0;
+        while i < self.tracks.len() {
+            let t = &self.tracks[i];
+            let gone = frame.index - t.last.frame > c.max_track_frames || self.predict(t, s).x2 < -0.5;
+            if gone {
+                let t = self.tracks.swap_remove(i);
+                self.emit(t);
+            } else {
+                i += 1;
+            }
+        }
+        Ok(())
+    }
+
+    fn frame_tracks(&self) -> &[TrackBox] {
+        &self.frame_boxes
+    }
+
+    fn drain_final(&mut self, out: &mut Vec<TrussRecord>) {
+        out.append(&mut self.finals);
+    }
+
+    fn finish(mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
+        let tracks = std::mem::take(&mut self.tracks);
+        for t in tracks {
+            self.emit(t);
+        }
+        out.append(&mut self.finals);
+        let mut summary = self.summary;
+        summary.stats = self.stats;
+        summary
+    }
+}

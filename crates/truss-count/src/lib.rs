@@ -1,0 +1,139 @@
+//! Counting tomato trusses and their mature / immature fruit along a greenhouse row: the method of seed 000
+//! §2.3 (YOLO detections, depth gate, odometry-based inter-frame prediction, IoU association,
+//! post-processing) and truss's improvements on it, as a streaming [`Counter`] with bounded memory.
+//!
+//! ```
+//! use truss_core::{Camera, Intrinsics};
+//! use truss_count::{CountConfig, Counter, TrussCounter};
+//! let camera = Camera::pinhole(Intrinsics::centered(1280, 720, 823.88, 823.88));
+//! let counter = TrussCounter::new(CountConfig::paper(), &camera);
+//! let mut records = Vec::new();
+//! let summary = counter.finish(&mut records);
+//! assert_eq!(summary.trusses, 0);
+//! ```
+
+mod config;
+mod counter;
+mod hungarian;
+mod tuple;
+
+pub use config::{Assignment, CountConfig, DEFAULT_K_RANGE, FruitCount, RipenessSource};
+pub use counter::TrussCounter;
+pub use hungarian::assign as hungarian_assign;
+pub use tuple::{FrameInput, FrameStats, FruitObs, Tuple, build_tuples, k_index};
+
+use truss_core::{BBox, Detection, Frame, FrameIndex};
+
+/// What can go wrong counting.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
+pub enum CountError {
+    /// A frame without odometry: inter-frame prediction needs the robot's displacement.
+    #[error("frame {frame}: no odometry (odom_x_m is empty); the counter predicts boxes from the robot's displacement")]
+    NoOdometry {
+        /// The frame.
+        frame: FrameIndex,
+    },
+    /// Odometry that goes back by more than a slip.
+    #[error("frame {frame}: odometry goes backwards from {previous_m:.3} m to {x_m:.3} m")]
+    OdometryBackwards {
+        /// The frame.
+        frame: FrameIndex,
+        /// Its odometry.
+        x_m: f64,
+        /// The previous frame's.
+        previous_m: f64,
+    },
+    /// Frames out of order.
+    #[error("frame {frame} comes after frame {previous}")]
+    FrameOrder {
+        /// The frame.
+        frame: FrameIndex,
+        /// The previous frame.
+        previous: FrameIndex,
+    },
+    /// A frame of the wrong size.
+    #[error("frame {frame} is {width}x{height}, but the camera is {expected_width}x{expected_height}")]
+    FrameSize {
+        /// The frame.
+        frame: FrameIndex,
+        /// Its width.
+        width: u32,
+        /// Its height.
+        height: u32,
+        /// The camera's width.
+        expected_width: u32,
+        /// The camera's height.
+        expected_height: u32,
+    },
+}
+
+/// One track's box in the current frame (for `tracks_mot.txt`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackBox {
+    /// Track (truss) id.
+    pub id: u64,
+    /// The box.
+    pub bbox: BBox,
+    /// Whether it is a prediction (the detector missed the truss in this frame).
+    pub predicted: bool,
+}
+
+/// A counted truss: its retained tuple and its final fruit counts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrussRecord {
+    /// Truss id.
+    pub id: u64,
+    /// The retained tuple (the view with the most fruit).
+    pub tuple: Tuple,
+    /// Mature fruit counted, after post-processing.
+    pub mature: u32,
+    /// Immature fruit counted, after post-processing.
+    pub immature: u32,
+    /// First frame the truss was seen in.
+    pub first_frame: FrameIndex,
+    /// Last frame it was seen in.
+    pub last_frame: FrameIndex,
+    /// Frames it was matched in.
+    pub hits: u32,
+    /// Fruit added for the part cut off by the top or bottom edge.
+    pub edge_compensated: u32,
+    /// Fruit added for occlusion by a neighbouring truss.
+    pub occlusion_compensated: u32,
+}
+
+/// The totals of a counted run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CountSummary {
+    /// Trusses counted.
+    pub trusses: u64,
+    /// Mature fruit counted.
+    pub mature: u64,
+    /// Immature fruit counted.
+    pub immature: u64,
+    /// Frames processed.
+    pub frames: u64,
+    /// Frames without a depth image.
+    pub frames_without_depth: u64,
+    /// Tracks dropped for too few matches.
+    pub unconfirmed_tracks: u64,
+    /// Total odometry correction applied, metres.
+    pub odometry_correction_m: f64,
+    /// What the gates dropped.
+    pub stats: FrameStats,
+}
+
+/// A streaming counter: truss's own and every baseline share this interface.
+pub trait Counter {
+    /// Processes one frame and its detections.
+    ///
+    /// # Errors
+    /// Frames without odometry, out of order, of the wrong size, or with odometry going backwards.
+    fn push(&mut self, frame: &Frame, detections: &[Detection]) -> Result<(), CountError>;
+    /// The tracks' boxes in the frame just pushed.
+    fn frame_tracks(&self) -> &[TrackBox];
+    /// Moves the trusses that became final to `out`.
+    fn drain_final(&mut self, out: &mut Vec<TrussRecord>);
+    /// Finalises every remaining track into `out` and returns the totals.
+    fn finish(self, out: &mut Vec<TrussRecord>) -> CountSummary;
+}

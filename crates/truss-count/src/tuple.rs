@@ -1,0 +1,288 @@
+//! Per-frame information extraction (seed 000 §2.3.1): fruit depth, the depth and edge gates, fruit-to-truss
+//! assignment, ripeness, and the spatiotemporal tuple of eq. 1.
+
+use truss_core::{BBox, Class, DepthImage, Detection, FrameIndex, Intrinsics, RgbImage, lab_from_srgb};
+
+use crate::CountConfig;
+use crate::config::RipenessSource;
+
+/// Width the seed's edge gate is given for (x in [100, 1180] at 1280 pixels).
+const SEED_WIDTH_PX: f64 = 1280.0;
+
+/// One fruit as seen in one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FruitObs {
+    /// Its box.
+    pub bbox: BBox,
+    /// Depth at its box centre, metres.
+    pub depth_m: f64,
+    /// Its centre in the camera frame, metres.
+    pub point_m: [f64; 3],
+    /// Its maturity as counted (by [`CountConfig::ripeness_source`]).
+    pub mature: bool,
+    /// The normalised colour index k of seed 000 eqs. 5–6.
+    pub k: f64,
+}
+
+/// The spatiotemporal tuple of seed 000 eq. 1 for one truss in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tuple {
+    /// Frame index n.
+    pub frame: FrameIndex,
+    /// Truss id (0 until associated).
+    pub id: u64,
+    /// Box centre x, pixels (X).
+    pub x_px: f64,
+    /// Box centre y, pixels (Y).
+    pub y_px: f64,
+    /// Box centre in the camera frame, metres (x, eq. 2).
+    pub x_m: f64,
+    /// Box centre in the camera frame, metres (y, eq. 2).
+    pub y_m: f64,
+    /// Box width, pixels (W).
+    pub w_px: f64,
+    /// Box height, pixels (H).
+    pub h_px: f64,
+    /// Box width at depth D, metres (w).
+    pub w_m: f64,
+    /// Box height at depth D, metres (h).
+    pub h_m: f64,
+    /// Mature fruit in the box (a).
+    pub mature: u32,
+    /// Immature fruit in the box (b).
+    pub immature: u32,
+    /// Mean depth of its fruit, metres (D).
+    pub depth_m: f64,
+    /// Robot position along the track, metres (S; odometry, corrected when enabled).
+    pub odometry_m: f64,
+    /// The truss box.
+    pub bbox: BBox,
+    /// Its fruit.
+    pub fruits: Vec<FruitObs>,
+    /// Whether the box touches the top or bottom image edge.
+    pub touches_edge: bool,
+    /// Fruit estimated from an unoccluded neighbour's density when this truss is hidden behind it.
+    pub occlusion_estimate: Option<u32>,
+}
+
+impl Tuple {
+    /// Fruit in the tuple.
+    #[must_use]
+    pub fn fruit(&self) -> u32 {
+        self.mature + self.immature
+    }
+}
+
+/// What was dropped on the way from detections to tuples, for the run's summary.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FrameStats {
+    /// Fruit detections considered.
+    pub fruits: u64,
+    /// Fruit with no valid depth around their centre.
+    pub fruits_without_depth: u64,
+    /// Fruit beyond the depth gate.
+    pub fruits_beyond_gate: u64,
+    /// Near fruit inside no accepted truss.
+    pub fruits_unassigned: u64,
+    /// Truss detections considered.
+    pub trusses: u64,
+    /// Trusses whose fruit are beyond the depth gate (background ridges).
+    pub trusses_beyond_gate: u64,
+    /// Trusses with no near fruit.
+    pub trusses_without_fruit: u64,
+    /// Trusses dropped by the left/right edge gate.
+    pub trusses_at_edge: u64,
+    /// Fruit whose detector class and k-index maturity disagree.
+    pub ripeness_disagreements: u64,
+}
+
+impl FrameStats {
+    /// Adds another frame's figures.
+    pub fn add(&mut self, o: &Self) {
+        self.fruits += o.fruits;
+        self.fruits_without_depth += o.fruits_without_depth;
+        self.fruits_beyond_gate += o.fruits_beyond_gate;
+        self.fruits_unassigned += o.fruits_unassigned;
+        self.trusses += o.trusses;
+        self.trusses_beyond_gate += o.trusses_beyond_gate;
+        self.trusses_without_fruit += o.trusses_without_fruit;
+        self.trusses_at_edge += o.trusses_at_edge;
+        self.ripeness_disagreements += o.ripeness_disagreements;
+    }
+}
+
+/// Seed 000 eq. 5 on a fruit's mean colour, normalised by eq. 6 against `range`: `(k - lo) / (hi - lo)`
+/// clamped to `[0, 1]`. The colour is the mean of the central half of the box (every second pixel), where
+/// the fruit's own skin dominates over background and neighbours.
+#[must_use]
+pub fn k_index(rgb: &RgbImage, bbox: &BBox, range: (f64, f64)) -> Option<f64> {
+    let (cx, cy) = bbox.center();
+    let inner = BBox::from_cxcywh(cx, cy, bbox.width() / 2.0, bbox.height() / 2.0).clipped(rgb.width(), rgb.height())?;
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clipped to the image
+    let (x0, x1, y0, y1) = (
+        (inner.x1 + 0.5).ceil().max(0.0) as u32,
+        (inner.x2 - 0.5).floor().max(0.0) as u32,
+        (inner.y1 + 0.5).ceil().max(0.0) as u32,
+        (inner.y2 - 0.5).floor().max(0.0) as u32,
+    );
+    let (mut sum, mut n) = ([0u64; 3], 0u64);
+    for y in (y0..=y1).step_by(2) {
+        for x in (x0..=x1).step_by(2) {
+            if let Some(p) = rgb.get(x, y) {
+                for c in 0..3 {
+                    sum[c] += u64::from(p[c]);
+                }
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        return None;
+    }
+    #[allow(clippy::cast_possible_truncation)] // a mean of u8 values
+    let mean = sum.map(|s| (s / n) as u8);
+    let lab = lab_from_srgb(mean);
+    let k = (f64::from(mean[0]) + lab.a) / f64::from(mean[1]).max(1.0);
+    Some(((k - range.0) / (range.1 - range.0)).clamp(0.0, 1.0))
+}
+
+/// The inputs of one frame.
+pub struct FrameInput<'a> {
+    /// Frame index.
+    pub frame: FrameIndex,
+    /// Colour image.
+    pub rgb: &'a RgbImage,
+    /// Aligned depth, if any.
+    pub depth: Option<&'a DepthImage>,
+    /// The detector's output.
+    pub detections: &'a [Detection],
+}
+
+/// Builds the tuples of one frame. Steps: 1. fruit depth (median of the valid depths in a window at the box
+/// centre); 2. each truss's provisional depth from all fruit inside it, dropping background trusses; 3. near
+/// fruit assigned to the tightest remaining truss containing their centre; 4. D = mean fruit depth, depth
+/// and edge gates; 5. ripeness; 6. the tuple of eq. 1 with eq. 2's camera coordinates.
+#[must_use]
+pub fn build_tuples(c: &CountConfig, k: &Intrinsics, input: &FrameInput<'_>, odometry_m: f64) -> (Vec<Tuple>, FrameStats) {
+    let mut stats = FrameStats::default();
+    let dets = input.detections.iter().filter(|d| d.score >= c.min_score);
+    let trusses: Vec<&Detection> = dets.clone().filter(|d| d.class == Class::Truss).collect();
+    // 1. Fruit and their depth.
+    let mut fruits: Vec<(BBox, bool, Option<f64>)> = Vec::new();
+    for d in dets.filter(|d| d.class.is_fruit()) {
+        stats.fruits += 1;
+        let (u, v) = d.bbox.center();
+        let depth = input.depth.and_then(|img| {
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped into the image
+            let (x, y) = (
+                u.round().clamp(0.0, (img.width() - 1) as f32) as u32,
+                v.round().clamp(0.0, (img.height() - 1) as f32) as u32,
+            );
+            img.median_depth_m(x, y, c.depth_window_px)
+        });
+        if depth.is_none() {
+            stats.fruits_without_depth += 1;
+        }
+        fruits.push((d.bbox, d.class == Class::FruitMature, depth));
+    }
+    // 2. Background trusses: most of the fruit inside them are beyond the gate.
+    stats.trusses = trusses.len() as u64;
+    let accepted: Vec<&Detection> = trusses
+        .into_iter()
+        .filter(|t| {
+            let mut inside: Vec<f64> = fruits
+                .iter()
+                .filter(|(b, _, _)| {
+                    let (u, v) = b.center();
+                    t.bbox.contains(u, v)
+                })
+                .filter_map(|f| f.2)
+                .collect();
+            if inside.is_empty() {
+                return true; // decided below: no near fruit
+            }
+            let mid = inside.len() / 2;
+            let (_, median, _) = inside.select_nth_unstable_by(mid, f64::total_cmp);
+            let near = *median <= c.truss_max_depth_m;
+            stats.trusses_beyond_gate += u64::from(!near);
+            near
+        })
+        .collect();
+    // 3. Near fruit to the tightest accepted truss containing their centre.
+    let mut members: Vec<Vec<FruitObs>> = vec![Vec::new(); accepted.len()];
+    for &(bbox, detector_mature, depth) in &fruits {
+        let Some(depth_m) = depth else { continue };
+        if depth_m > c.fruit_max_depth_m {
+            stats.fruits_beyond_gate += 1;
+            continue;
+        }
+        let (u, v) = bbox.center();
+        let owner = accepted
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| t.bbox.contains(u, v))
+            .min_by(|a, b| a.1.bbox.area().total_cmp(&b.1.bbox.area()))
+            .map(|(i, _)| i);
+        let Some(owner) = owner else {
+            stats.fruits_unassigned += 1;
+            continue;
+        };
+        // 5. Ripeness: the colour index always, compared with the detector's class.
+        let kn = k_index(input.rgb, &bbox, c.k_range).unwrap_or(0.0);
+        let k_mature = kn >= c.k_mature;
+        stats.ripeness_disagreements += u64::from(k_mature != detector_mature);
+        let mature = match c.ripeness_source {
+            RipenessSource::Detector => detector_mature,
+            RipenessSource::KIndex => k_mature,
+        };
+        let point_m = k.deproject(f64::from(u), f64::from(v), depth_m);
+        members[owner].push(FruitObs { bbox, depth_m, point_m, mature, k: kn });
+    }
+    // 4 and 6. Gates and tuples.
+    let scale = f64::from(k.width) / SEED_WIDTH_PX;
+    let mut out = Vec::new();
+    for (t, fruit) in accepted.into_iter().zip(members) {
+        if fruit.is_empty() {
+            stats.trusses_without_fruit += 1;
+            continue;
+        }
+        #[allow(clippy::cast_precision_loss)]
+        let depth_m = fruit.iter().map(|f| f.depth_m).sum::<f64>() / fruit.len() as f64;
+        if depth_m > c.truss_max_depth_m {
+            stats.trusses_beyond_gate += 1;
+            continue;
+        }
+        let (x, y) = t.bbox.center();
+        let (x_px, y_px) = (f64::from(x), f64::from(y));
+        if x_px < c.edge_min_x_px * scale || x_px > c.edge_max_x_px * scale {
+            stats.trusses_at_edge += 1;
+            continue;
+        }
+        let [x_m, y_m, _] = k.deproject(x_px, y_px, depth_m);
+        let (w_px, h_px) = (f64::from(t.bbox.width()), f64::from(t.bbox.height()));
+        let mature = u32::try_from(fruit.iter().filter(|f| f.mature).count()).unwrap_or(u32::MAX);
+        let immature = u32::try_from(fruit.len()).unwrap_or(u32::MAX) - mature;
+        let touches_edge = t.bbox.y1 <= c.edge_touch_px - 0.5 || t.bbox.y2 >= k.height as f32 - 0.5 - c.edge_touch_px;
+        out.push(Tuple {
+            frame: input.frame,
+            id: 0,
+            x_px,
+            y_px,
+            x_m,
+            y_m,
+            w_px,
+            h_px,
+            w_m: w_px * depth_m / k.fx,
+            h_m: h_px * depth_m / k.fy,
+            mature,
+            immature,
+            depth_m,
+            odometry_m,
+            bbox: t.bbox,
+            fruits: fruit,
+            touches_edge,
+            occlusion_estimate: None,
+        });
+    }
+    (out, stats)
+}
