@@ -1,6 +1,8 @@
 //! `truss`: the command-line tool of the truss toolkit. Thin: parses flags, calls the libraries, prints.
 
 mod bench;
+mod count;
+mod detector;
 mod show;
 mod sim;
 
@@ -19,6 +21,10 @@ struct Cli {
 enum Command {
     /// Simulate a greenhouse row: write a run directory with RGB-D frames, odometry and ground truth.
     Sim(sim::SimArgs),
+    /// Count trusses and mature / immature fruit in a run (seed 000's pipeline and truss's improvements).
+    Count(count::CountArgs),
+    /// Score a count against the run's ground truth: MOTA, IDF1, counting accuracy, R².
+    Eval(count::EvalArgs),
     /// Run the main job on the bundled default: simulate a short row and report what is in it.
     Demo(sim::DemoArgs),
     /// Draw one frame of a run: colour with ground-truth boxes, above false-colour depth.
@@ -41,6 +47,8 @@ fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Sim(args) => sim::sim(&args),
+        Command::Count(args) => count::count(&args),
+        Command::Eval(args) => count::eval(&args),
         Command::Demo(args) => sim::demo(&args),
         Command::Show(args) => show::show(&args),
         Command::Bench(cmd) => bench::bench(&cmd),

@@ -24,12 +24,15 @@ pub enum RipenessSource {
 pub enum FruitCount {
     /// The fruit of the single view with the most fruit (seed 000 Figs. 6–7).
     BestView,
-    /// Distinct 3D fruit positions over all views of the truss (track frame from depth and odometry).
+    /// Distinct fruit over all views of the truss, each followed with its own depth and the odometry.
     Distinct3d,
 }
 
-/// The counting pipeline's settings. [`CountConfig::paper`] is seed 000 as published; `Default` adds the
-/// improvements that measurably help on the synthetic benchmark.
+/// The counting pipeline's settings. [`CountConfig::paper`] is seed 000 as published; `Default` keeps the
+/// changes that measurably help on the synthetic benchmark (`tools/ablate.sh`): IoU 0.5 instead of 0.7,
+/// five matches before a truss counts, depth-consistent fruit, fruit counted once over all views with a
+/// motion-parallax gate. Hungarian assignment, coasting and odometry correction are available but off:
+/// on the benchmark they did not help (odometry correction hurt).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CountConfig {
     /// Fruit farther than this are background (seed 000 §2.3.1: 70 cm).
@@ -44,6 +47,9 @@ pub struct CountConfig {
     /// Half-size of the window whose valid depths' median is a fruit's depth, pixels (7x7 at 3: robust to
     /// the sensor's holes).
     pub depth_window_px: u32,
+    /// When set, a fruit's depth counts only if most of five samples over its box agree with it within this
+    /// many metres (beyond the paper: a box straddling two surfaces has no single depth).
+    pub depth_consistency_m: Option<f64>,
     /// Detections below this score are ignored.
     pub min_score: f32,
     /// Same truss when the predicted and detected boxes overlap by more than this (seed 000 §2.3.2: 0.7).
@@ -58,6 +64,8 @@ pub struct CountConfig {
     pub correction_iou: f32,
     /// Largest odometry correction per frame, metres (a slip of up to 3 steps at 2 cm per frame).
     pub max_correction_m: f64,
+    /// Median image shifts below this are box-shape noise, not odometry error, pixels.
+    pub correction_min_shift_px: f64,
     /// Frames a track keeps reporting its predicted box while its detections are missed (0 = never).
     pub coast_frames: u64,
     /// Frames a truss must be matched in before it is counted (1 = every tuple counts, as in the paper).
@@ -71,11 +79,14 @@ pub struct CountConfig {
     pub k_mature: f64,
     /// How fruit are counted.
     pub fruit_count: FruitCount,
-    /// Two fruit observations of one truss closer than this in 3D are the same fruit, metres (about half a
-    /// fruit diameter).
-    pub fruit_merge_m: f64,
-    /// A 3D fruit must be seen in at least this many frames to count (spurious detections do not repeat).
+    /// A fruit's predicted and detected box centres closer than this share of the fruit's size are the
+    /// same fruit.
+    pub fruit_match_radius: f32,
+    /// A fruit must be seen in at least this many frames to count (spurious detections do not repeat).
     pub fruit_min_views: u32,
+    /// Drop fruit tracks whose motion parallax puts them beyond the fruit depth gate: a background fruit
+    /// whose depth pixel fell on a leaf in front still moves across the image as slowly as its true depth.
+    pub parallax_gate: bool,
     /// Compensate trusses cut by the top or bottom image edge (seed 000 Fig. 8).
     pub edge_compensation: bool,
     /// Compensate trusses hidden behind a neighbour from the neighbour's fruit density (seed 000 Fig. 8).
@@ -98,6 +109,7 @@ impl CountConfig {
             edge_min_x_px: 100.0,
             edge_max_x_px: 1180.0,
             depth_window_px: 3,
+            depth_consistency_m: None,
             min_score: 0.25,
             iou_threshold: 0.7,
             max_track_frames: 70,
@@ -105,14 +117,16 @@ impl CountConfig {
             odometry_correction: false,
             correction_iou: 0.1,
             max_correction_m: 0.06,
+            correction_min_shift_px: 15.0,
             coast_frames: 0,
             min_hits: 1,
             ripeness_source: RipenessSource::Detector,
             k_range: DEFAULT_K_RANGE,
             k_mature: 0.74,
             fruit_count: FruitCount::BestView,
-            fruit_merge_m: 0.025,
+            fruit_match_radius: 0.5,
             fruit_min_views: 2,
+            parallax_gate: false,
             edge_compensation: true,
             occlusion_compensation: true,
             occlusion_min_iou: 0.1,
@@ -128,12 +142,15 @@ pub const DEFAULT_K_RANGE: (f64, f64) = (0.0, 4.0);
 impl Default for CountConfig {
     fn default() -> Self {
         Self {
-            iou_threshold: 0.3,
-            assignment: Assignment::Hungarian,
-            odometry_correction: true,
-            coast_frames: 8,
-            min_hits: 3,
+            iou_threshold: 0.5,
+            min_hits: 5,
+            // Counting each fruit once over all views already recovers fruit hidden in single views; the
+            // paper's compensation on top over-counts (tools/ablate.sh).
+            edge_compensation: false,
+            occlusion_compensation: false,
             fruit_count: FruitCount::Distinct3d,
+            parallax_gate: true,
+            depth_consistency_m: Some(0.03),
             ..Self::paper()
         }
     }

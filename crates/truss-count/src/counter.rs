@@ -8,12 +8,38 @@ use crate::config::{Assignment, FruitCount};
 use crate::tuple::{FrameInput, FrameStats, Tuple, build_tuples};
 use crate::{CountConfig, CountError, CountSummary, Counter, TrackBox, TrussRecord, hungarian};
 
-/// A fruit of a track in the track frame, merged over views.
-#[derive(Debug, Clone, Copy)]
-struct FruitPoint {
-    position_m: [f64; 3],
+/// A fruit of a track, followed over views like the truss itself: its latest box, where the robot was, and
+/// its depth.
+#[derive(Debug, Clone)]
+struct FruitTrack {
+    bbox: BBox,
+    odometry_m: f64,
+    depth_m: f64,
     views: u32,
     mature_votes: i32,
+    last_frame: FrameIndex,
+    /// Robot travel and image motion between consecutive matches, summed: their ratio is the fruit's depth
+    /// by motion parallax.
+    parallax_travel_m: f64,
+    parallax_shift_px: f64,
+    /// (truss id, frames the fruit was inside that truss's box).
+    owners: Vec<(u64, u32)>,
+}
+
+impl FruitTrack {
+    /// Depth by motion parallax, once the fruit has moved enough across the image to measure it.
+    fn parallax_depth_m(&self, fx: f64) -> Option<f64> {
+        (self.parallax_shift_px > MIN_PARALLAX_PX)
+            .then(|| fx * self.parallax_travel_m / self.parallax_shift_px)
+    }
+
+    /// The truss the fruit was assigned to most often.
+    fn owner(&self) -> Option<u64> {
+        self.owners
+            .iter()
+            .max_by_key(|o| (o.1, std::cmp::Reverse(o.0)))
+            .map(|o| o.0)
+    }
 }
 
 /// One truss being tracked.
@@ -26,7 +52,6 @@ struct Track {
     best: Tuple,
     first_frame: FrameIndex,
     hits: u32,
-    fruits: Vec<FruitPoint>,
 }
 
 /// Running means of complete trusses' shape and fruit density, the references of post-processing.
@@ -37,6 +62,10 @@ struct Reference {
     n: u32,
 }
 
+/// Image motion a fruit needs before its parallax depth is trusted, pixels (box centres jitter by a few;
+/// one frame moves a fruit at 0.45 m by 37 px and one at 0.8 m by 20 px).
+const MIN_PARALLAX_PX: f64 = 15.0;
+
 /// Height / width of a truss box before any complete truss is seen (the simulator's mean is about 1.3).
 const PRIOR_ASPECT: f64 = 1.3;
 /// Fruit per square metre of truss box before any complete truss is seen.
@@ -44,11 +73,19 @@ const PRIOR_DENSITY_PER_M2: f64 = 300.0;
 
 impl Reference {
     fn aspect(&self) -> f64 {
-        if self.n == 0 { PRIOR_ASPECT } else { self.aspect_sum / f64::from(self.n) }
+        if self.n == 0 {
+            PRIOR_ASPECT
+        } else {
+            self.aspect_sum / f64::from(self.n)
+        }
     }
 
     fn density(&self) -> f64 {
-        if self.n == 0 { PRIOR_DENSITY_PER_M2 } else { self.density_sum / f64::from(self.n) }
+        if self.n == 0 {
+            PRIOR_DENSITY_PER_M2
+        } else {
+            self.density_sum / f64::from(self.n)
+        }
     }
 }
 
@@ -66,6 +103,8 @@ pub struct TrussCounter {
     odometry_offset_m: f64,
     last_odometry: Option<(FrameIndex, f64)>,
     reference: Reference,
+    /// Every fruit followed across frames, whichever truss it appears in.
+    fruits: Vec<FruitTrack>,
 }
 
 fn median(values: &mut [f64]) -> Option<f64> {
@@ -93,6 +132,7 @@ impl TrussCounter {
             odometry_offset_m: 0.0,
             last_odometry: None,
             reference: Reference::default(),
+            fruits: Vec::new(),
         }
     }
 
@@ -111,8 +151,17 @@ impl TrussCounter {
     }
 
     /// Pairs of (track, tuple) with IoU above `threshold`, by the configured method.
-    fn pair(&self, predicted: &[BBox], tuples: &[Tuple], threshold: f32, method: Assignment) -> Vec<(usize, usize)> {
-        let iou: Vec<Vec<f32>> = predicted.iter().map(|p| tuples.iter().map(|t| p.iou(&t.bbox)).collect()).collect();
+    fn pair(
+        &self,
+        predicted: &[BBox],
+        tuples: &[Tuple],
+        threshold: f32,
+        method: Assignment,
+    ) -> Vec<(usize, usize)> {
+        let iou: Vec<Vec<f32>> = predicted
+            .iter()
+            .map(|p| tuples.iter().map(|t| p.iou(&t.bbox)).collect())
+            .collect();
         match method {
             Assignment::Greedy => {
                 let mut cand: Vec<(f32, usize, usize)> = Vec::new();
@@ -140,7 +189,17 @@ impl TrussCounter {
                 const FORBIDDEN: f64 = 1e6;
                 let costs: Vec<Vec<f64>> = iou
                     .iter()
-                    .map(|row| row.iter().map(|&v| if v > threshold { 1.0 - f64::from(v) } else { FORBIDDEN }).collect())
+                    .map(|row| {
+                        row.iter()
+                            .map(|&v| {
+                                if v > threshold {
+                                    1.0 - f64::from(v)
+                                } else {
+                                    FORBIDDEN
+                                }
+                            })
+                            .collect()
+                    })
                     .collect();
                 hungarian::assign(&costs)
                     .into_iter()
@@ -177,43 +236,124 @@ impl TrussCounter {
         }
     }
 
-    /// Adds a tuple's fruit to a track's 3D fruit set (track frame: camera x plus the robot's position).
-    fn add_fruits(config: &CountConfig, track: &mut Track, tuple: &Tuple) {
-        for f in &tuple.fruits {
-            let p = [f.point_m[0] + tuple.odometry_m, f.point_m[1], f.point_m[2]];
-            let near = track.fruits.iter_mut().find(|q| {
-                let d = [q.position_m[0] - p[0], q.position_m[1] - p[1], q.position_m[2] - p[2]];
-                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() < config.fruit_merge_m
-            });
-            let vote = if f.mature { 1 } else { -1 };
-            match near {
-                Some(q) => {
-                    let w = f64::from(q.views);
-                    q.position_m = std::array::from_fn(|i| (q.position_m[i] * w + p[i]) / (w + 1.0));
-                    q.views += 1;
-                    q.mature_votes += vote;
+    /// Follows every fruit of this frame's tuples across frames: each fruit track's box is predicted from
+    /// the robot's displacement at the fruit's own depth and paired with this frame's nearest fruit boxes.
+    /// Each fruit is then counted once, for the truss it was inside most often, however many views and
+    /// however many overlapping truss boxes saw it — and a fruit hidden in one view counts from another.
+    fn follow_fruits(&mut self, frame: FrameIndex, s: f64, tuples: &[Tuple]) {
+        let c = &self.config;
+        let obs: Vec<(u64, &crate::tuple::FruitObs)> = tuples
+            .iter()
+            .flat_map(|t| t.fruits.iter().map(move |f| (t.id, f)))
+            .collect();
+        let live: Vec<usize> = (0..self.fruits.len())
+            .filter(|&i| frame - self.fruits[i].last_frame <= c.max_track_frames)
+            .collect();
+        let fx = self.k.fx;
+        let predicted: Vec<BBox> = live
+            .iter()
+            .map(|&i| {
+                let f = &self.fruits[i];
+                #[allow(clippy::cast_possible_truncation)]
+                let du = (-(s - f.odometry_m) * fx / f.depth_m) as f32;
+                f.bbox.translated(du, 0.0)
+            })
+            .collect();
+        // Closeness of centres relative to the fruit's size: visible fruit boxes change shape as leaves
+        // move across them, so centres pair more reliably than overlaps.
+        let mut cand: Vec<(f32, usize, usize)> = Vec::new();
+        for (i, p) in predicted.iter().enumerate() {
+            for (j, (_, f)) in obs.iter().enumerate() {
+                let size = p
+                    .width()
+                    .max(p.height())
+                    .max(f.bbox.width())
+                    .max(f.bbox.height())
+                    .max(1.0);
+                let ((pu, pv), (fu, fv)) = (p.center(), f.bbox.center());
+                let closeness = 1.0 - (pu - fu).hypot(pv - fv) / (c.fruit_match_radius * size);
+                if closeness > 0.0 {
+                    cand.push((closeness, i, j));
                 }
-                None => track.fruits.push(FruitPoint { position_m: p, views: 1, mature_votes: vote }),
+            }
+        }
+        cand.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let (mut used_track, mut used_obs) = (vec![false; predicted.len()], vec![false; obs.len()]);
+        let vote = |f: &crate::tuple::FruitObs| if f.mature { 1 } else { -1 };
+        for (_, i, j) in cand {
+            if used_track[i] || used_obs[j] {
+                continue;
+            }
+            used_track[i] = true;
+            used_obs[j] = true;
+            let (owner, f) = obs[j];
+            let t = &mut self.fruits[live[i]];
+            t.parallax_travel_m += (s - t.odometry_m).abs();
+            t.parallax_shift_px += f64::from((f.bbox.center().0 - t.bbox.center().0).abs());
+            t.bbox = f.bbox;
+            t.odometry_m = s;
+            t.depth_m = f.depth_m;
+            t.views += 1;
+            t.mature_votes += vote(f);
+            t.last_frame = frame;
+            match t.owners.iter_mut().find(|o| o.0 == owner) {
+                Some(o) => o.1 += 1,
+                None => t.owners.push((owner, 1)),
+            }
+        }
+        for (j, (owner, f)) in obs.iter().enumerate() {
+            if !used_obs[j] {
+                self.fruits.push(FruitTrack {
+                    bbox: f.bbox,
+                    odometry_m: s,
+                    depth_m: f.depth_m,
+                    views: 1,
+                    mature_votes: vote(f),
+                    last_frame: frame,
+                    parallax_travel_m: 0.0,
+                    parallax_shift_px: 0.0,
+                    owners: vec![(*owner, 1)],
+                });
             }
         }
     }
 
+    /// Takes the fruit tracks owned by truss `id` out of the pool: (mature, immature) of those seen often
+    /// enough to count.
+    fn take_fruits(&mut self, id: u64) -> (u32, u32) {
+        let (min_views, fx) = (self.config.fruit_min_views, self.k.fx);
+        let gate = self.config.parallax_gate.then_some(self.config.fruit_max_depth_m);
+        let (mut mature, mut immature) = (0, 0);
+        self.fruits.retain(|f| {
+            if f.owner() != Some(id) {
+                return true;
+            }
+            let behind = gate.is_some_and(|g| f.parallax_depth_m(fx).is_some_and(|z| z > g));
+            if f.views >= min_views && !behind {
+                if f.mature_votes > 0 {
+                    mature += 1;
+                } else {
+                    immature += 1;
+                }
+            }
+            false
+        });
+        (mature, immature)
+    }
+
     /// The final record of a track, with post-processing; `None` for unconfirmed tracks.
-    fn finalise(&mut self, t: Track) -> Option<TrussRecord> {
-        let c = &self.config;
-        if t.hits < c.min_hits {
+    fn finalise(&mut self, t: &Track) -> Option<TrussRecord> {
+        if t.hits < self.config.min_hits {
             self.summary.unconfirmed_tracks += 1;
+            let _ = self.take_fruits(t.id);
             return None;
         }
-        let best = &t.best;
-        let (mut mature, mut immature) = (best.mature, best.immature);
-        if c.fruit_count == FruitCount::Distinct3d {
-            let seen: Vec<&FruitPoint> = t.fruits.iter().filter(|f| f.views >= c.fruit_min_views).collect();
-            if !seen.is_empty() {
-                mature = u32::try_from(seen.iter().filter(|f| f.mature_votes > 0).count()).unwrap_or(u32::MAX);
-                immature = u32::try_from(seen.len()).unwrap_or(u32::MAX) - mature;
-            }
+        let (mut mature, mut immature) = (t.best.mature, t.best.immature);
+        if self.config.fruit_count == FruitCount::Distinct3d {
+            (mature, immature) = self.take_fruits(t.id);
         }
+        let c = &self.config;
+        let best = &t.best;
         let counted = mature + immature;
         let mut edge = 0;
         if c.edge_compensation && best.touches_edge {
@@ -231,7 +371,11 @@ impl TrussCounter {
         }
         // Compensation splits like the counted fruit.
         let extra = edge + occlusion;
-        let extra_mature = if counted > 0 { (f64::from(extra) * f64::from(mature) / f64::from(counted)).round() } else { 0.0 };
+        let extra_mature = if counted > 0 {
+            (f64::from(extra) * f64::from(mature) / f64::from(counted)).round()
+        } else {
+            0.0
+        };
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // in 0..=extra
         let extra_mature = (extra_mature as u32).min(extra);
         let mut tuple = t.best.clone();
@@ -249,7 +393,7 @@ impl TrussCounter {
         })
     }
 
-    fn emit(&mut self, t: Track) {
+    fn emit(&mut self, t: &Track) {
         if let Some(r) = self.finalise(t) {
             self.summary.trusses += 1;
             self.summary.mature += u64::from(r.mature);
@@ -275,13 +419,22 @@ impl Counter for TrussCounter {
                 expected_height: self.k.height,
             });
         }
-        let odo = frame.odometry.ok_or(CountError::NoOdometry { frame: frame.index })?;
+        let odo = frame
+            .odometry
+            .ok_or(CountError::NoOdometry { frame: frame.index })?;
         if let Some((prev_frame, prev)) = self.last_odometry {
             if frame.index <= prev_frame {
-                return Err(CountError::FrameOrder { frame: frame.index, previous: prev_frame });
+                return Err(CountError::FrameOrder {
+                    frame: frame.index,
+                    previous: prev_frame,
+                });
             }
             if odo.x_m < prev - c.max_backward_m {
-                return Err(CountError::OdometryBackwards { frame: frame.index, x_m: odo.x_m, previous_m: prev });
+                return Err(CountError::OdometryBackwards {
+                    frame: frame.index,
+                    x_m: odo.x_m,
+                    previous_m: prev,
+                });
             }
         }
         self.last_odometry = Some((frame.index, odo.x_m));
@@ -291,21 +444,44 @@ impl Counter for TrussCounter {
         }
         // 2. Tuples.
         let mut s = odo.x_m + self.odometry_offset_m;
-        let input = FrameInput { frame: frame.index, rgb: &frame.rgb, depth: frame.depth.as_ref(), detections };
+        let input = FrameInput {
+            frame: frame.index,
+            rgb: &frame.rgb,
+            depth: frame.depth.as_ref(),
+            detections,
+        };
         let (mut tuples, stats) = build_tuples(&c, &self.k, &input, s);
         self.stats.add(&stats);
         // 3. Candidates: tracks seen within the last t frames.
-        let live: Vec<usize> =
-            (0..self.tracks.len()).filter(|&i| frame.index - self.tracks[i].last.frame <= c.max_track_frames).collect();
+        let live: Vec<usize> = (0..self.tracks.len())
+            .filter(|&i| frame.index - self.tracks[i].last.frame <= c.max_track_frames)
+            .collect();
         let mut predicted: Vec<BBox> = live.iter().map(|&i| self.predict(&self.tracks[i], s)).collect();
-        // 4. Odometry correction: the median image shift between loosely paired boxes.
+        // 4. Odometry correction: the median image shift between loosely paired boxes that touch no image
+        // border (boxes entering or leaving the view change shape, not position). Shifts within the noise of
+        // box shapes are left alone: per frame, scale error and drift are far below them; slips are not.
         if c.odometry_correction && !tuples.is_empty() && !predicted.is_empty() {
             let pairs = self.pair(&predicted, &tuples, c.correction_iou, Assignment::Greedy);
+            #[allow(clippy::cast_precision_loss)]
+            let (w, h) = (self.k.width as f32, self.k.height as f32);
+            let inside = |b: &BBox| {
+                b.x1 > c.edge_touch_px
+                    && b.x2 < w - c.edge_touch_px
+                    && b.y1 > c.edge_touch_px
+                    && b.y2 < h - c.edge_touch_px
+            };
             let mut shifts: Vec<f64> = pairs
                 .iter()
-                .map(|&(i, j)| (tuples[j].x_px - f64::from(predicted[i].center().0)) * self.tracks[live[i]].last.depth_m / self.k.fx)
+                .filter(|&&(i, j)| inside(&predicted[i]) && inside(&tuples[j].bbox))
+                .map(|&(i, j)| {
+                    (tuples[j].x_px - f64::from(predicted[i].center().0)) * self.tracks[live[i]].last.depth_m
+                        / self.k.fx
+                })
                 .collect();
-            if let Some(shift_m) = median(&mut shifts) {
+            let shift_px = median(&mut shifts.clone()).map(|m| m * self.k.fx / tuples[0].depth_m);
+            if let (Some(shift_m), Some(px)) = (median(&mut shifts), shift_px)
+                && px.abs() > c.correction_min_shift_px
+            {
                 // Objects move left as the robot moves on: a box further left means the robot went further.
                 let ds = (-shift_m).clamp(-c.max_correction_m, c.max_correction_m);
                 self.odometry_offset_m += ds;
@@ -325,22 +501,28 @@ impl Counter for TrussCounter {
         // 6. Update matched tracks, create new ones, coast the missed.
         self.frame_boxes.clear();
         let mut matched_track = vec![false; live.len()];
-        let mut matched_tuple = vec![false; tuples.len()];
         for &(i, j) in &pairs {
             matched_track[i] = true;
-            matched_tuple[j] = true;
+            tuples[j].id = self.tracks[live[i]].id;
+        }
+        for t in tuples.iter_mut().filter(|t| t.id == 0) {
+            t.id = self.next_id;
+            self.next_id += 1;
+        }
+        if c.fruit_count == FruitCount::Distinct3d {
+            self.follow_fruits(frame.index, s, &tuples);
         }
         let mut tuples: Vec<Option<Tuple>> = tuples.into_iter().map(Some).collect();
         for &(i, j) in &pairs {
-            let Some(mut tuple) = tuples[j].take() else { continue };
+            let Some(tuple) = tuples[j].take() else { continue };
             let track = &mut self.tracks[live[i]];
-            tuple.id = track.id;
             track.hits += 1;
-            if c.fruit_count == FruitCount::Distinct3d {
-                Self::add_fruits(&c, track, &tuple);
-            }
             if track.hits >= c.min_hits {
-                self.frame_boxes.push(TrackBox { id: track.id, bbox: tuple.bbox, predicted: false });
+                self.frame_boxes.push(TrackBox {
+                    id: track.id,
+                    bbox: tuple.bbox,
+                    predicted: false,
+                });
             }
             if tuple.fruit() > track.best.fruit() {
                 track.best = tuple.clone();
@@ -354,25 +536,32 @@ impl Counter for TrussCounter {
                 let (u, _) = b.center();
                 #[allow(clippy::cast_precision_loss)]
                 if u >= 0.0 && u < self.k.width as f32 {
-                    self.frame_boxes.push(TrackBox { id: t.id, bbox: b, predicted: true });
+                    self.frame_boxes.push(TrackBox {
+                        id: t.id,
+                        bbox: b,
+                        predicted: true,
+                    });
                 }
             }
         }
         for tuple in tuples.into_iter().flatten() {
-            let id = self.next_id;
-            self.next_id += 1;
-            let mut tuple = tuple;
-            tuple.id = id;
-            let mut track = Track { id, last: tuple.clone(), best: tuple.clone(), first_frame: frame.index, hits: 1, fruits: Vec::new() };
-            if c.fruit_count == FruitCount::Distinct3d {
-                Self::add_fruits(&c, &mut track, &tuple);
-            }
+            let id = tuple.id;
+            let track = Track {
+                id,
+                last: tuple.clone(),
+                best: tuple.clone(),
+                first_frame: frame.index,
+                hits: 1,
+            };
             if c.min_hits <= 1 {
-                self.frame_boxes.push(TrackBox { id, bbox: tuple.bbox, predicted: false });
+                self.frame_boxes.push(TrackBox {
+                    id,
+                    bbox: tuple.bbox,
+                    predicted: false,
+                });
             }
             self.tracks.push(track);
         }
-        let _ = matched_tuple;
         // 7. Finalise tracks that can no longer match: older than t frames, or predicted out of the image.
         let mut i = 0;
         while i < self.tracks.len() {
@@ -380,7 +569,7 @@ impl Counter for TrussCounter {
             let gone = frame.index - t.last.frame > c.max_track_frames || self.predict(t, s).x2 < -0.5;
             if gone {
                 let t = self.tracks.swap_remove(i);
-                self.emit(t);
+                self.emit(&t);
             } else {
                 i += 1;
             }
@@ -399,7 +588,7 @@ impl Counter for TrussCounter {
     fn finish(mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
         let tracks = std::mem::take(&mut self.tracks);
         for t in tracks {
-            self.emit(t);
+            self.emit(&t);
         }
         out.append(&mut self.finals);
         let mut summary = self.summary;

@@ -11,7 +11,9 @@ pub fn assign(costs: &[Vec<f64>]) -> Vec<Option<usize>> {
     }
     if rows > cols {
         // Solve the transpose, then invert the assignment.
-        let t: Vec<Vec<f64>> = (0..cols).map(|j| (0..rows).map(|i| costs[i][j]).collect()).collect();
+        let t: Vec<Vec<f64>> = (0..cols)
+            .map(|j| (0..rows).map(|i| costs[i][j]).collect())
+            .collect();
         let mut out = vec![None; rows];
         for (j, i) in assign(&t).into_iter().enumerate() {
             if let Some(i) = i {
@@ -85,7 +87,10 @@ mod tests {
     use super::*;
 
     fn total(costs: &[Vec<f64>], a: &[Option<usize>]) -> f64 {
-        a.iter().enumerate().filter_map(|(i, j)| j.map(|j| costs[i][j])).sum()
+        a.iter()
+            .enumerate()
+            .filter_map(|(i, j)| j.map(|j| costs[i][j]))
+            .sum()
     }
 
     /// Every assignment of the smaller side, by brute force.
@@ -114,10 +119,15 @@ mod tests {
         for trial in 0..200 {
             let n = 1 + trial % 5;
             let m = n + trial % 3;
-            let costs: Vec<Vec<f64>> = (0..n).map(|_| (0..m).map(|_| rng.uniform(0.0, 10.0)).collect()).collect();
+            let costs: Vec<Vec<f64>> = (0..n)
+                .map(|_| (0..m).map(|_| rng.uniform(0.0, 10.0)).collect())
+                .collect();
             let a = assign(&costs);
             let mut seen = std::collections::HashSet::new();
-            assert!(a.iter().all(|j| j.is_some_and(|j| seen.insert(j))), "every row assigned once");
+            assert!(
+                a.iter().all(|j| j.is_some_and(|j| seen.insert(j))),
+                "every row assigned once"
+            );
             assert!((total(&costs, &a) - best(&costs)).abs() < 1e-9);
             // The transpose takes the other branch.
             let t: Vec<Vec<f64>> = (0..m).map(|j| (0..n).map(|i| costs[i][j]).collect()).collect();

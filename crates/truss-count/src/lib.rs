@@ -29,7 +29,9 @@ use truss_core::{BBox, Detection, Frame, FrameIndex};
 #[non_exhaustive]
 pub enum CountError {
     /// A frame without odometry: inter-frame prediction needs the robot's displacement.
-    #[error("frame {frame}: no odometry (odom_x_m is empty); the counter predicts boxes from the robot's displacement")]
+    #[error(
+        "frame {frame}: no odometry (odom_x_m is empty); the counter predicts boxes from the robot's displacement"
+    )]
     NoOdometry {
         /// The frame.
         frame: FrameIndex,

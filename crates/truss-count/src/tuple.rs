@@ -6,6 +6,9 @@ use truss_core::{BBox, Class, DepthImage, Detection, FrameIndex, Intrinsics, Rgb
 use crate::CountConfig;
 use crate::config::RipenessSource;
 
+/// Two trusses covering a fruit box's area within this share of each other cover it equally.
+const SHARE_TIE: f32 = 0.05;
+
 /// Width the seed's edge gate is given for (x in [100, 1180] at 1280 pixels).
 const SEED_WIDTH_PX: f64 = 1280.0;
 
@@ -80,6 +83,8 @@ pub struct FrameStats {
     pub fruits: u64,
     /// Fruit with no valid depth around their centre.
     pub fruits_without_depth: u64,
+    /// Fruit whose box does not sit on one surface (depth samples disagree).
+    pub fruits_ambiguous_depth: u64,
     /// Fruit beyond the depth gate.
     pub fruits_beyond_gate: u64,
     /// Near fruit inside no accepted truss.
@@ -101,6 +106,7 @@ impl FrameStats {
     pub fn add(&mut self, o: &Self) {
         self.fruits += o.fruits;
         self.fruits_without_depth += o.fruits_without_depth;
+        self.fruits_ambiguous_depth += o.fruits_ambiguous_depth;
         self.fruits_beyond_gate += o.fruits_beyond_gate;
         self.fruits_unassigned += o.fruits_unassigned;
         self.trusses += o.trusses;
@@ -111,13 +117,36 @@ impl FrameStats {
     }
 }
 
+/// Whether at least 3 of 5 depth samples of a fruit box — its centre and the midpoints between centre and
+/// edges — lie within `tol_m` of the centre depth `z`.
+fn depth_consistent(img: &DepthImage, b: &BBox, z: f64, tol_m: f64) -> bool {
+    /// Half-size of the window of each side sample, pixels.
+    const SAMPLE_RADIUS: u32 = 1;
+    let (cx, cy) = b.center();
+    let (dx, dy) = (b.width() / 4.0, b.height() / 4.0);
+    let agree = [(0.0, 0.0), (-dx, 0.0), (dx, 0.0), (0.0, -dy), (0.0, dy)]
+        .iter()
+        .filter(|(ox, oy)| {
+            let (x, y) = (cx + ox, cy + oy);
+            if x < 0.0 || y < 0.0 || x > (img.width() - 1) as f32 || y > (img.height() - 1) as f32 {
+                return false;
+            }
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // checked to be in the image
+            let d = img.median_depth_m(x.round() as u32, y.round() as u32, SAMPLE_RADIUS);
+            d.is_some_and(|d| (d - z).abs() <= tol_m)
+        })
+        .count();
+    agree >= 3
+}
+
 /// Seed 000 eq. 5 on a fruit's mean colour, normalised by eq. 6 against `range`: `(k - lo) / (hi - lo)`
 /// clamped to `[0, 1]`. The colour is the mean of the central half of the box (every second pixel), where
 /// the fruit's own skin dominates over background and neighbours.
 #[must_use]
 pub fn k_index(rgb: &RgbImage, bbox: &BBox, range: (f64, f64)) -> Option<f64> {
     let (cx, cy) = bbox.center();
-    let inner = BBox::from_cxcywh(cx, cy, bbox.width() / 2.0, bbox.height() / 2.0).clipped(rgb.width(), rgb.height())?;
+    let inner = BBox::from_cxcywh(cx, cy, bbox.width() / 2.0, bbox.height() / 2.0)
+        .clipped(rgb.width(), rgb.height())?;
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clipped to the image
     let (x0, x1, y0, y1) = (
         (inner.x1 + 0.5).ceil().max(0.0) as u32,
@@ -160,10 +189,15 @@ pub struct FrameInput<'a> {
 
 /// Builds the tuples of one frame. Steps: 1. fruit depth (median of the valid depths in a window at the box
 /// centre); 2. each truss's provisional depth from all fruit inside it, dropping background trusses; 3. near
-/// fruit assigned to the tightest remaining truss containing their centre; 4. D = mean fruit depth, depth
+/// fruit assigned to the remaining truss that covers most of their box (ties to the larger truss); 4. D = mean fruit depth, depth
 /// and edge gates; 5. ripeness; 6. the tuple of eq. 1 with eq. 2's camera coordinates.
 #[must_use]
-pub fn build_tuples(c: &CountConfig, k: &Intrinsics, input: &FrameInput<'_>, odometry_m: f64) -> (Vec<Tuple>, FrameStats) {
+pub fn build_tuples(
+    c: &CountConfig,
+    k: &Intrinsics,
+    input: &FrameInput<'_>,
+    odometry_m: f64,
+) -> (Vec<Tuple>, FrameStats) {
     let mut stats = FrameStats::default();
     let dets = input.detections.iter().filter(|d| d.score >= c.min_score);
     let trusses: Vec<&Detection> = dets.clone().filter(|d| d.class == Class::Truss).collect();
@@ -183,6 +217,15 @@ pub fn build_tuples(c: &CountConfig, k: &Intrinsics, input: &FrameInput<'_>, odo
         if depth.is_none() {
             stats.fruits_without_depth += 1;
         }
+        // A fruit whose box does not sit on one surface (a background fruit seen through a gap, a box
+        // straddling a leaf) gives no trustworthy depth in this view; other views will.
+        let depth = match (depth, input.depth, c.depth_consistency_m) {
+            (Some(z), Some(img), Some(tol)) if !depth_consistent(img, &d.bbox, z, tol) => {
+                stats.fruits_ambiguous_depth += 1;
+                None
+            }
+            _ => depth,
+        };
         fruits.push((d.bbox, d.class == Class::FruitMature, depth));
     }
     // 2. Background trusses: most of the fruit inside them are beyond the gate.
@@ -208,7 +251,7 @@ pub fn build_tuples(c: &CountConfig, k: &Intrinsics, input: &FrameInput<'_>, odo
             near
         })
         .collect();
-    // 3. Near fruit to the tightest accepted truss containing their centre.
+    // 3. Near fruit to the accepted truss covering most of their box.
     let mut members: Vec<Vec<FruitObs>> = vec![Vec::new(); accepted.len()];
     for &(bbox, detector_mature, depth) in &fruits {
         let Some(depth_m) = depth else { continue };
@@ -217,11 +260,25 @@ pub fn build_tuples(c: &CountConfig, k: &Intrinsics, input: &FrameInput<'_>, odo
             continue;
         }
         let (u, v) = bbox.center();
+        // The truss covering most of the fruit box; among those covering it about equally, the largest: a
+        // far truss seen through the crop (small in the image) must not take the near truss's fruit.
+        let share = |t: &Detection| {
+            t.bbox
+                .intersection(&bbox)
+                .map_or(0.0, |i| i.area() / bbox.area().max(1e-6))
+        };
         let owner = accepted
             .iter()
             .enumerate()
             .filter(|(_, t)| t.bbox.contains(u, v))
-            .min_by(|a, b| a.1.bbox.area().total_cmp(&b.1.bbox.area()))
+            .max_by(|a, b| {
+                let (sa, sb) = (share(a.1), share(b.1));
+                if (sa - sb).abs() > SHARE_TIE {
+                    sa.total_cmp(&sb)
+                } else {
+                    a.1.bbox.area().total_cmp(&b.1.bbox.area())
+                }
+            })
             .map(|(i, _)| i);
         let Some(owner) = owner else {
             stats.fruits_unassigned += 1;
@@ -236,7 +293,13 @@ pub fn build_tuples(c: &CountConfig, k: &Intrinsics, input: &FrameInput<'_>, odo
             RipenessSource::KIndex => k_mature,
         };
         let point_m = k.deproject(f64::from(u), f64::from(v), depth_m);
-        members[owner].push(FruitObs { bbox, depth_m, point_m, mature, k: kn });
+        members[owner].push(FruitObs {
+            bbox,
+            depth_m,
+            point_m,
+            mature,
+            k: kn,
+        });
     }
     // 4 and 6. Gates and tuples.
     let scale = f64::from(k.width) / SEED_WIDTH_PX;
@@ -262,7 +325,8 @@ pub fn build_tuples(c: &CountConfig, k: &Intrinsics, input: &FrameInput<'_>, odo
         let (w_px, h_px) = (f64::from(t.bbox.width()), f64::from(t.bbox.height()));
         let mature = u32::try_from(fruit.iter().filter(|f| f.mature).count()).unwrap_or(u32::MAX);
         let immature = u32::try_from(fruit.len()).unwrap_or(u32::MAX) - mature;
-        let touches_edge = t.bbox.y1 <= c.edge_touch_px - 0.5 || t.bbox.y2 >= k.height as f32 - 0.5 - c.edge_touch_px;
+        let touches_edge =
+            t.bbox.y1 <= c.edge_touch_px - 0.5 || t.bbox.y2 >= k.height as f32 - 0.5 - c.edge_touch_px;
         out.push(Tuple {
             frame: input.frame,
             id: 0,

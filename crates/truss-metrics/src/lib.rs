@@ -101,8 +101,14 @@ impl MotEvaluator {
 
     /// Minimum-distance one-to-one pairs among the allowed ones.
     fn assign(&self, gt: &[&GtObject], hyp: &[&Hypothesis]) -> Vec<(usize, usize, f64)> {
-        let d: Vec<Vec<Option<f64>>> = gt.iter().map(|g| hyp.iter().map(|h| self.distance(&g.bbox, &h.bbox)).collect()).collect();
-        let costs: Vec<Vec<f64>> = d.iter().map(|r| r.iter().map(|x| x.unwrap_or(FORBIDDEN)).collect()).collect();
+        let d: Vec<Vec<Option<f64>>> = gt
+            .iter()
+            .map(|g| hyp.iter().map(|h| self.distance(&g.bbox, &h.bbox)).collect())
+            .collect();
+        let costs: Vec<Vec<f64>> = d
+            .iter()
+            .map(|r| r.iter().map(|x| x.unwrap_or(FORBIDDEN)).collect())
+            .collect();
         hungarian_assign(&costs)
             .into_iter()
             .enumerate()
@@ -127,7 +133,12 @@ impl MotEvaluator {
             }
         }
         let gt: Vec<&GtObject> = gt.iter().filter(|g| g.consider).collect();
-        let hyp: Vec<&Hypothesis> = hyp.iter().zip(&dropped).filter(|(_, d)| !**d).map(|(h, _)| h).collect();
+        let hyp: Vec<&Hypothesis> = hyp
+            .iter()
+            .zip(&dropped)
+            .filter(|(_, d)| !**d)
+            .map(|(h, _)| h)
+            .collect();
         self.m.gt += gt.len() as u64;
         self.hyps += hyp.len() as u64;
         for g in &gt {
@@ -141,8 +152,12 @@ impl MotEvaluator {
         let (mut gt_done, mut hyp_done) = (vec![false; gt.len()], vec![false; hyp.len()]);
         let mut matched_now = HashMap::new();
         for (i, g) in gt.iter().enumerate() {
-            let Some(&h_id) = self.matched_last_frame.get(&g.id) else { continue };
-            let Some(j) = hyp.iter().position(|h| h.id == h_id) else { continue };
+            let Some(&h_id) = self.matched_last_frame.get(&g.id) else {
+                continue;
+            };
+            let Some(j) = hyp.iter().position(|h| h.id == h_id) else {
+                continue;
+            };
             if hyp_done[j] {
                 continue;
             }
@@ -185,8 +200,16 @@ impl MotEvaluator {
         let mut m = self.m;
         #[allow(clippy::cast_precision_loss)]
         {
-            m.mota = if m.gt > 0 { 1.0 - (m.fn_ + m.fp + m.idsw) as f64 / m.gt as f64 } else { 0.0 };
-            m.motp = if m.matches > 0 { self.distance_sum / m.matches as f64 } else { 0.0 };
+            m.mota = if m.gt > 0 {
+                1.0 - (m.fn_ + m.fp + m.idsw) as f64 / m.gt as f64
+            } else {
+                0.0
+            };
+            m.motp = if m.matches > 0 {
+                self.distance_sum / m.matches as f64
+            } else {
+                0.0
+            };
             let idtp = self.id_true_positives() as f64;
             let denom = (m.gt + self.hyps) as f64;
             m.idf1 = if denom > 0.0 { 2.0 * idtp / denom } else { 0.0 };
@@ -205,7 +228,11 @@ impl MotEvaluator {
         #[allow(clippy::cast_precision_loss)]
         let costs: Vec<Vec<f64>> = gts
             .iter()
-            .map(|g| hyps.iter().map(|h| -(self.co.get(&(*g, *h)).copied().unwrap_or(0) as f64)).collect())
+            .map(|g| {
+                hyps.iter()
+                    .map(|h| -(self.co.get(&(*g, *h)).copied().unwrap_or(0) as f64))
+                    .collect()
+            })
             .collect();
         hungarian_assign(&costs)
             .into_iter()
@@ -270,7 +297,11 @@ mod tests {
     }
 
     fn gt(id: u64, x: f32) -> GtObject {
-        GtObject { id, bbox: b(x), consider: true }
+        GtObject {
+            id,
+            bbox: b(x),
+            consider: true,
+        }
     }
 
     fn hyp(id: u64, x: f32) -> Hypothesis {
@@ -289,13 +320,21 @@ mod tests {
         // IDTP: 1<->10 (1 frame) and 2<->20 (1 frame); 30 cannot also take 1.
         assert!((m.idf1 - 2.0 * 2.0 / (4.0 + 4.0)).abs() < 1e-12);
         // MOTP: distances 0, 0 and 1 - 9/11 for the 1-pixel shift.
-        assert!((m.motp - (1.0 - 9.0 / 11.0) / 3.0).abs() < 1e-6, "motp {}", m.motp);
+        assert!(
+            (m.motp - (1.0 - 9.0 / 11.0) / 3.0).abs() < 1e-6,
+            "motp {}",
+            m.motp
+        );
     }
 
     #[test]
     fn ignored_boxes_remove_their_hypotheses() {
         let mut ev = MotEvaluator::new(0.5);
-        let ignored = GtObject { id: 5, bbox: b(200.0), consider: false };
+        let ignored = GtObject {
+            id: 5,
+            bbox: b(200.0),
+            consider: false,
+        };
         ev.update(&[gt(1, 0.0), ignored], &[hyp(10, 0.0), hyp(11, 200.0)]);
         let m = ev.result();
         assert_eq!((m.gt, m.fp, m.fn_, m.matches), (1, 0, 0, 1));

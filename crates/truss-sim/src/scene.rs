@@ -38,7 +38,7 @@ const NEXT_RIDGE_OFFSET_M: (f64, f64) = (0.80, 0.95);
 /// Extra length of scene beyond both ends of the track, metres, so that the first and last frames are full.
 const SCENE_MARGIN_M: f64 = 1.6;
 /// Height band of truss centroids around the camera axis, metres (standard deviation, limit).
-const TRUSS_HEIGHT_BAND_M: (f64, f64) = (0.05, 0.10);
+const TRUSS_HEIGHT_BAND_M: (f64, f64) = (0.03, 0.06);
 /// Fruit spacing in a truss relative to its mean diameter: the largest fruit is 8% above the mean plus
 /// noise, so 1.12 keeps fruit from intersecting.
 const TRUSS_PACKING: f64 = 1.12;
@@ -386,7 +386,7 @@ impl Builder {
             // Three columns of fruit along the rachis, the middle one set back: spacing in units of the
             // largest fruit, so neighbours touch but never intersect.
             let unit = TRUSS_PACKING * mean_d;
-            let along = 0.36 * unit * i as f64 + 0.45 * unit;
+            let along = 0.33 * unit * i as f64 + 0.45 * unit;
             // Rachis sags under the fruit's weight.
             let on_rachis = add(add(p1, scale(rachis_dir, along)), [0.0, 0.4 * along * along, 0.0]);
             let (lateral, back) = match i % 3 {

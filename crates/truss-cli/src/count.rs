@@ -1,0 +1,544 @@
+//! `truss count` and `truss eval`.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use truss_count::{
+    Assignment, CountConfig, CountSummary, Counter, FruitCount, RipenessSource, TrussCounter, TrussRecord,
+};
+use truss_io::{FrameSource, MotRecord, MotWriter, RunReader, gt_files, paths};
+use truss_metrics::{GtObject, Hypothesis, MotEvaluator, count_accuracy, r2_and_slope};
+
+use crate::detector::DetectorSpec;
+
+/// Flags of `truss count`.
+#[derive(Args)]
+pub struct CountArgs {
+    /// Run directory (DESIGN.md §3).
+    pub run: PathBuf,
+    /// Output directory for tuples.csv, tracks_mot.txt and summary.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Detector: oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1] (simulated runs) or file:PATH.
+    #[arg(long, default_value = "oracle")]
+    pub detector: String,
+    /// Counting settings (YAML: field names of CountConfig, e.g. `iou_threshold: 0.5`); flags win.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Start from seed 000's published settings instead of truss's defaults.
+    #[arg(long)]
+    pub paper: bool,
+    /// Print one JSON object with the totals.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Applies a YAML settings file on top of `c`.
+pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let docs = yaml_rust2::YamlLoader::load_from_str(&text)
+        .with_context(|| format!("{}: invalid YAML", path.display()))?;
+    let Some(yaml_rust2::Yaml::Hash(map)) = docs.first() else {
+        bail!("{}: expected a mapping of CountConfig fields", path.display());
+    };
+    for (k, v) in map {
+        let key = k.as_str().unwrap_or_default();
+        let num = || -> Result<f64> {
+            #[allow(clippy::cast_precision_loss)]
+            let n = match v {
+                yaml_rust2::Yaml::Integer(i) => Some(*i as f64),
+                yaml_rust2::Yaml::Real(s) => s.parse().ok(),
+                _ => None,
+            };
+            n.with_context(|| format!("{}: {key} must be a number, found {v:?}", path.display()))
+        };
+        let flag = || {
+            v.as_bool()
+                .with_context(|| format!("{}: {key} must be true or false", path.display()))
+        };
+        let word = || {
+            v.as_str()
+                .with_context(|| format!("{}: {key} must be a word", path.display()))
+        };
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        match key {
+            "fruit_max_depth_m" => c.fruit_max_depth_m = num()?,
+            "truss_max_depth_m" => c.truss_max_depth_m = num()?,
+            "edge_min_x_px" => c.edge_min_x_px = num()?,
+            "edge_max_x_px" => c.edge_max_x_px = num()?,
+            "depth_window_px" => c.depth_window_px = num()? as u32,
+            "min_score" => c.min_score = num()? as f32,
+            "depth_consistency_m" => c.depth_consistency_m = if v.is_null() { None } else { Some(num()?) },
+            "iou_threshold" => c.iou_threshold = num()? as f32,
+            "max_track_frames" => c.max_track_frames = num()? as u64,
+            "assignment" => {
+                c.assignment = match word()? {
+                    "greedy" => Assignment::Greedy,
+                    "hungarian" => Assignment::Hungarian,
+                    o => bail!("{}: assignment {o:?} must be greedy or hungarian", path.display()),
+                }
+            }
+            "odometry_correction" => c.odometry_correction = flag()?,
+            "correction_iou" => c.correction_iou = num()? as f32,
+            "max_correction_m" => c.max_correction_m = num()?,
+            "correction_min_shift_px" => c.correction_min_shift_px = num()?,
+            "coast_frames" => c.coast_frames = num()? as u64,
+            "min_hits" => c.min_hits = num()? as u32,
+            "ripeness_source" => {
+                c.ripeness_source = match word()? {
+                    "detector" => RipenessSource::Detector,
+                    "k_index" => RipenessSource::KIndex,
+                    o => bail!(
+                        "{}: ripeness_source {o:?} must be detector or k_index",
+                        path.display()
+                    ),
+                }
+            }
+            "k_mature" => c.k_mature = num()?,
+            "fruit_count" => {
+                c.fruit_count = match word()? {
+                    "best_view" => FruitCount::BestView,
+                    "distinct_3d" => FruitCount::Distinct3d,
+                    o => bail!(
+                        "{}: fruit_count {o:?} must be best_view or distinct_3d",
+                        path.display()
+                    ),
+                }
+            }
+            "fruit_match_radius" => c.fruit_match_radius = num()? as f32,
+            "fruit_min_views" => c.fruit_min_views = num()? as u32,
+            "parallax_gate" => c.parallax_gate = flag()?,
+            "edge_compensation" => c.edge_compensation = flag()?,
+            "occlusion_compensation" => c.occlusion_compensation = flag()?,
+            "occlusion_min_iou" => c.occlusion_min_iou = num()? as f32,
+            "edge_touch_px" => c.edge_touch_px = num()? as f32,
+            "max_backward_m" => c.max_backward_m = num()?,
+            other => bail!("{}: unknown setting {other:?}", path.display()),
+        }
+    }
+    Ok(())
+}
+
+/// What `count_run` produced.
+pub struct CountOutcome {
+    /// The totals.
+    pub summary: CountSummary,
+    /// Frames/s of everything after detection.
+    pub post_detection_fps: f64,
+}
+
+/// Counts a run into `out`: tuples.csv, tracks_mot.txt, summary.json.
+pub fn count_run(
+    run: &Path,
+    out: &Path,
+    spec: &DetectorSpec,
+    config: &CountConfig,
+    progress: bool,
+) -> Result<CountOutcome> {
+    let mut reader = RunReader::open(run)?;
+    let camera = *reader.camera();
+    let k = camera.intrinsics;
+    let mut detector = spec.build(run, k.width, k.height)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut mot = MotWriter::create(&out.join("tracks_mot.txt"))?;
+    let mut counter = TrussCounter::new(config.clone(), &camera);
+    let bar = if progress {
+        ProgressBar::new_spinner()
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} counting {pos} frames {per_sec}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    let mut detections = Vec::new();
+    let mut records: Vec<TrussRecord> = Vec::new();
+    let mut count_time = std::time::Duration::ZERO;
+    while let Some(frame) = reader.next_frame() {
+        let frame = frame?;
+        detections.clear();
+        detector.detect(&frame, &mut detections)?;
+        let t = std::time::Instant::now();
+        counter
+            .push(&frame, &detections)
+            .with_context(|| format!("counting {}", run.display()))?;
+        count_time += t.elapsed();
+        for b in counter.frame_tracks() {
+            mot.write(&MotRecord {
+                frame: frame.index + 1,
+                id: b.id,
+                bbox: b.bbox,
+                mark: 1.0,
+                class: 1,
+                visibility: 1.0,
+            })?;
+        }
+        counter.drain_final(&mut records);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let summary = counter.finish(&mut records);
+    mot.finish()?;
+    records.sort_by_key(|r| r.id);
+    write_tuples(&out.join("tuples.csv"), &records)?;
+    #[allow(clippy::cast_precision_loss)]
+    let post_detection_fps = summary.frames as f64 / count_time.as_secs_f64().max(1e-9);
+    write_summary(
+        &out.join("summary.json"),
+        &summary,
+        spec,
+        config,
+        post_detection_fps,
+    )?;
+    Ok(CountOutcome {
+        summary,
+        post_detection_fps,
+    })
+}
+
+fn write_tuples(path: &Path, records: &[TrussRecord]) -> Result<()> {
+    let mut s = String::from("frame,id,X,Y,x_m,y_m,W,H,w_m,h_m,mature,immature,D_m,S_m\n");
+    for r in records {
+        let t = &r.tuple;
+        let _ = writeln!(
+            s,
+            "{},{},{:.1},{:.1},{:.4},{:.4},{:.1},{:.1},{:.4},{:.4},{},{},{:.4},{:.4}",
+            t.frame,
+            r.id,
+            t.x_px,
+            t.y_px,
+            t.x_m,
+            t.y_m,
+            t.w_px,
+            t.h_px,
+            t.w_m,
+            t.h_m,
+            r.mature,
+            r.immature,
+            t.depth_m,
+            t.odometry_m
+        );
+    }
+    std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
+}
+
+fn write_summary(
+    path: &Path,
+    s: &CountSummary,
+    spec: &DetectorSpec,
+    c: &CountConfig,
+    fps: f64,
+) -> Result<()> {
+    let st = &s.stats;
+    let json = format!(
+        "{{\n  \"trusses\": {},\n  \"mature\": {},\n  \"immature\": {},\n  \"frames\": {},\n  \"detector\": \"{}\",\n  \
+         \"settings\": \"{}\",\n  \"frames_without_depth\": {},\n  \"fruits_detected\": {},\n  \"fruits_without_depth\": {},\n  \
+         \"fruits_ambiguous_depth\": {},\n  \"fruits_beyond_gate\": {},\n  \"fruits_unassigned\": {},\n  \"trusses_detected\": {},\n  \"trusses_beyond_gate\": {},\n  \
+         \"trusses_without_fruit\": {},\n  \"trusses_at_edge\": {},\n  \"unconfirmed_tracks\": {},\n  \
+         \"ripeness_disagreements\": {},\n  \"odometry_correction_m\": {:.4},\n  \"post_detection_fps\": {:.1}\n}}\n",
+        s.trusses,
+        s.mature,
+        s.immature,
+        s.frames,
+        spec.describe().replace('\\', "/").replace('"', "'"),
+        format!("{c:?}").replace('"', "'"),
+        s.frames_without_depth,
+        st.fruits,
+        st.fruits_without_depth,
+        st.fruits_ambiguous_depth,
+        st.fruits_beyond_gate,
+        st.fruits_unassigned,
+        st.trusses,
+        st.trusses_beyond_gate,
+        st.trusses_without_fruit,
+        st.trusses_at_edge,
+        s.unconfirmed_tracks,
+        st.ripeness_disagreements,
+        s.odometry_correction_m,
+        fps
+    );
+    std::fs::write(path, json).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Builds the counting settings from flags.
+pub fn settings(paper: bool, file: Option<&Path>) -> Result<CountConfig> {
+    let mut c = if paper {
+        CountConfig::paper()
+    } else {
+        CountConfig::default()
+    };
+    if let Some(f) = file {
+        apply_config_file(&mut c, f)?;
+    }
+    Ok(c)
+}
+
+/// `truss count`.
+pub fn count(args: &CountArgs) -> Result<()> {
+    let spec = DetectorSpec::parse(&args.detector)?;
+    let config = settings(args.paper, args.config.as_deref())?;
+    let o = count_run(&args.run, &args.out, &spec, &config, !args.json)?;
+    let s = &o.summary;
+    if args.json {
+        println!(
+            "{{\"trusses\": {}, \"mature\": {}, \"immature\": {}, \"frames\": {}, \"post_detection_fps\": {:.1}}}",
+            s.trusses, s.mature, s.immature, s.frames, o.post_detection_fps
+        );
+    } else {
+        println!(
+            "counted {} ({} frames, detector {})",
+            args.run.display(),
+            s.frames,
+            spec.describe()
+        );
+        println!("| trusses | mature fruit | immature fruit |");
+        println!("|---:|---:|---:|");
+        println!("| {} | {} | {} |", s.trusses, s.mature, s.immature);
+        println!(
+            "outputs in {} (tuples.csv, tracks_mot.txt, summary.json)",
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Flags of `truss eval`.
+#[derive(Args)]
+pub struct EvalArgs {
+    /// Run directory with ground truth.
+    pub run: PathBuf,
+    /// Output directory of `truss count`.
+    pub out: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The figures of `truss eval`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Evaluation {
+    /// Tracking metrics.
+    pub mot: truss_metrics::MotMetrics,
+    /// Ground-truth trusses (box centre inside the edge gate band in at least one frame).
+    pub gt_trusses: u64,
+    /// Their mature fruit.
+    pub gt_mature: u64,
+    /// Their immature fruit.
+    pub gt_immature: u64,
+    /// Counted trusses.
+    pub trusses: u64,
+    /// Counted mature fruit.
+    pub mature: u64,
+    /// Counted immature fruit.
+    pub immature: u64,
+    /// Truss count accuracy.
+    pub truss_acc: f64,
+    /// Mature fruit accuracy.
+    pub mature_acc: f64,
+    /// Immature fruit accuracy.
+    pub immature_acc: f64,
+    /// R² of per-truss fruit counts.
+    pub fruit_r2: f64,
+    /// Slope of per-truss fruit counts.
+    pub fruit_slope: f64,
+}
+
+fn by_frame(records: Vec<MotRecord>) -> BTreeMap<u64, Vec<MotRecord>> {
+    let mut m: BTreeMap<u64, Vec<MotRecord>> = BTreeMap::new();
+    for r in records {
+        m.entry(r.frame).or_default().push(r);
+    }
+    m
+}
+
+/// Evaluates a count against a run's ground truth.
+pub fn evaluate(run: &Path, out: &Path) -> Result<Evaluation> {
+    let gt_dir = run.join(paths::GT_DIR);
+    let gt = by_frame(truss_io::read_mot(&gt_dir.join(gt_files::TRUSSES_MOT))?);
+    let hyp = by_frame(truss_io::read_mot(&out.join("tracks_mot.txt"))?);
+    let mut ev = MotEvaluator::new(0.5);
+    let frames: BTreeSet<u64> = gt.keys().chain(hyp.keys()).copied().collect();
+    let empty = Vec::new();
+    // The trusses to count: every target truss whose box centre passes through seed 000's edge gate band
+    // in some frame (a truss that never reaches the middle of the view is not on the stretch driven).
+    let width = f64::from(RunReader::open(run)?.camera().intrinsics.width);
+    let (lo, hi) = (100.0 * width / 1280.0, 1180.0 * width / 1280.0);
+    let mut scored = BTreeSet::new();
+    for f in frames {
+        let g: Vec<GtObject> = gt
+            .get(&f)
+            .unwrap_or(&empty)
+            .iter()
+            .map(|r| GtObject {
+                id: r.id,
+                bbox: r.bbox,
+                consider: r.mark > 0.0,
+            })
+            .collect();
+        scored.extend(
+            g.iter()
+                .filter(|o| (lo..=hi).contains(&f64::from(o.bbox.center().0)))
+                .map(|o| o.id),
+        );
+        let h: Vec<Hypothesis> = hyp
+            .get(&f)
+            .unwrap_or(&empty)
+            .iter()
+            .map(|r| Hypothesis {
+                id: r.id,
+                bbox: r.bbox,
+            })
+            .collect();
+        ev.update(&g, &h);
+    }
+    // Every frame of the run counts, even those with nothing in them.
+    let mut mot = ev.result();
+    let mut reader = RunReader::open(run)?;
+    let mut n = 0;
+    while reader.next_record()?.is_some() {
+        n += 1;
+    }
+    mot.frames = n;
+    let trusses = truss_io::read_trusses(&gt_dir.join(gt_files::TRUSSES))?;
+    let truth: BTreeMap<u64, (u32, u32)> = trusses.iter().map(|t| (t.id, (t.mature, t.immature))).collect();
+    let (gt_mature, gt_immature) = scored
+        .iter()
+        .filter_map(|id| truth.get(id))
+        .fold((0, 0), |a, t| (a.0 + u64::from(t.0), a.1 + u64::from(t.1)));
+    let counted = read_counted(&out.join("tuples.csv"))?;
+    let (mature, immature) = counted
+        .values()
+        .fold((0, 0), |a, c| (a.0 + u64::from(c.0), a.1 + u64::from(c.1)));
+    let majority = ev.majority_gt();
+    let pairs: Vec<(f64, f64)> = counted
+        .iter()
+        .filter_map(|(id, c)| {
+            let g = truth.get(majority.get(id)?)?;
+            Some((f64::from(c.0 + c.1), f64::from(g.0 + g.1)))
+        })
+        .collect();
+    let (fruit_r2, fruit_slope) = r2_and_slope(&pairs).unwrap_or((0.0, 0.0));
+    let gt_trusses = scored.len() as u64;
+    let trusses_n = counted.len() as u64;
+    Ok(Evaluation {
+        mot,
+        gt_trusses,
+        gt_mature,
+        gt_immature,
+        trusses: trusses_n,
+        mature,
+        immature,
+        truss_acc: count_accuracy(trusses_n, gt_trusses),
+        mature_acc: count_accuracy(mature, gt_mature),
+        immature_acc: count_accuracy(immature, gt_immature),
+        fruit_r2,
+        fruit_slope,
+    })
+}
+
+/// id -> (mature, immature) from tuples.csv.
+fn read_counted(path: &Path) -> Result<BTreeMap<u64, (u32, u32)>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut out = BTreeMap::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 14 {
+            bail!(
+                "{}:{}: expected 14 fields, found {}",
+                path.display(),
+                i + 1,
+                f.len()
+            );
+        }
+        let parse = |j: usize| {
+            f[j].parse::<u64>()
+                .with_context(|| format!("{}:{}: bad number {:?}", path.display(), i + 1, f[j]))
+        };
+        #[allow(clippy::cast_possible_truncation)]
+        out.insert(parse(1)?, (parse(10)? as u32, parse(11)? as u32));
+    }
+    Ok(out)
+}
+
+/// The `--json` object of `truss eval`.
+pub fn eval_json(e: &Evaluation) -> String {
+    let m = &e.mot;
+    format!(
+        "{{\"mota\": {:.4}, \"motp\": {:.4}, \"idf1\": {:.4}, \"fp\": {}, \"fn\": {}, \"idsw\": {}, \"truss_acc\": {:.4}, \
+         \"mature_acc\": {:.4}, \"immature_acc\": {:.4}, \"fruit_r2\": {:.4}, \"fruit_slope\": {:.4}, \"frames\": {}, \"gt\": {}, \
+         \"trusses\": {}, \"gt_trusses\": {}, \"mature\": {}, \"gt_mature\": {}, \"immature\": {}, \"gt_immature\": {}}}",
+        m.mota,
+        m.motp,
+        m.idf1,
+        m.fp,
+        m.fn_,
+        m.idsw,
+        e.truss_acc,
+        e.mature_acc,
+        e.immature_acc,
+        e.fruit_r2,
+        e.fruit_slope,
+        m.frames,
+        m.gt,
+        e.trusses,
+        e.gt_trusses,
+        e.mature,
+        e.gt_mature,
+        e.immature,
+        e.gt_immature
+    )
+}
+
+/// Prints the seed's Tables 2–4 for one evaluation.
+pub fn print_tables(e: &Evaluation) {
+    let m = &e.mot;
+    println!("| frames | GT | FN | FP | IDSW | MOTA | MOTP | IDF1 |");
+    println!("|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!(
+        "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.3} |",
+        m.frames, m.gt, m.fn_, m.fp, m.idsw, m.mota, m.motp, m.idf1
+    );
+    println!();
+    println!("| | ground truth | counted | ACC |");
+    println!("|---|---:|---:|---:|");
+    println!(
+        "| trusses | {} | {} | {:.2}% |",
+        e.gt_trusses,
+        e.trusses,
+        100.0 * e.truss_acc
+    );
+    println!(
+        "| mature fruit | {} | {} | {:.2}% |",
+        e.gt_mature,
+        e.mature,
+        100.0 * e.mature_acc
+    );
+    println!(
+        "| immature fruit | {} | {} | {:.2}% |",
+        e.gt_immature,
+        e.immature,
+        100.0 * e.immature_acc
+    );
+    println!();
+    println!(
+        "per-truss fruit counts: R² {:.3}, slope {:.3}",
+        e.fruit_r2, e.fruit_slope
+    );
+}
+
+/// `truss eval`.
+pub fn eval(args: &EvalArgs) -> Result<()> {
+    let e = evaluate(&args.run, &args.out)?;
+    if args.json {
+        println!("{}", eval_json(&e));
+    } else {
+        print_tables(&e);
+    }
+    let _ = std::io::stdout().flush();
+    Ok(())
+}

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Ablation of truss's counting settings on simulated rows: the paper-faithful settings, truss's defaults,
+# and one change at a time. Prints a Markdown table of `truss eval --json` figures averaged over the runs.
+#
+#   tools/ablate.sh                       # three row-short runs (seeds 1-3, morning/noon/evening, 2% odometry noise)
+#   PRESET=row-full tools/ablate.sh       # the issue's bar: three 60 m rows
+#   DETECTOR=oracle:miss=0,fp=0,jitter=0 tools/ablate.sh
+#
+# Needs: a release build (cargo build --release -p truss-cli) and python3 (for averaging the JSON only).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+TRUSS=${TRUSS:-target/release/truss}
+PRESET=${PRESET:-row-short}
+DETECTOR=${DETECTOR:-oracle:miss=0.05,fp=0.03}
+WORK=${WORK:-target/ablate-$PRESET}
+mkdir -p "$WORK"
+runs=("1 morning" "2 noon" "3 evening")
+for r in "${runs[@]}"; do
+    set -- $r
+    [ -f "$WORK/run-$1/frames.csv" ] || "$TRUSS" sim --preset "$PRESET" --seed "$1" --lighting "$2" \
+        --odometry-noise 0.02 --out "$WORK/run-$1" > /dev/null
+done
+variants=(
+    "paper|--paper|{}"
+    "paper with IoU 0.5 and min_hits 5|--paper|{iou_threshold: 0.5, min_hits: 5}"
+    "truss default||{}"
+    "  hungarian assignment||{assignment: hungarian}"
+    "  iou 0.3||{iou_threshold: 0.3}"
+    "  iou 0.7 (paper)||{iou_threshold: 0.7}"
+    "  min_hits 1 (paper)||{min_hits: 1}"
+    "  coasting 8 frames||{coast_frames: 8}"
+    "  odometry correction||{odometry_correction: true}"
+    "  best-view fruit (paper)||{fruit_count: best_view}"
+    "  no depth consistency||{depth_consistency_m: ~}"
+    "  no parallax gate||{parallax_gate: false}"
+    "  post-processing off||{edge_compensation: false, occlusion_compensation: false}"
+    "  edge compensation off||{edge_compensation: false}"
+    "  occlusion compensation off||{occlusion_compensation: false}"
+)
+echo "| settings ($PRESET x3, $DETECTOR) | MOTA | IDF1 | IDSW | truss ACC | mature ACC | immature ACC | fruit R² |"
+echo "|---|---:|---:|---:|---:|---:|---:|---:|"
+for v in "${variants[@]}"; do
+    IFS='|' read -r name flags yaml <<< "$v"
+    echo "$yaml" > "$WORK/settings.yaml"
+    out=""
+    for r in "${runs[@]}"; do
+        set -- $r
+        "$TRUSS" count "$WORK/run-$1" --out "$WORK/count-$1" --detector "$DETECTOR" $flags \
+            --config "$WORK/settings.yaml" --json > /dev/null
+        out+="$("$TRUSS" eval "$WORK/run-$1" "$WORK/count-$1" --json)"$'\n'
+    done
+    printf '%s' "$out" | python3 -c "
+import json, sys
+rows = [json.loads(l) for l in sys.stdin if l.strip()]
+m = lambda k: sum(r[k] for r in rows) / len(rows)
+print('| $name | %.3f | %.3f | %.1f | %.3f | %.3f | %.3f | %.2f |' % (m('mota'), m('idf1'), m('idsw'), m('truss_acc'), m('mature_acc'), m('immature_acc'), m('fruit_r2')))
+"
+done
