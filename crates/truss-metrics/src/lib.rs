@@ -44,7 +44,7 @@ pub struct MotMetrics {
     pub frames: u64,
     /// Scored ground-truth boxes.
     pub gt: u64,
-    /// Matches.
+    /// Matched pairs that kept their identity (py-motmetrics' `num_matches`; switches are counted apart).
     pub matches: u64,
     /// Missed ground-truth boxes.
     pub fn_: u64,
@@ -54,7 +54,8 @@ pub struct MotMetrics {
     pub idsw: u64,
     /// `1 - (FN + FP + IDSW) / GT` (seed 000 eq. 7).
     pub mota: f64,
-    /// Mean `1 - IoU` of the matches (py-motmetrics' distance form; lower is better).
+    /// Mean `1 - IoU` of all matched pairs, switches included (py-motmetrics' distance form; lower is
+    /// better).
     pub motp: f64,
     /// Identity F1: `2 IDTP / (GT + hypotheses)` under the best one-to-one track assignment.
     pub idf1: f64,
@@ -178,10 +179,11 @@ impl MotEvaluator {
             let (g, h) = (g_refs[a], h_refs[b]);
             if self.mapping.get(&g.id).is_some_and(|&prev| prev != h.id) {
                 self.m.idsw += 1;
+            } else {
+                self.m.matches += 1;
             }
             gt_done[rest_gt[a]] = true;
             hyp_done[rest_hyp[b]] = true;
-            self.m.matches += 1;
             self.distance_sum += d;
             matched_now.insert(g.id, h.id);
         }
@@ -205,8 +207,9 @@ impl MotEvaluator {
             } else {
                 0.0
             };
-            m.motp = if m.matches > 0 {
-                self.distance_sum / m.matches as f64
+            let pairs = m.matches + m.idsw;
+            m.motp = if pairs > 0 {
+                self.distance_sum / pairs as f64
             } else {
                 0.0
             };
@@ -315,7 +318,7 @@ mod tests {
         // Hypothesis 30 takes over ground truth 1: a switch. Ground truth 2 is missed; 40 is spurious.
         ev.update(&[gt(1, 1.0), gt(2, 101.0)], &[hyp(30, 2.0), hyp(40, 300.0)]);
         let m = ev.result();
-        assert_eq!((m.gt, m.matches, m.idsw, m.fn_, m.fp), (4, 3, 1, 1, 1));
+        assert_eq!((m.gt, m.matches, m.idsw, m.fn_, m.fp), (4, 2, 1, 1, 1));
         assert!((m.mota - (1.0 - 3.0 / 4.0)).abs() < 1e-12);
         // IDTP: 1<->10 (1 frame) and 2<->20 (1 frame); 30 cannot also take 1.
         assert!((m.idf1 - 2.0 * 2.0 / (4.0 + 4.0)).abs() < 1e-12);
