@@ -16,6 +16,10 @@ use truss_metrics::{GtObject, Hypothesis, MotEvaluator, count_accuracy, r2_and_s
 
 use crate::detector::DetectorSpec;
 
+/// The detector `truss count` and `truss demo` use unless told otherwise: until the colour and YOLO
+/// detectors land, the oracle at the noise (5% misses, 3% spurious boxes, 5% box jitter).
+pub const DEFAULT_DETECTOR: &str = "oracle:miss=0.05,fp=0.03,jitter=0.05";
+
 /// Flags of `truss count`.
 #[derive(Args)]
 pub struct CountArgs {
@@ -25,7 +29,7 @@ pub struct CountArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Detector: oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1] (simulated runs) or file:PATH.
-    #[arg(long, default_value = "oracle")]
+    #[arg(long, default_value = DEFAULT_DETECTOR)]
     pub detector: String,
     /// Counting settings (YAML: field names of CountConfig, e.g. `iou_threshold: 0.5`); flags win.
     #[arg(long)]
@@ -494,41 +498,48 @@ pub fn eval_json(e: &Evaluation) -> String {
     )
 }
 
-/// Prints the seed's Tables 2–4 for one evaluation.
-pub fn print_tables(e: &Evaluation) {
+/// The seed's Tables 2–4 for one evaluation, as Markdown.
+pub fn tables(e: &Evaluation) -> String {
     let m = &e.mot;
-    println!("| frames | GT | FN | FP | IDSW | MOTA | MOTP | IDF1 |");
-    println!("|---:|---:|---:|---:|---:|---:|---:|---:|");
-    println!(
+    let mut s = String::new();
+    let _ = writeln!(s, "| frames | GT | FN | FP | IDSW | MOTA | MOTP | IDF1 |");
+    let _ = writeln!(s, "|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(
+        s,
         "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.3} |",
         m.frames, m.gt, m.fn_, m.fp, m.idsw, m.mota, m.motp, m.idf1
     );
-    println!();
-    println!("| | ground truth | counted | ACC |");
-    println!("|---|---:|---:|---:|");
-    println!(
+    let _ = writeln!(s);
+    let _ = writeln!(s, "| | ground truth | counted | ACC |");
+    let _ = writeln!(s, "|---|---:|---:|---:|");
+    let _ = writeln!(
+        s,
         "| trusses | {} | {} | {:.2}% |",
         e.gt_trusses,
         e.trusses,
         100.0 * e.truss_acc
     );
-    println!(
+    let _ = writeln!(
+        s,
         "| mature fruit | {} | {} | {:.2}% |",
         e.gt_mature,
         e.mature,
         100.0 * e.mature_acc
     );
-    println!(
+    let _ = writeln!(
+        s,
         "| immature fruit | {} | {} | {:.2}% |",
         e.gt_immature,
         e.immature,
         100.0 * e.immature_acc
     );
-    println!();
-    println!(
+    let _ = writeln!(s);
+    let _ = writeln!(
+        s,
         "per-truss fruit counts: R² {:.3}, slope {:.3}",
         e.fruit_r2, e.fruit_slope
     );
+    s
 }
 
 /// `truss eval`.
@@ -537,7 +548,7 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
     if args.json {
         println!("{}", eval_json(&e));
     } else {
-        print_tables(&e);
+        print!("{}", tables(&e));
     }
     let _ = std::io::stdout().flush();
     Ok(())

@@ -25,7 +25,7 @@ enum Command {
     Count(count::CountArgs),
     /// Score a count against the run's ground truth: MOTA, IDF1, counting accuracy, R².
     Eval(count::EvalArgs),
-    /// Run the main job on the bundled default: simulate a short row and report what is in it.
+    /// Run the main job on the bundled default: simulate a short row, count it, evaluate, report.
     Demo(sim::DemoArgs),
     /// Draw one frame of a run: colour with ground-truth boxes, above false-colour depth.
     Show(show::ShowArgs),

@@ -1,4 +1,5 @@
-//! `truss show`: one frame of a run as a picture — colour with its ground-truth boxes above false-colour depth.
+//! `truss show`: one frame of a run as a picture — colour with its ground-truth (and optionally a tracker's)
+//! boxes above false-colour depth.
 
 use std::path::PathBuf;
 
@@ -11,16 +12,20 @@ use truss_io::{RunReader, gt_files, paths};
 #[derive(Args)]
 pub struct ShowArgs {
     /// Run directory.
-    run: PathBuf,
+    pub run: PathBuf,
     /// Frame index to show.
     #[arg(long, default_value_t = 0)]
-    frame: u64,
+    pub frame: u64,
     /// Output PNG.
     #[arg(long)]
-    out: PathBuf,
+    pub out: PathBuf,
     /// Shrink factor (2 = half size).
     #[arg(long, default_value_t = 2)]
-    shrink: u32,
+    pub shrink: u32,
+    /// Also draw a tracker's boxes from this MOTChallenge file (e.g. a count's tracks_mot.txt), each track
+    /// in its own colour.
+    #[arg(long)]
+    pub tracks: Option<PathBuf>,
 }
 
 /// Colour of scored ground-truth boxes.
@@ -54,6 +59,14 @@ pub fn show(args: &ShowArgs) -> Result<()> {
             draw_box(&mut rgb, b.bbox, if b.mark > 0.0 { SCORED } else { IGNORED });
         }
     }
+    if let Some(tracks) = &args.tracks {
+        for b in truss_io::read_mot(tracks)?
+            .iter()
+            .filter(|b| b.frame == frame.index + 1)
+        {
+            draw_box(&mut rgb, b.bbox.translated(4.0, 4.0), track_colour(b.id));
+        }
+    }
     let mut panels = vec![shrink(&rgb, args.shrink)];
     if let Some(depth) = &frame.depth {
         panels.push(shrink(&false_colour(depth), args.shrink));
@@ -64,6 +77,23 @@ pub fn show(args: &ShowArgs) -> Result<()> {
     truss_io::write_rgb_png(&args.out, &out).with_context(|| format!("writing {}", args.out.display()))?;
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// A bright colour per track id (golden-angle hues).
+fn track_colour(id: u64) -> [u8; 3] {
+    #[allow(clippy::cast_precision_loss)]
+    let h = (id as f64 * 137.508) % 360.0 / 60.0;
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // in [0, 255]
+    let c = |x: f64| (x.clamp(0.0, 1.0) * 255.0) as u8;
+    let (r, g, b) = match h {
+        h if h < 1.0 => (1.0, h, 0.0),
+        h if h < 2.0 => (2.0 - h, 1.0, 0.0),
+        h if h < 3.0 => (0.0, 1.0, h - 2.0),
+        h if h < 4.0 => (0.0, 4.0 - h, 1.0),
+        h if h < 5.0 => (h - 4.0, 0.0, 1.0),
+        h => (1.0, 0.0, 6.0 - h),
+    };
+    [c(r), c(g), c(b)]
 }
 
 fn draw_box(img: &mut RgbImage, b: truss_core::BBox, colour: [u8; 3]) {

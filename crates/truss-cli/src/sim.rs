@@ -130,26 +130,52 @@ pub struct DemoArgs {
     scene: SceneArgs,
 }
 
-/// `truss demo`: simulate `row-short`, print the ground-truth totals, write a report.
+/// `truss demo`: simulate `row-short`, count it, evaluate the count, print the seed's tables, and write a
+/// report with one annotated frame.
 pub fn demo(args: &DemoArgs) -> Result<()> {
     let config = args.scene.config("row-short", args.seed)?;
     let run_dir = args.out.join("run");
     let (sim, summary, seconds) = write_run(config, &run_dir)?;
     print_summary(&sim, &summary, seconds, &run_dir);
+    // Count with the default detector and settings, then score against the ground truth.
+    let spec = crate::detector::DetectorSpec::parse(crate::count::DEFAULT_DETECTOR)?;
+    let count_dir = args.out.join("count");
+    let counted = crate::count::count_run(
+        &run_dir,
+        &count_dir,
+        &spec,
+        &truss_count::CountConfig::default(),
+        true,
+    )?;
+    let eval = crate::count::evaluate(&run_dir, &count_dir)?;
+    println!(
+        "\ncounted with detector {} ({:.0} frames/s after detection)\n",
+        spec.describe(),
+        counted.post_detection_fps
+    );
+    let tables = crate::count::tables(&eval);
+    print!("{tables}");
+    // One annotated frame from the middle of the run: ground truth (cyan scored, orange ignored) and the
+    // tracker's boxes, each track in its own colour.
+    let middle = sim.plan()[sim.plan().len() / 2].index;
+    let frame_png = args.out.join("frame.png");
+    crate::show::show(&crate::show::ShowArgs {
+        run: run_dir.clone(),
+        frame: middle,
+        out: frame_png.clone(),
+        shrink: 2,
+        tracks: Some(count_dir.join("tracks_mot.txt")),
+    })?;
     let report = args.out.join("report.md");
     let text = format!(
-        "# truss demo\n\nSimulated row: `{}` (seed {}, {} frames, {} light).\n\n\
-         | trusses | scored trusses | mature fruit | immature fruit |\n|---:|---:|---:|---:|\n| {} | {} | {} | {} |\n\n\
-         First frame: `run/rgb/{:06}.png`. Ground truth: `run/gt/`.\n",
+        "# truss demo\n\nSimulated row `{}` (seed {}, {} frames, {} light), counted with `{}` and truss's default \
+         settings into `count/`.\n\n{tables}\n![frame {middle}](frame.png)\n\nFrame {middle}: ground truth in cyan \
+         (scored) and orange (ignored), the tracker's boxes offset by 4 px in one colour per track.\n",
         run_dir.display(),
         args.seed,
         summary.frames,
         sim.config().lighting.name(),
-        summary.trusses,
-        summary.scored_trusses,
-        summary.mature,
-        summary.immature,
-        sim.plan().first().map_or(0, |p| p.index)
+        spec.describe(),
     );
     std::fs::write(&report, text).with_context(|| format!("writing {}", report.display()))?;
     println!("\nreport: {}", report.display());

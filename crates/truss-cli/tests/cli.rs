@@ -90,26 +90,164 @@ fn bad_flags_get_clear_errors() {
 }
 
 #[test]
-fn demo_prints_the_table_and_writes_a_report() {
+fn demo_counts_evaluates_and_writes_a_report() {
     let out = temp_dir("demo");
     let o = truss(&[
         "demo",
         "--length-m",
-        "0.2",
+        "0.4",
         "--width",
-        "320",
+        "640",
         "--height",
-        "180",
+        "360",
         "--out",
         out.to_str().unwrap(),
     ]);
     let (stdout, stderr) = text(&o);
     assert!(o.status.success(), "{stderr}");
-    assert!(
-        stdout.contains("| trusses |") && stdout.contains("report:"),
-        "{stdout}"
-    );
+    for needle in [
+        "| trusses |",
+        "| frames | GT | FN | FP | IDSW | MOTA |",
+        "| mature fruit |",
+        "report:",
+    ] {
+        assert!(stdout.contains(needle), "{needle:?} missing from {stdout}");
+    }
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    assert!(report.contains("truss demo"));
-    assert!(out.join("run/frames.csv").is_file());
+    assert!(report.contains("truss demo") && report.contains("MOTA"));
+    for f in [
+        "run/frames.csv",
+        "count/tuples.csv",
+        "count/tracks_mot.txt",
+        "count/summary.json",
+        "frame.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+}
+
+/// Parses one numeric field of a flat JSON object.
+fn json_number(json: &str, key: &str) -> f64 {
+    let at = json
+        .find(&format!("\"{key}\":"))
+        .unwrap_or_else(|| panic!("{key} missing from {json}"));
+    let rest = &json[at + key.len() + 3..];
+    rest[..rest.find([',', '}']).unwrap()].trim().parse().unwrap()
+}
+
+#[test]
+fn count_and_eval_a_simulated_row() {
+    let run = temp_dir("count-run");
+    let o = truss(&[
+        "sim",
+        "--seed",
+        "5",
+        "--length-m",
+        "1.6",
+        "--width",
+        "640",
+        "--height",
+        "360",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let score = |flags: &[&str], name: &str| {
+        let out = temp_dir(name);
+        let mut args = vec![
+            "count",
+            run.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ];
+        args.extend_from_slice(flags);
+        let o = truss(&args);
+        assert!(o.status.success(), "{}", text(&o).1);
+        let o = truss(&["eval", run.to_str().unwrap(), out.to_str().unwrap(), "--json"]);
+        assert!(o.status.success(), "{}", text(&o).1);
+        text(&o).0
+    };
+    // A perfect detector: truss counts the trusses of the run almost exactly and tracks them cleanly.
+    let perfect = score(
+        &["--detector", "oracle:miss=0,fp=0,jitter=0,flip=0"],
+        "count-perfect",
+    );
+    for key in [
+        "mota",
+        "motp",
+        "idf1",
+        "fp",
+        "fn",
+        "idsw",
+        "truss_acc",
+        "mature_acc",
+        "immature_acc",
+        "fruit_r2",
+        "fruit_slope",
+        "frames",
+    ] {
+        let _ = json_number(&perfect, key);
+    }
+    assert!(json_number(&perfect, "truss_acc") >= 0.85, "{perfect}");
+    assert!(json_number(&perfect, "mota") >= 0.75, "{perfect}");
+    assert_eq!(json_number(&perfect, "idsw"), 0.0, "{perfect}");
+    // The paper's settings split tracks when boxes change shape, and count too many trusses.
+    let paper = score(
+        &["--detector", "oracle:miss=0,fp=0,jitter=0,flip=0", "--paper"],
+        "count-paper",
+    );
+    assert!(
+        json_number(&paper, "truss_acc") < json_number(&perfect, "truss_acc"),
+        "{paper}"
+    );
+}
+
+#[test]
+fn count_refuses_bad_detectors_and_settings() {
+    let run = temp_dir("count-bad");
+    let o = truss(&[
+        "sim",
+        "--length-m",
+        "0.06",
+        "--width",
+        "160",
+        "--height",
+        "90",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let out = temp_dir("count-bad-out");
+    let count = |extra: &[&str]| {
+        let mut args = vec!["count", run.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        truss(&args)
+    };
+    let o = count(&["--detector", "magic"]);
+    assert!(
+        !o.status.success() && text(&o).1.contains("unknown detector"),
+        "{}",
+        text(&o).1
+    );
+    let o = count(&["--detector", "oracle:miss=3"]);
+    assert!(
+        !o.status.success() && text(&o).1.contains("miss=3"),
+        "{}",
+        text(&o).1
+    );
+    let o = count(&["--detector", "file:/nonexistent/detections.csv"]);
+    assert!(
+        !o.status.success() && text(&o).1.contains("detections.csv"),
+        "{}",
+        text(&o).1
+    );
+    let cfg = out.with_extension("yaml");
+    std::fs::write(&cfg, "iou_treshold: 0.5\n").unwrap();
+    let o = count(&["--config", cfg.to_str().unwrap()]);
+    assert!(
+        !o.status.success() && text(&o).1.contains("iou_treshold"),
+        "{}",
+        text(&o).1
+    );
 }

@@ -1,0 +1,229 @@
+//! The counter on hand-made frames whose truth is known exactly: a truss moving across a static depth
+//! scene as the robot drives, a background truss behind the depth gate, and bad inputs.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::panic,
+    clippy::cast_precision_loss,
+    clippy::cast_possible_truncation
+)]
+
+use truss_core::{BBox, Camera, Class, DepthImage, Detection, Frame, Intrinsics, Odometry, RgbImage};
+use truss_count::{CountConfig, CountError, Counter, FruitCount, TrussCounter, TrussRecord};
+
+const W: u32 = 1280;
+const H: u32 = 720;
+const FX: f64 = 823.88;
+/// 2 cm per frame (seed 000: 0.1 m/s at 5 frames/s).
+const STEP_M: f64 = 0.02;
+
+fn camera() -> Camera {
+    Camera::pinhole(Intrinsics::centered(W, H, FX, FX))
+}
+
+/// A scene object at a fixed track-frame x, seen at `depth_m`, with a box of `size` pixels around
+/// vertical centre `v`.
+#[derive(Clone, Copy)]
+struct Thing {
+    class: Class,
+    x_m: f64,
+    v: f32,
+    size: (f32, f32),
+    depth_m: f64,
+}
+
+impl Thing {
+    fn bbox_at(&self, s: f64) -> BBox {
+        let k = camera().intrinsics;
+        let u = (FX * (self.x_m - s) / self.depth_m + k.cx) as f32;
+        BBox::from_cxcywh(u, self.v, self.size.0, self.size.1)
+    }
+}
+
+/// A near truss of 2 mature and 3 immature fruit, and a background truss of 4 fruit at 1.2 m below it.
+fn scene() -> Vec<Thing> {
+    let truss = |x_m, v, depth_m, size| Thing {
+        class: Class::Truss,
+        x_m,
+        v,
+        size,
+        depth_m,
+    };
+    let fruit = |class, x_m: f64, v: f32, depth_m| Thing {
+        class,
+        x_m,
+        v,
+        size: (60.0, 60.0),
+        depth_m,
+    };
+    let mut s = vec![truss(0.8, 360.0, 0.45, (260.0, 300.0))];
+    for (i, class) in [
+        Class::FruitMature,
+        Class::FruitMature,
+        Class::FruitImmature,
+        Class::FruitImmature,
+        Class::FruitImmature,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (dx, dv) = (
+            [-0.03, 0.03, -0.03, 0.03, 0.0][i],
+            [-90.0, -90.0, 0.0, 0.0, 90.0][i],
+        );
+        s.push(fruit(class, 0.8 + dx, 360.0 + dv, 0.45));
+    }
+    // Below the near truss in the image, so that it is never hidden behind it.
+    s.push(truss(1.2, 600.0, 1.2, (100.0, 120.0)));
+    for (dx, dv) in [(-0.02, -30.0), (0.02, -30.0), (-0.02, 30.0), (0.02, 30.0)] {
+        s.push(fruit(Class::FruitImmature, 1.2 + dx, 600.0 + dv, 1.2));
+    }
+    s
+}
+
+/// The frame at robot position `s`: depth 0.45 m inside near boxes, 1.2 m elsewhere.
+fn frame(index: u64, s: f64, things: &[Thing]) -> (Frame, Vec<Detection>) {
+    let mut depth = vec![1200u16; (W * H) as usize];
+    let mut dets = Vec::new();
+    for t in things {
+        let b = t.bbox_at(s);
+        if b.clipped(W, H).is_none() {
+            continue;
+        }
+        dets.push(Detection {
+            class: t.class,
+            score: 0.9,
+            bbox: b,
+        });
+        if t.depth_m < 1.0 && t.class.is_fruit() {
+            let c = b.clipped(W, H).unwrap();
+            for y in (c.y1.ceil() as u32)..(c.y2.floor() as u32) {
+                for x in (c.x1.ceil() as u32)..(c.x2.floor() as u32) {
+                    depth[(y * W + x) as usize] = (t.depth_m * 1000.0) as u16;
+                }
+            }
+        }
+    }
+    let frame = Frame {
+        index,
+        timestamp_s: index as f64 * 0.2,
+        rgb: RgbImage::black(W, H),
+        depth: Some(DepthImage::new(W, H, depth, 0.001).unwrap()),
+        odometry: Some(Odometry {
+            x_m: s,
+            ..Odometry::default()
+        }),
+    };
+    (frame, dets)
+}
+
+fn run(
+    config: CountConfig,
+    frames: u64,
+    odometry_scale: f64,
+) -> (Vec<TrussRecord>, truss_count::CountSummary) {
+    let things = scene();
+    let mut counter = TrussCounter::new(config, &camera());
+    let mut records = Vec::new();
+    for i in 0..frames {
+        let (mut f, d) = frame(i, i as f64 * STEP_M, &things);
+        f.odometry = Some(Odometry {
+            x_m: i as f64 * STEP_M * odometry_scale,
+            ..Odometry::default()
+        });
+        counter.push(&f, &d).unwrap();
+        counter.drain_final(&mut records);
+    }
+    let summary = counter.finish(&mut records);
+    (records, summary)
+}
+
+#[test]
+fn one_near_truss_is_counted_once_with_its_fruit() {
+    for (name, config) in [
+        ("paper", CountConfig::paper()),
+        ("default", CountConfig::default()),
+    ] {
+        let (records, summary) = run(config, 120, 1.0);
+        assert_eq!(summary.trusses, 1, "{name}: {records:?}");
+        assert_eq!((summary.mature, summary.immature), (2, 3), "{name}: {records:?}");
+        let r = &records[0];
+        // The retained tuple: eq. 2's camera coordinates at D = 0.45 m, S from odometry.
+        let t = &r.tuple;
+        assert!((t.depth_m - 0.45).abs() < 1e-3, "{name}: D = {}", t.depth_m);
+        assert!((t.x_m - t.depth_m * (t.x_px - 639.5) / FX).abs() < 1e-9);
+        assert!((t.w_m - t.w_px * t.depth_m / FX).abs() < 1e-9);
+        assert!((t.odometry_m - t.frame as f64 * STEP_M).abs() < 1e-9);
+        // The background truss (D = 1.2 m) was seen and rejected every frame it was in view.
+        assert!(
+            summary.stats.trusses_beyond_gate > 10,
+            "{name}: {:?}",
+            summary.stats
+        );
+    }
+}
+
+#[test]
+fn wrong_odometry_breaks_the_papers_tracks() {
+    // Odometry reading 2.8 times the travel predicts boxes 66 px too far per frame: IoU (0.6) falls under the
+    // paper's 0.7 and its tracker starts new tracks; truss's 0.5 still follows the truss.
+    let (_, paper) = run(CountConfig::paper(), 120, 2.8);
+    let (_, ours) = run(
+        CountConfig {
+            fruit_count: FruitCount::BestView,
+            ..CountConfig::default()
+        },
+        120,
+        2.8,
+    );
+    assert!(paper.trusses > 1, "paper counted {}", paper.trusses);
+    assert_eq!(ours.trusses, 1);
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    let things = scene();
+    let mut c = TrussCounter::new(CountConfig::default(), &camera());
+    let (mut f, d) = frame(0, 0.0, &things);
+    f.odometry = None;
+    assert_eq!(c.push(&f, &d), Err(CountError::NoOdometry { frame: 0 }));
+
+    let (f, d) = frame(1, 0.5, &things);
+    c.push(&f, &d).unwrap();
+    let (f, d) = frame(2, 0.3, &things);
+    assert!(matches!(
+        c.push(&f, &d),
+        Err(CountError::OdometryBackwards { frame: 2, .. })
+    ));
+    let (f, d) = frame(1, 0.6, &things);
+    assert!(matches!(
+        c.push(&f, &d),
+        Err(CountError::FrameOrder {
+            frame: 1,
+            previous: 1
+        })
+    ));
+
+    let small = Frame {
+        rgb: RgbImage::black(64, 48),
+        depth: None,
+        ..frame(5, 0.6, &things).0
+    };
+    assert!(matches!(
+        c.push(&small, &[]),
+        Err(CountError::FrameSize { width: 64, .. })
+    ));
+
+    // A frame without depth: its fruit are skipped and counted, nothing panics.
+    let (mut f, d) = frame(6, 0.62, &things);
+    f.depth = None;
+    c.push(&f, &d).unwrap();
+    let summary = c.finish(&mut Vec::new());
+    assert_eq!(summary.frames_without_depth, 1);
+    assert!(summary.stats.fruits_without_depth >= 5);
+    // Empty frames are fine.
+    let mut c = TrussCounter::new(CountConfig::paper(), &camera());
+    let (f, _) = frame(0, 0.0, &[]);
+    c.push(&f, &[]).unwrap();
+    assert_eq!(c.finish(&mut Vec::new()).trusses, 0);
+}
