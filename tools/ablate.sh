@@ -5,6 +5,7 @@
 #   tools/ablate.sh                       # three row-short runs (seeds 1-3, morning/noon/evening, 2% odometry noise)
 #   PRESET=row-full tools/ablate.sh       # the issue's bar: three 60 m rows
 #   DETECTOR=oracle:miss=0,fp=0,jitter=0 tools/ablate.sh
+#   ONLY='paper|truss default' tools/ablate.sh   # only the variants whose name matches (grep -E)
 #
 # Needs: a release build (cargo build --release -p truss-cli) and python3 (for averaging the JSON only).
 set -euo pipefail
@@ -17,8 +18,10 @@ mkdir -p "$WORK"
 runs=("1 morning" "2 noon" "3 evening")
 for r in "${runs[@]}"; do
     set -- $r
-    [ -f "$WORK/run-$1/frames.csv" ] || "$TRUSS" sim --preset "$PRESET" --seed "$1" --lighting "$2" \
-        --odometry-noise 0.02 --out "$WORK/run-$1" > /dev/null
+    if [ ! -f "$WORK/run-$1/.complete" ]; then
+        "$TRUSS" sim --preset "$PRESET" --seed "$1" --lighting "$2" --odometry-noise 0.02 --out "$WORK/run-$1" > /dev/null
+        touch "$WORK/run-$1/.complete"
+    fi
 done
 variants=(
     "paper|--paper|{}"
@@ -41,6 +44,7 @@ echo "| settings ($PRESET x3, $DETECTOR) | MOTA | IDF1 | IDSW | truss ACC | matu
 echo "|---|---:|---:|---:|---:|---:|---:|---:|"
 for v in "${variants[@]}"; do
     IFS='|' read -r name flags yaml <<< "$v"
+    if [ -n "${ONLY:-}" ] && ! grep -qE "$ONLY" <<< "$name"; then continue; fi
     echo "$yaml" > "$WORK/settings.yaml"
     out=""
     for r in "${runs[@]}"; do

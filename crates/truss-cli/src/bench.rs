@@ -13,6 +13,28 @@ pub enum BenchCommand {
     /// Simulator frames/s at a preset's settings: rendering alone, and rendering plus PNG encoding, on one
     /// thread and on all threads.
     Sim(BenchSimArgs),
+    /// Counting frames/s after detection (depth sampling, ripeness, tuples, association, post-processing)
+    /// on one core, for truss's settings and the paper's, over frames held in memory.
+    Count(BenchCountArgs),
+}
+
+/// Flags of `truss bench count`.
+#[derive(Args)]
+pub struct BenchCountArgs {
+    /// Run directory to count (its first `--frames` frames are loaded into memory).
+    run: std::path::PathBuf,
+    /// Frames to load.
+    #[arg(long, default_value_t = 100)]
+    frames: usize,
+    /// Passes over the loaded frames per measurement.
+    #[arg(long, default_value_t = 5)]
+    repeat: usize,
+    /// Detector.
+    #[arg(long, default_value = crate::count::DEFAULT_DETECTOR)]
+    detector: String,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Flags of `truss bench sim`.
@@ -36,6 +58,7 @@ pub struct BenchSimArgs {
 pub fn bench(cmd: &BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Sim(args) => bench_sim(args),
+        BenchCommand::Count(args) => bench_count(args),
     }
 }
 
@@ -93,6 +116,54 @@ fn bench_sim(args: &BenchSimArgs) -> Result<()> {
             "| render + PNG write, {threads} threads | {full_all:.2} | {:.2}x |",
             full_all / render_1
         );
+    }
+    Ok(())
+}
+
+fn bench_count(args: &BenchCountArgs) -> Result<()> {
+    use truss_count::{CountConfig, Counter, TrussCounter};
+    use truss_io::FrameSource;
+    let spec = crate::detector::DetectorSpec::parse(&args.detector)?;
+    let mut reader = truss_io::RunReader::open(&args.run)?;
+    let camera = *reader.camera();
+    let mut detector = spec.build(&args.run, camera.intrinsics.width, camera.intrinsics.height)?;
+    let mut frames = Vec::new();
+    while frames.len() < args.frames.max(1) {
+        let Some(frame) = reader.next_frame() else { break };
+        let frame = frame?;
+        let mut d = Vec::new();
+        detector.detect(&frame, &mut d)?;
+        frames.push((frame, d));
+    }
+    let n = frames.len() * args.repeat.max(1);
+    // One core: the counter is a sequential state machine.
+    let measure = |config: &CountConfig| -> Result<f64> {
+        let start = Instant::now();
+        for _ in 0..args.repeat.max(1) {
+            let mut c = TrussCounter::new(config.clone(), &camera);
+            for (f, d) in &frames {
+                c.push(f, d)?;
+            }
+            std::hint::black_box(c.finish(&mut Vec::new()));
+        }
+        #[allow(clippy::cast_precision_loss)]
+        let fps = n as f64 / start.elapsed().as_secs_f64();
+        Ok(fps)
+    };
+    let paper = measure(&CountConfig::paper())?;
+    let ours = measure(&CountConfig::default())?;
+    /// Seed 000 §3: 0.18 s per frame for tuple creation.
+    const SEED_SECONDS_PER_FRAME: f64 = 0.18;
+    if args.json {
+        println!("{{\"frames\": {n}, \"truss_fps\": {ours:.1}, \"paper_settings_fps\": {paper:.1}, \"seed_fps\": {:.2}}}", 1.0 / SEED_SECONDS_PER_FRAME);
+    } else {
+        let k = camera.intrinsics;
+        println!("truss bench count: {n} frames of {} ({}x{}), after detection, one core", args.run.display(), k.width, k.height);
+        println!("| settings | frames/s | vs paper settings |");
+        println!("|---|---:|---:|");
+        println!("| paper (seed 000) | {paper:.0} | 1.00x |");
+        println!("| truss default | {ours:.0} | {:.2}x |", ours / paper);
+        println!("(the seed reports {:.2} frames/s for tuple creation: 0.18 s per frame)", 1.0 / SEED_SECONDS_PER_FRAME);
     }
     Ok(())
 }

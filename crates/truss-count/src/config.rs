@@ -72,8 +72,8 @@ pub struct CountConfig {
     pub min_hits: u32,
     /// Where a fruit's maturity comes from.
     pub ripeness_source: RipenessSource,
-    /// Normalisation range of k = (R + a*) / G (seed 000 eq. 6): the k of a fully green and a fully red
-    /// fruit. Measured on the simulator's fruit colours (see `truss-count` docs); replace for real data.
+    /// Normalisation range of k = (R + a*) / G (seed 000 eq. 6; the seed min–max normalises over its data
+    /// set, a stream cannot, so the range is fixed): see [`DEFAULT_K_RANGE`]; measure it for real data.
     pub k_range: (f64, f64),
     /// Normalised k at and above which a fruit is mature (seed 000 §2.3.3: 0.74).
     pub k_mature: f64,
@@ -136,8 +136,11 @@ impl CountConfig {
     }
 }
 
-/// k of the simulator's fully green and fully red fruit under the three lighting presets.
-pub const DEFAULT_K_RANGE: (f64, f64) = (0.0, 4.0);
+/// Normalisation range of k on the simulator's fruit. Measured by `tools/calibrate_k.py` on 413 fully
+/// visible fruit under the three lighting presets: immature k 0.42–0.91, mature 1.05–3.75 (1st–99th
+/// percentiles), best separating k about 0.96–1.0. The range starts at the greenest fruit (0.40) and is
+/// scaled so that seed 000's normalised threshold 0.74 falls at k = 0.98: `0.40 + (0.98 - 0.40) / 0.74`.
+pub const DEFAULT_K_RANGE: (f64, f64) = (0.40, 1.184);
 
 impl Default for CountConfig {
     fn default() -> Self {

@@ -350,3 +350,30 @@ pub fn build_tuples(
     }
     (out, stats)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn patch(rgb: [u8; 3]) -> RgbImage {
+        let data = (0..40 * 40).flat_map(|_| rgb).collect();
+        RgbImage::new(40, 40, data).unwrap_or_else(|_| RgbImage::black(40, 40))
+    }
+
+    #[test]
+    fn k_index_separates_green_from_red() {
+        let b = BBox::new(0.0, 0.0, 40.0, 40.0);
+        let r = crate::DEFAULT_K_RANGE;
+        // Green: (R + a*) / G is small; red: large; both clamp into [0, 1].
+        let green = k_index(&patch([70, 140, 30]), &b, r).unwrap_or(f64::NAN);
+        let red = k_index(&patch([190, 40, 25]), &b, r).unwrap_or(f64::NAN);
+        assert!(green < 0.74 && red >= 0.74, "green {green} red {red}");
+        assert_eq!(red, 1.0);
+        // Exactly eq. 5 for an orange fruit: k = (R + a*) / G, normalised by eq. 6.
+        let orange = [220, 120, 40];
+        let k = (220.0 + truss_core::lab_from_srgb(orange).a) / 120.0;
+        let expected = ((k - r.0) / (r.1 - r.0)).clamp(0.0, 1.0);
+        assert!((k_index(&patch(orange), &b, r).unwrap_or(f64::NAN) - expected).abs() < 1e-12);
+        assert_eq!(k_index(&patch(orange), &BBox::new(100.0, 100.0, 120.0, 120.0), r), None);
+    }
+}
