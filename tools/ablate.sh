@@ -36,9 +36,9 @@ variants=(
     "  best-view fruit (paper)||{fruit_count: best_view}"
     "  no depth consistency||{depth_consistency_m: ~}"
     "  no parallax gate||{parallax_gate: false}"
-    "  post-processing off||{edge_compensation: false, occlusion_compensation: false}"
-    "  edge compensation off||{edge_compensation: false}"
-    "  occlusion compensation off||{occlusion_compensation: false}"
+    "  post-processing on (paper)||{edge_compensation: true, occlusion_compensation: true}"
+    "  edge compensation on||{edge_compensation: true}"
+    "  occlusion compensation on||{occlusion_compensation: true}"
 )
 echo "| settings ($PRESET x3, $DETECTOR) | MOTA | IDF1 | IDSW | truss ACC | mature ACC | immature ACC | fruit R² |"
 echo "|---|---:|---:|---:|---:|---:|---:|---:|"

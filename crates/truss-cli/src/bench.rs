@@ -155,15 +155,26 @@ fn bench_count(args: &BenchCountArgs) -> Result<()> {
     /// Seed 000 §3: 0.18 s per frame for tuple creation.
     const SEED_SECONDS_PER_FRAME: f64 = 0.18;
     if args.json {
-        println!("{{\"frames\": {n}, \"truss_fps\": {ours:.1}, \"paper_settings_fps\": {paper:.1}, \"seed_fps\": {:.2}}}", 1.0 / SEED_SECONDS_PER_FRAME);
+        println!(
+            "{{\"frames\": {n}, \"truss_fps\": {ours:.1}, \"paper_settings_fps\": {paper:.1}, \"seed_fps\": {:.2}}}",
+            1.0 / SEED_SECONDS_PER_FRAME
+        );
     } else {
         let k = camera.intrinsics;
-        println!("truss bench count: {n} frames of {} ({}x{}), after detection, one core", args.run.display(), k.width, k.height);
+        println!(
+            "truss bench count: {n} frames of {} ({}x{}), after detection, one core",
+            args.run.display(),
+            k.width,
+            k.height
+        );
         println!("| settings | frames/s | vs paper settings |");
         println!("|---|---:|---:|");
         println!("| paper (seed 000) | {paper:.0} | 1.00x |");
         println!("| truss default | {ours:.0} | {:.2}x |", ours / paper);
-        println!("(the seed reports {:.2} frames/s for tuple creation: 0.18 s per frame)", 1.0 / SEED_SECONDS_PER_FRAME);
+        println!(
+            "(the seed reports {:.2} frames/s for tuple creation: 0.18 s per frame)",
+            1.0 / SEED_SECONDS_PER_FRAME
+        );
     }
     Ok(())
 }

@@ -374,6 +374,9 @@ mod tests {
         let k = (220.0 + truss_core::lab_from_srgb(orange).a) / 120.0;
         let expected = ((k - r.0) / (r.1 - r.0)).clamp(0.0, 1.0);
         assert!((k_index(&patch(orange), &b, r).unwrap_or(f64::NAN) - expected).abs() < 1e-12);
-        assert_eq!(k_index(&patch(orange), &BBox::new(100.0, 100.0, 120.0, 120.0), r), None);
+        assert_eq!(
+            k_index(&patch(orange), &BBox::new(100.0, 100.0, 120.0, 120.0), r),
+            None
+        );
     }
 }

@@ -151,3 +151,35 @@ pub(crate) fn create(path: &Path) -> Result<std::io::BufWriter<File>, IoError> {
         .map(std::io::BufWriter::new)
         .map_err(|e| IoError::os(path, e))
 }
+
+/// A buffered text file written line by line, with its path in every error.
+pub(crate) struct LineWriter {
+    path: PathBuf,
+    out: std::io::BufWriter<File>,
+}
+
+impl LineWriter {
+    /// Creates the file, writing `header` first when given.
+    pub fn create(path: &Path, header: Option<&str>) -> Result<Self, IoError> {
+        let mut w = Self {
+            path: path.to_owned(),
+            out: create(path)?,
+        };
+        if let Some(h) = header {
+            w.line(format_args!("{h}"))?;
+        }
+        Ok(w)
+    }
+
+    /// Appends one line.
+    pub fn line(&mut self, args: std::fmt::Arguments<'_>) -> Result<(), IoError> {
+        use std::io::Write as _;
+        writeln!(self.out, "{args}").map_err(|e| IoError::os(&self.path, e))
+    }
+
+    /// Flushes the file.
+    pub fn finish(mut self) -> Result<(), IoError> {
+        use std::io::Write as _;
+        self.out.flush().map_err(|e| IoError::os(&self.path, e))
+    }
+}

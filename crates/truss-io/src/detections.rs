@@ -3,13 +3,12 @@
 //! This is the format `truss detect` writes and `truss count --detector file:PATH` reads, so any outside
 //! model can feed truss.
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use truss_core::{BBox, Class, Detection, FrameIndex};
 
 use crate::IoError;
-use crate::csv::{CsvLines, create};
+use crate::csv::{CsvLines, LineWriter};
 
 /// Header of a detections file.
 pub const DETECTIONS_HEADER: &str = "frame,class,score,x1,y1,x2,y2";
@@ -114,10 +113,7 @@ impl DetectionsReader {
 }
 
 /// Writes a detections file.
-pub struct DetectionsWriter {
-    path: PathBuf,
-    out: std::io::BufWriter<std::fs::File>,
-}
+pub struct DetectionsWriter(LineWriter);
 
 impl DetectionsWriter {
     /// Creates the file and writes its header.
@@ -125,12 +121,7 @@ impl DetectionsWriter {
     /// # Errors
     /// The file cannot be created.
     pub fn create(path: &Path) -> Result<Self, IoError> {
-        let mut out = create(path)?;
-        writeln!(out, "{DETECTIONS_HEADER}").map_err(|e| IoError::os(path, e))?;
-        Ok(Self {
-            path: path.to_owned(),
-            out,
-        })
+        LineWriter::create(path, Some(DETECTIONS_HEADER)).map(Self)
     }
 
     /// Appends the detections of one frame.
@@ -140,8 +131,7 @@ impl DetectionsWriter {
     pub fn write(&mut self, frame: FrameIndex, detections: &[Detection]) -> Result<(), IoError> {
         for d in detections {
             let b = &d.bbox;
-            writeln!(
-                self.out,
+            self.0.line(format_args!(
                 "{frame},{},{:.4},{:.2},{:.2},{:.2},{:.2}",
                 d.class.name(),
                 d.score,
@@ -149,8 +139,7 @@ impl DetectionsWriter {
                 b.y1,
                 b.x2,
                 b.y2
-            )
-            .map_err(|e| IoError::os(&self.path, e))?;
+            ))?;
         }
         Ok(())
     }
@@ -159,7 +148,7 @@ impl DetectionsWriter {
     ///
     /// # Errors
     /// The final write fails.
-    pub fn finish(mut self) -> Result<(), IoError> {
-        self.out.flush().map_err(|e| IoError::os(&self.path, e))
+    pub fn finish(self) -> Result<(), IoError> {
+        self.0.finish()
     }
 }

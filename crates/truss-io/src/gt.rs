@@ -4,11 +4,10 @@
 //! Positions are in the track frame: x along the robot's travel (metres from the camera's position at the
 //! first frame), y down, z from the camera's optical centre toward the target ridge.
 
-use std::io::Write as _;
 use std::path::Path;
 
 use crate::IoError;
-use crate::csv::{CsvLines, create};
+use crate::csv::{CsvLines, LineWriter};
 
 /// File names inside `gt/`.
 pub mod files {
@@ -85,15 +84,11 @@ pub struct GroundTruth {
 }
 
 fn write_rows<T>(path: &Path, header: &str, rows: &[T], line: impl Fn(&T) -> String) -> Result<(), IoError> {
-    let mut w = create(path)?;
-    let res = (|| {
-        writeln!(w, "{header}")?;
-        for r in rows {
-            writeln!(w, "{}", line(r))?;
-        }
-        w.flush()
-    })();
-    res.map_err(|e| IoError::os(path, e))
+    let mut w = LineWriter::create(path, Some(header))?;
+    for r in rows {
+        w.line(format_args!("{}", line(r)))?;
+    }
+    w.finish()
 }
 
 /// Writes `trusses.csv`.
@@ -254,10 +249,7 @@ pub struct GtBox {
 }
 
 /// Writes `gt/boxes.csv` frame by frame.
-pub struct BoxesWriter {
-    path: std::path::PathBuf,
-    out: std::io::BufWriter<std::fs::File>,
-}
+pub struct BoxesWriter(LineWriter);
 
 impl BoxesWriter {
     /// Creates the file and writes its header.
@@ -265,12 +257,7 @@ impl BoxesWriter {
     /// # Errors
     /// The file cannot be created.
     pub fn create(path: &Path) -> Result<Self, IoError> {
-        let mut out = create(path)?;
-        writeln!(out, "{BOXES_HEADER}").map_err(|e| IoError::os(path, e))?;
-        Ok(Self {
-            path: path.to_owned(),
-            out,
-        })
+        LineWriter::create(path, Some(BOXES_HEADER)).map(Self)
     }
 
     /// Appends one box.
@@ -279,8 +266,7 @@ impl BoxesWriter {
     /// The write fails.
     pub fn write(&mut self, b: &GtBox) -> Result<(), IoError> {
         let r = &b.bbox;
-        writeln!(
-            self.out,
+        self.0.line(format_args!(
             "{},{},{},{},{:.1},{:.1},{:.1},{:.1},{:.4},{}",
             b.frame,
             b.class.name(),
@@ -292,16 +278,15 @@ impl BoxesWriter {
             r.y2,
             b.visibility,
             u8::from(b.cut)
-        )
-        .map_err(|e| IoError::os(&self.path, e))
+        ))
     }
 
     /// Flushes the file.
     ///
     /// # Errors
     /// The final write fails.
-    pub fn finish(mut self) -> Result<(), IoError> {
-        self.out.flush().map_err(|e| IoError::os(&self.path, e))
+    pub fn finish(self) -> Result<(), IoError> {
+        self.0.finish()
     }
 }
 

@@ -3,13 +3,12 @@
 //! In ground truth `mark` is the `consider` flag (0 = ignore this box when scoring); in tracker output it is
 //! the confidence. Box coordinates use truss's pixel convention ([`truss_core::BBox`]).
 
-use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use truss_core::BBox;
 
 use crate::IoError;
-use crate::csv::{CsvLines, create};
+use crate::csv::{CsvLines, LineWriter};
 
 /// One line of a MOTChallenge file.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,10 +28,7 @@ pub struct MotRecord {
 }
 
 /// Writes MOTChallenge lines one at a time.
-pub struct MotWriter {
-    path: PathBuf,
-    out: std::io::BufWriter<std::fs::File>,
-}
+pub struct MotWriter(LineWriter);
 
 impl MotWriter {
     /// Creates the file.
@@ -40,10 +36,7 @@ impl MotWriter {
     /// # Errors
     /// The file cannot be created.
     pub fn create(path: &Path) -> Result<Self, IoError> {
-        Ok(Self {
-            path: path.to_owned(),
-            out: create(path)?,
-        })
+        LineWriter::create(path, None).map(Self)
     }
 
     /// Appends one line.
@@ -52,8 +45,7 @@ impl MotWriter {
     /// The write fails.
     pub fn write(&mut self, r: &MotRecord) -> Result<(), IoError> {
         let b = &r.bbox;
-        writeln!(
-            self.out,
+        self.0.line(format_args!(
             "{},{},{:.2},{:.2},{:.2},{:.2},{},{},{:.4}",
             r.frame,
             r.id,
@@ -64,16 +56,15 @@ impl MotWriter {
             r.mark,
             r.class,
             r.visibility
-        )
-        .map_err(|e| IoError::os(&self.path, e))
+        ))
     }
 
     /// Flushes the file.
     ///
     /// # Errors
     /// The final write fails.
-    pub fn finish(mut self) -> Result<(), IoError> {
-        self.out.flush().map_err(|e| IoError::os(&self.path, e))
+    pub fn finish(self) -> Result<(), IoError> {
+        self.0.finish()
     }
 }
 
