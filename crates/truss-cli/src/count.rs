@@ -174,7 +174,7 @@ pub fn count_run(
         count_time += t.elapsed();
         for b in counter.frame_tracks() {
             mot.write(&MotRecord {
-                frame: frame.index + 1,
+                frame: b.frame + 1,
                 id: b.id,
                 bbox: b.bbox,
                 mark: 1.0,

@@ -30,9 +30,9 @@ pub enum FruitCount {
 
 /// The counting pipeline's settings. [`CountConfig::paper`] is seed 000 as published; `Default` keeps the
 /// changes that measurably help on the synthetic benchmark (`tools/ablate.sh`): IoU 0.5 instead of 0.7,
-/// five matches before a truss counts, depth-consistent fruit, fruit counted once over all views with a
-/// motion-parallax gate. Hungarian assignment, coasting and odometry correction are available but off:
-/// on the benchmark they did not help (odometry correction hurt).
+/// five matches before a truss counts, one frame of coasting over a missed detection, depth-consistent
+/// fruit, fruit counted once over all views with a motion-parallax gate. Hungarian assignment and odometry
+/// correction are available but off: on the benchmark they did not help (odometry correction hurt).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CountConfig {
     /// Fruit farther than this are background (seed 000 §2.3.1: 70 cm).
@@ -68,7 +68,8 @@ pub struct CountConfig {
     pub correction_min_shift_px: f64,
     /// Frames a track keeps reporting its predicted box while its detections are missed (0 = never).
     pub coast_frames: u64,
-    /// Frames a truss must be matched in before it is counted (1 = every tuple counts, as in the paper).
+    /// Frames a truss must be matched in before it is counted and reported (1 = every tuple counts, as in
+    /// the paper); once confirmed, its earlier boxes are reported too.
     pub min_hits: u32,
     /// Where a fruit's maturity comes from.
     pub ripeness_source: RipenessSource,
@@ -147,6 +148,7 @@ impl Default for CountConfig {
         Self {
             iou_threshold: 0.5,
             min_hits: 5,
+            coast_frames: 1,
             // Counting each fruit once over all views already recovers fruit hidden in single views; the
             // paper's compensation on top over-counts (tools/ablate.sh).
             edge_compensation: false,

@@ -52,6 +52,9 @@ struct Track {
     best: Tuple,
     first_frame: FrameIndex,
     hits: u32,
+    /// Boxes of the frames before the track was confirmed, reported once it is (so confirmation costs no
+    /// missed frames in the tracker output).
+    pending: Vec<TrackBox>,
 }
 
 /// Running means of complete trusses' shape and fruit density, the references of post-processing.
@@ -517,12 +520,12 @@ impl Counter for TrussCounter {
             let Some(tuple) = tuples[j].take() else { continue };
             let track = &mut self.tracks[live[i]];
             track.hits += 1;
+            let b = TrackBox { id: track.id, frame: frame.index, bbox: tuple.bbox, predicted: false };
             if track.hits >= c.min_hits {
-                self.frame_boxes.push(TrackBox {
-                    id: track.id,
-                    bbox: tuple.bbox,
-                    predicted: false,
-                });
+                self.frame_boxes.append(&mut track.pending);
+                self.frame_boxes.push(b);
+            } else {
+                track.pending.push(b);
             }
             if tuple.fruit() > track.best.fruit() {
                 track.best = tuple.clone();
@@ -536,29 +539,18 @@ impl Counter for TrussCounter {
                 let (u, _) = b.center();
                 #[allow(clippy::cast_precision_loss)]
                 if u >= 0.0 && u < self.k.width as f32 {
-                    self.frame_boxes.push(TrackBox {
-                        id: t.id,
-                        bbox: b,
-                        predicted: true,
-                    });
+                    self.frame_boxes.push(TrackBox { id: t.id, frame: frame.index, bbox: b, predicted: true });
                 }
             }
         }
         for tuple in tuples.into_iter().flatten() {
             let id = tuple.id;
-            let track = Track {
-                id,
-                last: tuple.clone(),
-                best: tuple.clone(),
-                first_frame: frame.index,
-                hits: 1,
-            };
+            let b = TrackBox { id, frame: frame.index, bbox: tuple.bbox, predicted: false };
+            let mut track = Track { id, last: tuple.clone(), best: tuple, first_frame: frame.index, hits: 1, pending: Vec::new() };
             if c.min_hits <= 1 {
-                self.frame_boxes.push(TrackBox {
-                    id,
-                    bbox: tuple.bbox,
-                    predicted: false,
-                });
+                self.frame_boxes.push(b);
+            } else {
+                track.pending.push(b);
             }
             self.tracks.push(track);
         }

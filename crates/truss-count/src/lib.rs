@@ -70,11 +70,13 @@ pub enum CountError {
     },
 }
 
-/// One track's box in the current frame (for `tracks_mot.txt`).
+/// One track's box in one frame (for `tracks_mot.txt`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackBox {
     /// Track (truss) id.
     pub id: u64,
+    /// The frame the box is in: the frame just pushed, or an earlier one of a track confirmed now.
+    pub frame: FrameIndex,
     /// The box.
     pub bbox: BBox,
     /// Whether it is a prediction (the detector missed the truss in this frame).
@@ -132,7 +134,8 @@ pub trait Counter {
     /// # Errors
     /// Frames without odometry, out of order, of the wrong size, or with odometry going backwards.
     fn push(&mut self, frame: &Frame, detections: &[Detection]) -> Result<(), CountError>;
-    /// The tracks' boxes in the frame just pushed.
+    /// The tracks' boxes reported by the frame just pushed: its own, and those of earlier frames of tracks
+    /// confirmed in it.
     fn frame_tracks(&self) -> &[TrackBox];
     /// Moves the trusses that became final to `out`.
     fn drain_final(&mut self, out: &mut Vec<TrussRecord>);
