@@ -520,7 +520,12 @@ impl Counter for TrussCounter {
             let Some(tuple) = tuples[j].take() else { continue };
             let track = &mut self.tracks[live[i]];
             track.hits += 1;
-            let b = TrackBox { id: track.id, frame: frame.index, bbox: tuple.bbox, predicted: false };
+            let b = TrackBox {
+                id: track.id,
+                frame: frame.index,
+                bbox: tuple.bbox,
+                predicted: false,
+            };
             if track.hits >= c.min_hits {
                 self.frame_boxes.append(&mut track.pending);
                 self.frame_boxes.push(b);
@@ -539,14 +544,31 @@ impl Counter for TrussCounter {
                 let (u, _) = b.center();
                 #[allow(clippy::cast_precision_loss)]
                 if u >= 0.0 && u < self.k.width as f32 {
-                    self.frame_boxes.push(TrackBox { id: t.id, frame: frame.index, bbox: b, predicted: true });
+                    self.frame_boxes.push(TrackBox {
+                        id: t.id,
+                        frame: frame.index,
+                        bbox: b,
+                        predicted: true,
+                    });
                 }
             }
         }
         for tuple in tuples.into_iter().flatten() {
             let id = tuple.id;
-            let b = TrackBox { id, frame: frame.index, bbox: tuple.bbox, predicted: false };
-            let mut track = Track { id, last: tuple.clone(), best: tuple, first_frame: frame.index, hits: 1, pending: Vec::new() };
+            let b = TrackBox {
+                id,
+                frame: frame.index,
+                bbox: tuple.bbox,
+                predicted: false,
+            };
+            let mut track = Track {
+                id,
+                last: tuple.clone(),
+                best: tuple,
+                first_frame: frame.index,
+                hits: 1,
+                pending: Vec::new(),
+            };
             if c.min_hits <= 1 {
                 self.frame_boxes.push(b);
             } else {
