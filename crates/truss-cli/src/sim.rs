@@ -157,7 +157,12 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
     print!("{tables}");
     // One annotated frame from the middle of the run: ground truth (cyan scored, orange ignored) and the
     // tracker's boxes, each track in its own colour.
-    let middle = sim.plan()[sim.plan().len() / 2].index;
+    let Some(middle) = sim.plan().get(sim.plan().len() / 2).map(|p| p.index) else {
+        anyhow::bail!(
+            "every frame of the run was dropped (--drop-rate {}); nothing to count",
+            args.scene.drop_rate
+        );
+    };
     let frame_png = args.out.join("frame.png");
     crate::show::show(&crate::show::ShowArgs {
         run: run_dir.clone(),
