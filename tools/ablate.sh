@@ -27,7 +27,7 @@ variants=(
     "paper|--paper|{}"
     "paper with IoU 0.5 and min_hits 5|--paper|{iou_threshold: 0.5, min_hits: 5}"
     "truss default||{}"
-    "  hungarian assignment||{assignment: hungarian}"
+    "  greedy assignment (paper)||{assignment: greedy}"
     "  iou 0.3||{iou_threshold: 0.3}"
     "  iou 0.7 (paper)||{iou_threshold: 0.7}"
     "  min_hits 1 (paper)||{min_hits: 1}"

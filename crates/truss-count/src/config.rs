@@ -30,9 +30,9 @@ pub enum FruitCount {
 
 /// The counting pipeline's settings. [`CountConfig::paper`] is seed 000 as published; `Default` keeps the
 /// changes that measurably help on the synthetic benchmark (`tools/ablate.sh`): IoU 0.5 instead of 0.7,
-/// five matches before a truss counts, one frame of coasting over a missed detection, depth-consistent
-/// fruit, fruit counted once over all views with a motion-parallax gate. Hungarian assignment and odometry
-/// correction are available but off: on the benchmark they did not help (odometry correction hurt).
+/// Hungarian assignment, five matches before a truss counts, one frame of coasting over a missed
+/// detection, depth-consistent fruit, fruit counted once over all views with a motion-parallax gate.
+/// Odometry correction is available but off: on the benchmark it hurt.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CountConfig {
     /// Fruit farther than this are background (seed 000 §2.3.1: 70 cm).
@@ -147,6 +147,7 @@ impl Default for CountConfig {
     fn default() -> Self {
         Self {
             iou_threshold: 0.5,
+            assignment: Assignment::Hungarian,
             min_hits: 5,
             coast_frames: 1,
             // Counting each fruit once over all views already recovers fruit hidden in single views; the
