@@ -20,6 +20,18 @@ use crate::detector::DetectorSpec;
 /// detectors land, the oracle at the noise (5% misses, 3% spurious boxes, 5% box jitter).
 pub const DEFAULT_DETECTOR: &str = "oracle:miss=0.05,fp=0.03,jitter=0.05";
 
+/// Outputs of `truss count` inside `--out` (DESIGN.md §3).
+pub mod outputs {
+    /// One final row per truss: the retained tuple of seed 000 eq. 1 with the counted fruit.
+    pub const TUPLES: &str = "tuples.csv";
+    /// The tracker's boxes, MOTChallenge.
+    pub const TRACKS: &str = "tracks_mot.txt";
+    /// Totals, settings, drop counters and timings.
+    pub const SUMMARY: &str = "summary.json";
+    /// Header of [`TUPLES`].
+    pub const TUPLES_HEADER: &str = "frame,id,X,Y,x_m,y_m,W,H,w_m,h_m,mature,immature,D_m,S_m";
+}
+
 /// Flags of `truss count`.
 #[derive(Args)]
 pub struct CountArgs {
@@ -31,7 +43,8 @@ pub struct CountArgs {
     /// Detector: oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1] (simulated runs) or file:PATH.
     #[arg(long, default_value = DEFAULT_DETECTOR)]
     pub detector: String,
-    /// Counting settings (YAML: field names of CountConfig, e.g. `iou_threshold: 0.5`); flags win.
+    /// Counting settings (YAML: field names of CountConfig, e.g. `iou_threshold: 0.5`), applied on top of
+    /// the defaults (or of `--paper`).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Start from seed 000's published settings instead of truss's defaults.
@@ -65,6 +78,16 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
             v.as_bool()
                 .with_context(|| format!("{}: {key} must be true or false", path.display()))
         };
+        let whole = || -> Result<u64> {
+            let n = num()?;
+            if n >= 0.0 && n.fract() == 0.0 && n <= 1e9 {
+                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                // checked whole and in range
+                Ok(n as u64)
+            } else {
+                bail!("{}: {key} must be a whole number >= 0, found {n}", path.display())
+            }
+        };
         let word = || {
             v.as_str()
                 .with_context(|| format!("{}: {key} must be a word", path.display()))
@@ -75,11 +98,11 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
             "truss_max_depth_m" => c.truss_max_depth_m = num()?,
             "edge_min_x_px" => c.edge_min_x_px = num()?,
             "edge_max_x_px" => c.edge_max_x_px = num()?,
-            "depth_window_px" => c.depth_window_px = num()? as u32,
+            "depth_window_px" => c.depth_window_px = u32::try_from(whole()?)?,
             "min_score" => c.min_score = num()? as f32,
             "depth_consistency_m" => c.depth_consistency_m = if v.is_null() { None } else { Some(num()?) },
             "iou_threshold" => c.iou_threshold = num()? as f32,
-            "max_track_frames" => c.max_track_frames = num()? as u64,
+            "max_track_frames" => c.max_track_frames = whole()?,
             "assignment" => {
                 c.assignment = match word()? {
                     "greedy" => Assignment::Greedy,
@@ -91,8 +114,8 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
             "correction_iou" => c.correction_iou = num()? as f32,
             "max_correction_m" => c.max_correction_m = num()?,
             "correction_min_shift_px" => c.correction_min_shift_px = num()?,
-            "coast_frames" => c.coast_frames = num()? as u64,
-            "min_hits" => c.min_hits = num()? as u32,
+            "coast_frames" => c.coast_frames = whole()?,
+            "min_hits" => c.min_hits = u32::try_from(whole()?)?,
             "ripeness_source" => {
                 c.ripeness_source = match word()? {
                     "detector" => RipenessSource::Detector,
@@ -115,7 +138,7 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
                 }
             }
             "fruit_match_radius" => c.fruit_match_radius = num()? as f32,
-            "fruit_min_views" => c.fruit_min_views = num()? as u32,
+            "fruit_min_views" => c.fruit_min_views = u32::try_from(whole()?)?,
             "parallax_gate" => c.parallax_gate = flag()?,
             "edge_compensation" => c.edge_compensation = flag()?,
             "occlusion_compensation" => c.occlusion_compensation = flag()?,
@@ -149,7 +172,7 @@ pub fn count_run(
     let k = camera.intrinsics;
     let mut detector = spec.build(run, k.width, k.height)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let mut mot = MotWriter::create(&out.join("tracks_mot.txt"))?;
+    let mut mot = MotWriter::create(&out.join(outputs::TRACKS))?;
     let mut counter = TrussCounter::new(config.clone(), &camera);
     let bar = if progress {
         ProgressBar::new_spinner()
@@ -189,11 +212,11 @@ pub fn count_run(
     let summary = counter.finish(&mut records);
     mot.finish()?;
     records.sort_by_key(|r| r.id);
-    write_tuples(&out.join("tuples.csv"), &records)?;
+    write_tuples(&out.join(outputs::TUPLES), &records)?;
     #[allow(clippy::cast_precision_loss)]
     let post_detection_fps = summary.frames as f64 / count_time.as_secs_f64().max(1e-9);
     write_summary(
-        &out.join("summary.json"),
+        &out.join(outputs::SUMMARY),
         &summary,
         spec,
         config,
@@ -206,7 +229,7 @@ pub fn count_run(
 }
 
 fn write_tuples(path: &Path, records: &[TrussRecord]) -> Result<()> {
-    let mut s = String::from("frame,id,X,Y,x_m,y_m,W,H,w_m,h_m,mature,immature,D_m,S_m\n");
+    let mut s = format!("{}\n", outputs::TUPLES_HEADER);
     for r in records {
         let t = &r.tuple;
         let _ = writeln!(
@@ -304,8 +327,11 @@ pub fn count(args: &CountArgs) -> Result<()> {
         println!("|---:|---:|---:|");
         println!("| {} | {} | {} |", s.trusses, s.mature, s.immature);
         println!(
-            "outputs in {} (tuples.csv, tracks_mot.txt, summary.json)",
-            args.out.display()
+            "outputs in {} ({}, {}, {})",
+            args.out.display(),
+            outputs::TUPLES,
+            outputs::TRACKS,
+            outputs::SUMMARY
         );
     }
     Ok(())
@@ -364,14 +390,14 @@ fn by_frame(records: Vec<MotRecord>) -> BTreeMap<u64, Vec<MotRecord>> {
 pub fn evaluate(run: &Path, out: &Path) -> Result<Evaluation> {
     let gt_dir = run.join(paths::GT_DIR);
     let gt = by_frame(truss_io::read_mot(&gt_dir.join(gt_files::TRUSSES_MOT))?);
-    let hyp = by_frame(truss_io::read_mot(&out.join("tracks_mot.txt"))?);
-    let mut ev = MotEvaluator::new(0.5);
+    let hyp = by_frame(truss_io::read_mot(&out.join(outputs::TRACKS))?);
+    let mut ev = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
     let frames: BTreeSet<u64> = gt.keys().chain(hyp.keys()).copied().collect();
     let empty = Vec::new();
     // The trusses to count: every target truss whose box centre passes through seed 000's edge gate band
     // in some frame (a truss that never reaches the middle of the view is not on the stretch driven).
-    let width = f64::from(RunReader::open(run)?.camera().intrinsics.width);
-    let (lo, hi) = (100.0 * width / 1280.0, 1180.0 * width / 1280.0);
+    let mut reader = RunReader::open(run)?;
+    let (lo, hi) = CountConfig::paper().edge_band_px(reader.camera().intrinsics.width);
     let mut scored = BTreeSet::new();
     for f in frames {
         let g: Vec<GtObject> = gt
@@ -402,7 +428,6 @@ pub fn evaluate(run: &Path, out: &Path) -> Result<Evaluation> {
     }
     // Every frame of the run counts, even those with nothing in them.
     let mut mot = ev.result();
-    let mut reader = RunReader::open(run)?;
     let mut n = 0;
     while reader.next_record()?.is_some() {
         n += 1;
@@ -414,7 +439,7 @@ pub fn evaluate(run: &Path, out: &Path) -> Result<Evaluation> {
         .iter()
         .filter_map(|id| truth.get(id))
         .fold((0, 0), |a, t| (a.0 + u64::from(t.0), a.1 + u64::from(t.1)));
-    let counted = read_counted(&out.join("tuples.csv"))?;
+    let counted = read_counted(&out.join(outputs::TUPLES))?;
     let (mature, immature) = counted
         .values()
         .fold((0, 0), |a, c| (a.0 + u64::from(c.0), a.1 + u64::from(c.1)));
@@ -449,7 +474,15 @@ pub fn evaluate(run: &Path, out: &Path) -> Result<Evaluation> {
 fn read_counted(path: &Path) -> Result<BTreeMap<u64, (u32, u32)>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut out = BTreeMap::new();
-    for (i, line) in text.lines().enumerate().skip(1) {
+    let mut lines = text.lines().enumerate();
+    if lines.next().map(|(_, h)| h.trim()) != Some(outputs::TUPLES_HEADER) {
+        bail!(
+            "{}:1: header must be {:?}",
+            path.display(),
+            outputs::TUPLES_HEADER
+        );
+    }
+    for (i, line) in lines {
         let f: Vec<&str> = line.split(',').collect();
         if f.len() != 14 {
             bail!(

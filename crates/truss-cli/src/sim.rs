@@ -169,7 +169,7 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
         frame: middle,
         out: frame_png.clone(),
         shrink: 2,
-        tracks: Some(count_dir.join("tracks_mot.txt")),
+        tracks: Some(count_dir.join(crate::count::outputs::TRACKS)),
     })?;
     let report = args.out.join("report.md");
     let text = format!(

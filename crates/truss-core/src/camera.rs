@@ -42,14 +42,7 @@ impl Intrinsics {
     pub fn centered(width: u32, height: u32, fx: f64, fy: f64) -> Self {
         let cx = (f64::from(width) - 1.0) / 2.0;
         let cy = (f64::from(height) - 1.0) / 2.0;
-        Self {
-            width,
-            height,
-            fx,
-            fy,
-            cx,
-            cy,
-        }
+        Self::new(width, height, fx, fy, cx, cy)
     }
 
     /// The pixel `(u, v)` a camera-frame point projects to, or `None` for points not in front of the camera.

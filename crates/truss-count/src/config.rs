@@ -100,7 +100,17 @@ pub struct CountConfig {
     pub max_backward_m: f64,
 }
 
+/// Width the seed's edge gate is given for (x in [100, 1180] at 1280 pixels).
+const SEED_WIDTH_PX: f64 = 1280.0;
+
 impl CountConfig {
+    /// The edge gate's band of box-centre x, in pixels, for images `width` wide.
+    #[must_use]
+    pub fn edge_band_px(&self, width: u32) -> (f64, f64) {
+        let scale = f64::from(width) / SEED_WIDTH_PX;
+        (self.edge_min_x_px * scale, self.edge_max_x_px * scale)
+    }
+
     /// Seed 000 §2.3 as published.
     #[must_use]
     pub fn paper() -> Self {

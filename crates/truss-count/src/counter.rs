@@ -5,7 +5,7 @@
 use truss_core::{BBox, Camera, Detection, Frame, FrameIndex, Intrinsics};
 
 use crate::config::{Assignment, FruitCount};
-use crate::tuple::{FrameInput, FrameStats, Tuple, build_tuples};
+use crate::tuple::{FrameInput, Tuple, build_tuples};
 use crate::{CountConfig, CountError, CountSummary, Counter, TrackBox, TrussRecord, hungarian};
 
 /// A fruit of a track, followed over views like the truss itself: its latest box, where the robot was, and
@@ -69,10 +69,11 @@ struct Reference {
 /// one frame moves a fruit at 0.45 m by 37 px and one at 0.8 m by 20 px).
 const MIN_PARALLAX_PX: f64 = 15.0;
 
-/// Height / width of a truss box before any complete truss is seen (the simulator's mean is about 1.3).
-const PRIOR_ASPECT: f64 = 1.3;
-/// Fruit per square metre of truss box before any complete truss is seen.
-const PRIOR_DENSITY_PER_M2: f64 = 300.0;
+/// Height / width of a truss box before any complete truss is seen: the mean over the 133 scored, at least
+/// 95% visible truss boxes of the demo row (`truss sim --seed 7`).
+const PRIOR_ASPECT: f64 = 1.06;
+/// Fruit per square metre of truss box before any complete truss is seen: the mean over the same boxes.
+const PRIOR_DENSITY_PER_M2: f64 = 213.0;
 
 impl Reference {
     fn aspect(&self) -> f64 {
@@ -100,7 +101,6 @@ pub struct TrussCounter {
     next_id: u64,
     finals: Vec<TrussRecord>,
     frame_boxes: Vec<TrackBox>,
-    stats: FrameStats,
     summary: CountSummary,
     /// Correction added to the odometry, metres.
     odometry_offset_m: f64,
@@ -110,13 +110,27 @@ pub struct TrussCounter {
     fruits: Vec<FruitTrack>,
 }
 
-fn median(values: &mut [f64]) -> Option<f64> {
-    if values.is_empty() {
-        return None;
+/// A box seen with the robot at `from_m`, predicted with the robot at `to_m` for an object at `depth_m`
+/// (seed 000 eqs. 3–4: constant depth, shifted by the displacement).
+fn shifted(bbox: BBox, from_m: f64, to_m: f64, depth_m: f64, fx: f64) -> BBox {
+    #[allow(clippy::cast_possible_truncation)]
+    let du = (-(to_m - from_m) * fx / depth_m) as f32;
+    bbox.translated(du, 0.0)
+}
+
+/// Highest-score-first one-to-one pairing of `(score, row, column)` candidates.
+fn greedy(mut candidates: Vec<(f32, usize, usize)>, rows: usize, cols: usize) -> Vec<(usize, usize)> {
+    candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (mut used_row, mut used_col) = (vec![false; rows], vec![false; cols]);
+    let mut out = Vec::new();
+    for (_, i, j) in candidates {
+        if !used_row[i] && !used_col[j] {
+            used_row[i] = true;
+            used_col[j] = true;
+            out.push((i, j));
+        }
     }
-    let mid = values.len() / 2;
-    let (_, m, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
-    Some(*m)
+    out
 }
 
 impl TrussCounter {
@@ -130,7 +144,6 @@ impl TrussCounter {
             next_id: 1,
             finals: Vec::new(),
             frame_boxes: Vec::new(),
-            stats: FrameStats::default(),
             summary: CountSummary::default(),
             odometry_offset_m: 0.0,
             last_odometry: None,
@@ -145,12 +158,9 @@ impl TrussCounter {
         &self.config
     }
 
-    /// A track's box predicted at robot position `s` (seed 000 eqs. 3–4: constant depth, shift by the
-    /// displacement).
+    /// A track's box predicted at robot position `s`.
     fn predict(&self, t: &Track, s: f64) -> BBox {
-        #[allow(clippy::cast_possible_truncation)]
-        let du = (-(s - t.last.odometry_m) * self.k.fx / t.last.depth_m) as f32;
-        t.last.bbox.translated(du, 0.0)
+        shifted(t.last.bbox, t.last.odometry_m, s, t.last.depth_m, self.k.fx)
     }
 
     /// Pairs of (track, tuple) with IoU above `threshold`, by the configured method.
@@ -175,17 +185,7 @@ impl TrussCounter {
                         }
                     }
                 }
-                cand.sort_by(|a, b| b.0.total_cmp(&a.0));
-                let (mut used_t, mut used_d) = (vec![false; predicted.len()], vec![false; tuples.len()]);
-                let mut out = Vec::new();
-                for (_, i, j) in cand {
-                    if !used_t[i] && !used_d[j] {
-                        used_t[i] = true;
-                        used_d[j] = true;
-                        out.push((i, j));
-                    }
-                }
-                out
+                greedy(cand, predicted.len(), tuples.len())
             }
             Assignment::Hungarian => {
                 /// Cost of a pair below the threshold: larger than any sum of real costs.
@@ -252,14 +252,11 @@ impl TrussCounter {
         let live: Vec<usize> = (0..self.fruits.len())
             .filter(|&i| frame - self.fruits[i].last_frame <= c.max_track_frames)
             .collect();
-        let fx = self.k.fx;
         let predicted: Vec<BBox> = live
             .iter()
             .map(|&i| {
                 let f = &self.fruits[i];
-                #[allow(clippy::cast_possible_truncation)]
-                let du = (-(s - f.odometry_m) * fx / f.depth_m) as f32;
-                f.bbox.translated(du, 0.0)
+                shifted(f.bbox, f.odometry_m, s, f.depth_m, self.k.fx)
             })
             .collect();
         // Closeness of centres relative to the fruit's size: visible fruit boxes change shape as leaves
@@ -280,14 +277,9 @@ impl TrussCounter {
                 }
             }
         }
-        cand.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let (mut used_track, mut used_obs) = (vec![false; predicted.len()], vec![false; obs.len()]);
+        let mut used_obs = vec![false; obs.len()];
         let vote = |f: &crate::tuple::FruitObs| if f.mature { 1 } else { -1 };
-        for (_, i, j) in cand {
-            if used_track[i] || used_obs[j] {
-                continue;
-            }
-            used_track[i] = true;
+        for (i, j) in greedy(cand, predicted.len(), obs.len()) {
             used_obs[j] = true;
             let (owner, f) = obs[j];
             let t = &mut self.fruits[live[i]];
@@ -381,11 +373,9 @@ impl TrussCounter {
         };
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // in 0..=extra
         let extra_mature = (extra_mature as u32).min(extra);
-        let mut tuple = t.best.clone();
-        tuple.id = t.id;
         Some(TrussRecord {
             id: t.id,
-            tuple,
+            tuple: t.best.clone(),
             mature: mature + extra_mature,
             immature: immature + extra - extra_mature,
             first_frame: t.first_frame,
@@ -402,6 +392,19 @@ impl TrussCounter {
             self.summary.mature += u64::from(r.mature);
             self.summary.immature += u64::from(r.immature);
             self.finals.push(r);
+        }
+    }
+}
+
+impl Track {
+    /// Reports a box of this track: held back until the track is confirmed, then released with its
+    /// predecessors.
+    fn report(&mut self, b: TrackBox, min_hits: u32, out: &mut Vec<TrackBox>) {
+        if self.hits >= min_hits {
+            out.append(&mut self.pending);
+            out.push(b);
+        } else {
+            self.pending.push(b);
         }
     }
 }
@@ -454,7 +457,7 @@ impl Counter for TrussCounter {
             detections,
         };
         let (mut tuples, stats) = build_tuples(&c, &self.k, &input, s);
-        self.stats.add(&stats);
+        self.summary.stats.add(&stats);
         // 3. Candidates: tracks seen within the last t frames.
         let live: Vec<usize> = (0..self.tracks.len())
             .filter(|&i| frame.index - self.tracks[i].last.frame <= c.max_track_frames)
@@ -473,16 +476,17 @@ impl Counter for TrussCounter {
                     && b.y1 > c.edge_touch_px
                     && b.y2 < h - c.edge_touch_px
             };
-            let mut shifts: Vec<f64> = pairs
+            // Per pair: the image residual in pixels and the same residual in metres at the track's depth.
+            let mut shifts: Vec<(f64, f64)> = pairs
                 .iter()
                 .filter(|&&(i, j)| inside(&predicted[i]) && inside(&tuples[j].bbox))
                 .map(|&(i, j)| {
-                    (tuples[j].x_px - f64::from(predicted[i].center().0)) * self.tracks[live[i]].last.depth_m
-                        / self.k.fx
+                    let px = tuples[j].x_px - f64::from(predicted[i].center().0);
+                    (px, px * self.tracks[live[i]].last.depth_m / self.k.fx)
                 })
                 .collect();
-            let shift_px = median(&mut shifts.clone()).map(|m| m * self.k.fx / tuples[0].depth_m);
-            if let (Some(shift_m), Some(px)) = (median(&mut shifts), shift_px)
+            shifts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some(&(px, shift_m)) = shifts.get(shifts.len() / 2)
                 && px.abs() > c.correction_min_shift_px
             {
                 // Objects move left as the robot moves on: a box further left means the robot went further.
@@ -526,12 +530,7 @@ impl Counter for TrussCounter {
                 bbox: tuple.bbox,
                 predicted: false,
             };
-            if track.hits >= c.min_hits {
-                self.frame_boxes.append(&mut track.pending);
-                self.frame_boxes.push(b);
-            } else {
-                track.pending.push(b);
-            }
+            track.report(b, c.min_hits, &mut self.frame_boxes);
             if tuple.fruit() > track.best.fruit() {
                 track.best = tuple.clone();
             }
@@ -569,11 +568,7 @@ impl Counter for TrussCounter {
                 hits: 1,
                 pending: Vec::new(),
             };
-            if c.min_hits <= 1 {
-                self.frame_boxes.push(b);
-            } else {
-                track.pending.push(b);
-            }
+            track.report(b, c.min_hits, &mut self.frame_boxes);
             self.tracks.push(track);
         }
         // 7. Finalise tracks that can no longer match: older than t frames, or predicted out of the image.
@@ -605,8 +600,6 @@ impl Counter for TrussCounter {
             self.emit(&t);
         }
         out.append(&mut self.finals);
-        let mut summary = self.summary;
-        summary.stats = self.stats;
-        summary
+        self.summary
     }
 }

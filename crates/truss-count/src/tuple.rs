@@ -9,9 +9,6 @@ use crate::config::RipenessSource;
 /// Two trusses covering a fruit box's area within this share of each other cover it equally.
 const SHARE_TIE: f32 = 0.05;
 
-/// Width the seed's edge gate is given for (x in [100, 1180] at 1280 pixels).
-const SEED_WIDTH_PX: f64 = 1280.0;
-
 /// One fruit as seen in one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FruitObs {
@@ -175,6 +172,16 @@ pub fn k_index(rgb: &RgbImage, bbox: &BBox, range: (f64, f64)) -> Option<f64> {
     Some(((k - range.0) / (range.1 - range.0)).clamp(0.0, 1.0))
 }
 
+/// The median of `values` (the upper one of an even count), `None` when empty.
+pub(crate) fn median(values: &mut [f64]) -> Option<f64> {
+    let mid = values.len() / 2;
+    if values.is_empty() {
+        return None;
+    }
+    let (_, m, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(*m)
+}
+
 /// The inputs of one frame.
 pub struct FrameInput<'a> {
     /// Frame index.
@@ -188,9 +195,10 @@ pub struct FrameInput<'a> {
 }
 
 /// Builds the tuples of one frame. Steps: 1. fruit depth (median of the valid depths in a window at the box
-/// centre); 2. each truss's provisional depth from all fruit inside it, dropping background trusses; 3. near
-/// fruit assigned to the remaining truss that covers most of their box (ties to the larger truss); 4. D = mean fruit depth, depth
-/// and edge gates; 5. ripeness; 6. the tuple of eq. 1 with eq. 2's camera coordinates.
+/// centre, checked for consistency over the box); 2. each truss's provisional depth from all fruit inside
+/// it, dropping background trusses; 3. near fruit assigned to the remaining truss that covers most of their
+/// box (ties to the larger truss); 4. D = mean fruit depth, depth and edge gates; 5. ripeness; 6. the tuple
+/// of eq. 1 with eq. 2's camera coordinates.
 #[must_use]
 pub fn build_tuples(
     c: &CountConfig,
@@ -244,9 +252,7 @@ pub fn build_tuples(
             if inside.is_empty() {
                 return true; // decided below: no near fruit
             }
-            let mid = inside.len() / 2;
-            let (_, median, _) = inside.select_nth_unstable_by(mid, f64::total_cmp);
-            let near = *median <= c.truss_max_depth_m;
+            let near = median(&mut inside).is_some_and(|m| m <= c.truss_max_depth_m);
             stats.trusses_beyond_gate += u64::from(!near);
             near
         })
@@ -302,7 +308,7 @@ pub fn build_tuples(
         });
     }
     // 4 and 6. Gates and tuples.
-    let scale = f64::from(k.width) / SEED_WIDTH_PX;
+    let (edge_lo, edge_hi) = c.edge_band_px(k.width);
     let mut out = Vec::new();
     for (t, fruit) in accepted.into_iter().zip(members) {
         if fruit.is_empty() {
@@ -317,7 +323,7 @@ pub fn build_tuples(
         }
         let (x, y) = t.bbox.center();
         let (x_px, y_px) = (f64::from(x), f64::from(y));
-        if x_px < c.edge_min_x_px * scale || x_px > c.edge_max_x_px * scale {
+        if x_px < edge_lo || x_px > edge_hi {
             stats.trusses_at_edge += 1;
             continue;
         }

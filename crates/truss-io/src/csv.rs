@@ -183,3 +183,71 @@ impl LineWriter {
         self.out.flush().map_err(|e| IoError::os(&self.path, e))
     }
 }
+
+/// One row of a frame-ordered file: its frame, its item, and its line number.
+pub(crate) type FrameRow<T> = (u64, T, usize);
+
+/// Items of a file written in frame order, handed out one frame at a time while the file streams.
+pub(crate) struct ByFrame<T> {
+    path: PathBuf,
+    pending: Option<FrameRow<T>>,
+    last_frame: Option<u64>,
+    done: bool,
+}
+
+impl<T> ByFrame<T> {
+    /// Groups the rows of `path`.
+    pub fn new(path: &Path) -> Self {
+        Self {
+            path: path.to_owned(),
+            pending: None,
+            last_frame: None,
+            done: false,
+        }
+    }
+
+    /// Appends the items of `frame` to `out`, skipping the rows of earlier frames; `next` reads one row.
+    /// Frames must be asked for in increasing order.
+    ///
+    /// Rows whose frame goes backwards are an error naming the file and line.
+    pub fn take(
+        &mut self,
+        frame: u64,
+        out: &mut Vec<T>,
+        mut next: impl FnMut() -> Result<Option<FrameRow<T>>, IoError>,
+    ) -> Result<(), IoError> {
+        loop {
+            let (f, item, line) = match self.pending.take() {
+                Some(row) => row,
+                None if self.done => return Ok(()),
+                None => {
+                    let Some(row) = next()? else {
+                        self.done = true;
+                        return Ok(());
+                    };
+                    if let Some(last) = self.last_frame
+                        && row.0 < last
+                    {
+                        #[allow(clippy::cast_precision_loss)] // only for the message
+                        return Err(IoError::NotMonotonic {
+                            path: self.path.clone(),
+                            line: row.2,
+                            what: "frame",
+                            previous: last as f64,
+                            found: row.0 as f64,
+                        });
+                    }
+                    self.last_frame = Some(row.0);
+                    row
+                }
+            };
+            if f > frame {
+                self.pending = Some((f, item, line));
+                return Ok(());
+            }
+            if f == frame {
+                out.push(item);
+            }
+        }
+    }
+}

@@ -3,12 +3,12 @@
 //! This is the format `truss detect` writes and `truss count --detector file:PATH` reads, so any outside
 //! model can feed truss.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use truss_core::{BBox, Class, Detection, FrameIndex};
 
 use crate::IoError;
-use crate::csv::{CsvLines, LineWriter};
+use crate::csv::{ByFrame, CsvLines, FrameRow, LineWriter};
 
 /// Header of a detections file.
 pub const DETECTIONS_HEADER: &str = "frame,class,score,x1,y1,x2,y2";
@@ -16,10 +16,7 @@ pub const DETECTIONS_HEADER: &str = "frame,class,score,x1,y1,x2,y2";
 /// Streams a detections file frame by frame.
 pub struct DetectionsReader {
     lines: CsvLines,
-    path: PathBuf,
-    pending: Option<(FrameIndex, Detection, usize)>,
-    last_frame: Option<FrameIndex>,
-    done: bool,
+    frames: ByFrame<Detection>,
 }
 
 impl DetectionsReader {
@@ -30,15 +27,12 @@ impl DetectionsReader {
     pub fn open(path: &Path) -> Result<Self, IoError> {
         Ok(Self {
             lines: CsvLines::open(path, Some(DETECTIONS_HEADER), "--detector file:")?,
-            path: path.to_owned(),
-            pending: None,
-            last_frame: None,
-            done: false,
+            frames: ByFrame::new(path),
         })
     }
 
-    fn next_row(&mut self) -> Result<Option<(FrameIndex, Detection, usize)>, IoError> {
-        let Some(r) = self.lines.next_row(7)? else {
+    fn next_row(lines: &mut CsvLines) -> Result<Option<FrameRow<Detection>>, IoError> {
+        let Some(r) = lines.next_row(7)? else {
             return Ok(None);
         };
         let class = Class::from_name(r.fields[1]).map_err(|e| r.error(e.to_string()))?;
@@ -75,40 +69,8 @@ impl DetectionsReader {
     /// # Errors
     /// A malformed row, or rows whose frames go backwards.
     pub fn detections_for(&mut self, frame: FrameIndex, out: &mut Vec<Detection>) -> Result<(), IoError> {
-        loop {
-            let (f, d, line) = match self.pending.take() {
-                Some(p) => p,
-                None if self.done => return Ok(()),
-                None => match self.next_row()? {
-                    Some(p) => p,
-                    None => {
-                        self.done = true;
-                        return Ok(());
-                    }
-                },
-            };
-            if let Some(last) = self.last_frame
-                && f < last
-            {
-                #[allow(clippy::cast_precision_loss)] // only for the message
-                return Err(IoError::NotMonotonic {
-                    path: self.path.clone(),
-                    line,
-                    what: "frame",
-                    previous: last as f64,
-                    found: f as f64,
-                });
-            }
-            self.last_frame = Some(f);
-            if f < frame {
-                continue;
-            }
-            if f > frame {
-                self.pending = Some((f, d, line));
-                return Ok(());
-            }
-            out.push(d);
-        }
+        let lines = &mut self.lines;
+        self.frames.take(frame, out, || Self::next_row(lines))
     }
 }
 

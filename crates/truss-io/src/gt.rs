@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use crate::IoError;
-use crate::csv::{CsvLines, LineWriter};
+use crate::csv::{ByFrame, CsvLines, FrameRow, LineWriter};
 
 /// File names inside `gt/`.
 pub mod files {
@@ -293,8 +293,7 @@ impl BoxesWriter {
 /// Streams `gt/boxes.csv` frame by frame (rows must be in frame order, as the simulator writes them).
 pub struct BoxesReader {
     lines: CsvLines,
-    pending: Option<GtBox>,
-    done: bool,
+    frames: ByFrame<GtBox>,
 }
 
 impl BoxesReader {
@@ -305,13 +304,12 @@ impl BoxesReader {
     pub fn open(path: &Path) -> Result<Self, IoError> {
         Ok(Self {
             lines: CsvLines::open(path, Some(BOXES_HEADER), "gt/")?,
-            pending: None,
-            done: false,
+            frames: ByFrame::new(path),
         })
     }
 
-    fn next_box(&mut self) -> Result<Option<GtBox>, IoError> {
-        let Some(r) = self.lines.next_row(10)? else {
+    fn next_box(lines: &mut CsvLines) -> Result<Option<FrameRow<GtBox>>, IoError> {
+        let Some(r) = lines.next_row(10)? else {
             return Ok(None);
         };
         let class = truss_core::Class::from_name(r.fields[1]).map_err(|e| r.error(e.to_string()))?;
@@ -322,7 +320,7 @@ impl BoxesReader {
                 v
             })
         };
-        Ok(Some(GtBox {
+        let b = GtBox {
             frame: r.parse(0, "frame")?,
             class,
             id: r.parse(2, "id")?,
@@ -330,35 +328,17 @@ impl BoxesReader {
             bbox: truss_core::BBox::new(f(4, "x1")?, f(5, "y1")?, f(6, "x2")?, f(7, "y2")?),
             visibility: f(8, "visibility")?,
             cut: r.parse_flag(9, "cut")?,
-        }))
+        };
+        Ok(Some((b.frame, b, r.line)))
     }
 
     /// The boxes of `frame`, skipping earlier frames. Frames must be asked for in increasing order.
     ///
     /// # Errors
-    /// A malformed row.
+    /// A malformed row, or rows whose frames go backwards.
     pub fn boxes_for(&mut self, frame: u64, out: &mut Vec<GtBox>) -> Result<(), IoError> {
         out.clear();
-        loop {
-            let b = match self.pending.take() {
-                Some(b) => b,
-                None if self.done => return Ok(()),
-                None => match self.next_box()? {
-                    Some(b) => b,
-                    None => {
-                        self.done = true;
-                        return Ok(());
-                    }
-                },
-            };
-            if b.frame < frame {
-                continue;
-            }
-            if b.frame > frame {
-                self.pending = Some(b);
-                return Ok(());
-            }
-            out.push(b);
-        }
+        let lines = &mut self.lines;
+        self.frames.take(frame, out, || Self::next_box(lines))
     }
 }

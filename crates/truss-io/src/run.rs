@@ -276,23 +276,34 @@ fn png_encoder<W: std::io::Write>(w: W) -> image::codecs::png::PngEncoder<W> {
     PngEncoder::new_with_quality(w, CompressionType::Fast, FilterType::Adaptive)
 }
 
+/// Encodes raw pixel bytes as a PNG file.
+fn write_png(
+    path: &Path,
+    bytes: &[u8],
+    width: u32,
+    height: u32,
+    color: image::ExtendedColorType,
+) -> Result<(), IoError> {
+    png_encoder(create(path)?)
+        .write_image(bytes, width, height, color)
+        .map_err(|e| IoError::Image {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })
+}
+
 /// Writes an 8-bit RGB PNG.
 ///
 /// # Errors
 /// The file cannot be created or written.
 pub fn write_rgb_png(path: &Path, rgb: &RgbImage) -> Result<(), IoError> {
-    let file = create(path)?;
-    png_encoder(file)
-        .write_image(
-            rgb.as_bytes(),
-            rgb.width(),
-            rgb.height(),
-            image::ExtendedColorType::Rgb8,
-        )
-        .map_err(|e| IoError::Image {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })
+    write_png(
+        path,
+        rgb.as_bytes(),
+        rgb.width(),
+        rgb.height(),
+        image::ExtendedColorType::Rgb8,
+    )
 }
 
 /// Writes a 16-bit grey PNG.
@@ -300,19 +311,14 @@ pub fn write_rgb_png(path: &Path, rgb: &RgbImage) -> Result<(), IoError> {
 /// # Errors
 /// The file cannot be created or written.
 pub fn write_depth_png(path: &Path, depth: &DepthImage) -> Result<(), IoError> {
-    let file = create(path)?;
     let bytes: Vec<u8> = depth.as_raw().iter().flat_map(|d| d.to_ne_bytes()).collect();
-    png_encoder(file)
-        .write_image(
-            &bytes,
-            depth.width(),
-            depth.height(),
-            image::ExtendedColorType::L16,
-        )
-        .map_err(|e| IoError::Image {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })
+    write_png(
+        path,
+        &bytes,
+        depth.width(),
+        depth.height(),
+        image::ExtendedColorType::L16,
+    )
 }
 
 /// Writes a run directory frame by frame.

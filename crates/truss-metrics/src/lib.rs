@@ -17,6 +17,10 @@ use std::collections::HashMap;
 use truss_core::BBox;
 use truss_count::hungarian_assign;
 
+/// CLEAR-MOT's matching threshold: a hypothesis and a ground-truth box match at IoU 0.5 or more
+/// (Bernardin & Stiefelhagen 2008; MOTChallenge; seed 000's MOTA).
+pub const CLEAR_MOT_MIN_IOU: f32 = 0.5;
+
 /// A ground-truth box in one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GtObject {

@@ -45,7 +45,7 @@ fn clear_mot_and_idf1_equal_py_motmetrics() {
             }
         }
     }
-    let mut ev = MotEvaluator::new(0.5);
+    let mut ev = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
     for (gt, hyp) in frames.values() {
         ev.update(gt, hyp);
     }

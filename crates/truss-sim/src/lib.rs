@@ -147,7 +147,7 @@ impl Simulation {
     pub fn render(&self, plan: &FramePlan) -> SimFrame {
         let k = &self.camera.intrinsics;
         let light = self.config.lighting.lighting();
-        let rendered = render::render(
+        let (rgb, rendered) = render::render(
             &self.scene,
             k,
             plan.true_x_m,
@@ -157,6 +157,7 @@ impl Simulation {
         );
         let depth = render::sense_depth(
             &rendered,
+            &rgb,
             k,
             self.camera.depth_scale_m,
             self.config.seed,
@@ -167,7 +168,7 @@ impl Simulation {
         let frame = Frame {
             index: plan.index,
             timestamp_s: plan.timestamp_s,
-            rgb: rendered.rgb.clone(),
+            rgb,
             depth: Some(depth),
             odometry: Some(plan.odometry),
         };

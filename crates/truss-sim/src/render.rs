@@ -41,11 +41,9 @@ const STREAM_COLOR: u64 = 1;
 const STREAM_DEPTH: u64 = 2;
 const STREAM_TEXTURE: u64 = 3;
 
-/// One rendered view: the colour image as the camera records it, and the exact scene behind each pixel.
+/// The exact scene behind each pixel of a rendered view.
 #[derive(Debug, Clone)]
 pub struct Rendered {
-    /// The colour image (white-balanced, sRGB, with sensor noise).
-    pub rgb: RgbImage,
     /// True depth (z) of the surface seen at each pixel, metres.
     pub depth_m: Vec<f32>,
     /// Label of the surface seen at each pixel ([`crate::scene::label`]).
@@ -317,6 +315,15 @@ fn draw(buf: &mut Buffers, rays: &Rays, p: &Primitive, camera_x: f32, k: &Intrin
     };
     #[allow(clippy::cast_sign_loss)] // clipped to the image, so non-negative
     let (u0, u1, v0, v1) = (u0 as usize, u1 as usize, v0 as usize, v1 as usize);
+    // A leaflet's plane normal, once per primitive rather than per pixel.
+    let leaf_normal = match shape {
+        Shape::Leaflet { along, across, .. } => normalize([
+            along[1] * across[2] - along[2] * across[1],
+            along[2] * across[0] - along[0] * across[2],
+            along[0] * across[1] - along[1] * across[0],
+        ]),
+        _ => [0.0, 0.0, -1.0],
+    };
     for v in v0..=v1 {
         let ry = rays.y[v];
         for u in u0..=u1 {
@@ -335,11 +342,7 @@ fn draw(buf: &mut Buffers, rays: &Rays, p: &Primitive, camera_x: f32, k: &Intrin
                     along,
                     across,
                 } => {
-                    let n = normalize([
-                        along[1] * across[2] - along[2] * across[1],
-                        along[2] * across[0] - along[0] * across[2],
-                        along[0] * across[1] - along[1] * across[0],
-                    ]);
+                    let n = leaf_normal;
                     hit_leaflet(rd, center, along, across, n)
                         .filter(|&z| z < buf.z[i])
                         // Two-sided: the normal faces the viewer.
@@ -359,6 +362,12 @@ struct SrgbTable([u8; SRGB_TABLE_SIZE]);
 
 /// Entries of the sRGB table over linear `[0, 1]` (steps of 1/4096 keep every 8-bit level reachable).
 const SRGB_TABLE_SIZE: usize = 4096;
+
+/// The table, built once per process.
+fn srgb_table() -> &'static SrgbTable {
+    static TABLE: std::sync::OnceLock<SrgbTable> = std::sync::OnceLock::new();
+    TABLE.get_or_init(SrgbTable::new)
+}
 
 impl SrgbTable {
     fn new() -> Self {
@@ -385,7 +394,8 @@ impl SrgbTable {
     }
 }
 
-/// Renders the view of a camera at `camera_x` (metres along the track) for frame `frame`.
+/// Renders the view of a camera at `camera_x` (metres along the track) for frame `frame`: the colour image
+/// as the camera records it (white-balanced, sRGB, with sensor noise) and the exact scene behind it.
 ///
 /// Steps: 1. floor and wall for every pixel; 2. every primitive near the view, ray-cast inside its
 /// projected bounds against the z-buffer; 3. white balance, sRGB encoding and sensor noise.
@@ -397,7 +407,7 @@ pub fn render(
     light: &Lighting,
     seed: u64,
     frame: u64,
-) -> Rendered {
+) -> (RgbImage, Rendered) {
     let (w, h) = (k.width as usize, k.height as usize);
     let rays = Rays::new(k);
     let mut buf = Buffers {
@@ -417,7 +427,7 @@ pub fn render(
         draw(&mut buf, &rays, p, cam_x, k, light);
     }
     // 3. Camera: white balance (partial), sRGB, noise.
-    let table = SrgbTable::new();
+    let table = srgb_table();
     let gain = light.color.map(|c| c.powf(-WHITE_BALANCE_STRENGTH));
     let gain = [gain[0] / gain[1], 1.0, gain[2] / gain[1]];
     let mut rgb = Vec::with_capacity(w * h * 3);
@@ -433,11 +443,13 @@ pub fn render(
         }
     }
     let rgb = RgbImage::new(k.width, k.height, rgb).unwrap_or_else(|_| unreachable!("buffer sized from k"));
-    Rendered {
+    (
         rgb,
-        depth_m: buf.z,
-        labels: buf.labels,
-    }
+        Rendered {
+            depth_m: buf.z,
+            labels: buf.labels,
+        },
+    )
 }
 
 /// The depth image a RealSense D435 would record of a rendered view.
@@ -446,12 +458,19 @@ pub fn render(
 /// limits; 3. dropouts on saturated highlights and random speckle; 4. noise growing with z²; 5. quantising
 /// to the depth scale.
 #[must_use]
-pub fn sense_depth(r: &Rendered, k: &Intrinsics, scale_m: f64, seed: u64, frame: u64) -> DepthImage {
+pub fn sense_depth(
+    r: &Rendered,
+    rgb: &RgbImage,
+    k: &Intrinsics,
+    scale_m: f64,
+    seed: u64,
+    frame: u64,
+) -> DepthImage {
     let (w, h) = (k.width as usize, k.height as usize);
     #[allow(clippy::cast_possible_truncation)]
     let (bf, scale) = (IR_BASELINE_M * k.fx as f32, scale_m as f32);
     let mut out = vec![0u16; w * h];
-    let rgb = r.rgb.as_bytes();
+    let rgb = rgb.as_bytes();
     for v in 0..h {
         let row = v * w;
         // Leftmost position in the right infrared image reached so far by pixels to the right.
