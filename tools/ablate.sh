@@ -28,6 +28,9 @@ variants=(
     "paper with IoU 0.5 and min_hits 5|--paper|{iou_threshold: 0.5, min_hits: 5}"
     "truss default||{}"
     "  greedy assignment (paper)||{assignment: greedy}"
+    "  no cascade (all tracks at once)||{confirmed_first: false}"
+    "  no fruit-size check on truss depth||{fruit_size_ratio: ~}"
+    "  fruit seen twice count||{fruit_min_views: 2}"
     "  iou 0.3||{iou_threshold: 0.3}"
     "  iou 0.7 (paper)||{iou_threshold: 0.7}"
     "  min_hits 1 (paper)||{min_hits: 1}"
@@ -40,8 +43,8 @@ variants=(
     "  edge compensation on||{edge_compensation: true}"
     "  occlusion compensation on||{occlusion_compensation: true}"
 )
-echo "| settings ($PRESET x3, $DETECTOR) | MOTA | IDF1 | IDSW | truss ACC | mature ACC | immature ACC | fruit R² |"
-echo "|---|---:|---:|---:|---:|---:|---:|---:|"
+echo "| settings ($PRESET x3, $DETECTOR) | MOTA | IDF1 | IDSW | truss ACC | mature ACC | immature ACC | fruit R² | worst run: MOTA / truss / fruit ACC |"
+echo "|---|---:|---:|---:|---:|---:|---:|---:|---:|"
 for v in "${variants[@]}"; do
     IFS='|' read -r name flags yaml <<< "$v"
     if [ -n "${ONLY:-}" ] && ! grep -qE "$ONLY" <<< "$name"; then continue; fi
@@ -57,6 +60,7 @@ for v in "${variants[@]}"; do
 import json, sys
 rows = [json.loads(l) for l in sys.stdin if l.strip()]
 m = lambda k: sum(r[k] for r in rows) / len(rows)
-print('| $name | %.3f | %.3f | %.1f | %.3f | %.3f | %.3f | %.2f |' % (m('mota'), m('idf1'), m('idsw'), m('truss_acc'), m('mature_acc'), m('immature_acc'), m('fruit_r2')))
+lo = lambda *ks: min(r[k] for r in rows for k in ks)
+print('| $name | %.3f | %.3f | %.1f | %.3f | %.3f | %.3f | %.2f | %.3f / %.3f / %.3f |' % (m('mota'), m('idf1'), m('idsw'), m('truss_acc'), m('mature_acc'), m('immature_acc'), m('fruit_r2'), lo('mota'), lo('truss_acc'), lo('mature_acc', 'immature_acc')))
 "
 done

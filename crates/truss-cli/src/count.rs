@@ -9,7 +9,8 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use truss_count::{
-    Assignment, CountConfig, CountSummary, Counter, FruitCount, RipenessSource, TrussCounter, TrussRecord,
+    Assignment, CountConfig, CountSummary, Counter, FruitCount, FruitRecord, RipenessSource, TrussCounter,
+    TrussRecord,
 };
 use truss_io::{FrameSource, MotRecord, MotWriter, RunReader, gt_files, paths};
 use truss_metrics::{GtObject, Hypothesis, MotEvaluator, count_accuracy, r2_and_slope};
@@ -30,6 +31,10 @@ pub mod outputs {
     pub const SUMMARY: &str = "summary.json";
     /// Header of [`TUPLES`].
     pub const TUPLES_HEADER: &str = "frame,id,X,Y,x_m,y_m,W,H,w_m,h_m,mature,immature,D_m,S_m";
+    /// One row per counted fruit: its truss and 3D position in the track frame.
+    pub const FRUITS: &str = "fruits.csv";
+    /// Header of [`FRUITS`].
+    pub const FRUITS_HEADER: &str = "truss_id,x_m,y_m,z_m,mature,views";
 }
 
 /// Flags of `truss count`.
@@ -55,6 +60,16 @@ pub struct CountArgs {
     pub json: bool,
 }
 
+/// A YAML integer or real as a number.
+fn yaml_number(v: &yaml_rust2::Yaml) -> Option<f64> {
+    #[allow(clippy::cast_precision_loss)]
+    match v {
+        yaml_rust2::Yaml::Integer(i) => Some(*i as f64),
+        yaml_rust2::Yaml::Real(s) => s.parse().ok(),
+        _ => None,
+    }
+}
+
 /// Applies a YAML settings file on top of `c`.
 pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
@@ -66,13 +81,7 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
     for (k, v) in map {
         let key = k.as_str().unwrap_or_default();
         let num = || -> Result<f64> {
-            #[allow(clippy::cast_precision_loss)]
-            let n = match v {
-                yaml_rust2::Yaml::Integer(i) => Some(*i as f64),
-                yaml_rust2::Yaml::Real(s) => s.parse().ok(),
-                _ => None,
-            };
-            n.with_context(|| format!("{}: {key} must be a number, found {v:?}", path.display()))
+            yaml_number(v).with_context(|| format!("{}: {key} must be a number, found {v:?}", path.display()))
         };
         let flag = || {
             v.as_bool()
@@ -86,6 +95,19 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
                 Ok(n as u64)
             } else {
                 bail!("{}: {key} must be a whole number >= 0, found {n}", path.display())
+            }
+        };
+        // `null` (off) or `[a, b]`.
+        let pair = || -> Result<Option<(f64, f64)>> {
+            if v.is_null() {
+                return Ok(None);
+            }
+            match v.as_vec().map(Vec::as_slice) {
+                Some([a, b]) => match (yaml_number(a), yaml_number(b)) {
+                    (Some(a), Some(b)) => Ok(Some((a, b))),
+                    _ => bail!("{}: {key} must hold two numbers, found {v:?}", path.display()),
+                },
+                _ => bail!("{}: {key} must be null or [a, b], found {v:?}", path.display()),
             }
         };
         let word = || {
@@ -110,6 +132,7 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
                     o => bail!("{}: assignment {o:?} must be greedy or hungarian", path.display()),
                 }
             }
+            "confirmed_first" => c.confirmed_first = flag()?,
             "odometry_correction" => c.odometry_correction = flag()?,
             "correction_iou" => c.correction_iou = num()? as f32,
             "max_correction_m" => c.max_correction_m = num()?,
@@ -140,6 +163,11 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
             "fruit_match_radius" => c.fruit_match_radius = num()? as f32,
             "fruit_min_views" => c.fruit_min_views = u32::try_from(whole()?)?,
             "parallax_gate" => c.parallax_gate = flag()?,
+            "fruit_size_ratio" => {
+                #[allow(clippy::cast_possible_truncation)]
+                let r = pair()?.map(|(lo, hi)| (lo as f32, hi as f32));
+                c.fruit_size_ratio = r;
+            }
             "edge_compensation" => c.edge_compensation = flag()?,
             "occlusion_compensation" => c.occlusion_compensation = flag()?,
             "occlusion_min_iou" => c.occlusion_min_iou = num()? as f32,
@@ -213,6 +241,7 @@ pub fn count_run(
     mot.finish()?;
     records.sort_by_key(|r| r.id);
     write_tuples(&out.join(outputs::TUPLES), &records)?;
+    write_fruits(&out.join(outputs::FRUITS), &records)?;
     #[allow(clippy::cast_precision_loss)]
     let post_detection_fps = summary.frames as f64 / count_time.as_secs_f64().max(1e-9);
     write_summary(
@@ -249,6 +278,23 @@ fn write_tuples(path: &Path, records: &[TrussRecord]) -> Result<()> {
             r.immature,
             t.depth_m,
             t.odometry_m
+        );
+    }
+    std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
+}
+
+fn write_fruits(path: &Path, records: &[TrussRecord]) -> Result<()> {
+    let mut s = format!("{}\n", outputs::FRUITS_HEADER);
+    for f in records.iter().flat_map(|r| &r.fruits) {
+        let _ = writeln!(
+            s,
+            "{},{:.4},{:.4},{:.4},{},{}",
+            f.truss_id,
+            f.x_m,
+            f.y_m,
+            f.z_m,
+            u8::from(f.mature),
+            f.views
         );
     }
     std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
@@ -470,8 +516,50 @@ pub fn evaluate(run: &Path, out: &Path) -> Result<Evaluation> {
     })
 }
 
+/// The rows of a count's fruits.csv.
+pub fn read_fruits(path: &Path) -> Result<Vec<FruitRecord>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines().enumerate();
+    if lines.next().map(|(_, h)| h.trim()) != Some(outputs::FRUITS_HEADER) {
+        bail!(
+            "{}:1: header must be {:?}",
+            path.display(),
+            outputs::FRUITS_HEADER
+        );
+    }
+    let mut out = Vec::new();
+    for (i, line) in lines {
+        let bad = || {
+            format!(
+                "{}:{}: expected {}, found {line:?}",
+                path.display(),
+                i + 1,
+                outputs::FRUITS_HEADER
+            )
+        };
+        let f: Vec<&str> = line.split(',').collect();
+        let [id, x, y, z, mature, views] = f.as_slice() else {
+            bail!(bad())
+        };
+        let num = |v: &str| v.parse::<f64>().with_context(bad);
+        out.push(FruitRecord {
+            truss_id: id.parse().with_context(bad)?,
+            x_m: num(x)?,
+            y_m: num(y)?,
+            z_m: num(z)?,
+            mature: match *mature {
+                "1" => true,
+                "0" => false,
+                _ => bail!(bad()),
+            },
+            views: views.parse().with_context(bad)?,
+        });
+    }
+    Ok(out)
+}
+
 /// id -> (mature, immature) from tuples.csv.
-fn read_counted(path: &Path) -> Result<BTreeMap<u64, (u32, u32)>> {
+pub fn read_counted(path: &Path) -> Result<BTreeMap<u64, (u32, u32)>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut out = BTreeMap::new();
     let mut lines = text.lines().enumerate();

@@ -1,12 +1,12 @@
 //! `truss show`: one frame of a run as a picture — colour with its ground-truth (and optionally a tracker's)
 //! boxes above false-colour depth.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use truss_core::{DepthImage, RgbImage};
-use truss_io::{RunReader, gt_files, paths};
+use truss_core::{DepthImage, Frame, Intrinsics, RgbImage};
+use truss_io::{FrameSource, RunReader, gt_files, paths};
 
 /// Flags of `truss show`.
 #[derive(Args)]
@@ -22,10 +22,11 @@ pub struct ShowArgs {
     /// Shrink factor (2 = half size).
     #[arg(long, default_value_t = 2)]
     pub shrink: u32,
-    /// Also draw a tracker's boxes from this MOTChallenge file (e.g. a count's tracks_mot.txt), each track
-    /// in its own colour.
+    /// Also draw a count of this run (the `--out` of `truss count`): each track's box in its own colour,
+    /// labelled `#id  mature M  immature I` with its final counts, and each counted fruit where its 3D
+    /// position projects into this frame (red mature, green immature).
     #[arg(long)]
-    pub tracks: Option<PathBuf>,
+    pub count: Option<PathBuf>,
 }
 
 /// Colour of scored ground-truth boxes.
@@ -59,13 +60,8 @@ pub fn show(args: &ShowArgs) -> Result<()> {
             draw_box(&mut rgb, b.bbox, if b.mark > 0.0 { SCORED } else { IGNORED });
         }
     }
-    if let Some(tracks) = &args.tracks {
-        for b in truss_io::read_mot(tracks)?
-            .iter()
-            .filter(|b| b.frame == frame.index + 1)
-        {
-            draw_box(&mut rgb, b.bbox.translated(4.0, 4.0), track_colour(b.id));
-        }
+    if let Some(count) = &args.count {
+        draw_count(&mut rgb, count, &frame, run.camera().intrinsics)?;
     }
     let mut panels = vec![shrink(&rgb, args.shrink)];
     if let Some(depth) = &frame.depth {
@@ -77,6 +73,129 @@ pub fn show(args: &ShowArgs) -> Result<()> {
     truss_io::write_rgb_png(&args.out, &out).with_context(|| format!("writing {}", args.out.display()))?;
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// Draws a count's tracks, labels and fruit on `rgb`, the image of `frame`.
+fn draw_count(rgb: &mut RgbImage, count: &Path, frame: &Frame, k: Intrinsics) -> Result<()> {
+    use crate::count::outputs;
+    let boxes = truss_io::read_mot(&count.join(outputs::TRACKS))?;
+    let totals = crate::count::read_counted(&count.join(outputs::TUPLES))?;
+    // 1. Counted fruit, projected from the track frame into this view.
+    let fruits_path = count.join(outputs::FRUITS);
+    if let (true, Some(odo)) = (fruits_path.is_file(), frame.odometry) {
+        for f in crate::count::read_fruits(&fruits_path)? {
+            let Some((u, v)) = k.project([f.x_m - odo.x_m, f.y_m, f.z_m]) else {
+                continue;
+            };
+            #[allow(clippy::cast_possible_truncation)]
+            let (u, v) = (u as f32, v as f32);
+            #[allow(clippy::cast_precision_loss)]
+            if (0.0..k.width as f32).contains(&u) && (0.0..k.height as f32).contains(&v) {
+                draw_dot(rgb, u, v, if f.mature { MATURE } else { IMMATURE });
+            }
+        }
+    }
+    // 2. Track boxes with their id and final fruit counts.
+    for b in boxes.iter().filter(|b| b.frame == frame.index + 1) {
+        let colour = track_colour(b.id);
+        draw_box(rgb, b.bbox.translated(4.0, 4.0), colour);
+        let label = match totals.get(&b.id) {
+            Some(&(m, i)) => format!("#{} {m}M {i}I", b.id),
+            None => format!("#{}", b.id),
+        };
+        draw_text(rgb, b.bbox.x1 + 8.0, b.bbox.y1 + 8.0, &label, colour);
+    }
+    Ok(())
+}
+
+/// Colour of a counted mature fruit.
+const MATURE: [u8; 3] = [255, 40, 40];
+/// Colour of a counted immature fruit.
+const IMMATURE: [u8; 3] = [60, 255, 60];
+/// Radius of a fruit marker, pixels.
+const DOT_RADIUS: f32 = 9.0;
+/// Glyph scale of labels: 5x7 glyphs drawn 3 pixels per dot.
+const TEXT_SCALE: u32 = 3;
+
+/// A filled dot with a white rim.
+fn draw_dot(img: &mut RgbImage, u: f32, v: f32, colour: [u8; 3]) {
+    let r = DOT_RADIUS;
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let (x0, y0) = ((u - r - 2.0).max(0.0) as u32, (v - r - 2.0).max(0.0) as u32);
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let (x1, y1) = ((u + r + 2.0) as u32, (v + r + 2.0) as u32);
+    for y in y0..=y1.min(img.height() - 1) {
+        for x in x0..=x1.min(img.width() - 1) {
+            #[allow(clippy::cast_precision_loss)]
+            let d = (x as f32 - u).hypot(y as f32 - v);
+            if d <= r {
+                put(img, x, y, colour);
+            } else if d <= r + 2.0 {
+                put(img, x, y, [255, 255, 255]);
+            }
+        }
+    }
+}
+
+fn put(img: &mut RgbImage, x: u32, y: u32, colour: [u8; 3]) {
+    let w = img.width() as usize;
+    let i = (y as usize * w + x as usize) * 3;
+    if let Some(p) = img.as_bytes_mut().get_mut(i..i + 3) {
+        p.copy_from_slice(&colour);
+    }
+}
+
+/// 5x7 glyphs, one row of 5 bits per byte (most significant of the 5 on the left).
+fn glyph(c: char) -> [u8; 7] {
+    match c {
+        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E],
+        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E],
+        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F],
+        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E],
+        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02],
+        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E],
+        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E],
+        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08],
+        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E],
+        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C],
+        '#' => [0x0A, 0x0A, 0x1F, 0x0A, 0x1F, 0x0A, 0x0A],
+        'M' => [0x11, 0x1B, 0x15, 0x15, 0x11, 0x11, 0x11],
+        'I' => [0x0E, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E],
+        _ => [0; 7],
+    }
+}
+
+/// Draws `text` (digits, `#`, `M`, `I`, spaces) in white with its top-left at (x, y), on a darkened
+/// `colour` backing.
+fn draw_text(img: &mut RgbImage, x: f32, y: f32, text: &str, colour: [u8; 3]) {
+    let backing = colour.map(|c| c / 2);
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let (x0, y0) = (x.max(0.0) as u32, y.max(0.0) as u32);
+    let n = u32::try_from(text.chars().count()).unwrap_or(u32::MAX);
+    let (w, h) = (n.saturating_mul(6 * TEXT_SCALE) + TEXT_SCALE, 9 * TEXT_SCALE);
+    for yy in y0..(y0 + h).min(img.height()) {
+        for xx in x0..x0.saturating_add(w).min(img.width()) {
+            put(img, xx, yy, backing);
+        }
+    }
+    for (i, c) in (0u32..).zip(text.chars()) {
+        for (row, bits) in (0u32..).zip(glyph(c)) {
+            for col in 0..5u32 {
+                if bits & (0x10 >> col) == 0 {
+                    continue;
+                }
+                for dy in 0..TEXT_SCALE {
+                    for dx in 0..TEXT_SCALE {
+                        let px = x0 + TEXT_SCALE + (i * 6 + col) * TEXT_SCALE + dx;
+                        let py = y0 + TEXT_SCALE + row * TEXT_SCALE + dy;
+                        if px < img.width() && py < img.height() {
+                            put(img, px, py, [255, 255, 255]);
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// A bright colour per track id (golden-angle hues).

@@ -169,13 +169,15 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
         frame: middle,
         out: frame_png.clone(),
         shrink: 2,
-        tracks: Some(count_dir.join(crate::count::outputs::TRACKS)),
+        count: Some(count_dir.clone()),
     })?;
     let report = args.out.join("report.md");
     let text = format!(
         "# truss demo\n\nSimulated row `{}` (seed {}, {} frames, {} light), counted with `{}` and truss's default \
          settings into `count/`.\n\n{tables}\n![frame {middle}](frame.png)\n\nFrame {middle}: ground truth in cyan \
-         (scored) and orange (ignored), the tracker's boxes offset by 4 px in one colour per track.\n",
+         (scored) and orange (ignored); the tracker's boxes offset by 4 px in one colour per track, labelled \
+         `#id nM nI` with the truss's final mature (M) and immature (I) count; dots: each counted fruit's 3D \
+         position projected into this frame, red mature and green immature.\n",
         run_dir.display(),
         args.seed,
         summary.frames,

@@ -120,10 +120,24 @@ fn demo_counts_evaluates_and_writes_a_report() {
         "count/tuples.csv",
         "count/tracks_mot.txt",
         "count/summary.json",
+        "count/fruits.csv",
         "frame.png",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    // Every counted fruit has one row in fruits.csv, under a counted truss (no post-processing by default).
+    let tuples = std::fs::read_to_string(out.join("count/tuples.csv")).unwrap();
+    let per_truss: u64 = tuples
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            f[10].parse::<u64>().unwrap() + f[11].parse::<u64>().unwrap()
+        })
+        .sum();
+    let fruits = std::fs::read_to_string(out.join("count/fruits.csv")).unwrap();
+    assert_eq!(fruits.lines().count() as u64 - 1, per_truss);
+    assert!(per_truss > 10, "the test row has dozens of fruit: {per_truss}");
 }
 
 /// Parses one numeric field of a flat JSON object.

@@ -30,9 +30,10 @@ pub enum FruitCount {
 
 /// The counting pipeline's settings. [`CountConfig::paper`] is seed 000 as published; `Default` keeps the
 /// changes that measurably help on the synthetic benchmark (`tools/ablate.sh`): IoU 0.5 instead of 0.7,
-/// Hungarian assignment, five matches before a truss counts, one frame of coasting over a missed
-/// detection, depth-consistent fruit, fruit counted once over all views with a motion-parallax gate.
-/// Odometry correction is available but off: on the benchmark it hurt.
+/// Hungarian assignment with confirmed tracks first, five matches before a truss counts, one frame of
+/// coasting over a missed detection, depth-consistent fruit, a fruit-size check on which fruit decide a
+/// truss's depth, fruit counted once over all views (seen at least three times) with a motion-parallax
+/// gate. Odometry correction is available but off: on the benchmark it hurt.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CountConfig {
     /// Fruit farther than this are background (seed 000 §2.3.1: 70 cm).
@@ -50,6 +51,12 @@ pub struct CountConfig {
     /// When set, a fruit's depth counts only if most of five samples over its box agree with it within this
     /// many metres (beyond the paper: a box straddling two surfaces has no single depth).
     pub depth_consistency_m: Option<f64>,
+    /// When set, only fruit whose box size (larger side) over the truss box's larger side lies in this
+    /// range vote on a truss's depth (beyond the paper). Measured on the simulator's ground-truth boxes
+    /// (`truss sim --seed 21 --lighting morning --length-m 15`, every 5th frame): a truss's own fruit
+    /// 0.16–0.37 (2nd–98th percentile), background fruit seen through a near truss 0.05–0.16, near fruit
+    /// in front of a background truss 0.23–0.67.
+    pub fruit_size_ratio: Option<(f32, f32)>,
     /// Detections below this score are ignored.
     pub min_score: f32,
     /// Same truss when the predicted and detected boxes overlap by more than this (seed 000 §2.3.2: 0.7).
@@ -58,6 +65,9 @@ pub struct CountConfig {
     pub max_track_frames: u64,
     /// Pairing method.
     pub assignment: Assignment,
+    /// Match confirmed tracks before tentative ones (a cascade, as DeepSORT's), so a track started by a
+    /// duplicate or background box cannot take an established truss's detection.
+    pub confirmed_first: bool,
     /// Correct the odometry from the matched boxes' median image shift (slips, scale error).
     pub odometry_correction: bool,
     /// Loose IoU at which boxes are paired to estimate the odometry correction.
@@ -121,10 +131,12 @@ impl CountConfig {
             edge_max_x_px: 1180.0,
             depth_window_px: 3,
             depth_consistency_m: None,
+            fruit_size_ratio: None,
             min_score: 0.25,
             iou_threshold: 0.7,
             max_track_frames: 70,
             assignment: Assignment::Greedy,
+            confirmed_first: false,
             odometry_correction: false,
             correction_iou: 0.1,
             max_correction_m: 0.06,
@@ -158,6 +170,7 @@ impl Default for CountConfig {
         Self {
             iou_threshold: 0.5,
             assignment: Assignment::Hungarian,
+            confirmed_first: true,
             min_hits: 5,
             coast_frames: 1,
             // Counting each fruit once over all views already recovers fruit hidden in single views; the
@@ -165,8 +178,13 @@ impl Default for CountConfig {
             edge_compensation: false,
             occlusion_compensation: false,
             fruit_count: FruitCount::Distinct3d,
+            // Fruit tracks seen in only two frames are mostly duplicates of a broken track or spurious
+            // boxes: on three 15 m calibration rows (seeds 21–23) three views raise mature ACC from
+            // 0.85–0.95 to 0.89–0.99 and immature from 0.83–0.87 to 0.95–1.00.
+            fruit_min_views: 3,
             parallax_gate: true,
             depth_consistency_m: Some(0.03),
+            fruit_size_ratio: Some((0.14, 0.5)),
             ..Self::paper()
         }
     }

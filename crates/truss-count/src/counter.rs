@@ -6,7 +6,7 @@ use truss_core::{BBox, Camera, Detection, Frame, FrameIndex, Intrinsics};
 
 use crate::config::{Assignment, FruitCount};
 use crate::tuple::{FrameInput, Tuple, build_tuples};
-use crate::{CountConfig, CountError, CountSummary, Counter, TrackBox, TrussRecord, hungarian};
+use crate::{CountConfig, CountError, CountSummary, Counter, FruitRecord, TrackBox, TrussRecord, hungarian};
 
 /// A fruit of a track, followed over views like the truss itself: its latest box, where the robot was, and
 /// its depth.
@@ -24,6 +24,8 @@ struct FruitTrack {
     parallax_shift_px: f64,
     /// (truss id, frames the fruit was inside that truss's box).
     owners: Vec<(u64, u32)>,
+    /// Sum over views of its surface point in the track frame (x along the travel, y down, z forward).
+    position_sum_m: [f64; 3],
 }
 
 impl FruitTrack {
@@ -108,6 +110,12 @@ pub struct TrussCounter {
     reference: Reference,
     /// Every fruit followed across frames, whichever truss it appears in.
     fruits: Vec<FruitTrack>,
+}
+
+/// A fruit's surface point in the track frame: camera x is along the travel (objects move left as the
+/// robot moves on), so the track x is the robot's position plus the camera x.
+fn track_point(s: f64, f: &crate::tuple::FruitObs) -> [f64; 3] {
+    [s + f.point_m[0], f.point_m[1], f.point_m[2]]
 }
 
 /// A box seen with the robot at `from_m`, predicted with the robot at `to_m` for an object at `depth_m`
@@ -213,6 +221,23 @@ impl TrussCounter {
         }
     }
 
+    /// Pairs confirmed tracks first, then the others with the tuples left over; indices as in [`Self::pair`].
+    fn pair_cascade(&self, predicted: &[BBox], tuples: &[Tuple], confirmed: &[bool]) -> Vec<(usize, usize)> {
+        let c = &self.config;
+        let mut pairs = Vec::new();
+        let mut free: Vec<usize> = (0..tuples.len()).collect();
+        for stage in [true, false] {
+            let rows: Vec<usize> = (0..predicted.len()).filter(|&i| confirmed[i] == stage).collect();
+            let boxes: Vec<BBox> = rows.iter().map(|&i| predicted[i]).collect();
+            let left: Vec<Tuple> = free.iter().map(|&j| tuples[j].clone()).collect();
+            let found = self.pair(&boxes, &left, c.iou_threshold, c.assignment);
+            let taken: Vec<usize> = found.iter().map(|&(_, j)| free[j]).collect();
+            pairs.extend(found.iter().map(|&(i, j)| (rows[i], free[j])));
+            free.retain(|j| !taken.contains(j));
+        }
+        pairs
+    }
+
     /// Marks tuples hidden behind an overlapping neighbour and updates the references from complete ones.
     fn post_process_frame(&mut self, tuples: &mut [Tuple]) {
         let n = tuples.len();
@@ -289,6 +314,9 @@ impl TrussCounter {
             t.odometry_m = s;
             t.depth_m = f.depth_m;
             t.views += 1;
+            for (sum, v) in t.position_sum_m.iter_mut().zip(track_point(s, f)) {
+                *sum += v;
+            }
             t.mature_votes += vote(f);
             t.last_frame = frame;
             match t.owners.iter_mut().find(|o| o.0 == owner) {
@@ -308,32 +336,38 @@ impl TrussCounter {
                     parallax_travel_m: 0.0,
                     parallax_shift_px: 0.0,
                     owners: vec![(*owner, 1)],
+                    position_sum_m: track_point(s, f),
                 });
             }
         }
     }
 
-    /// Takes the fruit tracks owned by truss `id` out of the pool: (mature, immature) of those seen often
-    /// enough to count.
-    fn take_fruits(&mut self, id: u64) -> (u32, u32) {
+    /// Takes the fruit tracks owned by truss `id` out of the pool: those seen often enough to count, each
+    /// at its mean position over its views.
+    fn take_fruits(&mut self, id: u64) -> Vec<FruitRecord> {
         let (min_views, fx) = (self.config.fruit_min_views, self.k.fx);
         let gate = self.config.parallax_gate.then_some(self.config.fruit_max_depth_m);
-        let (mut mature, mut immature) = (0, 0);
+        let mut out = Vec::new();
         self.fruits.retain(|f| {
             if f.owner() != Some(id) {
                 return true;
             }
             let behind = gate.is_some_and(|g| f.parallax_depth_m(fx).is_some_and(|z| z > g));
             if f.views >= min_views && !behind {
-                if f.mature_votes > 0 {
-                    mature += 1;
-                } else {
-                    immature += 1;
-                }
+                let n = f64::from(f.views);
+                let [x, y, z] = f.position_sum_m.map(|v| v / n);
+                out.push(FruitRecord {
+                    truss_id: id,
+                    x_m: x,
+                    y_m: y,
+                    z_m: z,
+                    mature: f.mature_votes > 0,
+                    views: f.views,
+                });
             }
             false
         });
-        (mature, immature)
+        out
     }
 
     /// The final record of a track, with post-processing; `None` for unconfirmed tracks.
@@ -344,8 +378,12 @@ impl TrussCounter {
             return None;
         }
         let (mut mature, mut immature) = (t.best.mature, t.best.immature);
+        let mut fruits = Vec::new();
         if self.config.fruit_count == FruitCount::Distinct3d {
-            (mature, immature) = self.take_fruits(t.id);
+            fruits = self.take_fruits(t.id);
+            let m = fruits.iter().filter(|f| f.mature).count();
+            mature = u32::try_from(m).unwrap_or(u32::MAX);
+            immature = u32::try_from(fruits.len() - m).unwrap_or(u32::MAX);
         }
         let c = &self.config;
         let best = &t.best;
@@ -383,6 +421,7 @@ impl TrussCounter {
             hits: t.hits,
             edge_compensated: edge,
             occlusion_compensated: occlusion,
+            fruits,
         })
     }
 
@@ -503,8 +542,14 @@ impl Counter for TrussCounter {
         if c.occlusion_compensation || c.edge_compensation {
             self.post_process_frame(&mut tuples);
         }
-        // 5. Association.
-        let pairs = self.pair(&predicted, &tuples, c.iou_threshold, c.assignment);
+        // 5. Association: with the cascade, confirmed tracks first, then the tentative ones with what is left
+        // (a new track started by a duplicate box must not take over an established truss).
+        let pairs = if c.confirmed_first {
+            let confirmed: Vec<bool> = live.iter().map(|&i| self.tracks[i].hits >= c.min_hits).collect();
+            self.pair_cascade(&predicted, &tuples, &confirmed)
+        } else {
+            self.pair(&predicted, &tuples, c.iou_threshold, c.assignment)
+        };
         // 6. Update matched tracks, create new ones, coast the missed.
         self.frame_boxes.clear();
         let mut matched_track = vec![false; live.len()];

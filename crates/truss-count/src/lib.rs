@@ -104,6 +104,25 @@ pub struct TrussRecord {
     pub edge_compensated: u32,
     /// Fruit added for occlusion by a neighbouring truss.
     pub occlusion_compensated: u32,
+    /// The distinct fruit counted for it ([`crate::FruitCount::Distinct3d`]; empty for the best view).
+    pub fruits: Vec<FruitRecord>,
+}
+
+/// A counted fruit: where it is and how ripe.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FruitRecord {
+    /// The truss it was counted for.
+    pub truss_id: u64,
+    /// Along the travel, metres from the run's start (odometry plus camera x): the track frame.
+    pub x_m: f64,
+    /// Down from the camera's height, metres.
+    pub y_m: f64,
+    /// Away from the camera path, metres: the depth of its visible surface.
+    pub z_m: f64,
+    /// Counted as mature (majority of its views).
+    pub mature: bool,
+    /// Frames it was seen in.
+    pub views: u32,
 }
 
 /// The totals of a counted run.

@@ -197,7 +197,8 @@ pub struct FrameInput<'a> {
 /// Builds the tuples of one frame. Steps: 1. fruit depth (median of the valid depths in a window at the box
 /// centre, checked for consistency over the box); 2. each truss's provisional depth from all fruit inside
 /// it, dropping background trusses; 3. near fruit assigned to the remaining truss that covers most of their
-/// box (ties to the larger truss); 4. D = mean fruit depth, depth and edge gates; 5. ripeness; 6. the tuple
+/// box (ties to the larger truss); 4. D = mean depth of its fruit (or of the near fruit inside it when
+/// neighbours took them all), depth and edge gates; 5. ripeness; 6. the tuple
 /// of eq. 1 with eq. 2's camera coordinates.
 #[must_use]
 pub fn build_tuples(
@@ -236,17 +237,24 @@ pub fn build_tuples(
         };
         fruits.push((d.bbox, d.class == Class::FruitMature, depth));
     }
-    // 2. Background trusses: most of the fruit inside them are beyond the gate.
+    // 2. Background trusses: most of the fruit inside them that are of a plausible size for it are beyond
+    // the gate (a near truss's gaps show small background fruit; a near fruit in front of a background
+    // truss looks large against it).
     stats.trusses = trusses.len() as u64;
+    let fits = |t: &BBox, f: &BBox| {
+        let (u, v) = f.center();
+        t.contains(u, v)
+            && c.fruit_size_ratio.is_none_or(|(lo, hi)| {
+                let r = f.width().max(f.height()) / t.width().max(t.height()).max(1.0);
+                (lo..=hi).contains(&r)
+            })
+    };
     let accepted: Vec<&Detection> = trusses
         .into_iter()
         .filter(|t| {
             let mut inside: Vec<f64> = fruits
                 .iter()
-                .filter(|(b, _, _)| {
-                    let (u, v) = b.center();
-                    t.bbox.contains(u, v)
-                })
+                .filter(|(b, _, _)| fits(&t.bbox, b))
                 .filter_map(|f| f.2)
                 .collect();
             if inside.is_empty() {
@@ -257,15 +265,26 @@ pub fn build_tuples(
             near
         })
         .collect();
-    // 3. Near fruit to the accepted truss covering most of their box.
+    // 3. Near fruit to the accepted truss covering most of their box; every truss also keeps the depths of
+    // all near fruit inside it, so a truss whose fruit all went to an overlapping neighbour keeps a depth.
     let mut members: Vec<Vec<FruitObs>> = vec![Vec::new(); accepted.len()];
+    let mut near_inside: Vec<Vec<f64>> = vec![Vec::new(); accepted.len()];
+    let mut far_inside = vec![false; accepted.len()];
     for &(bbox, detector_mature, depth) in &fruits {
         let Some(depth_m) = depth else { continue };
+        let (u, v) = bbox.center();
         if depth_m > c.fruit_max_depth_m {
             stats.fruits_beyond_gate += 1;
+            for (t, far) in accepted.iter().zip(far_inside.iter_mut()) {
+                *far |= fits(&t.bbox, &bbox);
+            }
             continue;
         }
-        let (u, v) = bbox.center();
+        for (t, near) in accepted.iter().zip(near_inside.iter_mut()) {
+            if fits(&t.bbox, &bbox) {
+                near.push(depth_m);
+            }
+        }
         // The truss covering most of the fruit box; among those covering it about equally, the largest: a
         // far truss seen through the crop (small in the image) must not take the near truss's fruit.
         let share = |t: &Detection| {
@@ -310,13 +329,18 @@ pub fn build_tuples(
     // 4 and 6. Gates and tuples.
     let (edge_lo, edge_hi) = c.edge_band_px(k.width);
     let mut out = Vec::new();
-    for (t, fruit) in accepted.into_iter().zip(members) {
-        if fruit.is_empty() {
+    for (((t, fruit), near), far) in accepted.into_iter().zip(members).zip(near_inside).zip(far_inside) {
+        // A truss that owns no fruit but holds near fruit only is nested in a neighbour that took them; one
+        // that also holds far fruit is a background truss seen through the near ridge's fruit.
+        if fruit.is_empty() && (near.is_empty() || far) {
             stats.trusses_without_fruit += 1;
             continue;
         }
+        // D: the mean depth of its own fruit (seed 000), or of the near fruit inside it when it owns none.
+        let own: Vec<f64> = fruit.iter().map(|f| f.depth_m).collect();
+        let depths = if own.is_empty() { &near } else { &own };
         #[allow(clippy::cast_precision_loss)]
-        let depth_m = fruit.iter().map(|f| f.depth_m).sum::<f64>() / fruit.len() as f64;
+        let depth_m = depths.iter().sum::<f64>() / depths.len() as f64;
         if depth_m > c.truss_max_depth_m {
             stats.trusses_beyond_gate += 1;
             continue;
@@ -364,6 +388,78 @@ mod tests {
     fn patch(rgb: [u8; 3]) -> RgbImage {
         let data = (0..40 * 40).flat_map(|_| rgb).collect();
         RgbImage::new(40, 40, data).unwrap_or_else(|_| RgbImage::black(40, 40))
+    }
+
+    /// A 1280x720 frame whose depth is `far_m` everywhere but inside `near` boxes (`near_m`).
+    fn depth_with(near: &[BBox], near_m: f64, far_m: f64) -> DepthImage {
+        let (w, h) = (1280u32, 720u32);
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let data = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f32, (i / w) as f32);
+                let z = if near.iter().any(|b| b.contains(x, y)) {
+                    near_m
+                } else {
+                    far_m
+                };
+                (z * 1000.0) as u16
+            })
+            .collect();
+        DepthImage::new(w, h, data, 0.001).unwrap_or_else(|_| unreachable!())
+    }
+
+    #[test]
+    fn fruit_of_a_plausible_size_decide_a_truss_depth() {
+        let k = Intrinsics::centered(1280, 720, 823.88, 823.88);
+        let det = |class, bbox| Detection {
+            class,
+            score: 0.9,
+            bbox,
+        };
+        // A near truss (400 px) with two of its own fruit (120 px, at 0.35 m) and five small background
+        // fruit (40 px, 0.95 m) seen through its gaps: by number most fruit inside are far.
+        let own = [
+            BBox::new(450.0, 250.0, 570.0, 370.0),
+            BBox::new(600.0, 300.0, 720.0, 420.0),
+        ];
+        let mut dets = vec![det(Class::Truss, BBox::new(400.0, 200.0, 800.0, 600.0))];
+        dets.extend(own.iter().map(|&b| det(Class::FruitImmature, b)));
+        for i in 0..5u8 {
+            let x = 420.0 + 70.0 * f32::from(i);
+            dets.push(det(Class::FruitImmature, BBox::new(x, 480.0, x + 40.0, 520.0)));
+        }
+        let depth = depth_with(&own, 0.35, 0.95);
+        let rgb = RgbImage::black(1280, 720);
+        let input = FrameInput {
+            frame: 0,
+            rgb: &rgb,
+            depth: Some(&depth),
+            detections: &dets,
+        };
+        let (paper, _) = build_tuples(&CountConfig::paper(), &k, &input, 0.0);
+        assert!(paper.is_empty(), "the paper's rule drops it as background");
+        let (ours, stats) = build_tuples(&CountConfig::default(), &k, &input, 0.0);
+        assert_eq!(ours.len(), 1, "{stats:?}");
+        assert!((ours[0].depth_m - 0.35).abs() < 0.01 && ours[0].fruits.len() == 2);
+
+        // A background truss (150 px, at 0.95 m) with three of its own fruit (40 px) and a large near
+        // fruit (110 px) in front of it, whose centre falls inside: rejected.
+        let front = BBox::new(1000.0, 100.0, 1110.0, 210.0);
+        let mut dets = vec![det(Class::Truss, BBox::new(1000.0, 100.0, 1150.0, 250.0))];
+        dets.push(det(Class::FruitMature, front));
+        for i in 0..3u8 {
+            let x = 1010.0 + 45.0 * f32::from(i);
+            dets.push(det(Class::FruitImmature, BBox::new(x, 205.0, x + 40.0, 245.0)));
+        }
+        let depth = depth_with(&[front], 0.45, 0.95);
+        let input = FrameInput {
+            detections: &dets,
+            depth: Some(&depth),
+            ..input
+        };
+        let (ours, stats) = build_tuples(&CountConfig::default(), &k, &input, 0.0);
+        assert!(ours.is_empty(), "background truss kept: {ours:?}");
+        assert_eq!(stats.trusses_beyond_gate, 1);
     }
 
     #[test]

@@ -227,3 +227,94 @@ fn bad_input_is_an_error_not_a_panic() {
     c.push(&f, &[]).unwrap();
     assert_eq!(c.finish(&mut Vec::new()).trusses, 0);
 }
+
+/// Runs `things` for `frames` frames, keeping only the detections `keep(frame, index in things)` allows.
+fn run_filtered(
+    config: CountConfig,
+    things: &[Thing],
+    frames: u64,
+    keep: impl Fn(u64, usize) -> bool,
+) -> (Vec<TrussRecord>, truss_count::CountSummary) {
+    let mut counter = TrussCounter::new(config, &camera());
+    let mut records = Vec::new();
+    for i in 0..frames {
+        let s = i as f64 * STEP_M;
+        let visible: Vec<Thing> = things
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| keep(i, j))
+            .map(|(_, t)| *t)
+            .collect();
+        let (f, d) = frame(i, s, &visible);
+        counter.push(&f, &d).unwrap();
+        counter.drain_final(&mut records);
+    }
+    let summary = counter.finish(&mut records);
+    (records, summary)
+}
+
+#[test]
+fn counted_fruit_sit_where_they_are() {
+    let things = scene();
+    let (records, _) = run(CountConfig::default(), 120, 1.0);
+    let fruits = &records[0].fruits;
+    assert_eq!(fruits.len(), 5);
+    for f in fruits {
+        // Each counted fruit is one of the scene's near fruit, at its track-frame position and depth.
+        let truth = things
+            .iter()
+            .filter(|t| t.class.is_fruit() && t.depth_m < 1.0)
+            .map(|t| {
+                let y = (f64::from(t.v) - camera().intrinsics.cy) * t.depth_m / FX;
+                ((f.x_m - t.x_m).hypot(f.y_m - y), t)
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .unwrap();
+        assert!(truth.0 < 0.002, "fruit {f:?} is {} m from the nearest", truth.0);
+        assert!((f.z_m - truth.1.depth_m).abs() < 0.002);
+        assert_eq!(f.mature, truth.1.class == Class::FruitMature);
+        assert!(f.views >= 3 && f.truss_id == records[0].id);
+    }
+}
+
+#[test]
+fn a_truss_nested_in_a_larger_one_keeps_its_track() {
+    // A small truss whose box lies inside a large truss's box: its fruit are inside both, and the larger
+    // takes them; the small one still has a depth from them and is counted.
+    let mut things = scene();
+    things.push(Thing {
+        class: Class::Truss,
+        x_m: 0.8,
+        v: 330.0,
+        size: (150.0, 180.0),
+        depth_m: 0.45,
+    });
+    let (records, summary) = run_filtered(CountConfig::default(), &things, 120, |_, _| true);
+    assert_eq!(summary.trusses, 2, "{records:?}");
+    assert_eq!(summary.mature + summary.immature, 5, "each fruit counted once");
+}
+
+#[test]
+fn a_duplicate_box_does_not_take_over_a_confirmed_truss() {
+    // Frames 40-44: a second box 20 px off the near truss's; in frames 41-44 it is the only one.
+    let mut things = scene();
+    let mut dup = things[0];
+    dup.x_m += 20.0 * dup.depth_m / FX;
+    things.push(dup);
+    let dup_index = things.len() - 1;
+    let keep = |f: u64, j: usize| {
+        if j == dup_index {
+            (40..45).contains(&f)
+        } else {
+            j != 0 || !(41..45).contains(&f)
+        }
+    };
+    let (_, cascade) = run_filtered(CountConfig::default(), &things, 120, keep);
+    assert_eq!(cascade.trusses, 1, "the confirmed truss keeps the detections");
+    let no_cascade = CountConfig {
+        confirmed_first: false,
+        ..CountConfig::default()
+    };
+    let (_, plain) = run_filtered(no_cascade, &things, 120, keep);
+    assert_eq!(plain.trusses, 2, "without the cascade the duplicate is confirmed");
+}
