@@ -175,13 +175,13 @@ impl TrussCounter {
     fn pair(
         &self,
         predicted: &[BBox],
-        tuples: &[Tuple],
+        detected: &[BBox],
         threshold: f32,
         method: Assignment,
     ) -> Vec<(usize, usize)> {
         let iou: Vec<Vec<f32>> = predicted
             .iter()
-            .map(|p| tuples.iter().map(|t| p.iou(&t.bbox)).collect())
+            .map(|p| detected.iter().map(|b| p.iou(b)).collect())
             .collect();
         match method {
             Assignment::Greedy => {
@@ -193,7 +193,7 @@ impl TrussCounter {
                         }
                     }
                 }
-                greedy(cand, predicted.len(), tuples.len())
+                greedy(cand, predicted.len(), detected.len())
             }
             Assignment::Hungarian => {
                 /// Cost of a pair below the threshold: larger than any sum of real costs.
@@ -222,14 +222,14 @@ impl TrussCounter {
     }
 
     /// Pairs confirmed tracks first, then the others with the tuples left over; indices as in [`Self::pair`].
-    fn pair_cascade(&self, predicted: &[BBox], tuples: &[Tuple], confirmed: &[bool]) -> Vec<(usize, usize)> {
+    fn pair_cascade(&self, predicted: &[BBox], detected: &[BBox], confirmed: &[bool]) -> Vec<(usize, usize)> {
         let c = &self.config;
         let mut pairs = Vec::new();
-        let mut free: Vec<usize> = (0..tuples.len()).collect();
+        let mut free: Vec<usize> = (0..detected.len()).collect();
         for stage in [true, false] {
             let rows: Vec<usize> = (0..predicted.len()).filter(|&i| confirmed[i] == stage).collect();
             let boxes: Vec<BBox> = rows.iter().map(|&i| predicted[i]).collect();
-            let left: Vec<Tuple> = free.iter().map(|&j| tuples[j].clone()).collect();
+            let left: Vec<BBox> = free.iter().map(|&j| detected[j]).collect();
             let found = self.pair(&boxes, &left, c.iou_threshold, c.assignment);
             let taken: Vec<usize> = found.iter().map(|&(_, j)| free[j]).collect();
             pairs.extend(found.iter().map(|&(i, j)| (rows[i], free[j])));
@@ -506,7 +506,8 @@ impl Counter for TrussCounter {
         // border (boxes entering or leaving the view change shape, not position). Shifts within the noise of
         // box shapes are left alone: per frame, scale error and drift are far below them; slips are not.
         if c.odometry_correction && !tuples.is_empty() && !predicted.is_empty() {
-            let pairs = self.pair(&predicted, &tuples, c.correction_iou, Assignment::Greedy);
+            let detected: Vec<BBox> = tuples.iter().map(|t| t.bbox).collect();
+            let pairs = self.pair(&predicted, &detected, c.correction_iou, Assignment::Greedy);
             #[allow(clippy::cast_precision_loss)]
             let (w, h) = (self.k.width as f32, self.k.height as f32);
             let inside = |b: &BBox| {
@@ -544,11 +545,12 @@ impl Counter for TrussCounter {
         }
         // 5. Association: with the cascade, confirmed tracks first, then the tentative ones with what is left
         // (a new track started by a duplicate box must not take over an established truss).
+        let detected: Vec<BBox> = tuples.iter().map(|t| t.bbox).collect();
         let pairs = if c.confirmed_first {
             let confirmed: Vec<bool> = live.iter().map(|&i| self.tracks[i].hits >= c.min_hits).collect();
-            self.pair_cascade(&predicted, &tuples, &confirmed)
+            self.pair_cascade(&predicted, &detected, &confirmed)
         } else {
-            self.pair(&predicted, &tuples, c.iou_threshold, c.assignment)
+            self.pair(&predicted, &detected, c.iou_threshold, c.assignment)
         };
         // 6. Update matched tracks, create new ones, coast the missed.
         self.frame_boxes.clear();
