@@ -133,6 +133,7 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
                 }
             }
             "confirmed_first" => c.confirmed_first = flag()?,
+            "nested_truss_depth" => c.nested_truss_depth = flag()?,
             "odometry_correction" => c.odometry_correction = flag()?,
             "correction_iou" => c.correction_iou = num()? as f32,
             "max_correction_m" => c.max_correction_m = num()?,

@@ -32,7 +32,7 @@ pub enum FruitCount {
 /// changes that measurably help on the synthetic benchmark (`tools/ablate.sh`): IoU 0.5 instead of 0.7,
 /// Hungarian assignment with confirmed tracks first, five matches before a truss counts, one frame of
 /// coasting over a missed detection, depth-consistent fruit, a fruit-size check on which fruit decide a
-/// truss's depth, fruit counted once over all views (seen at least three times) with a motion-parallax
+/// truss's depth, a depth for trusses nested in a neighbour, fruit counted once over all views (seen at least three times) with a motion-parallax
 /// gate. Odometry correction is available but off: on the benchmark it hurt.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CountConfig {
@@ -57,6 +57,10 @@ pub struct CountConfig {
     /// 0.16–0.37 (2nd–98th percentile), background fruit seen through a near truss 0.05–0.16, near fruit
     /// in front of a background truss 0.23–0.67.
     pub fruit_size_ratio: Option<(f32, f32)>,
+    /// A truss that owns no fruit (an overlapping neighbour took them all) but holds near fruit of a
+    /// plausible size, and no far ones, takes its depth from them instead of being dropped (beyond the
+    /// paper: a truss nested in a larger one's box is otherwise lost for as long as it is nested).
+    pub nested_truss_depth: bool,
     /// Detections below this score are ignored.
     pub min_score: f32,
     /// Same truss when the predicted and detected boxes overlap by more than this (seed 000 §2.3.2: 0.7).
@@ -132,6 +136,7 @@ impl CountConfig {
             depth_window_px: 3,
             depth_consistency_m: None,
             fruit_size_ratio: None,
+            nested_truss_depth: false,
             min_score: 0.25,
             iou_threshold: 0.7,
             max_track_frames: 70,
@@ -185,6 +190,7 @@ impl Default for CountConfig {
             parallax_gate: true,
             depth_consistency_m: Some(0.03),
             fruit_size_ratio: Some((0.14, 0.5)),
+            nested_truss_depth: true,
             ..Self::paper()
         }
     }

@@ -332,7 +332,7 @@ pub fn build_tuples(
     for (((t, fruit), near), far) in accepted.into_iter().zip(members).zip(near_inside).zip(far_inside) {
         // A truss that owns no fruit but holds near fruit only is nested in a neighbour that took them; one
         // that also holds far fruit is a background truss seen through the near ridge's fruit.
-        if fruit.is_empty() && (near.is_empty() || far) {
+        if fruit.is_empty() && (!c.nested_truss_depth || near.is_empty() || far) {
             stats.trusses_without_fruit += 1;
             continue;
         }

@@ -292,6 +292,12 @@ fn a_truss_nested_in_a_larger_one_keeps_its_track() {
     let (records, summary) = run_filtered(CountConfig::default(), &things, 120, |_, _| true);
     assert_eq!(summary.trusses, 2, "{records:?}");
     assert_eq!(summary.mature + summary.immature, 5, "each fruit counted once");
+    let off = CountConfig {
+        nested_truss_depth: false,
+        ..CountConfig::default()
+    };
+    let (_, summary) = run_filtered(off, &things, 120, |_, _| true);
+    assert_eq!(summary.trusses, 1, "without the switch the nested truss is dropped");
 }
 
 #[test]
