@@ -1,6 +1,7 @@
 //! Detection of tomato trusses and fruit: the [`Detector`] trait every pipeline calls once per frame, and
-//! the detectors that need no model — [`OracleDetector`] (simulated runs: ground truth degraded the way a
-//! real detector errs) and [`ReplayDetector`] (detections computed elsewhere).
+//! the detectors that need no model — [`ColorDetector`] (classical: colour blobs split by shape, grouped
+//! into trusses by depth), [`OracleDetector`] (simulated runs: ground truth degraded the way a real
+//! detector errs) and [`ReplayDetector`] (detections computed elsewhere).
 //!
 //! ```
 //! use truss_core::{BBox, Class, Frame, RgbImage};
@@ -17,8 +18,10 @@
 //! # Ok::<(), truss_detect::DetectError>(())
 //! ```
 
+mod color;
 mod oracle;
 
+pub use color::{ColorConfig, ColorDetector};
 pub use oracle::{OracleConfig, OracleDetector, TrueObject};
 
 use truss_core::{Detection, Frame, FrameIndex};
