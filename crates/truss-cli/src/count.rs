@@ -170,7 +170,7 @@ pub fn count_run(
     let mut reader = RunReader::open(run)?;
     let camera = *reader.camera();
     let k = camera.intrinsics;
-    let mut detector = spec.build(run, k.width, k.height)?;
+    let mut detector = spec.build(run, &k)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut mot = MotWriter::create(&out.join(outputs::TRACKS))?;
     let mut counter = TrussCounter::new(config.clone(), &camera);

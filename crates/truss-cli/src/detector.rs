@@ -1,16 +1,20 @@
-//! Detector specs of `--detector`: `oracle[:k=v,...]` and `file:PATH` (and, in later work, `color` and
-//! `yolo[:PATH]`).
+//! Detector specs of `--detector`: `color[:k=v,...]`, `oracle[:k=v,...]` and `file:PATH` (and, in later
+//! work, `yolo[:PATH]`).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use truss_core::Detection;
-use truss_detect::{Detector, OracleConfig, OracleDetector, ReplayDetector, TrueObject};
+use truss_core::{Detection, Intrinsics};
+use truss_detect::{
+    ColorConfig, ColorDetector, Detector, OracleConfig, OracleDetector, ReplayDetector, TrueObject,
+};
 use truss_io::{BoxesReader, DetectionsReader, GtBox, gt_files, paths};
 
 /// A parsed `--detector` value.
 #[derive(Debug, Clone, PartialEq)]
 pub enum DetectorSpec {
+    /// The classical colour detector (no model).
+    Color(ColorConfig),
     /// Ground truth of a simulated run, degraded.
     Oracle(OracleConfig),
     /// Detections from a CSV file.
@@ -20,6 +24,12 @@ pub enum DetectorSpec {
 impl DetectorSpec {
     /// Parses a spec.
     pub fn parse(spec: &str) -> Result<Self> {
+        if spec == "color" {
+            return Ok(Self::Color(ColorConfig::default()));
+        }
+        if let Some(params) = spec.strip_prefix("color:") {
+            return Ok(Self::Color(ColorConfig::parse(params)?));
+        }
         if spec == "oracle" {
             return Ok(Self::Oracle(OracleConfig::default()));
         }
@@ -32,20 +42,25 @@ impl DetectorSpec {
             }
             return Ok(Self::File(PathBuf::from(path)));
         }
-        if spec == "color" || spec.starts_with("yolo") {
+        if spec.starts_with("yolo") {
             bail!(
-                "--detector {spec}: not available yet in this build; use oracle[:miss=..,fp=..,jitter=..] on simulated runs \
-                 or file:PATH with detections from any model"
+                "--detector {spec}: not available yet in this build; use color[:k=v,...], \
+                 oracle[:miss=..,fp=..,jitter=..] on simulated runs or file:PATH with detections from any model"
             );
         }
         bail!(
-            "unknown detector {spec:?}; expected oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1] or file:PATH"
+            "unknown detector {spec:?}; expected color[:step=2,max_depth=0.7,...], \
+             oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1] or file:PATH"
         )
     }
 
     /// The short name used in reports.
     pub fn describe(&self) -> String {
         match self {
+            Self::Color(c) => format!(
+                "color:step={},max_depth={},yellow_min={},red_a_min={},min_radius_share={},truss_link={},min_truss_fruits={}",
+                c.step, c.max_depth_m, c.yellow_min, c.red_a_min, c.min_radius_share, c.truss_link, c.min_truss_fruits
+            ),
             Self::Oracle(c) => format!(
                 "oracle:miss={},fp={},jitter={},flip={},seed={}",
                 c.miss, c.fp, c.jitter, c.flip, c.seed
@@ -54,9 +69,11 @@ impl DetectorSpec {
         }
     }
 
-    /// The detector for a run directory.
-    pub fn build(&self, run: &Path, width: u32, height: u32) -> Result<Box<dyn Detector>> {
+    /// The detector for a run directory whose colour camera has `intrinsics`.
+    pub fn build(&self, run: &Path, intrinsics: &Intrinsics) -> Result<Box<dyn Detector>> {
+        let (width, height) = (intrinsics.width, intrinsics.height);
         match self {
+            Self::Color(c) => Ok(Box::new(ColorDetector::new(*c, *intrinsics))),
             Self::Oracle(c) => {
                 let path = run.join(paths::GT_DIR).join(gt_files::BOXES);
                 if !path.is_file() {

@@ -54,8 +54,10 @@ pub struct ColorConfig {
     /// Raw k-index `(R + a*) / G` (seed 000 eq. 5) at and above which a fruit is mature. 0.98 is seed 000's
     /// normalised threshold 0.74 on truss-count's reference range (0.40, 1.184).
     pub k_mature: f64,
-    /// Two fruit belong to the same truss when their 3D distance is at most this many mean diameters
-    /// (fruit of a truss touch or nearly touch: neighbours are about 1.1 diameters apart).
+    /// Two fruit belong to the same truss when their 3D centres are at most this many diameters apart
+    /// (their measured mean, at least the middle of `fruit_diameter_m`: partly hidden fruit look small).
+    /// Fruit of a truss touch or nearly touch (neighbours about 1.1 diameters apart), but depth noise and
+    /// fruit hidden between two visible ones need a margin.
     pub truss_link: f64,
     /// Least number of fruit that make a truss (a lone fruit is often a fragment or a neighbour's).
     pub min_truss_fruits: usize,
@@ -664,12 +666,15 @@ impl Detector for ColorDetector {
                 (p, diameter)
             })
             .collect();
+        let mean_diameter = (c.fruit_diameter_m.0 + c.fruit_diameter_m.1) / 2.0;
         let mut parent: Vec<usize> = (0..points.len()).collect();
         for i in 0..points.len() {
             for j in i + 1..points.len() {
                 let ((a, da), (b, db)) = (points[i], points[j]);
                 let dist = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
-                if dist <= c.truss_link * (da + db) / 2.0 {
+                // Partly hidden fruit look smaller than they are: the link uses at least the mean size.
+                let size = ((da + db) / 2.0).max(mean_diameter);
+                if dist <= c.truss_link * size {
                     let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
                     parent[ri.max(rj)] = ri.min(rj);
                 }
@@ -701,5 +706,254 @@ impl Detector for ColorDetector {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use truss_core::{DepthImage, Lab, RgbImage, srgb_from_lab};
+
+    const W: u32 = 1280;
+    const H: u32 = 720;
+    /// Typical simulated-greenhouse focal length (camera.yaml of a row run).
+    const FX: f64 = 824.0;
+
+    fn lab(l: f64, a: f64, b: f64) -> [u8; 3] {
+        srgb_from_lab(Lab { l, a, b })
+    }
+
+    /// Median leaf, green fruit and red fruit colours measured on simulated frames (CIELAB).
+    fn leaf() -> [u8; 3] {
+        lab(39.0, -23.6, 24.0)
+    }
+    fn green() -> [u8; 3] {
+        lab(50.0, -21.0, 37.0)
+    }
+    fn red() -> [u8; 3] {
+        lab(47.0, 30.0, 38.0)
+    }
+
+    /// A disc in the scene: centre, radius (pixels), colour, depth of its surface (metres).
+    struct Disc {
+        cx: f64,
+        cy: f64,
+        r: f64,
+        rgb: [u8; 3],
+        z: f64,
+    }
+
+    fn disc(cx: f64, cy: f64, z: f64, rgb: [u8; 3]) -> Disc {
+        // A 55 mm fruit at depth z.
+        Disc {
+            cx,
+            cy,
+            r: FX * 0.0275 / z,
+            rgb,
+            z,
+        }
+    }
+
+    /// A leaf-green frame at 0.5 m with `discs` drawn in order (later ones in front), depth if `with_depth`.
+    fn scene(discs: &[Disc], with_depth: bool) -> Frame {
+        let mut rgb = vec![0u8; (W * H * 3) as usize];
+        let mut depth = vec![500u16; (W * H) as usize];
+        for y in 0..H as usize {
+            for x in 0..W as usize {
+                let i = y * W as usize + x;
+                let mut c = leaf();
+                for d in discs {
+                    if (x as f64 - d.cx).hypot(y as f64 - d.cy) <= d.r {
+                        c = d.rgb;
+                        depth[i] = (d.z * 1000.0) as u16;
+                    }
+                }
+                rgb[3 * i..3 * i + 3].copy_from_slice(&c);
+            }
+        }
+        Frame {
+            index: 0,
+            timestamp_s: 0.0,
+            rgb: RgbImage::new(W, H, rgb).unwrap(),
+            depth: with_depth.then(|| DepthImage::new(W, H, depth, 0.001).unwrap()),
+            odometry: None,
+        }
+    }
+
+    fn truth_box(d: &Disc) -> BBox {
+        BBox::new(
+            (d.cx - d.r) as f32,
+            (d.cy - d.r) as f32,
+            (d.cx + d.r) as f32,
+            (d.cy + d.r) as f32,
+        )
+    }
+
+    fn detect(frame: &Frame, config: ColorConfig) -> Vec<Detection> {
+        let mut d = ColorDetector::new(config, Intrinsics::centered(W, H, FX, FX));
+        let mut out = Vec::new();
+        d.detect(frame, &mut out).unwrap();
+        out
+    }
+
+    fn fruit(out: &[Detection]) -> Vec<Detection> {
+        out.iter().copied().filter(|d| d.class.is_fruit()).collect()
+    }
+
+    /// The detection of `class` best overlapping `b`, and the IoU.
+    fn best(out: &[Detection], b: &BBox) -> Option<(Detection, f32)> {
+        out.iter()
+            .map(|d| (*d, d.bbox.iou(b)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
+    #[test]
+    fn separate_discs_give_tight_boxes_and_the_right_classes() {
+        let discs = [
+            disc(300.0, 300.0, 0.5, red()),
+            disc(900.0, 400.0, 0.5, green()),
+        ];
+        for with_depth in [true, false] {
+            let out = detect(&scene(&discs, with_depth), ColorConfig::default());
+            let f = fruit(&out);
+            assert_eq!(f.len(), 2, "depth {with_depth}: {f:?}");
+            for (d, class) in discs.iter().zip([Class::FruitMature, Class::FruitImmature]) {
+                let (det, iou) = best(&f, &truth_box(d)).unwrap();
+                assert!(iou > 0.85, "depth {with_depth}: IoU {iou} for {det:?}");
+                assert_eq!(det.class, class);
+            }
+            assert!(
+                out.iter().all(|d| d.class != Class::Truss),
+                "two fruit 0.6 m apart are no truss: {out:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn touching_discs_are_split() {
+        // Three touching green fruit in a row and two touching red ones, at 0.45 m.
+        let r = FX * 0.0275 / 0.45;
+        let discs = [
+            disc(300.0, 360.0, 0.45, green()),
+            disc(300.0 + 2.0 * r, 360.0, 0.45, green()),
+            disc(300.0 + r, 360.0 + 1.9 * r, 0.45, green()),
+            disc(900.0, 300.0, 0.45, red()),
+            disc(900.0 + 1.95 * r, 300.0, 0.45, red()),
+        ];
+        let out = detect(&scene(&discs, true), ColorConfig::default());
+        let f = fruit(&out);
+        assert_eq!(f.len(), discs.len(), "{f:?}");
+        for d in &discs {
+            let (det, iou) = best(&f, &truth_box(d)).unwrap();
+            assert!(iou > 0.7, "IoU {iou} for {det:?}");
+        }
+    }
+
+    #[test]
+    fn highlights_do_not_split_a_fruit() {
+        let d = disc(640.0, 360.0, 0.5, green());
+        let mut frame = scene(std::slice::from_ref(&d), true);
+        // A white specular spot, a fifth of the radius, above and left of the centre.
+        let bytes = frame.rgb.as_bytes_mut();
+        let (hx, hy, hr) = (d.cx - 0.35 * d.r, d.cy - 0.35 * d.r, 0.2 * d.r);
+        for y in 0..H as usize {
+            for x in 0..W as usize {
+                if (x as f64 - hx).hypot(y as f64 - hy) <= hr {
+                    let i = 3 * (y * W as usize + x);
+                    bytes[i..i + 3].copy_from_slice(&[245, 245, 240]);
+                }
+            }
+        }
+        let f = fruit(&detect(&frame, ColorConfig::default()));
+        assert_eq!(f.len(), 1, "{f:?}");
+        assert!(f[0].bbox.iou(&truth_box(&d)) > 0.85, "{f:?}");
+    }
+
+    #[test]
+    fn far_fruit_are_dropped_by_depth() {
+        let discs = [
+            disc(300.0, 360.0, 0.5, red()),
+            disc(900.0, 360.0, 1.2, red()),
+        ];
+        let f = fruit(&detect(&scene(&discs, true), ColorConfig::default()));
+        assert_eq!(f.len(), 1, "{f:?}");
+        assert!(f[0].bbox.iou(&truth_box(&discs[0])) > 0.85);
+    }
+
+    #[test]
+    fn trusses_are_groups_of_nearby_fruit_at_similar_depth() {
+        let r = FX * 0.0275 / 0.5;
+        let cluster = |x: f64, z: f64, rgb: [u8; 3]| {
+            vec![
+                disc(x, 250.0, z, rgb),
+                disc(x + 2.0 * r, 250.0, z, rgb),
+                disc(x + r, 250.0 + 1.9 * r, z, rgb),
+            ]
+        };
+        // Two trusses 0.25 m apart side by side, and a third behind the first (0.2 m deeper) overlapping
+        // it in the image below.
+        let mut discs = cluster(150.0, 0.5, green());
+        discs.extend(cluster(150.0 + FX * 0.25 / 0.5 + 2.0 * r, 0.5, red()));
+        let behind = vec![
+            disc(200.0, 250.0 + 4.2 * r, 0.68, green()),
+            disc(200.0 + 1.5 * r, 250.0 + 4.2 * r, 0.68, green()),
+        ];
+        let mut all = behind;
+        all.extend(discs);
+        let out = detect(&scene(&all, true), ColorConfig::default());
+        let trusses: Vec<BBox> = out.iter().filter(|d| d.class == Class::Truss).map(|d| d.bbox).collect();
+        assert_eq!(trusses.len(), 3, "{trusses:?}");
+        for group in [&all[2..5], &all[5..8], &all[0..2]] {
+            let union = group.iter().map(truth_box).reduce(|a, b| a.union(&b)).unwrap();
+            let iou = trusses.iter().map(|t| t.iou(&union)).fold(0.0, f32::max);
+            assert!(iou > 0.8, "IoU {iou} for {union:?} among {trusses:?}");
+        }
+    }
+
+    #[test]
+    fn a_leaf_only_frame_has_no_detections() {
+        let out = detect(&scene(&[], true), ColorConfig::default());
+        assert!(out.is_empty(), "{out:?}");
+    }
+
+    #[test]
+    fn odd_frames_do_not_panic() {
+        let k = Intrinsics::centered(W, H, FX, FX);
+        let mut d = ColorDetector::new(ColorConfig::default(), k);
+        let mut out = Vec::new();
+        for (w, h) in [(1, 1), (2, 5), (7, 3), (641, 359)] {
+            let frame = Frame {
+                index: 0,
+                timestamp_s: 0.0,
+                rgb: RgbImage::new(w, h, vec![200; (w * h * 3) as usize]).unwrap(),
+                // A depth image of the wrong size is ignored.
+                depth: Some(DepthImage::new(3, 3, vec![0; 9], 0.001).unwrap()),
+                odometry: None,
+            };
+            d.detect(&frame, &mut out).unwrap();
+        }
+        let bad = Intrinsics { fx: 0.0, ..k };
+        let mut d = ColorDetector::new(ColorConfig::default(), bad);
+        d.detect(&scene(&[disc(640.0, 360.0, 0.5, red())], true), &mut out).unwrap();
+    }
+
+    #[test]
+    fn specs_parse_and_bad_ones_are_refused() {
+        assert_eq!(ColorConfig::parse("").unwrap(), ColorConfig::default());
+        let c = ColorConfig::parse("step=4, max_depth=0.8,truss_link=2,min_truss_fruits=3").unwrap();
+        assert_eq!((c.step, c.max_depth_m, c.truss_link, c.min_truss_fruits), (4, 0.8, 2.0, 3));
+        for spec in [
+            "step=0",
+            "step=1.5",
+            "max_depth=-1",
+            "miss=0.1",
+            "step",
+            "yellow_min=abc",
+            "min_diameter=0.08",
+            "min_score=2",
+            "k_mature=nan",
+        ] {
+            assert!(ColorConfig::parse(spec).is_err(), "{spec}");
+        }
     }
 }
