@@ -70,19 +70,19 @@ impl Default for ColorConfig {
         Self {
             step: 2,
             max_depth_m: 0.70,
-            yellow_min: 19.0,
+            yellow_min: 17.0,
             yellow_l_slope: 0.25,
             red_a_min: -8.0,
             min_chroma: 15.0,
             fruit_diameter_m: (0.04, 0.07),
             default_depth_m: 0.5,
-            min_radius_share: 0.45,
+            min_radius_share: 0.75,
             peak_merge: 0.5,
             assign_radius: 1.25,
             max_hole_share: 0.7,
             k_mature: 0.98,
             truss_link: 1.5,
-            min_truss_fruits: 2,
+            min_truss_fruits: 3,
             min_score: 0.0,
         }
     }
