@@ -51,11 +51,7 @@ fn tally(dets: &[Detection], gts: &[GtBox], is: impl Fn(Class) -> bool) -> Tally
             t.fp += 1;
         }
     }
-    t.fn_ = all
-        .iter()
-        .zip(&used)
-        .filter(|(g, u)| counted(g) && !**u)
-        .count() as u64;
+    t.fn_ = all.iter().zip(&used).filter(|(g, u)| counted(g) && !**u).count() as u64;
     t
 }
 
@@ -105,13 +101,19 @@ fn main() -> Result<()> {
                     .max_by(|a, b| a.0.total_cmp(&b.0));
                 println!("{:?} {:.2} {:?} best {:?}", d.class, d.score, d.bbox, best);
             }
-            for g in gts.iter().filter(|g| g.class.is_fruit() && g.ridge == 0 && g.visibility >= 0.5 && !g.cut) {
+            for g in gts
+                .iter()
+                .filter(|g| g.class.is_fruit() && g.ridge == 0 && g.visibility >= 0.5 && !g.cut)
+            {
                 let best = out
                     .iter()
                     .filter(|d| d.class.is_fruit())
                     .map(|d| (d.bbox.iou(&g.bbox), d.bbox))
                     .max_by(|a, b| a.0.total_cmp(&b.0));
-                println!("GT {} {:?} vis {:.2} {:?} best {:?}", g.id, g.class, g.visibility, g.bbox, best);
+                println!(
+                    "GT {} {:?} vis {:.2} {:?} best {:?}",
+                    g.id, g.class, g.visibility, g.bbox, best
+                );
             }
         }
         let classes: [&dyn Fn(Class) -> bool; 4] = [
@@ -140,7 +142,10 @@ fn main() -> Result<()> {
     }
     #[allow(clippy::cast_precision_loss)]
     let fps = frames as f64 / busy.as_secs_f64().max(1e-9);
-    println!("detector alone: {fps:.1} frames/s ({}x{}, one thread)", k.width, k.height);
+    println!(
+        "detector alone: {fps:.1} frames/s ({}x{}, one thread)",
+        k.width, k.height
+    );
     Ok(())
 }
 
@@ -155,7 +160,11 @@ fn write_dump(detector: &ColorDetector, frame: &truss_core::Frame, out: &[Detect
     for y in 0..h {
         for x in 0..w {
             let (gx, gy) = (x / step, y / step);
-            let m = if gx < gw { mask.get(gy * gw + gx).copied().unwrap_or(0) } else { 0 };
+            let m = if gx < gw {
+                mask.get(gy * gw + gx).copied().unwrap_or(0)
+            } else {
+                0
+            };
             let p = 3 * (y * w + x);
             match m {
                 1 => bytes[p..p + 3].copy_from_slice(&[0, 255, 255]),

@@ -59,7 +59,13 @@ impl DetectorSpec {
         match self {
             Self::Color(c) => format!(
                 "color:step={},max_depth={},yellow_min={},red_a_min={},min_radius_share={},truss_link={},min_truss_fruits={}",
-                c.step, c.max_depth_m, c.yellow_min, c.red_a_min, c.min_radius_share, c.truss_link, c.min_truss_fruits
+                c.step,
+                c.max_depth_m,
+                c.yellow_min,
+                c.red_a_min,
+                c.min_radius_share,
+                c.truss_link,
+                c.min_truss_fruits
             ),
             Self::Oracle(c) => format!(
                 "oracle:miss={},fp={},jitter={},flip={},seed={}",

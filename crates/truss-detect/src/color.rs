@@ -48,6 +48,10 @@ pub struct ColorConfig {
     /// A fruit pixel belongs to the fruit whose centre is nearest in units of that fruit's radius, if
     /// within this many radii: keeps stems and neighbours from stretching a fruit's box.
     pub assign_radius: f64,
+    /// Neighbouring pixel blocks whose depths differ by more than this (metres) lie on an occlusion edge,
+    /// where one fruit hides part of another: fruit in a truss are set back from each other by 1–3 cm,
+    /// while a fruit's own surface changes this fast between neighbouring blocks only at its rim.
+    pub depth_edge_m: f64,
     /// Holes in the fruit mask smaller than this share of the smallest fruit's disc are filled (specular
     /// highlights, thin pedicels across a fruit).
     pub max_hole_share: f64,
@@ -59,6 +63,10 @@ pub struct ColorConfig {
     /// Fruit of a truss touch or nearly touch (neighbours about 1.1 diameters apart), but depth noise and
     /// fruit hidden between two visible ones need a margin.
     pub truss_link: f64,
+    /// Fruit whose inscribed radius is at least this share of the smallest fruit's radius at their depth
+    /// link into trusses with each other; smaller ones (partly hidden fruit, fragments) only join the truss
+    /// of a nearby larger one, so they cannot chain two neighbouring trusses into one.
+    pub truss_radius_share: f64,
     /// Least number of fruit that make a truss (a lone fruit is often a fragment or a neighbour's).
     pub min_truss_fruits: usize,
     /// Least fruit score to report a fruit (and use it in a truss).
@@ -76,12 +84,14 @@ impl Default for ColorConfig {
             min_chroma: 15.0,
             fruit_diameter_m: (0.04, 0.07),
             default_depth_m: 0.5,
-            min_radius_share: 0.75,
+            min_radius_share: 0.65,
             peak_merge: 0.5,
             assign_radius: 1.25,
+            depth_edge_m: 0.008,
             max_hole_share: 0.7,
             k_mature: 0.98,
             truss_link: 1.5,
+            truss_radius_share: 0.85,
             min_truss_fruits: 3,
             min_score: 0.0,
         }
@@ -90,14 +100,14 @@ impl Default for ColorConfig {
 
 /// Keys accepted by [`ColorConfig::parse`].
 const KEYS: &str = "step, max_depth, yellow_min, yellow_l_slope, red_a_min, min_chroma, min_diameter, \
-                    max_diameter, default_depth, min_radius_share, peak_merge, assign_radius, max_hole_share, \
-                    k_mature, truss_link, min_truss_fruits, min_score";
+                    max_diameter, default_depth, min_radius_share, peak_merge, assign_radius, depth_edge, max_hole_share, \
+                    k_mature, truss_link, truss_radius_share, min_truss_fruits, min_score";
 
 impl ColorConfig {
     /// Parses `key=value` pairs separated by commas (keys: step, max_depth, yellow_min, yellow_l_slope,
     /// red_a_min, min_chroma, min_diameter, max_diameter, default_depth, min_radius_share, peak_merge,
-    /// assign_radius, max_hole_share, k_mature, truss_link, min_truss_fruits, min_score); keys not given
-    /// keep their defaults. An empty string gives the defaults.
+    /// assign_radius, depth_edge, max_hole_share, k_mature, truss_link, truss_radius_share, min_truss_fruits,
+    /// min_score); keys not given keep their defaults. An empty string gives the defaults.
     ///
     /// # Errors
     /// [`DetectError::Spec`] for unknown keys, values that are not numbers, or values out of range.
@@ -148,8 +158,10 @@ impl ColorConfig {
                 "peak_merge" => c.peak_merge = positive(v)?,
                 "assign_radius" => c.assign_radius = positive(v)?,
                 "max_hole_share" if v >= 0.0 => c.max_hole_share = v,
+                "depth_edge" => c.depth_edge_m = positive(v)?,
                 "k_mature" => c.k_mature = v,
                 "truss_link" => c.truss_link = positive(v)?,
+                "truss_radius_share" => c.truss_radius_share = positive(v)?,
                 #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // whole, in [1, 1000]
                 "min_truss_fruits" => c.min_truss_fruits = whole(v, 1.0, 1000.0)? as usize,
                 #[allow(clippy::cast_possible_truncation)]
@@ -454,24 +466,45 @@ impl Detector for ColorDetector {
             }
         }
 
-        // (3) Chamfer distance transform of the fruit mask (3-4 units per block), two passes; the image
-        //     border counts as background. Red and green fruit are separate masks: a class edge is a
-        //     fruit edge.
+        // (3) Chamfer distance transform (3-4 units per block, two passes) of the fruit mask, with depth
+        //     edges cut out: where neighbouring blocks differ in depth by more than `depth_edge_m` one fruit
+        //     occludes another, and the distance restarts. The image border counts as background.
+        #[allow(clippy::cast_possible_truncation)]
+        let edge = c.depth_edge_m as f32;
+        self.seen.clear();
+        self.seen.extend(self.mask.iter().map(|&m| m != NOT_FRUIT));
+        let core = &mut self.seen;
+        for (i, is_core) in core.iter_mut().enumerate() {
+            let di = self.block_depth[i];
+            if !*is_core || di <= 0.0 {
+                continue;
+            }
+            let (x, y) = (i % gw, i / gw);
+            let cut = |j: usize| {
+                let dj = self.block_depth[j];
+                self.mask[j] != NOT_FRUIT && dj > 0.0 && (di - dj).abs() > edge
+            };
+            if (x > 0 && cut(i - 1))
+                || (x + 1 < gw && cut(i + 1))
+                || (y > 0 && cut(i - gw))
+                || (y + 1 < gh && cut(i + gw))
+            {
+                *is_core = false;
+            }
+        }
         self.dist.clear();
         self.dist.resize(n, 0);
-        let same = |mask: &[u8], i: usize, j: usize| mask[i] == mask[j];
         for gy in 0..gh {
             for gx in 0..gw {
                 let i = gy * gw + gx;
-                if self.mask[i] == NOT_FRUIT {
+                if !core[i] {
                     continue;
                 }
                 if gx == 0 || gy == 0 || gx + 1 == gw || gy + 1 == gh {
                     self.dist[i] = CHAMFER_AXIS;
                     continue;
                 }
-                let m = &self.mask;
-                let d = |j: usize, add: u16| if same(m, i, j) { self.dist[j] + add } else { add };
+                let d = |j: usize, add: u16| if core[j] { self.dist[j] + add } else { add };
                 let v = d(i - 1, CHAMFER_AXIS)
                     .min(d(i - gw, CHAMFER_AXIS))
                     .min(d(i - gw - 1, CHAMFER_DIAG))
@@ -482,11 +515,10 @@ impl Detector for ColorDetector {
         for gy in (0..gh).rev() {
             for gx in (0..gw).rev() {
                 let i = gy * gw + gx;
-                if self.mask[i] == NOT_FRUIT || gx == 0 || gy == 0 || gx + 1 == gw || gy + 1 == gh {
+                if !core[i] || gx == 0 || gy == 0 || gx + 1 == gw || gy + 1 == gh {
                     continue;
                 }
-                let m = &self.mask;
-                let d = |j: usize, add: u16| if same(m, i, j) { self.dist[j] + add } else { add };
+                let d = |j: usize, add: u16| if core[j] { self.dist[j] + add } else { add };
                 let v = self.dist[i]
                     .min(d(i + 1, CHAMFER_AXIS))
                     .min(d(i + gw, CHAMFER_AXIS))
@@ -507,7 +539,16 @@ impl Detector for ColorDetector {
                 if v == 0 {
                     continue;
                 }
-                let neighbours = [i - gw - 1, i - gw, i - gw + 1, i - 1, i + 1, i + gw - 1, i + gw, i + gw + 1];
+                let neighbours = [
+                    i - gw - 1,
+                    i - gw,
+                    i - gw + 1,
+                    i - 1,
+                    i + 1,
+                    i + gw - 1,
+                    i + gw,
+                    i + gw + 1,
+                ];
                 if neighbours.iter().any(|&j| self.dist[j] > v) {
                     continue;
                 }
@@ -549,7 +590,7 @@ impl Detector for ColorDetector {
             }
         }
 
-        // (5) Assign each fruit block of the same colour class to the fruit whose centre is nearest in
+        // (5) Assign each fruit block to the fruit whose centre is nearest in
         //     units of its radius (within `assign_radius`); each fruit's box is the extent of its blocks.
         self.owner.clear();
         self.owner.resize(n, u32::MAX);
@@ -558,13 +599,12 @@ impl Detector for ColorDetector {
         #[allow(clippy::cast_possible_truncation)]
         let reach = c.assign_radius as f32;
         for (k, f) in self.fruits.iter().enumerate() {
-            let class = self.mask[f.gy * gw + f.gx];
             #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let span = (reach * f.r).ceil() as usize + 1;
             for y in f.gy.saturating_sub(span)..(f.gy + span + 1).min(gh) {
                 for x in f.gx.saturating_sub(span)..(f.gx + span + 1).min(gw) {
                     let i = y * gw + x;
-                    if self.mask[i] != class {
+                    if self.mask[i] == NOT_FRUIT {
                         continue;
                     }
                     #[allow(clippy::cast_precision_loss)]
@@ -667,24 +707,45 @@ impl Detector for ColorDetector {
             })
             .collect();
         let mean_diameter = (c.fruit_diameter_m.0 + c.fruit_diameter_m.1) / 2.0;
+        let linked = |i: usize, j: usize| {
+            let ((a, da), (b, db)) = (points[i], points[j]);
+            let dist = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+            // Partly hidden fruit look smaller than they are: the link uses at least the mean size.
+            let size = ((da + db) / 2.0).max(mean_diameter);
+            (dist <= c.truss_link * size).then_some(dist / size)
+        };
+        // Only fruit seen large enough chain into trusses; smaller ones (partly hidden fruit, fragments)
+        // join the truss of the nearest such fruit, so they cannot bridge two trusses.
+        let strong: Vec<bool> = kept
+            .iter()
+            .map(|(f, _)| {
+                let z = f.depth_m.map_or(c.max_depth_m, |z| z);
+                f64::from(f.r) >= c.truss_radius_share * r_min_at(z)
+            })
+            .collect();
         let mut parent: Vec<usize> = (0..points.len()).collect();
         for i in 0..points.len() {
             for j in i + 1..points.len() {
-                let ((a, da), (b, db)) = (points[i], points[j]);
-                let dist = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
-                // Partly hidden fruit look smaller than they are: the link uses at least the mean size.
-                let size = ((da + db) / 2.0).max(mean_diameter);
-                if dist <= c.truss_link * size {
+                if strong[i] && strong[j] && linked(i, j).is_some() {
                     let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
                     parent[ri.max(rj)] = ri.min(rj);
                 }
             }
         }
+        for i in (0..points.len()).filter(|&i| !strong[i]) {
+            let nearest = (0..points.len())
+                .filter(|&j| strong[j])
+                .filter_map(|j| linked(i, j).map(|q| (j, q)))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((j, _)) = nearest {
+                parent[i] = root(&mut parent, j);
+            }
+        }
         let mut groups: Vec<(BBox, usize, f32)> = Vec::new();
         let mut group_of: Vec<usize> = vec![usize::MAX; points.len()];
-        for i in 0..points.len() {
+        for (i, (_, det)) in kept.iter().enumerate() {
             let r = root(&mut parent, i);
-            let b = kept[i].1.bbox;
+            let b = det.bbox;
             if group_of[r] == usize::MAX {
                 group_of[r] = groups.len();
                 groups.push((b, 0, 0.0));
@@ -692,7 +753,7 @@ impl Detector for ColorDetector {
             let g = &mut groups[group_of[r]];
             g.0 = g.0.union(&b);
             g.1 += 1;
-            g.2 += kept[i].1.score;
+            g.2 += det.score;
         }
         for (bbox, count, score_sum) in groups {
             if count >= c.min_truss_fruits {
@@ -809,10 +870,7 @@ mod tests {
 
     #[test]
     fn separate_discs_give_tight_boxes_and_the_right_classes() {
-        let discs = [
-            disc(300.0, 300.0, 0.5, red()),
-            disc(900.0, 400.0, 0.5, green()),
-        ];
+        let discs = [disc(300.0, 300.0, 0.5, red()), disc(900.0, 400.0, 0.5, green())];
         for with_depth in [true, false] {
             let out = detect(&scene(&discs, with_depth), ColorConfig::default());
             let f = fruit(&out);
@@ -871,10 +929,7 @@ mod tests {
 
     #[test]
     fn far_fruit_are_dropped_by_depth() {
-        let discs = [
-            disc(300.0, 360.0, 0.5, red()),
-            disc(900.0, 360.0, 1.2, red()),
-        ];
+        let discs = [disc(300.0, 360.0, 0.5, red()), disc(900.0, 360.0, 1.2, red())];
         let f = fruit(&detect(&scene(&discs, true), ColorConfig::default()));
         assert_eq!(f.len(), 1, "{f:?}");
         assert!(f[0].bbox.iou(&truth_box(&discs[0])) > 0.85);
@@ -890,20 +945,25 @@ mod tests {
                 disc(x + r, 250.0 + 1.9 * r, z, rgb),
             ]
         };
-        // Two trusses 0.25 m apart side by side, and a third behind the first (0.2 m deeper) overlapping
-        // it in the image below.
+        // Two trusses 0.25 m apart side by side, and a third 0.18 m behind the first, partly hidden by it.
         let mut discs = cluster(150.0, 0.5, green());
         discs.extend(cluster(150.0 + FX * 0.25 / 0.5 + 2.0 * r, 0.5, red()));
+        let rb = FX * 0.0275 / 0.68;
         let behind = vec![
-            disc(200.0, 250.0 + 4.2 * r, 0.68, green()),
-            disc(200.0 + 1.5 * r, 250.0 + 4.2 * r, 0.68, green()),
+            disc(180.0, 250.0 + 3.2 * r, 0.68, green()),
+            disc(180.0 + 2.0 * rb, 250.0 + 3.2 * r, 0.68, green()),
+            disc(180.0 + rb, 250.0 + 3.2 * r + 1.9 * rb, 0.68, green()),
         ];
         let mut all = behind;
         all.extend(discs);
         let out = detect(&scene(&all, true), ColorConfig::default());
-        let trusses: Vec<BBox> = out.iter().filter(|d| d.class == Class::Truss).map(|d| d.bbox).collect();
+        let trusses: Vec<BBox> = out
+            .iter()
+            .filter(|d| d.class == Class::Truss)
+            .map(|d| d.bbox)
+            .collect();
         assert_eq!(trusses.len(), 3, "{trusses:?}");
-        for group in [&all[2..5], &all[5..8], &all[0..2]] {
+        for group in [&all[0..3], &all[3..6], &all[6..9]] {
             let union = group.iter().map(truth_box).reduce(|a, b| a.union(&b)).unwrap();
             let iou = trusses.iter().map(|t| t.iou(&union)).fold(0.0, f32::max);
             assert!(iou > 0.8, "IoU {iou} for {union:?} among {trusses:?}");
@@ -934,14 +994,18 @@ mod tests {
         }
         let bad = Intrinsics { fx: 0.0, ..k };
         let mut d = ColorDetector::new(ColorConfig::default(), bad);
-        d.detect(&scene(&[disc(640.0, 360.0, 0.5, red())], true), &mut out).unwrap();
+        d.detect(&scene(&[disc(640.0, 360.0, 0.5, red())], true), &mut out)
+            .unwrap();
     }
 
     #[test]
     fn specs_parse_and_bad_ones_are_refused() {
         assert_eq!(ColorConfig::parse("").unwrap(), ColorConfig::default());
         let c = ColorConfig::parse("step=4, max_depth=0.8,truss_link=2,min_truss_fruits=3").unwrap();
-        assert_eq!((c.step, c.max_depth_m, c.truss_link, c.min_truss_fruits), (4, 0.8, 2.0, 3));
+        assert_eq!(
+            (c.step, c.max_depth_m, c.truss_link, c.min_truss_fruits),
+            (4, 0.8, 2.0, 3)
+        );
         for spec in [
             "step=0",
             "step=1.5",

@@ -51,7 +51,11 @@ fn tally(dets: &[Detection], truth: &[GtBox], fruit: bool, t: &mut Tally) {
 #[test]
 fn finds_most_fruit_and_trusses_of_simulated_rows() {
     let (mut fruit, mut truss) = (Tally::default(), Tally::default());
-    for (seed, lighting) in [(31, LightingPreset::Noon), (32, LightingPreset::Evening), (33, LightingPreset::Morning)] {
+    for (seed, lighting) in [
+        (31, LightingPreset::Noon),
+        (32, LightingPreset::Evening),
+        (33, LightingPreset::Morning),
+    ] {
         let mut c = SimConfig::preset(Preset::RowShort, seed);
         c.lighting = lighting;
         c.length_m = 1.0;
@@ -72,7 +76,10 @@ fn finds_most_fruit_and_trusses_of_simulated_rows() {
     assert!(fruit.tp + fruit.fn_ > 100, "too few fruit to judge: {fruit:?}");
     assert!(r(&fruit) >= 0.5 && p(&fruit) >= 0.7, "fruit {fruit:?}");
     let class_accuracy = f64::from(fruit.class_right) / f64::from(fruit.tp.max(1));
-    assert!(class_accuracy >= 0.9, "maturity right on {class_accuracy:.3} of matched fruit");
+    assert!(
+        class_accuracy >= 0.9,
+        "maturity right on {class_accuracy:.3} of matched fruit"
+    );
     assert!(truss.tp + truss.fn_ > 10, "too few trusses to judge: {truss:?}");
     assert!(r(&truss) >= 0.25 && p(&truss) >= 0.25, "trusses {truss:?}");
 }
