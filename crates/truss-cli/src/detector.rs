@@ -113,3 +113,25 @@ impl DetectorSpec {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn color_specs_parse() {
+        assert_eq!(
+            DetectorSpec::parse("color").unwrap(),
+            DetectorSpec::Color(ColorConfig::default())
+        );
+        let DetectorSpec::Color(c) = DetectorSpec::parse("color:step=4,truss_link=2").unwrap() else {
+            panic!("not a colour spec");
+        };
+        assert_eq!((c.step, c.truss_link), (4, 2.0));
+        assert!(DetectorSpec::parse("color:step=0").is_err());
+        let e = DetectorSpec::parse("yolo").unwrap_err().to_string();
+        assert!(e.contains("color"), "{e}");
+        let e = DetectorSpec::parse("colour").unwrap_err().to_string();
+        assert!(e.contains("color[:"), "{e}");
+    }
+}

@@ -192,6 +192,11 @@ fn count_and_eval_a_simulated_row() {
     assert!(json_number(&perfect, "truss_acc") >= 0.85, "{perfect}");
     assert!(json_number(&perfect, "mota") >= 0.75, "{perfect}");
     assert_eq!(json_number(&perfect, "idsw"), 0.0, "{perfect}");
+    // The colour detector sees only the images: it finds trusses in this row too (eval's figures for it
+    // are measured in docs, not pinned here).
+    let color = score(&["--detector", "color"], "count-color");
+    assert!(json_number(&color, "trusses") >= 1.0, "{color}");
+    assert!(json_number(&color, "truss_acc") >= 0.5, "{color}");
     // The paper's settings split tracks when boxes change shape, and count too many trusses.
     let paper = score(
         &["--detector", "oracle:miss=0,fp=0,jitter=0,flip=0", "--paper"],
@@ -227,6 +232,12 @@ fn count_refuses_bad_detectors_and_settings() {
     let o = count(&["--detector", "magic"]);
     assert!(
         !o.status.success() && text(&o).1.contains("unknown detector"),
+        "{}",
+        text(&o).1
+    );
+    let o = count(&["--detector", "color:bogus=1"]);
+    assert!(
+        !o.status.success() && text(&o).1.contains("bogus"),
         "{}",
         text(&o).1
     );
