@@ -80,6 +80,7 @@ fn main() -> Result<()> {
     let mut totals = [Tally::default(); 4];
     let (mut frames, mut busy) = (0u64, Duration::ZERO);
     let (mut out, mut gts) = (Vec::new(), Vec::new());
+    let mut diag = [0u64; 6];
     while let Some(frame) = reader.next_frame() {
         let frame = frame?;
         if frames >= max_frames {
@@ -122,6 +123,9 @@ fn main() -> Result<()> {
             &|c| c == Class::FruitMature,
             &|c| c == Class::FruitImmature,
         ];
+        if std::env::var_os("DETECT_EVAL_TRUSS_DIAG").is_some() {
+            diagnose_trusses(&out, &gts, &mut diag);
+        }
         for (total, is) in totals.iter_mut().zip(classes) {
             let t = tally(&out, &gts, is);
             total.tp += t.tp;
@@ -139,6 +143,12 @@ fn main() -> Result<()> {
             t.tp as f64 / (t.tp + t.fn_).max(1) as f64,
         );
         println!("| {name} | {} | {} | {} | {p:.3} | {r:.3} |", t.tp, t.fp, t.fn_);
+    }
+    if std::env::var_os("DETECT_EVAL_TRUSS_DIAG").is_some() {
+        println!(
+            "truss misses: {} merged into a larger box, {} split / too small, {} not found; truss false boxes: {} merges, {} parts, {} elsewhere",
+            diag[0], diag[1], diag[2], diag[3], diag[4], diag[5]
+        );
     }
     #[allow(clippy::cast_precision_loss)]
     let fps = frames as f64 / busy.as_secs_f64().max(1e-9);
@@ -200,4 +210,51 @@ fn write_dump(detector: &ColorDetector, frame: &truss_core::Frame, out: &[Detect
     }
     truss_io::write_rgb_png(std::path::Path::new("/tmp/detect_eval_mask.png"), &img)?;
     Ok(())
+}
+
+/// Why truss boxes fail (`DETECT_EVAL_TRUSS_DIAG=1`): for counted true trusses without a match and for
+/// detected trusses without one, whether a box spans several trusses (merge), covers part of one (split)
+/// or neither.
+fn diagnose_trusses(out: &[Detection], gts: &[GtBox], diag: &mut [u64; 6]) {
+    let dets: Vec<_> = out.iter().filter(|d| d.class == Class::Truss).collect();
+    let truth: Vec<_> = gts
+        .iter()
+        .filter(|g| g.class == Class::Truss && g.ridge == 0 && g.visibility >= MIN_VISIBILITY && !g.cut)
+        .collect();
+    let covered = |inner: &truss_core::BBox, outer: &truss_core::BBox| {
+        inner.intersection(outer).map_or(0.0, |i| i.area()) / inner.area().max(1.0)
+    };
+    for g in &truth {
+        if dets.iter().any(|d| d.bbox.iou(&g.bbox) >= IOU) {
+            continue;
+        }
+        let merged = dets
+            .iter()
+            .any(|d| covered(&g.bbox, &d.bbox) > 0.7 && d.bbox.area() > g.bbox.area());
+        let part = dets.iter().any(|d| covered(&d.bbox, &g.bbox) > 0.7);
+        diag[if merged {
+            0
+        } else if part {
+            1
+        } else {
+            2
+        }] += 1;
+    }
+    for d in &dets {
+        if gts
+            .iter()
+            .any(|g| g.class == Class::Truss && d.bbox.iou(&g.bbox) >= IOU)
+        {
+            continue;
+        }
+        let spans = truth.iter().filter(|g| covered(&g.bbox, &d.bbox) > 0.5).count();
+        let part = truth.iter().any(|g| covered(&d.bbox, &g.bbox) > 0.7);
+        diag[if spans >= 2 {
+            3
+        } else if part {
+            4
+        } else {
+            5
+        }] += 1;
+    }
 }
