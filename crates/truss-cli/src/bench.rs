@@ -30,7 +30,7 @@ pub struct BenchCountArgs {
     #[arg(long, default_value_t = 5)]
     repeat: usize,
     /// Detector.
-    #[arg(long, default_value = crate::count::DEFAULT_DETECTOR)]
+    #[arg(long, default_value = crate::count::ORACLE_DETECTOR)]
     detector: String,
     /// Print one JSON object instead of a table.
     #[arg(long)]

@@ -17,9 +17,13 @@ use truss_metrics::{GtObject, Hypothesis, MotEvaluator, count_accuracy, r2_and_s
 
 use crate::detector::DetectorSpec;
 
-/// The detector `truss count` and `truss demo` use unless told otherwise: until the colour and YOLO
-/// detectors land, the oracle at the issue's noise (5% misses, 3% spurious boxes, 5% box jitter).
-pub const DEFAULT_DETECTOR: &str = "oracle:miss=0.05,fp=0.03,jitter=0.05";
+/// The detector `truss count` and `truss demo` use unless told otherwise: the colour detector, which needs
+/// no model and works on any run (issue 3: the default until a learned model beats it).
+pub const DEFAULT_DETECTOR: &str = "color";
+
+/// The oracle at issue 3's noise (5% misses, 3% spurious boxes, 5% box jitter): detections of a simulated
+/// run that test the counting logic apart from vision, and the input of `truss bench count`.
+pub const ORACLE_DETECTOR: &str = "oracle:miss=0.05,fp=0.03,jitter=0.05";
 
 /// Outputs of `truss count` inside `--out` (DESIGN.md §3).
 pub mod outputs {
@@ -45,7 +49,8 @@ pub struct CountArgs {
     /// Output directory for tuples.csv, tracks_mot.txt and summary.json.
     #[arg(long)]
     pub out: PathBuf,
-    /// Detector: oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1] (simulated runs) or file:PATH.
+    /// Detector: color[:key=value,...] (no model), oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1]
+    /// (simulated runs) or file:PATH.
     #[arg(long, default_value = DEFAULT_DETECTOR)]
     pub detector: String,
     /// Counting settings (YAML: field names of CountConfig, e.g. `iou_threshold: 0.5`), applied on top of

@@ -297,7 +297,10 @@ fn a_truss_nested_in_a_larger_one_keeps_its_track() {
         ..CountConfig::default()
     };
     let (_, summary) = run_filtered(off, &things, 120, |_, _| true);
-    assert_eq!(summary.trusses, 1, "without the switch the nested truss is dropped");
+    assert_eq!(
+        summary.trusses, 1,
+        "without the switch the nested truss is dropped"
+    );
 }
 
 #[test]
