@@ -126,6 +126,9 @@ pub struct DemoArgs {
     /// Seed of the simulated row.
     #[arg(long, default_value_t = 7)]
     seed: u64,
+    /// Detector to count with (as `truss count --detector`), e.g. `oracle` for the tracker apart from vision.
+    #[arg(long, default_value = crate::count::DEFAULT_DETECTOR)]
+    detector: String,
     #[command(flatten)]
     scene: SceneArgs,
 }
@@ -137,8 +140,8 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
     let run_dir = args.out.join("run");
     let (sim, summary, seconds) = write_run(config, &run_dir)?;
     print_summary(&sim, &summary, seconds, &run_dir);
-    // Count with the default detector and settings, then score against the ground truth.
-    let spec = crate::detector::DetectorSpec::parse(crate::count::DEFAULT_DETECTOR)?;
+    // Count with the chosen detector and the default settings, then score against the ground truth.
+    let spec = crate::detector::DetectorSpec::parse(&args.detector)?;
     let count_dir = args.out.join("count");
     let counted = crate::count::count_run(
         &run_dir,
