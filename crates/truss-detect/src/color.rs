@@ -112,23 +112,10 @@ impl ColorConfig {
     /// # Errors
     /// [`DetectError::Spec`] for unknown keys, values that are not numbers, or values out of range.
     pub fn parse(spec: &str) -> Result<Self, DetectError> {
-        let err = |message: String| DetectError::Spec {
-            spec: format!("color:{spec}"),
-            message,
-        };
+        let err = crate::spec_error("color", spec);
+        let pairs = crate::spec_pairs(spec, &err)?;
         let mut c = Self::default();
-        for pair in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-            let (key, value) = pair
-                .split_once('=')
-                .ok_or_else(|| err(format!("{pair:?} is not key=value")))?;
-            let key = key.trim();
-            let v: f64 = value
-                .trim()
-                .parse()
-                .map_err(|_| err(format!("{key}={value:?} is not a number")))?;
-            if !v.is_finite() {
-                return Err(err(format!("{key}={value:?} is not finite")));
-            }
+        for (key, v) in pairs {
             let positive = |v: f64| {
                 if v > 0.0 {
                     Ok(v)

@@ -48,6 +48,37 @@ pub enum DetectError {
     },
 }
 
+/// The error about a parameter of detector spec `name:spec`.
+fn spec_error<'s>(name: &'s str, spec: &'s str) -> impl Fn(String) -> DetectError + 's {
+    move |message| DetectError::Spec {
+        spec: format!("{name}:{spec}"),
+        message,
+    }
+}
+
+/// The `key=value` pairs of a detector's parameters (comma-separated, blanks ignored), each value a finite
+/// number; malformed pairs are reported through `err`.
+fn spec_pairs<'a>(
+    spec: &'a str,
+    err: &impl Fn(String) -> DetectError,
+) -> Result<Vec<(&'a str, f64)>, DetectError> {
+    let mut pairs = Vec::new();
+    for pair in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (key, value) = pair
+            .split_once('=')
+            .ok_or_else(|| err(format!("{pair:?} is not key=value")))?;
+        let (key, value) = (key.trim(), value.trim());
+        let v: f64 = value
+            .parse()
+            .map_err(|_| err(format!("{key}={value:?} is not a number")))?;
+        if !v.is_finite() {
+            return Err(err(format!("{key}={value:?} is not finite")));
+        }
+        pairs.push((key, v));
+    }
+    Ok(pairs)
+}
+
 /// Finds trusses and fruit in one frame.
 pub trait Detector {
     /// Appends the detections of `frame` to `out` (which the caller clears).

@@ -61,19 +61,10 @@ impl OracleConfig {
     /// [`DetectError::Spec`] for unknown keys, values that are not numbers, or probabilities outside
     /// `[0, 1]`.
     pub fn parse(spec: &str) -> Result<Self, DetectError> {
-        let err = |message: String| DetectError::Spec {
-            spec: format!("oracle:{spec}"),
-            message,
-        };
+        let err = crate::spec_error("oracle", spec);
+        let pairs = crate::spec_pairs(spec, &err)?;
         let mut c = Self::default();
-        for pair in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-            let (key, value) = pair
-                .split_once('=')
-                .ok_or_else(|| err(format!("{pair:?} is not key=value")))?;
-            let number: f64 = value
-                .trim()
-                .parse()
-                .map_err(|_| err(format!("{key}={value:?} is not a number")))?;
+        for (key, number) in pairs {
             let prob = |v: f64| {
                 if (0.0..=1.0).contains(&v) {
                     Ok(v)
@@ -81,7 +72,7 @@ impl OracleConfig {
                     Err(err(format!("{key}={v} must be in [0, 1]")))
                 }
             };
-            match key.trim() {
+            match key {
                 "miss" => c.miss = prob(number)?,
                 "fp" => c.fp = prob(number)?,
                 "flip" => c.flip = prob(number)?,
@@ -96,7 +87,7 @@ impl OracleConfig {
                 "min_truss_vis" => c.min_truss_visibility = prob(number)? as f32,
                 #[allow(clippy::cast_possible_truncation)]
                 "min_fruit_vis" => c.min_fruit_visibility = prob(number)? as f32,
-                "jitter" | "seed" => return Err(err(format!("{key}={value} is out of range"))),
+                "jitter" | "seed" => return Err(err(format!("{key}={number} is out of range"))),
                 other => {
                     return Err(err(format!(
                         "unknown key {other:?}; expected miss, fp, jitter, flip, seed, min_truss_vis, min_fruit_vis"
