@@ -12,6 +12,7 @@
 //! assert_eq!(summary.trusses, 0);
 //! ```
 
+pub mod baselines;
 mod config;
 mod counter;
 mod hungarian;
