@@ -16,6 +16,9 @@ pub enum BenchCommand {
     /// Counting frames/s after detection (depth sampling, ripeness, tuples, association, post-processing)
     /// on one core, for truss's settings and the paper's, over frames held in memory.
     Count(BenchCountArgs),
+    /// truss's tracker, its paper-faithful settings and the baselines (SORT, DeepSORT-style, ByteTrack,
+    /// density estimation) on the same detections: seed 000 Tables 2–4, IDF1 and association cost.
+    Compare(crate::compare::BenchCompareArgs),
 }
 
 /// Flags of `truss bench count`.
@@ -59,6 +62,7 @@ pub fn bench(cmd: &BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Sim(args) => bench_sim(args),
         BenchCommand::Count(args) => bench_count(args),
+        BenchCommand::Compare(args) => crate::compare::compare(args),
     }
 }
 

@@ -257,7 +257,7 @@ pub fn count_run(
     })
 }
 
-fn write_tuples(path: &Path, records: &[TrussRecord]) -> Result<()> {
+pub(crate) fn write_tuples(path: &Path, records: &[TrussRecord]) -> Result<()> {
     let mut s = format!("{}\n", outputs::TUPLES_HEADER);
     for r in records {
         let t = &r.tuple;
@@ -283,7 +283,7 @@ fn write_tuples(path: &Path, records: &[TrussRecord]) -> Result<()> {
     std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
 }
 
-fn write_fruits(path: &Path, records: &[TrussRecord]) -> Result<()> {
+pub(crate) fn write_fruits(path: &Path, records: &[TrussRecord]) -> Result<()> {
     let mut s = format!("{}\n", outputs::FRUITS_HEADER);
     for f in records.iter().flat_map(|r| &r.fruits) {
         let _ = writeln!(

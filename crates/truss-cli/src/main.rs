@@ -1,6 +1,7 @@
 //! `truss`: the command-line tool of the truss toolkit. Thin: parses flags, calls the libraries, prints.
 
 mod bench;
+mod compare;
 mod count;
 mod detector;
 mod show;

@@ -12,8 +12,8 @@
 
 use truss_core::{BBox, Camera, Class, DepthImage, Detection, Frame, Intrinsics, Odometry, RgbImage};
 use truss_count::baselines::{
-    BoxTracker, ByteTrackConfig, ByteTrackCounter, ByteTracker, DeepSortConfig, DeepSortCounter, DensityConfig,
-    DensityCounter, ScoredBox, SortConfig, SortCounter, SortTracker, TrackerStep,
+    BoxTracker, ByteTrackConfig, ByteTrackCounter, ByteTracker, DeepSortConfig, DeepSortCounter,
+    DensityConfig, DensityCounter, ScoredBox, SortConfig, SortCounter, SortTracker, TrackerStep,
 };
 use truss_count::{CountConfig, CountError, CountSummary, Counter, TrussRecord};
 
@@ -69,7 +69,10 @@ fn frame(i: u64, depth: &DepthImage) -> (Frame, Vec<Detection>) {
             score: 0.9,
             bbox: b,
         });
-        for (k, class) in [Class::FruitMature, Class::FruitMature, Class::FruitImmature].into_iter().enumerate() {
+        for (k, class) in [Class::FruitMature, Class::FruitMature, Class::FruitImmature]
+            .into_iter()
+            .enumerate()
+        {
             let fb = BBox::from_cxcywh(u - 40.0 + 40.0 * k as f32, 360.0, 40.0, 40.0);
             if fb.clipped(W, H).is_some() {
                 dets.push(Detection {
@@ -112,9 +115,26 @@ fn every_tracker_counts_the_uniform_row_with_its_best_view() {
     assert_eq!(truth, 35, "the scene itself changed");
     let c = CountConfig::default;
     let results = [
-        ("sort", run(SortCounter::sort(SortConfig::default(), c(), &camera()))),
-        ("bytetrack", run(ByteTrackCounter::bytetrack(ByteTrackConfig::default(), c(), &camera()))),
-        ("deepsort", run(DeepSortCounter::deepsort(DeepSortConfig::default(), c(), &camera()))),
+        (
+            "sort",
+            run(SortCounter::sort(SortConfig::default(), c(), &camera())),
+        ),
+        (
+            "bytetrack",
+            run(ByteTrackCounter::bytetrack(
+                ByteTrackConfig::default(),
+                c(),
+                &camera(),
+            )),
+        ),
+        (
+            "deepsort",
+            run(DeepSortCounter::deepsort(
+                DeepSortConfig::default(),
+                c(),
+                &camera(),
+            )),
+        ),
     ];
     for (name, (records, summary)) in results {
         // Trusses at the ends of the travel pass through the band in too few frames to be confirmed.
@@ -125,7 +145,11 @@ fn every_tracker_counts_the_uniform_row_with_its_best_view() {
             assert_eq!((r.mature, r.immature), (2, 1), "{name}: truss {}", r.id);
         }
         // One track per truss in the band: none split in two, none merged (tuples exist only there).
-        assert_eq!(n + summary.unconfirmed_tracks as usize, truth, "{name}: tracks != trusses");
+        assert_eq!(
+            n + summary.unconfirmed_tracks as usize,
+            truth,
+            "{name}: tracks != trusses"
+        );
     }
 }
 
@@ -138,8 +162,16 @@ fn density_estimate_of_a_uniform_row_is_the_true_count() {
     assert!(records.is_empty());
     let truth = true_trusses() as f64;
     let tolerance = 0.08 * truth;
-    assert!((s.trusses as f64 - truth).abs() <= tolerance, "{} vs {truth}", s.trusses);
-    assert!((s.mature as f64 - 2.0 * truth).abs() <= 2.0 * tolerance, "{}", s.mature);
+    assert!(
+        (s.trusses as f64 - truth).abs() <= tolerance,
+        "{} vs {truth}",
+        s.trusses
+    );
+    assert!(
+        (s.mature as f64 - 2.0 * truth).abs() <= 2.0 * tolerance,
+        "{}",
+        s.mature
+    );
     assert!((s.immature as f64 - truth).abs() <= tolerance, "{}", s.immature);
 }
 
@@ -169,7 +201,10 @@ fn ids<T: BoxTracker>(mut t: T, min_score: f32) -> Vec<Vec<u64>> {
     (0..25)
         .map(|f| {
             step.clear();
-            let b: Vec<ScoredBox> = [fading_box(f)].into_iter().filter(|b| b.score >= min_score).collect();
+            let b: Vec<ScoredBox> = [fading_box(f)]
+                .into_iter()
+                .filter(|b| b.score >= min_score)
+                .collect();
             t.step(&rgb, &b, &mut step);
             step.reported.iter().map(|r| r.0).collect()
         })
@@ -190,5 +225,8 @@ fn bytetrack_follows_a_truss_through_low_scores_that_sort_loses() {
     let after = sort.iter().skip(13).flatten().next().copied().unwrap();
     assert_ne!(before, after, "{sort:?}");
     // ...and the new track is not reported until it has three consecutive matches beyond its first.
-    assert!(sort[13].is_empty() && sort[15].is_empty() && sort[16] == vec![after], "{sort:?}");
+    assert!(
+        sort[13].is_empty() && sort[15].is_empty() && sort[16] == vec![after],
+        "{sort:?}"
+    );
 }

@@ -22,7 +22,9 @@ const TOLERANCE: f64 = 0.005;
 const FRAMES: u64 = 300;
 
 fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/bytetrack").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/bytetrack")
+        .join(name)
 }
 
 /// frame (1-based) -> boxes with scores.
@@ -80,7 +82,10 @@ fn bytetrack_matches_supervision_on_the_fixture() {
     }
     let mut golden: BTreeMap<u64, Vec<Hypothesis>> = BTreeMap::new();
     for r in truss_io::read_mot(&fixture("golden_mot.txt")).unwrap() {
-        golden.entry(r.frame).or_default().push(Hypothesis { id: r.id, bbox: r.bbox });
+        golden.entry(r.frame).or_default().push(Hypothesis {
+            id: r.id,
+            bbox: r.bbox,
+        });
     }
     let (a, b) = (score(&ours), score(&golden));
     let boxes = |h: &BTreeMap<u64, Vec<Hypothesis>>| h.values().map(Vec::len).sum::<usize>();
@@ -99,6 +104,16 @@ fn bytetrack_matches_supervision_on_the_fixture() {
     assert!(b.gt > 400 && b.mota > 0.3 && b.mota < 0.99, "{b:?}");
     let (na, nb) = (boxes(&ours) as f64, boxes(&golden) as f64);
     assert!((na - nb).abs() <= 0.01 * nb, "boxes: ours {na}, supervision {nb}");
-    assert!((a.mota - b.mota).abs() <= TOLERANCE, "MOTA: ours {}, supervision {}", a.mota, b.mota);
-    assert!((a.idf1 - b.idf1).abs() <= TOLERANCE, "IDF1: ours {}, supervision {}", a.idf1, b.idf1);
+    assert!(
+        (a.mota - b.mota).abs() <= TOLERANCE,
+        "MOTA: ours {}, supervision {}",
+        a.mota,
+        b.mota
+    );
+    assert!(
+        (a.idf1 - b.idf1).abs() <= TOLERANCE,
+        "IDF1: ours {}, supervision {}",
+        a.idf1,
+        b.idf1
+    );
 }

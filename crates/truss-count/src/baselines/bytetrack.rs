@@ -91,7 +91,11 @@ pub struct ByteTracker {
 /// `(row, col)` matches of `linear_assignment(cost, thresh)`: costs above `thresh` clipped to
 /// `thresh + 1e-4`, a minimum-cost assignment, then only pairs at most `thresh` kept; plus the unmatched
 /// rows and columns in ascending order.
-fn linear_assignment(cost: &[Vec<f64>], cols: usize, thresh: f64) -> (Vec<(usize, usize)>, Vec<usize>, Vec<usize>) {
+fn linear_assignment(
+    cost: &[Vec<f64>],
+    cols: usize,
+    thresh: f64,
+) -> (Vec<(usize, usize)>, Vec<usize>, Vec<usize>) {
     /// `supervision`'s clip margin above the threshold.
     const CLIP: f64 = 1e-4;
     let rows = cost.len();
@@ -100,7 +104,11 @@ fn linear_assignment(cost: &[Vec<f64>], cols: usize, thresh: f64) -> (Vec<(usize
     }
     let clipped: Vec<Vec<f64>> = cost
         .iter()
-        .map(|r| r.iter().map(|&v| if v > thresh { thresh + CLIP } else { v }).collect())
+        .map(|r| {
+            r.iter()
+                .map(|&v| if v > thresh { thresh + CLIP } else { v })
+                .collect()
+        })
         .collect();
     let mut matches = Vec::new();
     let (mut row_used, mut col_used) = (vec![false; rows], vec![false; cols]);
@@ -277,7 +285,8 @@ impl BoxTracker for ByteTracker {
         let rest: Vec<usize> = u_high.iter().map(|&i| high[i]).collect();
         let rest_dets: Vec<([f64; 4], f32)> = rest.iter().map(|&i| det(i)).collect();
         let d = self.distances(&unconfirmed, &rest_dets, true);
-        let (matches, u_unconfirmed, u_rest) = linear_assignment(&d, rest_dets.len(), c.unconfirmed_match_thresh);
+        let (matches, u_unconfirmed, u_rest) =
+            linear_assignment(&d, rest_dets.len(), c.unconfirmed_match_thresh);
         for (it, idet) in matches {
             let id = unconfirmed[it];
             self.update_track(id, rest_dets[idet].0);
@@ -332,7 +341,12 @@ impl BoxTracker for ByteTracker {
             .collect();
         tracked = joint(&tracked, &activated);
         tracked = joint(&tracked, &refind);
-        let mut lost: Vec<u64> = self.lost.iter().copied().filter(|id| !tracked.contains(id)).collect();
+        let mut lost: Vec<u64> = self
+            .lost
+            .iter()
+            .copied()
+            .filter(|id| !tracked.contains(id))
+            .collect();
         lost.extend(lost_now);
         lost.retain(|id| !self.removed_prev.contains(id));
         // `sub_tracks` goes through a dict: duplicates collapse to their first place.
@@ -340,7 +354,14 @@ impl BoxTracker for ByteTracker {
         lost.retain(|id| seen.insert(*id));
         self.removed_prev = removed_now;
         let age = |id: u64| self.tracks.get(&id).map_or(0, |t| t.frame_id - t.start_frame);
-        let d = self.distances(&tracked, &lost.iter().map(|id| (self.tracks.get(id).map_or([0.0; 4], |t| t.kf.bbox()), 1.0)).collect::<Vec<_>>(), false);
+        let d = self.distances(
+            &tracked,
+            &lost
+                .iter()
+                .map(|id| (self.tracks.get(id).map_or([0.0; 4], |t| t.kf.bbox()), 1.0))
+                .collect::<Vec<_>>(),
+            false,
+        );
         let (mut dup_a, mut dup_b) = (BTreeSet::new(), BTreeSet::new());
         for (ia, row) in d.iter().enumerate() {
             for (ib, &v) in row.iter().enumerate() {

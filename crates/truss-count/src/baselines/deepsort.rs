@@ -67,7 +67,9 @@ impl Default for DeepSortConfig {
 #[must_use]
 pub fn color_histogram(rgb: &RgbImage, bbox: &BBox) -> [f32; FEATURE_LEN] {
     let mut h = [0f32; FEATURE_LEN];
-    let Some(b) = bbox.clipped(rgb.width(), rgb.height()) else { return h };
+    let Some(b) = bbox.clipped(rgb.width(), rgb.height()) else {
+        return h;
+    };
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clipped to the image
     let (x0, x1, y0, y1) = (
         b.x1.max(0.0).ceil() as u32,
@@ -93,7 +95,11 @@ pub fn color_histogram(rgb: &RgbImage, bbox: &BBox) -> [f32; FEATURE_LEN] {
             } / 6.0;
             let sat = if max > 0.0 { c / max } else { 0.0 };
             let val = max / 255.0;
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss, clippy::cast_precision_loss)]
+            #[allow(
+                clippy::cast_possible_truncation,
+                clippy::cast_sign_loss,
+                clippy::cast_precision_loss
+            )]
             let bin = |v: f32, n: usize| ((v * n as f32) as usize).min(n - 1);
             h[(bin(hue, HUE_BINS) * SAT_BINS + bin(sat, SAT_BINS)) * VAL_BINS + bin(val, VAL_BINS)] += 1.0;
         }
@@ -172,7 +178,13 @@ impl DeepSortTracker {
 
     /// The appearance cost of tracks x detections (`nn_matching._nn_cosine_distance`: the smallest
     /// distance to any stored sample), gated by the Mahalanobis distance (`gate_cost_matrix`).
-    fn gated_metric(&self, rows: &[usize], cols: &[usize], dets: &[[f64; 4]], feats: &[[f32; FEATURE_LEN]]) -> Vec<Vec<f64>> {
+    fn gated_metric(
+        &self,
+        rows: &[usize],
+        cols: &[usize],
+        dets: &[[f64; 4]],
+        feats: &[[f32; FEATURE_LEN]],
+    ) -> Vec<Vec<f64>> {
         rows.iter()
             .map(|&ti| {
                 let t = &self.tracks[ti];
@@ -249,11 +261,21 @@ impl BoxTracker for DeepSortTracker {
                 let b = t.kf.bbox();
                 unmatched
                     .iter()
-                    .map(|&di| if t.time_since_update > 1 { INFTY_COST } else { 1.0 - iou(&b, &dets[di]) })
+                    .map(|&di| {
+                        if t.time_since_update > 1 {
+                            INFTY_COST
+                        } else {
+                            1.0 - iou(&b, &dets[di])
+                        }
+                    })
                     .collect()
             })
             .collect();
-        let found = if unmatched.is_empty() { Vec::new() } else { min_cost_matching(&cost, c.max_iou_distance) };
+        let found = if unmatched.is_empty() {
+            Vec::new()
+        } else {
+            min_cost_matching(&cost, c.max_iou_distance)
+        };
         let taken: Vec<usize> = found.iter().map(|&(_, j)| unmatched[j]).collect();
         matches.extend(found.iter().map(|&(i, j)| (candidates[i], unmatched[j])));
         unmatched.retain(|d| !taken.contains(d));

@@ -140,7 +140,12 @@ pub(crate) struct SortKalman {
 /// `[cx, cy, s = w h, r = w / h]` of a box `[x1, y1, x2, y2]`.
 pub(crate) fn cxcysr(b: [f64; 4]) -> [f64; 4] {
     let (w, h) = (b[2] - b[0], b[3] - b[1]);
-    [b[0] + w / 2.0, b[1] + h / 2.0, w * h, w / h.max(f64::MIN_POSITIVE)]
+    [
+        b[0] + w / 2.0,
+        b[1] + h / 2.0,
+        w * h,
+        w / h.max(f64::MIN_POSITIVE),
+    ]
 }
 
 impl SortKalman {
@@ -272,7 +277,10 @@ impl XyahKalman {
 
 /// IoU of two `[x1, y1, x2, y2]` boxes in f64 (as NumPy computes it in the reference trackers).
 pub(crate) fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
-    let (w, h) = ((a[2].min(b[2]) - a[0].max(b[0])).max(0.0), (a[3].min(b[3]) - a[1].max(b[1])).max(0.0));
+    let (w, h) = (
+        (a[2].min(b[2]) - a[0].max(b[0])).max(0.0),
+        (a[3].min(b[3]) - a[1].max(b[1])).max(0.0),
+    );
     let inter = w * h;
     let union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter;
     if union > 0.0 { inter / union } else { 0.0 }
@@ -285,7 +293,12 @@ mod tests {
 
     #[test]
     fn inverse_times_matrix_is_identity() {
-        let m = [[4.0, 1.0, 0.0, 2.0], [1.0, 3.0, 0.5, 0.0], [0.0, 0.5, 2.0, 0.1], [2.0, 0.0, 0.1, 5.0]];
+        let m = [
+            [4.0, 1.0, 0.0, 2.0],
+            [1.0, 3.0, 0.5, 0.0],
+            [0.0, 0.5, 2.0, 0.1],
+            [2.0, 0.0, 0.1, 5.0],
+        ];
         let inv = inv4(&m).unwrap();
         for i in 0..4 {
             for j in 0..4 {
@@ -314,7 +327,10 @@ mod tests {
             assert!((got - want).abs() < 1e-3, "{b:?} vs {:?}", at(49.0));
         }
         let x = kf.state();
-        assert!((x[4] - 8.0).abs() < 1e-4 && (x[5] - 3.0).abs() < 1e-4 && x[6].abs() < 1e-4, "{x:?}");
+        assert!(
+            (x[4] - 8.0).abs() < 1e-4 && (x[5] - 3.0).abs() < 1e-4 && x[6].abs() < 1e-4,
+            "{x:?}"
+        );
     }
 
     #[test]
@@ -333,6 +349,10 @@ mod tests {
         /// chi² 0.95 quantile with 4 degrees of freedom.
         const GATE: f64 = 9.4877;
         assert!(kf.gating_distance(at(30.0)) < GATE);
-        assert!(kf.gating_distance(at(36.0)) > GATE, "{}", kf.gating_distance(at(36.0)));
+        assert!(
+            kf.gating_distance(at(36.0)) > GATE,
+            "{}",
+            kf.gating_distance(at(36.0))
+        );
     }
 }

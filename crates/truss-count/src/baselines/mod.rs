@@ -200,7 +200,9 @@ impl<T: BoxTracker> TrackerCounter<T> {
     }
 
     fn finalise(&mut self, key: u64) {
-        let Some(l) = self.ledgers.remove(&key) else { return };
+        let Some(l) = self.ledgers.remove(&key) else {
+            return;
+        };
         if !l.confirmed {
             self.summary.unconfirmed_tracks += 1;
             return;
@@ -293,7 +295,9 @@ impl<T: BoxTracker> Counter for TrackerCounter<T> {
         }
         // 5. Reported tracks.
         for &(key, bbox) in &self.step.reported {
-            let Some(l) = self.ledgers.get_mut(&key) else { continue };
+            let Some(l) = self.ledgers.get_mut(&key) else {
+                continue;
+            };
             l.confirmed = true;
             self.frame_boxes.append(&mut l.pending);
             if !assigned_now.contains(&key) {

@@ -69,7 +69,11 @@ const NO_MATCH: f64 = 2.0;
 pub(crate) fn match_iou(iou_m: &[Vec<f64>], threshold: f64) -> Vec<(usize, usize)> {
     let costs: Vec<Vec<f64>> = iou_m
         .iter()
-        .map(|r| r.iter().map(|&v| if v >= threshold { 1.0 - v } else { NO_MATCH }).collect())
+        .map(|r| {
+            r.iter()
+                .map(|&v| if v >= threshold { 1.0 - v } else { NO_MATCH })
+                .collect()
+        })
         .collect();
     hungarian::assign(&costs)
         .into_iter()

@@ -1,0 +1,429 @@
+//! `truss bench compare`: truss's tracker, its paper-faithful configuration and the baselines (SORT,
+//! DeepSORT-style, ByteTrack, density estimation) on the same detections of the same runs, scored like
+//! `truss eval` (seed 000 Tables 2–4, IDF1) with the per-frame cost of association.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use truss_core::{Camera, Detection, Frame};
+use truss_count::baselines::{
+    ByteTrackConfig, ByteTrackCounter, DeepSortConfig, DeepSortCounter, DensityConfig, DensityCounter,
+    SortConfig, SortCounter,
+};
+use truss_count::{
+    CountConfig, CountError, CountSummary, Counter, FrameInput, TrackBox, TrussCounter, TrussRecord,
+};
+use truss_io::{FrameSource, MotRecord, MotWriter, RunReader};
+
+use crate::count::{Evaluation, evaluate, outputs, write_fruits, write_tuples};
+use crate::detector::DetectorSpec;
+
+/// Flags of `truss bench compare`.
+#[derive(Args)]
+pub struct BenchCompareArgs {
+    /// Run directories with ground truth.
+    #[arg(required = true)]
+    runs: Vec<PathBuf>,
+    /// Detector (the same detections go to every method).
+    #[arg(long, default_value = crate::count::DEFAULT_DETECTOR)]
+    detector: String,
+    /// Keep each method's outputs (tuples.csv, tracks_mot.txt, ...) under DIR/<run>/<method>; by default
+    /// they go to a temporary directory that is removed.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print one JSON object per run, keyed by method.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The methods compared, in report order.
+const METHODS: [&str; 6] = ["truss", "truss-paper", "sort", "deepsort", "bytetrack", "density"];
+
+/// Any of the compared counters.
+enum AnyCounter {
+    Truss(TrussCounter),
+    Sort(SortCounter),
+    DeepSort(DeepSortCounter),
+    ByteTrack(ByteTrackCounter),
+    Density(DensityCounter),
+}
+
+impl AnyCounter {
+    /// The counter of `method` and the settings its tuples are built with. Every baseline builds its tuples
+    /// with truss's default gates (ByteTrack and DeepSORT adjust only the score floor to their own).
+    fn new(method: &str, camera: &Camera) -> (Self, CountConfig) {
+        let gates = CountConfig::default();
+        match method {
+            "truss-paper" => (
+                Self::Truss(TrussCounter::new(CountConfig::paper(), camera)),
+                CountConfig::paper(),
+            ),
+            "sort" => (
+                Self::Sort(SortCounter::sort(SortConfig::default(), gates.clone(), camera)),
+                gates,
+            ),
+            "deepsort" => {
+                let c = DeepSortConfig::default();
+                let mut g = gates.clone();
+                g.min_score = g.min_score.max(c.min_confidence);
+                (Self::DeepSort(DeepSortCounter::deepsort(c, gates, camera)), g)
+            }
+            "bytetrack" => {
+                let c = ByteTrackConfig::default();
+                let mut g = gates.clone();
+                g.min_score = g.min_score.min(c.low_thresh);
+                (Self::ByteTrack(ByteTrackCounter::bytetrack(c, gates, camera)), g)
+            }
+            "density" => (
+                Self::Density(DensityCounter::new(
+                    DensityConfig::default(),
+                    gates.clone(),
+                    camera,
+                )),
+                gates,
+            ),
+            _ => (Self::Truss(TrussCounter::new(gates.clone(), camera)), gates),
+        }
+    }
+
+    fn push(&mut self, f: &Frame, d: &[Detection]) -> Result<(), CountError> {
+        match self {
+            Self::Truss(c) => c.push(f, d),
+            Self::Sort(c) => c.push(f, d),
+            Self::DeepSort(c) => c.push(f, d),
+            Self::ByteTrack(c) => c.push(f, d),
+            Self::Density(c) => c.push(f, d),
+        }
+    }
+
+    fn frame_tracks(&self) -> &[TrackBox] {
+        match self {
+            Self::Truss(c) => c.frame_tracks(),
+            Self::Sort(c) => c.frame_tracks(),
+            Self::DeepSort(c) => c.frame_tracks(),
+            Self::ByteTrack(c) => c.frame_tracks(),
+            Self::Density(c) => c.frame_tracks(),
+        }
+    }
+
+    fn drain_final(&mut self, out: &mut Vec<TrussRecord>) {
+        match self {
+            Self::Truss(c) => c.drain_final(out),
+            Self::Sort(c) => c.drain_final(out),
+            Self::DeepSort(c) => c.drain_final(out),
+            Self::ByteTrack(c) => c.drain_final(out),
+            Self::Density(c) => c.drain_final(out),
+        }
+    }
+
+    fn finish(self, out: &mut Vec<TrussRecord>) -> CountSummary {
+        match self {
+            Self::Truss(c) => c.finish(out),
+            Self::Sort(c) => c.finish(out),
+            Self::DeepSort(c) => c.finish(out),
+            Self::ByteTrack(c) => c.finish(out),
+            Self::Density(c) => c.finish(out),
+        }
+    }
+}
+
+/// One method on one run while it is being counted.
+struct Lane {
+    method: &'static str,
+    counter: AnyCounter,
+    tuples_config: CountConfig,
+    mot: MotWriter,
+    records: Vec<TrussRecord>,
+    dir: PathBuf,
+    push_time: Duration,
+    tuples_time: Duration,
+}
+
+/// A method's figures on one run.
+struct Row {
+    method: &'static str,
+    eval: Evaluation,
+    /// Whether it tracks (density estimation does not: no MOT figures).
+    tracks: bool,
+    /// Microseconds per frame of association: the counter's push less building the tuples.
+    assoc_us: f64,
+    /// Microseconds per frame of everything after detection.
+    push_us: f64,
+}
+
+/// Counts `run` with every method on one pass over its frames, then scores each.
+fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> {
+    let mut reader = RunReader::open(run)?;
+    let camera = *reader.camera();
+    let k = camera.intrinsics;
+    let mut detector = spec.build(run, k.width, k.height)?;
+    let mut lanes = Vec::new();
+    for method in METHODS {
+        let dir = out.join(method);
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let (counter, tuples_config) = AnyCounter::new(method, &camera);
+        lanes.push(Lane {
+            method,
+            counter,
+            tuples_config,
+            mot: MotWriter::create(&dir.join(outputs::TRACKS))?,
+            records: Vec::new(),
+            dir,
+            push_time: Duration::ZERO,
+            tuples_time: Duration::ZERO,
+        });
+    }
+    let bar = ProgressBar::new_spinner();
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} comparing {pos} frames {per_sec}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    let mut detections = Vec::new();
+    let mut frames = 0u64;
+    let mut sampled = 0u64;
+    // Steps per frame: 1. detect once; 2. build the tuples once untimed (warm caches); 3. for each method,
+    // time building its tuples alone, then its push (tuples and association); 4. write its MOT boxes and
+    // collect its final trusses.
+    while let Some(frame) = reader.next_frame() {
+        let frame = frame?;
+        frames += 1;
+        detections.clear();
+        detector.detect(&frame, &mut detections)?;
+        let s = frame.odometry.map_or(0.0, |o| o.x_m);
+        let input = FrameInput {
+            frame: frame.index,
+            rgb: &frame.rgb,
+            depth: frame.depth.as_ref(),
+            detections: &detections,
+        };
+        // Warm-up, untimed: the frame's pixels in cache for every method alike.
+        std::hint::black_box(truss_count::build_tuples(&CountConfig::default(), &k, &input, s));
+        for lane in &mut lanes {
+            if !matches!(lane.counter, AnyCounter::Density(_)) {
+                let t = Instant::now();
+                std::hint::black_box(truss_count::build_tuples(&lane.tuples_config, &k, &input, s));
+                lane.tuples_time += t.elapsed();
+            }
+            let t = Instant::now();
+            lane.counter
+                .push(&frame, &detections)
+                .with_context(|| format!("{} on {}", lane.method, run.display()))?;
+            lane.push_time += t.elapsed();
+            for b in lane.counter.frame_tracks() {
+                lane.mot.write(&MotRecord {
+                    frame: b.frame + 1,
+                    id: b.id,
+                    bbox: b.bbox,
+                    mark: 1.0,
+                    class: 1,
+                    visibility: 1.0,
+                })?;
+            }
+            lane.counter.drain_final(&mut lane.records);
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let mut rows = Vec::new();
+    for mut lane in lanes {
+        if let AnyCounter::Density(d) = &lane.counter {
+            sampled = d.samples();
+        }
+        let summary = lane.counter.finish(&mut lane.records);
+        lane.mot.finish()?;
+        lane.records.sort_by_key(|r| r.id);
+        write_tuples(&lane.dir.join(outputs::TUPLES), &lane.records)?;
+        write_fruits(&lane.dir.join(outputs::FRUITS), &lane.records)?;
+        let mut eval = evaluate(run, &lane.dir)?;
+        let tracks = lane.method != "density";
+        if !tracks {
+            // Density estimation has totals, not trusses: score its estimate.
+            eval.trusses = summary.trusses;
+            eval.mature = summary.mature;
+            eval.immature = summary.immature;
+            eval.truss_acc = truss_metrics::count_accuracy(summary.trusses, eval.gt_trusses);
+            eval.mature_acc = truss_metrics::count_accuracy(summary.mature, eval.gt_mature);
+            eval.immature_acc = truss_metrics::count_accuracy(summary.immature, eval.gt_immature);
+        }
+        #[allow(clippy::cast_precision_loss)]
+        let per_frame = |d: Duration| d.as_secs_f64() * 1e6 / frames.max(1) as f64;
+        let push_us = per_frame(lane.push_time);
+        rows.push(Row {
+            method: lane.method,
+            eval,
+            tracks,
+            assoc_us: if tracks {
+                (push_us - per_frame(lane.tuples_time)).max(0.0)
+            } else {
+                push_us
+            },
+            push_us,
+        });
+    }
+    if sampled > 0 {
+        eprintln!("density estimation sampled {sampled} of {frames} frames");
+    }
+    Ok(rows)
+}
+
+/// A method's `--json` object: the keys of `truss eval --json` plus the costs; MOT fields null for density.
+fn row_json(r: &Row, run: &Path) -> String {
+    let e = &r.eval;
+    let m = &e.mot;
+    let mot = |v: String| if r.tracks { v } else { "null".to_owned() };
+    format!(
+        "{{\"run\": \"{}\", \"mota\": {}, \"motp\": {}, \"idf1\": {}, \"fp\": {}, \"fn\": {}, \"idsw\": {}, \"truss_acc\": {:.4}, \
+         \"mature_acc\": {:.4}, \"immature_acc\": {:.4}, \"fruit_r2\": {}, \"fruit_slope\": {}, \"frames\": {}, \"gt\": {}, \
+         \"trusses\": {}, \"gt_trusses\": {}, \"mature\": {}, \"gt_mature\": {}, \"immature\": {}, \"gt_immature\": {}, \
+         \"assoc_us_per_frame\": {:.2}, \"push_us_per_frame\": {:.2}}}",
+        run.display().to_string().replace('\\', "/").replace('"', "'"),
+        mot(format!("{:.4}", m.mota)),
+        mot(format!("{:.4}", m.motp)),
+        mot(format!("{:.4}", m.idf1)),
+        mot(m.fp.to_string()),
+        mot(m.fn_.to_string()),
+        mot(m.idsw.to_string()),
+        e.truss_acc,
+        e.mature_acc,
+        e.immature_acc,
+        mot(format!("{:.4}", e.fruit_r2)),
+        mot(format!("{:.4}", e.fruit_slope)),
+        m.frames,
+        mot(m.gt.to_string()),
+        e.trusses,
+        e.gt_trusses,
+        e.mature,
+        e.gt_mature,
+        e.immature,
+        e.gt_immature,
+        r.assoc_us,
+        r.push_us
+    )
+}
+
+/// The Markdown table of one run: Tables 2, 3 and 4 side by side, one row per method.
+fn run_table(rows: &[Row]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| method | frames | GT | FN | FP | IDSW | MOTA | IDF1 | trusses (GT) | truss ACC | mature (GT) | mature ACC | immature (GT) | immature ACC | assoc µs/frame |"
+    );
+    let _ = writeln!(
+        s,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for r in rows {
+        let (e, m) = (&r.eval, &r.eval.mot);
+        let mot = if r.tracks {
+            format!(
+                "{} | {} | {} | {:.3} | {:.3}",
+                m.fn_, m.fp, m.idsw, m.mota, m.idf1
+            )
+        } else {
+            "– | – | – | – | –".to_owned()
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {mot} | {} ({}) | {:.2}% | {} ({}) | {:.2}% | {} ({}) | {:.2}% | {:.1} |",
+            r.method,
+            m.frames,
+            if r.tracks {
+                m.gt.to_string()
+            } else {
+                "–".to_owned()
+            },
+            e.trusses,
+            e.gt_trusses,
+            100.0 * e.truss_acc,
+            e.mature,
+            e.gt_mature,
+            100.0 * e.mature_acc,
+            e.immature,
+            e.gt_immature,
+            100.0 * e.immature_acc,
+            r.assoc_us
+        );
+    }
+    s
+}
+
+/// Means over runs of the headline figures, one row per method.
+fn mean_table(all: &[Vec<Row>]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| method (mean of {} runs) | MOTA | IDF1 | IDSW | FP | FN | truss ACC | mature ACC | immature ACC | assoc µs/frame |",
+        all.len()
+    );
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    #[allow(clippy::cast_precision_loss)]
+    let n = all.len().max(1) as f64;
+    for (i, method) in METHODS.iter().enumerate() {
+        let rows: Vec<&Row> = all.iter().filter_map(|r| r.get(i)).collect();
+        let mean = |f: &dyn Fn(&Row) -> f64| rows.iter().map(|r| f(r)).sum::<f64>() / n;
+        #[allow(clippy::cast_precision_loss)]
+        let mot = if rows.iter().all(|r| r.tracks) {
+            format!(
+                "{:.3} | {:.3} | {:.1} | {:.1} | {:.1}",
+                mean(&|r| r.eval.mot.mota),
+                mean(&|r| r.eval.mot.idf1),
+                mean(&|r| r.eval.mot.idsw as f64),
+                mean(&|r| r.eval.mot.fp as f64),
+                mean(&|r| r.eval.mot.fn_ as f64)
+            )
+        } else {
+            "– | – | – | – | –".to_owned()
+        };
+        let _ = writeln!(
+            s,
+            "| {method} | {mot} | {:.3} | {:.3} | {:.3} | {:.1} |",
+            mean(&|r| r.eval.truss_acc),
+            mean(&|r| r.eval.mature_acc),
+            mean(&|r| r.eval.immature_acc),
+            mean(&|r| r.assoc_us)
+        );
+    }
+    s
+}
+
+/// `truss bench compare`.
+pub fn compare(args: &BenchCompareArgs) -> Result<()> {
+    let spec = DetectorSpec::parse(&args.detector)?;
+    let temp = std::env::temp_dir().join(format!("truss-compare-{}", std::process::id()));
+    let root = args.out.clone().unwrap_or_else(|| temp.clone());
+    let mut all = Vec::new();
+    for (i, run) in args.runs.iter().enumerate() {
+        let name = run
+            .file_name()
+            .map_or_else(|| format!("run-{i}"), |n| format!("{i}-{}", n.to_string_lossy()));
+        let rows = compare_run(run, &spec, &root.join(name))?;
+        if args.json {
+            let body: Vec<String> = rows
+                .iter()
+                .map(|r| format!("\"{}\": {}", r.method, row_json(r, run)))
+                .collect();
+            println!("{{{}}}", body.join(", "));
+        } else {
+            println!(
+                "truss bench compare: {} (detector {}; association cost = push less building the tuples, one core)",
+                run.display(),
+                spec.describe()
+            );
+            println!();
+            print!("{}", run_table(&rows));
+            println!();
+        }
+        all.push(rows);
+    }
+    if !args.json && all.len() > 1 {
+        print!("{}", mean_table(&all));
+    }
+    if args.out.is_none() {
+        let _ = std::fs::remove_dir_all(&temp);
+    }
+    Ok(())
+}
