@@ -265,3 +265,89 @@ fn count_refuses_bad_detectors_and_settings() {
         text(&o).1
     );
 }
+
+#[test]
+fn bench_compare_scores_every_method_on_the_same_detections() {
+    let run = temp_dir("compare-run");
+    let o = truss(&[
+        "sim",
+        "--seed",
+        "6",
+        "--length-m",
+        "1.6",
+        "--width",
+        "640",
+        "--height",
+        "360",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let o = truss(&[
+        "bench",
+        "compare",
+        run.to_str().unwrap(),
+        "--detector",
+        "oracle:miss=0,fp=0,jitter=0,flip=0",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let json = text(&o).0;
+    assert_eq!(json.lines().count(), 1, "one line per run: {json}");
+    // Each method's object, as the text between its key and the next '}'.
+    let object = |method: &str| {
+        let at = json
+            .find(&format!("\"{method}\": {{"))
+            .unwrap_or_else(|| panic!("{method} missing from {json}"));
+        let rest = &json[at..];
+        rest[..=rest.find('}').unwrap()].to_owned()
+    };
+    let keys = [
+        "mota",
+        "motp",
+        "idf1",
+        "fp",
+        "fn",
+        "idsw",
+        "truss_acc",
+        "mature_acc",
+        "immature_acc",
+        "fruit_r2",
+        "fruit_slope",
+        "frames",
+        "gt",
+        "trusses",
+        "gt_trusses",
+        "mature",
+        "gt_mature",
+        "immature",
+        "gt_immature",
+        "assoc_us_per_frame",
+    ];
+    for method in ["truss", "truss-paper", "sort", "deepsort", "bytetrack"] {
+        let o = object(method);
+        for key in keys {
+            let _ = json_number(&o, key);
+        }
+        assert!(json_number(&o, "assoc_us_per_frame") >= 0.0, "{o}");
+    }
+    // Same run, same ground truth for everyone.
+    let gt = json_number(&object("truss"), "gt_trusses");
+    assert!(gt > 0.0);
+    for method in ["sort", "bytetrack", "density"] {
+        assert_eq!(json_number(&object(method), "gt_trusses"), gt, "{json}");
+    }
+    // Density estimation tracks nothing: no MOT figures, but a count.
+    let d = object("density");
+    assert!(
+        d.contains("\"mota\": null") && d.contains("\"idsw\": null"),
+        "{d}"
+    );
+    assert!(json_number(&d, "trusses") > 0.0, "{d}");
+    // With perfect detections the trackers follow every truss without switches.
+    for method in ["truss", "sort", "bytetrack"] {
+        let o = object(method);
+        assert_eq!(json_number(&o, "idsw"), 0.0, "{o}");
+        assert!(json_number(&o, "mota") > 0.7, "{o}");
+    }
+}
