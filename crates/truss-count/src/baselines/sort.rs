@@ -61,19 +61,13 @@ impl SortTracker {
     }
 }
 
-/// Cost of a pair below the IoU threshold in the assignment: above any real `1 − IoU`.
-const NO_MATCH: f64 = 2.0;
-
-/// `(row, col)` pairs of the minimum-cost assignment of `1 − IoU` with IoU at least `threshold`
-/// (`associate_detections_to_trackers`; a pair under the threshold is dropped after assignment).
+/// `(row, col)` pairs of the assignment maximising the total IoU (`linear_assignment(-iou_matrix)`, here
+/// the equivalent minimum of `1 − IoU` over all pairs), keeping those with IoU at least `threshold`
+/// (`associate_detections_to_trackers`: pairs under it are dropped after the assignment).
 pub(crate) fn match_iou(iou_m: &[Vec<f64>], threshold: f64) -> Vec<(usize, usize)> {
     let costs: Vec<Vec<f64>> = iou_m
         .iter()
-        .map(|r| {
-            r.iter()
-                .map(|&v| if v >= threshold { 1.0 - v } else { NO_MATCH })
-                .collect()
-        })
+        .map(|r| r.iter().map(|&v| 1.0 - v).collect())
         .collect();
     hungarian::assign(&costs)
         .into_iter()
