@@ -40,6 +40,9 @@ pub struct BenchCompareArgs {
     json: bool,
 }
 
+/// Separate builds of truss's tuples per frame whose fastest is taken as the tuple part of its push.
+const TUPLE_REPEATS: usize = 3;
+
 /// The methods compared, in report order.
 const METHODS: [&str; 6] = ["truss", "truss-paper", "sort", "deepsort", "bytetrack", "density"];
 
@@ -149,7 +152,8 @@ struct Row {
     eval: Evaluation,
     /// Whether it tracks (density estimation does not: no MOT figures).
     tracks: bool,
-    /// Microseconds per frame of association: the counter's push less building the tuples.
+    /// Microseconds per frame of association: the baselines time it themselves (tracker step and track
+    /// bookkeeping); truss's is its push less building its tuples; density's is its whole push.
     assoc_us: f64,
     /// Microseconds per frame of everything after detection.
     push_us: f64,
@@ -186,8 +190,8 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
     let mut frames = 0u64;
     let mut sampled = 0u64;
     // Steps per frame: 1. detect once; 2. build the tuples once untimed (warm caches); 3. for each method,
-    // time building its tuples alone, then its push (tuples and association); 4. write its MOT boxes and
-    // collect its final trusses.
+    // its push (tuples and association), for truss's counter also its tuples alone; 4. write its MOT boxes
+    // and collect its final trusses.
     while let Some(frame) = reader.next_frame() {
         let frame = frame?;
         frames += 1;
@@ -203,10 +207,17 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
         // Warm-up, untimed: the frame's pixels in cache for every method alike.
         std::hint::black_box(truss_count::build_tuples(&CountConfig::default(), &k, &input, s));
         for lane in &mut lanes {
-            if !matches!(lane.counter, AnyCounter::Density(_)) {
-                let t = Instant::now();
-                std::hint::black_box(truss_count::build_tuples(&lane.tuples_config, &k, &input, s));
-                lane.tuples_time += t.elapsed();
+            if matches!(lane.counter, AnyCounter::Truss(_)) {
+                // truss's counter builds its tuples inside push: its association is push less the
+                // fastest of three separate builds of the same tuples (an upper bound: the build inside
+                // push is no faster than the fastest).
+                let mut best = Duration::MAX;
+                for _ in 0..TUPLE_REPEATS {
+                    let t = Instant::now();
+                    std::hint::black_box(truss_count::build_tuples(&lane.tuples_config, &k, &input, s));
+                    best = best.min(t.elapsed());
+                }
+                lane.tuples_time += best;
             }
             let t = Instant::now();
             lane.counter
@@ -230,9 +241,19 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
     bar.finish_and_clear();
     let mut rows = Vec::new();
     for mut lane in lanes {
-        if let AnyCounter::Density(d) = &lane.counter {
-            sampled = d.samples();
-        }
+        #[allow(clippy::cast_precision_loss)]
+        let per_frame = |d: Duration| d.as_secs_f64() * 1e6 / frames.max(1) as f64;
+        let push_us = per_frame(lane.push_time);
+        let assoc_us = match &lane.counter {
+            AnyCounter::Truss(_) => (push_us - per_frame(lane.tuples_time)).max(0.0),
+            AnyCounter::Sort(c) => per_frame(c.assoc_time()),
+            AnyCounter::DeepSort(c) => per_frame(c.assoc_time()),
+            AnyCounter::ByteTrack(c) => per_frame(c.assoc_time()),
+            AnyCounter::Density(d) => {
+                sampled = d.samples();
+                push_us
+            }
+        };
         let summary = lane.counter.finish(&mut lane.records);
         lane.mot.finish()?;
         lane.records.sort_by_key(|r| r.id);
@@ -249,18 +270,11 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
             eval.mature_acc = truss_metrics::count_accuracy(summary.mature, eval.gt_mature);
             eval.immature_acc = truss_metrics::count_accuracy(summary.immature, eval.gt_immature);
         }
-        #[allow(clippy::cast_precision_loss)]
-        let per_frame = |d: Duration| d.as_secs_f64() * 1e6 / frames.max(1) as f64;
-        let push_us = per_frame(lane.push_time);
         rows.push(Row {
             method: lane.method,
             eval,
             tracks,
-            assoc_us: if tracks {
-                (push_us - per_frame(lane.tuples_time)).max(0.0)
-            } else {
-                push_us
-            },
+            assoc_us,
             push_us,
         });
     }
@@ -409,7 +423,7 @@ pub fn compare(args: &BenchCompareArgs) -> Result<()> {
             println!("{{{}}}", body.join(", "));
         } else {
             println!(
-                "truss bench compare: {} (detector {}; association cost = push less building the tuples, one core)",
+                "truss bench compare: {} (detector {}; association: tracker steps (baselines), push less tuples (truss), whole push (density); one core)",
                 run.display(),
                 spec.describe()
             );

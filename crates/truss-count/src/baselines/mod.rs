@@ -140,6 +140,7 @@ pub struct TrackerCounter<T> {
     frame_boxes: Vec<TrackBox>,
     finals: Vec<TrussRecord>,
     summary: CountSummary,
+    assoc_time: std::time::Duration,
 }
 
 /// SORT as a counter.
@@ -190,7 +191,15 @@ impl<T: BoxTracker> TrackerCounter<T> {
             frame_boxes: Vec::new(),
             finals: Vec::new(),
             summary: CountSummary::default(),
+            assoc_time: std::time::Duration::ZERO,
         }
+    }
+
+    /// Time spent associating so far: the tracker's steps and the bookkeeping of tracks (steps 3–6 of
+    /// `push`), everything but building the tuples.
+    #[must_use]
+    pub fn assoc_time(&self) -> std::time::Duration {
+        self.assoc_time
     }
 
     /// The tracker.
@@ -256,6 +265,7 @@ impl<T: BoxTracker> Counter for TrackerCounter<T> {
         let (mut tuples, stats) = build_tuples(&self.tuples_config, &self.k, &input, s);
         self.summary.stats.add(&stats);
         // 3. Track.
+        let start = std::time::Instant::now();
         let boxes: Vec<ScoredBox> = tuples
             .iter()
             .map(|t| ScoredBox {
@@ -315,6 +325,7 @@ impl<T: BoxTracker> Counter for TrackerCounter<T> {
             self.finalise(key);
         }
         self.step.removed = removed;
+        self.assoc_time += start.elapsed();
         Ok(())
     }
 
