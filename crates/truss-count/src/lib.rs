@@ -1,6 +1,8 @@
 //! Counting tomato trusses and their mature / immature fruit along a greenhouse row: the method of seed 000
 //! §2.3 (YOLO detections, depth gate, odometry-based inter-frame prediction, IoU association,
-//! post-processing) and truss's improvements on it, as a streaming [`Counter`] with bounded memory.
+//! post-processing) and truss's improvements on it, as a streaming [`Counter`] with bounded memory; and, in
+//! [`baselines`], the methods it is compared with behind the same interface (SORT, ByteTrack, DeepSORT-style,
+//! density estimation).
 //!
 //! ```
 //! use truss_core::{Camera, Intrinsics};

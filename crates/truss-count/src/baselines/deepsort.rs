@@ -339,3 +339,70 @@ impl BoxTracker for DeepSortTracker {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 100x100 image: left half red, right half green.
+    fn image() -> RgbImage {
+        let mut data = Vec::new();
+        for _y in 0..100 {
+            for x in 0..100 {
+                data.extend_from_slice(if x < 50 { &[200, 30, 30] } else { &[40, 160, 40] });
+            }
+        }
+        RgbImage::new(100, 100, data).unwrap_or_else(|_| RgbImage::black(100, 100))
+    }
+
+    #[test]
+    fn histograms_tell_red_from_green_and_match_alike_boxes() {
+        let img = image();
+        let red_a = color_histogram(&img, &BBox::new(0.0, 0.0, 40.0, 50.0));
+        let red_b = color_histogram(&img, &BBox::new(5.0, 40.0, 45.0, 99.0));
+        let green = color_histogram(&img, &BBox::new(60.0, 0.0, 99.0, 99.0));
+        let limit = DeepSortConfig::default().max_cosine_distance;
+        assert!(cosine(&red_a, &red_b) < 1e-6);
+        assert!(cosine(&red_a, &green) > limit, "{}", cosine(&red_a, &green));
+        // Half red, half green: between the two.
+        let mixed = color_histogram(&img, &BBox::new(25.0, 0.0, 75.0, 99.0));
+        let d = cosine(&red_a, &mixed);
+        assert!(d > 0.1 && d < 0.9, "{d}");
+        // A box outside the image has no colour.
+        assert!(
+            color_histogram(&img, &BBox::new(200.0, 0.0, 300.0, 10.0))
+                .iter()
+                .all(|v| *v == 0.0)
+        );
+    }
+
+    #[test]
+    fn a_tentative_track_missed_once_is_deleted_a_confirmed_one_coasts() {
+        let img = RgbImage::black(640, 480);
+        let b = |x: f32| ScoredBox {
+            bbox: BBox::new(x, 100.0, x + 80.0, 200.0),
+            score: 0.9,
+        };
+        let mut t = DeepSortTracker::new(DeepSortConfig::default());
+        let mut step = TrackerStep::default();
+        t.step(&img, &[b(100.0)], &mut step);
+        step.clear();
+        t.step(&img, &[], &mut step);
+        assert_eq!(step.removed, vec![1], "a tentative track dies on its first miss");
+        // Confirmed after n_init = 3 matches; then one missed frame is still reported, at the prediction.
+        for i in 0..3 {
+            step.clear();
+            t.step(&img, &[b(100.0 + 4.0 * i as f32)], &mut step);
+        }
+        assert_eq!(step.reported.len(), 1);
+        step.clear();
+        t.step(&img, &[], &mut step);
+        assert_eq!(step.reported.len(), 1, "coasts one frame");
+        step.clear();
+        t.step(&img, &[], &mut step);
+        assert!(
+            step.reported.is_empty() && step.removed.is_empty(),
+            "kept, not reported"
+        );
+    }
+}
