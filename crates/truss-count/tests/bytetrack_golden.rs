@@ -18,6 +18,8 @@ use truss_metrics::{GtObject, Hypothesis, MotEvaluator, MotMetrics};
 
 /// The agreement the issue asks for.
 const TOLERANCE: f64 = 0.005;
+/// Two boxes are the same box at this IoU (the golden file rounds to 1/1000 px).
+const SAME_BOX_IOU: f32 = 0.999;
 /// Frames in the fixture.
 const FRAMES: u64 = 300;
 
