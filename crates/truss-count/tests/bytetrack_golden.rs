@@ -106,6 +106,17 @@ fn bytetrack_matches_supervision_on_the_fixture() {
     assert!(b.gt > 400 && b.mota > 0.3 && b.mota < 0.99, "{b:?}");
     let (na, nb) = (boxes(&ours) as f64, boxes(&golden) as f64);
     assert!((na - nb).abs() <= 0.01 * nb, "boxes: ours {na}, supervision {nb}");
+    // Box for box: the same Kalman boxes in the same frames (MOTA and IDF1 alone can hide a changed step).
+    let same = golden
+        .iter()
+        .map(|(f, g)| {
+            let o = ours.get(f).map_or(&[][..], Vec::as_slice);
+            g.iter()
+                .filter(|h| o.iter().any(|x| x.bbox.iou(&h.bbox) >= SAME_BOX_IOU))
+                .count()
+        })
+        .sum::<usize>() as f64;
+    assert!(same >= 0.99 * nb, "{same} of {nb} golden boxes reproduced");
     assert!(
         (a.mota - b.mota).abs() <= TOLERANCE,
         "MOTA: ours {}, supervision {}",
