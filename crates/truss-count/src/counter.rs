@@ -274,16 +274,18 @@ impl TrussCounter {
             .iter()
             .flat_map(|t| t.fruits.iter().map(move |f| (t.id, f)))
             .collect();
-        let live: Vec<usize> = (0..self.fruits.len())
+        // Fruit tracks seen in the last t frames whose predicted box is still in the image (one that has
+        // left it cannot match).
+        #[allow(clippy::cast_precision_loss)]
+        let width = self.k.width as f32;
+        let (live, predicted): (Vec<usize>, Vec<BBox>) = (0..self.fruits.len())
             .filter(|&i| frame - self.fruits[i].last_frame <= c.max_track_frames)
-            .collect();
-        let predicted: Vec<BBox> = live
-            .iter()
-            .map(|&i| {
+            .map(|i| {
                 let f = &self.fruits[i];
-                shifted(f.bbox, f.odometry_m, s, f.depth_m, self.k.fx)
+                (i, shifted(f.bbox, f.odometry_m, s, f.depth_m, self.k.fx))
             })
-            .collect();
+            .filter(|(_, p)| p.x2 > 0.0 && p.x1 < width)
+            .unzip();
         // Closeness of centres relative to the fruit's size: visible fruit boxes change shape as leaves
         // move across them, so centres pair more reliably than overlaps.
         let mut cand: Vec<(f32, usize, usize)> = Vec::new();
