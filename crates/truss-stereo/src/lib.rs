@@ -1,9 +1,25 @@
-//! truss-stereo (work in progress).
+//! Stereo vision for truss (seed 002, "locate"): chessboard corners, Zhang calibration, stereo calibration,
+//! Bouguet rectification, semi-global matching and triangulation, in pure Rust.
+//!
+//! Each stage is checked against OpenCV (golden values from `tools/golden/stereo_golden.py`) and against
+//! synthetic scenes with exact truth.
+//!
+//! ```
+//! use truss_stereo::{BoardSize, depth_from_disparity};
+//! let board = BoardSize::parse("9x6").unwrap();
+//! assert_eq!(board.count(), 54);
+//! // 60 mm baseline, 800 px focal length, 160 px disparity: 0.3 m.
+//! assert!((depth_from_disparity(160.0, 800.0, 0.06).unwrap() - 0.3).abs() < 1e-12);
+//! ```
+
 mod calib;
 mod corners;
 mod error;
 mod gray;
+mod rectify;
 mod sgm;
+mod triangulate;
+
 pub use calib::{
     CalibParams, CameraCalibration, StereoCalibration, calibrate_camera, calibrate_stereo,
     distort_normalized, project_point, undistort_normalized,
@@ -11,4 +27,6 @@ pub use calib::{
 pub use corners::{BoardSize, CornerParams, corner_subpix, find_chessboard};
 pub use error::StereoError;
 pub use gray::GrayImage;
+pub use rectify::{Rectification, RectifyMap, rectify_stereo};
 pub use sgm::{DISP_SCALE, Disparity, SgmMode, SgmParams, compute_disparity};
+pub use triangulate::{box_centre_point, depth_from_disparity, point_from_disparity};

@@ -1,1 +1,83 @@
-//! triangulate
+//! Depth and 3D points from disparity on a rectified pair (left camera frame: x right, y down, z forward).
+
+use truss_core::{BBox, Intrinsics};
+
+use crate::Disparity;
+
+/// Share of a box's width and height, around its centre, whose disparities are pooled for the box's 3D
+/// point: the central half stays on the fruit and off the background at its rim.
+pub const BOX_CORE_SHARE: f32 = 0.5;
+
+/// Depth `z = f·B / d`; `None` for a non-positive or non-finite disparity.
+#[must_use]
+pub fn depth_from_disparity(disparity_px: f64, focal_px: f64, baseline_m: f64) -> Option<f64> {
+    (disparity_px > 0.0 && disparity_px.is_finite()).then(|| focal_px * baseline_m / disparity_px)
+}
+
+/// The left-camera point seen at rectified pixel `(u, v)` with disparity `disparity_px`.
+#[must_use]
+pub fn point_from_disparity(
+    k: &Intrinsics,
+    baseline_m: f64,
+    u: f64,
+    v: f64,
+    disparity_px: f64,
+) -> Option<[f64; 3]> {
+    depth_from_disparity(disparity_px, k.fx, baseline_m).map(|z| k.deproject(u, v, z))
+}
+
+/// 3D point of a detection box: the median valid disparity of the box's central [`BOX_CORE_SHARE`],
+/// deprojected at the box centre; `None` when the box has no valid disparity.
+#[must_use]
+pub fn box_centre_point(disp: &Disparity, k: &Intrinsics, baseline_m: f64, bbox: &BBox) -> Option<[f64; 3]> {
+    let (cx, cy) = bbox.center();
+    let core = BBox::from_cxcywh(
+        cx,
+        cy,
+        bbox.width() * BOX_CORE_SHARE,
+        bbox.height() * BOX_CORE_SHARE,
+    )
+    .clipped(disp.width(), disp.height())?;
+    let mut values = Vec::new();
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let (x0, y0, x1, y1) = (
+        core.x1.ceil() as u32,
+        core.y1.ceil() as u32,
+        core.x2.floor() as u32,
+        core.y2.floor() as u32,
+    );
+    for y in y0..=y1.min(disp.height().saturating_sub(1)) {
+        for x in x0..=x1.min(disp.width().saturating_sub(1)) {
+            if let Some(d) = disp.get(x, y).filter(|&d| d > 0.0) {
+                values.push(d);
+            }
+        }
+    }
+    if values.is_empty() {
+        return None;
+    }
+    let mid = values.len() / 2;
+    let (_, m, _) = values.select_nth_unstable_by(mid, f32::total_cmp);
+    point_from_disparity(k, baseline_m, f64::from(cx), f64::from(cy), f64::from(*m))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn depth_and_point_invert_projection() {
+        let k = Intrinsics::new(640, 480, 800.0, 800.0, 320.0, 240.0);
+        let baseline = 0.06;
+        let p = [0.05, -0.02, 0.3];
+        let (u, v) = k.project(p).unwrap();
+        // The right camera sits at x = +baseline: its pixel is f·(x − B)/z + cx.
+        let ur = 800.0 * (p[0] - baseline) / p[2] + 320.0;
+        let q = point_from_disparity(&k, baseline, u, v, u - ur).unwrap();
+        for i in 0..3 {
+            assert!((p[i] - q[i]).abs() < 1e-12);
+        }
+        assert_eq!(depth_from_disparity(0.0, 800.0, 0.06), None);
+        assert_eq!(depth_from_disparity(-1.0, 800.0, 0.06), None);
+    }
+}
