@@ -16,6 +16,29 @@ pub enum BenchCommand {
     /// Counting frames/s after detection (depth sampling, ripeness, tuples, association, post-processing)
     /// on one core, for truss's settings and the paper's, over frames held in memory.
     Count(BenchCountArgs),
+    /// Semi-global matching ms per frame on Middlebury Motorcycle (full pair and a 640x480 crop), on one
+    /// thread and on all threads; with --opencv-python, OpenCV StereoSGBM timed in the same run with the same
+    /// parameters and thread count, and the ratio.
+    Stereo(BenchStereoArgs),
+}
+
+/// Flags of `truss bench stereo`.
+#[derive(Args)]
+pub struct BenchStereoArgs {
+    /// Data folder holding `stereo-motorcycle/` (default: $TRUSS_DATA, else ../shared/data).
+    #[arg(long)]
+    data: Option<std::path::PathBuf>,
+    /// Timed runs per measurement (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    repeat: usize,
+    /// A Python with opencv-python-headless and numpy, to time OpenCV in the same run.
+    #[arg(long)]
+    opencv_python: Option<std::path::PathBuf>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    matcher: crate::stereo::MatcherArgs,
 }
 
 /// Flags of `truss bench count`.
@@ -59,6 +82,7 @@ pub fn bench(cmd: &BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Sim(args) => bench_sim(args),
         BenchCommand::Count(args) => bench_count(args),
+        BenchCommand::Stereo(args) => bench_stereo(args),
     }
 }
 
@@ -175,6 +199,153 @@ fn bench_count(args: &BenchCountArgs) -> Result<()> {
             "(the seed reports {:.2} frames/s for tuple creation: 0.18 s per frame)",
             1.0 / SEED_SECONDS_PER_FRAME
         );
+    }
+    Ok(())
+}
+
+/// Times OpenCV StereoSGBM (argv: folder, mode, repeats, threads, ten parameters); prints the median ms of
+/// the full pair and of the 640x480 crop.
+const OPENCV_SGBM_TIMER: &str = r"
+import sys, time, cv2, numpy as np
+root, mode, n, threads = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+p = [int(v) for v in sys.argv[5:15]]
+cv2.setNumThreads(threads)
+l = cv2.cvtColor(cv2.imread(root + '/motorcycle_left.png'), cv2.COLOR_BGR2GRAY)
+r = cv2.cvtColor(cv2.imread(root + '/motorcycle_right.png'), cv2.COLOR_BGR2GRAY)
+modes = {'sgbm': cv2.STEREO_SGBM_MODE_SGBM, 'hh': cv2.STEREO_SGBM_MODE_HH, 'hh4': cv2.STEREO_SGBM_MODE_HH4, '3way': cv2.STEREO_SGBM_MODE_SGBM_3WAY}
+m = cv2.StereoSGBM_create(minDisparity=p[0], numDisparities=p[1], blockSize=p[2], P1=p[3], P2=p[4], disp12MaxDiff=p[5], preFilterCap=p[6], uniquenessRatio=p[7], speckleWindowSize=p[8], speckleRange=p[9], mode=modes[mode])
+for crop in (False, True):
+    a, b = (np.ascontiguousarray(l[:480, :640]), np.ascontiguousarray(r[:480, :640])) if crop else (l, r)
+    m.compute(a, b)
+    ts = []
+    for _ in range(n):
+        t = time.perf_counter(); m.compute(a, b); ts.append(time.perf_counter() - t)
+    print(1000 * sorted(ts)[len(ts) // 2])
+";
+
+/// The top-left `w` x `h` of a gray image.
+fn crop(img: &truss_stereo::GrayImage, w: u32, h: u32) -> Result<truss_stereo::GrayImage> {
+    let (w, h) = (w.min(img.width()), h.min(img.height()));
+    let src = img.as_bytes();
+    let mut data = Vec::with_capacity(w as usize * h as usize);
+    for y in 0..h as usize {
+        data.extend_from_slice(&src[y * img.width() as usize..][..w as usize]);
+    }
+    Ok(truss_stereo::GrayImage::new(w, h, data)?)
+}
+
+fn bench_stereo(args: &BenchStereoArgs) -> Result<()> {
+    use anyhow::Context;
+    /// The comparison size named by issue 6.
+    const VGA: (u32, u32) = (640, 480);
+    let root = args
+        .data
+        .clone()
+        .or_else(|| std::env::var_os("TRUSS_DATA").map(std::path::PathBuf::from))
+        .unwrap_or_else(|| std::path::PathBuf::from("../shared/data"))
+        .join("stereo-motorcycle");
+    if !root.is_dir() {
+        anyhow::bail!("{} not found: give --data DIR or set TRUSS_DATA", root.display());
+    }
+    let params = args.matcher.params()?;
+    let left = crate::stereo::read_gray(&root.join("motorcycle_left.png"))?;
+    let right = crate::stereo::read_gray(&root.join("motorcycle_right.png"))?;
+    let pairs = [
+        (left.clone(), right.clone()),
+        (crop(&left, VGA.0, VGA.1)?, crop(&right, VGA.0, VGA.1)?),
+    ];
+    let repeat = args.repeat.max(1);
+    let median_ms = |l: &truss_stereo::GrayImage, r: &truss_stereo::GrayImage| -> Result<f64> {
+        truss_stereo::compute_disparity(l, r, &params)?;
+        let mut t = Vec::with_capacity(repeat);
+        for _ in 0..repeat {
+            let s = Instant::now();
+            std::hint::black_box(truss_stereo::compute_disparity(l, r, &params)?);
+            t.push(s.elapsed().as_secs_f64() * 1000.0);
+        }
+        t.sort_by(f64::total_cmp);
+        Ok(t[t.len() / 2])
+    };
+    let all = rayon::current_num_threads();
+    let mut rows = Vec::new();
+    for threads in if all > 1 { vec![1, all] } else { vec![1] } {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let ours: Vec<f64> =
+            pool.install(|| pairs.iter().map(|(l, r)| median_ms(l, r)).collect::<Result<_>>())?;
+        let opencv = match &args.opencv_python {
+            Some(py) => {
+                let p = &params;
+                let o = std::process::Command::new(py)
+                    .arg("-c")
+                    .arg(OPENCV_SGBM_TIMER)
+                    .arg(&root)
+                    .args([args.matcher.mode.clone(), repeat.to_string(), threads.to_string()])
+                    .args(
+                        [
+                            i64::from(p.min_disparity),
+                            i64::try_from(p.num_disparities)?,
+                            i64::try_from(p.block_size)?,
+                            i64::from(p.p1),
+                            i64::from(p.p2),
+                            i64::from(p.disp12_max_diff),
+                            i64::from(p.pre_filter_cap),
+                            i64::from(p.uniqueness_ratio),
+                            i64::try_from(p.speckle_window_size)?,
+                            i64::from(p.speckle_range),
+                        ]
+                        .map(|v| v.to_string()),
+                    )
+                    .output()
+                    .with_context(|| format!("running {}", py.display()))?;
+                if !o.status.success() {
+                    anyhow::bail!("OpenCV timer failed: {}", String::from_utf8_lossy(&o.stderr));
+                }
+                let v: Vec<f64> = String::from_utf8_lossy(&o.stdout)
+                    .lines()
+                    .map(|l| l.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .context("parsing the OpenCV timer's output")?;
+                Some(v)
+            }
+            None => None,
+        };
+        rows.push((threads, ours, opencv));
+    }
+    let (w, h) = (left.width(), left.height());
+    if args.json {
+        let items: Vec<String> = rows
+            .iter()
+            .map(|(t, o, c)| {
+                let cv = c.as_ref().map_or_else(
+                    || "null".to_string(),
+                    |c| format!("{{\"full_ms\": {:.2}, \"vga_ms\": {:.2}}}", c[0], c[1]),
+                );
+                format!(
+                    "{{\"threads\": {t}, \"full_ms\": {:.2}, \"vga_ms\": {:.2}, \"opencv\": {cv}}}",
+                    o[0], o[1]
+                )
+            })
+            .collect();
+        println!(
+            "{{\"mode\": \"{}\", \"width\": {w}, \"height\": {h}, \"runs\": [{}]}}",
+            args.matcher.mode,
+            items.join(", ")
+        );
+        return Ok(());
+    }
+    println!(
+        "truss bench stereo: Motorcycle {w}x{h} and 640x480 crop, mode {}, {} disparities, block {}, median of {repeat}",
+        args.matcher.mode, params.num_disparities, params.block_size
+    );
+    println!("| size | threads | truss ms/frame | OpenCV ms/frame | OpenCV / truss |");
+    println!("|---|---:|---:|---:|---:|");
+    for (threads, ours, cv) in &rows {
+        for (i, size) in [format!("{w}x{h}"), "640x480".to_string()].iter().enumerate() {
+            let (c, ratio) = cv.as_ref().map_or(("-".to_string(), "-".to_string()), |c| {
+                (format!("{:.1}", c[i]), format!("{:.2}x", c[i] / ours[i]))
+            });
+            println!("| {size} | {threads} | {:.1} | {c} | {ratio} |", ours[i]);
+        }
     }
     Ok(())
 }

@@ -5,6 +5,7 @@ mod count;
 mod detector;
 mod show;
 mod sim;
+mod stereo;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -29,6 +30,10 @@ enum Command {
     Demo(sim::DemoArgs),
     /// Draw one frame of a run: colour with ground-truth boxes, above false-colour depth.
     Show(show::ShowArgs),
+    /// Calibrate a camera (or a stereo pair) from chessboard images.
+    Calib(stereo::CalibArgs),
+    /// Disparity, a false-colour preview and 3D points from a stereo pair.
+    Stereo(stereo::StereoArgs),
     /// Measure speed.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -51,6 +56,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval(args) => count::eval(&args),
         Command::Demo(args) => sim::demo(&args),
         Command::Show(args) => show::show(&args),
+        Command::Calib(args) => stereo::calib(&args),
+        Command::Stereo(args) => stereo::stereo(&args),
         Command::Bench(cmd) => bench::bench(&cmd),
     }
 }

@@ -106,6 +106,9 @@ const DUPLICATE_PX: f64 = 2.0;
 const GROW_TOLERANCE: f64 = 0.35;
 /// Extra lattice lines tolerated while growing (edge junctions that passed the X test), cut off later.
 const LATTICE_SLACK: usize = 2;
+/// Lattice corners outside the board window at least this share of the board's median saddle response
+/// count as real corners of a larger board.
+const STRONG_SHARE: f32 = 0.5;
 /// Seeds tried (strongest first) before giving up.
 const MAX_SEEDS: usize = 40;
 /// Angle test for the seed's second axis: |cos| between the two first steps must be below this.
@@ -172,6 +175,21 @@ pub fn find_chessboard(
             best = (ni, nj, grid.len());
         }
         if let Some(window) = best_window(&grid, &kept_order, board) {
+            // Whole extra lines of X-junctions as strong as the board's mean a larger board than the one
+            // asked for: never cut one out of it (weak edge junctions outside the window are fine).
+            let mut strengths: Vec<f32> = window.values().map(|&k| kept_order[k]).collect();
+            strengths.sort_by(f32::total_cmp);
+            let typical = strengths[strengths.len() / 2];
+            let strong_extra = grid
+                .iter()
+                .filter(|(c, k)| !window.contains_key(c) && kept_order[**k] >= STRONG_SHARE * typical)
+                .count();
+            if 2 * strong_extra >= board.cols.min(board.rows) {
+                return Err(not_found(format!(
+                    "the image shows a larger board: {} corners spanning {ni}x{nj}",
+                    grid.len()
+                )));
+            }
             // 4. Order, then the final refinement with the caller's window.
             let mut corners = order(&window, &kept, board, &smooth, w, h);
             corner_subpix(

@@ -273,7 +273,7 @@ fn validate(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Result<(
     let bad = |name: &'static str, value: String, reason: &'static str| {
         Err(StereoError::InvalidParameter { name, value, reason })
     };
-    if params.block_size == 0 || params.block_size % 2 == 0 {
+    if params.block_size == 0 || params.block_size.is_multiple_of(2) {
         return bad(
             "block_size",
             params.block_size.to_string(),
@@ -588,8 +588,8 @@ fn select_row(s_down: &[u16], s_up: &[u16], w: usize, params: &SgmParams, invali
     }
     // Left–right check (as StereoSGBM: fail only if both neighbouring integer disparities disagree).
     if params.disp12_max_diff >= 0 {
-        for x in 0..w {
-            let v = row[x];
+        for (x, out) in row.iter_mut().enumerate() {
+            let v = *out;
             if v == invalid {
                 continue;
             }
@@ -606,7 +606,7 @@ fn select_row(s_down: &[u16], s_up: &[u16], w: usize, params: &SgmParams, invali
                     .is_some_and(|xr| disp2[xr] != i32::MIN && (disp2[xr] - d).abs() > params.disp12_max_diff)
             };
             if bad(lo) && bad(hi) {
-                row[x] = invalid;
+                *out = invalid;
             }
         }
     }
@@ -728,7 +728,7 @@ mod tests {
                     }
                 }
             }
-            let share = good as f64 / total as f64;
+            let share = f64::from(good) / f64::from(total);
             assert!(
                 share > 0.9,
                 "{mode:?}: {good} of {total} within 0.5 px ({valid} valid)"

@@ -1,5 +1,7 @@
 //! Calibration against OpenCV's calibrateCamera / stereoCalibrate on its 13 sample pairs.
 
+#![allow(clippy::unwrap_used, clippy::panic, clippy::needless_range_loop)] // test helpers fail loudly on broken fixtures
+
 mod common;
 
 use truss_stereo::{

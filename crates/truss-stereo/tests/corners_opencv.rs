@@ -1,5 +1,7 @@
 //! Chessboard corners against OpenCV's findChessboardCorners + cornerSubPix on its own sample views.
 
+#![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
+
 mod common;
 
 use truss_stereo::{BoardSize, CornerParams, find_chessboard};
@@ -51,4 +53,23 @@ fn corners_found_in_all_views_and_match_opencv() {
     assert!(worst < 8.0, "worst corner {worst} px from OpenCV's: wrong order?");
     assert!(median < 0.01, "median {median} px");
     assert!(p99 < 0.05, "99th percentile {p99} px");
+}
+
+#[test]
+fn a_wrong_board_size_is_an_error() {
+    let Some(dir) = common::data_dir("opencv-chessboard") else {
+        return;
+    };
+    let img = common::load_gray(&dir.join("left01.jpg"));
+    for board in [
+        BoardSize { cols: 8, rows: 6 },
+        BoardSize { cols: 9, rows: 5 },
+        BoardSize { cols: 10, rows: 7 },
+    ] {
+        let r = find_chessboard(&img, board, &CornerParams::default());
+        assert!(
+            matches!(r, Err(truss_stereo::StereoError::BoardNotFound { .. })),
+            "{board:?}: {r:?}"
+        );
+    }
 }

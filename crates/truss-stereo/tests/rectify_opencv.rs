@@ -1,5 +1,7 @@
 //! Rectification against OpenCV's stereoRectify and initUndistortRectifyMap on the sample calibration.
 
+#![allow(clippy::unwrap_used, clippy::panic, clippy::needless_range_loop)] // test helpers fail loudly on broken fixtures
+
 mod common;
 
 use truss_core::{Distortion, Intrinsics};

@@ -1,5 +1,7 @@
 //! Semi-global matching on Middlebury Motorcycle against OpenCV StereoSGBM with the same settings.
 
+#![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
+
 mod common;
 
 use truss_stereo::{SgmMode, SgmParams, compute_disparity};
