@@ -1,0 +1,117 @@
+//! `truss calib` and `truss stereo` as a user runs them, on the shared reference data.
+
+#![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn data(sub: &str) -> Option<PathBuf> {
+    let root = std::env::var_os("TRUSS_DATA").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+        PathBuf::from,
+    );
+    let d = root.join(sub);
+    if d.is_dir() {
+        Some(d)
+    } else {
+        eprintln!("skipping: {} not found (set TRUSS_DATA)", d.display());
+        None
+    }
+}
+
+fn json_number(text: &str, key: &str) -> f64 {
+    let at = text
+        .find(&format!("\"{key}\": "))
+        .unwrap_or_else(|| panic!("{key} missing in {text}"));
+    let rest = &text[at + key.len() + 4..];
+    rest[..rest.find([',', '}']).unwrap()].trim().parse().unwrap()
+}
+
+#[test]
+fn calib_then_stereo_on_the_opencv_samples() {
+    let Some(dir) = data("opencv-chessboard") else {
+        return;
+    };
+    let out = std::env::temp_dir().join(format!("truss-stereo-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let cam = out.join("camera.yaml");
+    let o = Command::new(env!("CARGO_BIN_EXE_truss"))
+        .args([
+            "calib",
+            "--board",
+            "9x6",
+            "--square-m",
+            "0.025",
+            "--json",
+            "--out",
+        ])
+        .arg(&cam)
+        .arg("--left")
+        .arg(dir.join("left*.jpg"))
+        .arg("--right")
+        .arg(dir.join("right*.jpg"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("\"views\": 13"), "{stdout}");
+    let stereo_rms = json_number(&stdout, "stereo_rms_px");
+    // OpenCV's stereoCalibrate on the same views: 0.447 px (tests/data/opencv_golden.json).
+    assert!((stereo_rms - 0.447).abs() < 0.05, "{stdout}");
+    let o = Command::new(env!("CARGO_BIN_EXE_truss"))
+        .arg("stereo")
+        .arg(dir.join("left01.jpg"))
+        .arg(dir.join("right01.jpg"))
+        .arg("--camera")
+        .arg(&cam)
+        .arg("--out")
+        .arg(&out)
+        .args(["--num-disparities", "48", "--mode", "sgbm"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "disparity.png",
+        "disparity_preview.png",
+        "points.csv",
+        "points.ply",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let png = image::open(out.join("disparity.png")).unwrap();
+    assert!(matches!(png, image::DynamicImage::ImageLuma16(_)));
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn wrong_board_size_and_missing_files_are_clear_errors() {
+    let o = Command::new(env!("CARGO_BIN_EXE_truss"))
+        .args([
+            "calib",
+            "--board",
+            "9by6",
+            "--left",
+            "/nonexistent/x*.jpg",
+            "--out",
+            "/tmp/never.yaml",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("9by6"));
+    let o = Command::new(env!("CARGO_BIN_EXE_truss"))
+        .args([
+            "calib",
+            "--board",
+            "9x6",
+            "--left",
+            "/nonexistent/x*.jpg",
+            "--out",
+            "/tmp/never.yaml",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent"));
+}
