@@ -28,8 +28,8 @@ pub struct BenchStereoArgs {
     /// Data folder holding `stereo-motorcycle/` (default: $TRUSS_DATA, else ../shared/data).
     #[arg(long)]
     data: Option<std::path::PathBuf>,
-    /// Timed runs per measurement (the median is reported).
-    #[arg(long, default_value_t = 5)]
+    /// Timed runs per measurement (the best is reported, for truss and OpenCV alike).
+    #[arg(long, default_value_t = 10)]
     repeat: usize,
     /// A Python with opencv-python-headless and numpy, to time OpenCV in the same run.
     #[arg(long)]
@@ -203,7 +203,7 @@ fn bench_count(args: &BenchCountArgs) -> Result<()> {
     Ok(())
 }
 
-/// Times OpenCV StereoSGBM (argv: folder, mode, repeats, threads, ten parameters); prints the median ms of
+/// Times OpenCV StereoSGBM (argv: folder, mode, repeats, threads, ten parameters); prints the best ms of
 /// the full pair and of the 640x480 crop.
 const OPENCV_SGBM_TIMER: &str = r"
 import sys, time, cv2, numpy as np
@@ -220,7 +220,7 @@ for crop in (False, True):
     ts = []
     for _ in range(n):
         t = time.perf_counter(); m.compute(a, b); ts.append(time.perf_counter() - t)
-    print(1000 * sorted(ts)[len(ts) // 2])
+    print(1000 * min(ts))
 ";
 
 /// The top-left `w` x `h` of a gray image.
@@ -256,15 +256,17 @@ fn bench_stereo(args: &BenchStereoArgs) -> Result<()> {
     ];
     let repeat = args.repeat.max(1);
     let median_ms = |l: &truss_stereo::GrayImage, r: &truss_stereo::GrayImage| -> Result<f64> {
-        truss_stereo::compute_disparity(l, r, &params)?;
+        // One matcher per size, as a camera stream would use it (OpenCV's matcher object also keeps buffers).
+        let mut matcher = truss_stereo::SgmMatcher::new(params);
+        matcher.compute(l, r)?;
         let mut t = Vec::with_capacity(repeat);
         for _ in 0..repeat {
             let s = Instant::now();
-            std::hint::black_box(truss_stereo::compute_disparity(l, r, &params)?);
+            std::hint::black_box(matcher.compute(l, r)?);
             t.push(s.elapsed().as_secs_f64() * 1000.0);
         }
-        t.sort_by(f64::total_cmp);
-        Ok(t[t.len() / 2])
+        // Best of the runs: the least disturbed by other work on the machine, for both matchers alike.
+        Ok(t.iter().copied().fold(f64::INFINITY, f64::min))
     };
     let all = rayon::current_num_threads();
     let mut rows = Vec::new();
@@ -334,7 +336,7 @@ fn bench_stereo(args: &BenchStereoArgs) -> Result<()> {
         return Ok(());
     }
     println!(
-        "truss bench stereo: Motorcycle {w}x{h} and 640x480 crop, mode {}, {} disparities, block {}, median of {repeat}",
+        "truss bench stereo: Motorcycle {w}x{h} and 640x480 crop, mode {}, {} disparities, block {}, best of {repeat}",
         args.matcher.mode, params.num_disparities, params.block_size
     );
     println!("| size | threads | truss ms/frame | OpenCV ms/frame | OpenCV / truss |");

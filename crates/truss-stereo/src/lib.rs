@@ -28,5 +28,5 @@ pub use corners::{BoardSize, CornerParams, corner_subpix, find_chessboard};
 pub use error::StereoError;
 pub use gray::GrayImage;
 pub use rectify::{Rectification, RectifyMap, rectify_stereo};
-pub use sgm::{DISP_SCALE, Disparity, SgmMode, SgmParams, compute_disparity};
+pub use sgm::{DISP_SCALE, Disparity, SgmMatcher, SgmMode, SgmParams, compute_disparity};
 pub use triangulate::{box_centre_point, depth_from_disparity, point_from_disparity};

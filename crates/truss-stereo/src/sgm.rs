@@ -210,7 +210,8 @@ fn max_pixel_cost(cap: u8) -> u32 {
 /// The raw-intensity BT term is scaled down by this shift (a quarter), so texture dominates.
 const RAW_COST_SHIFT: u32 = 2;
 
-/// Computes the left-referenced disparity of a rectified pair.
+/// Computes the left-referenced disparity of a rectified pair (one-off; [`SgmMatcher`] reuses its buffers
+/// across frames).
 ///
 /// # Errors
 /// [`StereoError::SizeMismatch`] for images of different sizes, [`StereoError::InvalidParameter`] for an
@@ -220,45 +221,89 @@ pub fn compute_disparity(
     right: &GrayImage,
     params: &SgmParams,
 ) -> Result<Disparity, StereoError> {
-    validate(left, right, params)?;
-    let (w, h) = (left.width() as usize, left.height() as usize);
-    let nd = params.num_disparities;
-    // 1-2. Matching cost volume C[y][x][d].
-    let cost = cost_volume(left, right, params);
-    // 3. Aggregation: the downward and upward sweeps run in parallel into their own sums.
-    let (down, up) = params.mode.sweeps();
-    let (s_down, s_up) = rayon::join(
-        || sweep(&cost, w, h, nd, params, down, false),
-        || sweep(&cost, w, h, nd, params, up, true),
-    );
-    drop(cost);
-    // 4. Winner-take-all, uniqueness, sub-pixel, left-right check per row; then speckles.
-    let invalid = i16::try_from((params.min_disparity - 1) * DISP_SCALE).unwrap_or(i16::MIN);
-    let mut data = vec![invalid; w * h];
-    data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        select_row(
-            &s_down[y * w * nd..(y + 1) * w * nd],
-            &s_up[y * w * nd..(y + 1) * w * nd],
-            w,
+    SgmMatcher::new(*params).compute(left, right)
+}
+
+/// A semi-global matcher that keeps its cost and aggregation buffers between frames (a stream of pairs of
+/// one size allocates once).
+#[derive(Debug, Clone, Default)]
+pub struct SgmMatcher {
+    params: SgmParams,
+    cost: Vec<i16>,
+    sum_down: Vec<u16>,
+    sum_up: Vec<u16>,
+}
+
+impl SgmMatcher {
+    /// A matcher with these settings.
+    #[must_use]
+    pub fn new(params: SgmParams) -> Self {
+        Self {
             params,
-            invalid,
-            row,
-        );
-    });
-    let mut disp = Disparity {
-        width: left.width(),
-        height: left.height(),
-        invalid,
-        data,
-    };
-    if params.speckle_window_size > 0 {
-        filter_speckles(
-            &mut disp,
-            params.speckle_window_size,
-            params.speckle_range * DISP_SCALE,
-        );
+            ..Self::default()
+        }
     }
-    Ok(disp)
+
+    /// The settings.
+    #[must_use]
+    pub fn params(&self) -> &SgmParams {
+        &self.params
+    }
+
+    /// Computes the left-referenced disparity of a rectified pair.
+    ///
+    /// # Errors
+    /// As [`compute_disparity`].
+    pub fn compute(&mut self, left: &GrayImage, right: &GrayImage) -> Result<Disparity, StereoError> {
+        let params = &self.params;
+        validate(left, right, params)?;
+        let (w, h) = (left.width() as usize, left.height() as usize);
+        let nd = params.num_disparities;
+        // 1-2. Matching cost volume C[y][x][d].
+        cost_volume(left, right, params, &mut self.cost);
+        // 3. Aggregation: the downward and upward sweeps run in parallel into their own sums.
+        let (down, up) = params.mode.sweeps();
+        // An upward sweep of the right-to-left path alone needs no sweep: it runs per row, fused with step 4.
+        let up_in_rows = up.horizontal && !up.vertical && !up.diagonals;
+        let cost = &self.cost;
+        let (sum_down, sum_up) = (&mut self.sum_down, &mut self.sum_up);
+        if up_in_rows {
+            sweep(cost, (w, h), params, down, false, sum_down);
+        } else {
+            rayon::join(
+                || sweep(cost, (w, h), params, down, false, sum_down),
+                || sweep(cost, (w, h), params, up, true, sum_up),
+            );
+        }
+        // 4. Winner-take-all, uniqueness, sub-pixel, left-right check per row; then speckles.
+        let invalid = i16::try_from((params.min_disparity - 1) * DISP_SCALE).unwrap_or(i16::MIN);
+        let mut data = vec![invalid; w * h];
+        let (sd, su) = (&self.sum_down, &self.sum_up);
+        data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+            let rows = y * w * nd..(y + 1) * w * nd;
+            if up_in_rows {
+                let mut right_to_left = vec![0u16; w * nd];
+                sweep(&cost[rows.clone()], (w, 1), params, up, true, &mut right_to_left);
+                select_row(&sd[rows], &right_to_left, w, params, invalid, row);
+            } else {
+                select_row(&sd[rows.clone()], &su[rows], w, params, invalid, row);
+            }
+        });
+        let mut disp = Disparity {
+            width: left.width(),
+            height: left.height(),
+            invalid,
+            data,
+        };
+        if params.speckle_window_size > 0 {
+            filter_speckles(
+                &mut disp,
+                params.speckle_window_size,
+                params.speckle_range * DISP_SCALE,
+            );
+        }
+        Ok(disp)
+    }
 }
 
 fn validate(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Result<(), StereoError> {
@@ -295,11 +340,11 @@ fn validate(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Result<(
     }
     let area = u64::try_from(params.block_size * params.block_size).unwrap_or(u64::MAX);
     let worst = area.saturating_mul(u64::from(max_pixel_cost(params.pre_filter_cap))) + u64::from(params.p2);
-    if worst > u64::from(u16::MAX) {
+    if worst > u64::try_from(i16::MAX).unwrap_or(0) {
         return bad(
             "block_size",
             params.block_size.to_string(),
-            "window cost plus p2 overflows 16 bits; use a smaller block or pre_filter_cap",
+            "window cost plus p2 overflows signed 16 bits; use a smaller block, p2 or pre_filter_cap",
         );
     }
     if left.width() == 0 || left.height() == 0 {
@@ -345,14 +390,57 @@ fn bt_interval(row: &[u8]) -> (Vec<u8>, Vec<u8>) {
 
 /// BT dissimilarity of left pixel value `a` (interval `alo..=ahi`) and right pixel `b` (`blo..=bhi`).
 #[inline]
-fn bt(a: u8, alo: u8, ahi: u8, b: u8, blo: u8, bhi: u8) -> u16 {
+fn bt(a: u8, alo: u8, ahi: u8, b: u8, blo: u8, bhi: u8) -> i16 {
     let c0 = a.saturating_sub(bhi).max(blo.saturating_sub(a));
     let c1 = b.saturating_sub(ahi).max(alo.saturating_sub(b));
-    u16::from(c0.min(c1))
+    i16::from(c0.min(c1))
 }
 
-/// Cost volume `C[y][x][d]`, the window sum of the per-pixel BT costs.
-fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Vec<u16> {
+/// Rows per parallel band of the cost volume; each band recomputes `block_size − 1` rows of its neighbours.
+const COST_BAND_ROWS: usize = 32;
+
+/// One image row prepared for matching: value, BT interval low and high.
+struct BtRow {
+    value: Vec<u8>,
+    lo: Vec<u8>,
+    hi: Vec<u8>,
+}
+
+impl BtRow {
+    fn new(row: &[u8]) -> Self {
+        let (lo, hi) = bt_interval(row);
+        Self {
+            value: row.to_vec(),
+            lo,
+            hi,
+        }
+    }
+
+    /// The row extended with replicated borders over right-image x in `lo_x .. lo_x + len`, reversed, so the
+    /// right pixels `x − min_d − d` of consecutive `d` are consecutive entries.
+    fn reversed_extended(&self, lo_x: i64, len: usize) -> Self {
+        let w = self.value.len();
+        let pick = |src: &[u8]| -> Vec<u8> {
+            (0..len)
+                .rev()
+                .map(|e| {
+                    let x =
+                        (i64::try_from(e).unwrap_or(0) + lo_x).clamp(0, i64::try_from(w).unwrap_or(1) - 1);
+                    src[usize::try_from(x).unwrap_or(0)]
+                })
+                .collect()
+        };
+        Self {
+            value: pick(&self.value),
+            lo: pick(&self.lo),
+            hi: pick(&self.hi),
+        }
+    }
+}
+
+/// Cost volume `C[y][x][d]`, the window sum of the per-pixel BT costs, in parallel row bands with a running
+/// vertical sum over a ring of horizontally summed rows.
+fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &mut Vec<i16>) {
     let (w, h) = (left.width() as usize, left.height() as usize);
     let nd = params.num_disparities;
     let r = params.block_size / 2;
@@ -360,161 +448,302 @@ fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Vec<u
         prefilter(left, params.pre_filter_cap),
         prefilter(right, params.pre_filter_cap),
     );
-    // 1. Per row: pixel costs, summed horizontally over the window.
-    let mut hsum = vec![0u16; w * h * nd];
-    hsum.par_chunks_mut(w * nd).enumerate().for_each(|(y, out)| {
-        let rows = [
-            (&fl[y * w..][..w], &fr[y * w..][..w], 0u32),
-            (
-                &left.as_bytes()[y * w..][..w],
-                &right.as_bytes()[y * w..][..w],
-                RAW_COST_SHIFT,
-            ),
-        ];
-        let mut pix = vec![0u16; w * nd];
-        for (a, b, shift) in rows {
-            let (alo, ahi) = bt_interval(a);
-            let (blo, bhi) = bt_interval(b);
-            for x in 0..w {
-                let cell = &mut pix[x * nd..][..nd];
-                for (k, c) in cell.iter_mut().enumerate() {
-                    // Right pixel x - d, replicated at the left border.
-                    let d = i64::try_from(k).unwrap_or(0) + i64::from(params.min_disparity);
-                    let xr = usize::try_from(
-                        (i64::try_from(x).unwrap_or(0) - d).clamp(0, i64::try_from(w - 1).unwrap_or(0)),
-                    )
-                    .unwrap_or(0);
-                    *c += bt(a[x], alo[x], ahi[x], b[xr], blo[xr], bhi[xr]) >> shift;
+    // Every entry is overwritten below: no clearing between frames.
+    cost.resize(w * h * nd, 0);
+    let ring_len = 2 * r + 1;
+    let clamp_row = |y: i64| usize::try_from(y.clamp(0, i64::try_from(h).unwrap_or(1) - 1)).unwrap_or(0);
+    cost.par_chunks_mut(COST_BAND_ROWS * w * nd)
+        .enumerate()
+        .for_each(|(band, out)| {
+            let y0 = i64::try_from(band * COST_BAND_ROWS).unwrap_or(0);
+            let ri = i64::try_from(r).unwrap_or(0);
+            let rows = out.len() / (w * nd);
+            let mut pix = vec![0i16; w * nd];
+            let mut ring = vec![0i16; ring_len * w * nd];
+            let mut acc = vec![0i16; w * nd];
+            let mut hrow = |y: usize, dst: &mut [i16]| {
+                let images: [(&[u8], &[u8], u32); 2] =
+                    [(&fl, &fr, 0), (left.as_bytes(), right.as_bytes(), RAW_COST_SHIFT)];
+                pixel_costs(&images, y, w, params, &mut pix);
+                horizontal_sum(&pix, w, nd, r, dst);
+            };
+            for (dy, slot) in ring.chunks_exact_mut(w * nd).enumerate() {
+                hrow(clamp_row(y0 + i64::try_from(dy).unwrap_or(0) - ri), slot);
+                add_i16(&mut acc, slot);
+            }
+            for (i, o) in out.chunks_exact_mut(w * nd).enumerate() {
+                o.copy_from_slice(&acc);
+                if i + 1 < rows {
+                    // The oldest row of the window leaves; the row r below the next output row enters.
+                    let slot = &mut ring[(i % ring_len) * w * nd..][..w * nd];
+                    for (a, s) in acc.iter_mut().zip(slot.iter()) {
+                        *a -= s;
+                    }
+                    hrow(clamp_row(y0 + i64::try_from(i + 1).unwrap_or(0) + ri), slot);
+                    add_i16(&mut acc, slot);
                 }
             }
-        }
-        // Running horizontal window sum (replicated borders).
-        let mut acc = vec![0u16; nd];
-        for dx in 0..=2 * r {
-            let xx = dx.saturating_sub(r).min(w - 1);
-            for (a, p) in acc.iter_mut().zip(&pix[xx * nd..][..nd]) {
-                *a += p;
-            }
-        }
+        });
+}
+
+/// Per-pixel costs of row `y` for all disparities: BT on each (left, right, shift) image pair, summed.
+fn pixel_costs(images: &[(&[u8], &[u8], u32); 2], y: usize, w: usize, params: &SgmParams, pix: &mut [i16]) {
+    let nd = params.num_disparities;
+    let min_d = i64::from(params.min_disparity);
+    let nd_i = i64::try_from(nd).unwrap_or(0);
+    let wi = i64::try_from(w).unwrap_or(0);
+    // Right x runs over lo_x ..= hi_x - 1 for x in 0..w and d in 0..nd.
+    let lo_x = (-(min_d + nd_i - 1)).min(0);
+    let hi_x = (wi - min_d).max(wi);
+    let len = usize::try_from(hi_x - lo_x).unwrap_or(0);
+    pix.fill(0);
+    for &(l, r, shift) in images {
+        let a = BtRow::new(&l[y * w..][..w]);
+        let b = BtRow::new(&r[y * w..][..w]).reversed_extended(lo_x, len);
         for x in 0..w {
-            out[x * nd..][..nd].copy_from_slice(&acc);
-            let add = (x + r + 1).min(w - 1);
-            let sub = x.saturating_sub(r);
-            for k in 0..nd {
-                acc[k] = acc[k] - pix[sub * nd + k] + pix[add * nd + k];
+            // Entry of right x − min_d − d in the reversed row: start + d.
+            let start = usize::try_from(
+                i64::try_from(len).unwrap_or(0) - 1 - i64::try_from(x).unwrap_or(0) + min_d + lo_x,
+            )
+            .unwrap_or(0);
+            let (bv, blo, bhi) = (
+                &b.value[start..start + nd],
+                &b.lo[start..start + nd],
+                &b.hi[start..start + nd],
+            );
+            let (av, alo, ahi) = (a.value[x], a.lo[x], a.hi[x]);
+            let cell = &mut pix[x * nd..][..nd];
+            for (((c, &v), &vlo), &vhi) in cell.iter_mut().zip(bv).zip(blo).zip(bhi) {
+                *c += bt(av, alo, ahi, v, vlo, vhi) >> shift;
             }
         }
-    });
-    if r == 0 {
-        return hsum;
     }
-    // 2. Vertical window sum, rows in parallel.
-    let mut cost = vec![0u16; w * h * nd];
-    cost.par_chunks_mut(w * nd).enumerate().for_each(|(y, out)| {
-        for dy in 0..=2 * r {
-            let yy = (y + dy).saturating_sub(r).min(h - 1);
-            for (o, s) in out.iter_mut().zip(&hsum[yy * w * nd..][..w * nd]) {
-                *o += s;
-            }
-        }
-    });
-    cost
 }
 
-/// One aggregation step along a path: `out[1..=nd]` from the previous pixel's padded costs `prev`
-/// (`prev[0]` and `prev[nd+1]` are `u16::MAX` sentinels) and its minimum; returns the new minimum.
+/// Running horizontal window sum of per-pixel costs (replicated borders).
+fn horizontal_sum(pix: &[i16], w: usize, nd: usize, r: usize, out: &mut [i16]) {
+    let mut acc = vec![0i16; nd];
+    for dx in 0..=2 * r {
+        let xx = dx.saturating_sub(r).min(w - 1);
+        add_i16(&mut acc, &pix[xx * nd..][..nd]);
+    }
+    for x in 0..w {
+        out[x * nd..][..nd].copy_from_slice(&acc);
+        let (add_x, sub_x) = ((x + r + 1).min(w - 1), x.saturating_sub(r));
+        for ((a, &p), &q) in acc
+            .iter_mut()
+            .zip(&pix[add_x * nd..][..nd])
+            .zip(&pix[sub_x * nd..][..nd])
+        {
+            *a = *a - q + p;
+        }
+    }
+}
+
+/// One aggregation step along a path, fused with adding the result into the pixel's sum `s` (set by the
+/// first path of the pixel): `out[1..=nd]` from the previous pixel's padded costs and their minimum
+/// (`prev[0]` and `prev[nd+1]` are `i16::MAX` sentinels; signed 16-bit lanes have SIMD min on every x86-64),
+/// or the matching costs where the path starts (`prev = None`). Returns the new minimum.
 #[inline]
-fn step(c: &[u16], prev: &[u16], prev_min: u16, p1: u16, p2: u16, out: &mut [u16]) -> u16 {
+fn step(
+    c: &[i16],
+    prev: Option<(&[i16], i16)>,
+    p1: i16,
+    p2: i16,
+    out: &mut [i16],
+    s: &mut [u16],
+    first: &mut bool,
+) -> i16 {
     let nd = c.len();
-    let jump = prev_min.saturating_add(p2);
-    let (same, lower, upper) = (&prev[1..=nd], &prev[..nd], &prev[2..nd + 2]);
     let dst = &mut out[1..=nd];
-    for d in 0..nd {
-        let near = lower[d].min(upper[d]).saturating_add(p1);
-        let best = same[d].min(near).min(jump);
-        dst[d] = c[d].saturating_add(best - prev_min);
+    let mut m = i16::MAX;
+    if let Some((prev, prev_min)) = prev {
+        let jump = prev_min.saturating_add(p2);
+        let (same, lower, upper) = (&prev[1..=nd], &prev[..nd], &prev[2..nd + 2]);
+        let lanes = dst
+            .iter_mut()
+            .zip(c)
+            .zip(same)
+            .zip(lower)
+            .zip(upper)
+            .zip(s.iter_mut());
+        if *first {
+            for (((((o, &cost), &sm), &l), &u), t) in lanes {
+                let v = cost.saturating_add(sm.min(l.min(u).saturating_add(p1)).min(jump) - prev_min);
+                *o = v;
+                *t = v as u16;
+                m = m.min(v);
+            }
+        } else {
+            for (((((o, &cost), &sm), &l), &u), t) in lanes {
+                let v = cost.saturating_add(sm.min(l.min(u).saturating_add(p1)).min(jump) - prev_min);
+                *o = v;
+                *t = t.saturating_add(v as u16);
+                m = m.min(v);
+            }
+        }
+    } else {
+        dst.copy_from_slice(c);
+        m = c.iter().copied().fold(i16::MAX, i16::min);
+        if *first {
+            for (t, &v) in s.iter_mut().zip(c) {
+                *t = v as u16;
+            }
+        } else {
+            add(s, c);
+        }
     }
-    dst.iter().copied().fold(u16::MAX, u16::min)
+    *first = false;
+    m
 }
 
-/// Starts a path: the padded costs are the matching costs.
+/// All four paths of a sweep (horizontal, vertical, both diagonals) in one pass over the disparities: the
+/// same recurrence as [`step`], loading each matching cost and writing each sum once. A path start passes the
+/// zero row (minimum 0), for which the recurrence gives `L = C`.
 #[inline]
-fn start(c: &[u16], out: &mut [u16]) -> u16 {
-    out[1..=c.len()].copy_from_slice(c);
-    c.iter().copied().fold(u16::MAX, u16::min)
+fn step4(
+    c: &[i16],
+    prev: [&[i16]; 4],
+    prev_min: [i16; 4],
+    p1: i16,
+    p2: i16,
+    out: [&mut [i16]; 4],
+    s: &mut [u16],
+) -> [i16; 4] {
+    let nd = c.len();
+    let (c, s) = (&c[..nd], &mut s[..nd]);
+    let j = prev_min.map(|m| m.saturating_add(p2));
+    let same = prev.map(|p| &p[1..=nd]);
+    let lower = prev.map(|p| &p[..nd]);
+    let upper = prev.map(|p| &p[2..nd + 2]);
+    let [o0, o1, o2, o3] = out;
+    let (o0, o1, o2, o3) = (&mut o0[1..=nd], &mut o1[1..=nd], &mut o2[1..=nd], &mut o3[1..=nd]);
+    let mut m = [i16::MAX; 4];
+    for d in 0..nd {
+        let l = |k: usize| {
+            let near = lower[k][d].min(upper[k][d]).saturating_add(p1);
+            c[d].saturating_add(same[k][d].min(near).min(j[k]) - prev_min[k])
+        };
+        let (v0, v1, v2, v3) = (l(0), l(1), l(2), l(3));
+        o0[d] = v0;
+        o1[d] = v1;
+        o2[d] = v2;
+        o3[d] = v3;
+        m[0] = m[0].min(v0);
+        m[1] = m[1].min(v1);
+        m[2] = m[2].min(v2);
+        m[3] = m[3].min(v3);
+        s[d] = (v0 as u16)
+            .saturating_add(v1 as u16)
+            .saturating_add(v2 as u16)
+            .saturating_add(v3 as u16);
+    }
+    m
 }
 
 /// Aggregates the paths of one sweep and returns their sum per pixel and disparity. The upward sweep is the
 /// downward one on the image turned by 180 degrees (indices mirrored).
 fn sweep(
-    cost: &[u16],
-    w: usize,
-    h: usize,
-    nd: usize,
+    cost: &[i16],
+    (w, h): (usize, usize),
     params: &SgmParams,
     paths: Paths,
     upward: bool,
-) -> Vec<u16> {
+    sum: &mut Vec<u16>,
+) {
+    let nd = params.num_disparities;
     let np = nd + 2;
-    let mut sum = vec![0u16; w * h * nd];
-    let (p1, p2) = (params.p1, params.p2);
-    let padded = || vec![u16::MAX; w * np];
+    // Every entry is overwritten below (the first path of a pixel sets it): no clearing between frames.
+    sum.resize(w * h * nd, 0);
+    // Validated: p2 + the largest window cost fits in i16, so p1 < p2 does too.
+    let (p1, p2) = (
+        i16::try_from(params.p1).unwrap_or(i16::MAX),
+        i16::try_from(params.p2).unwrap_or(i16::MAX),
+    );
+    let padded = || vec![i16::MAX; w * np];
     // Previous and current rows of the vertical and the two diagonal paths, and the horizontal running one.
     let (mut prev_v, mut cur_v) = (padded(), padded());
     let (mut prev_a, mut cur_a) = (padded(), padded());
     let (mut prev_b, mut cur_b) = (padded(), padded());
-    let (mut min_v, mut min_a, mut min_b) = (vec![0u16; w], vec![0u16; w], vec![0u16; w]);
-    let (mut nmin_v, mut nmin_a, mut nmin_b) = (vec![0u16; w], vec![0u16; w], vec![0u16; w]);
-    let mut lr = vec![u16::MAX; np];
-    let mut lr_next = vec![u16::MAX; np];
+    let (mut min_v, mut min_a, mut min_b) = (vec![0i16; w], vec![0i16; w], vec![0i16; w]);
+    let (mut nmin_v, mut nmin_a, mut nmin_b) = (vec![0i16; w], vec![0i16; w], vec![0i16; w]);
+    let mut lr = vec![i16::MAX; np];
+    let mut lr_next = vec![i16::MAX; np];
     let any = paths.horizontal || paths.vertical || paths.diagonals;
     if !any {
-        return sum;
+        sum.fill(0);
+        return;
     }
+    let all_four = paths.horizontal && paths.vertical && paths.diagonals;
+    // The previous costs of a path's first pixel: zero (minimum 0) between the MAX sentinels gives L = C.
+    let mut zero = vec![0i16; np];
+    zero[0] = i16::MAX;
+    zero[np - 1] = i16::MAX;
     for yy in 0..h {
         let y = if upward { h - 1 - yy } else { yy };
-        let mut lr_min = 0u16;
+        let mut lr_min = 0i16;
         for xx in 0..w {
             let x = if upward { w - 1 - xx } else { xx };
             let at = (y * w + x) * nd;
             let c = &cost[at..at + nd];
             let s = &mut sum[at..at + nd];
+            if all_four {
+                let prev = [
+                    if xx > 0 { &lr[..] } else { &zero[..] },
+                    if yy > 0 {
+                        &prev_v[xx * np..][..np]
+                    } else {
+                        &zero[..]
+                    },
+                    if yy > 0 && xx > 0 {
+                        &prev_a[(xx - 1) * np..][..np]
+                    } else {
+                        &zero[..]
+                    },
+                    if yy > 0 && xx + 1 < w {
+                        &prev_b[(xx + 1) * np..][..np]
+                    } else {
+                        &zero[..]
+                    },
+                ];
+                let mins = [
+                    if xx > 0 { lr_min } else { 0 },
+                    if yy > 0 { min_v[xx] } else { 0 },
+                    if yy > 0 && xx > 0 { min_a[xx - 1] } else { 0 },
+                    if yy > 0 && xx + 1 < w { min_b[xx + 1] } else { 0 },
+                ];
+                let out = [
+                    &mut lr_next[..],
+                    &mut cur_v[xx * np..][..np],
+                    &mut cur_a[xx * np..][..np],
+                    &mut cur_b[xx * np..][..np],
+                ];
+                let [mh, mv, ma, mb] = step4(c, prev, mins, p1, p2, out, s);
+                lr_min = mh;
+                nmin_v[xx] = mv;
+                nmin_a[xx] = ma;
+                nmin_b[xx] = mb;
+                std::mem::swap(&mut lr, &mut lr_next);
+                continue;
+            }
+            let mut first = true;
             // 1. Horizontal: from the previous pixel in the row.
             if paths.horizontal {
-                lr_min = if xx == 0 {
-                    start(c, &mut lr_next)
-                } else {
-                    step(c, &lr, lr_min, p1, p2, &mut lr_next)
-                };
+                let prev = (xx > 0).then_some((&lr[..], lr_min));
+                lr_min = step(c, prev, p1, p2, &mut lr_next, s, &mut first);
                 std::mem::swap(&mut lr, &mut lr_next);
-                add(s, &lr[1..=nd]);
             }
             // 2. Vertical: from the same column of the previous row.
             if paths.vertical {
-                let out = &mut cur_v[xx * np..][..np];
-                nmin_v[xx] = if yy == 0 {
-                    start(c, out)
-                } else {
-                    step(c, &prev_v[xx * np..][..np], min_v[xx], p1, p2, out)
-                };
-                add(s, &out[1..=nd]);
+                let prev = (yy > 0).then(|| (&prev_v[xx * np..][..np], min_v[xx]));
+                nmin_v[xx] = step(c, prev, p1, p2, &mut cur_v[xx * np..][..np], s, &mut first);
             }
             // 3. Diagonals: from the previous row, one column back and one column ahead.
             if paths.diagonals {
-                let out = &mut cur_a[xx * np..][..np];
-                nmin_a[xx] = if yy == 0 || xx == 0 {
-                    start(c, out)
-                } else {
-                    step(c, &prev_a[(xx - 1) * np..][..np], min_a[xx - 1], p1, p2, out)
-                };
-                add(s, &out[1..=nd]);
-                let out = &mut cur_b[xx * np..][..np];
-                nmin_b[xx] = if yy == 0 || xx + 1 == w {
-                    start(c, out)
-                } else {
-                    step(c, &prev_b[(xx + 1) * np..][..np], min_b[xx + 1], p1, p2, out)
-                };
-                add(s, &out[1..=nd]);
+                let prev = (yy > 0 && xx > 0).then(|| (&prev_a[(xx - 1) * np..][..np], min_a[xx - 1]));
+                nmin_a[xx] = step(c, prev, p1, p2, &mut cur_a[xx * np..][..np], s, &mut first);
+                let prev = (yy > 0 && xx + 1 < w).then(|| (&prev_b[(xx + 1) * np..][..np], min_b[xx + 1]));
+                nmin_b[xx] = step(c, prev, p1, p2, &mut cur_b[xx * np..][..np], s, &mut first);
             }
         }
         std::mem::swap(&mut prev_v, &mut cur_v);
@@ -524,13 +753,21 @@ fn sweep(
         std::mem::swap(&mut min_a, &mut nmin_a);
         std::mem::swap(&mut min_b, &mut nmin_b);
     }
-    sum
 }
 
+/// Adds non-negative path costs into a sum, saturating.
 #[inline]
-fn add(s: &mut [u16], l: &[u16]) {
-    for (a, b) in s.iter_mut().zip(l) {
-        *a = a.saturating_add(*b);
+fn add(s: &mut [u16], l: &[i16]) {
+    for (a, &b) in s.iter_mut().zip(l) {
+        *a = a.saturating_add(b as u16);
+    }
+}
+
+/// Adds bounded window costs (no overflow by validation).
+#[inline]
+fn add_i16(s: &mut [i16], l: &[i16]) {
+    for (a, &b) in s.iter_mut().zip(l) {
+        *a += b;
     }
 }
 
@@ -540,17 +777,17 @@ fn select_row(s_down: &[u16], s_up: &[u16], w: usize, params: &SgmParams, invali
     let min_d = params.min_disparity;
     // Right-image disparity (integer) and its cost, from the best left match landing on each right pixel.
     let mut disp2 = vec![i32::MIN; w];
-    let mut cost2 = vec![u32::MAX; w];
-    let mut total = vec![0u32; nd];
+    let mut cost2 = vec![u16::MAX; w];
+    // Sums of all paths, saturating in 16 bits (SIMD on every x86-64; the minimum is far below saturation).
+    let mut total = vec![0u16; nd];
     for x in 0..w {
-        for (d, t) in total.iter_mut().enumerate() {
-            *t = u32::from(s_down[x * nd + d]) + u32::from(s_up[x * nd + d]);
+        let (down, up) = (&s_down[x * nd..][..nd], &s_up[x * nd..][..nd]);
+        for ((t, &a), &b) in total.iter_mut().zip(down).zip(up) {
+            *t = a.saturating_add(b);
         }
-        let (best, &best_cost) = total
-            .iter()
-            .enumerate()
-            .min_by_key(|&(_, &v)| v)
-            .unwrap_or((0, &0));
+        // Minimum first (a vectorised fold), then its first position.
+        let best_cost = total.iter().copied().fold(u16::MAX, u16::min);
+        let best = total.iter().position(|&v| v == best_cost).unwrap_or(0);
         // The match must land inside the right image.
         let d_abs = i64::try_from(best).unwrap_or(0) + i64::from(min_d);
         let xr = i64::try_from(x).unwrap_or(0) - d_abs;
@@ -563,14 +800,15 @@ fn select_row(s_down: &[u16], s_up: &[u16], w: usize, params: &SgmParams, invali
             disp2[xr] = i32::try_from(d_abs).unwrap_or(i32::MIN);
         }
         // Uniqueness: every disparity but the best and its neighbours must cost more by the ratio.
-        let unique = params.uniqueness_ratio == 0
-            || total.iter().enumerate().all(|(d, &v)| {
-                d.abs_diff(best) <= 1
-                    || u64::from(v) * u64::from(100 - params.uniqueness_ratio.min(100))
-                        >= u64::from(best_cost) * 100
-            });
-        if !unique {
-            continue;
+        if params.uniqueness_ratio > 0 {
+            let below = &total[..best.saturating_sub(1)];
+            let above = &total[(best + 2).min(nd)..];
+            let fold = |v: &[u16]| v.iter().copied().fold(u16::MAX, u16::min);
+            let runner_up = fold(below).min(fold(above));
+            let keep = u64::from(100 - params.uniqueness_ratio.min(100));
+            if u64::from(runner_up) * keep < u64::from(best_cost) * 100 {
+                continue;
+            }
         }
         // Parabola through the best cost and its neighbours, in OpenCV's fixed point.
         let mut d16 = i32::try_from(best).unwrap_or(0) * DISP_SCALE;
