@@ -596,3 +596,93 @@ pub fn calibrate_stereo(
         rms_px,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::BoardSize;
+
+    /// Exact projections of a 9x6 board in 8 poses through a known camera: calibration recovers it.
+    #[test]
+    fn recovers_a_known_camera_from_exact_projections() {
+        let k = Intrinsics::new(640, 480, 530.0, 528.0, 330.0, 242.0);
+        let d = Distortion {
+            coefficients: [-0.25, 0.08, 0.001, -0.0005, -0.01],
+        };
+        let object = BoardSize { cols: 9, rows: 6 }.object_points(0.025);
+        let poses: Vec<Pose> = (0..8)
+            .map(|i| {
+                let a = f64::from(i) * 0.7;
+                (
+                    [0.3 * a.cos(), 0.3 * a.sin(), 0.1 * f64::from(i % 3)],
+                    [-0.1 + 0.01 * f64::from(i), -0.06, 0.4 + 0.03 * f64::from(i)],
+                )
+            })
+            .collect();
+        let views: Vec<Vec<[f64; 2]>> = poses
+            .iter()
+            .map(|p| {
+                object
+                    .iter()
+                    .map(|o| project_point(&k, &d, transform(p, *o)).unwrap())
+                    .collect()
+            })
+            .collect();
+        let c = calibrate_camera(&object, &views, 640, 480, &CalibParams::default()).unwrap();
+        assert!(c.rms_px < 1e-6, "rms {}", c.rms_px);
+        let i = c.intrinsics;
+        for (a, b) in [(i.fx, k.fx), (i.fy, k.fy), (i.cx, k.cx), (i.cy, k.cy)] {
+            assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+        }
+        for (a, b) in c.distortion.coefficients.iter().zip(d.coefficients) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+        // A second camera 60 mm to the right, turned slightly: stereo calibration recovers R and T.
+        let rel: Pose = ([0.01, -0.02, 0.005], [-0.06, 0.001, 0.002]);
+        let right_views: Vec<Vec<[f64; 2]>> = poses
+            .iter()
+            .map(|p| {
+                object
+                    .iter()
+                    .map(|o| project_point(&k, &d, transform(&rel, transform(p, *o))).unwrap())
+                    .collect()
+            })
+            .collect();
+        let cr = calibrate_camera(&object, &right_views, 640, 480, &CalibParams::default()).unwrap();
+        let s = calibrate_stereo(&object, &views, &right_views, &c, &cr, &CalibParams::default()).unwrap();
+        assert!(s.rms_px < 1e-6);
+        for (a, b) in s.translation.iter().zip(rel.1) {
+            assert!((a - b).abs() < 1e-7, "T {a} vs {b}");
+        }
+        let r = Rotation3::from_scaled_axis(Vector3::from(rel.0));
+        for row in 0..3 {
+            for col in 0..3 {
+                assert!((s.rotation[row][col] - r[(row, col)]).abs() < 1e-8);
+            }
+        }
+    }
+
+    #[test]
+    fn undistort_inverts_distort() {
+        let d = Distortion {
+            coefficients: [-0.28, 0.1, 0.002, -0.001, -0.02],
+        };
+        for (x, y) in [(0.0, 0.0), (0.3, -0.2), (-0.5, 0.4), (0.6, 0.45)] {
+            let (xd, yd) = distort_normalized(&d, x, y);
+            let (xu, yu) = undistort_normalized(&d, xd, yd);
+            assert!(
+                (xu - x).abs() < 1e-9 && (yu - y).abs() < 1e-9,
+                "({x},{y}) -> ({xu},{yu})"
+            );
+        }
+    }
+
+    #[test]
+    fn too_few_views_is_an_error() {
+        let object = BoardSize { cols: 9, rows: 6 }.object_points(0.025);
+        assert!(matches!(
+            calibrate_camera(&object, &[], 640, 480, &CalibParams::default()),
+            Err(StereoError::Degenerate { .. })
+        ));
+    }
+}
