@@ -30,6 +30,10 @@ pub struct CalibArgs {
     /// Output camera file (truss camera.yaml; with --right it holds the stereo block).
     #[arg(long)]
     out: PathBuf,
+    /// Camera file format: truss (camera.yaml) or opencv (FileStorage YAML, as calibrateCamera /
+    /// stereo_calib write it).
+    #[arg(long, default_value = "truss")]
+    format: String,
     /// `cornerSubPix` half window, pixels (OpenCV's winSize; its stereo sample uses 11).
     #[arg(long, default_value_t = 11)]
     subpix_win: usize,
@@ -140,8 +144,31 @@ fn camera_json(c: &CameraCalibration, views: usize) -> String {
     )
 }
 
+/// Writes a camera in the format `--format` names.
+fn write_camera_as(path: &Path, format: &str, camera: &Camera) -> Result<()> {
+    match format {
+        "truss" => truss_io::write_camera(path, camera)?,
+        "opencv" => truss_io::write_opencv_camera(path, camera)?,
+        other => bail!("--format {other:?}: expected truss or opencv"),
+    }
+    Ok(())
+}
+
+/// Reads a camera file: truss's camera.yaml, or OpenCV FileStorage YAML (recognised by its `%YAML:1.0`
+/// header or `!!opencv-matrix` entries).
+pub fn read_camera_any(path: &Path) -> Result<Camera> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    if text.starts_with("%YAML") || text.contains("!!opencv-matrix") {
+        return Ok(truss_io::read_opencv_camera(path, None)?);
+    }
+    Ok(truss_io::read_camera(path)?)
+}
+
 /// `truss calib`.
 pub fn calib(args: &CalibArgs) -> Result<()> {
+    if !matches!(args.format.as_str(), "truss" | "opencv") {
+        bail!("--format {:?}: expected truss or opencv", args.format);
+    }
     let board = BoardSize::parse(&args.board)?;
     if !(args.square_m > 0.0 && args.square_m.is_finite()) {
         bail!("--square-m must be a positive length, got {}", args.square_m);
@@ -159,7 +186,7 @@ pub fn calib(args: &CalibArgs) -> Result<()> {
             .with_context(|| format!("calibrating from {}", args.left))?;
         let mut camera = Camera::pinhole(cal.intrinsics);
         camera.distortion = cal.distortion;
-        truss_io::write_camera(&args.out, &camera)?;
+        write_camera_as(&args.out, &args.format, &camera)?;
         if args.json {
             println!("{}", camera_json(&cal, views.len()));
         } else {
@@ -205,7 +232,7 @@ pub fn calib(args: &CalibArgs) -> Result<()> {
         rotation: st.rotation,
         translation_m: t,
     });
-    truss_io::write_camera(&args.out, &camera)?;
+    write_camera_as(&args.out, &args.format, &camera)?;
     if args.json {
         println!(
             "{{\"views\": {}, \"left\": {}, \"right\": {}, \"stereo_rms_px\": {:.6}, \"baseline_m\": {:.6}}}",
@@ -318,7 +345,8 @@ pub struct StereoArgs {
     left: PathBuf,
     /// Right image.
     right: PathBuf,
-    /// Stereo camera file (from `truss calib --right ...`); the pair is rectified with it.
+    /// Stereo camera file (from `truss calib --right ...`, truss or OpenCV FileStorage YAML); the pair is
+    /// rectified with it.
     #[arg(long)]
     camera: Option<PathBuf>,
     /// The pair is already rectified: no rectification; 3D points need --focal-px and --baseline-m.
@@ -385,7 +413,7 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
             .camera
             .as_ref()
             .context("give --camera FILE (a stereo calibration) or --rectified")?;
-        let cam = truss_io::read_camera(path)?;
+        let cam = read_camera_any(path)?;
         let st = cam
             .stereo
             .with_context(|| format!("{} has no stereo block (calibrate with --right)", path.display()))?;

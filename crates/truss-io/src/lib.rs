@@ -16,6 +16,7 @@
 //! ```
 
 mod camera_file;
+mod camera_formats;
 mod csv;
 mod detections;
 mod error;
@@ -24,6 +25,9 @@ mod mot;
 mod run;
 
 pub use camera_file::{read_camera, write_camera};
+pub use camera_formats::{
+    CameraInfo, read_camera_info, read_opencv_camera, write_camera_info, write_opencv_camera,
+};
 pub use detections::{DETECTIONS_HEADER, DetectionsReader, DetectionsWriter};
 pub use error::IoError;
 pub use gt::{

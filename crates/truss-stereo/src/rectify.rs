@@ -37,6 +37,26 @@ impl Rectification {
         )
     }
 
+    /// Where a (distorted) pixel of the original left (`right = false`) or right image lands in its rectified
+    /// image (OpenCV's `undistortPoints` with R and P); `None` behind the rectified camera.
+    #[must_use]
+    pub fn rectify_point(
+        &self,
+        k: &Intrinsics,
+        d: &Distortion,
+        right: bool,
+        pixel: [f64; 2],
+    ) -> Option<[f64; 2]> {
+        let (r, p) = if right {
+            (&self.r2, &self.p2)
+        } else {
+            (&self.r1, &self.p1)
+        };
+        let (x, y) = undistort_normalized(d, (pixel[0] - k.cx) / k.fx, (pixel[1] - k.cy) / k.fy);
+        let q = from_array(r) * Vector3::new(x, y, 1.0);
+        (q.z > f64::EPSILON).then(|| [p[0][0] * q.x / q.z + p[0][2], p[1][1] * q.y / q.z + p[1][2]])
+    }
+
     /// Baseline in the calibration's length unit (`-Tx`, positive for a right camera to the right).
     #[must_use]
     pub fn baseline(&self) -> f64 {
