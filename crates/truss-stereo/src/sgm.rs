@@ -261,34 +261,79 @@ impl SgmMatcher {
         let nd = params.num_disparities;
         // 1-2. Matching cost volume C[y][x][d].
         cost_volume(left, right, params, &mut self.cost);
-        // 3. Aggregation: the downward and upward sweeps run in parallel into their own sums.
+        // 3-4. Aggregation and selection; the schedule below depends on the mode and the threads.
         let (down, up) = params.mode.sweeps();
-        // An upward sweep of the right-to-left path alone needs no sweep: it runs per row, fused with step 4.
-        let up_in_rows = up.horizontal && !up.vertical && !up.diagonals;
-        let cost = &self.cost;
-        let (sum_down, sum_up) = (&mut self.sum_down, &mut self.sum_up);
-        if up_in_rows {
-            sweep(cost, (w, h), params, down, false, sum_down);
-        } else {
-            rayon::join(
-                || sweep(cost, (w, h), params, down, false, sum_down),
-                || sweep(cost, (w, h), params, up, true, sum_up),
-            );
-        }
-        // 4. Winner-take-all, uniqueness, sub-pixel, left-right check per row; then speckles.
         let invalid = i16::try_from((params.min_disparity - 1) * DISP_SCALE).unwrap_or(i16::MIN);
         let mut data = vec![invalid; w * h];
-        let (sd, su) = (&self.sum_down, &self.sum_up);
-        data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-            let rows = y * w * nd..(y + 1) * w * nd;
-            if up_in_rows {
-                let mut right_to_left = vec![0u16; w * nd];
-                sweep(&cost[rows.clone()], (w, 1), params, up, true, &mut right_to_left);
-                select_row(&sd[rows], &right_to_left, w, params, invalid, row);
-            } else {
-                select_row(&sd[rows.clone()], &su[rows], w, params, invalid, row);
-            }
-        });
+        let cost = &self.cost;
+        let row_len = w * nd;
+        // An upward sweep of the right-to-left path alone needs no sweep: it runs per row.
+        let up_in_rows = up.horizontal && !up.vertical && !up.diagonals;
+        // The schedule depends on the threads; the result does not (tested).
+        let one_thread = rayon::current_num_threads() == 1;
+        if up_in_rows && one_thread {
+            // 3-4 in one pass (as StereoSGBM's single pass): per row the downward paths, the right-to-left
+            // path, then selection; nothing image-sized but the cost volume.
+            sweep(cost, (w, h), params, down, false, |y, sums| {
+                let rows = y * row_len..(y + 1) * row_len;
+                add_row_path(&cost[rows], w, params, true, sums);
+                select_row(sums, None, w, params, invalid, &mut data[y * w..(y + 1) * w]);
+            });
+        } else if up_in_rows {
+            // Downward sweep, then the rows (right-to-left path and selection) in parallel.
+            let sum_down = &mut self.sum_down;
+            sum_down.resize(w * h * nd, 0);
+            sweep(cost, (w, h), params, down, false, |y, sums| {
+                sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums)
+            });
+            let sd = &self.sum_down;
+            data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                let rows = y * row_len..(y + 1) * row_len;
+                let mut sums = sd[rows.clone()].to_vec();
+                add_row_path(&cost[rows], w, params, true, &mut sums);
+                select_row(&sums, None, w, params, invalid, row);
+            });
+        } else if one_thread {
+            // Downward sweep into a buffer, then the upward sweep fused with selection.
+            let sum_down = &mut self.sum_down;
+            sum_down.resize(w * h * nd, 0);
+            sweep(cost, (w, h), params, down, false, |y, sums| {
+                sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums)
+            });
+            let sd = &self.sum_down;
+            sweep(cost, (w, h), params, up, true, |y, sums| {
+                select_row(
+                    &sd[y * row_len..(y + 1) * row_len],
+                    Some(sums),
+                    w,
+                    params,
+                    invalid,
+                    &mut data[y * w..(y + 1) * w],
+                );
+            });
+        } else {
+            // Both sweeps in parallel into their buffers, then selection by rows in parallel.
+            let (sum_down, sum_up) = (&mut self.sum_down, &mut self.sum_up);
+            sum_down.resize(w * h * nd, 0);
+            sum_up.resize(w * h * nd, 0);
+            rayon::join(
+                || {
+                    sweep(cost, (w, h), params, down, false, |y, sums| {
+                        sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums)
+                    })
+                },
+                || {
+                    sweep(cost, (w, h), params, up, true, |y, sums| {
+                        sum_up[y * row_len..(y + 1) * row_len].copy_from_slice(sums)
+                    })
+                },
+            );
+            let (sd, su) = (&self.sum_down, &self.sum_up);
+            data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                let rows = y * row_len..(y + 1) * row_len;
+                select_row(&sd[rows.clone()], Some(&su[rows]), w, params, invalid, row);
+            });
+        }
         let mut disp = Disparity {
             width: left.width(),
             height: left.height(),
@@ -459,7 +504,8 @@ fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &m
             let ri = i64::try_from(r).unwrap_or(0);
             let rows = out.len() / (w * nd);
             let mut pix = vec![0i16; w * nd];
-            let mut ring = vec![0i16; ring_len * w * nd];
+            let mut ring: Vec<Vec<i16>> = vec![vec![0i16; w * nd]; ring_len];
+            let mut fresh = vec![0i16; w * nd];
             let mut acc = vec![0i16; w * nd];
             let mut hrow = |y: usize, dst: &mut [i16]| {
                 let images: [(&[u8], &[u8], u32); 2] =
@@ -467,21 +513,29 @@ fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &m
                 pixel_costs(&images, y, w, params, &mut pix);
                 horizontal_sum(&pix, w, nd, r, dst);
             };
-            for (dy, slot) in ring.chunks_exact_mut(w * nd).enumerate() {
+            for (dy, slot) in ring.iter_mut().enumerate() {
                 hrow(clamp_row(y0 + i64::try_from(dy).unwrap_or(0) - ri), slot);
                 add_i16(&mut acc, slot);
             }
             for (i, o) in out.chunks_exact_mut(w * nd).enumerate() {
-                o.copy_from_slice(&acc);
-                if i + 1 < rows {
-                    // The oldest row of the window leaves; the row r below the next output row enters.
-                    let slot = &mut ring[(i % ring_len) * w * nd..][..w * nd];
-                    for (a, s) in acc.iter_mut().zip(slot.iter()) {
-                        *a -= s;
-                    }
-                    hrow(clamp_row(y0 + i64::try_from(i + 1).unwrap_or(0) + ri), slot);
-                    add_i16(&mut acc, slot);
+                if i == 0 {
+                    o.copy_from_slice(&acc);
+                    continue;
                 }
+                // The oldest row of the window leaves, the row r below this output row enters; the running
+                // sum is written straight into the output row.
+                hrow(clamp_row(y0 + i64::try_from(i).unwrap_or(0) + ri), &mut fresh);
+                let oldest = &mut ring[(i - 1) % ring_len];
+                for (((o, a), &gone), &new) in o
+                    .iter_mut()
+                    .zip(acc.iter_mut())
+                    .zip(oldest.iter())
+                    .zip(fresh.iter())
+                {
+                    *a = *a - gone + new;
+                    *o = *a;
+                }
+                std::mem::swap(oldest, &mut fresh);
             }
         });
 }
@@ -611,34 +665,38 @@ fn step4(
     s: &mut [u16],
 ) -> [i16; 4] {
     let nd = c.len();
+    // Every slice cut to exactly `nd` lanes, so the loop below has no bounds checks and vectorises.
     let (c, s) = (&c[..nd], &mut s[..nd]);
-    let j = prev_min.map(|m| m.saturating_add(p2));
-    let same = prev.map(|p| &p[1..=nd]);
-    let lower = prev.map(|p| &p[..nd]);
-    let upper = prev.map(|p| &p[2..nd + 2]);
+    let [q0, q1, q2, q3] = prev;
+    let [m0, m1, m2, m3] = prev_min;
+    let [j0, j1, j2, j3] = prev_min.map(|m| m.saturating_add(p2));
+    let (s0, l0, u0) = (&q0[1..=nd], &q0[..nd], &q0[2..nd + 2]);
+    let (s1, l1, u1) = (&q1[1..=nd], &q1[..nd], &q1[2..nd + 2]);
+    let (s2, l2, u2) = (&q2[1..=nd], &q2[..nd], &q2[2..nd + 2]);
+    let (s3, l3, u3) = (&q3[1..=nd], &q3[..nd], &q3[2..nd + 2]);
     let [o0, o1, o2, o3] = out;
     let (o0, o1, o2, o3) = (&mut o0[1..=nd], &mut o1[1..=nd], &mut o2[1..=nd], &mut o3[1..=nd]);
-    let mut m = [i16::MAX; 4];
+    let (mut n0, mut n1, mut n2, mut n3) = (i16::MAX, i16::MAX, i16::MAX, i16::MAX);
     for d in 0..nd {
-        let l = |k: usize| {
-            let near = lower[k][d].min(upper[k][d]).saturating_add(p1);
-            c[d].saturating_add(same[k][d].min(near).min(j[k]) - prev_min[k])
-        };
-        let (v0, v1, v2, v3) = (l(0), l(1), l(2), l(3));
+        let cd = c[d];
+        let v0 = cd.saturating_add(s0[d].min(l0[d].min(u0[d]).saturating_add(p1)).min(j0) - m0);
+        let v1 = cd.saturating_add(s1[d].min(l1[d].min(u1[d]).saturating_add(p1)).min(j1) - m1);
+        let v2 = cd.saturating_add(s2[d].min(l2[d].min(u2[d]).saturating_add(p1)).min(j2) - m2);
+        let v3 = cd.saturating_add(s3[d].min(l3[d].min(u3[d]).saturating_add(p1)).min(j3) - m3);
         o0[d] = v0;
         o1[d] = v1;
         o2[d] = v2;
         o3[d] = v3;
-        m[0] = m[0].min(v0);
-        m[1] = m[1].min(v1);
-        m[2] = m[2].min(v2);
-        m[3] = m[3].min(v3);
+        n0 = n0.min(v0);
+        n1 = n1.min(v1);
+        n2 = n2.min(v2);
+        n3 = n3.min(v3);
         s[d] = (v0 as u16)
             .saturating_add(v1 as u16)
             .saturating_add(v2 as u16)
             .saturating_add(v3 as u16);
     }
-    m
+    [n0, n1, n2, n3]
 }
 
 /// Aggregates the paths of one sweep and returns their sum per pixel and disparity. The upward sweep is the
@@ -649,12 +707,13 @@ fn sweep(
     params: &SgmParams,
     paths: Paths,
     upward: bool,
-    sum: &mut Vec<u16>,
+    mut on_row: impl FnMut(usize, &mut [u16]),
 ) {
     let nd = params.num_disparities;
     let np = nd + 2;
-    // Every entry is overwritten below (the first path of a pixel sets it): no clearing between frames.
-    sum.resize(w * h * nd, 0);
+    // The sums of one row, handed to `on_row` when the row is done; every entry is overwritten per row (the
+    // first path of a pixel sets it).
+    let mut sum = vec![0u16; w * nd];
     // Validated: p2 + the largest window cost fits in i16, so p1 < p2 does too.
     let (p1, p2) = (
         i16::try_from(params.p1).unwrap_or(i16::MAX),
@@ -671,7 +730,9 @@ fn sweep(
     let mut lr_next = vec![i16::MAX; np];
     let any = paths.horizontal || paths.vertical || paths.diagonals;
     if !any {
-        sum.fill(0);
+        for yy in 0..h {
+            on_row(if upward { h - 1 - yy } else { yy }, &mut sum);
+        }
         return;
     }
     let all_four = paths.horizontal && paths.vertical && paths.diagonals;
@@ -686,7 +747,7 @@ fn sweep(
             let x = if upward { w - 1 - xx } else { xx };
             let at = (y * w + x) * nd;
             let c = &cost[at..at + nd];
-            let s = &mut sum[at..at + nd];
+            let s = &mut sum[x * nd..(x + 1) * nd];
             if all_four {
                 let prev = [
                     if xx > 0 { &lr[..] } else { &zero[..] },
@@ -746,12 +807,40 @@ fn sweep(
                 nmin_b[xx] = step(c, prev, p1, p2, &mut cur_b[xx * np..][..np], s, &mut first);
             }
         }
+        on_row(y, &mut sum);
         std::mem::swap(&mut prev_v, &mut cur_v);
         std::mem::swap(&mut prev_a, &mut cur_a);
         std::mem::swap(&mut prev_b, &mut cur_b);
         std::mem::swap(&mut min_v, &mut nmin_v);
         std::mem::swap(&mut min_a, &mut nmin_a);
         std::mem::swap(&mut min_b, &mut nmin_b);
+    }
+}
+
+/// Adds the horizontal path of one row (right to left when `reverse`) into the row's sums.
+fn add_row_path(cost_row: &[i16], w: usize, params: &SgmParams, reverse: bool, sums: &mut [u16]) {
+    let nd = params.num_disparities;
+    let np = nd + 2;
+    let (p1, p2) = (
+        i16::try_from(params.p1).unwrap_or(i16::MAX),
+        i16::try_from(params.p2).unwrap_or(i16::MAX),
+    );
+    let (mut lr, mut next) = (vec![i16::MAX; np], vec![i16::MAX; np]);
+    let mut lr_min = 0i16;
+    for xx in 0..w {
+        let x = if reverse { w - 1 - xx } else { xx };
+        let mut first = false;
+        let prev = (xx > 0).then_some((&lr[..], lr_min));
+        lr_min = step(
+            &cost_row[x * nd..][..nd],
+            prev,
+            p1,
+            p2,
+            &mut next,
+            &mut sums[x * nd..][..nd],
+            &mut first,
+        );
+        std::mem::swap(&mut lr, &mut next);
     }
 }
 
@@ -771,8 +860,18 @@ fn add_i16(s: &mut [i16], l: &[i16]) {
     }
 }
 
+/// Lanes compared at once when locating the minimum cost.
+const ARGMIN_BLOCK: usize = 16;
+
 /// Step 4 for one row: best disparity with uniqueness and sub-pixel fit, then the left–right check.
-fn select_row(s_down: &[u16], s_up: &[u16], w: usize, params: &SgmParams, invalid: i16, row: &mut [i16]) {
+fn select_row(
+    s_down: &[u16],
+    s_up: Option<&[u16]>,
+    w: usize,
+    params: &SgmParams,
+    invalid: i16,
+    row: &mut [i16],
+) {
     let nd = params.num_disparities;
     let min_d = params.min_disparity;
     // Right-image disparity (integer) and its cost, from the best left match landing on each right pixel.
@@ -781,13 +880,27 @@ fn select_row(s_down: &[u16], s_up: &[u16], w: usize, params: &SgmParams, invali
     // Sums of all paths, saturating in 16 bits (SIMD on every x86-64; the minimum is far below saturation).
     let mut total = vec![0u16; nd];
     for x in 0..w {
-        let (down, up) = (&s_down[x * nd..][..nd], &s_up[x * nd..][..nd]);
-        for ((t, &a), &b) in total.iter_mut().zip(down).zip(up) {
-            *t = a.saturating_add(b);
+        let down = &s_down[x * nd..][..nd];
+        match s_up {
+            Some(up) => {
+                for ((t, &a), &b) in total.iter_mut().zip(down).zip(&up[x * nd..][..nd]) {
+                    *t = a.saturating_add(b);
+                }
+            }
+            None => total.copy_from_slice(down),
         }
-        // Minimum first (a vectorised fold), then its first position.
+        // Minimum first (a vectorised fold), then its first position: the first block of lanes holding it
+        // (vectorised compares), then the lane.
         let best_cost = total.iter().copied().fold(u16::MAX, u16::min);
-        let best = total.iter().position(|&v| v == best_cost).unwrap_or(0);
+        let block = total
+            .chunks(ARGMIN_BLOCK)
+            .position(|b| b.iter().fold(false, |hit, &v| hit | (v == best_cost)))
+            .unwrap_or(0);
+        let best = block * ARGMIN_BLOCK
+            + total[block * ARGMIN_BLOCK..]
+                .iter()
+                .position(|&v| v == best_cost)
+                .unwrap_or(0);
         // The match must land inside the right image.
         let d_abs = i64::try_from(best).unwrap_or(0) + i64::from(min_d);
         let xr = i64::try_from(x).unwrap_or(0) - d_abs;
@@ -971,6 +1084,27 @@ mod tests {
                 share > 0.9,
                 "{mode:?}: {good} of {total} within 0.5 px ({valid} valid)"
             );
+        }
+    }
+
+    #[test]
+    fn result_does_not_depend_on_the_thread_count() {
+        let truth = |x: usize, y: usize| if (x / 20 + y / 20) % 2 == 0 { 12 } else { 20 };
+        let (l, r) = synthetic(120, 90, truth);
+        for mode in [SgmMode::Hh, SgmMode::Sgbm, SgmMode::Hh4, SgmMode::ThreeWay] {
+            let params = SgmParams {
+                num_disparities: 32,
+                mode,
+                ..SgmParams::default()
+            };
+            let run = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                pool.install(|| compute_disparity(&l, &r, &params).unwrap())
+            };
+            assert_eq!(run(1), run(3), "{mode:?}");
         }
     }
 
