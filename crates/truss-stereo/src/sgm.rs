@@ -284,7 +284,7 @@ impl SgmMatcher {
             let sum_down = &mut self.sum_down;
             sum_down.resize(w * h * nd, 0);
             sweep(cost, (w, h), params, down, false, |y, sums| {
-                sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums)
+                sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
             });
             let sd = &self.sum_down;
             data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
@@ -298,7 +298,7 @@ impl SgmMatcher {
             let sum_down = &mut self.sum_down;
             sum_down.resize(w * h * nd, 0);
             sweep(cost, (w, h), params, down, false, |y, sums| {
-                sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums)
+                sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
             });
             let sd = &self.sum_down;
             sweep(cost, (w, h), params, up, true, |y, sums| {
@@ -319,13 +319,13 @@ impl SgmMatcher {
             rayon::join(
                 || {
                     sweep(cost, (w, h), params, down, false, |y, sums| {
-                        sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums)
-                    })
+                        sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
+                    });
                 },
                 || {
                     sweep(cost, (w, h), params, up, true, |y, sums| {
-                        sum_up[y * row_len..(y + 1) * row_len].copy_from_slice(sums)
-                    })
+                        sum_up[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
+                    });
                 },
             );
             let (sd, su) = (&self.sum_down, &self.sum_up);
@@ -502,7 +502,6 @@ fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &m
         .for_each(|(band, out)| {
             let y0 = i64::try_from(band * COST_BAND_ROWS).unwrap_or(0);
             let ri = i64::try_from(r).unwrap_or(0);
-            let rows = out.len() / (w * nd);
             let mut pix = vec![0i16; w * nd];
             let mut ring: Vec<Vec<i16>> = vec![vec![0i16; w * nd]; ring_len];
             let mut fresh = vec![0i16; w * nd];
@@ -1089,7 +1088,13 @@ mod tests {
 
     #[test]
     fn result_does_not_depend_on_the_thread_count() {
-        let truth = |x: usize, y: usize| if (x / 20 + y / 20) % 2 == 0 { 12 } else { 20 };
+        let truth = |x: usize, y: usize| {
+            if (x / 20 + y / 20).is_multiple_of(2) {
+                12
+            } else {
+                20
+            }
+        };
         let (l, r) = synthetic(120, 90, truth);
         for mode in [SgmMode::Hh, SgmMode::Sgbm, SgmMode::Hh4, SgmMode::ThreeWay] {
             let params = SgmParams {
