@@ -46,6 +46,8 @@ SGBM = dict(
     speckleRange=2,
 )
 BAD_THRESHOLD_PX = 2.0
+# Middlebury calibration of the downsampled pair (SOURCE.txt): depth Z = baseline * f / (d + doffs).
+FOCAL_PX, DOFFS_PX, BASELINE_MM = 994.978, 31.086, 193.001
 OCCLUSION_MARGIN_PX = 1.0
 TIMING_REPEATS = 10
 
@@ -142,6 +144,8 @@ def motorcycle():
     gt = np.load(os.path.join(root, "motorcycle_disp.npz"))["arr_0"].astype(np.float64)
     known = np.isfinite(gt)
     nonocc = nonocc_mask(gt)
+    strip = np.zeros_like(known)
+    strip[:, SGBM["minDisparity"] + SGBM["numDisparities"] :] = True
     out = {
         "params": SGBM,
         "bad_threshold_px": BAD_THRESHOLD_PX,
@@ -165,8 +169,15 @@ def motorcycle():
             t0 = time.perf_counter()
             m.compute(crop_l, crop_r)
             times_crop.append(time.perf_counter() - t0)
+        d = disp.astype(np.float64) / 16.0
+        valid = known & (disp >= SGBM["minDisparity"] * 16)
+        z = lambda v: BASELINE_MM * FOCAL_PX / (v + DOFFS_PX)
         out[name] = {
+            "depth_err_median_mm": float(np.median(np.abs(z(d[valid]) - z(gt[valid])))),
             "bad2_all": bad_rate(disp, gt, known),
+            # Without the left strip x < minDisparity + numDisparities, where StereoSGBM outputs nothing.
+            "bad2_all_right_of_strip": bad_rate(disp, gt, known & strip),
+            "bad2_nonocc_right_of_strip": bad_rate(disp, gt, nonocc & strip),
             "bad2_nonocc": bad_rate(disp, gt, nonocc),
             "valid_share": float(np.count_nonzero(disp >= 0)) / disp.size,
             "ms_full_1_thread": 1000.0 * float(np.median(times)),

@@ -2,8 +2,9 @@
 //!
 //! The pipeline, per call of [`compute_disparity`]:
 //! 1. prefilter both images with a horizontal Sobel clipped to `±pre_filter_cap` (as StereoSGBM);
-//! 2. pixel cost: Birchfield–Tomasi dissimilarity on the prefiltered images plus a quarter of it on the raw
-//!    intensities, summed over a `block_size²` window (16-bit);
+//! 2. pixel cost: Birchfield–Tomasi dissimilarity on the prefiltered images, plus half of it on the raw
+//!    intensities, plus twice the Hamming distance of 5x5 census strings, summed over a `block_size²` window
+//!    (16-bit); the two weights were chosen on Motorcycle (census weight from 2, 4, 8; raw shift from 0–3);
 //! 3. aggregation along 8, 5, 4 or 3 paths with penalties `p1` (one-level change) and `p2` (larger jumps):
 //!    `L(p,d) = C(p,d) + min(L(p−r,d), L(p−r,d±1)+p1, min L(p−r)+p2) − min L(p−r)`; the paths that run down
 //!    the image and those that run up are two independent sweeps (rayon);
@@ -202,13 +203,17 @@ struct Paths {
     diagonals: bool,
 }
 
-/// Largest per-pixel cost: BT on the prefiltered image (≤ 2·cap) plus a quarter of BT on intensities.
+/// Largest per-pixel cost: BT on the prefiltered image (≤ 2·cap), the scaled BT on intensities, the census term.
 fn max_pixel_cost(cap: u8) -> u32 {
-    2 * u32::from(cap) + (u32::from(u8::MAX) >> RAW_COST_SHIFT)
+    /// Comparison bits of the census window.
+    const CENSUS_BITS: u32 = 24;
+    2 * u32::from(cap)
+        + (u32::from(u8::MAX) >> RAW_COST_SHIFT)
+        + CENSUS_BITS * u32::from(CENSUS_WEIGHT.unsigned_abs())
 }
 
-/// The raw-intensity BT term is scaled down by this shift (a quarter), so texture dominates.
-const RAW_COST_SHIFT: u32 = 2;
+/// The raw-intensity BT term is scaled down by this shift (a half), so the prefiltered texture dominates.
+const RAW_COST_SHIFT: u32 = 1;
 
 /// Computes the left-referenced disparity of a rectified pair (one-off; [`SgmMatcher`] reuses its buffers
 /// across frames).
@@ -418,6 +423,35 @@ fn prefilter(img: &GrayImage, cap: u8) -> Vec<u8> {
     out
 }
 
+/// Radius of the census window (5x5: 24 comparison bits).
+const CENSUS_RADIUS: i64 = 2;
+/// Weight of one differing census bit in the pixel cost (on the BT terms' scale).
+const CENSUS_WEIGHT: i16 = 2;
+
+/// Census transform: one bit per window neighbour, set where it is darker than the centre (replicated
+/// borders).
+fn census(img: &GrayImage) -> Vec<u32> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let mut out = vec![0u32; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let yi = i64::try_from(y).unwrap_or(0);
+        for (x, o) in row.iter_mut().enumerate() {
+            let xi = i64::try_from(x).unwrap_or(0);
+            let centre = img.at_clamped(xi, yi);
+            let mut bits = 0u32;
+            for dy in -CENSUS_RADIUS..=CENSUS_RADIUS {
+                for dx in -CENSUS_RADIUS..=CENSUS_RADIUS {
+                    if dx != 0 || dy != 0 {
+                        bits = (bits << 1) | u32::from(img.at_clamped(xi + dx, yi + dy) < centre);
+                    }
+                }
+            }
+            *o = bits;
+        }
+    });
+    out
+}
+
 /// Birchfield–Tomasi interval of each pixel of a row: min and max of the pixel and its half-way neighbours.
 fn bt_interval(row: &[u8]) -> (Vec<u8>, Vec<u8>) {
     let w = row.len();
@@ -489,6 +523,7 @@ fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &m
     let (w, h) = (left.width() as usize, left.height() as usize);
     let nd = params.num_disparities;
     let r = params.block_size / 2;
+    let (cl, cr) = (census(left), census(right));
     let (fl, fr) = (
         prefilter(left, params.pre_filter_cap),
         prefilter(right, params.pre_filter_cap),
@@ -509,7 +544,7 @@ fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &m
             let mut hrow = |y: usize, dst: &mut [i16]| {
                 let images: [(&[u8], &[u8], u32); 2] =
                     [(&fl, &fr, 0), (left.as_bytes(), right.as_bytes(), RAW_COST_SHIFT)];
-                pixel_costs(&images, y, w, params, &mut pix);
+                pixel_costs(&images, (&cl, &cr), y, w, params, &mut pix);
                 horizontal_sum(&pix, w, nd, r, dst);
             };
             for (dy, slot) in ring.iter_mut().enumerate() {
@@ -540,7 +575,14 @@ fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &m
 }
 
 /// Per-pixel costs of row `y` for all disparities: BT on each (left, right, shift) image pair, summed.
-fn pixel_costs(images: &[(&[u8], &[u8], u32); 2], y: usize, w: usize, params: &SgmParams, pix: &mut [i16]) {
+fn pixel_costs(
+    images: &[(&[u8], &[u8], u32); 2],
+    (census_l, census_r): (&[u32], &[u32]),
+    y: usize,
+    w: usize,
+    params: &SgmParams,
+    pix: &mut [i16],
+) {
     let nd = params.num_disparities;
     let min_d = i64::from(params.min_disparity);
     let nd_i = i64::try_from(nd).unwrap_or(0);
@@ -569,6 +611,23 @@ fn pixel_costs(images: &[(&[u8], &[u8], u32); 2], y: usize, w: usize, params: &S
             for (((c, &v), &vlo), &vhi) in cell.iter_mut().zip(bv).zip(blo).zip(bhi) {
                 *c += bt(av, alo, ahi, v, vlo, vhi) >> shift;
             }
+        }
+    }
+    // Census: Hamming distance of the window bit strings, on the same reversed right row layout.
+    let cl = &census_l[y * w..][..w];
+    let row_r = &census_r[y * w..][..w];
+    let cr: Vec<u32> = (0..len)
+        .rev()
+        .map(|e| row_r[usize::try_from((i64::try_from(e).unwrap_or(0) + lo_x).clamp(0, wi - 1)).unwrap_or(0)])
+        .collect();
+    for x in 0..w {
+        let start = usize::try_from(
+            i64::try_from(len).unwrap_or(0) - 1 - i64::try_from(x).unwrap_or(0) + min_d + lo_x,
+        )
+        .unwrap_or(0);
+        let a = cl[x];
+        for (c, &b) in pix[x * nd..][..nd].iter_mut().zip(&cr[start..start + nd]) {
+            *c += i16::try_from((a ^ b).count_ones()).unwrap_or(0) * CENSUS_WEIGHT;
         }
     }
 }

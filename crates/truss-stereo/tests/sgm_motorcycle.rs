@@ -33,9 +33,9 @@ fn bad_2_no_worse_than_opencv_sgbm() {
     let p = &m["params"];
     let int = |k: &str| p[k].as_i64().unwrap();
     println!(
-        "| mode | bad-2.0 all: truss | OpenCV | non-occluded: truss | OpenCV | depth error median, mm |"
+        "| mode (pixels) | bad-2.0 all: truss | OpenCV | non-occluded: truss | OpenCV | depth error median (mm): truss | OpenCV |"
     );
-    println!("|---|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
     for (name, mode) in [("sgbm", SgmMode::Sgbm), ("hh", SgmMode::Hh)] {
         let params = SgmParams {
             min_disparity: int("minDisparity") as i32,
@@ -52,6 +52,9 @@ fn bad_2_no_worse_than_opencv_sgbm() {
         };
         let d = compute_disparity(&left, &right, &params).unwrap();
         let (mut bad_all, mut n_all, mut bad_no, mut n_no) = (0usize, 0usize, 0usize, 0usize);
+        // The same counts right of the strip StereoSGBM leaves empty (x < min_disparity + num_disparities).
+        let strip = usize::try_from(params.min_disparity).unwrap_or(0) + params.num_disparities;
+        let (mut bad_rs, mut n_rs, mut bad_rs_no, mut n_rs_no) = (0usize, 0usize, 0usize, 0usize);
         let mut depth_err = Vec::new();
         for y in 0..h {
             for x in 0..w {
@@ -67,6 +70,14 @@ fn bad_2_no_worse_than_opencv_sgbm() {
                     n_no += 1;
                     bad_no += usize::from(bad);
                 }
+                if x >= strip {
+                    n_rs += 1;
+                    bad_rs += usize::from(bad);
+                    if nonocc[y * w + x] {
+                        n_rs_no += 1;
+                        bad_rs_no += usize::from(bad);
+                    }
+                }
                 if let Some(e) = est {
                     let z = |d: f64| BASELINE_MM * FOCAL_PX / (d + DOFFS_PX);
                     depth_err.push((z(e) - z(t)).abs());
@@ -79,12 +90,29 @@ fn bad_2_no_worse_than_opencv_sgbm() {
         let cv_all = common::num(&m[name]["bad2_all"]);
         let cv_no = common::num(&m[name]["bad2_nonocc"]);
         println!(
-            "| {name} | {:.2}% | {:.2}% | {:.2}% | {:.2}% | {:.1} |",
+            "| {name} | {:.2}% | {:.2}% | {:.2}% | {:.2}% | {:.1} | {:.1} |",
             100.0 * ours_all,
             100.0 * cv_all,
             100.0 * ours_no,
             100.0 * cv_no,
-            depth_err[depth_err.len() / 2]
+            depth_err[depth_err.len() / 2],
+            common::num(&m[name]["depth_err_median_mm"])
+        );
+        let (rs, rs_no) = (bad_rs as f64 / n_rs as f64, bad_rs_no as f64 / n_rs_no as f64);
+        let (cv_rs, cv_rs_no) = (
+            common::num(&m[name]["bad2_all_right_of_strip"]),
+            common::num(&m[name]["bad2_nonocc_right_of_strip"]),
+        );
+        println!(
+            "| {name} (x >= {strip}) | {:.2}% | {:.2}% | {:.2}% | {:.2}% | | |",
+            100.0 * rs,
+            100.0 * cv_rs,
+            100.0 * rs_no,
+            100.0 * cv_rs_no
+        );
+        assert!(
+            rs <= cv_rs && rs_no <= cv_rs_no,
+            "{name}: bad-2.0 right of the strip {rs} / {rs_no} vs OpenCV {cv_rs} / {cv_rs_no}"
         );
         assert!(
             ours_all <= cv_all,
