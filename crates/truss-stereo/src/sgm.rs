@@ -432,21 +432,37 @@ const CENSUS_WEIGHT: i16 = 2;
 /// borders).
 fn census(img: &GrayImage) -> Vec<u32> {
     let (w, h) = (img.width() as usize, img.height() as usize);
+    let src = img.as_bytes();
+    #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
+    let r = CENSUS_RADIUS as usize;
     let mut out = vec![0u32; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let yi = i64::try_from(y).unwrap_or(0);
-        for (x, o) in row.iter_mut().enumerate() {
-            let xi = i64::try_from(x).unwrap_or(0);
-            let centre = img.at_clamped(xi, yi);
-            let mut bits = 0u32;
-            for dy in -CENSUS_RADIUS..=CENSUS_RADIUS {
-                for dx in -CENSUS_RADIUS..=CENSUS_RADIUS {
-                    if dx != 0 || dy != 0 {
-                        bits = (bits << 1) | u32::from(img.at_clamped(xi + dx, yi + dy) < centre);
-                    }
+        // The window rows, replicated at the top and bottom borders.
+        let rows: Vec<&[u8]> = (0..=2 * r)
+            .map(|k| &src[(y + k).saturating_sub(r).min(h - 1) * w..][..w])
+            .collect();
+        let centre = rows[r];
+        // Interior columns one neighbour at a time over the whole row (vectorises); border columns clamped.
+        let interior = if w > 2 * r { r..w - r } else { 0..0 };
+        for (k, line) in rows.iter().enumerate() {
+            for dx in 0..=2 * r {
+                if k == r && dx == r {
+                    continue;
+                }
+                let n = interior.len();
+                let shifted = &line[interior.start + dx - r..][..n];
+                for ((o, &v), &c) in row[interior.clone()]
+                    .iter_mut()
+                    .zip(shifted)
+                    .zip(&centre[interior.clone()])
+                {
+                    *o = (*o << 1) | u32::from(v < c);
+                }
+                for x in (0..w).filter(|x| !interior.contains(x)) {
+                    let xx = (x + dx).saturating_sub(r).min(w - 1);
+                    row[x] = (row[x] << 1) | u32::from(line[xx] < centre[x]);
                 }
             }
-            *o = bits;
         }
     });
     out
@@ -627,7 +643,10 @@ fn pixel_costs(
         .unwrap_or(0);
         let a = cl[x];
         for (c, &b) in pix[x * nd..][..nd].iter_mut().zip(&cr[start..start + nd]) {
-            *c += i16::try_from((a ^ b).count_ones()).unwrap_or(0) * CENSUS_WEIGHT;
+            // At most 24 differing bits: the cast is exact.
+            #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+            let bits = (a ^ b).count_ones() as i16;
+            *c += bits * CENSUS_WEIGHT;
         }
     }
 }
