@@ -367,6 +367,13 @@ pub struct StereoArgs {
     /// Boxes whose 3D centres are wanted, `x1,y1,x2,y2` in left rectified pixels, separated by `;`.
     #[arg(long)]
     boxes: Option<String>,
+    /// Detections (truss's `frame,class,score,x1,y1,x2,y2` CSV, e.g. from a detector) in the original left
+    /// image's pixels; their 3D centres go to `detections_3d.csv`.
+    #[arg(long)]
+    detections: Option<PathBuf>,
+    /// Frame of --detections that belongs to this pair.
+    #[arg(long, default_value_t = 0)]
+    frame: u64,
     /// Output directory.
     #[arg(long)]
     out: PathBuf,
@@ -390,6 +397,8 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
         );
     }
     // 1. Rectify (or take the pair as it is).
+    // Maps a box of the original left image into the rectified one (identity for --rectified).
+    let mut to_rectified: Box<dyn Fn(BBox) -> Option<BBox>> = Box::new(Some);
     let (left_rgb, left, right, geometry) = if args.rectified {
         let geometry = match (args.focal_px, args.baseline_m) {
             (Some(f), Some(b)) => {
@@ -435,6 +444,24 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
         )?;
         let ml = RectifyMap::new(&cam.intrinsics, &cam.distortion, &rect.r1, &rect.p1);
         let mr = RectifyMap::new(&st.right, &st.right_distortion, &rect.r2, &rect.p2);
+        let (k1, d1) = (cam.intrinsics, cam.distortion);
+        let rect_for_boxes = rect.clone();
+        to_rectified = Box::new(move |b: BBox| {
+            let corners = [[b.x1, b.y1], [b.x2, b.y1], [b.x1, b.y2], [b.x2, b.y2]];
+            let mapped: Option<Vec<[f64; 2]>> = corners
+                .iter()
+                .map(|c| rect_for_boxes.rectify_point(&k1, &d1, false, [f64::from(c[0]), f64::from(c[1])]))
+                .collect();
+            let m = mapped?;
+            let (x1, x2) = m
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p[0]), hi.max(p[0])));
+            let (y1, y2) = m
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p[1]), hi.max(p[1])));
+            #[allow(clippy::cast_possible_truncation)]
+            Some(BBox::new(x1 as f32, y1 as f32, x2 as f32, y2 as f32))
+        });
         let rgb = RgbImage::new(w, h, ml.remap_interleaved(left_rgb.as_bytes(), 3))?;
         let l = ml.remap(&GrayImage::from_rgb(&left_rgb))?;
         let r = mr.remap(&GrayImage::from_rgb(&right_rgb))?;
@@ -470,8 +497,40 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
         if let Some(b) = &args.boxes {
             write_boxes(&args.out.join("boxes.csv"), b, &disp, &k, baseline)?;
         }
-    } else if args.boxes.is_some() {
-        bail!("--boxes needs geometry: --camera, or --focal-px and --baseline-m");
+        if let Some(path) = &args.detections {
+            let mut reader = truss_io::DetectionsReader::open(path)?;
+            let mut dets = Vec::new();
+            reader.detections_for(args.frame, &mut dets)?;
+            let mut csv = String::from("frame,class,score,x1,y1,x2,y2,x_m,y_m,z_m\n");
+            for d in &dets {
+                let b = d.bbox;
+                let p = to_rectified(b).and_then(|r| box_centre_point(&disp, &k, baseline, &r));
+                let xyz = p.map_or_else(
+                    || ",,".to_string(),
+                    |p| format!("{:.5},{:.5},{:.5}", p[0], p[1], p[2]),
+                );
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{},{},{},{xyz}",
+                    args.frame,
+                    d.class.name(),
+                    d.score,
+                    b.x1,
+                    b.y1,
+                    b.x2,
+                    b.y2
+                );
+            }
+            let out = args.out.join("detections_3d.csv");
+            std::fs::write(&out, csv).with_context(|| format!("writing {}", out.display()))?;
+            println!(
+                "detections: {} of frame {} located (detections_3d.csv)",
+                dets.len(),
+                args.frame
+            );
+        }
+    } else if args.boxes.is_some() || args.detections.is_some() {
+        bail!("--boxes and --detections need geometry: --camera, or --focal-px and --baseline-m");
     }
     println!("wrote {}", args.out.display());
     Ok(())

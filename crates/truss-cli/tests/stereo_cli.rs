@@ -59,18 +59,46 @@ fn calib_then_stereo_on_the_opencv_samples() {
     let stereo_rms = json_number(&stdout, "stereo_rms_px");
     // OpenCV's stereoCalibrate on the same views: 0.447 px (tests/data/opencv_golden.json).
     assert!((stereo_rms - 0.447).abs() < 0.05, "{stdout}");
+    // A detection on the board of view 03: disparities 140..185 px with f = 539 px and an 84 mm baseline put
+    // the board 0.24..0.32 m away.
+    let dets = out.join("dets.csv");
+    std::fs::write(
+        &dets,
+        "frame,class,score,x1,y1,x2,y2\n0,fruit_mature,0.9,240,80,300,140\n",
+    )
+    .unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_truss"))
         .arg("stereo")
-        .arg(dir.join("left01.jpg"))
-        .arg(dir.join("right01.jpg"))
+        .arg(dir.join("left03.jpg"))
+        .arg(dir.join("right03.jpg"))
         .arg("--camera")
         .arg(&cam)
         .arg("--out")
         .arg(&out)
-        .args(["--num-disparities", "48", "--mode", "sgbm"])
+        .arg("--detections")
+        .arg(&dets)
+        .args([
+            "--min-disparity",
+            "96",
+            "--num-disparities",
+            "112",
+            "--mode",
+            "sgbm",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let located = std::fs::read_to_string(out.join("detections_3d.csv")).unwrap();
+    let z: f64 = located
+        .lines()
+        .nth(1)
+        .unwrap()
+        .rsplit(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((0.24..0.32).contains(&z), "{located}");
     for f in [
         "disparity.png",
         "disparity_preview.png",
