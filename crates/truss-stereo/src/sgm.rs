@@ -632,20 +632,34 @@ fn pixel_costs(
     // Census: Hamming distance of the window bit strings, on the same reversed right row layout.
     let cl = &census_l[y * w..][..w];
     let row_r = &census_r[y * w..][..w];
-    let cr: Vec<u32> = (0..len)
-        .rev()
-        .map(|e| row_r[usize::try_from((i64::try_from(e).unwrap_or(0) + lo_x).clamp(0, wi - 1)).unwrap_or(0)])
-        .collect();
+    // The 24 bits as three byte planes: byte-wise popcounts vectorise on every x86-64.
+    let plane = |k: u32| -> Vec<u8> {
+        (0..len)
+            .rev()
+            .map(|e| {
+                let v = row_r
+                    [usize::try_from((i64::try_from(e).unwrap_or(0) + lo_x).clamp(0, wi - 1)).unwrap_or(0)];
+                v.to_le_bytes()[k as usize]
+            })
+            .collect()
+    };
+    let (r0, r1, r2) = (plane(0), plane(1), plane(2));
     for x in 0..w {
         let start = usize::try_from(
             i64::try_from(len).unwrap_or(0) - 1 - i64::try_from(x).unwrap_or(0) + min_d + lo_x,
         )
         .unwrap_or(0);
-        let a = cl[x];
-        for (c, &b) in pix[x * nd..][..nd].iter_mut().zip(&cr[start..start + nd]) {
-            // At most 24 differing bits: the cast is exact.
+        let [a0, a1, a2, _] = cl[x].to_le_bytes();
+        let (b0, b1, b2) = (
+            &r0[start..start + nd],
+            &r1[start..start + nd],
+            &r2[start..start + nd],
+        );
+        for (((c, &v0), &v1), &v2) in pix[x * nd..][..nd].iter_mut().zip(b0).zip(b1).zip(b2) {
+            // At most 24 differing bits.
+            let bits = (a0 ^ v0).count_ones() + (a1 ^ v1).count_ones() + (a2 ^ v2).count_ones();
             #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
-            let bits = (a ^ b).count_ones() as i16;
+            let bits = bits as i16;
             *c += bits * CENSUS_WEIGHT;
         }
     }
