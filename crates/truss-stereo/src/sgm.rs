@@ -1,0 +1,1241 @@
+//! Semi-global matching (Hirschmüller 2008) on a rectified pair, with OpenCV StereoSGBM's parameters.
+//!
+//! The pipeline, per call of [`compute_disparity`]:
+//! 1. prefilter both images with a horizontal Sobel clipped to `±pre_filter_cap` (as StereoSGBM);
+//! 2. pixel cost: Birchfield–Tomasi dissimilarity on the prefiltered images, plus half of it on the raw
+//!    intensities, plus twice the Hamming distance of 5x5 census strings, summed over a `block_size²` window
+//!    (16-bit); the two weights were chosen on Motorcycle (census weight from 2, 4, 8; raw shift from 0–3);
+//! 3. aggregation along 8, 5, 4 or 3 paths with penalties `p1` (one-level change) and `p2` (larger jumps):
+//!    `L(p,d) = C(p,d) + min(L(p−r,d), L(p−r,d±1)+p1, min L(p−r)+p2) − min L(p−r)`; the paths that run down
+//!    the image and those that run up are two independent sweeps (rayon);
+//! 4. winner-take-all with the uniqueness ratio, parabola sub-pixel fit, left–right check against the
+//!    right-image disparities taken from the same aggregated costs (`disp12_max_diff`), and the speckle filter.
+//!
+//! Output: fixed-point disparity × [`DISP_SCALE`] as OpenCV's `CV_16S` map; left-referenced,
+//! `x_right = x_left − d`.
+
+use rayon::prelude::*;
+
+use crate::{GrayImage, StereoError};
+
+/// Fixed-point scale of disparities (OpenCV's `StereoMatcher::DISP_SCALE`: 4 fractional bits).
+pub const DISP_SCALE: i32 = 16;
+
+/// Which aggregation paths are used (OpenCV's `StereoSGBM` modes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SgmMode {
+    /// Five paths in one downward sweep plus right-to-left (OpenCV's default `MODE_SGBM`).
+    Sgbm,
+    /// All eight paths (OpenCV's `MODE_HH`, Hirschmüller's full method).
+    #[default]
+    Hh,
+    /// Four paths: left, right, up, down (OpenCV's `MODE_HH4`).
+    Hh4,
+    /// Three paths: left-to-right, right-to-left and top-to-bottom (the fastest; OpenCV's `MODE_SGBM_3WAY`
+    /// also trades paths for speed).
+    ThreeWay,
+}
+
+impl SgmMode {
+    /// Parses `sgbm`, `hh`, `hh4` or `3way`.
+    ///
+    /// # Errors
+    /// [`StereoError::InvalidParameter`] for any other name.
+    pub fn from_name(name: &str) -> Result<Self, StereoError> {
+        match name {
+            "sgbm" => Ok(Self::Sgbm),
+            "hh" => Ok(Self::Hh),
+            "hh4" => Ok(Self::Hh4),
+            "3way" => Ok(Self::ThreeWay),
+            _ => Err(StereoError::InvalidParameter {
+                name: "mode",
+                value: name.to_string(),
+                reason: "expected sgbm, hh, hh4 or 3way",
+            }),
+        }
+    }
+
+    /// Paths of the downward and of the upward sweep.
+    fn sweeps(self) -> (Paths, Paths) {
+        let all = Paths {
+            horizontal: true,
+            vertical: true,
+            diagonals: true,
+        };
+        let hv = Paths {
+            diagonals: false,
+            ..all
+        };
+        let h = Paths {
+            vertical: false,
+            ..hv
+        };
+        match self {
+            Self::Hh => (all, all),
+            Self::Sgbm => (all, h),
+            Self::Hh4 => (hv, hv),
+            Self::ThreeWay => (hv, h),
+        }
+    }
+}
+
+/// Semi-global matching settings, named and scaled as OpenCV's `StereoSGBM` so settings carry across.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SgmParams {
+    /// Smallest disparity searched, pixels.
+    pub min_disparity: i32,
+    /// Number of disparities searched (`min_disparity .. min_disparity + num_disparities`).
+    pub num_disparities: usize,
+    /// Side of the matching window, odd.
+    pub block_size: usize,
+    /// Penalty for a disparity change of one level between neighbours (OpenCV's rule: 8·cn·block_size²).
+    pub p1: u16,
+    /// Penalty for larger changes, > `p1` (OpenCV's rule: 32·cn·block_size²).
+    pub p2: u16,
+    /// Largest left–right disagreement kept, pixels; negative disables the check.
+    pub disp12_max_diff: i32,
+    /// Clip of the prefiltered Sobel image (OpenCV sample: 63).
+    pub pre_filter_cap: u8,
+    /// Percent by which the best cost must beat every other (except its neighbours); 0 disables.
+    pub uniqueness_ratio: u32,
+    /// Connected regions of at most this many pixels are removed as speckles; 0 disables.
+    pub speckle_window_size: usize,
+    /// Largest disparity step inside one region, pixels.
+    pub speckle_range: i32,
+    /// Aggregation paths.
+    pub mode: SgmMode,
+}
+
+impl Default for SgmParams {
+    /// The settings of `tools/golden/stereo_golden.py` and `truss bench stereo`: OpenCV's stereo_match
+    /// sample for a gray 5x5 window, 64 disparities.
+    fn default() -> Self {
+        /// Block size of the sample settings.
+        const BLOCK: usize = 5;
+        /// OpenCV's penalty rule, per channel and window pixel.
+        const P1_PER_PIXEL: u16 = 8;
+        /// OpenCV's penalty rule, per channel and window pixel.
+        const P2_PER_PIXEL: u16 = 32;
+        #[allow(clippy::cast_possible_truncation)]
+        let area = (BLOCK * BLOCK) as u16;
+        Self {
+            min_disparity: 0,
+            num_disparities: 64,
+            block_size: BLOCK,
+            p1: P1_PER_PIXEL * area,
+            p2: P2_PER_PIXEL * area,
+            disp12_max_diff: 1,
+            pre_filter_cap: 63,
+            uniqueness_ratio: 10,
+            speckle_window_size: 100,
+            speckle_range: 2,
+            mode: SgmMode::Hh,
+        }
+    }
+}
+
+/// A disparity map in OpenCV's fixed point (disparity × [`DISP_SCALE`]), invalid pixels at
+/// `(min_disparity − 1) × DISP_SCALE`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Disparity {
+    width: u32,
+    height: u32,
+    invalid: i16,
+    data: Vec<i16>,
+}
+
+impl Disparity {
+    /// Width in pixels.
+    #[must_use]
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height in pixels.
+    #[must_use]
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The fixed-point values, row-major.
+    #[must_use]
+    pub fn as_raw(&self) -> &[i16] {
+        &self.data
+    }
+
+    /// The value marking invalid pixels.
+    #[must_use]
+    pub fn invalid_value(&self) -> i16 {
+        self.invalid
+    }
+
+    /// Disparity in pixels at `(x, y)`, or `None` outside the image or where matching failed.
+    #[must_use]
+    pub fn get(&self, x: u32, y: u32) -> Option<f32> {
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        let v = self.data[y as usize * self.width as usize + x as usize];
+        #[allow(clippy::cast_precision_loss)]
+        (v != self.invalid).then(|| f32::from(v) / DISP_SCALE as f32)
+    }
+
+    /// The map as `disparity.png` stores it: 16-bit disparity × 16, 0 = invalid (and negative disparities).
+    #[must_use]
+    pub fn to_png_u16(&self) -> Vec<u16> {
+        self.data
+            .iter()
+            .map(|&v| {
+                if v == self.invalid {
+                    0
+                } else {
+                    u16::try_from(v).unwrap_or(0)
+                }
+            })
+            .collect()
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Paths {
+    horizontal: bool,
+    vertical: bool,
+    diagonals: bool,
+}
+
+/// Largest per-pixel cost: BT on the prefiltered image (≤ 2·cap), the scaled BT on intensities, the census term.
+fn max_pixel_cost(cap: u8) -> u32 {
+    /// Comparison bits of the census window.
+    const CENSUS_BITS: u32 = 24;
+    2 * u32::from(cap)
+        + (u32::from(u8::MAX) >> RAW_COST_SHIFT)
+        + CENSUS_BITS * u32::from(CENSUS_WEIGHT.unsigned_abs())
+}
+
+/// The raw-intensity BT term is scaled down by this shift (a half), so the prefiltered texture dominates.
+const RAW_COST_SHIFT: u32 = 1;
+
+/// Computes the left-referenced disparity of a rectified pair (one-off; [`SgmMatcher`] reuses its buffers
+/// across frames).
+///
+/// # Errors
+/// [`StereoError::SizeMismatch`] for images of different sizes, [`StereoError::InvalidParameter`] for an
+/// even or zero block size, no disparities, `p2 <= p1`, or a window so large that 16-bit costs would overflow.
+pub fn compute_disparity(
+    left: &GrayImage,
+    right: &GrayImage,
+    params: &SgmParams,
+) -> Result<Disparity, StereoError> {
+    SgmMatcher::new(*params).compute(left, right)
+}
+
+/// A semi-global matcher that keeps its cost and aggregation buffers between frames (a stream of pairs of
+/// one size allocates once).
+#[derive(Debug, Clone, Default)]
+pub struct SgmMatcher {
+    params: SgmParams,
+    cost: Vec<i16>,
+    sum_down: Vec<u16>,
+    sum_up: Vec<u16>,
+}
+
+impl SgmMatcher {
+    /// A matcher with these settings.
+    #[must_use]
+    pub fn new(params: SgmParams) -> Self {
+        Self {
+            params,
+            ..Self::default()
+        }
+    }
+
+    /// The settings.
+    #[must_use]
+    pub fn params(&self) -> &SgmParams {
+        &self.params
+    }
+
+    /// Computes the left-referenced disparity of a rectified pair.
+    ///
+    /// # Errors
+    /// As [`compute_disparity`].
+    pub fn compute(&mut self, left: &GrayImage, right: &GrayImage) -> Result<Disparity, StereoError> {
+        let params = &self.params;
+        validate(left, right, params)?;
+        let (w, h) = (left.width() as usize, left.height() as usize);
+        let nd = params.num_disparities;
+        // 1-2. Matching cost volume C[y][x][d].
+        cost_volume(left, right, params, &mut self.cost);
+        // 3-4. Aggregation and selection; the schedule below depends on the mode and the threads.
+        let (down, up) = params.mode.sweeps();
+        let invalid = i16::try_from((params.min_disparity - 1) * DISP_SCALE).unwrap_or(i16::MIN);
+        let mut data = vec![invalid; w * h];
+        let cost = &self.cost;
+        let row_len = w * nd;
+        // An upward sweep of the right-to-left path alone needs no sweep: it runs per row.
+        let up_in_rows = up.horizontal && !up.vertical && !up.diagonals;
+        // The schedule depends on the threads; the result does not (tested).
+        let one_thread = rayon::current_num_threads() == 1;
+        if up_in_rows && one_thread {
+            // 3-4 in one pass (as StereoSGBM's single pass): per row the downward paths, the right-to-left
+            // path, then selection; nothing image-sized but the cost volume.
+            sweep(cost, (w, h), params, down, false, |y, sums| {
+                let rows = y * row_len..(y + 1) * row_len;
+                add_row_path(&cost[rows], w, params, true, sums);
+                select_row(sums, None, w, params, invalid, &mut data[y * w..(y + 1) * w]);
+            });
+        } else if up_in_rows {
+            // Downward sweep, then the rows (right-to-left path and selection) in parallel.
+            let sum_down = &mut self.sum_down;
+            sum_down.resize(w * h * nd, 0);
+            sweep(cost, (w, h), params, down, false, |y, sums| {
+                sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
+            });
+            let sd = &self.sum_down;
+            data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                let rows = y * row_len..(y + 1) * row_len;
+                let mut sums = sd[rows.clone()].to_vec();
+                add_row_path(&cost[rows], w, params, true, &mut sums);
+                select_row(&sums, None, w, params, invalid, row);
+            });
+        } else if one_thread {
+            // Downward sweep into a buffer, then the upward sweep fused with selection.
+            let sum_down = &mut self.sum_down;
+            sum_down.resize(w * h * nd, 0);
+            sweep(cost, (w, h), params, down, false, |y, sums| {
+                sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
+            });
+            let sd = &self.sum_down;
+            sweep(cost, (w, h), params, up, true, |y, sums| {
+                select_row(
+                    &sd[y * row_len..(y + 1) * row_len],
+                    Some(sums),
+                    w,
+                    params,
+                    invalid,
+                    &mut data[y * w..(y + 1) * w],
+                );
+            });
+        } else {
+            // Both sweeps in parallel into their buffers, then selection by rows in parallel.
+            let (sum_down, sum_up) = (&mut self.sum_down, &mut self.sum_up);
+            sum_down.resize(w * h * nd, 0);
+            sum_up.resize(w * h * nd, 0);
+            rayon::join(
+                || {
+                    sweep(cost, (w, h), params, down, false, |y, sums| {
+                        sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
+                    });
+                },
+                || {
+                    sweep(cost, (w, h), params, up, true, |y, sums| {
+                        sum_up[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
+                    });
+                },
+            );
+            let (sd, su) = (&self.sum_down, &self.sum_up);
+            data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                let rows = y * row_len..(y + 1) * row_len;
+                select_row(&sd[rows.clone()], Some(&su[rows]), w, params, invalid, row);
+            });
+        }
+        let mut disp = Disparity {
+            width: left.width(),
+            height: left.height(),
+            invalid,
+            data,
+        };
+        if params.speckle_window_size > 0 {
+            filter_speckles(
+                &mut disp,
+                params.speckle_window_size,
+                params.speckle_range * DISP_SCALE,
+            );
+        }
+        Ok(disp)
+    }
+}
+
+fn validate(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Result<(), StereoError> {
+    if left.width() != right.width() || left.height() != right.height() {
+        return Err(StereoError::SizeMismatch {
+            left_width: left.width(),
+            left_height: left.height(),
+            right_width: right.width(),
+            right_height: right.height(),
+        });
+    }
+    let bad = |name: &'static str, value: String, reason: &'static str| {
+        Err(StereoError::InvalidParameter { name, value, reason })
+    };
+    if params.block_size == 0 || params.block_size.is_multiple_of(2) {
+        return bad(
+            "block_size",
+            params.block_size.to_string(),
+            "must be odd and >= 1",
+        );
+    }
+    if params.num_disparities == 0 || params.num_disparities > i16::MAX as usize / 16 {
+        return bad(
+            "num_disparities",
+            params.num_disparities.to_string(),
+            "must be in 1..=2047",
+        );
+    }
+    if params.p2 <= params.p1 {
+        return bad("p2", params.p2.to_string(), "must be larger than p1");
+    }
+    if params.pre_filter_cap == 0 {
+        return bad("pre_filter_cap", "0".to_string(), "must be >= 1");
+    }
+    let area = u64::try_from(params.block_size * params.block_size).unwrap_or(u64::MAX);
+    let worst = area.saturating_mul(u64::from(max_pixel_cost(params.pre_filter_cap))) + u64::from(params.p2);
+    if worst > u64::try_from(i16::MAX).unwrap_or(0) {
+        return bad(
+            "block_size",
+            params.block_size.to_string(),
+            "window cost plus p2 overflows signed 16 bits; use a smaller block, p2 or pre_filter_cap",
+        );
+    }
+    if left.width() == 0 || left.height() == 0 {
+        return bad("image", "0 pixels".to_string(), "images must not be empty");
+    }
+    Ok(())
+}
+
+/// Horizontal Sobel clipped to `±cap`, shifted to `0..=2·cap` (replicated borders).
+fn prefilter(img: &GrayImage, cap: u8) -> Vec<u8> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let src = img.as_bytes();
+    let cap = i32::from(cap);
+    let mut out = vec![0u8; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let up = &src[y.saturating_sub(1) * w..][..w];
+        let mid = &src[y * w..][..w];
+        let down = &src[(y + 1).min(h - 1) * w..][..w];
+        for (x, o) in row.iter_mut().enumerate() {
+            let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
+            let g = |r: &[u8]| i32::from(r[xr]) - i32::from(r[xl]);
+            let s = g(up) + 2 * g(mid) + g(down);
+            *o = u8::try_from(s.clamp(-cap, cap) + cap).unwrap_or(u8::MAX);
+        }
+    });
+    out
+}
+
+/// Radius of the census window (5x5: 24 comparison bits).
+const CENSUS_RADIUS: i64 = 2;
+/// Weight of one differing census bit in the pixel cost (on the BT terms' scale).
+const CENSUS_WEIGHT: i16 = 2;
+
+/// Census transform: one bit per window neighbour, set where it is darker than the centre (replicated
+/// borders).
+fn census(img: &GrayImage) -> Vec<u32> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let src = img.as_bytes();
+    #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
+    let r = CENSUS_RADIUS as usize;
+    let mut out = vec![0u32; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        // The window rows, replicated at the top and bottom borders.
+        let rows: Vec<&[u8]> = (0..=2 * r)
+            .map(|k| &src[(y + k).saturating_sub(r).min(h - 1) * w..][..w])
+            .collect();
+        let centre = rows[r];
+        // Interior columns one neighbour at a time over the whole row (vectorises); border columns clamped.
+        let interior = if w > 2 * r { r..w - r } else { 0..0 };
+        for (k, line) in rows.iter().enumerate() {
+            for dx in 0..=2 * r {
+                if k == r && dx == r {
+                    continue;
+                }
+                let n = interior.len();
+                let shifted = &line[interior.start + dx - r..][..n];
+                for ((o, &v), &c) in row[interior.clone()]
+                    .iter_mut()
+                    .zip(shifted)
+                    .zip(&centre[interior.clone()])
+                {
+                    *o = (*o << 1) | u32::from(v < c);
+                }
+                for x in (0..w).filter(|x| !interior.contains(x)) {
+                    let xx = (x + dx).saturating_sub(r).min(w - 1);
+                    row[x] = (row[x] << 1) | u32::from(line[xx] < centre[x]);
+                }
+            }
+        }
+    });
+    out
+}
+
+/// Birchfield–Tomasi interval of each pixel of a row: min and max of the pixel and its half-way neighbours.
+fn bt_interval(row: &[u8]) -> (Vec<u8>, Vec<u8>) {
+    let w = row.len();
+    let mut lo = vec![0u8; w];
+    let mut hi = vec![0u8; w];
+    for x in 0..w {
+        let v = u16::from(row[x]);
+        let l = (v + u16::from(row[x.saturating_sub(1)])) / 2;
+        let r = (v + u16::from(row[(x + 1).min(w - 1)])) / 2;
+        lo[x] = u8::try_from(v.min(l).min(r)).unwrap_or(u8::MAX);
+        hi[x] = u8::try_from(v.max(l).max(r)).unwrap_or(0);
+    }
+    (lo, hi)
+}
+
+/// BT dissimilarity of left pixel value `a` (interval `alo..=ahi`) and right pixel `b` (`blo..=bhi`).
+#[inline]
+fn bt(a: u8, alo: u8, ahi: u8, b: u8, blo: u8, bhi: u8) -> i16 {
+    let c0 = a.saturating_sub(bhi).max(blo.saturating_sub(a));
+    let c1 = b.saturating_sub(ahi).max(alo.saturating_sub(b));
+    i16::from(c0.min(c1))
+}
+
+/// Rows per parallel band of the cost volume; each band recomputes `block_size − 1` rows of its neighbours.
+const COST_BAND_ROWS: usize = 32;
+
+/// One image row prepared for matching: value, BT interval low and high.
+struct BtRow {
+    value: Vec<u8>,
+    lo: Vec<u8>,
+    hi: Vec<u8>,
+}
+
+impl BtRow {
+    fn new(row: &[u8]) -> Self {
+        let (lo, hi) = bt_interval(row);
+        Self {
+            value: row.to_vec(),
+            lo,
+            hi,
+        }
+    }
+
+    /// The row extended with replicated borders over right-image x in `lo_x .. lo_x + len`, reversed, so the
+    /// right pixels `x − min_d − d` of consecutive `d` are consecutive entries.
+    fn reversed_extended(&self, lo_x: i64, len: usize) -> Self {
+        let w = self.value.len();
+        let pick = |src: &[u8]| -> Vec<u8> {
+            (0..len)
+                .rev()
+                .map(|e| {
+                    let x =
+                        (i64::try_from(e).unwrap_or(0) + lo_x).clamp(0, i64::try_from(w).unwrap_or(1) - 1);
+                    src[usize::try_from(x).unwrap_or(0)]
+                })
+                .collect()
+        };
+        Self {
+            value: pick(&self.value),
+            lo: pick(&self.lo),
+            hi: pick(&self.hi),
+        }
+    }
+}
+
+/// Cost volume `C[y][x][d]`, the window sum of the per-pixel BT costs, in parallel row bands with a running
+/// vertical sum over a ring of horizontally summed rows.
+fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &mut Vec<i16>) {
+    let (w, h) = (left.width() as usize, left.height() as usize);
+    let nd = params.num_disparities;
+    let r = params.block_size / 2;
+    let (cl, cr) = (census(left), census(right));
+    let (fl, fr) = (
+        prefilter(left, params.pre_filter_cap),
+        prefilter(right, params.pre_filter_cap),
+    );
+    // Every entry is overwritten below: no clearing between frames.
+    cost.resize(w * h * nd, 0);
+    let ring_len = 2 * r + 1;
+    let clamp_row = |y: i64| usize::try_from(y.clamp(0, i64::try_from(h).unwrap_or(1) - 1)).unwrap_or(0);
+    cost.par_chunks_mut(COST_BAND_ROWS * w * nd)
+        .enumerate()
+        .for_each(|(band, out)| {
+            let y0 = i64::try_from(band * COST_BAND_ROWS).unwrap_or(0);
+            let ri = i64::try_from(r).unwrap_or(0);
+            let mut pix = vec![0i16; w * nd];
+            let mut ring: Vec<Vec<i16>> = vec![vec![0i16; w * nd]; ring_len];
+            let mut fresh = vec![0i16; w * nd];
+            let mut acc = vec![0i16; w * nd];
+            let mut hrow = |y: usize, dst: &mut [i16]| {
+                let images: [(&[u8], &[u8], u32); 2] =
+                    [(&fl, &fr, 0), (left.as_bytes(), right.as_bytes(), RAW_COST_SHIFT)];
+                pixel_costs(&images, (&cl, &cr), y, w, params, &mut pix);
+                horizontal_sum(&pix, w, nd, r, dst);
+            };
+            for (dy, slot) in ring.iter_mut().enumerate() {
+                hrow(clamp_row(y0 + i64::try_from(dy).unwrap_or(0) - ri), slot);
+                add_i16(&mut acc, slot);
+            }
+            for (i, o) in out.chunks_exact_mut(w * nd).enumerate() {
+                if i == 0 {
+                    o.copy_from_slice(&acc);
+                    continue;
+                }
+                // The oldest row of the window leaves, the row r below this output row enters; the running
+                // sum is written straight into the output row.
+                hrow(clamp_row(y0 + i64::try_from(i).unwrap_or(0) + ri), &mut fresh);
+                let oldest = &mut ring[(i - 1) % ring_len];
+                for (((o, a), &gone), &new) in o
+                    .iter_mut()
+                    .zip(acc.iter_mut())
+                    .zip(oldest.iter())
+                    .zip(fresh.iter())
+                {
+                    *a = *a - gone + new;
+                    *o = *a;
+                }
+                std::mem::swap(oldest, &mut fresh);
+            }
+        });
+}
+
+/// Per-pixel costs of row `y` for all disparities: BT on each (left, right, shift) image pair, summed.
+fn pixel_costs(
+    images: &[(&[u8], &[u8], u32); 2],
+    (census_l, census_r): (&[u32], &[u32]),
+    y: usize,
+    w: usize,
+    params: &SgmParams,
+    pix: &mut [i16],
+) {
+    let nd = params.num_disparities;
+    let min_d = i64::from(params.min_disparity);
+    let nd_i = i64::try_from(nd).unwrap_or(0);
+    let wi = i64::try_from(w).unwrap_or(0);
+    // Right x runs over lo_x ..= hi_x - 1 for x in 0..w and d in 0..nd.
+    let lo_x = (-(min_d + nd_i - 1)).min(0);
+    let hi_x = (wi - min_d).max(wi);
+    let len = usize::try_from(hi_x - lo_x).unwrap_or(0);
+    pix.fill(0);
+    for &(l, r, shift) in images {
+        let a = BtRow::new(&l[y * w..][..w]);
+        let b = BtRow::new(&r[y * w..][..w]).reversed_extended(lo_x, len);
+        for x in 0..w {
+            // Entry of right x − min_d − d in the reversed row: start + d.
+            let start = usize::try_from(
+                i64::try_from(len).unwrap_or(0) - 1 - i64::try_from(x).unwrap_or(0) + min_d + lo_x,
+            )
+            .unwrap_or(0);
+            let (bv, blo, bhi) = (
+                &b.value[start..start + nd],
+                &b.lo[start..start + nd],
+                &b.hi[start..start + nd],
+            );
+            let (av, alo, ahi) = (a.value[x], a.lo[x], a.hi[x]);
+            let cell = &mut pix[x * nd..][..nd];
+            for (((c, &v), &vlo), &vhi) in cell.iter_mut().zip(bv).zip(blo).zip(bhi) {
+                *c += bt(av, alo, ahi, v, vlo, vhi) >> shift;
+            }
+        }
+    }
+    // Census: Hamming distance of the window bit strings, on the same reversed right row layout.
+    let cl = &census_l[y * w..][..w];
+    let row_r = &census_r[y * w..][..w];
+    // The 24 bits as three byte planes: byte-wise popcounts vectorise on every x86-64.
+    let plane = |k: u32| -> Vec<u8> {
+        (0..len)
+            .rev()
+            .map(|e| {
+                let v = row_r
+                    [usize::try_from((i64::try_from(e).unwrap_or(0) + lo_x).clamp(0, wi - 1)).unwrap_or(0)];
+                v.to_le_bytes()[k as usize]
+            })
+            .collect()
+    };
+    let (r0, r1, r2) = (plane(0), plane(1), plane(2));
+    for x in 0..w {
+        let start = usize::try_from(
+            i64::try_from(len).unwrap_or(0) - 1 - i64::try_from(x).unwrap_or(0) + min_d + lo_x,
+        )
+        .unwrap_or(0);
+        let [a0, a1, a2, _] = cl[x].to_le_bytes();
+        let (b0, b1, b2) = (
+            &r0[start..start + nd],
+            &r1[start..start + nd],
+            &r2[start..start + nd],
+        );
+        for (((c, &v0), &v1), &v2) in pix[x * nd..][..nd].iter_mut().zip(b0).zip(b1).zip(b2) {
+            // At most 24 differing bits.
+            let bits = (a0 ^ v0).count_ones() + (a1 ^ v1).count_ones() + (a2 ^ v2).count_ones();
+            #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
+            let bits = bits as i16;
+            *c += bits * CENSUS_WEIGHT;
+        }
+    }
+}
+
+/// Running horizontal window sum of per-pixel costs (replicated borders).
+fn horizontal_sum(pix: &[i16], w: usize, nd: usize, r: usize, out: &mut [i16]) {
+    let mut acc = vec![0i16; nd];
+    for dx in 0..=2 * r {
+        let xx = dx.saturating_sub(r).min(w - 1);
+        add_i16(&mut acc, &pix[xx * nd..][..nd]);
+    }
+    for x in 0..w {
+        out[x * nd..][..nd].copy_from_slice(&acc);
+        let (add_x, sub_x) = ((x + r + 1).min(w - 1), x.saturating_sub(r));
+        for ((a, &p), &q) in acc
+            .iter_mut()
+            .zip(&pix[add_x * nd..][..nd])
+            .zip(&pix[sub_x * nd..][..nd])
+        {
+            *a = *a - q + p;
+        }
+    }
+}
+
+/// One aggregation step along a path, fused with adding the result into the pixel's sum `s` (set by the
+/// first path of the pixel): `out[1..=nd]` from the previous pixel's padded costs and their minimum
+/// (`prev[0]` and `prev[nd+1]` are `i16::MAX` sentinels; signed 16-bit lanes have SIMD min on every x86-64),
+/// or the matching costs where the path starts (`prev = None`). Returns the new minimum.
+#[inline]
+fn step(
+    c: &[i16],
+    prev: Option<(&[i16], i16)>,
+    p1: i16,
+    p2: i16,
+    out: &mut [i16],
+    s: &mut [u16],
+    first: &mut bool,
+) -> i16 {
+    let nd = c.len();
+    let dst = &mut out[1..=nd];
+    let mut m = i16::MAX;
+    if let Some((prev, prev_min)) = prev {
+        let jump = prev_min.saturating_add(p2);
+        let (same, lower, upper) = (&prev[1..=nd], &prev[..nd], &prev[2..nd + 2]);
+        let lanes = dst
+            .iter_mut()
+            .zip(c)
+            .zip(same)
+            .zip(lower)
+            .zip(upper)
+            .zip(s.iter_mut());
+        if *first {
+            for (((((o, &cost), &sm), &l), &u), t) in lanes {
+                let v = cost.saturating_add(sm.min(l.min(u).saturating_add(p1)).min(jump) - prev_min);
+                *o = v;
+                *t = v as u16;
+                m = m.min(v);
+            }
+        } else {
+            for (((((o, &cost), &sm), &l), &u), t) in lanes {
+                let v = cost.saturating_add(sm.min(l.min(u).saturating_add(p1)).min(jump) - prev_min);
+                *o = v;
+                *t = t.saturating_add(v as u16);
+                m = m.min(v);
+            }
+        }
+    } else {
+        dst.copy_from_slice(c);
+        m = c.iter().copied().fold(i16::MAX, i16::min);
+        if *first {
+            for (t, &v) in s.iter_mut().zip(c) {
+                *t = v as u16;
+            }
+        } else {
+            add(s, c);
+        }
+    }
+    *first = false;
+    m
+}
+
+/// All four paths of a sweep (horizontal, vertical, both diagonals) in one pass over the disparities: the
+/// same recurrence as [`step`], loading each matching cost and writing each sum once. A path start passes the
+/// zero row (minimum 0), for which the recurrence gives `L = C`.
+#[inline]
+fn step4(
+    c: &[i16],
+    prev: [&[i16]; 4],
+    prev_min: [i16; 4],
+    p1: i16,
+    p2: i16,
+    out: [&mut [i16]; 4],
+    s: &mut [u16],
+) -> [i16; 4] {
+    let nd = c.len();
+    // Every slice cut to exactly `nd` lanes, so the loop below has no bounds checks and vectorises.
+    let (c, s) = (&c[..nd], &mut s[..nd]);
+    let [q0, q1, q2, q3] = prev;
+    let [m0, m1, m2, m3] = prev_min;
+    let [j0, j1, j2, j3] = prev_min.map(|m| m.saturating_add(p2));
+    let (s0, l0, u0) = (&q0[1..=nd], &q0[..nd], &q0[2..nd + 2]);
+    let (s1, l1, u1) = (&q1[1..=nd], &q1[..nd], &q1[2..nd + 2]);
+    let (s2, l2, u2) = (&q2[1..=nd], &q2[..nd], &q2[2..nd + 2]);
+    let (s3, l3, u3) = (&q3[1..=nd], &q3[..nd], &q3[2..nd + 2]);
+    let [o0, o1, o2, o3] = out;
+    let (o0, o1, o2, o3) = (&mut o0[1..=nd], &mut o1[1..=nd], &mut o2[1..=nd], &mut o3[1..=nd]);
+    let (mut n0, mut n1, mut n2, mut n3) = (i16::MAX, i16::MAX, i16::MAX, i16::MAX);
+    for d in 0..nd {
+        let cd = c[d];
+        let v0 = cd.saturating_add(s0[d].min(l0[d].min(u0[d]).saturating_add(p1)).min(j0) - m0);
+        let v1 = cd.saturating_add(s1[d].min(l1[d].min(u1[d]).saturating_add(p1)).min(j1) - m1);
+        let v2 = cd.saturating_add(s2[d].min(l2[d].min(u2[d]).saturating_add(p1)).min(j2) - m2);
+        let v3 = cd.saturating_add(s3[d].min(l3[d].min(u3[d]).saturating_add(p1)).min(j3) - m3);
+        o0[d] = v0;
+        o1[d] = v1;
+        o2[d] = v2;
+        o3[d] = v3;
+        n0 = n0.min(v0);
+        n1 = n1.min(v1);
+        n2 = n2.min(v2);
+        n3 = n3.min(v3);
+        s[d] = (v0 as u16)
+            .saturating_add(v1 as u16)
+            .saturating_add(v2 as u16)
+            .saturating_add(v3 as u16);
+    }
+    [n0, n1, n2, n3]
+}
+
+/// Aggregates the paths of one sweep and returns their sum per pixel and disparity. The upward sweep is the
+/// downward one on the image turned by 180 degrees (indices mirrored).
+fn sweep(
+    cost: &[i16],
+    (w, h): (usize, usize),
+    params: &SgmParams,
+    paths: Paths,
+    upward: bool,
+    mut on_row: impl FnMut(usize, &mut [u16]),
+) {
+    let nd = params.num_disparities;
+    let np = nd + 2;
+    // The sums of one row, handed to `on_row` when the row is done; every entry is overwritten per row (the
+    // first path of a pixel sets it).
+    let mut sum = vec![0u16; w * nd];
+    // Validated: p2 + the largest window cost fits in i16, so p1 < p2 does too.
+    let (p1, p2) = (
+        i16::try_from(params.p1).unwrap_or(i16::MAX),
+        i16::try_from(params.p2).unwrap_or(i16::MAX),
+    );
+    let padded = || vec![i16::MAX; w * np];
+    // Previous and current rows of the vertical and the two diagonal paths, and the horizontal running one.
+    let (mut prev_v, mut cur_v) = (padded(), padded());
+    let (mut prev_a, mut cur_a) = (padded(), padded());
+    let (mut prev_b, mut cur_b) = (padded(), padded());
+    let (mut min_v, mut min_a, mut min_b) = (vec![0i16; w], vec![0i16; w], vec![0i16; w]);
+    let (mut nmin_v, mut nmin_a, mut nmin_b) = (vec![0i16; w], vec![0i16; w], vec![0i16; w]);
+    let mut lr = vec![i16::MAX; np];
+    let mut lr_next = vec![i16::MAX; np];
+    let any = paths.horizontal || paths.vertical || paths.diagonals;
+    if !any {
+        for yy in 0..h {
+            on_row(if upward { h - 1 - yy } else { yy }, &mut sum);
+        }
+        return;
+    }
+    let all_four = paths.horizontal && paths.vertical && paths.diagonals;
+    // The previous costs of a path's first pixel: zero (minimum 0) between the MAX sentinels gives L = C.
+    let mut zero = vec![0i16; np];
+    zero[0] = i16::MAX;
+    zero[np - 1] = i16::MAX;
+    for yy in 0..h {
+        let y = if upward { h - 1 - yy } else { yy };
+        let mut lr_min = 0i16;
+        for xx in 0..w {
+            let x = if upward { w - 1 - xx } else { xx };
+            let at = (y * w + x) * nd;
+            let c = &cost[at..at + nd];
+            let s = &mut sum[x * nd..(x + 1) * nd];
+            if all_four {
+                let prev = [
+                    if xx > 0 { &lr[..] } else { &zero[..] },
+                    if yy > 0 {
+                        &prev_v[xx * np..][..np]
+                    } else {
+                        &zero[..]
+                    },
+                    if yy > 0 && xx > 0 {
+                        &prev_a[(xx - 1) * np..][..np]
+                    } else {
+                        &zero[..]
+                    },
+                    if yy > 0 && xx + 1 < w {
+                        &prev_b[(xx + 1) * np..][..np]
+                    } else {
+                        &zero[..]
+                    },
+                ];
+                let mins = [
+                    if xx > 0 { lr_min } else { 0 },
+                    if yy > 0 { min_v[xx] } else { 0 },
+                    if yy > 0 && xx > 0 { min_a[xx - 1] } else { 0 },
+                    if yy > 0 && xx + 1 < w { min_b[xx + 1] } else { 0 },
+                ];
+                let out = [
+                    &mut lr_next[..],
+                    &mut cur_v[xx * np..][..np],
+                    &mut cur_a[xx * np..][..np],
+                    &mut cur_b[xx * np..][..np],
+                ];
+                let [mh, mv, ma, mb] = step4(c, prev, mins, p1, p2, out, s);
+                lr_min = mh;
+                nmin_v[xx] = mv;
+                nmin_a[xx] = ma;
+                nmin_b[xx] = mb;
+                std::mem::swap(&mut lr, &mut lr_next);
+                continue;
+            }
+            let mut first = true;
+            // 1. Horizontal: from the previous pixel in the row.
+            if paths.horizontal {
+                let prev = (xx > 0).then_some((&lr[..], lr_min));
+                lr_min = step(c, prev, p1, p2, &mut lr_next, s, &mut first);
+                std::mem::swap(&mut lr, &mut lr_next);
+            }
+            // 2. Vertical: from the same column of the previous row.
+            if paths.vertical {
+                let prev = (yy > 0).then(|| (&prev_v[xx * np..][..np], min_v[xx]));
+                nmin_v[xx] = step(c, prev, p1, p2, &mut cur_v[xx * np..][..np], s, &mut first);
+            }
+            // 3. Diagonals: from the previous row, one column back and one column ahead.
+            if paths.diagonals {
+                let prev = (yy > 0 && xx > 0).then(|| (&prev_a[(xx - 1) * np..][..np], min_a[xx - 1]));
+                nmin_a[xx] = step(c, prev, p1, p2, &mut cur_a[xx * np..][..np], s, &mut first);
+                let prev = (yy > 0 && xx + 1 < w).then(|| (&prev_b[(xx + 1) * np..][..np], min_b[xx + 1]));
+                nmin_b[xx] = step(c, prev, p1, p2, &mut cur_b[xx * np..][..np], s, &mut first);
+            }
+        }
+        on_row(y, &mut sum);
+        std::mem::swap(&mut prev_v, &mut cur_v);
+        std::mem::swap(&mut prev_a, &mut cur_a);
+        std::mem::swap(&mut prev_b, &mut cur_b);
+        std::mem::swap(&mut min_v, &mut nmin_v);
+        std::mem::swap(&mut min_a, &mut nmin_a);
+        std::mem::swap(&mut min_b, &mut nmin_b);
+    }
+}
+
+/// Adds the horizontal path of one row (right to left when `reverse`) into the row's sums.
+fn add_row_path(cost_row: &[i16], w: usize, params: &SgmParams, reverse: bool, sums: &mut [u16]) {
+    let nd = params.num_disparities;
+    let np = nd + 2;
+    let (p1, p2) = (
+        i16::try_from(params.p1).unwrap_or(i16::MAX),
+        i16::try_from(params.p2).unwrap_or(i16::MAX),
+    );
+    let (mut lr, mut next) = (vec![i16::MAX; np], vec![i16::MAX; np]);
+    let mut lr_min = 0i16;
+    for xx in 0..w {
+        let x = if reverse { w - 1 - xx } else { xx };
+        let mut first = false;
+        let prev = (xx > 0).then_some((&lr[..], lr_min));
+        lr_min = step(
+            &cost_row[x * nd..][..nd],
+            prev,
+            p1,
+            p2,
+            &mut next,
+            &mut sums[x * nd..][..nd],
+            &mut first,
+        );
+        std::mem::swap(&mut lr, &mut next);
+    }
+}
+
+/// Adds non-negative path costs into a sum, saturating.
+#[inline]
+fn add(s: &mut [u16], l: &[i16]) {
+    for (a, &b) in s.iter_mut().zip(l) {
+        *a = a.saturating_add(b as u16);
+    }
+}
+
+/// Adds bounded window costs (no overflow by validation).
+#[inline]
+fn add_i16(s: &mut [i16], l: &[i16]) {
+    for (a, &b) in s.iter_mut().zip(l) {
+        *a += b;
+    }
+}
+
+/// Lanes compared at once when locating the minimum cost.
+const ARGMIN_BLOCK: usize = 16;
+
+/// Step 4 for one row: best disparity with uniqueness and sub-pixel fit, then the left–right check.
+fn select_row(
+    s_down: &[u16],
+    s_up: Option<&[u16]>,
+    w: usize,
+    params: &SgmParams,
+    invalid: i16,
+    row: &mut [i16],
+) {
+    let nd = params.num_disparities;
+    let min_d = params.min_disparity;
+    // Right-image disparity (integer) and its cost, from the best left match landing on each right pixel.
+    let mut disp2 = vec![i32::MIN; w];
+    let mut cost2 = vec![u16::MAX; w];
+    // Sums of all paths, saturating in 16 bits (SIMD on every x86-64; the minimum is far below saturation).
+    let mut total = vec![0u16; nd];
+    for x in 0..w {
+        let down = &s_down[x * nd..][..nd];
+        match s_up {
+            Some(up) => {
+                for ((t, &a), &b) in total.iter_mut().zip(down).zip(&up[x * nd..][..nd]) {
+                    *t = a.saturating_add(b);
+                }
+            }
+            None => total.copy_from_slice(down),
+        }
+        // Minimum first (a vectorised fold), then its first position: the first block of lanes holding it
+        // (vectorised compares), then the lane.
+        let best_cost = total.iter().copied().fold(u16::MAX, u16::min);
+        let block = total
+            .chunks(ARGMIN_BLOCK)
+            .position(|b| b.iter().fold(false, |hit, &v| hit | (v == best_cost)))
+            .unwrap_or(0);
+        let best = block * ARGMIN_BLOCK
+            + total[block * ARGMIN_BLOCK..]
+                .iter()
+                .position(|&v| v == best_cost)
+                .unwrap_or(0);
+        // The match must land inside the right image.
+        let d_abs = i64::try_from(best).unwrap_or(0) + i64::from(min_d);
+        let xr = i64::try_from(x).unwrap_or(0) - d_abs;
+        if xr < 0 || xr >= i64::try_from(w).unwrap_or(0) {
+            continue;
+        }
+        let xr = usize::try_from(xr).unwrap_or(0);
+        if best_cost < cost2[xr] {
+            cost2[xr] = best_cost;
+            disp2[xr] = i32::try_from(d_abs).unwrap_or(i32::MIN);
+        }
+        // Uniqueness: every disparity but the best and its neighbours must cost more by the ratio.
+        if params.uniqueness_ratio > 0 {
+            let below = &total[..best.saturating_sub(1)];
+            let above = &total[(best + 2).min(nd)..];
+            let fold = |v: &[u16]| v.iter().copied().fold(u16::MAX, u16::min);
+            let runner_up = fold(below).min(fold(above));
+            let keep = u64::from(100 - params.uniqueness_ratio.min(100));
+            if u64::from(runner_up) * keep < u64::from(best_cost) * 100 {
+                continue;
+            }
+        }
+        // Parabola through the best cost and its neighbours, in OpenCV's fixed point.
+        let mut d16 = i32::try_from(best).unwrap_or(0) * DISP_SCALE;
+        if best > 0 && best + 1 < nd {
+            let (l, c, r) = (
+                i64::from(total[best - 1]),
+                i64::from(best_cost),
+                i64::from(total[best + 1]),
+            );
+            let denom2 = (l + r - 2 * c).max(1);
+            let frac = ((l - r) * i64::from(DISP_SCALE) + denom2) / (denom2 * 2);
+            d16 += i32::try_from(frac).unwrap_or(0);
+        }
+        row[x] = i16::try_from(d16 + min_d * DISP_SCALE).unwrap_or(invalid);
+    }
+    // Left–right check (as StereoSGBM: fail only if both neighbouring integer disparities disagree).
+    if params.disp12_max_diff >= 0 {
+        for (x, out) in row.iter_mut().enumerate() {
+            let v = *out;
+            if v == invalid {
+                continue;
+            }
+            let d1 = i32::from(v);
+            let (lo, hi) = (
+                d1.div_euclid(DISP_SCALE),
+                (d1 + DISP_SCALE - 1).div_euclid(DISP_SCALE),
+            );
+            let bad = |d: i32| {
+                let xr = i64::try_from(x).unwrap_or(0) - i64::from(d);
+                usize::try_from(xr)
+                    .ok()
+                    .filter(|&xr| xr < w)
+                    .is_some_and(|xr| disp2[xr] != i32::MIN && (disp2[xr] - d).abs() > params.disp12_max_diff)
+            };
+            if bad(lo) && bad(hi) {
+                *out = invalid;
+            }
+        }
+    }
+}
+
+/// Removes connected regions (4-neighbours whose disparities differ by at most `max_diff`) of at most
+/// `max_size` pixels, as OpenCV's `filterSpeckles`.
+fn filter_speckles(disp: &mut Disparity, max_size: usize, max_diff: i32) {
+    let (w, h) = (disp.width as usize, disp.height as usize);
+    let invalid = disp.invalid;
+    let data = &mut disp.data;
+    let mut label = vec![0u32; w * h];
+    let mut next = 0u32;
+    let mut stack = Vec::new();
+    let mut region = Vec::new();
+    for start in 0..w * h {
+        if data[start] == invalid || label[start] != 0 {
+            continue;
+        }
+        next += 1;
+        label[start] = next;
+        stack.push(start);
+        region.clear();
+        while let Some(p) = stack.pop() {
+            region.push(p);
+            let (x, y) = (p % w, p / w);
+            let v = i32::from(data[p]);
+            let mut visit = |q: usize| {
+                if label[q] == 0 && data[q] != invalid && (i32::from(data[q]) - v).abs() <= max_diff {
+                    label[q] = next;
+                    stack.push(q);
+                }
+            };
+            if x > 0 {
+                visit(p - 1);
+            }
+            if x + 1 < w {
+                visit(p + 1);
+            }
+            if y > 0 {
+                visit(p - w);
+            }
+            if y + 1 < h {
+                visit(p + w);
+            }
+        }
+        if region.len() <= max_size {
+            for &p in &region {
+                data[p] = invalid;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A random-texture pair where the right image is the left shifted by a known disparity per region.
+    fn synthetic(w: usize, h: usize, disp: impl Fn(usize, usize) -> usize) -> (GrayImage, GrayImage) {
+        let tex = |x: i64, y: i64| -> u8 {
+            let mut z = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+            z ^= z >> 29;
+            z = z.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            (z >> 56) as u8
+        };
+        let mut l = vec![0u8; w * h];
+        let mut r = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                l[y * w + x] = tex(x as i64, y as i64);
+            }
+        }
+        // Right pixel xr shows the left pixel xr + d (forward warp, nearer surface wins).
+        for y in 0..h {
+            let mut depth = vec![0usize; w];
+            for x in 0..w {
+                let d = disp(x, y);
+                if x >= d && d >= depth[x - d] {
+                    r[y * w + x - d] = l[y * w + x];
+                    depth[x - d] = d;
+                }
+            }
+        }
+        (
+            GrayImage::new(w as u32, h as u32, l).unwrap(),
+            GrayImage::new(w as u32, h as u32, r).unwrap(),
+        )
+    }
+
+    #[test]
+    fn recovers_known_disparities() {
+        let (w, h) = (160, 120);
+        let truth = |x: usize, y: usize| {
+            if (40..110).contains(&x) && (30..90).contains(&y) {
+                24
+            } else {
+                9
+            }
+        };
+        let (l, r) = synthetic(w, h, truth);
+        for mode in [SgmMode::Hh, SgmMode::Sgbm, SgmMode::Hh4, SgmMode::ThreeWay] {
+            let params = SgmParams {
+                num_disparities: 32,
+                mode,
+                ..SgmParams::default()
+            };
+            let d = compute_disparity(&l, &r, &params).unwrap();
+            let (mut good, mut valid, mut total) = (0, 0, 0);
+            for y in 0..h {
+                for x in 40..w {
+                    total += 1;
+                    if let Some(v) = d.get(x as u32, y as u32) {
+                        valid += 1;
+                        if (v - truth(x, y) as f32).abs() <= 0.5 {
+                            good += 1;
+                        }
+                    }
+                }
+            }
+            let share = f64::from(good) / f64::from(total);
+            assert!(
+                share > 0.9,
+                "{mode:?}: {good} of {total} within 0.5 px ({valid} valid)"
+            );
+        }
+    }
+
+    #[test]
+    fn result_does_not_depend_on_the_thread_count() {
+        let truth = |x: usize, y: usize| {
+            if (x / 20 + y / 20).is_multiple_of(2) {
+                12
+            } else {
+                20
+            }
+        };
+        let (l, r) = synthetic(120, 90, truth);
+        for mode in [SgmMode::Hh, SgmMode::Sgbm, SgmMode::Hh4, SgmMode::ThreeWay] {
+            let params = SgmParams {
+                num_disparities: 32,
+                mode,
+                ..SgmParams::default()
+            };
+            let run = |threads: usize| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                pool.install(|| compute_disparity(&l, &r, &params).unwrap())
+            };
+            assert_eq!(run(1), run(3), "{mode:?}");
+        }
+    }
+
+    #[test]
+    fn rejects_bad_parameters() {
+        let img = GrayImage::new(8, 8, vec![0; 64]).unwrap();
+        let even = SgmParams {
+            block_size: 4,
+            ..SgmParams::default()
+        };
+        assert!(compute_disparity(&img, &img, &even).is_err());
+        let small = GrayImage::new(4, 8, vec![0; 32]).unwrap();
+        assert!(matches!(
+            compute_disparity(&img, &small, &SgmParams::default()),
+            Err(StereoError::SizeMismatch { .. })
+        ));
+        let huge = SgmParams {
+            block_size: 31,
+            ..SgmParams::default()
+        };
+        assert!(compute_disparity(&img, &img, &huge).is_err());
+    }
+
+    #[test]
+    fn speckles_are_removed() {
+        let mut d = Disparity {
+            width: 10,
+            height: 10,
+            invalid: -16,
+            data: vec![160; 100],
+        };
+        d.data[55] = 800;
+        filter_speckles(&mut d, 4, 32);
+        assert_eq!(d.data[55], -16);
+        assert_eq!(d.data[0], 160);
+    }
+}
