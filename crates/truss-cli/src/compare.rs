@@ -40,9 +40,6 @@ pub struct BenchCompareArgs {
     json: bool,
 }
 
-/// Separate builds of truss's tuples per frame whose fastest is taken as the tuple part of its push.
-const TUPLE_REPEATS: usize = 3;
-
 /// The methods compared, in report order.
 const METHODS: [&str; 6] = ["truss", "truss-paper", "sort", "deepsort", "bytetrack", "density"];
 
@@ -56,40 +53,25 @@ enum AnyCounter {
 }
 
 impl AnyCounter {
-    /// The counter of `method` and the settings its tuples are built with. Every baseline builds its tuples
-    /// with truss's default gates (ByteTrack and DeepSORT adjust only the score floor to their own).
-    fn new(method: &str, camera: &Camera) -> (Self, CountConfig) {
+    /// The counter of `method`. Every baseline builds its tuples with truss's default gates (ByteTrack and
+    /// DeepSORT adjust only the score floor to their own).
+    fn new(method: &str, camera: &Camera) -> Self {
         let gates = CountConfig::default();
         match method {
-            "truss-paper" => (
-                Self::Truss(TrussCounter::new(CountConfig::paper(), camera)),
-                CountConfig::paper(),
-            ),
-            "sort" => (
-                Self::Sort(SortCounter::sort(SortConfig::default(), gates.clone(), camera)),
+            "truss-paper" => Self::Truss(TrussCounter::new(CountConfig::paper(), camera)),
+            "sort" => Self::Sort(SortCounter::sort(SortConfig::default(), gates, camera)),
+            "deepsort" => Self::DeepSort(DeepSortCounter::deepsort(
+                DeepSortConfig::default(),
                 gates,
-            ),
-            "deepsort" => {
-                let c = DeepSortConfig::default();
-                let mut g = gates.clone();
-                g.min_score = g.min_score.max(c.min_confidence);
-                (Self::DeepSort(DeepSortCounter::deepsort(c, gates, camera)), g)
-            }
-            "bytetrack" => {
-                let c = ByteTrackConfig::default();
-                let mut g = gates.clone();
-                g.min_score = g.min_score.min(c.low_thresh);
-                (Self::ByteTrack(ByteTrackCounter::bytetrack(c, gates, camera)), g)
-            }
-            "density" => (
-                Self::Density(DensityCounter::new(
-                    DensityConfig::default(),
-                    gates.clone(),
-                    camera,
-                )),
+                camera,
+            )),
+            "bytetrack" => Self::ByteTrack(ByteTrackCounter::bytetrack(
+                ByteTrackConfig::default(),
                 gates,
-            ),
-            _ => (Self::Truss(TrussCounter::new(gates.clone(), camera)), gates),
+                camera,
+            )),
+            "density" => Self::Density(DensityCounter::new(DensityConfig::default(), gates, camera)),
+            _ => Self::Truss(TrussCounter::new(gates, camera)),
         }
     }
 
@@ -138,12 +120,10 @@ impl AnyCounter {
 struct Lane {
     method: &'static str,
     counter: AnyCounter,
-    tuples_config: CountConfig,
     mot: MotWriter,
     records: Vec<TrussRecord>,
     dir: PathBuf,
     push_time: Duration,
-    tuples_time: Duration,
 }
 
 /// A method's figures on one run.
@@ -152,8 +132,9 @@ struct Row {
     eval: Evaluation,
     /// Whether it tracks (density estimation does not: no MOT figures).
     tracks: bool,
-    /// Microseconds per frame of association: the baselines time it themselves (tracker step and track
-    /// bookkeeping); truss's is its push less building its tuples; density's is its whole push.
+    /// Microseconds per frame of association, as each counter times it (everything in its push after
+    /// building the tuples: prediction, assignment, track bookkeeping; for truss also its fruit tracks);
+    /// density's is its whole push.
     assoc_us: f64,
     /// Microseconds per frame of everything after detection.
     push_us: f64,
@@ -169,16 +150,13 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
     for method in METHODS {
         let dir = out.join(method);
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        let (counter, tuples_config) = AnyCounter::new(method, &camera);
         lanes.push(Lane {
             method,
-            counter,
-            tuples_config,
+            counter: AnyCounter::new(method, &camera),
             mot: MotWriter::create(&dir.join(outputs::TRACKS))?,
             records: Vec::new(),
             dir,
             push_time: Duration::ZERO,
-            tuples_time: Duration::ZERO,
         });
     }
     let bar = ProgressBar::new_spinner();
@@ -190,7 +168,7 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
     let mut frames = 0u64;
     let mut sampled = 0u64;
     // Steps per frame: 1. detect once; 2. build the tuples once untimed (warm caches); 3. for each method,
-    // its push (tuples and association), for truss's counter also its tuples alone; 4. write its MOT boxes
+    // its push (tuples and association, the counter timing its association itself); 4. write its MOT boxes
     // and collect its final trusses.
     while let Some(frame) = reader.next_frame() {
         let frame = frame?;
@@ -207,18 +185,6 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
         // Warm-up, untimed: the frame's pixels in cache for every method alike.
         std::hint::black_box(truss_count::build_tuples(&CountConfig::default(), &k, &input, s));
         for lane in &mut lanes {
-            if matches!(lane.counter, AnyCounter::Truss(_)) {
-                // truss's counter builds its tuples inside push: its association is push less the
-                // fastest of three separate builds of the same tuples (an upper bound: the build inside
-                // push is no faster than the fastest).
-                let mut best = Duration::MAX;
-                for _ in 0..TUPLE_REPEATS {
-                    let t = Instant::now();
-                    std::hint::black_box(truss_count::build_tuples(&lane.tuples_config, &k, &input, s));
-                    best = best.min(t.elapsed());
-                }
-                lane.tuples_time += best;
-            }
             let t = Instant::now();
             lane.counter
                 .push(&frame, &detections)
@@ -245,7 +211,7 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
         let per_frame = |d: Duration| d.as_secs_f64() * 1e6 / frames.max(1) as f64;
         let push_us = per_frame(lane.push_time);
         let assoc_us = match &lane.counter {
-            AnyCounter::Truss(_) => (push_us - per_frame(lane.tuples_time)).max(0.0),
+            AnyCounter::Truss(c) => per_frame(c.assoc_time()),
             AnyCounter::Sort(c) => per_frame(c.assoc_time()),
             AnyCounter::DeepSort(c) => per_frame(c.assoc_time()),
             AnyCounter::ByteTrack(c) => per_frame(c.assoc_time()),

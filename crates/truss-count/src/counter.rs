@@ -110,6 +110,8 @@ pub struct TrussCounter {
     reference: Reference,
     /// Every fruit followed across frames, whichever truss it appears in.
     fruits: Vec<FruitTrack>,
+    /// Time spent in steps 3–7 of `push` (everything but building the tuples).
+    assoc_time: std::time::Duration,
 }
 
 /// A fruit's surface point in the track frame: camera x is along the travel (objects move left as the
@@ -157,7 +159,15 @@ impl TrussCounter {
             last_odometry: None,
             reference: Reference::default(),
             fruits: Vec::new(),
+            assoc_time: std::time::Duration::ZERO,
         }
+    }
+
+    /// Time spent associating so far: prediction, assignment, track and fruit-track updates and
+    /// finalisation (steps 3–7 of `push`), everything but building the tuples.
+    #[must_use]
+    pub fn assoc_time(&self) -> std::time::Duration {
+        self.assoc_time
     }
 
     /// The settings.
@@ -288,9 +298,23 @@ impl TrussCounter {
             .unzip();
         // Closeness of centres relative to the fruit's size: visible fruit boxes change shape as leaves
         // move across them, so centres pair more reliably than overlaps.
+        // Only predictions whose centre x lies within reach of a fruit's can be close to it: the
+        // predictions sorted by centre x, each fruit scans its window.
+        let size_of = |b: &BBox| b.width().max(b.height());
+        let mut by_x: Vec<(f32, usize)> = predicted
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (p.center().0, i))
+            .collect();
+        by_x.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let largest = predicted.iter().map(size_of).fold(1.0_f32, f32::max);
         let mut cand: Vec<(f32, usize, usize)> = Vec::new();
-        for (i, p) in predicted.iter().enumerate() {
-            for (j, (_, f)) in obs.iter().enumerate() {
+        for (j, (_, f)) in obs.iter().enumerate() {
+            let fu = f.bbox.center().0;
+            let reach = c.fruit_match_radius * largest.max(size_of(&f.bbox));
+            let from = by_x.partition_point(|&(u, _)| u < fu - reach);
+            for &(_, i) in by_x[from..].iter().take_while(|&&(u, _)| u <= fu + reach) {
+                let p = &predicted[i];
                 let size = p
                     .width()
                     .max(p.height())
@@ -499,6 +523,7 @@ impl Counter for TrussCounter {
         };
         let (mut tuples, stats) = build_tuples(&c, &self.k, &input, s);
         self.summary.stats.add(&stats);
+        let start = std::time::Instant::now();
         // 3. Candidates: tracks seen within the last t frames.
         let live: Vec<usize> = (0..self.tracks.len())
             .filter(|&i| frame.index - self.tracks[i].last.frame <= c.max_track_frames)
@@ -632,6 +657,7 @@ impl Counter for TrussCounter {
                 i += 1;
             }
         }
+        self.assoc_time += start.elapsed();
         Ok(())
     }
 
