@@ -17,7 +17,7 @@ use truss_count::baselines::{
 use truss_count::{
     CountConfig, CountError, CountSummary, Counter, FrameInput, TrackBox, TrussCounter, TrussRecord,
 };
-use truss_io::{FrameSource, MotRecord, MotWriter, RunReader};
+use truss_io::{FrameSource, MotWriter, RunReader};
 
 use crate::count::{Evaluation, evaluate, outputs, write_fruits, write_tuples};
 use crate::detector::DetectorSpec;
@@ -190,16 +190,7 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
                 .push(&frame, &detections)
                 .with_context(|| format!("{} on {}", lane.method, run.display()))?;
             lane.push_time += t.elapsed();
-            for b in lane.counter.frame_tracks() {
-                lane.mot.write(&MotRecord {
-                    frame: b.frame + 1,
-                    id: b.id,
-                    bbox: b.bbox,
-                    mark: 1.0,
-                    class: 1,
-                    visibility: 1.0,
-                })?;
-            }
+            crate::count::write_track_boxes(&mut lane.mot, lane.counter.frame_tracks())?;
             lane.counter.drain_final(&mut lane.records);
         }
         bar.inc(1);

@@ -229,16 +229,7 @@ pub fn count_run(
             .push(&frame, &detections)
             .with_context(|| format!("counting {}", run.display()))?;
         count_time += t.elapsed();
-        for b in counter.frame_tracks() {
-            mot.write(&MotRecord {
-                frame: b.frame + 1,
-                id: b.id,
-                bbox: b.bbox,
-                mark: 1.0,
-                class: 1,
-                visibility: 1.0,
-            })?;
-        }
+        write_track_boxes(&mut mot, counter.frame_tracks())?;
         counter.drain_final(&mut records);
         bar.inc(1);
     }
@@ -261,6 +252,21 @@ pub fn count_run(
         summary,
         post_detection_fps,
     })
+}
+
+/// Writes a counter's boxes of one frame as MOTChallenge hypotheses (1-based frames).
+pub(crate) fn write_track_boxes(mot: &mut MotWriter, boxes: &[truss_count::TrackBox]) -> Result<()> {
+    for b in boxes {
+        mot.write(&MotRecord {
+            frame: b.frame + 1,
+            id: b.id,
+            bbox: b.bbox,
+            mark: 1.0,
+            class: 1,
+            visibility: 1.0,
+        })?;
+    }
+    Ok(())
 }
 
 pub(crate) fn write_tuples(path: &Path, records: &[TrussRecord]) -> Result<()> {
