@@ -15,7 +15,8 @@ fn truss(args: &[&str]) -> Output {
 }
 
 fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("truss-cli-{name}-{}", std::process::id()));
+    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("truss-cli-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
 }

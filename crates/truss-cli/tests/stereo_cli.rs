@@ -32,7 +32,8 @@ fn calib_then_stereo_on_the_opencv_samples() {
     let Some(dir) = data("opencv-chessboard") else {
         return;
     };
-    let out = std::env::temp_dir().join(format!("truss-stereo-cli-{}", std::process::id()));
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("truss-stereo-cli-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     std::fs::create_dir_all(&out).unwrap();
     let cam = out.join("camera.yaml");

@@ -13,7 +13,8 @@ const W: u32 = 32;
 const H: u32 = 24;
 
 fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("truss-io-{name}-{}", std::process::id()));
+    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("truss-io-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
 }

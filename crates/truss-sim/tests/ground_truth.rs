@@ -14,7 +14,8 @@ use truss_sim::{
 };
 
 fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("truss-sim-{name}-{}", std::process::id()));
+    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("truss-sim-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
 }
