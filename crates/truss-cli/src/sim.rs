@@ -47,6 +47,10 @@ pub struct SceneArgs {
     /// Distance from the camera to the target ridge, metres (default: drawn in 0.40–0.50).
     #[arg(long)]
     ridge_distance_m: Option<f64>,
+    /// Also render a right camera this far along the travel (metres, e.g. 0.06), with the exact
+    /// disparity of every left image in gt/disparity/ (16-bit, x16); camera.yaml gets the stereo block.
+    #[arg(long)]
+    stereo_baseline_m: Option<f64>,
 }
 
 impl SceneArgs {
@@ -57,6 +61,7 @@ impl SceneArgs {
         c.odometry_noise = OdometryNoise::from_level(self.odometry_noise);
         c.drop_rate = self.drop_rate;
         c.ridge_distance_m = self.ridge_distance_m;
+        c.stereo_baseline_m = self.stereo_baseline_m;
         if let Some(l) = self.length_m {
             c.length_m = l;
         }

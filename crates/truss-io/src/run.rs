@@ -21,6 +21,11 @@ pub mod paths {
     pub const DEPTH_DIR: &str = "depth";
     /// Ground truth (synthetic or annotated runs only).
     pub const GT_DIR: &str = "gt";
+    /// Right images of a stereo run, named like the colour images.
+    pub const RIGHT_DIR: &str = "right";
+    /// Exact left-image disparity of a simulated stereo run, under `gt/`: 16-bit PNG, disparity x 16
+    /// (OpenCV's fixed point), 0 = none.
+    pub const GT_DISPARITY_DIR: &str = "disparity";
     /// Header of `frames.csv`.
     pub const FRAMES_HEADER: &str = "frame,timestamp_s,rgb,depth,odom_x_m,odom_y_m,odom_yaw_rad";
 }

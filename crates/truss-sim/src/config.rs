@@ -209,6 +209,9 @@ pub struct SimConfig {
     /// Distance from the camera to the target ridge plane, metres; `None` draws it in 0.40–0.50 m
     /// (seed 000 §2.2).
     pub ridge_distance_m: Option<f64>,
+    /// When set, a right camera this far along the travel direction (same intrinsics, rectified): each
+    /// frame also gets its right image and the left image's exact disparity (seed 002).
+    pub stereo_baseline_m: Option<f64>,
 }
 
 impl SimConfig {
@@ -227,6 +230,7 @@ impl SimConfig {
             odometry_noise: OdometryNoise::NONE,
             drop_rate: 0.0,
             ridge_distance_m: None,
+            stereo_baseline_m: None,
         }
     }
 
@@ -296,6 +300,13 @@ impl SimConfig {
                 "odometry noise {n:?} is out of range (scale error and slip probability in [0, 1])"
             ));
         }
+        if let Some(b) = self.stereo_baseline_m
+            && !(b > 0.0 && b <= MAX_STEREO_BASELINE_M)
+        {
+            return bad(format!(
+                "stereo baseline {b} m must be in (0, {MAX_STEREO_BASELINE_M}]"
+            ));
+        }
         if let Some(d) = self.ridge_distance_m
             && !(MIN_RIDGE_DISTANCE_M..=MAX_RIDGE_DISTANCE_M).contains(&d)
         {
@@ -306,6 +317,10 @@ impl SimConfig {
         Ok(())
     }
 }
+
+/// Widest stereo baseline, metres (binocular fruit cameras use 50–120 mm; beyond this the views of a
+/// ridge at 0.3 m hardly overlap).
+const MAX_STEREO_BASELINE_M: f64 = 0.3;
 
 /// Longest run the simulator makes (a greenhouse row is at most a few hundred metres).
 const MAX_LENGTH_M: f64 = 1000.0;

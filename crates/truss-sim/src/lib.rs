@@ -24,7 +24,7 @@ pub mod scene;
 use std::path::Path;
 
 use rayon::prelude::*;
-use truss_core::{Camera, Frame, Intrinsics, Odometry};
+use truss_core::{Camera, DepthImage, Distortion, Frame, Intrinsics, Odometry, RgbImage, Stereo};
 use truss_io::{BoxesWriter, GtBox, GtPose, IoError, MotRecord, MotWriter, RunWriter, gt_files, paths};
 
 pub use config::{
@@ -100,6 +100,10 @@ pub struct Simulation {
 /// Hash stream of the robot's odometry and frame drops.
 const STREAM_ROBOT: u64 = 0x0D0;
 
+/// Set in the frame number the right view's sensor noise is drawn with, so it is independent of the left's
+/// (no run has 2^40 frames).
+const RIGHT_VIEW_FRAME_BIT: u64 = 1 << 40;
+
 impl Simulation {
     /// Generates the scene and the robot's schedule.
     ///
@@ -110,10 +114,20 @@ impl Simulation {
         let scene = Scene::generate(config.seed, config.length_m, config.ridge_distance_m);
         let k = Intrinsics::centered(config.width, config.height, config.focal_px, config.focal_px);
         let plan = plan_frames(&config);
+        let mut camera = Camera::pinhole(k);
+        camera.stereo = config.stereo_baseline_m.map(|b| Stereo {
+            baseline_m: b,
+            right: k,
+            right_distortion: Distortion::default(),
+            rotation: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            // The right camera sits `b` further along the travel (camera x): a left-frame point is `b`
+            // further left in the right camera's frame.
+            translation_m: [-b, 0.0, 0.0],
+        });
         Ok(Self {
             config,
             scene,
-            camera: Camera::pinhole(k),
+            camera,
             plan,
         })
     }
@@ -180,6 +194,71 @@ impl Simulation {
         }
     }
 
+    /// The right image of a planned frame and the left image's exact disparity (pixels, `x_right = x_left -
+    /// d`, `f32::INFINITY`-free: 0 where the left pixel sees nothing), for stereo runs; `None` otherwise. The
+    /// right camera is the left one moved by the baseline along the travel, so it is rendered like the
+    /// left at that position (its sensor noise drawn independently).
+    #[must_use]
+    pub fn render_right(&self, plan: &FramePlan, left: &SimFrame) -> Option<(RgbImage, Vec<f32>)> {
+        let b = self.config.stereo_baseline_m?;
+        let k = &self.camera.intrinsics;
+        let light = self.config.lighting.lighting();
+        let (rgb, _) = render::render(
+            &self.scene,
+            k,
+            plan.true_x_m + b,
+            &light,
+            self.config.seed,
+            plan.index | RIGHT_VIEW_FRAME_BIT,
+        );
+        #[allow(clippy::cast_possible_truncation)]
+        let disparity = left
+            .rendered
+            .depth_m
+            .iter()
+            .map(|&z| {
+                if z.is_finite() && z > 0.0 {
+                    (k.fx * b / f64::from(z)) as f32
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Some((rgb, disparity))
+    }
+
+    /// For stereo runs, writes a frame's right image and its exact disparity (`paths::RIGHT_DIR`,
+    /// `gt/paths::GT_DISPARITY_DIR`).
+    fn write_right(&self, dir: &Path, plan: &FramePlan, left: &SimFrame) -> Result<(), IoError> {
+        /// OpenCV's fixed point: 4 fractional bits.
+        const DISPARITY_SCALE: f32 = 16.0;
+        let Some((rgb, disparity)) = self.render_right(plan, left) else {
+            return Ok(());
+        };
+        let name = format!("{:06}.png", plan.index);
+        let right_dir = dir.join(paths::RIGHT_DIR);
+        let disp_dir = dir.join(paths::GT_DIR).join(paths::GT_DISPARITY_DIR);
+        for d in [&right_dir, &disp_dir] {
+            std::fs::create_dir_all(d).map_err(|source| IoError::Os {
+                path: d.clone(),
+                source,
+            })?;
+        }
+        truss_io::write_rgb_png(&right_dir.join(&name), &rgb)?;
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to u16
+        let raw = disparity
+            .iter()
+            .map(|&d| (d * DISPARITY_SCALE).round().clamp(0.0, f32::from(u16::MAX)) as u16)
+            .collect();
+        let (w, h) = (rgb.width(), rgb.height());
+        let image =
+            DepthImage::new(w, h, raw, 1.0 / f64::from(DISPARITY_SCALE)).map_err(|e| IoError::Os {
+                path: disp_dir.join(&name),
+                source: std::io::Error::other(e.to_string()),
+            })?;
+        truss_io::write_depth_png(&disp_dir.join(&name), &image)
+    }
+
     /// Writes the run directory of DESIGN.md §3 with its ground truth, rendering frames in parallel (in
     /// bounded batches, so memory does not grow with the run). `progress` is called with the number of
     /// frames done.
@@ -211,6 +290,7 @@ impl Simulation {
                 .par_iter()
                 .map(|p| {
                     let f = self.render(p);
+                    self.write_right(dir, p, &f)?;
                     writer
                         .write_images(&f.frame)
                         .map(|record| (record, f.boxes, f.objects))

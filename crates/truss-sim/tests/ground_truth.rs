@@ -372,3 +372,60 @@ fn same_seed_gives_byte_identical_runs() {
         );
     }
 }
+
+#[test]
+fn the_right_view_is_the_left_view_one_baseline_further() {
+    // With the baseline equal to one frame's travel and exact odometry, frame n's right camera stands where
+    // frame n + 1's left camera does: same scene, same true depth; only the sensor noise differs.
+    let mut c = SimConfig::preset(Preset::RowShort, 3).with_size(320, 180);
+    c.length_m = 0.2;
+    let step = c.step_m();
+    c.stereo_baseline_m = Some(step);
+    let s = Simulation::new(c).unwrap();
+    let stereo = s.camera().stereo.unwrap();
+    assert_eq!(stereo.translation_m, [-step, 0.0, 0.0]);
+    let plan = s.plan();
+    let (f0, f1) = (s.render(&plan[3]), s.render(&plan[4]));
+    let (right, disparity) = s.render_right(&plan[3], &f0).unwrap();
+    let mean_diff = |a: &[u8], b: &[u8]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| f64::from(x.abs_diff(*y)))
+            .sum::<f64>()
+            / a.len() as f64
+    };
+    let same_place = mean_diff(right.as_bytes(), f1.frame.rgb.as_bytes());
+    let left_vs_right = mean_diff(right.as_bytes(), f0.frame.rgb.as_bytes());
+    assert!(same_place < 3.0, "right view vs next left view: {same_place}");
+    assert!(
+        left_vs_right > 3.0 * same_place,
+        "the views differ: {left_vs_right} vs {same_place}"
+    );
+    // The disparity is fx * b / z of the left view's true depth, and maps each left pixel to its right
+    // pixel: a left pixel's true depth reappears in the next left view (= this right view) at x - d.
+    let k = s.camera().intrinsics;
+    let (w, h) = (k.width as usize, k.height as usize);
+    let (mut checked, mut total) = (0, 0);
+    for y in (10..h - 10).step_by(7) {
+        for x in (40..w - 10).step_by(7) {
+            let i = y * w + x;
+            let z = f0.rendered.depth_m[i];
+            let d = disparity[i];
+            assert!((f64::from(d) - k.fx * step / f64::from(z)).abs() < 1e-3);
+            let xr = (x as f32 - d).round();
+            // Near pixels on a surface wider than the rounding of x - d (not a thin stem, not an edge).
+            let flat = (x - 2..=x + 2).all(|xx| (f0.rendered.depth_m[y * w + xx] - z).abs() < 0.002);
+            if xr < 1.0 || z > 0.7 || !flat {
+                continue;
+            }
+            total += 1;
+            let zr = f1.rendered.depth_m[y * w + xr as usize];
+            checked += usize::from((zr - z).abs() < 0.002);
+        }
+    }
+    assert!(total > 100, "{total} near pixels checked");
+    assert!(
+        checked * 100 >= total * 95,
+        "{checked} of {total} near pixels land on the same surface"
+    );
+}
