@@ -172,6 +172,12 @@ pub fn k_index(rgb: &RgbImage, bbox: &BBox, range: (f64, f64)) -> Option<f64> {
     Some(((k - range.0) / (range.1 - range.0)).clamp(0.0, 1.0))
 }
 
+/// The mean of `values`, `None` when empty.
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let (sum, n) = values.fold((0.0, 0u32), |(s, n), v| (s + v, n + 1));
+    (n > 0).then(|| sum / f64::from(n))
+}
+
 /// The median of `values` (the upper one of an even count), `None` when empty.
 pub(crate) fn median(values: &mut [f64]) -> Option<f64> {
     let mid = values.len() / 2;
@@ -249,42 +255,32 @@ pub fn build_tuples(
                 (lo..=hi).contains(&r)
             })
     };
-    let accepted: Vec<&Detection> = trusses
+    // Each accepted truss keeps the depths of the fitting fruit inside it, for step 4.
+    let accepted: Vec<(&Detection, Vec<f64>)> = trusses
         .into_iter()
-        .filter(|t| {
+        .filter_map(|t| {
             let mut inside: Vec<f64> = fruits
                 .iter()
                 .filter(|(b, _, _)| fits(&t.bbox, b))
                 .filter_map(|f| f.2)
                 .collect();
             if inside.is_empty() {
-                return true; // decided below: no near fruit
+                return Some((t, inside)); // decided below: no near fruit
             }
             let near = median(&mut inside).is_some_and(|m| m <= c.truss_max_depth_m);
             stats.trusses_beyond_gate += u64::from(!near);
-            near
+            near.then_some((t, inside))
         })
         .collect();
-    // 3. Near fruit to the accepted truss covering most of their box; every truss also keeps the depths of
-    // all near fruit inside it, so a truss whose fruit all went to an overlapping neighbour keeps a depth.
+    // 3. Near fruit to the accepted truss covering most of their box.
     let mut members: Vec<Vec<FruitObs>> = vec![Vec::new(); accepted.len()];
-    let mut near_inside: Vec<Vec<f64>> = vec![Vec::new(); accepted.len()];
-    let mut far_inside = vec![false; accepted.len()];
     for &(bbox, detector_mature, depth) in &fruits {
         let Some(depth_m) = depth else { continue };
-        let (u, v) = bbox.center();
         if depth_m > c.fruit_max_depth_m {
             stats.fruits_beyond_gate += 1;
-            for (t, far) in accepted.iter().zip(far_inside.iter_mut()) {
-                *far |= fits(&t.bbox, &bbox);
-            }
             continue;
         }
-        for (t, near) in accepted.iter().zip(near_inside.iter_mut()) {
-            if fits(&t.bbox, &bbox) {
-                near.push(depth_m);
-            }
-        }
+        let (u, v) = bbox.center();
         // The truss covering most of the fruit box; among those covering it about equally, the largest: a
         // far truss seen through the crop (small in the image) must not take the near truss's fruit.
         let share = |t: &Detection| {
@@ -295,13 +291,13 @@ pub fn build_tuples(
         let owner = accepted
             .iter()
             .enumerate()
-            .filter(|(_, t)| t.bbox.contains(u, v))
-            .max_by(|a, b| {
-                let (sa, sb) = (share(a.1), share(b.1));
+            .filter(|(_, (t, _))| t.bbox.contains(u, v))
+            .max_by(|(_, (a, _)), (_, (b, _))| {
+                let (sa, sb) = (share(a), share(b));
                 if (sa - sb).abs() > SHARE_TIE {
                     sa.total_cmp(&sb)
                 } else {
-                    a.1.bbox.area().total_cmp(&b.1.bbox.area())
+                    a.bbox.area().total_cmp(&b.bbox.area())
                 }
             })
             .map(|(i, _)| i);
@@ -329,18 +325,21 @@ pub fn build_tuples(
     // 4 and 6. Gates and tuples.
     let (edge_lo, edge_hi) = c.edge_band_px(k.width);
     let mut out = Vec::new();
-    for (((t, fruit), near), far) in accepted.into_iter().zip(members).zip(near_inside).zip(far_inside) {
-        // A truss that owns no fruit but holds near fruit only is nested in a neighbour that took them; one
-        // that also holds far fruit is a background truss seen through the near ridge's fruit.
-        if fruit.is_empty() && (!c.nested_truss_depth || near.is_empty() || far) {
-            stats.trusses_without_fruit += 1;
-            continue;
-        }
-        // D: the mean depth of its own fruit (seed 000), or of the near fruit inside it when it owns none.
-        let own: Vec<f64> = fruit.iter().map(|f| f.depth_m).collect();
-        let depths = if own.is_empty() { &near } else { &own };
-        #[allow(clippy::cast_precision_loss)]
-        let depth_m = depths.iter().sum::<f64>() / depths.len() as f64;
+    for ((t, inside), fruit) in accepted.into_iter().zip(members) {
+        // D: the mean depth of its own fruit (seed 000). A truss that owns none but holds near fruit only is
+        // nested in a neighbour that took them, and takes D from them; one that also holds far fruit is a
+        // background truss seen through the near ridge's fruit.
+        let far = || inside.iter().any(|&z| z > c.fruit_max_depth_m);
+        let depth_m = match mean(fruit.iter().map(|f| f.depth_m)) {
+            Some(d) => d,
+            None => match mean(inside.iter().copied()) {
+                Some(d) if c.nested_truss_depth && !far() => d,
+                _ => {
+                    stats.trusses_without_fruit += 1;
+                    continue;
+                }
+            },
+        };
         if depth_m > c.truss_max_depth_m {
             stats.trusses_beyond_gate += 1;
             continue;
