@@ -58,6 +58,13 @@ fn mul(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// Seed 000's ripeness index of a colour, eq. 5: k = (R + a*) / G (un-normalised; G floored at 1 so a
+/// colour without green stays finite).
+#[must_use]
+pub fn ripeness_k(rgb: [u8; 3]) -> f64 {
+    (f64::from(rgb[0]) + lab_from_srgb(rgb).a) / f64::from(rgb[1]).max(1.0)
+}
+
 /// CIELAB of an 8-bit sRGB colour (D65 white).
 #[must_use]
 pub fn lab_from_srgb(rgb: [u8; 3]) -> Lab {

@@ -1,7 +1,7 @@
 //! Per-frame information extraction (seed 000 §2.3.1): fruit depth, the depth and edge gates, fruit-to-truss
 //! assignment, ripeness, and the spatiotemporal tuple of eq. 1.
 
-use truss_core::{BBox, Class, DepthImage, Detection, FrameIndex, Intrinsics, RgbImage, lab_from_srgb};
+use truss_core::{BBox, Class, DepthImage, Detection, FrameIndex, Intrinsics, RgbImage, ripeness_k};
 
 use crate::CountConfig;
 use crate::config::RipenessSource;
@@ -167,8 +167,7 @@ pub fn k_index(rgb: &RgbImage, bbox: &BBox, range: (f64, f64)) -> Option<f64> {
     }
     #[allow(clippy::cast_possible_truncation)] // a mean of u8 values
     let mean = sum.map(|s| (s / n) as u8);
-    let lab = lab_from_srgb(mean);
-    let k = (f64::from(mean[0]) + lab.a) / f64::from(mean[1]).max(1.0);
+    let k = ripeness_k(mean);
     Some(((k - range.0) / (range.1 - range.0)).clamp(0.0, 1.0))
 }
 

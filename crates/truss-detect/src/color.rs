@@ -8,7 +8,7 @@
 //! It sees only what a camera gives: the RGB image, the aligned depth image (optional: without it the
 //! detector works on colour and shape alone) and the camera intrinsics.
 
-use truss_core::{BBox, Class, Detection, Frame, Intrinsics, lab_from_srgb};
+use truss_core::{BBox, Class, Detection, Frame, Intrinsics, lab_from_srgb, ripeness_k};
 
 use crate::{DetectError, Detector};
 
@@ -288,12 +288,6 @@ fn classify(c: &ColorConfig, rgb: [u8; 3]) -> u8 {
     } else {
         NOT_FRUIT
     }
-}
-
-/// Seed 000 eq. 5, the raw k-index `(R + a*) / G` of a mean colour.
-fn k_index(rgb: [u8; 3]) -> f64 {
-    let lab = lab_from_srgb(rgb);
-    (f64::from(rgb[0]) + lab.a) / f64::from(rgb[1]).max(1.0)
 }
 
 /// Union–find root with path halving.
@@ -645,7 +639,7 @@ impl Detector for ColorDetector {
             }
             #[allow(clippy::cast_possible_truncation)]
             let mean = f.rgb.map(|v| (v / u64::from(f.n)).min(255) as u8);
-            let class = if k_index(mean) >= c.k_mature {
+            let class = if ripeness_k(mean) >= c.k_mature {
                 Class::FruitMature
             } else {
                 Class::FruitImmature
