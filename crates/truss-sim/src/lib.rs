@@ -195,7 +195,7 @@ impl Simulation {
     }
 
     /// The right image of a planned frame and the left image's exact disparity (pixels, `x_right = x_left -
-    /// d`, `f32::INFINITY`-free: 0 where the left pixel sees nothing), for stereo runs; `None` otherwise. The
+    /// d`; 0 where the left pixel has no finite depth), for stereo runs; `None` otherwise. The
     /// right camera is the left one moved by the baseline along the travel, so it is rendered like the
     /// left at that position (its sensor noise drawn independently).
     #[must_use]
@@ -227,8 +227,8 @@ impl Simulation {
         Some((rgb, disparity))
     }
 
-    /// For stereo runs, writes a frame's right image and its exact disparity (`paths::RIGHT_DIR`,
-    /// `gt/paths::GT_DISPARITY_DIR`).
+    /// For stereo runs, writes a frame's right image and its exact disparity into the folders of
+    /// [`stereo_dirs`], which `write_run` creates once.
     fn write_right(&self, dir: &Path, plan: &FramePlan, left: &SimFrame) -> Result<(), IoError> {
         /// OpenCV's fixed point: 4 fractional bits.
         const DISPARITY_SCALE: f32 = 16.0;
@@ -236,14 +236,7 @@ impl Simulation {
             return Ok(());
         };
         let name = format!("{:06}.png", plan.index);
-        let right_dir = dir.join(paths::RIGHT_DIR);
-        let disp_dir = dir.join(paths::GT_DIR).join(paths::GT_DISPARITY_DIR);
-        for d in [&right_dir, &disp_dir] {
-            std::fs::create_dir_all(d).map_err(|source| IoError::Os {
-                path: d.clone(),
-                source,
-            })?;
-        }
+        let (right_dir, disp_dir) = stereo_dirs(dir);
         truss_io::write_rgb_png(&right_dir.join(&name), &rgb)?;
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to u16
         let raw = disparity
@@ -267,6 +260,12 @@ impl Simulation {
     /// Files that cannot be written.
     pub fn write_run(&self, dir: &Path, progress: impl Fn(u64) + Sync) -> Result<RunSummary, SimError> {
         let mut writer = RunWriter::create(dir, &self.camera)?;
+        if self.config.stereo_baseline_m.is_some() {
+            let (right_dir, disp_dir) = stereo_dirs(dir);
+            for d in [right_dir, disp_dir] {
+                std::fs::create_dir_all(&d).map_err(|source| IoError::Os { path: d, source })?;
+            }
+        }
         let gt_dir = dir.join(paths::GT_DIR);
         self.scene.truth.write(&gt_dir)?;
         let poses: Vec<GtPose> = self
@@ -328,6 +327,14 @@ impl Simulation {
         }
         Ok(summary)
     }
+}
+
+/// The folders of a stereo run's right images and exact disparities.
+fn stereo_dirs(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    (
+        dir.join(paths::RIGHT_DIR),
+        dir.join(paths::GT_DIR).join(paths::GT_DISPARITY_DIR),
+    )
 }
 
 /// The robot's schedule: true positions at constant speed, odometry with scale error, random-walk drift
