@@ -28,6 +28,26 @@ fn text(o: &Output) -> (String, String) {
     )
 }
 
+/// A simulated row (noon, no noise) of `length_m` at `width` x `height`, into a scratch folder `name`.
+fn simulate(name: &str, seed: &str, length_m: &str, width: &str, height: &str) -> PathBuf {
+    let run = temp_dir(name);
+    let o = truss(&[
+        "sim",
+        "--seed",
+        seed,
+        "--length-m",
+        length_m,
+        "--width",
+        width,
+        "--height",
+        height,
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    run
+}
+
 #[test]
 fn sim_writes_a_readable_run_with_ground_truth() {
     let out = temp_dir("sim");
@@ -152,21 +172,7 @@ fn json_number(json: &str, key: &str) -> f64 {
 
 #[test]
 fn count_and_eval_a_simulated_row() {
-    let run = temp_dir("count-run");
-    let o = truss(&[
-        "sim",
-        "--seed",
-        "5",
-        "--length-m",
-        "1.6",
-        "--width",
-        "640",
-        "--height",
-        "360",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o).1);
+    let run = simulate("count-run", "5", "1.6", "640", "360");
     let score = |flags: &[&str], name: &str| {
         let out = temp_dir(name);
         let mut args = vec![
@@ -225,19 +231,7 @@ fn count_and_eval_a_simulated_row() {
 
 #[test]
 fn count_refuses_bad_detectors_and_settings() {
-    let run = temp_dir("count-bad");
-    let o = truss(&[
-        "sim",
-        "--length-m",
-        "0.06",
-        "--width",
-        "160",
-        "--height",
-        "90",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success());
+    let run = simulate("count-bad", "7", "0.06", "160", "90");
     let out = temp_dir("count-bad-out");
     let count = |extra: &[&str]| {
         let mut args = vec!["count", run.to_str().unwrap(), "--out", out.to_str().unwrap()];
@@ -280,21 +274,7 @@ fn count_refuses_bad_detectors_and_settings() {
 
 #[test]
 fn bench_compare_scores_every_method_on_the_same_detections() {
-    let run = temp_dir("compare-run");
-    let o = truss(&[
-        "sim",
-        "--seed",
-        "6",
-        "--length-m",
-        "1.6",
-        "--width",
-        "640",
-        "--height",
-        "360",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o).1);
+    let run = simulate("compare-run", "6", "1.6", "640", "360");
     let o = truss(&[
         "bench",
         "compare",
