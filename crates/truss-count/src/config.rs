@@ -55,7 +55,9 @@ pub struct CountConfig {
     /// range vote on a truss's depth (beyond the paper). Measured on the simulator's ground-truth boxes
     /// (`truss sim --seed 21 --lighting morning --length-m 15`, every 5th frame): a truss's own fruit
     /// 0.16–0.37 (2nd–98th percentile), background fruit seen through a near truss 0.05–0.16, near fruit
-    /// in front of a background truss 0.23–0.67.
+    /// in front of a background truss 0.23–0.67. The default's lower end sits at the gap between the first
+    /// two; its upper end, above the own fruit's 0.37, leaves room for truss boxes cut by the image edge or
+    /// partly hidden, which make their fruit look larger, and still rejects most near fruit in front.
     pub fruit_size_ratio: Option<(f32, f32)>,
     /// A truss that owns no fruit (an overlapping neighbour took them all) but holds near fruit of a
     /// plausible size, and no far ones, takes its depth from them instead of being dropped (beyond the
