@@ -529,11 +529,12 @@ impl Counter for TrussCounter {
             .filter(|&i| frame.index - self.tracks[i].last.frame <= c.max_track_frames)
             .collect();
         let mut predicted: Vec<BBox> = live.iter().map(|&i| self.predict(&self.tracks[i], s)).collect();
+        // The boxes to associate (neither the correction nor post-processing moves them).
+        let detected: Vec<BBox> = tuples.iter().map(|t| t.bbox).collect();
         // 4. Odometry correction: the median image shift between loosely paired boxes that touch no image
         // border (boxes entering or leaving the view change shape, not position). Shifts within the noise of
         // box shapes are left alone: per frame, scale error and drift are far below them; slips are not.
         if c.odometry_correction && !tuples.is_empty() && !predicted.is_empty() {
-            let detected: Vec<BBox> = tuples.iter().map(|t| t.bbox).collect();
             let pairs = self.pair(&predicted, &detected, c.correction_iou, Assignment::Greedy);
             #[allow(clippy::cast_precision_loss)]
             let (w, h) = (self.k.width as f32, self.k.height as f32);
@@ -572,7 +573,6 @@ impl Counter for TrussCounter {
         }
         // 5. Association: with the cascade, confirmed tracks first, then the tentative ones with what is left
         // (a new track started by a duplicate box must not take over an established truss).
-        let detected: Vec<BBox> = tuples.iter().map(|t| t.bbox).collect();
         let pairs = if c.confirmed_first {
             let confirmed: Vec<bool> = live.iter().map(|&i| self.tracks[i].hits >= c.min_hits).collect();
             self.pair_cascade(&predicted, &detected, &confirmed)
