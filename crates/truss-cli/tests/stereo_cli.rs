@@ -115,32 +115,23 @@ fn calib_then_stereo_on_the_opencv_samples() {
 
 #[test]
 fn wrong_board_size_and_missing_files_are_clear_errors() {
-    let o = Command::new(env!("CARGO_BIN_EXE_truss"))
-        .args([
-            "calib",
-            "--board",
-            "9by6",
-            "--left",
-            "/nonexistent/x*.jpg",
-            "--out",
-            "/tmp/never.yaml",
-        ])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("9by6"));
-    let o = Command::new(env!("CARGO_BIN_EXE_truss"))
-        .args([
-            "calib",
-            "--board",
-            "9x6",
-            "--left",
-            "/nonexistent/x*.jpg",
-            "--out",
-            "/tmp/never.yaml",
-        ])
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent"));
+    // The error of a calibration that must fail: it names what is wrong.
+    let refused = |board: &str| {
+        let o = Command::new(env!("CARGO_BIN_EXE_truss"))
+            .args([
+                "calib",
+                "--board",
+                board,
+                "--left",
+                "/nonexistent/x*.jpg",
+                "--out",
+                "/tmp/never.yaml",
+            ])
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    assert!(refused("9by6").contains("9by6"));
+    assert!(refused("9x6").contains("/nonexistent"));
 }
