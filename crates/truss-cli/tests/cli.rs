@@ -161,6 +161,22 @@ fn demo_counts_evaluates_and_writes_a_report() {
     assert!(per_truss > 10, "the test row has dozens of fruit: {per_truss}");
 }
 
+/// The keys issue 3 asks of `truss eval --json`.
+const EVAL_KEYS: [&str; 12] = [
+    "mota",
+    "motp",
+    "idf1",
+    "fp",
+    "fn",
+    "idsw",
+    "truss_acc",
+    "mature_acc",
+    "immature_acc",
+    "fruit_r2",
+    "fruit_slope",
+    "frames",
+];
+
 /// Parses one numeric field of a flat JSON object.
 fn json_number(json: &str, key: &str) -> f64 {
     let at = json
@@ -194,20 +210,7 @@ fn count_and_eval_a_simulated_row() {
         &["--detector", "oracle:miss=0,fp=0,jitter=0,flip=0"],
         "count-perfect",
     );
-    for key in [
-        "mota",
-        "motp",
-        "idf1",
-        "fp",
-        "fn",
-        "idsw",
-        "truss_acc",
-        "mature_acc",
-        "immature_acc",
-        "fruit_r2",
-        "fruit_slope",
-        "frames",
-    ] {
+    for key in EVAL_KEYS {
         let _ = json_number(&perfect, key);
     }
     assert!(json_number(&perfect, "truss_acc") >= 0.85, "{perfect}");
@@ -294,19 +297,7 @@ fn bench_compare_scores_every_method_on_the_same_detections() {
         let rest = &json[at..];
         rest[..=rest.find('}').unwrap()].to_owned()
     };
-    let keys = [
-        "mota",
-        "motp",
-        "idf1",
-        "fp",
-        "fn",
-        "idsw",
-        "truss_acc",
-        "mature_acc",
-        "immature_acc",
-        "fruit_r2",
-        "fruit_slope",
-        "frames",
+    let more = [
         "gt",
         "trusses",
         "gt_trusses",
@@ -318,7 +309,7 @@ fn bench_compare_scores_every_method_on_the_same_detections() {
     ];
     for method in ["truss", "truss-paper", "sort", "deepsort", "bytetrack"] {
         let o = object(method);
-        for key in keys {
+        for key in EVAL_KEYS.iter().chain(&more) {
             let _ = json_number(&o, key);
         }
         assert!(json_number(&o, "assoc_us_per_frame") >= 0.0, "{o}");
