@@ -23,6 +23,9 @@ pub enum BenchCommand {
     /// thread and on all threads; with --opencv-python, OpenCV StereoSGBM timed in the same run with the same
     /// parameters and thread count, and the ratio.
     Stereo(BenchStereoArgs),
+    /// A YOLO model's preprocessing, inference and decoding ms per 1280x720 frame on tract and ONNX Runtime
+    /// (feature `ort`); with --onnxruntime-python, Python onnxruntime on the same input and threads.
+    Detect(crate::bench_detect::BenchDetectArgs),
 }
 
 /// Flags of `truss bench stereo`.
@@ -87,6 +90,7 @@ pub fn bench(cmd: &BenchCommand) -> Result<()> {
         BenchCommand::Count(args) => bench_count(args),
         BenchCommand::Compare(args) => crate::compare::compare(args),
         BenchCommand::Stereo(args) => bench_stereo(args),
+        BenchCommand::Detect(args) => crate::bench_detect::bench_detect(args),
     }
 }
 

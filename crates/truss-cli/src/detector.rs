@@ -1,12 +1,14 @@
-//! Detector specs of `--detector`: `color[:k=v,...]`, `oracle[:k=v,...]` and `file:PATH` (and, in later
-//! work, `yolo[:PATH]`).
+//! Detector specs of `--detector`: `color[:k=v,...]`, `oracle[:k=v,...]`, `file:PATH`, and
+//! `yolo[:PATH]` / `yolo-ort[:PATH]` (a YOLO ONNX model on tract / ONNX Runtime; the bundled model by default).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use truss_core::{Detection, Intrinsics};
+use truss_detect::yolo::RuntimeKind;
 use truss_detect::{
     ColorConfig, ColorDetector, Detector, OracleConfig, OracleDetector, ReplayDetector, TrueObject,
+    YoloConfig, YoloDetector, YoloModel,
 };
 use truss_io::{BoxesReader, DetectionsReader, GtBox, gt_files, paths};
 
@@ -19,6 +21,23 @@ pub enum DetectorSpec {
     Oracle(OracleConfig),
     /// Detections from a CSV file.
     File(PathBuf),
+    /// A YOLO ONNX model (`None`: the bundled model) on a runtime.
+    Yolo(Option<PathBuf>, RuntimeKind),
+}
+
+/// Where the bundled model lives in the repository, and its name in messages.
+pub const BUNDLED_MODEL: &str = "models/truss-det.onnx";
+
+/// Loads the YOLO model at `path`, or the bundled model.
+pub fn load_model(path: Option<&Path>, config: &YoloConfig) -> Result<YoloModel> {
+    match path {
+        Some(p) => Ok(YoloModel::load(p, config)?),
+        None => Ok(YoloModel::from_bytes(
+            bundled_model()?,
+            Path::new(BUNDLED_MODEL),
+            config,
+        )?),
+    }
 }
 
 impl DetectorSpec {
@@ -42,15 +61,23 @@ impl DetectorSpec {
             }
             return Ok(Self::File(PathBuf::from(path)));
         }
-        if spec.starts_with("yolo") {
-            bail!(
-                "--detector {spec}: not available yet in this build; use color[:k=v,...], \
-                 oracle[:miss=..,fp=..,jitter=..] on simulated runs or file:PATH with detections from any model"
-            );
+        for (name, runtime) in [("yolo", RuntimeKind::Tract), ("yolo-ort", RuntimeKind::Ort)] {
+            if spec == name {
+                return Ok(Self::Yolo(None, runtime));
+            }
+            if let Some(path) = spec.strip_prefix(name).and_then(|s| s.strip_prefix(':')) {
+                if path.is_empty() {
+                    bail!(
+                        "--detector {name}: needs a model path after the colon, or none for the bundled model"
+                    );
+                }
+                return Ok(Self::Yolo(Some(PathBuf::from(path)), runtime));
+            }
         }
         bail!(
             "unknown detector {spec:?}; expected color[:step=2,max_depth=0.7,...], \
-             oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1] or file:PATH"
+             oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1], file:PATH, yolo[:MODEL.onnx] \
+             or yolo-ort[:MODEL.onnx]"
         )
     }
 
@@ -72,6 +99,17 @@ impl DetectorSpec {
                 c.miss, c.fp, c.jitter, c.flip, c.seed
             ),
             Self::File(p) => format!("file:{}", p.display()),
+            Self::Yolo(p, runtime) => {
+                let name = if *runtime == RuntimeKind::Ort {
+                    "yolo-ort"
+                } else {
+                    "yolo"
+                };
+                format!(
+                    "{name}:{}",
+                    p.as_deref().unwrap_or(Path::new(BUNDLED_MODEL)).display()
+                )
+            }
         }
     }
 
@@ -110,8 +148,22 @@ impl DetectorSpec {
                 };
                 Ok(Box::new(ReplayDetector::new(source)))
             }
+            Self::Yolo(p, runtime) => {
+                let config = YoloConfig {
+                    runtime: *runtime,
+                    ..YoloConfig::default()
+                };
+                Ok(Box::new(YoloDetector::new(load_model(p.as_deref(), &config)?)?))
+            }
         }
     }
+}
+
+/// The bundled model's bytes, built into the binary.
+pub fn bundled_model() -> Result<&'static [u8]> {
+    bail!(
+        "this build has no bundled model yet ({BUNDLED_MODEL}); give a model path, e.g. --detector yolo:best.onnx"
+    )
 }
 
 #[cfg(test)]
@@ -129,8 +181,15 @@ mod tests {
         };
         assert_eq!((c.step, c.truss_link), (4, 2.0));
         assert!(DetectorSpec::parse("color:step=0").is_err());
-        let e = DetectorSpec::parse("yolo").unwrap_err().to_string();
-        assert!(e.contains("color"), "{e}");
+        assert_eq!(
+            DetectorSpec::parse("yolo").unwrap(),
+            DetectorSpec::Yolo(None, RuntimeKind::Tract)
+        );
+        assert_eq!(
+            DetectorSpec::parse("yolo-ort:m.onnx").unwrap(),
+            DetectorSpec::Yolo(Some("m.onnx".into()), RuntimeKind::Ort)
+        );
+        assert!(DetectorSpec::parse("yolo:").is_err());
         let e = DetectorSpec::parse("colour").unwrap_err().to_string();
         assert!(e.contains("color[:"), "{e}");
     }

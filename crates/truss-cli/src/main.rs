@@ -1,8 +1,10 @@
 //! `truss`: the command-line tool of the truss toolkit. Thin: parses flags, calls the libraries, prints.
 
 mod bench;
+mod bench_detect;
 mod compare;
 mod count;
+mod detect;
 mod detector;
 mod show;
 mod sim;
@@ -25,6 +27,8 @@ enum Command {
     Sim(sim::SimArgs),
     /// Count trusses and mature / immature fruit in a run (seed 000's pipeline and truss's improvements).
     Count(count::CountArgs),
+    /// Run a YOLO ONNX model on an image, a folder of images or a run: detections and annotated images.
+    Detect(detect::DetectArgs),
     /// Score a count against the run's ground truth: MOTA, IDF1, counting accuracy, R².
     Eval(count::EvalArgs),
     /// Run the main job on the bundled default: simulate a short row, count it, evaluate, report.
@@ -40,7 +44,11 @@ enum Command {
     Bench(bench::BenchCommand),
 }
 
+#[allow(unsafe_code)]
 fn main() -> std::process::ExitCode {
+    // ONNX Runtime's PyPI library sends telemetry unless this is set before it loads; truss never phones
+    // home. SAFETY: the first statement of `main`, before any other thread exists.
+    unsafe { std::env::set_var(truss_detect::yolo::TELEMETRY_VAR, "1") };
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -55,6 +63,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Sim(args) => sim::sim(&args),
         Command::Count(args) => count::count(&args),
         Command::Eval(args) => count::eval(&args),
+        Command::Detect(args) => detect::detect(&args),
         Command::Demo(args) => sim::demo(&args),
         Command::Show(args) => show::show(&args),
         Command::Calib(args) => stereo::calib(&args),

@@ -118,7 +118,7 @@ const DOT_RADIUS: f32 = 9.0;
 const TEXT_SCALE: u32 = 3;
 
 /// A filled dot with a white rim.
-fn draw_dot(img: &mut RgbImage, u: f32, v: f32, colour: [u8; 3]) {
+pub(crate) fn draw_dot(img: &mut RgbImage, u: f32, v: f32, colour: [u8; 3]) {
     let r = DOT_RADIUS;
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let (x0, y0) = ((u - r - 2.0).max(0.0) as u32, (v - r - 2.0).max(0.0) as u32);
@@ -199,7 +199,7 @@ fn draw_text(img: &mut RgbImage, x: f32, y: f32, text: &str, colour: [u8; 3]) {
 }
 
 /// A bright colour per track id (golden-angle hues).
-fn track_colour(id: u64) -> [u8; 3] {
+pub(crate) fn track_colour(id: u64) -> [u8; 3] {
     #[allow(clippy::cast_precision_loss)]
     let h = (id as f64 * 137.508) % 360.0 / 60.0;
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // in [0, 255]
@@ -215,7 +215,7 @@ fn track_colour(id: u64) -> [u8; 3] {
     [c(r), c(g), c(b)]
 }
 
-fn draw_box(img: &mut RgbImage, b: truss_core::BBox, colour: [u8; 3]) {
+pub(crate) fn draw_box(img: &mut RgbImage, b: truss_core::BBox, colour: [u8; 3]) {
     let (w, h) = (img.width(), img.height());
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to the image
     let clamp = |v: f32, hi: u32| (v.round().max(0.0) as u32).min(hi - 1);

@@ -20,9 +20,11 @@
 
 mod color;
 mod oracle;
+pub mod yolo;
 
 pub use color::{ColorConfig, ColorDetector};
 pub use oracle::{OracleConfig, OracleDetector, TrueObject};
+pub use yolo::{YoloConfig, YoloDetector, YoloModel};
 
 use truss_core::{Detection, Frame, FrameIndex};
 
@@ -36,6 +38,14 @@ pub enum DetectError {
         /// The spec as given.
         spec: String,
         /// What is wrong.
+        message: String,
+    },
+    /// A model that cannot be loaded or used.
+    #[error("{}: {message}", path.display())]
+    Model {
+        /// The model file.
+        path: std::path::PathBuf,
+        /// What is wrong and what to do.
         message: String,
     },
     /// The source of ground truth or recorded detections failed.

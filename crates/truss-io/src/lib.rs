@@ -35,7 +35,7 @@ pub use gt::{
     read_poses, read_trusses, write_fruits, write_poses, write_trusses,
 };
 pub use mot::{MotRecord, MotWriter, read_mot};
-pub use run::{FrameRecord, RunReader, RunWriter, paths, write_depth_png, write_rgb_png};
+pub use run::{FrameRecord, RunReader, RunWriter, paths, read_rgb, write_depth_png, write_rgb_png};
 
 use truss_core::{Camera, Frame};
 

@@ -230,7 +230,7 @@ fn decode(path: &Path, referenced_by: &str) -> Result<DynamicImage, IoError> {
 ///
 /// # Errors
 /// A missing or undecodable file, or a 16-bit image.
-pub(crate) fn read_rgb(path: &Path, referenced_by: &str) -> Result<RgbImage, IoError> {
+pub fn read_rgb(path: &Path, referenced_by: &str) -> Result<RgbImage, IoError> {
     let img = decode(path, referenced_by)?;
     let rgb = match img {
         DynamicImage::ImageRgb8(rgb) => rgb,

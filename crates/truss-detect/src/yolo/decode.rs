@@ -1,0 +1,501 @@
+//! The output layouts of ultralytics-style YOLO models and their decoding: candidates above the confidence
+//! threshold, per-class non-maximum suppression, boxes, keypoints and masks mapped back to the image.
+
+use truss_core::BBox;
+
+use super::letterbox::Letterbox;
+
+/// Mask coefficients of a YOLO segmentation model (ultralytics' 32 prototypes).
+pub const MASK_COEFFICIENTS: usize = 32;
+
+/// A raw output of a model: its shape and values in row-major order.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Tensor {
+    /// Dimensions, outermost first.
+    pub shape: Vec<usize>,
+    /// The values, `shape.iter().product()` of them.
+    pub data: Vec<f32>,
+}
+
+/// How a model lays out its predictions (`nc` classes, `N` anchors).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// YOLOv8 / v11 detection: `[1, 4 + nc, N]`, boxes as cx, cy, w, h in input pixels, class scores.
+    Detect {
+        /// Number of classes.
+        classes: usize,
+    },
+    /// YOLOv5 detection: `[1, N, 5 + nc]`, box, objectness, class scores.
+    V5 {
+        /// Number of classes.
+        classes: usize,
+    },
+    /// Pose: `[1, 4 + nc + K * dims, N]`, each keypoint x, y (input pixels) and, with `dims = 3`, visibility.
+    Pose {
+        /// Number of classes.
+        classes: usize,
+        /// Keypoints per object.
+        keypoints: usize,
+        /// Values per keypoint: 2 (x, y) or 3 (x, y, visibility).
+        dims: usize,
+    },
+    /// Segmentation: `[1, 4 + nc + 32, N]` and prototypes `[1, 32, H / 4, W / 4]`.
+    Seg {
+        /// Number of classes.
+        classes: usize,
+    },
+}
+
+/// What the layouts truss decodes look like, for error messages.
+pub const SUPPORTED_LAYOUTS: &str = "detect [1, 4+nc, N] (YOLOv8/v11), v5 [1, N, 5+nc], \
+     pose [1, 4+nc+3K, N], seg [1, 4+nc+32, N] + prototypes [1, 32, H/4, W/4]";
+
+impl Layout {
+    /// The layout of a model whose outputs have `shapes`, given the number of class names when the model
+    /// or the user states it and the keypoint shape `(K, dims)` when the model states it.
+    ///
+    /// # Errors
+    /// A description of what was found when the shapes fit none of [`SUPPORTED_LAYOUTS`].
+    pub fn infer(
+        shapes: &[Vec<usize>],
+        classes: Option<usize>,
+        keypoints: Option<(usize, usize)>,
+    ) -> Result<Self, String> {
+        let found = || format!("outputs {shapes:?}; truss decodes {SUPPORTED_LAYOUTS}");
+        let Some([1, a, b]) = shapes.first().map(Vec::as_slice) else {
+            return Err(found());
+        };
+        let (a, b) = (*a, *b);
+        // 1. Segmentation: a second output of prototypes.
+        if let Some(p) = shapes.get(1) {
+            let nc = a.checked_sub(4 + MASK_COEFFICIENTS).filter(|&nc| nc > 0);
+            return match (p.as_slice(), nc) {
+                ([1, MASK_COEFFICIENTS, _, _], Some(nc)) if classes.is_none_or(|c| c == nc) => {
+                    Ok(Self::Seg { classes: nc })
+                }
+                _ => Err(found()),
+            };
+        }
+        // 2. Anchors first (more rows than values per row): v5.
+        if a > b {
+            return match b.checked_sub(5) {
+                Some(nc) if nc > 0 && classes.is_none_or(|c| c == nc) => Ok(Self::V5 { classes: nc }),
+                _ => Err(found()),
+            };
+        }
+        // 3. Values first: detect, or pose when the model says so or the rows left over are keypoints.
+        let rest = a.checked_sub(4).filter(|&r| r > 0).ok_or_else(found)?;
+        match (classes, keypoints) {
+            (Some(nc), Some((k, dims))) if nc + k * dims == rest && (2..=3).contains(&dims) => {
+                Ok(Self::Pose {
+                    classes: nc,
+                    keypoints: k,
+                    dims,
+                })
+            }
+            (Some(nc), None) if nc == rest => Ok(Self::Detect { classes: nc }),
+            (Some(nc), None) if rest > nc && (rest - nc) % 3 == 0 => Ok(Self::Pose {
+                classes: nc,
+                keypoints: (rest - nc) / 3,
+                dims: 3,
+            }),
+            (None, None) => Ok(Self::Detect { classes: rest }),
+            _ => Err(format!(
+                "{}; the model's {} class names (and keypoint shape {keypoints:?}) do not fit",
+                found(),
+                classes.unwrap_or(0)
+            )),
+        }
+    }
+
+    /// Number of classes.
+    #[must_use]
+    pub fn classes(self) -> usize {
+        match self {
+            Self::Detect { classes }
+            | Self::V5 { classes }
+            | Self::Pose { classes, .. }
+            | Self::Seg { classes } => classes,
+        }
+    }
+}
+
+/// Thresholds of decoding.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecodeConfig {
+    /// Candidates need a score above this.
+    pub conf: f32,
+    /// NMS drops a box overlapping a better one of its class by more than this IoU.
+    pub iou: f32,
+    /// At most this many objects per image, the best kept.
+    pub max_det: usize,
+}
+
+impl Default for DecodeConfig {
+    /// ultralytics' prediction defaults: conf 0.25, IoU 0.7 is theirs for `predict`, but 0.45 is the
+    /// classic YOLO NMS value and suits touching fruit better; at most 300 objects.
+    fn default() -> Self {
+        Self {
+            conf: 0.25,
+            iou: 0.45,
+            max_det: 300,
+        }
+    }
+}
+
+/// One keypoint in image pixels (pixel-centre frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Keypoint {
+    /// Column.
+    pub x: f32,
+    /// Row.
+    pub y: f32,
+    /// Visibility in `[0, 1]` (1 for models without it).
+    pub visibility: f32,
+}
+
+/// An object's mask in image pixels, cropped to its box: `width * height` pixels from `(x, y)`.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Mask {
+    /// Leftmost column.
+    pub x: i64,
+    /// Top row.
+    pub y: i64,
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Row-major pixels, `true` inside the object.
+    pub bits: Vec<bool>,
+}
+
+impl Mask {
+    /// Pixels inside the object.
+    #[must_use]
+    pub fn area(&self) -> usize {
+        self.bits.iter().filter(|&&b| b).count()
+    }
+}
+
+/// One decoded object.
+#[derive(Debug, Clone, PartialEq)]
+pub struct YoloObject {
+    /// Index of the class in the model's names.
+    pub class_id: usize,
+    /// Score in `[0, 1]`.
+    pub score: f32,
+    /// Box in image pixels (pixel-centre frame), clipped to the image.
+    pub bbox: BBox,
+    /// Keypoints (pose models), in image pixels.
+    pub keypoints: Vec<Keypoint>,
+    /// Mask (segmentation models).
+    pub mask: Option<Mask>,
+}
+
+/// A candidate before NMS: its anchor, class, score and box in input pixels (corner frame).
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    anchor: usize,
+    class: usize,
+    score: f32,
+    bbox: BBox,
+}
+
+/// Decodes `outputs` of a model of `layout` for an image placed by `lb`, appending to `out`:
+/// 1. candidates whose score (v5: objectness x class) beats `conf`;
+/// 2. per-class NMS in score order;
+/// 3. the best `max_det` mapped back to the image, with keypoints and masks.
+///
+/// # Errors
+/// Outputs whose sizes do not match the layout.
+pub fn decode(
+    layout: Layout,
+    outputs: &[Tensor],
+    lb: &Letterbox,
+    image: (u32, u32),
+    cfg: &DecodeConfig,
+    out: &mut Vec<YoloObject>,
+) -> Result<(), String> {
+    let first = outputs.first().ok_or("the model returned no output")?;
+    let (rows, anchors, anchors_first) = match (layout, first.shape.as_slice()) {
+        (Layout::V5 { .. }, [1, n, r]) => (*r, *n, true),
+        (_, [1, r, n]) => (*r, *n, false),
+        (_, s) => return Err(format!("output of shape {s:?} does not fit layout {layout:?}")),
+    };
+    if first.data.len() != rows * anchors {
+        return Err(format!(
+            "output of shape {:?} holds {} values",
+            first.shape,
+            first.data.len()
+        ));
+    }
+    let at = |row: usize, i: usize| {
+        if anchors_first {
+            first.data[i * rows + row]
+        } else {
+            first.data[row * anchors + i]
+        }
+    };
+    let nc = layout.classes();
+    let (class_row, objectness) = match layout {
+        Layout::V5 { .. } => (5, true),
+        _ => (4, false),
+    };
+    // 1. Candidates.
+    let mut candidates = Vec::new();
+    for i in 0..anchors {
+        let obj = if objectness { at(4, i) } else { 1.0 };
+        if objectness && obj <= cfg.conf {
+            continue;
+        }
+        let (mut class, mut score) = (0, f32::NEG_INFINITY);
+        for c in 0..nc {
+            let s = at(class_row + c, i) * obj;
+            if s > score {
+                (class, score) = (c, s);
+            }
+        }
+        if score > cfg.conf {
+            let bbox = BBox::from_cxcywh(at(0, i), at(1, i), at(2, i), at(3, i));
+            candidates.push(Candidate {
+                anchor: i,
+                class,
+                score,
+                bbox,
+            });
+        }
+    }
+    // 2. Per-class NMS, then the best max_det overall.
+    let kept = nms(candidates, cfg.iou, cfg.max_det);
+    // 3. Back to the image.
+    let (w, h) = image;
+    #[allow(clippy::cast_precision_loss)]
+    let (xmax, ymax) = (w as f32 - 0.5, h as f32 - 0.5);
+    let prototypes = match layout {
+        Layout::Seg { .. } => Some(prototypes(outputs, lb)?),
+        _ => None,
+    };
+    for c in kept {
+        let b = c.bbox;
+        let bbox = BBox::new(
+            lb.image_x(b.x1).clamp(-0.5, xmax),
+            lb.image_y(b.y1).clamp(-0.5, ymax),
+            lb.image_x(b.x2).clamp(-0.5, xmax),
+            lb.image_y(b.y2).clamp(-0.5, ymax),
+        );
+        let first_extra = 4 + nc;
+        let keypoints = match layout {
+            Layout::Pose { keypoints, dims, .. } => (0..keypoints)
+                .map(|k| {
+                    let row = first_extra + k * dims;
+                    Keypoint {
+                        x: lb.image_x(at(row, c.anchor)),
+                        y: lb.image_y(at(row + 1, c.anchor)),
+                        visibility: if dims == 3 { at(row + 2, c.anchor) } else { 1.0 },
+                    }
+                })
+                .collect(),
+            _ => Vec::new(),
+        };
+        let mask = prototypes.as_ref().map(|p| {
+            let coefficients: Vec<f32> = (0..MASK_COEFFICIENTS)
+                .map(|k| at(first_extra + k, c.anchor))
+                .collect();
+            p.mask(&coefficients, &bbox, lb)
+        });
+        out.push(YoloObject {
+            class_id: c.class,
+            score: c.score,
+            bbox,
+            keypoints,
+            mask,
+        });
+    }
+    Ok(())
+}
+
+/// Greedy per-class NMS: in score order (ties: lower anchor first) a box is kept unless it overlaps a kept
+/// box of its class by more than `iou`; then the best `max_det` of all classes, in score order.
+fn nms(mut candidates: Vec<Candidate>, iou: f32, max_det: usize) -> Vec<Candidate> {
+    candidates.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.anchor.cmp(&b.anchor)));
+    let mut kept: Vec<Candidate> = Vec::new();
+    for c in candidates {
+        let suppressed = kept
+            .iter()
+            .any(|k| k.class == c.class && k.bbox.iou(&c.bbox) > iou);
+        if !suppressed {
+            kept.push(c);
+            if kept.len() == max_det {
+                break;
+            }
+        }
+    }
+    kept
+}
+
+/// The prototypes of a segmentation model and where they sit on its input.
+struct Prototypes<'a> {
+    data: &'a [f32],
+    width: usize,
+    height: usize,
+    /// Prototype pixels per input pixel, horizontally and vertically.
+    per_input: (f32, f32),
+}
+
+/// The second output of a segmentation model, checked.
+fn prototypes<'a>(outputs: &'a [Tensor], lb: &Letterbox) -> Result<Prototypes<'a>, String> {
+    let p = outputs
+        .get(1)
+        .ok_or("a segmentation model needs a second output of prototypes")?;
+    let [1, MASK_COEFFICIENTS, height, width] = p.shape.as_slice() else {
+        return Err(format!(
+            "prototypes of shape {:?}, expected [1, 32, H/4, W/4]",
+            p.shape
+        ));
+    };
+    if p.data.len() != MASK_COEFFICIENTS * height * width || *height == 0 || *width == 0 {
+        return Err(format!(
+            "prototypes of shape {:?} hold {} values",
+            p.shape,
+            p.data.len()
+        ));
+    }
+    #[allow(clippy::cast_precision_loss)]
+    let per_input = (
+        *width as f32 / lb.input_width as f32,
+        *height as f32 / lb.input_height as f32,
+    );
+    Ok(Prototypes {
+        data: &p.data,
+        width: *width,
+        height: *height,
+        per_input,
+    })
+}
+
+impl Prototypes<'_> {
+    /// The mask of an object with `coefficients` and image box `bbox`: an image pixel is inside when its
+    /// centre is in the box and the mask logit (coefficients . prototypes), sampled bilinearly at the
+    /// centre, is positive (sigmoid > 0.5).
+    fn mask(&self, coefficients: &[f32], bbox: &BBox, lb: &Letterbox) -> Mask {
+        // 1. The logit map at prototype resolution.
+        let plane = self.width * self.height;
+        let mut logit = vec![0f32; plane];
+        for (k, &c) in coefficients.iter().enumerate() {
+            for (l, &p) in logit.iter_mut().zip(&self.data[k * plane..(k + 1) * plane]) {
+                *l += c * p;
+            }
+        }
+        // 2. The box's pixels (corner frame: a pixel u spans [u, u + 1]).
+        let (x1, y1, x2, y2) = (bbox.x1 + 0.5, bbox.y1 + 0.5, bbox.x2 + 0.5, bbox.y2 + 0.5);
+        #[allow(clippy::cast_possible_truncation)]
+        let (u0, v0, u1, v1) = (
+            x1.floor() as i64,
+            y1.floor() as i64,
+            x2.ceil() as i64,
+            y2.ceil() as i64,
+        );
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let (width, height) = ((u1 - u0).max(0) as usize, (v1 - v0).max(0) as usize);
+        let mut bits = Vec::with_capacity(width * height);
+        #[allow(clippy::cast_precision_loss)]
+        let (left, top, xmax, ymax) = (
+            lb.left as f32,
+            lb.top as f32,
+            (self.width - 1) as f32,
+            (self.height - 1) as f32,
+        );
+        for v in v0..v1 {
+            #[allow(clippy::cast_precision_loss)]
+            let yc = v as f32 + 0.5;
+            let py = ((yc * lb.scale + top) * self.per_input.1 - 0.5).clamp(0.0, ymax);
+            for u in u0..u1 {
+                #[allow(clippy::cast_precision_loss)]
+                let xc = u as f32 + 0.5;
+                let inside = xc >= x1 && xc < x2 && yc >= y1 && yc < y2;
+                let px = ((xc * lb.scale + left) * self.per_input.0 - 0.5).clamp(0.0, xmax);
+                bits.push(inside && sample(&logit, self.width, self.height, px, py) > 0.0);
+            }
+        }
+        Mask {
+            x: u0,
+            y: v0,
+            width,
+            height,
+            bits,
+        }
+    }
+}
+
+/// Bilinear sample of a `width` x `height` map at `(x, y)`, inside the map.
+fn sample(map: &[f32], width: usize, height: usize, x: f32, y: f32) -> f32 {
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(width - 1), (y0 + 1).min(height - 1));
+    #[allow(clippy::cast_precision_loss)]
+    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+    let row = |y: usize| map[y * width + x0] * (1.0 - fx) + map[y * width + x1] * fx;
+    row(y0) * (1.0 - fy) + row(y1) * fy
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shapes(s: &[&[usize]]) -> Vec<Vec<usize>> {
+        s.iter().map(|v| v.to_vec()).collect()
+    }
+
+    #[test]
+    fn layouts_are_told_apart_by_their_shapes_and_names() {
+        let infer = |s: &[&[usize]], nc, kpt| Layout::infer(&shapes(s), nc, kpt);
+        assert_eq!(
+            infer(&[&[1, 84, 8400]], Some(80), None),
+            Ok(Layout::Detect { classes: 80 })
+        );
+        assert_eq!(
+            infer(&[&[1, 7, 8400]], None, None),
+            Ok(Layout::Detect { classes: 3 })
+        );
+        assert_eq!(
+            infer(&[&[1, 25200, 85]], Some(80), None),
+            Ok(Layout::V5 { classes: 80 })
+        );
+        let pose = Layout::Pose {
+            classes: 1,
+            keypoints: 17,
+            dims: 3,
+        };
+        assert_eq!(infer(&[&[1, 56, 8400]], Some(1), None), Ok(pose));
+        assert_eq!(infer(&[&[1, 56, 8400]], Some(1), Some((17, 3))), Ok(pose));
+        let seg = &[&[1, 116, 8400][..], &[1, 32, 160, 160]];
+        assert_eq!(infer(seg, Some(80), None), Ok(Layout::Seg { classes: 80 }));
+        // Wrong: names that do not fit, feature maps, prototypes of the wrong depth.
+        assert!(infer(&[&[1, 84, 8400]], Some(3), None).is_err_and(|e| e.contains("do not fit")));
+        assert!(infer(&[&[1, 7, 8, 12]], None, None).is_err_and(|e| e.contains("truss decodes")));
+        assert!(infer(&[&[1, 116, 8400], &[1, 16, 160, 160]], None, None).is_err());
+    }
+
+    #[test]
+    fn nms_keeps_the_best_of_each_class_and_overlaps_across_classes() {
+        let c = |anchor, class, score, x: f32| Candidate {
+            anchor,
+            class,
+            score,
+            bbox: BBox::new(x, 0.0, x + 10.0, 10.0),
+        };
+        let kept = nms(
+            vec![
+                c(0, 0, 0.5, 0.0),
+                c(1, 0, 0.9, 1.0),
+                c(2, 1, 0.6, 0.0),
+                c(3, 0, 0.7, 30.0),
+            ],
+            0.45,
+            300,
+        );
+        let anchors: Vec<usize> = kept.iter().map(|k| k.anchor).collect();
+        assert_eq!(anchors, vec![1, 3, 2]);
+        assert_eq!(nms(vec![c(0, 0, 0.5, 0.0), c(1, 0, 0.9, 50.0)], 0.45, 1).len(), 1);
+    }
+}

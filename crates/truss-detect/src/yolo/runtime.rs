@@ -1,0 +1,412 @@
+//! The ONNX runtimes a YOLO model runs on: tract (pure Rust, the default) and ONNX Runtime (feature `ort`,
+//! loaded at run time from `ORT_DYLIB_PATH`).
+
+use std::path::Path;
+
+use super::decode::Tensor;
+
+/// Which runtime runs a model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RuntimeKind {
+    /// tract: pure Rust, nothing to install.
+    #[default]
+    Tract,
+    /// ONNX Runtime through the `ort` crate (cargo feature `ort`, library from `ORT_DYLIB_PATH`).
+    Ort,
+}
+
+impl RuntimeKind {
+    /// Parses `tract` or `ort`.
+    ///
+    /// # Errors
+    /// Any other name.
+    pub fn parse(name: &str) -> Result<Self, String> {
+        match name {
+            "tract" => Ok(Self::Tract),
+            "ort" => Ok(Self::Ort),
+            _ => Err(format!("unknown runtime {name:?}; expected tract or ort")),
+        }
+    }
+
+    /// The runtime's name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Tract => "tract",
+            Self::Ort => "ort",
+        }
+    }
+}
+
+/// A loaded model, ready to run on inputs of one size.
+pub trait Runtime {
+    /// The input's `(width, height)` (`[1, 3, height, width]`).
+    fn input_size(&self) -> (usize, usize);
+    /// The output shapes, as the model declares them for that input.
+    fn output_shapes(&self) -> Vec<Vec<usize>>;
+    /// A metadata property of the model (`names`, `kpt_shape`, `imgsz`, ...).
+    fn metadata(&self, key: &str) -> Option<String>;
+    /// Runs the model on `input` (`[1, 3, height, width]`, row-major) and returns its outputs in order.
+    ///
+    /// # Errors
+    /// The runtime's error, as text.
+    fn run(&mut self, input: &[f32]) -> Result<Vec<Tensor>, String>;
+}
+
+/// The variable that stops ONNX Runtime's PyPI builds from sending telemetry; it must be `1` before the
+/// library loads, which `truss` does first thing in `main`.
+pub const TELEMETRY_VAR: &str = "ORT_DISABLE_TELEMETRY";
+
+/// Input side used when a model's input size is dynamic and its metadata does not say (ultralytics' default).
+pub const DEFAULT_INPUT_SIDE: usize = 640;
+
+/// `[h, w]` or `h` from ultralytics' `imgsz` metadata.
+pub(super) fn parse_imgsz(text: &str) -> Option<(usize, usize)> {
+    let nums: Vec<usize> = text
+        .trim_matches(|c: char| c == '[' || c == ']' || c == '(' || c == ')' || c.is_whitespace())
+        .split(',')
+        .map(|s| s.trim().parse().ok())
+        .collect::<Option<_>>()?;
+    match nums.as_slice() {
+        [s] => Some((*s, *s)),
+        [h, w] => Some((*w, *h)),
+        _ => None,
+    }
+}
+
+/// Number of threads for a runtime: `threads`, or all cores when 0.
+fn thread_count(threads: usize) -> usize {
+    if threads > 0 {
+        threads
+    } else {
+        std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+    }
+}
+
+/// Loads `path` on `kind` with `threads` threads (0 = all cores).
+///
+/// # Errors
+/// The file is missing or not ONNX, the runtime is not built in or cannot start, or the model does not load.
+pub fn load(path: &Path, kind: RuntimeKind, threads: usize) -> Result<Box<dyn Runtime>, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    load_bytes(&bytes, path, kind, threads)
+}
+
+/// Loads a model held in memory (`path` only names it in errors).
+///
+/// # Errors
+/// As [`load`].
+pub fn load_bytes(
+    bytes: &[u8],
+    path: &Path,
+    kind: RuntimeKind,
+    threads: usize,
+) -> Result<Box<dyn Runtime>, String> {
+    if !looks_like_onnx(bytes) {
+        return Err(format!(
+            "{} is not an ONNX model; export one with e.g. `yolo export model=best.pt format=onnx opset=12`",
+            path.display()
+        ));
+    }
+    match kind {
+        RuntimeKind::Tract => tract::load(bytes, thread_count(threads)),
+        RuntimeKind::Ort => ort_rt::load(bytes, thread_count(threads)),
+    }
+}
+
+/// Whether `bytes` start like a serialised ONNX `ModelProto`: protobuf field 1 (`ir_version`, varint) or,
+/// for writers that order fields differently, another of its first fields with a valid wire type.
+fn looks_like_onnx(bytes: &[u8]) -> bool {
+    // ModelProto fields: 1 ir_version (varint), 2 producer_name, 3 producer_version, 4 domain (strings),
+    // 5 model_version (varint), 6 doc_string, 7 graph, 8 opset_import (length-delimited).
+    matches!(
+        bytes.first(),
+        Some(0x08 | 0x12 | 0x1a | 0x22 | 0x28 | 0x32 | 0x3a | 0x42)
+    ) && bytes.len() > 16
+}
+
+#[cfg(feature = "tract")]
+mod tract {
+    use tract_onnx::prelude::*;
+    use tract_onnx::tract_hir::infer::Factoid;
+
+    use super::{DEFAULT_INPUT_SIDE, Runtime, Tensor, parse_imgsz};
+
+    /// A model on tract, optimised for one input size.
+    pub(super) struct TractRuntime {
+        plan: TypedSimpleState,
+        size: (usize, usize),
+        outputs: Vec<Vec<usize>>,
+        metadata: std::collections::HashMap<String, String>,
+    }
+
+    /// tract's error as one line.
+    fn text(e: &TractError) -> String {
+        format!("{e:#}").replace('\n', " ")
+    }
+
+    pub(super) fn load(bytes: &[u8], threads: usize) -> Result<Box<dyn Runtime>, String> {
+        // tract runs one thread per model unless built with a thread pool; the count is advisory here.
+        let _ = threads;
+        let onnx = tract_onnx::onnx();
+        let model = onnx
+            .model_for_read(&mut &bytes[..])
+            .map_err(|e| format!("tract cannot load the model: {}", text(&e)))?;
+        let metadata: std::collections::HashMap<String, String> = model
+            .properties
+            .iter()
+            .filter_map(|(k, v)| {
+                let key = k.strip_prefix("onnx.metadata_props.")?;
+                let view = v.try_as_plain_ram().ok()?;
+                let value = view.to_scalar::<String>().ok()?.clone();
+                Some((key.to_owned(), value))
+            })
+            .collect();
+        let fact = model
+            .input_fact(0)
+            .map_err(|e| format!("the model has no input: {}", text(&e)))?;
+        let declared: Option<Vec<usize>> = fact
+            .shape
+            .dims()
+            .map(|d| {
+                d.concretize()
+                    .and_then(|d| d.as_i64())
+                    .and_then(|d| usize::try_from(d).ok())
+            })
+            .collect();
+        let size = match declared.as_deref() {
+            Some([1, 3, h, w]) => (*w, *h),
+            _ => metadata
+                .get("imgsz")
+                .and_then(|s| parse_imgsz(s))
+                .unwrap_or((DEFAULT_INPUT_SIDE, DEFAULT_INPUT_SIDE)),
+        };
+        let model = model
+            .with_input_fact(0, f32::fact([1, 3, size.1, size.0]).into())
+            .and_then(InferenceModelExt::into_optimized)
+            .map_err(|e| {
+                format!(
+                    "tract cannot prepare the model for a 1x3x{}x{} input: {}",
+                    size.1,
+                    size.0,
+                    text(&e)
+                )
+            })?;
+        let outputs = (0..model.outputs.len())
+            .map(|i| {
+                model
+                    .output_fact(i)
+                    .ok()
+                    .and_then(|f| f.shape.as_concrete().map(<[usize]>::to_vec))
+                    .unwrap_or_default()
+            })
+            .collect();
+        let plan = model
+            .into_runnable()
+            .and_then(|p| p.spawn())
+            .map_err(|e| format!("tract cannot plan the model: {}", text(&e)))?;
+        Ok(Box::new(TractRuntime {
+            plan,
+            size,
+            outputs,
+            metadata,
+        }))
+    }
+
+    impl Runtime for TractRuntime {
+        fn input_size(&self) -> (usize, usize) {
+            self.size
+        }
+
+        fn output_shapes(&self) -> Vec<Vec<usize>> {
+            self.outputs.clone()
+        }
+
+        fn metadata(&self, key: &str) -> Option<String> {
+            self.metadata.get(key).cloned()
+        }
+
+        fn run(&mut self, input: &[f32]) -> Result<Vec<Tensor>, String> {
+            let (w, h) = self.size;
+            let tensor =
+                tract_onnx::prelude::Tensor::from_shape(&[1, 3, h, w], input).map_err(|e| text(&e))?;
+            let outputs = self.plan.run(tvec!(tensor.into())).map_err(|e| text(&e))?;
+            outputs
+                .iter()
+                .map(|t| {
+                    let view = t.try_as_plain_ram().map_err(|e| text(&e))?;
+                    let data = view.as_slice::<f32>().map_err(|e| text(&e))?;
+                    Ok(Tensor {
+                        shape: t.shape().to_vec(),
+                        data: data.to_vec(),
+                    })
+                })
+                .collect()
+        }
+    }
+}
+
+#[cfg(not(feature = "tract"))]
+mod tract {
+    use super::Runtime;
+
+    pub(super) fn load(_: &[u8], _: usize) -> Result<Box<dyn Runtime>, String> {
+        Err("this truss was built without tract (cargo feature `tract`); rebuild with it or use --runtime ort".into())
+    }
+}
+
+#[cfg(feature = "ort")]
+mod ort_rt {
+    use std::path::Path;
+    use std::sync::OnceLock;
+
+    use ort::session::Session;
+    use ort::session::builder::GraphOptimizationLevel;
+    use ort::value::TensorRef;
+
+    use super::{DEFAULT_INPUT_SIDE, Runtime, TELEMETRY_VAR, Tensor, parse_imgsz};
+
+    /// The variable naming the ONNX Runtime library.
+    const DYLIB_VAR: &str = "ORT_DYLIB_PATH";
+
+    /// What to do when the library is missing.
+    const HOW_TO_GET_IT: &str = "pip download onnxruntime==1.32.0 --no-deps --only-binary=:all:, unzip it and set \
+         ORT_DYLIB_PATH to onnxruntime/capi/libonnxruntime.so.1.32.0";
+
+    /// ONNX Runtime's environment, created once per process.
+    static ENVIRONMENT: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
+
+    fn environment() -> Result<&'static ort::environment::Environment, String> {
+        ENVIRONMENT
+            .get_or_init(|| {
+                let path = std::env::var_os(DYLIB_VAR)
+                    .ok_or_else(|| format!("--runtime ort needs the ONNX Runtime library: {HOW_TO_GET_IT}"))?;
+                if !Path::new(&path).is_file() {
+                    return Err(format!(
+                        "ORT_DYLIB_PATH={} is not a file: {HOW_TO_GET_IT}",
+                        Path::new(&path).display()
+                    ));
+                }
+                // The PyPI builds report telemetry unless this variable is set before the library loads
+                // (measured: `with_telemetry(false)` is not enough); a greenhouse robot does not phone home.
+                if std::env::var(TELEMETRY_VAR).as_deref() != Ok("1") {
+                    return Err(format!(
+                        "{TELEMETRY_VAR}=1 must be set before ONNX Runtime loads (it stops the PyPI library's \
+                         telemetry): set it in the environment or at the start of main"
+                    ));
+                }
+                ort::init_from(&path)
+                    .map_err(|e| e.to_string())
+                    .and_then(|b| b.with_name("truss").with_telemetry(false).build().map_err(|e| e.to_string()))
+                    .map_err(|e| format!("cannot load ONNX Runtime from {}: {e}; {HOW_TO_GET_IT}", Path::new(&path).display()))
+            })
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+
+    pub(super) struct OrtRuntime {
+        session: Session,
+        size: (usize, usize),
+        input_name: String,
+    }
+
+    pub(super) fn load(bytes: &[u8], threads: usize) -> Result<Box<dyn Runtime>, String> {
+        let env = environment()?;
+        let fail = |e: &dyn std::fmt::Display| format!("ONNX Runtime cannot load the model: {e}");
+        let session = Session::builder(env)
+            .map_err(|e| fail(&e))?
+            .with_optimization_level(GraphOptimizationLevel::All)
+            .map_err(|e| fail(&e))?
+            .with_intra_threads(threads)
+            .map_err(|e| fail(&e))?
+            .commit_from_memory(bytes)
+            .map_err(|e| fail(&e))?;
+        let input = session.inputs().first().ok_or("the model has no input")?;
+        let input_name = input.name().to_owned();
+        let declared: Option<Vec<usize>> = input.dtype().tensor_shape().and_then(|s| {
+            s.iter()
+                .map(|&d| usize::try_from(d).ok())
+                .collect::<Option<Vec<_>>>()
+        });
+        let meta = session.metadata().ok().and_then(|m| m.custom("imgsz"));
+        let size = match declared.as_deref() {
+            Some([1, 3, h, w]) => (*w, *h),
+            _ => meta
+                .as_deref()
+                .and_then(parse_imgsz)
+                .unwrap_or((DEFAULT_INPUT_SIDE, DEFAULT_INPUT_SIDE)),
+        };
+        Ok(Box::new(OrtRuntime {
+            session,
+            size,
+            input_name,
+        }))
+    }
+
+    impl Runtime for OrtRuntime {
+        fn input_size(&self) -> (usize, usize) {
+            self.size
+        }
+
+        fn output_shapes(&self) -> Vec<Vec<usize>> {
+            self.session
+                .outputs()
+                .iter()
+                .map(|o| {
+                    o.dtype()
+                        .tensor_shape()
+                        .map(|s| s.iter().map(|&d| usize::try_from(d).unwrap_or(0)).collect())
+                        .unwrap_or_default()
+                })
+                .collect()
+        }
+
+        fn metadata(&self, key: &str) -> Option<String> {
+            self.session.metadata().ok()?.custom(key)
+        }
+
+        fn run(&mut self, input: &[f32]) -> Result<Vec<Tensor>, String> {
+            let (w, h) = self.size;
+            let tensor = TensorRef::from_array_view(([1usize, 3, h, w], input)).map_err(|e| e.to_string())?;
+            let outputs = self
+                .session
+                .run(ort::inputs![self.input_name.as_str() => tensor])
+                .map_err(|e| e.to_string())?;
+            outputs
+                .values()
+                .map(|v| {
+                    let (shape, data) = v.try_extract_tensor::<f32>().map_err(|e| e.to_string())?;
+                    Ok(Tensor {
+                        shape: shape.iter().map(|&d| usize::try_from(d).unwrap_or(0)).collect(),
+                        data: data.to_vec(),
+                    })
+                })
+                .collect()
+        }
+    }
+}
+
+#[cfg(not(feature = "ort"))]
+mod ort_rt {
+    use super::Runtime;
+
+    pub(super) fn load(_: &[u8], _: usize) -> Result<Box<dyn Runtime>, String> {
+        Err(
+            "this truss was built without ONNX Runtime; rebuild with `cargo build --release -p truss-cli \
+             --features ort` and set ORT_DYLIB_PATH (see README)"
+                .into(),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn imgsz_metadata_in_its_forms() {
+        assert_eq!(parse_imgsz("[384, 640]"), Some((640, 384)));
+        assert_eq!(parse_imgsz("640"), Some((640, 640)));
+        assert_eq!(parse_imgsz("[a, 3]"), None);
+    }
+}
