@@ -1,5 +1,6 @@
 //! Reading and writing truss's files: run directories (`camera.yaml`, `frames.csv`, `rgb/`, `depth/`, `gt/`),
-//! camera files and MOTChallenge text files — the formats of DESIGN.md §3.
+//! camera files, MOTChallenge text files — the formats of DESIGN.md §3 — and YOLO label files of labelled
+//! photo folders.
 //!
 //! Runs are streamed frame by frame: [`RunReader`] holds one CSV line and one frame in memory at a time, so
 //! runs of any length can be processed. Every error names the file (and line, where there is one) and the
@@ -23,6 +24,7 @@ mod error;
 mod gt;
 mod mot;
 mod run;
+mod yolo_labels;
 
 pub use camera_file::{read_camera, write_camera};
 pub use camera_formats::{
@@ -35,7 +37,11 @@ pub use gt::{
     read_poses, read_trusses, write_fruits, write_poses, write_trusses,
 };
 pub use mot::{MotRecord, MotWriter, read_mot};
-pub use run::{FrameRecord, RunReader, RunWriter, paths, write_depth_png, write_rgb_png};
+pub use run::{FrameRecord, RunReader, RunWriter, paths, read_rgb_image, write_depth_png, write_rgb_png};
+pub use yolo_labels::{
+    YoloLabel, format_yolo_labels, list_labelled_images, parse_yolo_labels, read_yolo_labels,
+    write_yolo_labels,
+};
 
 use truss_core::{Camera, Frame};
 

@@ -251,6 +251,14 @@ pub(crate) fn read_rgb(path: &Path, referenced_by: &str) -> Result<RgbImage, IoE
     })
 }
 
+/// Reads an 8-bit colour image file (PNG or JPEG; grey and RGBA images are converted to RGB).
+///
+/// # Errors
+/// A missing or undecodable file, or a 16-bit image.
+pub fn read_rgb_image(path: &Path) -> Result<RgbImage, IoError> {
+    read_rgb(path, "the caller")
+}
+
 /// Reads a 16-bit single-channel depth image.
 ///
 /// # Errors
