@@ -1,7 +1,8 @@
 //! Detection of tomato trusses and fruit: the [`Detector`] trait every pipeline calls once per frame, and
 //! the detectors that need no model — [`ColorDetector`] (classical: colour blobs split by shape, grouped
 //! into trusses by depth), [`OracleDetector`] (simulated runs: ground truth degraded the way a real
-//! detector errs) and [`ReplayDetector`] (detections computed elsewhere).
+//! detector errs) and [`ReplayDetector`] (detections computed elsewhere) — and [`RipenessClassifier`], the
+//! mature / immature decision on a fruit box of a real photo, beside seed 000's k-index baseline.
 //!
 //! ```
 //! use truss_core::{BBox, Class, Frame, RgbImage};
@@ -20,9 +21,14 @@
 
 mod color;
 mod oracle;
+mod ripeness;
 
 pub use color::{ColorConfig, ColorDetector};
 pub use oracle::{OracleConfig, OracleDetector, TrueObject};
+pub use ripeness::{
+    ELLIPSE_SCALE, GrayWorld, K_INDEX_MATURE, RipenessClassifier, best_threshold, k_index_mature,
+    k_index_raw, normalise_min_max,
+};
 
 use truss_core::{Detection, Frame, FrameIndex};
 
