@@ -4,6 +4,7 @@ mod bench;
 mod compare;
 mod count;
 mod detector;
+mod ripeness;
 mod show;
 mod sim;
 mod stereo;
@@ -29,6 +30,8 @@ enum Command {
     Eval(count::EvalArgs),
     /// Run the main job on the bundled default: simulate a short row, count it, evaluate, report.
     Demo(sim::DemoArgs),
+    /// Score truss's ripeness classifier and seed 000's k-index on photos with YOLO labels (0 green, 1 red).
+    Ripeness(ripeness::RipenessArgs),
     /// Draw one frame of a run: colour with ground-truth boxes, above false-colour depth.
     Show(show::ShowArgs),
     /// Calibrate a camera (or a stereo pair) from chessboard images.
@@ -56,6 +59,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Count(args) => count::count(&args),
         Command::Eval(args) => count::eval(&args),
         Command::Demo(args) => sim::demo(&args),
+        Command::Ripeness(args) => ripeness::ripeness(&args),
         Command::Show(args) => show::show(&args),
         Command::Calib(args) => stereo::calib(&args),
         Command::Stereo(args) => stereo::stereo(&args),
