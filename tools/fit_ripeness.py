@@ -15,6 +15,7 @@ The classifier, exactly as the Rust code computes it:
 Usage (needs numpy and pillow, e.g. /tmp/venv/bin/python):
 
     python3 tools/fit_ripeness.py [../shared/data/tomato-plant-factory]
+    python3 tools/fit_ripeness.py --compare [DIR]    # the cell grids compared, and nested CV
 
 Prints the training accuracy, 5-fold cross-validation by image (10 random splits of the images into folds:
 mean, min, max, standard deviation of the fold accuracies), leave-one-image-out accuracy, seed 000's k-index
@@ -27,8 +28,8 @@ import numpy as np
 from PIL import Image
 
 ELLIPSE_SCALE = 0.8
-U_EDGES = [-0.2, 0.0, 0.2, 0.4, 0.7]
-V_EDGES = [-0.5, 0.0]
+U_EDGES = [-0.3, -0.1, 0.1, 0.3, 0.5, 0.8]
+V_EDGES = [-0.6, -0.2, 0.2]
 L2 = 0.01
 FOLDS = 5
 SPLITS = 10
@@ -45,8 +46,10 @@ def srgb_lab_a(rgb):
     return 500 * (f[..., 0] - f[..., 1])
 
 
-def load(root):
-    """Per box: image stem, label, 18 cell shares, raw k of the central half's mean colour."""
+def load(root, u_edges=None, v_edges=None):
+    """Per box: image stem, label, the cell shares, raw k of the central half's mean colour."""
+    u_edges = U_EDGES if u_edges is None else u_edges
+    v_edges = V_EDGES if v_edges is None else v_edges
     stems, labels, feats, ks = [], [], [], []
     for name in sorted(os.listdir(f"{root}/images")):
         stem = os.path.splitext(name)[0]
@@ -73,9 +76,9 @@ def load(root):
             q = np.clip(px * gains, 1.0, 255.0)
             u = np.log(q[:, 0] / q[:, 1])
             v = np.log(q[:, 2] / q[:, 1])
-            iu = np.searchsorted(U_EDGES, u, side="right")
-            iv = np.searchsorted(V_EDGES, v, side="right")
-            cells = np.bincount(iu * (len(V_EDGES) + 1) + iv, minlength=(len(U_EDGES) + 1) * (len(V_EDGES) + 1))
+            iu = np.searchsorted(u_edges, u, side="right")
+            iv = np.searchsorted(v_edges, v, side="right")
+            cells = np.bincount(iu * (len(v_edges) + 1) + iv, minlength=(len(u_edges) + 1) * (len(v_edges) + 1))
             feats.append(cells / len(q))
             # seed 000's k of the mean colour of the central half, every second pixel (truncated mean)
             # (the central half clipped to the image; pixels whose whole area is inside it)
@@ -115,20 +118,72 @@ def accuracy(model, x, y):
     return float(((x @ weights + bias >= 0) == y).mean())
 
 
+# The cell grids compared with --compare (the first is an earlier, coarser choice; the second is the one
+# shipped).
+GRIDS = {
+    "6x3": ([-0.2, 0.0, 0.2, 0.4, 0.7], [-0.5, 0.0]),
+    "7x4": (U_EDGES, V_EDGES),
+    "7x5": ([-0.3, -0.1, 0.1, 0.3, 0.5, 0.8], [-0.6, -0.3, 0.0, 0.3]),
+    "9x4": ([-0.4, -0.2, 0.0, 0.2, 0.4, 0.6, 0.8, 1.0], [-0.6, -0.2, 0.2]),
+    "11x1": ([-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0], []),
+}
+
+
+def cv_folds(stems, y, x, seed0=0, splits=SPLITS):
+    """Fold accuracies of 5-fold cross-validation by image over `splits` random splits."""
+    images = np.unique(stems)
+    out = []
+    for split in range(splits):
+        perm = np.random.default_rng(seed0 + split).permutation(images)
+        for held in np.array_split(perm, FOLDS):
+            test = np.isin(stems, held)
+            out.append(accuracy(fit(x[~test], y[~test]), x[test], y[test]))
+    return np.array(out)
+
+
+def compare(root):
+    """Each grid's CV, then nested CV: the grid chosen by inner CV on the training images of each outer fold."""
+    data = {name: load(root, u, v) for name, (u, v) in GRIDS.items()}
+    stems, y = data["7x4"][0], data["7x4"][1]
+    for name, (_, _, x, _) in data.items():
+        f = cv_folds(stems, y, x)
+        print(f"grid {name:5s} ({x.shape[1]:2d} cells): CV mean {f.mean():.4f} min {f.min():.4f}")
+    images, outer, picks = np.unique(stems), [], []
+    for split in range(4):
+        perm = np.random.default_rng(100 + split).permutation(images)
+        for held in np.array_split(perm, FOLDS):
+            test = np.isin(stems, held)
+            train_images = np.setdiff1d(images, held)
+            inner_folds = np.array_split(np.random.default_rng(split).permutation(train_images), FOLDS)
+            scores = {}
+            for name, (_, _, x, _) in data.items():
+                accs = []
+                for held2 in inner_folds:
+                    t2 = np.isin(stems, held2) & ~test
+                    train = ~test & ~t2
+                    accs.append(accuracy(fit(x[train], y[train]), x[t2], y[t2]))
+                scores[name] = np.mean(accs)
+            pick = max(scores, key=scores.get)
+            picks.append(pick)
+            x = data[pick][2]
+            outer.append(accuracy(fit(x[~test], y[~test]), x[test], y[test]))
+    outer = np.array(outer)
+    print(f"nested CV (grid chosen inside each outer fold, 4 x 5 folds): mean {outer.mean():.4f} "
+          f"min {outer.min():.4f}; picks {sorted(set(picks))}")
+
+
 def main():
-    root = sys.argv[1] if len(sys.argv) > 1 else "../shared/data/tomato-plant-factory"
+    args = [a for a in sys.argv[1:] if a != "--compare"]
+    root = args[0] if args else "../shared/data/tomato-plant-factory"
+    if "--compare" in sys.argv:
+        compare(root)
+        return
     stems, y, x, k = load(root)
     images = np.unique(stems)
     model = fit(x, y)
     print(f"{len(y)} boxes in {len(images)} images ({(y == 1).sum()} red, {(y == 0).sum()} green)")
     print(f"training accuracy {accuracy(model, x, y):.4f}")
-    folds = []
-    for split in range(SPLITS):
-        perm = np.random.default_rng(split).permutation(images)
-        for held in np.array_split(perm, FOLDS):
-            test = np.isin(stems, held)
-            folds.append(accuracy(fit(x[~test], y[~test]), x[test], y[test]))
-    folds = np.array(folds)
+    folds = cv_folds(stems, y, x)
     print(f"{FOLDS}-fold CV by image, {SPLITS} splits: mean {folds.mean():.4f} min {folds.min():.4f} "
           f"max {folds.max():.4f} sd {folds.std():.4f}")
     right = sum((accuracy(fit(x[stems != s], y[stems != s]), x[stems == s], y[stems == s]) * (stems == s).sum())

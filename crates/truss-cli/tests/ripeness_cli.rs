@@ -107,17 +107,23 @@ fn fixture(name: &str) -> (PathBuf, PathBuf) {
     (images, labels)
 }
 
-/// A 40 x 20 PNG: a red left half and a pale green right half.
+/// A 60 x 30 PNG: a red fruit (disc of radius 10 at (15, 15)) and a pale green one (at (45, 15)) on gray.
 fn write_photo(path: &Path) {
-    let img = image::RgbImage::from_fn(40, 20, |x, _| {
-        if x < 20 {
+    let img = image::RgbImage::from_fn(60, 30, |x, y| {
+        let d = |cx: i64| (i64::from(x) - cx).pow(2) + (i64::from(y) - 15).pow(2) <= 100;
+        if d(15) {
             image::Rgb([190, 60, 50])
-        } else {
+        } else if d(45) {
             image::Rgb([150, 165, 110])
+        } else {
+            image::Rgb([100, 100, 100])
         }
     });
     img.save(path).unwrap();
 }
+
+/// The two fruit of [`write_photo`] as YOLO lines (red, then green).
+const PHOTO_LABELS: &str = "1 0.258333 0.516667 0.35 0.7\n0 0.758333 0.516667 0.35 0.7\n";
 
 fn run_err(images: &Path, labels: &Path) -> String {
     let o = truss(&[
@@ -136,7 +142,7 @@ fn run_err(images: &Path, labels: &Path) -> String {
 fn a_small_labelled_folder_is_scored() {
     let (images, labels) = fixture("ok");
     write_photo(&images.join("a.png"));
-    std::fs::write(labels.join("a.txt"), "1 0.25 0.5 0.4 0.8\n0 0.75 0.5 0.4 0.8\n").unwrap();
+    std::fs::write(labels.join("a.txt"), PHOTO_LABELS).unwrap();
     let o = truss(&[
         images.as_os_str(),
         "--labels".as_ref(),

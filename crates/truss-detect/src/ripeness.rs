@@ -29,16 +29,16 @@ use truss_core::{BBox, Class, RgbImage, ripeness_k};
 pub const K_INDEX_MATURE: f64 = 0.74;
 
 /// Share of the inscribed ellipse's half-axes that the classifier looks at: the box's corners and rim hold
-/// the neighbours, leaves and stems, the centre the fruit (0.8 measured best of 0.6, 0.8, 1.0 in
-/// leave-images-out cross-validation, docs/ripeness.md).
+/// the neighbours, leaves and stems, the centre the fruit (0.8 did best of 0.6, 0.8 and 1.0 in
+/// leave-images-out cross-validation of the first features tried, docs/ripeness.md).
 pub const ELLIPSE_SCALE: f64 = 0.8;
 
-/// Cell edges on u = ln(R / G) after gray world: green leaves and immature fruit below 0, yellow and turning
-/// fruit about 0.2–0.4, red fruit above 0.4.
-const U_EDGES: [f64; 5] = [-0.2, 0.0, 0.2, 0.4, 0.7];
-/// Cell edges on v = ln(B / G) after gray world: yellow-orange (little blue) below −0.5, neutral, and
-/// purple-lit (blue above green) above 0.
-const V_EDGES: [f64; 2] = [-0.5, 0.0];
+/// Cell edges on u = ln(R / G) after gray world: green leaves and immature fruit below about 0, yellow and
+/// turning fruit about 0.1–0.5, red fruit above 0.5.
+const U_EDGES: [f64; 6] = [-0.3, -0.1, 0.1, 0.3, 0.5, 0.8];
+/// Cell edges on v = ln(B / G) after gray world: yellow-orange (little blue) below −0.6, neutral around 0,
+/// purple-lit (blue above green) above 0.2.
+const V_EDGES: [f64; 3] = [-0.6, -0.2, 0.2];
 /// Number of cells along u.
 const U_CELLS: usize = U_EDGES.len() + 1;
 /// Number of cells along v.
@@ -46,17 +46,19 @@ const V_CELLS: usize = V_EDGES.len() + 1;
 
 /// Logistic-regression bias: the score of a box is `BIAS` plus the mean of its pixels' cell votes
 /// [`WEIGHTS`]. Fitted by `tools/fit_ripeness.py` (L2 0.01 on standardised cell shares) on the 841 boxes of
-/// `../shared/data/tomato-plant-factory`; 5-fold cross-validation by image 0.916 (min 0.867).
-const BIAS: f64 = 2.552_299;
+/// `../shared/data/tomato-plant-factory`: training accuracy 0.936, 5-fold cross-validation by image 0.924
+/// (10 splits; folds 0.883–0.962).
+const BIAS: f64 = 2.381_935;
 /// Each cell's vote for "mature" (rows: u cells from low to high; columns: v cells), from the same fit as
-/// [`BIAS`].
+/// [`BIAS`]. Rare cells carry large votes because the fit standardises the shares.
 const WEIGHTS: [[f64; V_CELLS]; U_CELLS] = [
-    [-5.664_572, -3.964_198, -0.802_105],
-    [-3.266_150, -5.231_261, -0.514_832],
-    [-1.865_607, -5.435_109, -2.137_008],
-    [3.601_178, 2.209_039, -6.459_890],
-    [2.500_864, 6.320_187, 15.443_578],
-    [4.867_442, 6.824_828, 3.987_441],
+    [-5.635_411, -4.629_516, -2.305_217, -8.256_232],
+    [-2.329_294, -6.275_664, -2.026_809, 5.360_097],
+    [-3.216_079, -5.480_352, -4.023_709, -2.322_338],
+    [3.233_313, -1.697_586, -5.785_302, -0.153_841],
+    [1.706_244, 3.857_761, 29.486_422, -7.617_291],
+    [4.435_221, 3.870_571, 9.895_913, 4.657_716],
+    [4.245_971, 5.123_066, 8.071_673, 3.318_409],
 ];
 
 /// Lowest channel value after white balance: keeps the log-chromaticity finite on black pixels.
@@ -335,19 +337,26 @@ mod tests {
         discs(background, &[(30, 40, fruit), (90, 40, other)])
     }
 
-    /// Multiplies every pixel by a purple LED cast (strong red and blue, weak green), clamped to 8 bits.
-    fn purple(image: &RgbImage) -> RgbImage {
-        const CAST: [f64; 3] = [1.25, 0.7, 1.45];
+    /// A purple LED cast: strong red and blue, weak green.
+    const PURPLE: [f64; 3] = [1.25, 0.7, 1.45];
+
+    /// Every pixel times `cast` per channel, rounded and clamped to 8 bits.
+    fn lit(image: &RgbImage, cast: [f64; 3]) -> RgbImage {
         let data = image
             .as_bytes()
             .chunks_exact(3)
             .flat_map(|p| {
                 #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-                let q = [0, 1, 2].map(|c| (f64::from(p[c]) * CAST[c]).round().clamp(0.0, 255.0) as u8);
+                let q = [0, 1, 2].map(|c| (f64::from(p[c]) * cast[c]).round().clamp(0.0, 255.0) as u8);
                 q
             })
             .collect();
         RgbImage::new(image.width(), image.height(), data).unwrap_or_else(|_| RgbImage::black(1, 1))
+    }
+
+    /// The scene under [`PURPLE`] light.
+    fn purple(image: &RgbImage) -> RgbImage {
+        lit(image, PURPLE)
     }
 
     /// Colours under white light, near the medians of the photos' box centres (red 183/82/75, green
@@ -475,13 +484,30 @@ mod tests {
     }
 
     #[test]
-    fn purple_light_fools_an_uncorrected_green_fruit_but_not_the_gray_world() {
-        // the cast alone makes green fruit look reddish (R/G up by 1.8) and purple; without white balance
-        // the classifier calls it mature, with gray world it does not
-        let img = purple(&scene(BACKGROUND, RED, GREEN_FRUIT));
+    fn gray_world_undoes_the_purple_cast() {
+        // the cast is a per-channel scale, which gray world removes: every pixel's vote is the same under
+        // white and purple light (up to 8-bit rounding), so the scores agree closely
         let c = RipenessClassifier::default();
-        assert_eq!(c.is_mature(&img, &GrayWorld::identity(), &RIGHT), Some(true));
-        assert_eq!(c.is_mature(&img, &GrayWorld::of(&img), &RIGHT), Some(false));
+        for fruit in [RED, ORANGE, GREEN_FRUIT] {
+            let white = scene(BACKGROUND, fruit, GREEN_FRUIT);
+            let cast = purple(&white);
+            let a = c.score(&white, &GrayWorld::of(&white), &LEFT).unwrap_or(f64::NAN);
+            let b = c.score(&cast, &GrayWorld::of(&cast), &LEFT).unwrap_or(f64::NAN);
+            assert!(
+                (a - b).abs() < 0.5,
+                "{fruit:?}: {a} under white light, {b} under purple"
+            );
+        }
+    }
+
+    #[test]
+    fn a_strong_cast_fools_the_classifier_without_gray_world_but_not_with_it() {
+        // a red-heavy cast makes a green fruit look orange (u = ln(R/G) up by ln(1.5 / 0.8) = 0.63)
+        let cast = lit(&scene(BACKGROUND, RED, GREEN_FRUIT), [1.5, 0.8, 1.0]);
+        let c = RipenessClassifier::default();
+        assert_eq!(c.is_mature(&cast, &GrayWorld::identity(), &RIGHT), Some(true));
+        assert_eq!(c.is_mature(&cast, &GrayWorld::of(&cast), &RIGHT), Some(false));
+        assert_eq!(c.is_mature(&cast, &GrayWorld::of(&cast), &LEFT), Some(true));
     }
 
     #[test]
