@@ -16,6 +16,7 @@ Usage (needs numpy and pillow, e.g. /tmp/venv/bin/python):
 
     python3 tools/fit_ripeness.py [../shared/data/tomato-plant-factory]
     python3 tools/fit_ripeness.py --compare [DIR]    # the cell grids compared, and nested CV
+    python3 tools/fit_ripeness.py --k-variants [DIR] # seed 000's rule with other colour statistics
 
 Prints the training accuracy, 5-fold cross-validation by image (10 random splits of the images into folds:
 mean, min, max, standard deviation of the fold accuracies), leave-one-image-out accuracy, seed 000's k-index
@@ -172,7 +173,55 @@ def compare(root):
           f"min {outer.min():.4f}; picks {sorted(set(picks))}")
 
 
+def k_of(rgb):
+    """Seed 000's eq. 5 on (..., 3) sRGB values: (R + a*) / G, G floored at 1 (as truss_core::ripeness_k)."""
+    rgb = np.asarray(rgb, float)
+    return (rgb[..., 0] + srgb_lab_a(rgb)) / np.maximum(rgb[..., 1], 1.0)
+
+
+def k_variants(root):
+    """The k-index rule (eq. 6 min-max, 0.74) with other per-fruit colour statistics and per-image
+    normalisation, to show how much the 0.39 figure depends on those choices."""
+    stems, labels, stats = [], [], {"mean colour, central half": [], "mean colour, whole box": [],
+                                    "mean per-pixel k, central half": [], "mean per-pixel k, whole box": []}
+    for name in sorted(os.listdir(f"{root}/images")):
+        stem = os.path.splitext(name)[0]
+        img = np.asarray(Image.open(f"{root}/images/{name}").convert("RGB")).astype(np.float64)
+        h, w = img.shape[:2]
+        for line in open(f"{root}/labels_yolo/{stem}.txt"):
+            p = line.split()
+            if not p:
+                continue
+            cx, cy, bw, bh = float(p[1]) * w - 0.5, float(p[2]) * h - 0.5, float(p[3]) * w, float(p[4]) * h
+            for part, s in (("central half", 0.25), ("whole box", 0.5)):
+                x0 = int(np.ceil(max(cx - bw * s, -0.5) + 0.5))
+                x1 = int(np.floor(min(cx + bw * s, w - 0.5) - 0.5))
+                y0 = int(np.ceil(max(cy - bh * s, -0.5) + 0.5))
+                y1 = int(np.floor(min(cy + bh * s, h - 0.5) - 0.5))
+                px = img[y0:y1 + 1, x0:x1 + 1].reshape(-1, 3)
+                stats[f"mean colour, {part}"].append(k_of(np.floor(px.mean(0))))
+                stats[f"mean per-pixel k, {part}"].append(k_of(px).mean())
+            stems.append(stem)
+            labels.append(int(p[0]))
+    stems, y = np.array(stems), np.array(labels)
+    for name, k in stats.items():
+        k = np.array(k)
+        kn = (k - k.min()) / (k.max() - k.min())
+        per_image = np.zeros_like(k)
+        for s in np.unique(stems):
+            m = stems == s
+            span = k[m].max() - k[m].min()
+            per_image[m] = (k[m] - k[m].min()) / span if span > 0 else 0.0
+        best = max(((k >= t) == y).mean() for t in np.unique(k))
+        print(f"k-index, {name:31s}: min-max over all boxes {((kn >= K_MATURE) == y).mean():.4f}, "
+              f"per image {((per_image >= K_MATURE) == y).mean():.4f}, best raw threshold {best:.4f}")
+
+
 def main():
+    if "--k-variants" in sys.argv:
+        args = [a for a in sys.argv[1:] if not a.startswith("--")]
+        k_variants(args[0] if args else "../shared/data/tomato-plant-factory")
+        return
     args = [a for a in sys.argv[1:] if a != "--compare"]
     root = args[0] if args else "../shared/data/tomato-plant-factory"
     if "--compare" in sys.argv:
