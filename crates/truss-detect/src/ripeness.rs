@@ -77,7 +77,7 @@ pub struct GrayWorld {
 
 impl GrayWorld {
     /// The white balance of `image`: gain `mean(m_R, m_G, m_B) / m_c` on channel `c`, `m_c` the image's mean
-    /// of channel c (floored at 1, so a black channel keeps gain 1 relative to the others' scale).
+    /// of channel c (floored at 1, so a channel that is black everywhere still gets a finite gain).
     #[must_use]
     pub fn of(image: &RgbImage) -> Self {
         let mut sum = [0u64; 3];
