@@ -77,7 +77,7 @@ print(sorted(t)[len(t) // 2])
 pub fn bench_detect(args: &BenchDetectArgs) -> Result<()> {
     let repeat = args.repeat.max(1);
     let rgb = match &args.frame {
-        Some(p) => truss_io::read_rgb(p, "--frame")?,
+        Some(p) => truss_io::read_rgb_image(p)?,
         None => {
             let sim = Simulation::new(SimConfig::preset(Preset::from_name("row-short")?, 7))?;
             let plan = sim

@@ -10,7 +10,7 @@ use truss_core::{Class, Detection, Frame, RgbImage};
 use truss_detect::yolo::{
     DecodeConfig, RuntimeKind, StageTimes, YoloConfig, YoloModel, YoloObject, truss_class,
 };
-use truss_io::{DetectionsWriter, FrameSource, RunReader, read_rgb, write_rgb_png};
+use truss_io::{DetectionsWriter, FrameSource, RunReader, read_rgb_image, write_rgb_png};
 
 use crate::show::{draw_box, draw_dot, track_colour};
 
@@ -150,7 +150,7 @@ pub fn detect(args: &DetectArgs) -> Result<()> {
                 Some(p) => Frame {
                     index: next as u64,
                     timestamp_s: 0.0,
-                    rgb: read_rgb(p, "truss detect")?,
+                    rgb: read_rgb_image(p)?,
                     depth: None,
                     odometry: None,
                 },

@@ -6,6 +6,7 @@ mod compare;
 mod count;
 mod detect;
 mod detector;
+mod ripeness;
 mod show;
 mod sim;
 mod stereo;
@@ -33,6 +34,8 @@ enum Command {
     Eval(count::EvalArgs),
     /// Run the main job on the bundled default: simulate a short row, count it, evaluate, report.
     Demo(sim::DemoArgs),
+    /// Score truss's ripeness classifier and seed 000's k-index on photos with YOLO labels (0 green, 1 red).
+    Ripeness(ripeness::RipenessArgs),
     /// Draw one frame of a run: colour with ground-truth boxes, above false-colour depth.
     Show(show::ShowArgs),
     /// Calibrate a camera (or a stereo pair) from chessboard images.
@@ -65,6 +68,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval(args) => count::eval(&args),
         Command::Detect(args) => detect::detect(&args),
         Command::Demo(args) => sim::demo(&args),
+        Command::Ripeness(args) => ripeness::ripeness(&args),
         Command::Show(args) => show::show(&args),
         Command::Calib(args) => stereo::calib(&args),
         Command::Stereo(args) => stereo::stereo(&args),

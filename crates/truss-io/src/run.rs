@@ -230,7 +230,7 @@ fn decode(path: &Path, referenced_by: &str) -> Result<DynamicImage, IoError> {
 ///
 /// # Errors
 /// A missing or undecodable file, or a 16-bit image.
-pub fn read_rgb(path: &Path, referenced_by: &str) -> Result<RgbImage, IoError> {
+pub(crate) fn read_rgb(path: &Path, referenced_by: &str) -> Result<RgbImage, IoError> {
     let img = decode(path, referenced_by)?;
     let rgb = match img {
         DynamicImage::ImageRgb8(rgb) => rgb,
@@ -249,6 +249,14 @@ pub fn read_rgb(path: &Path, referenced_by: &str) -> Result<RgbImage, IoError> {
         path: path.to_owned(),
         message: e.to_string(),
     })
+}
+
+/// Reads an 8-bit colour image file (PNG or JPEG; grey and RGBA images are converted to RGB).
+///
+/// # Errors
+/// A missing or undecodable file, or a 16-bit image.
+pub fn read_rgb_image(path: &Path) -> Result<RgbImage, IoError> {
+    read_rgb(path, "the caller")
 }
 
 /// Reads a 16-bit single-channel depth image.
