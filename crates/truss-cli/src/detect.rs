@@ -107,8 +107,8 @@ pub fn detect(args: &DetectArgs) -> Result<()> {
     let classes: Vec<Option<Class>> = model.names().iter().map(|n| truss_class(n)).collect();
     if classes.iter().all(Option::is_none) {
         eprintln!(
-            "note: none of the model's classes {:?} is a truss class; detections.csv stays empty (objects.csv has them all)",
-            model.names()
+            "note: none of the model's classes ({}) is a truss class; detections.csv stays empty (objects.csv has them all)",
+            names_preview(model.names())
         );
     }
     let out = &args.out;

@@ -212,9 +212,9 @@ impl YoloDetector {
             return Err(DetectError::Spec {
                 spec: "yolo".into(),
                 message: format!(
-                    "none of the model's classes {:?} is a truss class (truss, fruit_mature, fruit_immature, \
+                    "none of the model's classes ({}) is a truss class (truss, fruit_mature, fruit_immature, \
                      or red/green); give --names to map them",
-                    model.names()
+                    names_preview(model.names())
                 ),
             });
         }
@@ -256,6 +256,23 @@ impl Detector for YoloDetector {
         }));
         Ok(())
     }
+}
+
+/// The first few of `names`, for messages (an 80-class model's list is too long to print).
+#[must_use]
+pub fn names_preview(names: &[String]) -> String {
+    /// Names shown before the rest are counted.
+    const SHOWN: usize = 5;
+    let mut text = names
+        .iter()
+        .take(SHOWN)
+        .map(|n| format!("{n:?}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    if names.len() > SHOWN {
+        text.push_str(&format!(" and {} more", names.len() - SHOWN));
+    }
+    text
 }
 
 /// The class names of ultralytics' `names` metadata, `{0: 'truss', 1: 'fruit'}` (or a bare list).
