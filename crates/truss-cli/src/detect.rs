@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use truss_core::{Class, Detection, Frame, RgbImage};
 use truss_detect::yolo::{
-    DecodeConfig, RuntimeKind, StageTimes, YoloConfig, YoloModel, YoloObject, truss_class,
+    DecodeConfig, RuntimeKind, StageTimes, YoloConfig, YoloModel, YoloObject, names_preview, truss_class,
 };
 use truss_io::{DetectionsWriter, FrameSource, RunReader, read_rgb_image, write_rgb_png};
 
