@@ -17,8 +17,20 @@ pub struct SimArgs {
     #[arg(long, default_value_t = 7)]
     seed: u64,
     /// Output run directory.
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required_unless_present = "export_yolo")]
+    out: Option<PathBuf>,
+    /// Instead of a run, add every `--export-every`-th frame to a YOLO detector dataset in this folder
+    /// (created or appended to): images/*.png, labels/*.txt (`cls cx cy w h`, classes truss, fruit_mature,
+    /// fruit_immature), ignore/*.txt (boxes too occluded or small to demand) and data.yaml. No depth, no run.
+    #[arg(long, conflicts_with = "out")]
+    export_yolo: Option<PathBuf>,
+    /// With --export-yolo: export one frame in this many [default: 10].
+    #[arg(long, requires = "export_yolo")]
+    export_every: Option<usize>,
+    /// With --export-yolo: shrink the images this many times (area average), e.g. 2 for 640x360 from
+    /// 1280x720 [default: 1].
+    #[arg(long, requires = "export_yolo")]
+    export_shrink: Option<u32>,
     #[command(flatten)]
     scene: SceneArgs,
 }
@@ -117,8 +129,59 @@ fn print_summary(sim: &Simulation, summary: &RunSummary, seconds: f64, out: &Pat
 /// `truss sim`.
 pub fn sim(args: &SimArgs) -> Result<()> {
     let config = args.scene.config(&args.preset, args.seed)?;
-    let (sim, summary, seconds) = write_run(config, &args.out)?;
-    print_summary(&sim, &summary, seconds, &args.out);
+    if let Some(dir) = &args.export_yolo {
+        return export_yolo(
+            config,
+            dir,
+            args.export_every.unwrap_or(DEFAULT_EXPORT_EVERY),
+            args.export_shrink.unwrap_or(1),
+        );
+    }
+    let Some(out) = &args.out else {
+        anyhow::bail!("truss sim needs --out DIR (or --export-yolo DIR)");
+    };
+    let (sim, summary, seconds) = write_run(config, out)?;
+    print_summary(&sim, &summary, seconds, out);
+    Ok(())
+}
+
+/// One exported frame in this many by default: at 5 frames/s and 0.1 m/s the view (about 0.7 m of ridge)
+/// moves 0.2 m between exported frames, so near-duplicate images are not exported.
+const DEFAULT_EXPORT_EVERY: usize = 10;
+
+/// `truss sim --export-yolo`.
+fn export_yolo(config: SimConfig, dir: &Path, every: usize, shrink: u32) -> Result<()> {
+    if every == 0 || shrink == 0 {
+        anyhow::bail!("--export-every ({every}) and --export-shrink ({shrink}) must be at least 1");
+    }
+    let sim = Simulation::new(config)?;
+    let total = sim.plan().len().div_ceil(every) as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} exporting [{bar:40}] {pos}/{len} images {per_sec} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let start = std::time::Instant::now();
+    let s = sim
+        .export_yolo(dir, every, shrink, |n| bar.set_position(n))
+        .with_context(|| format!("exporting to {}", dir.display()))?;
+    bar.finish_and_clear();
+    let c = sim.config();
+    println!(
+        "exported {} images ({}x{}, {} light, seed {}) to {} in {:.1} s: {} truss, {} fruit_mature, {} fruit_immature labels, {} ignored boxes",
+        s.images,
+        c.width / shrink,
+        c.height / shrink,
+        c.lighting.name(),
+        c.seed,
+        dir.display(),
+        start.elapsed().as_secs_f64(),
+        s.labels[0],
+        s.labels[1],
+        s.labels[2],
+        s.ignored
+    );
     Ok(())
 }
 

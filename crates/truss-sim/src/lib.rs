@@ -20,6 +20,7 @@
 mod config;
 pub mod render;
 pub mod scene;
+pub mod yolo;
 
 use std::path::Path;
 

@@ -1,0 +1,332 @@
+//! Training data for detectors: simulated frames as images plus YOLO label files (`cls cx cy w h`,
+//! normalised to the image), the layout every YOLO trainer reads.
+//!
+//! Which objects are labelled is the oracle detector's choice (`truss_detect::OracleConfig`'s defaults):
+//! every truss and fruit on every ridge whose visible share reaches [`MIN_TRUSS_VISIBILITY`] /
+//! [`MIN_FRUIT_VISIBILITY`] and whose box is at least [`MIN_BOX_PX`] wide and high. The rest (heavily
+//! occluded or cut by the border, or a few pixels big) go to a separate `ignore/` file, so an evaluation can
+//! neither demand them nor punish a detector that finds them. A truss box is tight around its visible fruit,
+//! as in the ground truth.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use truss_core::{BBox, Class, RgbImage};
+use truss_io::{GtBox, IoError};
+
+use crate::{FramePlan, SimError, Simulation, render};
+
+/// Least visible share of a labelled truss: the oracle detector's default `min_truss_visibility` (a truss
+/// with less than a third of its fruit in view is rarely found by a detector).
+pub const MIN_TRUSS_VISIBILITY: f32 = 0.3;
+/// Least visible share of a labelled fruit: the oracle detector's default `min_fruit_visibility`.
+pub const MIN_FRUIT_VISIBILITY: f32 = 0.4;
+/// Least width and height of a labelled box, in pixels of the exported image: below this a box is a few
+/// pixels of colour that no detector at this input size can classify.
+pub const MIN_BOX_PX: f32 = 4.0;
+
+/// Folder of the images.
+pub const IMAGES_DIR: &str = "images";
+/// Folder of the label files.
+pub const LABELS_DIR: &str = "labels";
+/// Folder of the ignored boxes (same format as the labels).
+pub const IGNORE_DIR: &str = "ignore";
+/// The dataset description ultralytics-style trainers read.
+pub const DATA_YAML: &str = "data.yaml";
+
+/// One YOLO label: class id ([`Class::ALL`] order) and the box's centre and size as shares of the image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct YoloLabel {
+    /// Index into [`Class::ALL`].
+    pub class_id: usize,
+    /// Centre x / image width.
+    pub cx: f32,
+    /// Centre y / image height.
+    pub cy: f32,
+    /// Width / image width.
+    pub w: f32,
+    /// Height / image height.
+    pub h: f32,
+}
+
+impl YoloLabel {
+    /// The label of a pixel box (pixel centres at integers, so the image spans `-0.5..width-0.5`).
+    #[must_use]
+    pub fn from_bbox(class: Class, b: &BBox, width: u32, height: u32) -> Self {
+        #[allow(clippy::cast_precision_loss)]
+        let (w, h) = (width as f32, height as f32);
+        Self {
+            class_id: class_id(class),
+            cx: (0.5 * (b.x1 + b.x2) + 0.5) / w,
+            cy: (0.5 * (b.y1 + b.y2) + 0.5) / h,
+            w: (b.x2 - b.x1) / w,
+            h: (b.y2 - b.y1) / h,
+        }
+    }
+
+    /// The pixel box of this label in an image of `width` x `height`.
+    #[must_use]
+    pub fn to_bbox(&self, width: u32, height: u32) -> BBox {
+        #[allow(clippy::cast_precision_loss)]
+        let (w, h) = (width as f32, height as f32);
+        let (cx, cy) = (self.cx * w - 0.5, self.cy * h - 0.5);
+        let (hw, hh) = (0.5 * self.w * w, 0.5 * self.h * h);
+        BBox::new(cx - hw, cy - hh, cx + hw, cy + hh)
+    }
+
+    /// The label's class.
+    #[must_use]
+    pub fn class(&self) -> Option<Class> {
+        Class::ALL.get(self.class_id).copied()
+    }
+
+    /// The line of a label file (no newline).
+    #[must_use]
+    pub fn to_line(&self) -> String {
+        format!(
+            "{} {:.6} {:.6} {:.6} {:.6}",
+            self.class_id, self.cx, self.cy, self.w, self.h
+        )
+    }
+
+    /// Parses a label file's line.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] naming the line when it is not `cls cx cy w h` with a known class.
+    pub fn parse(line: &str) -> Result<Self, SimError> {
+        let bad = || SimError::Config(format!("bad YOLO label line {line:?}; expected `cls cx cy w h`"));
+        let mut it = line.split_whitespace();
+        let class_id: usize = it.next().and_then(|s| s.parse().ok()).ok_or_else(bad)?;
+        let mut next = || it.next().and_then(|s| s.parse::<f32>().ok()).ok_or_else(bad);
+        let (cx, cy, w, h) = (next()?, next()?, next()?, next()?);
+        if class_id >= Class::ALL.len() || it.next().is_some() {
+            return Err(bad());
+        }
+        Ok(Self {
+            class_id,
+            cx,
+            cy,
+            w,
+            h,
+        })
+    }
+}
+
+/// Index of a class in [`Class::ALL`].
+fn class_id(class: Class) -> usize {
+    Class::ALL.iter().position(|&c| c == class).unwrap_or(0)
+}
+
+/// Splits a frame's objects into labelled and ignored boxes, in an image `shrink` times smaller than the
+/// rendered `width` x `height`.
+#[must_use]
+pub fn split_labels(
+    objects: &[GtBox],
+    width: u32,
+    height: u32,
+    shrink: u32,
+) -> (Vec<YoloLabel>, Vec<YoloLabel>) {
+    #[allow(clippy::cast_precision_loss)]
+    let min_side = MIN_BOX_PX * shrink.max(1) as f32;
+    let (mut keep, mut ignore) = (Vec::new(), Vec::new());
+    for o in objects {
+        let min_vis = if o.class.is_fruit() {
+            MIN_FRUIT_VISIBILITY
+        } else {
+            MIN_TRUSS_VISIBILITY
+        };
+        let label = YoloLabel::from_bbox(o.class, &o.bbox, width, height);
+        let big = o.bbox.x2 - o.bbox.x1 >= min_side && o.bbox.y2 - o.bbox.y1 >= min_side;
+        if o.visibility >= min_vis && big {
+            keep.push(label);
+        } else {
+            ignore.push(label);
+        }
+    }
+    (keep, ignore)
+}
+
+/// Averages `factor` x `factor` blocks (an area downscale; the image's edge rows and columns that do not fill
+/// a block are dropped).
+#[must_use]
+pub fn shrink_image(rgb: &RgbImage, factor: u32) -> RgbImage {
+    if factor <= 1 {
+        return rgb.clone();
+    }
+    let (w, h) = (rgb.width() / factor, rgb.height() / factor);
+    let src = rgb.as_bytes();
+    let stride = rgb.width() as usize * 3;
+    let f = factor as usize;
+    let n = u32::try_from(f * f).unwrap_or(u32::MAX);
+    let mut out = Vec::with_capacity(w as usize * h as usize * 3);
+    for y in 0..h as usize {
+        for x in 0..w as usize {
+            let mut sum = [0u32; 3];
+            for dy in 0..f {
+                let row = (y * f + dy) * stride + x * f * 3;
+                for dx in 0..f {
+                    for (c, s) in sum.iter_mut().enumerate() {
+                        *s += u32::from(src[row + dx * 3 + c]);
+                    }
+                }
+            }
+            for s in sum {
+                #[allow(clippy::cast_possible_truncation)] // a mean of u8s
+                out.push(((s + n / 2) / n) as u8);
+            }
+        }
+    }
+    RgbImage::new(w, h, out).unwrap_or_else(|_| RgbImage::black(w, h))
+}
+
+/// What [`Simulation::export_yolo`] wrote.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ExportSummary {
+    /// Images written.
+    pub images: u64,
+    /// Labelled boxes per class, [`Class::ALL`] order.
+    pub labels: [u64; 3],
+    /// Ignored boxes.
+    pub ignored: u64,
+}
+
+/// The `data.yaml` of an export.
+fn data_yaml() -> String {
+    let names: Vec<String> = Class::ALL
+        .iter()
+        .enumerate()
+        .map(|(i, c)| format!("  {i}: {}", c.name()))
+        .collect();
+    format!(
+        "# written by `truss sim --export-yolo`\npath: .\ntrain: {IMAGES_DIR}\nval: {IMAGES_DIR}\nnames:\n{}\n",
+        names.join("\n")
+    )
+}
+
+fn os_error(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
+    move |source| {
+        SimError::Io(IoError::Os {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+}
+
+fn write_labels(path: &Path, labels: &[YoloLabel]) -> Result<(), SimError> {
+    let mut text = String::new();
+    for l in labels {
+        text.push_str(&l.to_line());
+        text.push('\n');
+    }
+    let mut f = std::fs::File::create(path).map_err(os_error(path))?;
+    f.write_all(text.as_bytes()).map_err(os_error(path))
+}
+
+impl Simulation {
+    /// The file stem of a frame in an export: seed, lighting, size and frame, so exports of many seeds and
+    /// lightings share one folder.
+    #[must_use]
+    pub fn export_stem(&self, frame: u64) -> String {
+        let c = &self.config;
+        format!(
+            "s{:05}-{}-{}x{}-f{frame:06}",
+            c.seed,
+            c.lighting.name(),
+            c.width,
+            c.height
+        )
+    }
+
+    /// Renders every `every`-th planned frame (colour and labels only: no depth model, no run files),
+    /// shrinks it `shrink` times and adds it to the YOLO dataset in `dir` (created or appended to):
+    /// `images/STEM.png`, `labels/STEM.txt`, `ignore/STEM.txt` and `data.yaml`. `progress` gets the number of
+    /// images done.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] for `every` or `shrink` of 0; files that cannot be written.
+    pub fn export_yolo(
+        &self,
+        dir: &Path,
+        every: usize,
+        shrink: u32,
+        progress: impl Fn(u64) + Sync,
+    ) -> Result<ExportSummary, SimError> {
+        if every == 0 || shrink == 0 {
+            return Err(SimError::Config(format!(
+                "--export-every ({every}) and --export-shrink ({shrink}) must be at least 1"
+            )));
+        }
+        let dirs: Vec<PathBuf> = [IMAGES_DIR, LABELS_DIR, IGNORE_DIR]
+            .iter()
+            .map(|d| dir.join(d))
+            .collect();
+        for d in &dirs {
+            std::fs::create_dir_all(d).map_err(os_error(d))?;
+        }
+        let yaml = dir.join(DATA_YAML);
+        std::fs::write(&yaml, data_yaml()).map_err(os_error(&yaml))?;
+        let chosen: Vec<&FramePlan> = self.plan.iter().step_by(every).collect();
+        let batch = 2 * rayon::current_num_threads();
+        let mut summary = ExportSummary::default();
+        let k = self.camera.intrinsics;
+        let light = self.config.lighting.lighting();
+        for chunk in chosen.chunks(batch) {
+            let results: Vec<Result<(Vec<YoloLabel>, usize), SimError>> = chunk
+                .par_iter()
+                .map(|p| {
+                    let (rgb, rendered) =
+                        render::render(&self.scene, &k, p.true_x_m, &light, self.config.seed, p.index);
+                    let objects = render::object_boxes(&self.scene, &rendered, &k, p.true_x_m, p.index);
+                    let (keep, ignore) = split_labels(&objects, k.width, k.height, shrink);
+                    let stem = self.export_stem(p.index);
+                    let image = shrink_image(&rgb, shrink);
+                    truss_io::write_rgb_png(&dirs[0].join(format!("{stem}.png")), &image)?;
+                    write_labels(&dirs[1].join(format!("{stem}.txt")), &keep)?;
+                    write_labels(&dirs[2].join(format!("{stem}.txt")), &ignore)?;
+                    Ok((keep, ignore.len()))
+                })
+                .collect();
+            for r in results {
+                let (keep, ignored) = r?;
+                for l in keep {
+                    summary.labels[l.class_id] += 1;
+                }
+                summary.ignored += ignored as u64;
+                summary.images += 1;
+                progress(summary.images);
+            }
+        }
+        Ok(summary)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn labels_round_trip_through_their_lines_and_pixels() {
+        let b = BBox::new(99.5, 19.5, 140.5, 80.5);
+        let l = YoloLabel::from_bbox(Class::FruitMature, &b, 1280, 720);
+        assert_eq!(l.class_id, 1);
+        let back = YoloLabel::parse(&l.to_line()).unwrap().to_bbox(1280, 720);
+        for (a, e) in [(back.x1, b.x1), (back.y1, b.y1), (back.x2, b.x2), (back.y2, b.y2)] {
+            assert!((a - e).abs() < 0.01, "{a} vs {e}");
+        }
+        // A box over the whole image is centred at 0.5 with size 1.
+        let full = YoloLabel::from_bbox(Class::Truss, &BBox::new(-0.5, -0.5, 639.5, 359.5), 640, 360);
+        assert!((full.cx - 0.5).abs() < 1e-6 && (full.w - 1.0).abs() < 1e-6 && (full.cy - 0.5).abs() < 1e-6);
+        assert!(YoloLabel::parse("3 0.5 0.5 0.1 0.1").is_err());
+        assert!(YoloLabel::parse("0 0.5 0.5 0.1").is_err());
+    }
+
+    #[test]
+    fn shrink_averages_blocks() {
+        let img = RgbImage::new(2, 2, vec![0, 0, 0, 10, 20, 30, 20, 40, 60, 30, 60, 90]).unwrap();
+        let s = shrink_image(&img, 2);
+        assert_eq!((s.width(), s.height()), (1, 1));
+        assert_eq!(s.as_bytes(), &[15, 30, 45]);
+    }
+}
