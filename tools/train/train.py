@@ -1,0 +1,197 @@
+# SPDX-License-Identifier: MIT OR Apache-2.0
+# Copyright the truss authors.
+"""Trains truss's detector on `truss sim --export-yolo` folders, on the CPU, within a time budget.
+
+    python tools/train/train.py --data /tmp/yolo/train --val /tmp/yolo/val --imgsz 288 480 \
+        --minutes 40 --out /tmp/truss-det/ckpt.pt
+
+The learning rate follows a cosine over the time budget, so the run ends when the budget does.
+Letterboxed images are cached once as a numpy array (`--cache`), so PNGs are decoded once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+import truss_det as td
+
+
+def augment(img: torch.Tensor, boxes: np.ndarray, ign: np.ndarray, rng: np.random.Generator):
+    """One image [3, H, W] in 0..1 with boxes [k, 5]: flip, zoom/shift, colour, blur."""
+    _, h, w = img.shape
+    boxes, ign = boxes.copy(), ign.copy()
+    if rng.random() < 0.5:
+        img = img.flip(2)
+        for b in (boxes, ign):
+            b[:, [1, 3]] = w - b[:, [3, 1]]
+    if rng.random() < 0.5:  # zoom in or out about a random point, padding with the letterbox grey
+        s = float(np.exp(rng.uniform(np.log(0.7), np.log(2.0))))
+        nh, nw = int(round(h * s)), int(round(w * s))
+        z = F.interpolate(img[None], size=(nh, nw), mode="bilinear", align_corners=False)[0]
+        ox = int(rng.integers(min(0, w - nw), max(0, w - nw) + 1))
+        oy = int(rng.integers(min(0, h - nh), max(0, h - nh) + 1))
+        canvas = torch.full_like(img, td.PAD_VALUE / 255.0)
+        sx0, sy0 = max(0, -ox), max(0, -oy)
+        dx0, dy0 = max(0, ox), max(0, oy)
+        cw, ch = min(nw - sx0, w - dx0), min(nh - sy0, h - dy0)
+        canvas[:, dy0 : dy0 + ch, dx0 : dx0 + cw] = z[:, sy0 : sy0 + ch, sx0 : sx0 + cw]
+        img = canvas
+        out = []
+        for b in (boxes, ign):
+            b[:, 1:] = b[:, 1:] * s
+            b[:, [1, 3]] += ox
+            b[:, [2, 4]] += oy
+            area0 = (b[:, 3] - b[:, 1]) * (b[:, 4] - b[:, 2])
+            b[:, [1, 3]] = b[:, [1, 3]].clip(0, w)
+            b[:, [2, 4]] = b[:, [2, 4]].clip(0, h)
+            area1 = (b[:, 3] - b[:, 1]) * (b[:, 4] - b[:, 2])
+            keep = (area1 > 0.5 * np.maximum(area0, 1e-6)) & (b[:, 3] - b[:, 1] > 2) & (b[:, 4] - b[:, 2] > 2)
+            out.append((b[keep], b[~keep & (area1 > 0)]))
+        boxes = out[0][0]
+        ign = np.concatenate([out[1][0], out[0][1], out[1][1]])
+    # Colour: white balance (a light's cast), brightness, contrast, saturation.
+    gain = torch.tensor(rng.uniform(0.75, 1.25, 3), dtype=torch.float32)[:, None, None]
+    img = img * gain * float(rng.uniform(0.7, 1.3))
+    mean = img.mean()
+    img = (img - mean) * float(rng.uniform(0.75, 1.25)) + mean
+    grey = img.mean(0, keepdim=True)
+    img = (img - grey) * float(rng.uniform(0.6, 1.4)) + grey
+    if rng.random() < 0.3:  # blur, as a rescaled or defocused frame
+        k = torch.tensor([1.0, 2.0, 1.0]) / 4.0
+        img = F.conv2d(img[:, None], k.view(1, 1, 1, 3), padding=(0, 1))
+        img = F.conv2d(img, k.view(1, 1, 3, 1), padding=(1, 0))[:, 0]
+    if rng.random() < 0.3:
+        img = img + torch.randn_like(img) * float(rng.uniform(0.0, 0.03))
+    return img.clamp(0, 1), boxes, ign
+
+
+def evaluate(model, data, bs=16):
+    model.eval()
+    dets = []
+    with torch.no_grad():
+        for i in range(0, len(data["images"]), bs):
+            x = torch.from_numpy(data["images"][i : i + bs]).permute(0, 3, 1, 2).float() / 255.0
+            dist, logits, pts, strides = model(x)
+            boxes = td.decode(dist, pts, strides)
+            for b, l in zip(boxes, logits.sigmoid()):
+                xywh = torch.cat([(b[:, :2] + b[:, 2:]) / 2, b[:, 2:] - b[:, :2]], 1)
+                dets.append(td.postprocess(torch.cat([xywh, l], 1).T.numpy()))
+    model.train()
+    return [td.ap50(dets, data["boxes"], data["ignore"], c)[0] for c in range(td.NUM_CLASSES)]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", nargs="+", required=True, help="export folders to train on")
+    ap.add_argument("--val", nargs="*", default=[], help="export folders to validate on")
+    ap.add_argument("--imgsz", nargs=2, type=int, default=[288, 480], metavar=("H", "W"))
+    ap.add_argument("--cache", default="/tmp/truss-det/cache", help="folder of the letterboxed-image caches")
+    ap.add_argument("--minutes", type=float, default=40.0, help="training time budget")
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--lr", type=float, default=3e-3)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument(
+        "--small", nargs=2, type=int, default=[224, 384], metavar=("H", "W"),
+        help="size most batches are shrunk to (cheaper steps; a scale augmentation too)",
+    )
+    ap.add_argument("--small-share", type=float, default=0.75, help="share of batches trained at --small")
+    ap.add_argument("--warmup", type=int, default=40, help="warm-up iterations")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="/tmp/truss-det/ckpt.pt")
+    args = ap.parse_args()
+    td.set_threads(args.threads)
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    h, w = args.imgsz
+    cache = Path(args.cache)
+    t0 = time.time()
+    train = td.build_cache(args.data, h, w, cache / f"train-{h}x{w}.npz")
+    val = td.build_cache(args.val, h, w, cache / f"val-{h}x{w}.npz") if args.val else None
+    n = len(train["images"])
+    counts = np.bincount(np.concatenate([b[:, 0] for b in train["boxes"]]).astype(int), minlength=3)
+    print(f"train: {n} images, labels per class {counts.tolist()} (cache {time.time() - t0:.0f} s)", flush=True)
+
+    model = td.TrussDet()
+    print(f"params: {sum(p.numel() for p in model.parameters()) / 1e6:.3f} M", flush=True)
+    ema = copy.deepcopy(model).eval()
+    for p in ema.parameters():
+        p.requires_grad_(False)
+    decay_params = [p for n_, p in model.named_parameters() if p.ndim > 1]
+    other = [p for n_, p in model.named_parameters() if p.ndim <= 1]
+    opt = torch.optim.AdamW([{"params": decay_params, "weight_decay": 5e-4}, {"params": other, "weight_decay": 0}], lr=args.lr)
+    budget = args.minutes * 60.0
+    start = time.time()
+    it, epoch, warmup = 0, 0, args.warmup
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    done = False
+    while not done:
+        perm = rng.permutation(n)
+        epoch += 1
+        run = [0.0, 0.0]
+        for bi in range(0, n - args.batch + 1, args.batch):
+            frac = (time.time() - start) / budget
+            if frac >= 1.0:
+                done = True
+                break
+            lr = args.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * frac)))
+            if it < warmup:
+                lr *= (it + 1) / warmup
+            for g in opt.param_groups:
+                g["lr"] = lr
+            idx = perm[bi : bi + args.batch]
+            imgs, gts, igns = [], [], []
+            for i in idx:
+                x = torch.from_numpy(train["images"][i]).permute(2, 0, 1).float() / 255.0
+                x, b, ig = augment(x, train["boxes"][i], train["ignore"][i], rng)
+                imgs.append(x)
+                gts.append(torch.from_numpy(np.ascontiguousarray(b, dtype=np.float32)))
+                igns.append(torch.from_numpy(np.ascontiguousarray(ig, dtype=np.float32)))
+            x = torch.stack(imgs)
+            if rng.random() < args.small_share:
+                sh, sw = args.small
+                x = F.interpolate(x, size=(sh, sw), mode="bilinear", align_corners=False, antialias=True)
+                scale = torch.tensor([1.0, sw / w, sh / h, sw / w, sh / h])
+                gts = [g * scale for g in gts]
+                igns = [g * scale for g in igns]
+            cls_l, box_l = td.losses(model(x), gts, igns)
+            loss = cls_l + box_l
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+            opt.step()
+            d = min(0.9995, (1 + it) / (10 + it))
+            with torch.no_grad():
+                for pe, pm in zip(ema.state_dict().values(), model.state_dict().values()):
+                    if pe.dtype.is_floating_point:
+                        pe.mul_(d).add_(pm.detach(), alpha=1 - d)
+                    else:
+                        pe.copy_(pm)
+            run[0] += float(cls_l.detach())
+            run[1] += float(box_l.detach())
+            it += 1
+            if it % 50 == 0:
+                el = time.time() - start
+                print(
+                    f"it {it} ep {epoch} {el / 60:.1f} min lr {lr:.2e} cls {run[0] / 50:.3f} box {run[1] / 50:.3f}"
+                    f" ({el / it:.2f} s/it)",
+                    flush=True,
+                )
+                run = [0.0, 0.0]
+        torch.save({"model": ema.state_dict(), "imgsz": [h, w], "epoch": epoch, "iters": it}, out)
+    print(f"trained {it} iterations ({epoch} epochs, {(time.time() - start) / 60:.1f} min) -> {out}", flush=True)
+    if val is not None:
+        aps = evaluate(ema, val)
+        print("val AP50 " + ", ".join(f"{nm} {a:.3f}" for nm, a in zip(td.NAMES, aps)), flush=True)
+
+
+if __name__ == "__main__":
+    main()

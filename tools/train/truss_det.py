@@ -1,0 +1,390 @@
+# SPDX-License-Identifier: MIT OR Apache-2.0
+# Copyright the truss authors.
+"""truss's own small detector: model, letterbox, dataset cache, box coding, NMS and AP50.
+
+An anchor-free, FCOS-style single-stage detector written for truss (no third-party detector code):
+a plain conv/BN/SiLU backbone with residual blocks (strides 2..32), a top-down FPN over strides 8, 16
+and 32, one shared-weight-free head per level predicting 4 box distances (left, top, right, bottom, in
+units of the level's stride, through softplus) and 3 class logits. Training assigns each ground-truth
+box to the points of one level (by box size) inside its box and within a radius of its centre
+(centre sampling); losses are GIoU for boxes and a quality focal loss for classes (the target of a
+positive point is the IoU of its predicted box), so the class probability also ranks box quality and
+no objectness is needed. The exported graph decodes boxes and applies the sigmoid itself and emits the
+ultralytics detect layout `[1, 4 + 3, N]` (cx, cy, w, h in input pixels, then class probabilities).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+NAMES = ["truss", "fruit_mature", "fruit_immature"]
+NUM_CLASSES = len(NAMES)
+STRIDES = (8, 16, 32)
+# Box sizes (longest side, input pixels) each level is responsible for: small fruit at stride 8,
+# large fruit and small trusses at 16, trusses at 32.
+LEVEL_RANGES = ((0.0, 48.0), (48.0, 112.0), (112.0, 1e9))
+CENTRE_RADIUS = 2.5  # centre sampling radius, in strides (FCOS)
+PAD_VALUE = 114  # ultralytics letterbox grey
+
+
+# ----------------------------------------------------------------------------------------------- model
+def conv(c1: int, c2: int, k: int = 3, s: int = 1) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(c1, c2, k, s, k // 2, bias=False), nn.BatchNorm2d(c2), nn.SiLU())
+
+
+class Res(nn.Module):
+    """Residual block: 1x1 squeeze, 3x3, added back."""
+
+    def __init__(self, c: int):
+        super().__init__()
+        self.a = conv(c, c // 2, 1)
+        self.b = conv(c // 2, c, 3)
+
+    def forward(self, x):
+        return x + self.b(self.a(x))
+
+
+class TrussDet(nn.Module):
+    def __init__(self, width=(16, 32, 64, 96, 128), neck=64):
+        super().__init__()
+        c0, c1, c2, c3, c4 = width
+        self.stem = nn.Sequential(conv(3, c0, 3, 2), conv(c0, c1, 3, 2), Res(c1))  # stride 4
+        self.s8 = nn.Sequential(conv(c1, c2, 3, 2), Res(c2), Res(c2))
+        self.s16 = nn.Sequential(conv(c2, c3, 3, 2), Res(c3), Res(c3))
+        self.s32 = nn.Sequential(conv(c3, c4, 3, 2), Res(c4), Res(c4))
+        self.lat8, self.lat16, self.lat32 = conv(c2, neck, 1), conv(c3, neck, 1), conv(c4, neck, 1)
+        self.fuse8, self.fuse16 = conv(neck, neck, 3), conv(neck, neck, 3)
+        self.heads = nn.ModuleList(
+            [nn.Sequential(conv(neck, neck, 3), nn.Conv2d(neck, 4 + NUM_CLASSES, 1)) for _ in STRIDES]
+        )
+        prior = 0.01  # initial class probability (focal-loss bias init)
+        for h in self.heads:
+            nn.init.constant_(h[-1].bias[4:], -math.log((1 - prior) / prior))
+            nn.init.constant_(h[-1].bias[:4], 0.5)
+
+    def features(self, x):
+        x = self.stem(x)
+        f8 = self.s8(x)
+        f16 = self.s16(f8)
+        f32 = self.s32(f16)
+        p32 = self.lat32(f32)
+        p16 = self.fuse16(self.lat16(f16) + F.interpolate(p32, scale_factor=2.0, mode="nearest"))
+        p8 = self.fuse8(self.lat8(f8) + F.interpolate(p16, scale_factor=2.0, mode="nearest"))
+        return [h(p) for h, p in zip(self.heads, (p8, p16, p32))]
+
+    def forward(self, x):
+        """Raw outputs flattened over levels: dist [B, N, 4] (strides), cls logits [B, N, C], and the
+        points [N, 2] and strides [N] (input pixels)."""
+        outs = self.features(x)
+        dists, logits, pts, strides = [], [], [], []
+        for o, s in zip(outs, STRIDES):
+            b, _, h, w = o.shape
+            o = o.flatten(2).transpose(1, 2)  # B, HW, 7
+            dists.append(o[..., :4])
+            logits.append(o[..., 4:])
+            ys, xs = torch.meshgrid(
+                torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij"
+            )
+            pts.append(torch.stack([(xs.flatten() + 0.5) * s, (ys.flatten() + 0.5) * s], 1))
+            strides.append(torch.full((h * w,), float(s)))
+        return torch.cat(dists, 1), torch.cat(logits, 1), torch.cat(pts, 0), torch.cat(strides, 0)
+
+
+def decode(dist, pts, strides):
+    """Distances (stride units, before softplus) to xyxy boxes in input pixels."""
+    d = F.softplus(dist) * strides[None, :, None]
+    x1y1 = pts[None] - d[..., :2]
+    x2y2 = pts[None] + d[..., 2:]
+    return torch.cat([x1y1, x2y2], -1)
+
+
+class Exported(nn.Module):
+    """The graph that is exported: image [1, 3, H, W] in 0..1 to [1, 4 + C, N] (cx, cy, w, h, probs)."""
+
+    def __init__(self, model: TrussDet, h: int, w: int):
+        super().__init__()
+        self.model = model
+        # The points and strides are constants of the input size.
+        with torch.no_grad():
+            _, _, pts, strides = model(torch.zeros(1, 3, h, w))
+        self.register_buffer("pts", pts)
+        self.register_buffer("strides", strides[:, None])
+
+    def forward(self, x):
+        outs = self.model.features(x)
+        flat = torch.cat([o.flatten(2) for o in outs], 2)  # 1, 7, N
+        d = F.softplus(flat[:, :4]) * self.strides.T[None]  # 1, 4, N
+        px, py = self.pts[:, 0][None, None], self.pts[:, 1][None, None]
+        x1, y1 = px - d[:, 0:1], py - d[:, 1:2]
+        x2, y2 = px + d[:, 2:3], py + d[:, 3:4]
+        box = torch.cat([(x1 + x2) * 0.5, (y1 + y2) * 0.5, x2 - x1, y2 - y1], 1)
+        return torch.cat([box, torch.sigmoid(flat[:, 4:])], 1)
+
+
+# ------------------------------------------------------------------------------------------ letterbox
+def letterbox_params(h0: int, w0: int, h: int, w: int):
+    """ultralytics LetterBox (center, no auto): scale, new size and the top-left padding."""
+    r = min(h / h0, w / w0)
+    nw, nh = int(round(w0 * r)), int(round(h0 * r))
+    dw, dh = (w - nw) / 2, (h - nh) / 2
+    left, top = int(round(dw - 0.1)), int(round(dh - 0.1))
+    return r, nw, nh, left, top
+
+
+def letterbox(img, h: int, w: int):
+    """PIL image to a uint8 HxWx3 letterboxed array; returns (array, scale, left, top)."""
+    from PIL import Image
+
+    w0, h0 = img.size
+    r, nw, nh, left, top = letterbox_params(h0, w0, h, w)
+    if (nw, nh) != (w0, h0):
+        img = img.resize((nw, nh), Image.BILINEAR)
+    out = np.full((h, w, 3), PAD_VALUE, np.uint8)
+    out[top : top + nh, left : left + nw] = np.asarray(img.convert("RGB"))
+    return out, r, left, top
+
+
+def read_yolo(path: Path):
+    """YOLO label file to an array [n, 5] (cls, cx, cy, w, h normalised)."""
+    if not path.exists():
+        return np.zeros((0, 5), np.float32)
+    rows = [l.split() for l in path.read_text().splitlines() if l.strip()]
+    return np.array(rows, np.float32).reshape(-1, 5)
+
+
+def yolo_to_xyxy(lab, w0: int, h0: int, r: float, left: int, top: int):
+    """Normalised labels to xyxy in letterboxed input pixels."""
+    cx, cy, bw, bh = lab[:, 1] * w0, lab[:, 2] * h0, lab[:, 3] * w0, lab[:, 4] * h0
+    xyxy = np.stack([cx - bw / 2, cy - bh / 2, cx + bw / 2, cy + bh / 2], 1) * r
+    xyxy[:, [0, 2]] += left
+    xyxy[:, [1, 3]] += top
+    return xyxy.astype(np.float32)
+
+
+def build_cache(dirs, h: int, w: int, cache: Path | None = None, class_map=None, label_dir="labels"):
+    """Letterboxes every image of YOLO export folders once: {'images': uint8 [n,h,w,3], 'boxes': list of
+    [k,5] (cls, x1, y1, x2, y2 input pixels), 'ignore': same, 'names': stems}. Cached in an .npz."""
+    from PIL import Image
+
+    if cache is not None and cache.exists():
+        z = np.load(cache, allow_pickle=True)
+        return {k: (z[k] if k == "images" else list(z[k])) for k in z.files}
+    files = []
+    for d in dirs:
+        d = Path(d)
+        files += sorted((d / "images").glob("*.[pj][np]g")) + sorted((d / "images").glob("*.JPG"))
+    images = np.zeros((len(files), h, w, 3), np.uint8)
+    boxes, ignore, names = [], [], []
+    for i, f in enumerate(files):
+        with Image.open(f) as im:
+            im = im.convert("RGB")
+            w0, h0 = im.size
+            images[i], r, left, top = letterbox(im, h, w)
+        out = []
+        for sub, dst in ((label_dir, boxes), ("ignore", ignore)):
+            lab = read_yolo(f.parent.parent / sub / (f.stem + ".txt"))
+            if class_map is not None and len(lab):
+                lab[:, 0] = [class_map[int(c)] for c in lab[:, 0]]
+            xyxy = yolo_to_xyxy(lab, w0, h0, r, left, top)
+            dst.append(np.concatenate([lab[:, :1], xyxy], 1).astype(np.float32))
+        names.append(f.stem)
+    data = {"images": images, "boxes": boxes, "ignore": ignore, "names": names}
+    if cache is not None:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(
+            cache,
+            images=images,
+            boxes=np.array(boxes + [None], dtype=object)[:-1],
+            ignore=np.array(ignore + [None], dtype=object)[:-1],
+            names=np.array(names),
+        )
+    return data
+
+
+# ------------------------------------------------------------------------------------------ training
+def box_iou_pairs(a, b):
+    """IoU and GIoU of matching rows of xyxy tensors."""
+    lt = torch.max(a[:, :2], b[:, :2])
+    rb = torch.min(a[:, 2:], b[:, 2:])
+    inter = (rb - lt).clamp(min=0).prod(1)
+    area_a = (a[:, 2:] - a[:, :2]).clamp(min=0).prod(1)
+    area_b = (b[:, 2:] - b[:, :2]).clamp(min=0).prod(1)
+    union = area_a + area_b - inter + 1e-7
+    iou = inter / union
+    elt = torch.min(a[:, :2], b[:, :2])
+    erb = torch.max(a[:, 2:], b[:, 2:])
+    enc = (erb - elt).clamp(min=0).prod(1) + 1e-7
+    return iou, iou - (enc - union) / enc
+
+
+def assign(pts, strides, gt):
+    """FCOS assignment with centre sampling for one image. gt: [k, 5] (cls, x1, y1, x2, y2). Returns
+    the index of the assigned gt per point (-1 for background)."""
+    n = pts.shape[0]
+    if gt.shape[0] == 0:
+        return torch.full((n,), -1, dtype=torch.long)
+    box = gt[:, 1:]
+    x, y = pts[:, 0:1], pts[:, 1:2]
+    inside = (x > box[None, :, 0]) & (x < box[None, :, 2]) & (y > box[None, :, 1]) & (y < box[None, :, 3])
+    cx, cy = (box[:, 0] + box[:, 2]) / 2, (box[:, 1] + box[:, 3]) / 2
+    rad = CENTRE_RADIUS * strides[:, None]
+    near = ((x - cx[None]).abs() < rad) & ((y - cy[None]).abs() < rad)
+    size = torch.max(box[:, 2] - box[:, 0], box[:, 3] - box[:, 1])
+    level_ok = torch.zeros_like(inside)
+    for s, (lo, hi) in zip(STRIDES, LEVEL_RANGES):
+        on = strides == s
+        ok = (size >= lo) & (size < hi)
+        level_ok |= on[:, None] & ok[None, :]
+    cand = inside & near & level_ok
+    area = ((box[:, 2] - box[:, 0]) * (box[:, 3] - box[:, 1]))[None].expand(n, -1)
+    area = torch.where(cand, area, torch.full_like(area, float("inf")))
+    best_area, best = area.min(1)
+    best[torch.isinf(best_area)] = -1
+    # Boxes that got no point (tiny ones between grid points): give them their nearest point on their level.
+    got = torch.zeros(gt.shape[0], dtype=torch.bool)
+    got[best[best >= 0]] = True
+    for j in torch.nonzero(~got).flatten().tolist():
+        lvl = next(s for s, (lo, hi) in zip(STRIDES, LEVEL_RANGES) if lo <= size[j] < hi)
+        d = ((x[:, 0] - cx[j]) ** 2 + (y[:, 0] - cy[j]) ** 2) + (strides != lvl).float() * 1e12
+        i = int(d.argmin())
+        if best[i] < 0:
+            best[i] = j
+    return best
+
+
+def ignore_mask(pts, ign):
+    """Points inside an ignored box: their class loss is dropped (neither demanded nor punished)."""
+    if ign.shape[0] == 0:
+        return torch.zeros(pts.shape[0], dtype=torch.bool)
+    b = ign[:, 1:]
+    x, y = pts[:, 0:1], pts[:, 1:2]
+    return ((x > b[None, :, 0]) & (x < b[None, :, 2]) & (y > b[None, :, 1]) & (y < b[None, :, 3])).any(1)
+
+
+def losses(model_out, gts, igns):
+    dist, logits, pts, strides = model_out
+    boxes = decode(dist, pts, strides)
+    b = dist.shape[0]
+    cls_t = torch.zeros_like(logits)
+    weight = torch.ones(logits.shape[:2])
+    pos_pred, pos_gt = [], []
+    for i in range(b):
+        a = assign(pts, strides, gts[i])
+        pos = a >= 0
+        weight[i] = (~(ignore_mask(pts, igns[i]) & ~pos)).float()
+        if pos.any():
+            g = gts[i][a[pos]]
+            pos_pred.append((i, pos, g))
+    n_pos = max(1, sum(int(p[1].sum()) for p in pos_pred))
+    box_loss = logits.sum() * 0.0
+    for i, pos, g in pos_pred:
+        pb = boxes[i][pos]
+        iou, giou = box_iou_pairs(pb, g[:, 1:])
+        box_loss = box_loss + (1 - giou).sum()
+        cls_t[i, pos, g[:, 0].long()] = iou.detach().clamp(min=0.01)
+    # Quality focal loss (Li et al. 2020, GFL): BCE against the IoU target, scaled by |p - t|^2.
+    p = logits.sigmoid()
+    bce = F.binary_cross_entropy_with_logits(logits, cls_t, reduction="none")
+    cls_loss = (bce * (p - cls_t).abs().pow(2.0) * weight[..., None]).sum()
+    return cls_loss / n_pos, 2.0 * box_loss / n_pos
+
+
+# ------------------------------------------------------------------------------------ evaluation
+def nms(boxes, scores, iou_thr):
+    """Greedy NMS on numpy xyxy; returns kept indices."""
+    order = scores.argsort()[::-1]
+    keep = []
+    x1, y1, x2, y2 = boxes.T
+    area = (x2 - x1).clip(0) * (y2 - y1).clip(0)
+    while order.size:
+        i = order[0]
+        keep.append(i)
+        if order.size == 1:
+            break
+        rest = order[1:]
+        iw = (np.minimum(x2[i], x2[rest]) - np.maximum(x1[i], x1[rest])).clip(0)
+        ih = (np.minimum(y2[i], y2[rest]) - np.maximum(y1[i], y1[rest])).clip(0)
+        inter = iw * ih
+        iou = inter / (area[i] + area[rest] - inter + 1e-9)
+        order = rest[iou <= iou_thr]
+    return np.array(keep, dtype=np.int64)
+
+
+def postprocess(out, conf=0.001, iou=0.45, max_det=300):
+    """[4 + C, N] layout (one image) to per-class-NMS detections [k, 6] (x1, y1, x2, y2, score, cls)."""
+    box, prob = out[:4].T, out[4:].T
+    xyxy = np.concatenate([box[:, :2] - box[:, 2:] / 2, box[:, :2] + box[:, 2:] / 2], 1)
+    dets = []
+    for c in range(prob.shape[1]):
+        m = prob[:, c] > conf
+        if not m.any():
+            continue
+        b, s = xyxy[m], prob[m, c]
+        if len(s) > 3000:
+            top = np.argsort(s)[::-1][:3000]
+            b, s = b[top], s[top]
+        k = nms(b, s, iou)
+        dets.append(np.concatenate([b[k], s[k, None], np.full((len(k), 1), c)], 1))
+    if not dets:
+        return np.zeros((0, 6), np.float32)
+    d = np.concatenate(dets)
+    return d[np.argsort(d[:, 4])[::-1][:max_det]]
+
+
+def iou_matrix(a, b):
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = (rb - lt).clip(0).prod(2)
+    aa = (a[:, 2:] - a[:, :2]).clip(0).prod(1)
+    ab = (b[:, 2:] - b[:, :2]).clip(0).prod(1)
+    return inter / (aa[:, None] + ab[None] - inter + 1e-9)
+
+
+def ap50(all_dets, all_gts, all_igns, cls, thr=0.5):
+    """VOC/COCO all-point interpolated AP at IoU `thr` for one class. Detections are matched greedily
+    by score to unmatched ground truth; unmatched detections overlapping an ignored box by IoU >= thr
+    are discarded (COCO's crowd rule), not counted as false positives."""
+    recs, n_gt = [], 0
+    for dets, gts, igns in zip(all_dets, all_gts, all_igns):
+        d = dets[dets[:, 5] == cls]
+        g = gts[gts[:, 0] == cls][:, 1:]
+        ig = igns[igns[:, 0] == cls][:, 1:] if len(igns) else np.zeros((0, 4))
+        n_gt += len(g)
+        used = np.zeros(len(g), bool)
+        ious = iou_matrix(d[:, :4], g) if len(g) and len(d) else np.zeros((len(d), len(g)))
+        iig = iou_matrix(d[:, :4], ig) if len(ig) and len(d) else np.zeros((len(d), 0))
+        for j in np.argsort(-d[:, 4]):
+            if len(g):
+                cand = np.where(~used, ious[j], -1)
+                k = int(cand.argmax())
+                if cand[k] >= thr:
+                    used[k] = True
+                    recs.append((d[j, 4], 1))
+                    continue
+            if iig.shape[1] and iig[j].max() >= thr:
+                continue
+            recs.append((d[j, 4], 0))
+    if n_gt == 0:
+        return float("nan"), 0
+    recs.sort(key=lambda r: -r[0])
+    tp = np.cumsum([r[1] for r in recs]) if recs else np.zeros(0)
+    fp = np.cumsum([1 - r[1] for r in recs]) if recs else np.zeros(0)
+    recall = tp / n_gt
+    precision = tp / np.maximum(tp + fp, 1e-9)
+    mrec = np.concatenate([[0.0], recall, [1.0]])
+    mpre = np.concatenate([[1.0], precision, [0.0]])
+    mpre = np.flip(np.maximum.accumulate(np.flip(mpre)))
+    i = np.where(mrec[1:] != mrec[:-1])[0]
+    return float(np.sum((mrec[i + 1] - mrec[i]) * mpre[i + 1])), n_gt
+
+
+def set_threads(n: int = 2):
+    torch.set_num_threads(n)
+    os.environ.setdefault("OMP_NUM_THREADS", str(n))
