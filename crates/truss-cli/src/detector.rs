@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use truss_core::{Detection, Intrinsics};
-use truss_detect::yolo::RuntimeKind;
+use truss_detect::yolo::{DecodeConfig, RuntimeKind};
 use truss_detect::{
     ColorConfig, ColorDetector, Detector, OracleConfig, OracleDetector, ReplayDetector, TrueObject,
     YoloConfig, YoloDetector, YoloModel,
@@ -24,6 +24,11 @@ pub enum DetectorSpec {
     /// A YOLO ONNX model (`None`: the bundled model) on a runtime.
     Yolo(Option<PathBuf>, RuntimeKind),
 }
+
+/// The score a YOLO detection needs before the counter sees it. The decoder's default (0.25) suits AP,
+/// but the counter needs fewer, surer boxes: with the bundled model on the demo row (seed 7, not one of
+/// the evaluation rows) MOTA was -0.20 at 0.25, 0.62 at 0.4, 0.77 at 0.55, 0.78 at 0.6 and 0.75 at 0.7.
+pub const COUNT_CONF: f32 = 0.6;
 
 /// Where the bundled model lives in the repository, and its name in messages.
 pub const BUNDLED_MODEL: &str = "models/truss-det.onnx";
@@ -151,6 +156,10 @@ impl DetectorSpec {
             Self::Yolo(p, runtime) => {
                 let config = YoloConfig {
                     runtime: *runtime,
+                    decode: DecodeConfig {
+                        conf: COUNT_CONF,
+                        ..DecodeConfig::default()
+                    },
                     ..YoloConfig::default()
                 };
                 Ok(Box::new(YoloDetector::new(load_model(p.as_deref(), &config)?)?))
@@ -159,11 +168,9 @@ impl DetectorSpec {
     }
 }
 
-/// The bundled model's bytes, built into the binary.
+/// The bundled model's bytes, built into the binary so that `truss` works from anywhere (2.8 MB).
 pub fn bundled_model() -> Result<&'static [u8]> {
-    bail!(
-        "this build has no bundled model yet ({BUNDLED_MODEL}); give a model path, e.g. --detector yolo:best.onnx"
-    )
+    Ok(include_bytes!("../../../models/truss-det.onnx"))
 }
 
 #[cfg(test)]

@@ -1,0 +1,178 @@
+//! `truss detect` and `--detector yolo` as a user runs them, on the decoder's committed fixture models
+//! (crates/truss-detect/tests/fixtures/yolo) and the bundled model.
+
+#![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn truss(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_truss"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d =
+        Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("truss-detect-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn fixture(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../truss-detect/tests/fixtures/yolo")
+        .join(name)
+        .to_str()
+        .unwrap()
+        .to_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn rows(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(str::to_owned)
+        .collect()
+}
+
+#[test]
+fn detect_writes_detections_objects_and_annotations() {
+    let out = temp_dir("image");
+    let o = truss(&[
+        "detect",
+        &fixture("wide.png"),
+        "--model",
+        &fixture("detect.onnx"),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The golden file's decoding of this model on this image has 14 objects, all of truss classes.
+    let objects = rows(&out.join("objects.csv"));
+    let detections = rows(&out.join("detections.csv"));
+    assert_eq!(objects.len(), 14, "{objects:?}");
+    assert_eq!(detections.len(), 14);
+    for d in &detections {
+        let class = d.split(',').nth(1).unwrap();
+        assert!(
+            ["truss", "fruit_mature", "fruit_immature"].contains(&class),
+            "{d}"
+        );
+    }
+    assert!(out.join("annotated/000000.png").is_file());
+    // The detections are the file `truss count --detector file:` reads.
+    let header = std::fs::read_to_string(out.join("detections.csv")).unwrap();
+    assert!(header.starts_with("frame,class,score,x1,y1,x2,y2\n"));
+}
+
+#[test]
+fn detect_on_a_folder_with_the_bundled_model_lists_its_images() {
+    let dir = temp_dir("folder-in");
+    std::fs::create_dir_all(&dir).unwrap();
+    for name in ["wide.png", "tall.png"] {
+        std::fs::copy(fixture(name), dir.join(name)).unwrap();
+    }
+    let out = temp_dir("folder-out");
+    let o = truss(&["detect", dir.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let images = rows(&out.join("images.csv"));
+    assert_eq!(images.len(), 2);
+    assert!(
+        images[0].starts_with("0,") && images[0].ends_with("tall.png"),
+        "{images:?}"
+    );
+    assert!(out.join("annotated/000001.png").is_file());
+}
+
+#[test]
+fn detect_refuses_bad_models_in_one_line() {
+    let out = temp_dir("bad");
+    std::fs::create_dir_all(&out).unwrap();
+    let text_file = out.join("model.onnx");
+    std::fs::write(&text_file, "not a model at all, just some text\n").unwrap();
+    for (model, says) in [
+        (text_file.to_str().unwrap().to_owned(), "is not an ONNX model"),
+        (fixture("unsupported.onnx"), "truss decodes"),
+    ] {
+        let o = truss(&[
+            "detect",
+            &fixture("wide.png"),
+            "--model",
+            &model,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let err = stderr(&o);
+        assert!(!o.status.success() && err.contains(says), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+    let o = truss(&[
+        "detect",
+        "no/such/input.png",
+        "--model",
+        &fixture("detect.onnx"),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("neither an image"),
+        "{}",
+        stderr(&o)
+    );
+    #[cfg(not(feature = "ort"))]
+    {
+        let o = truss(&[
+            "detect",
+            &fixture("wide.png"),
+            "--model",
+            &fixture("detect.onnx"),
+            "--runtime",
+            "ort",
+        ]);
+        assert!(
+            !o.status.success() && stderr(&o).contains("--features ort"),
+            "{}",
+            stderr(&o)
+        );
+    }
+}
+
+#[test]
+fn count_runs_a_yolo_model_on_a_simulated_row() {
+    let run = temp_dir("run");
+    let o = truss(&[
+        "sim",
+        "--seed",
+        "5",
+        "--length-m",
+        "1.0",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = temp_dir("count");
+    let o = truss(&[
+        "count",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--detector",
+        "yolo",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(
+        summary.contains("\"detector\": \"yolo:models/truss-det.onnx\""),
+        "{summary}"
+    );
+    // A metre of row holds trusses; the bundled model must find some of them.
+    let tuples = rows(&out.join("tuples.csv"));
+    assert!(!tuples.is_empty(), "no truss counted on a simulated metre");
+}
