@@ -25,11 +25,11 @@ pub struct SimArgs {
     #[arg(long, conflicts_with = "out")]
     export_yolo: Option<PathBuf>,
     /// With --export-yolo: export one frame in this many [default: 10].
-    #[arg(long, requires = "export_yolo")]
+    #[arg(long)]
     export_every: Option<usize>,
     /// With --export-yolo: shrink the images this many times (area average), e.g. 2 for 640x360 from
     /// 1280x720 [default: 1].
-    #[arg(long, requires = "export_yolo")]
+    #[arg(long)]
     export_shrink: Option<u32>,
     #[command(flatten)]
     scene: SceneArgs,
@@ -136,6 +136,9 @@ pub fn sim(args: &SimArgs) -> Result<()> {
             args.export_every.unwrap_or(DEFAULT_EXPORT_EVERY),
             args.export_shrink.unwrap_or(1),
         );
+    }
+    if args.export_every.is_some() || args.export_shrink.is_some() {
+        anyhow::bail!("--export-every and --export-shrink only apply with --export-yolo DIR");
     }
     let Some(out) = &args.out else {
         anyhow::bail!("truss sim needs --out DIR (or --export-yolo DIR)");

@@ -111,6 +111,38 @@ fn bad_flags_get_clear_errors() {
 }
 
 #[test]
+fn sim_exports_a_yolo_dataset_and_refuses_export_flags_without_it() {
+    let dir = temp_dir("yolo");
+    let d = dir.to_str().unwrap();
+    let args = [
+        "sim",
+        "--length-m",
+        "0.2",
+        "--width",
+        "320",
+        "--height",
+        "180",
+        "--export-yolo",
+        d,
+    ];
+    let o = truss(&[&args[..], &["--export-every", "5"]].concat());
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stderr}");
+    assert!(stdout.contains("exported 2 images"), "{stdout}");
+    for sub in ["images", "labels", "ignore"] {
+        assert_eq!(std::fs::read_dir(dir.join(sub)).unwrap().count(), 2, "{sub}");
+    }
+    assert!(dir.join("data.yaml").is_file());
+    assert!(!dir.join("frames.csv").exists(), "an export writes no run");
+
+    let o = truss(&[&args[..], &["--export-every", "0"]].concat());
+    assert!(!o.status.success() && text(&o).1.contains("--export-every (0)"));
+    let tiny = ["--length-m", "0.02", "--width", "32", "--height", "32"];
+    let o = truss(&[&["sim", "--out", d, "--export-every", "3"][..], &tiny].concat());
+    assert!(!o.status.success() && text(&o).1.contains("--export-yolo"));
+}
+
+#[test]
 fn demo_counts_evaluates_and_writes_a_report() {
     let out = temp_dir("demo");
     let o = truss(&[
