@@ -106,6 +106,7 @@ def main():
     ap.add_argument("--warmup", type=int, default=40, help="warm-up iterations")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="/tmp/truss-det/ckpt.pt")
+    ap.add_argument("--init", default=None, help="start from this checkpoint's weights (a continued run)")
     args = ap.parse_args()
     td.set_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -120,6 +121,8 @@ def main():
     print(f"train: {n} images, labels per class {counts.tolist()} (cache {time.time() - t0:.0f} s)", flush=True)
 
     model = td.TrussDet()
+    if args.init:
+        model.load_state_dict(torch.load(args.init, map_location="cpu")["model"])
     print(f"params: {sum(p.numel() for p in model.parameters()) / 1e6:.3f} M", flush=True)
     ema = copy.deepcopy(model).eval()
     for p in ema.parameters():
