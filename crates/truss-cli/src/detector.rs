@@ -27,7 +27,7 @@ pub enum DetectorSpec {
 
 /// The score a YOLO detection needs before the counter sees it. The decoder's default (0.25) suits AP,
 /// but the counter needs fewer, surer boxes: with the bundled model on the demo row (seed 7, not one of
-/// the evaluation rows) MOTA was -0.20 at 0.25, 0.62 at 0.4, 0.77 at 0.55, 0.78 at 0.6 and 0.75 at 0.7.
+/// the evaluation rows) MOTA was -0.17 at 0.25, 0.70 at 0.4, 0.79 at 0.55, 0.79 at 0.6 and 0.77 at 0.7.
 pub const COUNT_CONF: f32 = 0.6;
 
 /// Where the bundled model lives in the repository, and its name in messages.
