@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use truss_core::{Detection, Intrinsics};
+use truss_core::{Class, Detection, Intrinsics};
 use truss_detect::yolo::{DecodeConfig, RuntimeKind};
 use truss_detect::{
     ColorConfig, ColorDetector, Detector, OracleConfig, OracleDetector, ReplayDetector, TrueObject,
@@ -25,10 +25,16 @@ pub enum DetectorSpec {
     Yolo(Option<PathBuf>, RuntimeKind),
 }
 
-/// The score a YOLO detection needs before the counter sees it. The decoder's default (0.25) suits AP,
-/// but the counter needs fewer, surer boxes: with the bundled model on the demo row (seed 7, not one of
-/// the evaluation rows) MOTA was -0.17 at 0.25, 0.70 at 0.4, 0.79 at 0.55, 0.79 at 0.6 and 0.77 at 0.7.
-pub const COUNT_CONF: f32 = 0.6;
+/// The score a YOLO fruit detection needs before the counter sees it. The decoder's default (0.25) suits
+/// AP, but the counter needs fewer, surer boxes: with the bundled model on the demo row (seed 7, not one of
+/// the evaluation rows) MOTA was -0.17 at 0.25, 0.70 at 0.4, 0.79 at 0.55, 0.79 at 0.6 and 0.77 at 0.7 for all
+/// classes alike, and fruit ACC was best at 0.6 (mature 87%, immature 98%).
+pub const COUNT_CONF_FRUIT: f32 = 0.6;
+
+/// The score a YOLO truss detection needs: trusses score lower than fruit, and at 0.6 a quarter of the
+/// demo row's trusses went uncounted. With fruit at 0.6, truss thresholds of 0.35 / 0.4 / 0.45 / 0.5 gave
+/// MOTA 0.54 / 0.70 / 0.73 / 0.75 and truss ACC 74 / 100 / 97 / 85% on the demo row; 0.45 balances the two.
+pub const COUNT_CONF_TRUSS: f32 = 0.45;
 
 /// Where the bundled model lives in the repository, and its name in messages.
 pub const BUNDLED_MODEL: &str = "models/truss-det.onnx";
@@ -157,12 +163,21 @@ impl DetectorSpec {
                 let config = YoloConfig {
                     runtime: *runtime,
                     decode: DecodeConfig {
-                        conf: COUNT_CONF,
+                        conf: COUNT_CONF_TRUSS.min(COUNT_CONF_FRUIT),
                         ..DecodeConfig::default()
                     },
                     ..YoloConfig::default()
                 };
-                Ok(Box::new(YoloDetector::new(load_model(p.as_deref(), &config)?)?))
+                let by_class = Class::ALL.map(|c| {
+                    if c.is_fruit() {
+                        COUNT_CONF_FRUIT
+                    } else {
+                        COUNT_CONF_TRUSS
+                    }
+                });
+                Ok(Box::new(
+                    YoloDetector::new(load_model(p.as_deref(), &config)?)?.with_min_scores(by_class),
+                ))
             }
         }
     }

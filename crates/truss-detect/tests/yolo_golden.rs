@@ -253,3 +253,33 @@ fn ort_without_the_feature_says_how_to_build_it() {
         .to_string();
     assert!(err.contains("--features ort"), "{err}");
 }
+
+#[test]
+#[cfg(feature = "tract")]
+fn the_detector_drops_classes_below_their_own_score() {
+    use truss_core::{Class, Frame};
+    use truss_detect::{Detector, YoloDetector};
+    let frame = Frame {
+        index: 0,
+        timestamp_s: 0.0,
+        rgb: image("wide.png"),
+        depth: None,
+        odometry: None,
+    };
+    let run = |min: [f32; 3]| {
+        let model = YoloModel::load(&fixtures().join("detect.onnx"), &YoloConfig::default()).unwrap();
+        let mut det = YoloDetector::new(model).unwrap().with_min_scores(min);
+        let mut out = Vec::new();
+        det.detect(&frame, &mut out).unwrap();
+        out
+    };
+    let all = run([0.0; 3]);
+    let no_truss = run([1.1, 0.0, 0.0]);
+    let trusses = all.iter().filter(|d| d.class == Class::Truss).count();
+    assert!(
+        trusses > 0 && all.len() > trusses,
+        "the fixture has trusses and fruit"
+    );
+    assert_eq!(no_truss.len(), all.len() - trusses);
+    assert!(no_truss.iter().all(|d| d.class != Class::Truss));
+}

@@ -198,6 +198,7 @@ pub fn truss_class(name: &str) -> Option<Class> {
 pub struct YoloDetector {
     model: YoloModel,
     classes: Vec<Option<Class>>,
+    min_scores: [f32; 3],
     objects: Vec<YoloObject>,
 }
 
@@ -221,8 +222,16 @@ impl YoloDetector {
         Ok(Self {
             model,
             classes,
+            min_scores: [0.0; 3],
             objects: Vec::new(),
         })
+    }
+
+    /// Keeps only detections scoring at least `by_class[class.index()]` (on top of the decoder's `conf`).
+    #[must_use]
+    pub fn with_min_scores(mut self, by_class: [f32; 3]) -> Self {
+        self.min_scores = by_class;
+        self
     }
 
     /// The model.
@@ -248,8 +257,9 @@ impl Detector for YoloDetector {
                 message,
             })?;
         out.extend(self.objects.iter().filter_map(|o| {
-            Some(Detection {
-                class: self.classes.get(o.class_id).copied().flatten()?,
+            let class = self.classes.get(o.class_id).copied().flatten()?;
+            (o.score >= self.min_scores[class.index()]).then_some(Detection {
+                class,
                 score: o.score,
                 bbox: o.bbox,
             })
