@@ -184,7 +184,22 @@ fn tract_matches_onnxruntime_and_the_numpy_reference() {
 #[cfg(feature = "ort")]
 fn ort_matches_onnxruntime_and_the_numpy_reference() {
     if std::env::var_os("ORT_DYLIB_PATH").is_none() {
-        eprintln!("skipped: ORT_DYLIB_PATH is not set (see README: ONNX Runtime)");
+        eprintln!("skipped: ORT_DYLIB_PATH is not set (see docs/detect.md: ONNX Runtime)");
+        return;
+    }
+    if std::env::var("ORT_DISABLE_TELEMETRY").as_deref() != Ok("1") {
+        // Without the variable the library must refuse to load ONNX Runtime rather than let it phone home.
+        let cfg = YoloConfig {
+            runtime: RuntimeKind::Ort,
+            ..YoloConfig::default()
+        };
+        let err = YoloModel::load(&fixtures().join("detect.onnx"), &cfg)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("ORT_DISABLE_TELEMETRY=1 must be set"), "{err}");
+        eprintln!(
+            "ONNX Runtime refused without ORT_DISABLE_TELEMETRY=1; set it to compare against the golden values"
+        );
         return;
     }
     check_runtime(RuntimeKind::Ort);
