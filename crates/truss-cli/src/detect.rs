@@ -123,14 +123,13 @@ pub fn detect(args: &DetectArgs) -> Result<()> {
         "frame,class_id,class,score,x1,y1,x2,y2,keypoints,mask_area"
     )?;
     let mut input = open_input(&args.input)?;
-    let mut names_csv = None;
     if let Input::Images(images) = &input {
         let mut f = std::io::BufWriter::new(std::fs::File::create(out.join("images.csv"))?);
         writeln!(f, "frame,file")?;
         for (i, p) in images.iter().enumerate() {
             writeln!(f, "{i},{}", p.display())?;
         }
-        names_csv = Some(f);
+        f.flush()?;
     }
     let annotate_every = match input {
         Input::Run(_) => args.annotate_every.max(1),
@@ -191,9 +190,6 @@ pub fn detect(args: &DetectArgs) -> Result<()> {
     }
     dets.finish()?;
     objects_csv.flush()?;
-    if let Some(mut f) = names_csv {
-        f.flush()?;
-    }
     #[allow(clippy::cast_precision_loss)]
     let per = |s: f64| s * 1e3 / frames.max(1) as f64;
     println!(

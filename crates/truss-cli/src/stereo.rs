@@ -83,11 +83,7 @@ fn wildcard(p: &[u8], s: &[u8]) -> bool {
 
 /// Reads an image file as RGB.
 pub fn read_rgb(path: &Path) -> Result<RgbImage> {
-    let img = image::open(path)
-        .with_context(|| format!("reading image {}", path.display()))?
-        .to_rgb8();
-    let (w, h) = img.dimensions();
-    Ok(RgbImage::new(w, h, img.into_raw())?)
+    Ok(truss_io::read_rgb_image(path)?)
 }
 
 /// Reads an image file as OpenCV-style gray.

@@ -65,6 +65,41 @@ pub fn ripeness_k(rgb: [u8; 3]) -> f64 {
     (f64::from(rgb[0]) + lab_from_srgb(rgb).a) / f64::from(rgb[1]).max(1.0)
 }
 
+/// Seed 000's eq. 5 on a fruit box: k of the mean colour of the box's central half (the pixels wholly inside
+/// the half-size box at the same centre, every second row and column, the mean truncated to 8 bits), where
+/// the fruit's own skin dominates over background and neighbours. `None` when the central half holds no
+/// pixel of the image.
+#[must_use]
+pub fn box_ripeness_k(rgb: &crate::RgbImage, bbox: &crate::BBox) -> Option<f64> {
+    let (cx, cy) = bbox.center();
+    let inner = crate::BBox::from_cxcywh(cx, cy, bbox.width() / 2.0, bbox.height() / 2.0)
+        .clipped(rgb.width(), rgb.height())?;
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clipped to the image
+    let (x0, x1, y0, y1) = (
+        (inner.x1 + 0.5).ceil().max(0.0) as u32,
+        (inner.x2 - 0.5).floor().max(0.0) as u32,
+        (inner.y1 + 0.5).ceil().max(0.0) as u32,
+        (inner.y2 - 0.5).floor().max(0.0) as u32,
+    );
+    let (mut sum, mut n) = ([0u64; 3], 0u64);
+    for y in (y0..=y1).step_by(2) {
+        for x in (x0..=x1).step_by(2) {
+            if let Some(p) = rgb.get(x, y) {
+                for c in 0..3 {
+                    sum[c] += u64::from(p[c]);
+                }
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        return None;
+    }
+    #[allow(clippy::cast_possible_truncation)] // a mean of u8 values
+    let mean = sum.map(|s| (s / n) as u8);
+    Some(ripeness_k(mean))
+}
+
 /// CIELAB of an 8-bit sRGB colour (D65 white).
 #[must_use]
 pub fn lab_from_srgb(rgb: [u8; 3]) -> Lab {

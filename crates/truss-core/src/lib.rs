@@ -25,7 +25,9 @@ pub mod rng;
 
 pub use bbox::BBox;
 pub use camera::{Camera, Distortion, Intrinsics, Odometry, Stereo};
-pub use color::{Lab, lab_from_srgb, linear_from_srgb, ripeness_k, srgb_from_lab, srgb_from_linear};
+pub use color::{
+    Lab, box_ripeness_k, lab_from_srgb, linear_from_srgb, ripeness_k, srgb_from_lab, srgb_from_linear,
+};
 pub use detection::{Class, Detection};
 pub use error::CoreError;
 pub use frame::{Frame, FrameIndex};

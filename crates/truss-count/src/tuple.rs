@@ -1,7 +1,7 @@
 //! Per-frame information extraction (seed 000 §2.3.1): fruit depth, the depth and edge gates, fruit-to-truss
 //! assignment, ripeness, and the spatiotemporal tuple of eq. 1.
 
-use truss_core::{BBox, Class, DepthImage, Detection, FrameIndex, Intrinsics, RgbImage, ripeness_k};
+use truss_core::{BBox, Class, DepthImage, Detection, FrameIndex, Intrinsics, RgbImage, box_ripeness_k};
 
 use crate::CountConfig;
 use crate::config::RipenessSource;
@@ -141,33 +141,7 @@ fn depth_consistent(img: &DepthImage, b: &BBox, z: f64, tol_m: f64) -> bool {
 /// the fruit's own skin dominates over background and neighbours.
 #[must_use]
 pub fn k_index(rgb: &RgbImage, bbox: &BBox, range: (f64, f64)) -> Option<f64> {
-    let (cx, cy) = bbox.center();
-    let inner = BBox::from_cxcywh(cx, cy, bbox.width() / 2.0, bbox.height() / 2.0)
-        .clipped(rgb.width(), rgb.height())?;
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clipped to the image
-    let (x0, x1, y0, y1) = (
-        (inner.x1 + 0.5).ceil().max(0.0) as u32,
-        (inner.x2 - 0.5).floor().max(0.0) as u32,
-        (inner.y1 + 0.5).ceil().max(0.0) as u32,
-        (inner.y2 - 0.5).floor().max(0.0) as u32,
-    );
-    let (mut sum, mut n) = ([0u64; 3], 0u64);
-    for y in (y0..=y1).step_by(2) {
-        for x in (x0..=x1).step_by(2) {
-            if let Some(p) = rgb.get(x, y) {
-                for c in 0..3 {
-                    sum[c] += u64::from(p[c]);
-                }
-                n += 1;
-            }
-        }
-    }
-    if n == 0 {
-        return None;
-    }
-    #[allow(clippy::cast_possible_truncation)] // a mean of u8 values
-    let mean = sum.map(|s| (s / n) as u8);
-    let k = ripeness_k(mean);
+    let k = box_ripeness_k(rgb, bbox)?;
     Some(((k - range.0) / (range.1 - range.0)).clamp(0.0, 1.0))
 }
 

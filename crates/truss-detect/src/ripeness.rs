@@ -23,7 +23,7 @@
 //! # Ok::<(), truss_core::CoreError>(())
 //! ```
 
-use truss_core::{BBox, Class, RgbImage, ripeness_k};
+use truss_core::{BBox, Class, RgbImage, box_ripeness_k};
 
 /// Seed 000's normalised k at and above which a fruit is mature (§2.3.3: "0-74% immature, 74-100% mature").
 pub const K_INDEX_MATURE: f64 = 0.74;
@@ -221,33 +221,7 @@ impl RipenessClassifier {
 /// no pixel of the image.
 #[must_use]
 pub fn k_index_raw(image: &RgbImage, bbox: &BBox) -> Option<f64> {
-    let (cx, cy) = bbox.center();
-    let inner = BBox::from_cxcywh(cx, cy, bbox.width() / 2.0, bbox.height() / 2.0)
-        .clipped(image.width(), image.height())?;
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clipped to the image
-    let (x0, x1, y0, y1) = (
-        (inner.x1 + 0.5).ceil().max(0.0) as u32,
-        (inner.x2 - 0.5).floor().max(0.0) as u32,
-        (inner.y1 + 0.5).ceil().max(0.0) as u32,
-        (inner.y2 - 0.5).floor().max(0.0) as u32,
-    );
-    let (mut sum, mut n) = ([0u64; 3], 0u64);
-    for y in (y0..=y1).step_by(2) {
-        for x in (x0..=x1).step_by(2) {
-            if let Some(p) = image.get(x, y) {
-                for c in 0..3 {
-                    sum[c] += u64::from(p[c]);
-                }
-                n += 1;
-            }
-        }
-    }
-    if n == 0 {
-        return None;
-    }
-    #[allow(clippy::cast_possible_truncation)] // a mean of u8 values
-    let mean = sum.map(|s| (s / n) as u8);
-    Some(ripeness_k(mean))
+    box_ripeness_k(image, bbox)
 }
 
 /// Seed 000's eq. 6: `(k_i − min k) / (max k − min k)` over the whole set `ks` (the paper normalises each
@@ -401,7 +375,10 @@ mod tests {
         // a red disc on green: the central half of the disc's box is all red, so k is red's k
         let img = scene(BACKGROUND, RED, GREEN_FRUIT);
         let k = k_index_raw(&img, &LEFT);
-        assert!(k.is_some_and(|k| (k - ripeness_k(RED)).abs() < 1e-12), "{k:?}");
+        assert!(
+            k.is_some_and(|k| (k - truss_core::ripeness_k(RED)).abs() < 1e-12),
+            "{k:?}"
+        );
     }
 
     #[test]

@@ -109,7 +109,7 @@ pub fn load_bytes(
         ));
     }
     match kind {
-        RuntimeKind::Tract => tract::load(bytes, thread_count(threads)),
+        RuntimeKind::Tract => tract::load(bytes),
         RuntimeKind::Ort => ort_rt::load(bytes, thread_count(threads)),
     }
 }
@@ -145,9 +145,9 @@ mod tract {
         format!("{e:#}").replace('\n', " ")
     }
 
-    pub(super) fn load(bytes: &[u8], threads: usize) -> Result<Box<dyn Runtime>, String> {
-        // tract runs one thread per model unless built with a thread pool; the count is advisory here.
-        let _ = threads;
+    /// Loads on tract, which runs one thread (its multi-threaded matrix products need a feature that
+    /// scales poorly on 2 cores), so the thread count does not apply.
+    pub(super) fn load(bytes: &[u8]) -> Result<Box<dyn Runtime>, String> {
         let onnx = tract_onnx::onnx();
         let model = onnx
             .model_for_read(&mut &bytes[..])
@@ -250,7 +250,7 @@ mod tract {
 mod tract {
     use super::Runtime;
 
-    pub(super) fn load(_: &[u8], _: usize) -> Result<Box<dyn Runtime>, String> {
+    pub(super) fn load(_: &[u8]) -> Result<Box<dyn Runtime>, String> {
         Err("this truss was built without tract (cargo feature `tract`); rebuild with it or use --runtime ort".into())
     }
 }
