@@ -1,5 +1,6 @@
 //! Stereo vision for truss (seed 002, "locate"): chessboard corners, Zhang calibration, stereo calibration,
-//! Bouguet rectification, semi-global matching and triangulation, in pure Rust.
+//! Bouguet rectification, semi-global matching, triangulation and fruit centres from both views, in pure
+//! Rust.
 //!
 //! Each stage is checked against OpenCV (golden values from `tools/golden/stereo_golden.py`) and against
 //! synthetic scenes with exact truth.
@@ -16,7 +17,9 @@ mod calib;
 mod corners;
 mod error;
 mod gray;
+mod locate;
 mod rectify;
+mod rim;
 mod sgm;
 mod triangulate;
 
@@ -27,6 +30,11 @@ pub use calib::{
 pub use corners::{BoardSize, CornerParams, corner_subpix, find_chessboard};
 pub use error::StereoError;
 pub use gray::GrayImage;
+pub use locate::{
+    BORDER_MARGIN_PX, EdgeRefine, LocateMethod, Located, PairParams, RANGE_MARGIN_SHARE, RefineImages,
+    Sphere, locate_fruits, pair_boxes, refine_box, sphere_behind_surface, sphere_from_boxes,
+};
 pub use rectify::{Rectification, RectifyMap, rectify_stereo};
+pub use rim::{Cone, RimParams, rim_cone, sphere_from_cones};
 pub use sgm::{DISP_SCALE, Disparity, SgmMatcher, SgmMode, SgmParams, compute_disparity};
-pub use triangulate::{box_centre_point, depth_from_disparity, point_from_disparity};
+pub use triangulate::{box_centre_point, box_disparity, depth_from_disparity, point_from_disparity};

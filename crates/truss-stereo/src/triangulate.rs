@@ -26,10 +26,9 @@ pub fn point_from_disparity(
     depth_from_disparity(disparity_px, k.fx, baseline_m).map(|z| k.deproject(u, v, z))
 }
 
-/// 3D point of a detection box: the median valid disparity of the box's central [`BOX_CORE_SHARE`],
-/// deprojected at the box centre; `None` when the box has no valid disparity.
+/// The median valid disparity of the central [`BOX_CORE_SHARE`] of `bbox`; `None` when it has none.
 #[must_use]
-pub fn box_centre_point(disp: &Disparity, k: &Intrinsics, baseline_m: f64, bbox: &BBox) -> Option<[f64; 3]> {
+pub fn box_disparity(disp: &Disparity, bbox: &BBox) -> Option<f32> {
     let (cx, cy) = bbox.center();
     let core = BBox::from_cxcywh(
         cx,
@@ -58,7 +57,16 @@ pub fn box_centre_point(disp: &Disparity, k: &Intrinsics, baseline_m: f64, bbox:
     }
     let mid = values.len() / 2;
     let (_, m, _) = values.select_nth_unstable_by(mid, f32::total_cmp);
-    point_from_disparity(k, baseline_m, f64::from(cx), f64::from(cy), f64::from(*m))
+    Some(*m)
+}
+
+/// 3D point of a detection box: its [`box_disparity`], deprojected at the box centre (the front surface of
+/// the object there); `None` when the box has no valid disparity.
+#[must_use]
+pub fn box_centre_point(disp: &Disparity, k: &Intrinsics, baseline_m: f64, bbox: &BBox) -> Option<[f64; 3]> {
+    let d = box_disparity(disp, bbox)?;
+    let (cx, cy) = bbox.center();
+    point_from_disparity(k, baseline_m, f64::from(cx), f64::from(cy), f64::from(d))
 }
 
 #[cfg(test)]

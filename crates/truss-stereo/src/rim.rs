@@ -1,0 +1,274 @@
+//! A fruit's sphere from its rim in both views: the rays through a sphere's silhouette form a cone around
+//! the ray to its centre, so rim points found in the image give the centre's direction and the sphere's
+//! angular radius by linear least squares, and the two views' cones give the sphere.
+
+use nalgebra::{Matrix3, Vector3};
+use truss_core::{BBox, Intrinsics, RgbImage};
+
+use crate::Sphere;
+
+/// How the rim is searched and fitted ([`rim_cone`]). The defaults were chosen on simulated pairs of seeds
+/// 7 and 11 at 0.3 m (median centre error 1.4 and 1.9 mm with the bundled model's boxes, against 2.1 and 2.8
+/// mm for refined boxes' tangent planes): inlier distances of 1.0, 1.5, 2.0 and 2.5 px and inlier shares of
+/// 0.25–0.4 were tried, and a search of ±25% of the radius instead of ±15% was worse.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RimParams {
+    /// Rays cast from the box centre.
+    pub rays: usize,
+    /// Search along each ray, as a share of the box's radius in that direction, either side of it.
+    pub search_share: f32,
+    /// Step along a ray, pixels.
+    pub step_px: f32,
+    /// A rim point farther than this from the fitted cone is an outlier (a leaf or fruit in front, a
+    /// stronger edge behind), pixels.
+    pub inlier_px: f64,
+    /// Share of the rays that must be inliers of the fit: a third of the rim pins the cone down, while a
+    /// fruit half hidden by a leaf keeps its visible arc.
+    pub min_inlier_share: f64,
+}
+
+impl Default for RimParams {
+    fn default() -> Self {
+        Self {
+            rays: 64,
+            search_share: 0.15,
+            step_px: 0.5,
+            inlier_px: 2.5,
+            min_inlier_share: 0.3,
+        }
+    }
+}
+
+/// The cone of rays that touch a sphere, seen from one camera: the unit ray to the sphere's centre and the
+/// cone's half-angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cone {
+    /// Unit direction to the centre (camera frame).
+    pub axis: [f64; 3],
+    /// Half-angle, radians.
+    pub half_angle: f64,
+    /// Rim points that fit it.
+    pub inliers: usize,
+}
+
+/// Bilinear colour at a pixel-centre coordinate; `None` outside the image.
+fn sample(rgb: &RgbImage, x: f32, y: f32) -> Option<[f32; 3]> {
+    if x < 0.0 || y < 0.0 {
+        return None;
+    }
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let (x0, y0) = (x.floor() as u32, y.floor() as u32);
+    let (fx, fy) = (x - x.floor(), y - y.floor());
+    let (a, b, c, d) = (
+        rgb.get(x0, y0)?,
+        rgb.get(x0 + 1, y0)?,
+        rgb.get(x0, y0 + 1)?,
+        rgb.get(x0 + 1, y0 + 1)?,
+    );
+    Some(std::array::from_fn(|i| {
+        let top = f32::from(a[i]) * (1.0 - fx) + f32::from(b[i]) * fx;
+        let bottom = f32::from(c[i]) * (1.0 - fx) + f32::from(d[i]) * fx;
+        top * (1.0 - fy) + bottom * fy
+    }))
+}
+
+/// The strongest colour edge along one ray from `(cx, cy)` in direction `(dx, dy)`, between radii `r0` and
+/// `r1`: its radius, refined by a parabola between samples.
+fn rim_along(
+    rgb: &RgbImage,
+    (cx, cy): (f32, f32),
+    (dx, dy): (f32, f32),
+    (r0, r1): (f32, f32),
+    step: f32,
+) -> Option<f32> {
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let n = ((r1 - r0) / step).ceil() as usize + 1;
+    let mut colours = Vec::with_capacity(n);
+    for i in 0..n {
+        #[allow(clippy::cast_precision_loss)]
+        let r = r0 + step * i as f32;
+        colours.push(sample(rgb, cx + r * dx, cy + r * dy)?);
+    }
+    let change: Vec<f32> = colours
+        .windows(2)
+        .map(|p| (0..3).map(|c| (p[1][c] - p[0][c]).powi(2)).sum::<f32>().sqrt())
+        .collect();
+    let k = (0..change.len()).max_by(|&a, &b| change[a].total_cmp(&change[b]))?;
+    let mut offset = 0.0;
+    if k > 0 && k + 1 < change.len() {
+        let den = change[k - 1] - 2.0 * change[k] + change[k + 1];
+        if den < 0.0 {
+            offset = 0.5 * (change[k - 1] - change[k + 1]) / den;
+        }
+    }
+    #[allow(clippy::cast_precision_loss)]
+    Some(r0 + step * (k as f32 + 0.5 + offset))
+}
+
+/// The cone of a fruit's silhouette from its box in one view.
+///
+/// Steps:
+/// 1. cast `rays` rays from the box centre and find the strongest colour edge on each within
+///    `search_share` of the box's ellipse;
+/// 2. turn each rim point into a unit camera ray `r`; on the cone, `r · w = 1` with `w = axis / cos(half)`:
+///    solve for `w` by least squares;
+/// 3. drop the rim points farther than `inlier_px` from the cone and solve again (three rounds).
+///
+/// Returns `None` when fewer than `min_inlier_share` of the rays fit.
+#[must_use]
+pub fn rim_cone(rgb: &RgbImage, k: &Intrinsics, bbox: &BBox, params: &RimParams) -> Option<Cone> {
+    let (cx, cy) = bbox.center();
+    let (a, b) = (bbox.width() / 2.0, bbox.height() / 2.0);
+    // 1. Rim points.
+    let mut rays: Vec<Vector3<f64>> = Vec::with_capacity(params.rays);
+    for i in 0..params.rays {
+        #[allow(clippy::cast_precision_loss)]
+        let phi = std::f32::consts::TAU * i as f32 / params.rays as f32;
+        let (dx, dy) = (phi.cos(), phi.sin());
+        let rho = a * b / ((b * dx).powi(2) + (a * dy).powi(2)).sqrt();
+        let span = (
+            rho * (1.0 - params.search_share),
+            rho * (1.0 + params.search_share),
+        );
+        let Some(r) = rim_along(rgb, (cx, cy), (dx, dy), span, params.step_px) else {
+            continue;
+        };
+        let (u, v) = (f64::from(cx + r * dx), f64::from(cy + r * dy));
+        rays.push(Vector3::new((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0).normalize());
+    }
+    // 2–3. Fit, then refit on the inliers.
+    #[allow(clippy::cast_precision_loss)]
+    let needed = (params.min_inlier_share * params.rays as f64).ceil();
+    let mut keep: Vec<bool> = vec![true; rays.len()];
+    let mut cone = None;
+    for _ in 0..3 {
+        let (mut ata, mut atb) = (Matrix3::<f64>::zeros(), Vector3::<f64>::zeros());
+        for (r, _) in rays.iter().zip(&keep).filter(|(_, k)| **k) {
+            ata += r * r.transpose();
+            atb += r;
+        }
+        let w = ata.try_inverse()? * atb;
+        let (axis, half) = (w.normalize(), (1.0 / w.norm()).clamp(-1.0, 1.0).acos());
+        // A pixel at the rim subtends about 1/fx radians.
+        let tolerance = params.inlier_px / k.fx;
+        for (r, kept) in rays.iter().zip(keep.iter_mut()) {
+            *kept = (r.dot(&axis).clamp(-1.0, 1.0).acos() - half).abs() <= tolerance;
+        }
+        let inliers = keep.iter().filter(|k| **k).count();
+        #[allow(clippy::cast_precision_loss)]
+        if (inliers as f64) < needed {
+            return None;
+        }
+        cone = Some(Cone {
+            axis: [axis.x, axis.y, axis.z],
+            half_angle: half,
+            inliers,
+        });
+    }
+    cone
+}
+
+/// The sphere seen as `left` from the left camera and `right` from the right one (`baseline_m` along +x):
+/// its centre is the point nearest both cones' axes, its radius the mean of `distance · sin(half-angle)`.
+#[must_use]
+pub fn sphere_from_cones(left: &Cone, right: &Cone, baseline_m: f64) -> Option<Sphere> {
+    let (o1, o2) = (Vector3::zeros(), Vector3::new(baseline_m, 0.0, 0.0));
+    let (d1, d2) = (Vector3::from(left.axis), Vector3::from(right.axis));
+    // Closest points o1 + s·d1 and o2 + t·d2.
+    let w0 = o1 - o2;
+    let (a, b, c, d, e) = (d1.dot(&d1), d1.dot(&d2), d2.dot(&d2), d1.dot(&w0), d2.dot(&w0));
+    let den = a * c - b * b;
+    if den.abs() <= f64::EPSILON {
+        return None;
+    }
+    let (s, t) = ((b * e - c * d) / den, (a * e - b * d) / den);
+    if s <= 0.0 || t <= 0.0 {
+        return None;
+    }
+    let (p1, p2) = (o1 + d1 * s, o2 + d2 * t);
+    let centre = (p1 + p2) / 2.0;
+    let radius =
+        ((centre - o1).norm() * left.half_angle.sin() + (centre - o2).norm() * right.half_angle.sin()) / 2.0;
+    Some(Sphere {
+        centre_m: [centre.x, centre.y, centre.z],
+        radius_m: radius,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A ray-traced view of a shaded sphere before a striped background, from a camera at `cam_x`.
+    fn render(k: &Intrinsics, centre: [f64; 3], radius: f64, cam_x: f64) -> RgbImage {
+        let mut img = RgbImage::black(k.width, k.height);
+        let c = Vector3::new(centre[0] - cam_x, centre[1], centre[2]);
+        let light = Vector3::new(-0.4, -0.6, -0.7).normalize();
+        for v in 0..k.height {
+            for u in 0..k.width {
+                let d =
+                    Vector3::new((f64::from(u) - k.cx) / k.fx, (f64::from(v) - k.cy) / k.fy, 1.0).normalize();
+                let (b, disc) = (d.dot(&c), d.dot(&c).powi(2) - c.norm_squared() + radius * radius);
+                let rgb = if disc >= 0.0 {
+                    let n = (d * (b - disc.sqrt()) - c) / radius;
+                    let shade = 0.3 + 0.7 * n.dot(&light).max(0.0);
+                    [200.0 * shade, 60.0 * shade, 40.0 * shade]
+                } else {
+                    let stripe = if (u / 7 + v / 11) % 2 == 0 { 90.0 } else { 50.0 };
+                    [40.0, stripe, 30.0]
+                };
+                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                let px = rgb.map(|x: f64| x.round().clamp(0.0, 255.0) as u8);
+                let i = (v as usize * k.width as usize + u as usize) * 3;
+                img.as_bytes_mut()[i..i + 3].copy_from_slice(&px);
+            }
+        }
+        img
+    }
+
+    /// The silhouette's bounding box, loosened by a few pixels as a detector's would be.
+    fn loose_box(k: &Intrinsics, centre: [f64; 3], radius: f64, cam_x: f64, slack: f32) -> BBox {
+        let x = centre[0] - cam_x;
+        let d = x.hypot(centre[2]);
+        let (a, h) = (x.atan2(centre[2]), (radius / d).asin());
+        let dy = centre[1].hypot(centre[2]);
+        let (ay, hy) = (centre[1].atan2(centre[2]), (radius / dy).asin());
+        #[allow(clippy::cast_possible_truncation)]
+        BBox::new(
+            (k.cx + k.fx * (a - h).tan()) as f32 - slack,
+            (k.cy + k.fy * (ay - hy).tan()) as f32 + slack,
+            (k.cx + k.fx * (a + h).tan()) as f32 + slack,
+            (k.cy + k.fy * (ay + hy).tan()) as f32 - slack,
+        )
+    }
+
+    #[test]
+    fn rims_in_both_views_give_the_sphere_within_a_millimetre() {
+        let k = Intrinsics::new(640, 360, 412.0, 412.0, 319.5, 179.5);
+        let baseline = 0.06;
+        for (centre, radius) in [([0.02, 0.01, 0.3], 0.03), ([0.1, -0.06, 0.28], 0.027)] {
+            let (left, right) = (
+                render(&k, centre, radius, 0.0),
+                render(&k, centre, radius, baseline),
+            );
+            let params = RimParams::default();
+            // Boxes 3 px off on every side: the rim search must still find the silhouette.
+            let lc = rim_cone(&left, &k, &loose_box(&k, centre, radius, 0.0, 3.0), &params).unwrap();
+            let rc = rim_cone(
+                &right,
+                &k,
+                &loose_box(&k, centre, radius, baseline, -3.0),
+                &params,
+            )
+            .unwrap();
+            let s = sphere_from_cones(&lc, &rc, baseline).unwrap();
+            let err = (0..3)
+                .map(|i| (s.centre_m[i] - centre[i]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            // Half-pixel rim positions at 412 px: a pixel of disparity is 3.6 mm of depth here.
+            assert!(err < 1e-3, "{centre:?}: {:?}, error {err}", s.centre_m);
+            assert!((s.radius_m - radius).abs() < 5e-4, "{}", s.radius_m);
+        }
+    }
+}
