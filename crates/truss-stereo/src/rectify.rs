@@ -57,6 +57,54 @@ impl Rectification {
         (q.z > f64::EPSILON).then(|| [p[0][0] * q.x / q.z + p[0][2], p[1][1] * q.y / q.z + p[1][2]])
     }
 
+    /// The rectification that a ROS stereo pair's `camera_info` files hold (each camera's R and P, as
+    /// `stereoRectify` gives them), with Q rebuilt from the projections.
+    ///
+    /// # Errors
+    /// [`StereoError::Degenerate`] when the projections do not describe a horizontal pair with one focal
+    /// length and one principal point (OpenCV's `CALIB_ZERO_DISPARITY`, which ROS's calibrator uses), or
+    /// have no baseline.
+    pub fn from_projections(
+        r1: [[f64; 3]; 3],
+        r2: [[f64; 3]; 3],
+        p1: [[f64; 4]; 3],
+        p2: [[f64; 4]; 3],
+    ) -> Result<Self, StereoError> {
+        let (f, cx, cy) = (p1[0][0], p1[0][2], p1[1][2]);
+        let same = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(1.0);
+        if !(f > 0.0
+            && same(p2[0][0], f)
+            && same(p1[1][1], f)
+            && same(p2[1][1], f)
+            && same(p2[0][2], cx)
+            && same(p2[1][2], cy))
+        {
+            return Err(StereoError::Degenerate {
+                reason: format!(
+                    "the rectified projections differ (left fx {f} cx {cx} cy {cy}, right fx {} cx {} cy {}): \
+                     truss needs one focal length and principal point (stereoRectify with CALIB_ZERO_DISPARITY)",
+                    p2[0][0], p2[0][2], p2[1][2]
+                ),
+            });
+        }
+        let tx = p2[0][3] / f;
+        if tx.abs() <= f64::EPSILON || p2[1][3].abs() > f64::EPSILON {
+            return Err(StereoError::Degenerate {
+                reason: format!(
+                    "the right projection has no horizontal baseline (P[0][3] = {})",
+                    p2[0][3]
+                ),
+            });
+        }
+        let q = [
+            [1.0, 0.0, 0.0, -cx],
+            [0.0, 1.0, 0.0, -cy],
+            [0.0, 0.0, 0.0, f],
+            [0.0, 0.0, -1.0 / tx, 0.0],
+        ];
+        Ok(Self { r1, r2, p1, p2, q })
+    }
+
     /// Baseline in the calibration's length unit (`-Tx`, positive for a right camera to the right).
     #[must_use]
     pub fn baseline(&self) -> f64 {

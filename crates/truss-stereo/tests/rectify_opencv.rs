@@ -5,7 +5,7 @@
 mod common;
 
 use truss_core::{Distortion, Intrinsics};
-use truss_stereo::{RectifyMap, rectify_stereo};
+use truss_stereo::{Rectification, RectifyMap, rectify_stereo};
 
 fn camera(g: &serde_json::Value, side: &str) -> (Intrinsics, Distortion) {
     let k = common::mat(&g["chessboard"][side]["camera_matrix"]);
@@ -81,4 +81,42 @@ fn rectification_equals_opencv() {
         );
         assert!((f64::from(x) - s[2]).abs() < 0.1 && (f64::from(y) - s[3]).abs() < 0.1);
     }
+}
+
+/// OpenCV's R1, R2, P1, P2 as ROS camera_info files hold them give back OpenCV's Q; projections that are not
+/// one rectified pair are refused.
+#[test]
+fn rectification_from_opencv_projections_rebuilds_q() {
+    let g = common::golden();
+    let cv = &g["chessboard"]["rectify"];
+    let r3 = |name: &str| {
+        let m = common::mat(&cv[name]);
+        [
+            [m[0][0], m[0][1], m[0][2]],
+            [m[1][0], m[1][1], m[1][2]],
+            [m[2][0], m[2][1], m[2][2]],
+        ]
+    };
+    let p34 = |name: &str| {
+        let m = common::mat(&cv[name]);
+        std::array::from_fn(|i| [m[i][0], m[i][1], m[i][2], m[i][3]])
+    };
+    let rect = Rectification::from_projections(r3("R1"), r3("R2"), p34("P1"), p34("P2")).unwrap();
+    let q = common::mat(&cv["Q"]);
+    for i in 0..4 {
+        for j in 0..4 {
+            assert!(
+                (rect.q[i][j] - q[i][j]).abs() < 1e-9,
+                "Q[{i}][{j}] {} vs {}",
+                rect.q[i][j],
+                q[i][j]
+            );
+        }
+    }
+    let mut shifted = p34("P2");
+    shifted[0][2] += 5.0;
+    assert!(Rectification::from_projections(r3("R1"), r3("R2"), p34("P1"), shifted).is_err());
+    let mut no_baseline = p34("P2");
+    no_baseline[0][3] = 0.0;
+    assert!(Rectification::from_projections(r3("R1"), r3("R2"), p34("P1"), no_baseline).is_err());
 }
