@@ -5,12 +5,15 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use truss_core::{BBox, Camera, DepthImage, Intrinsics, RgbImage, Stereo};
+use truss_core::{BBox, Camera, DepthImage, Detection, Distortion, Frame, Intrinsics, RgbImage, Stereo};
 use truss_stereo::{
-    BoardSize, CalibParams, CameraCalibration, CornerParams, DISP_SCALE, Disparity, GrayImage, RectifyMap,
-    SgmMode, SgmParams, box_centre_point, calibrate_camera, calibrate_stereo, compute_disparity,
-    find_chessboard, point_from_disparity, rectify_stereo,
+    BoardSize, CalibParams, CameraCalibration, CornerParams, DISP_SCALE, Disparity, EdgeRefine, GrayImage,
+    LocateMethod, Located, PairParams, Rectification, RectifyMap, RefineImages, RimParams, SgmMode,
+    SgmParams, box_centre_point, calibrate_camera, calibrate_stereo, compute_disparity, find_chessboard,
+    locate_fruits, point_from_disparity, rectify_stereo,
 };
+
+use crate::detector::DetectorSpec;
 
 /// Flags of `truss calib`.
 #[derive(Args)]
@@ -30,8 +33,9 @@ pub struct CalibArgs {
     /// Output camera file (truss camera.yaml; with --right it holds the stereo block).
     #[arg(long)]
     out: PathBuf,
-    /// Camera file format: truss (camera.yaml) or opencv (FileStorage YAML, as calibrateCamera /
-    /// stereo_calib write it).
+    /// Camera file format: truss (camera.yaml), opencv (FileStorage YAML, as calibrateCamera / stereo_calib
+    /// write it) or ros (camera_info YAML; with --right also `<out>_right.yaml`, both rectified as
+    /// stereoRectify does).
     #[arg(long, default_value = "truss")]
     format: String,
     /// `cornerSubPix` half window, pixels (OpenCV's winSize; its stereo sample uses 11).
@@ -140,30 +144,92 @@ fn camera_json(c: &CameraCalibration, views: usize) -> String {
     )
 }
 
-/// Writes a camera in the format `--format` names.
-fn write_camera_as(path: &Path, format: &str, camera: &Camera) -> Result<()> {
+/// The formats of `--format`.
+const CAMERA_FORMATS: &str = "truss, opencv or ros";
+
+/// Writes a camera in the format `--format` names; returns the files written.
+fn write_camera_as(path: &Path, format: &str, camera: &Camera) -> Result<Vec<PathBuf>> {
     match format {
         "truss" => truss_io::write_camera(path, camera)?,
         "opencv" => truss_io::write_opencv_camera(path, camera)?,
-        other => bail!("--format {other:?}: expected truss or opencv"),
+        "ros" => return write_camera_info_files(path, camera),
+        other => bail!("--format {other:?}: expected {CAMERA_FORMATS}"),
     }
-    Ok(())
+    Ok(vec![path.to_owned()])
 }
 
-/// Reads a camera file: truss's camera.yaml, or OpenCV FileStorage YAML (recognised by its `%YAML:1.0`
-/// header or `!!opencv-matrix` entries).
+/// The right camera's camera_info file beside the left one's: `DIR/left.yaml` -> `DIR/left_right.yaml`.
+fn right_info_path(left: &Path) -> PathBuf {
+    let stem = left
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let ext = left
+        .extension()
+        .map_or_else(|| "yaml".to_owned(), |e| e.to_string_lossy().into_owned());
+    left.with_file_name(format!("{stem}_right.{ext}"))
+}
+
+/// ROS camera_info files: one for a mono camera; for a pair, the left and the right camera with the
+/// rectification (R) and rectified projections (P) of [`rectify_stereo`], as ROS's stereo calibrator writes.
+fn write_camera_info_files(path: &Path, camera: &Camera) -> Result<Vec<PathBuf>> {
+    let Some(st) = camera.stereo else {
+        let info = truss_io::CameraInfo::mono(camera.intrinsics, camera.distortion);
+        truss_io::write_camera_info(path, "camera", &info)?;
+        return Ok(vec![path.to_owned()]);
+    };
+    let rect = rectify_stereo(
+        &camera.intrinsics,
+        &camera.distortion,
+        &st.right,
+        &st.right_distortion,
+        &st.rotation,
+        &st.translation_m,
+    )?;
+    let left = truss_io::CameraInfo {
+        intrinsics: camera.intrinsics,
+        distortion: camera.distortion,
+        rectification: rect.r1,
+        projection: rect.p1,
+    };
+    let right = truss_io::CameraInfo {
+        intrinsics: st.right,
+        distortion: st.right_distortion,
+        rectification: rect.r2,
+        projection: rect.p2,
+    };
+    let right_path = right_info_path(path);
+    truss_io::write_camera_info(path, "left", &left)?;
+    truss_io::write_camera_info(&right_path, "right", &right)?;
+    Ok(vec![path.to_owned(), right_path])
+}
+
+/// Whether a camera file is ROS camera_info (its `camera_matrix` and `projection_matrix` entries).
+fn is_camera_info(text: &str) -> bool {
+    text.contains("camera_matrix:")
+        && text.contains("projection_matrix:")
+        && !text.contains("!!opencv-matrix")
+}
+
+/// Reads a camera file: truss's camera.yaml, OpenCV FileStorage YAML (recognised by its `%YAML:1.0`
+/// header or `!!opencv-matrix` entries) or ROS camera_info (one camera, without a stereo block).
 pub fn read_camera_any(path: &Path) -> Result<Camera> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     if text.starts_with("%YAML") || text.contains("!!opencv-matrix") {
         return Ok(truss_io::read_opencv_camera(path, None)?);
+    }
+    if is_camera_info(&text) {
+        let info = truss_io::read_camera_info(path)?;
+        let mut camera = Camera::pinhole(info.intrinsics);
+        camera.distortion = info.distortion;
+        return Ok(camera);
     }
     Ok(truss_io::read_camera(path)?)
 }
 
 /// `truss calib`.
 pub fn calib(args: &CalibArgs) -> Result<()> {
-    if !matches!(args.format.as_str(), "truss" | "opencv") {
-        bail!("--format {:?}: expected truss or opencv", args.format);
+    if !matches!(args.format.as_str(), "truss" | "opencv" | "ros") {
+        bail!("--format {:?}: expected {CAMERA_FORMATS}", args.format);
     }
     let board = BoardSize::parse(&args.board)?;
     if !(args.square_m > 0.0 && args.square_m.is_finite()) {
@@ -182,11 +248,12 @@ pub fn calib(args: &CalibArgs) -> Result<()> {
             .with_context(|| format!("calibrating from {}", args.left))?;
         let mut camera = Camera::pinhole(cal.intrinsics);
         camera.distortion = cal.distortion;
-        write_camera_as(&args.out, &args.format, &camera)?;
+        let written = write_camera_as(&args.out, &args.format, &camera)?;
         if args.json {
             println!("{}", camera_json(&cal, views.len()));
         } else {
             print_camera("camera", &cal, views.len(), left_files.len());
+            print_written(&written);
         }
         return Ok(());
     };
@@ -228,7 +295,7 @@ pub fn calib(args: &CalibArgs) -> Result<()> {
         rotation: st.rotation,
         translation_m: t,
     });
-    write_camera_as(&args.out, &args.format, &camera)?;
+    let written = write_camera_as(&args.out, &args.format, &camera)?;
     if args.json {
         println!(
             "{{\"views\": {}, \"left\": {}, \"right\": {}, \"stereo_rms_px\": {:.6}, \"baseline_m\": {:.6}}}",
@@ -245,9 +312,14 @@ pub fn calib(args: &CalibArgs) -> Result<()> {
             "stereo: RMS {:.4} px, T = [{:.5}, {:.5}, {:.5}] m",
             st.rms_px, t[0], t[1], t[2]
         );
-        println!("wrote {}", args.out.display());
+        print_written(&written);
     }
     Ok(())
+}
+
+fn print_written(files: &[PathBuf]) {
+    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+    println!("wrote {}", names.join(", "));
 }
 
 fn print_camera(name: &str, c: &CameraCalibration, used: usize, total: usize) {
@@ -341,10 +413,14 @@ pub struct StereoArgs {
     left: PathBuf,
     /// Right image.
     right: PathBuf,
-    /// Stereo camera file (from `truss calib --right ...`, truss or OpenCV FileStorage YAML); the pair is
-    /// rectified with it.
+    /// Stereo camera file (from `truss calib --right ...`: truss or OpenCV FileStorage YAML), or the left
+    /// camera's ROS camera_info (with --right-camera); the pair is rectified with it.
     #[arg(long)]
     camera: Option<PathBuf>,
+    /// The right camera's ROS camera_info, when --camera is the left one's: the pair is rectified with the
+    /// files' own R and P (a ROS stereo calibration, or `truss calib --format ros`).
+    #[arg(long)]
+    right_camera: Option<PathBuf>,
     /// The pair is already rectified: no rectification; 3D points need --focal-px and --baseline-m.
     #[arg(long)]
     rectified: bool,
@@ -363,11 +439,18 @@ pub struct StereoArgs {
     /// Boxes whose 3D centres are wanted, `x1,y1,x2,y2` in left rectified pixels, separated by `;`.
     #[arg(long)]
     boxes: Option<String>,
-    /// Detections (truss's `frame,class,score,x1,y1,x2,y2` CSV, e.g. from a detector) in the original left
-    /// image's pixels; their 3D centres go to `detections_3d.csv`.
+    /// Detect fruit in both rectified views with this detector (yolo[:MODEL.onnx], yolo-ort[:MODEL.onnx] or
+    /// color[:k=v,...]), pair them and locate each fruit's centre (detections_3d.csv).
+    #[arg(long, conflicts_with = "detections")]
+    detector: Option<String>,
+    /// Left detections (truss's `frame,class,score,x1,y1,x2,y2` CSV) in the original left image's pixels;
+    /// their 3D centres go to `detections_3d.csv`.
     #[arg(long)]
     detections: Option<PathBuf>,
-    /// Frame of --detections that belongs to this pair.
+    /// Right detections of the same pair (same CSV, original right pixels), paired with --detections.
+    #[arg(long, requires = "detections")]
+    right_detections: Option<PathBuf>,
+    /// Frame of --detections (and --right-detections) that belongs to this pair.
     #[arg(long, default_value_t = 0)]
     frame: u64,
     /// Output directory.
@@ -377,7 +460,194 @@ pub struct StereoArgs {
     matcher: MatcherArgs,
 }
 
-/// `truss stereo`.
+/// Maps a box of an original image into its rectified image (`None` if it leaves the rectified camera).
+type BoxMap = Box<dyn Fn(BBox) -> Option<BBox>>;
+
+/// A pair ready for matching: rectified images, their geometry and the box maps into them.
+struct RectifiedPair {
+    left_rgb: RgbImage,
+    right_rgb: RgbImage,
+    left: GrayImage,
+    right: GrayImage,
+    /// Rectified left intrinsics (shared by the right camera) and baseline, when known.
+    geometry: Option<(Intrinsics, f64)>,
+    to_left: BoxMap,
+    to_right: BoxMap,
+}
+
+/// The rectification of `--camera` (a stereo camera file, or with `--right-camera` a camera_info pair), and
+/// the original cameras.
+fn load_rectification(
+    args: &StereoArgs,
+) -> Result<(Intrinsics, Distortion, Intrinsics, Distortion, Rectification)> {
+    let path = args
+        .camera
+        .as_ref()
+        .context("give --camera FILE (a stereo calibration) or --rectified")?;
+    if let Some(right_path) = &args.right_camera {
+        let l = truss_io::read_camera_info(path)?;
+        let r = truss_io::read_camera_info(right_path)?;
+        let rect =
+            Rectification::from_projections(l.rectification, r.rectification, l.projection, r.projection)
+                .with_context(|| format!("{} and {}", path.display(), right_path.display()))?;
+        return Ok((l.intrinsics, l.distortion, r.intrinsics, r.distortion, rect));
+    }
+    let cam = read_camera_any(path)?;
+    let st = cam.stereo.with_context(|| {
+        format!(
+            "{} has no stereo block (calibrate with --right; for ROS camera_info give the right camera's file \
+             with --right-camera)",
+            path.display()
+        )
+    })?;
+    let rect = rectify_stereo(
+        &cam.intrinsics,
+        &cam.distortion,
+        &st.right,
+        &st.right_distortion,
+        &st.rotation,
+        &st.translation_m,
+    )?;
+    Ok((
+        cam.intrinsics,
+        cam.distortion,
+        st.right,
+        st.right_distortion,
+        rect,
+    ))
+}
+
+/// The box map of one original camera through `rect` (`right` selects the right camera).
+fn box_map(rect: Rectification, k: Intrinsics, d: Distortion, right: bool) -> BoxMap {
+    Box::new(move |b: BBox| {
+        let corners = [[b.x1, b.y1], [b.x2, b.y1], [b.x1, b.y2], [b.x2, b.y2]];
+        let mapped: Option<Vec<[f64; 2]>> = corners
+            .iter()
+            .map(|c| rect.rectify_point(&k, &d, right, [f64::from(c[0]), f64::from(c[1])]))
+            .collect();
+        let m = mapped?;
+        let (x1, x2) = m
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p[0]), hi.max(p[0])));
+        let (y1, y2) = m
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p[1]), hi.max(p[1])));
+        #[allow(clippy::cast_possible_truncation)]
+        Some(BBox::new(x1 as f32, y1 as f32, x2 as f32, y2 as f32))
+    })
+}
+
+/// Step 1 of `truss stereo`: rectify the pair (or take it as it is with `--rectified`).
+fn rectify_pair(args: &StereoArgs, left_rgb: RgbImage, right_rgb: RgbImage) -> Result<RectifiedPair> {
+    let (w, h) = (left_rgb.width(), left_rgb.height());
+    if args.rectified {
+        let geometry = match (args.focal_px, args.baseline_m) {
+            (Some(f), Some(b)) => {
+                let c = Intrinsics::centered(w, h, f, f);
+                Some((
+                    Intrinsics::new(w, h, f, f, args.cx.unwrap_or(c.cx), args.cy.unwrap_or(c.cy)),
+                    b,
+                ))
+            }
+            (None, None) => None,
+            _ => bail!("--focal-px and --baseline-m go together"),
+        };
+        return Ok(RectifiedPair {
+            left: GrayImage::from_rgb(&left_rgb),
+            right: GrayImage::from_rgb(&right_rgb),
+            left_rgb,
+            right_rgb,
+            geometry,
+            to_left: Box::new(Some),
+            to_right: Box::new(Some),
+        });
+    }
+    let (k1, d1, k2, d2, rect) = load_rectification(args)?;
+    for (k, name) in [(&k1, "left"), (&k2, "right")] {
+        if (k.width, k.height) != (w, h) {
+            bail!(
+                "the {name} camera is calibrated for {}x{} images, the pair is {w}x{h}",
+                k.width,
+                k.height
+            );
+        }
+    }
+    let ml = RectifyMap::new(&k1, &d1, &rect.r1, &rect.p1);
+    let mr = RectifyMap::new(&k2, &d2, &rect.r2, &rect.p2);
+    let left = ml.remap(&GrayImage::from_rgb(&left_rgb))?;
+    let right = mr.remap(&GrayImage::from_rgb(&right_rgb))?;
+    Ok(RectifiedPair {
+        left_rgb: RgbImage::new(w, h, ml.remap_interleaved(left_rgb.as_bytes(), 3))?,
+        right_rgb: RgbImage::new(w, h, mr.remap_interleaved(right_rgb.as_bytes(), 3))?,
+        left,
+        right,
+        geometry: Some((rect.left_intrinsics(w, h), rect.baseline())),
+        to_left: box_map(rect.clone(), k1, d1, false),
+        to_right: box_map(rect, k2, d2, true),
+    })
+}
+
+/// Fruit detections of both views in rectified pixels: from `--detector` on the rectified images, or from
+/// `--detections` / `--right-detections` mapped into them. `None` when neither is asked for.
+fn fruit_boxes(
+    args: &StereoArgs,
+    pair: &RectifiedPair,
+    k: &Intrinsics,
+) -> Result<Option<(Vec<Detection>, Vec<Detection>)>> {
+    let rectified = |dets: Vec<Detection>, map: &BoxMap| -> Vec<Detection> {
+        dets.into_iter()
+            .filter_map(|d| {
+                Some(Detection {
+                    bbox: map(d.bbox)?,
+                    ..d
+                })
+            })
+            .collect()
+    };
+    if let Some(spec) = &args.detector {
+        let spec = DetectorSpec::parse(spec)?;
+        if matches!(spec, DetectorSpec::Oracle(_) | DetectorSpec::File(_)) {
+            bail!(
+                "--detector {}: a stereo pair needs an image detector (yolo, yolo-ort or color); give files with \
+                 --detections and --right-detections",
+                spec.describe()
+            );
+        }
+        let mut detector = spec.build(Path::new("."), k)?;
+        let mut views = [Vec::new(), Vec::new()];
+        for (rgb, out) in [&pair.left_rgb, &pair.right_rgb].into_iter().zip(&mut views) {
+            let frame = Frame {
+                index: 0,
+                timestamp_s: 0.0,
+                rgb: rgb.clone(),
+                depth: None,
+                odometry: None,
+            };
+            detector.detect(&frame, out)?;
+            out.retain(|d| d.class.is_fruit());
+        }
+        let [l, r] = views;
+        return Ok(Some((l, r)));
+    }
+    let Some(path) = &args.detections else {
+        return Ok(None);
+    };
+    let read = |path: &Path| -> Result<Vec<Detection>> {
+        let mut reader = truss_io::DetectionsReader::open(path)?;
+        let mut dets = Vec::new();
+        reader.detections_for(args.frame, &mut dets)?;
+        Ok(dets)
+    };
+    let left = rectified(read(path)?, &pair.to_left);
+    let right = match &args.right_detections {
+        Some(p) => rectified(read(p)?, &pair.to_right),
+        None => Vec::new(),
+    };
+    Ok(Some((left, right)))
+}
+
+/// `truss stereo`: 1. rectify; 2. match; 3. write the disparity, its preview and the point cloud; 4. locate
+/// the asked-for boxes and detections.
 pub fn stereo(args: &StereoArgs) -> Result<()> {
     let params = args.matcher.params()?;
     let left_rgb = read_rgb(&args.left)?;
@@ -392,80 +662,14 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
             args.left.display()
         );
     }
-    // 1. Rectify (or take the pair as it is).
-    // Maps a box of the original left image into the rectified one (identity for --rectified).
-    let mut to_rectified: Box<dyn Fn(BBox) -> Option<BBox>> = Box::new(Some);
-    let (left_rgb, left, right, geometry) = if args.rectified {
-        let geometry = match (args.focal_px, args.baseline_m) {
-            (Some(f), Some(b)) => {
-                let c = Intrinsics::centered(w, h, f, f);
-                Some((
-                    Intrinsics::new(w, h, f, f, args.cx.unwrap_or(c.cx), args.cy.unwrap_or(c.cy)),
-                    b,
-                ))
-            }
-            (None, None) => None,
-            _ => bail!("--focal-px and --baseline-m go together"),
-        };
-        (
-            left_rgb.clone(),
-            GrayImage::from_rgb(&left_rgb),
-            GrayImage::from_rgb(&right_rgb),
-            geometry,
-        )
-    } else {
-        let path = args
-            .camera
-            .as_ref()
-            .context("give --camera FILE (a stereo calibration) or --rectified")?;
-        let cam = read_camera_any(path)?;
-        let st = cam
-            .stereo
-            .with_context(|| format!("{} has no stereo block (calibrate with --right)", path.display()))?;
-        if (cam.intrinsics.width, cam.intrinsics.height) != (w, h) {
-            bail!(
-                "{} is for {}x{} images, the pair is {w}x{h}",
-                path.display(),
-                cam.intrinsics.width,
-                cam.intrinsics.height
-            );
-        }
-        let rect = rectify_stereo(
-            &cam.intrinsics,
-            &cam.distortion,
-            &st.right,
-            &st.right_distortion,
-            &st.rotation,
-            &st.translation_m,
-        )?;
-        let ml = RectifyMap::new(&cam.intrinsics, &cam.distortion, &rect.r1, &rect.p1);
-        let mr = RectifyMap::new(&st.right, &st.right_distortion, &rect.r2, &rect.p2);
-        let (k1, d1) = (cam.intrinsics, cam.distortion);
-        let rect_for_boxes = rect.clone();
-        to_rectified = Box::new(move |b: BBox| {
-            let corners = [[b.x1, b.y1], [b.x2, b.y1], [b.x1, b.y2], [b.x2, b.y2]];
-            let mapped: Option<Vec<[f64; 2]>> = corners
-                .iter()
-                .map(|c| rect_for_boxes.rectify_point(&k1, &d1, false, [f64::from(c[0]), f64::from(c[1])]))
-                .collect();
-            let m = mapped?;
-            let (x1, x2) = m
-                .iter()
-                .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p[0]), hi.max(p[0])));
-            let (y1, y2) = m
-                .iter()
-                .fold((f64::MAX, f64::MIN), |(lo, hi), p| (lo.min(p[1]), hi.max(p[1])));
-            #[allow(clippy::cast_possible_truncation)]
-            Some(BBox::new(x1 as f32, y1 as f32, x2 as f32, y2 as f32))
-        });
-        let rgb = RgbImage::new(w, h, ml.remap_interleaved(left_rgb.as_bytes(), 3))?;
-        let l = ml.remap(&GrayImage::from_rgb(&left_rgb))?;
-        let r = mr.remap(&GrayImage::from_rgb(&right_rgb))?;
-        (rgb, l, r, Some((rect.left_intrinsics(w, h), rect.baseline())))
-    };
+    if args.right_camera.is_some() && args.rectified {
+        bail!("--right-camera rectifies the pair; it cannot go with --rectified");
+    }
+    // 1. Rectify.
+    let pair = rectify_pair(args, left_rgb, right_rgb)?;
     // 2. Match.
     let start = std::time::Instant::now();
-    let disp = compute_disparity(&left, &right, &params)?;
+    let disp = compute_disparity(&pair.left, &pair.right, &params)?;
     let ms = start.elapsed().as_secs_f64() * 1000.0;
     // 3. Write.
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
@@ -487,49 +691,98 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
         100.0 * share,
         rayon::current_num_threads()
     );
-    if let Some((k, baseline)) = geometry {
-        let n = write_points(&args.out, &disp, &left_rgb, &k, baseline)?;
-        println!("points: {n} (points.csv, points.ply)");
-        if let Some(b) = &args.boxes {
-            write_boxes(&args.out.join("boxes.csv"), b, &disp, &k, baseline)?;
-        }
-        if let Some(path) = &args.detections {
-            let mut reader = truss_io::DetectionsReader::open(path)?;
-            let mut dets = Vec::new();
-            reader.detections_for(args.frame, &mut dets)?;
-            let mut csv = String::from("frame,class,score,x1,y1,x2,y2,x_m,y_m,z_m\n");
-            for d in &dets {
-                let b = d.bbox;
-                let p = to_rectified(b).and_then(|r| box_centre_point(&disp, &k, baseline, &r));
-                let xyz = p.map_or_else(
-                    || ",,".to_string(),
-                    |p| format!("{:.5},{:.5},{:.5}", p[0], p[1], p[2]),
-                );
-                let _ = writeln!(
-                    csv,
-                    "{},{},{},{},{},{},{},{xyz}",
-                    args.frame,
-                    d.class.name(),
-                    d.score,
-                    b.x1,
-                    b.y1,
-                    b.x2,
-                    b.y2
-                );
-            }
-            let out = args.out.join("detections_3d.csv");
-            std::fs::write(&out, csv).with_context(|| format!("writing {}", out.display()))?;
-            println!(
-                "detections: {} of frame {} located (detections_3d.csv)",
-                dets.len(),
-                args.frame
+    let asks_for_points = args.boxes.is_some() || args.detections.is_some() || args.detector.is_some();
+    let Some((k, baseline)) = pair.geometry else {
+        if asks_for_points {
+            bail!(
+                "--boxes, --detections and --detector need geometry: --camera, or --focal-px and --baseline-m"
             );
         }
-    } else if args.boxes.is_some() || args.detections.is_some() {
-        bail!("--boxes and --detections need geometry: --camera, or --focal-px and --baseline-m");
+        println!("wrote {}", args.out.display());
+        return Ok(());
+    };
+    let n = write_points(&args.out, &disp, &pair.left_rgb, &k, baseline)?;
+    println!("points: {n} (points.csv, points.ply)");
+    // 4. Locate.
+    if let Some(b) = &args.boxes {
+        write_boxes(&args.out.join("boxes.csv"), b, &disp, &k, baseline)?;
+    }
+    if let Some((left, right)) = fruit_boxes(args, &pair, &k)? {
+        let lb: Vec<BBox> = left.iter().map(|d| d.bbox).collect();
+        let rb: Vec<BBox> = right.iter().map(|d| d.bbox).collect();
+        let pp = PairParams::for_range(params.min_disparity, params.num_disparities);
+        let images = RefineImages {
+            left: &pair.left_rgb,
+            right: &pair.right_rgb,
+            rim: RimParams::default(),
+            edges: EdgeRefine::default(),
+        };
+        let located = locate_fruits(&k, baseline, (&lb, &rb), Some(&disp), Some(images), &pp);
+        let out = args.out.join("detections_3d.csv");
+        std::fs::write(&out, located_csv(args.frame, &left, &rb, &located))
+            .with_context(|| format!("writing {}", out.display()))?;
+        let paired = located
+            .iter()
+            .flatten()
+            .filter(|l| l.method == LocateMethod::Pair)
+            .count();
+        let found = located.iter().flatten().count();
+        println!(
+            "fruit: {} in the left view, {} in the right; {paired} located from both views, {} from the \
+             disparity alone, {} not located (detections_3d.csv)",
+            left.len(),
+            right.len(),
+            found - paired,
+            left.len() - found
+        );
     }
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// Header of `detections_3d.csv`: boxes in rectified pixels (the right box empty when unpaired), the fruit's
+/// centre in the rectified left camera frame and its diameter, metres, and how it was located.
+pub const LOCATED_HEADER: &str = "frame,class,score,x1,y1,x2,y2,right_x1,right_y1,right_x2,right_y2,\
+                                  disparity_px,x_m,y_m,z_m,diameter_m,method";
+
+/// `detections_3d.csv` of one pair.
+fn located_csv(frame: u64, left: &[Detection], right: &[BBox], located: &[Option<Located>]) -> String {
+    let mut csv = format!("{LOCATED_HEADER}\n");
+    for (d, l) in left.iter().zip(located) {
+        let b = d.bbox;
+        let _ = write!(
+            csv,
+            "{frame},{},{},{:.2},{:.2},{:.2},{:.2},",
+            d.class.name(),
+            d.score,
+            b.x1,
+            b.y1,
+            b.x2,
+            b.y2
+        );
+        let Some(l) = l else {
+            let _ = writeln!(csv, ",,,,,,,,,");
+            continue;
+        };
+        match l.right.map(|j| right[j]) {
+            Some(r) => {
+                let _ = write!(csv, "{:.2},{:.2},{:.2},{:.2},", r.x1, r.y1, r.x2, r.y2);
+            }
+            None => csv.push_str(",,,,"),
+        }
+        let c = l.sphere.centre_m;
+        let _ = writeln!(
+            csv,
+            "{:.3},{:.5},{:.5},{:.5},{:.5},{}",
+            l.disparity_px,
+            c[0],
+            c[1],
+            c[2],
+            2.0 * l.sphere.radius_m,
+            l.method.name()
+        );
+    }
+    csv
 }
 
 /// Disparity as colour: far blue through green to near red; black where invalid.

@@ -90,16 +90,15 @@ fn calib_then_stereo_on_the_opencv_samples() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let located = std::fs::read_to_string(out.join("detections_3d.csv")).unwrap();
-    let z: f64 = located
-        .lines()
-        .nth(1)
-        .unwrap()
-        .rsplit(',')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert!((0.24..0.32).contains(&z), "{located}");
+    let mut lines = located.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = |name: &str| row[header.iter().position(|&h| h == name).unwrap()];
+    // No right detections: located from the disparity, one radius (half the box's size at that depth,
+    // 16 mm here) behind the board's surface.
+    assert_eq!(column("method"), "disparity", "{located}");
+    let z: f64 = column("z_m").parse().unwrap();
+    assert!((0.24..0.34).contains(&z), "{located}");
     for f in [
         "disparity.png",
         "disparity_preview.png",
