@@ -26,6 +26,10 @@ pub enum BenchCommand {
     /// A YOLO model's preprocessing, inference and decoding ms per 1280x720 frame on tract and ONNX Runtime
     /// (feature `ort`); with --onnxruntime-python, Python onnxruntime on the same input and threads.
     Detect(crate::bench_detect::BenchDetectArgs),
+    /// 3D fruit centres on a simulated stereo run (`truss sim --stereo-baseline-m`) against the exact ones:
+    /// the seed's box-centre triangulation, the boxes' tangent planes, and truss's (tangent planes of
+    /// refined boxes), with the same detections and pairs.
+    Locate(crate::bench_locate::BenchLocateArgs),
 }
 
 /// Flags of `truss bench stereo`.
@@ -90,6 +94,7 @@ pub fn bench(cmd: &BenchCommand) -> Result<()> {
         BenchCommand::Count(args) => bench_count(args),
         BenchCommand::Compare(args) => crate::compare::compare(args),
         BenchCommand::Stereo(args) => bench_stereo(args),
+        BenchCommand::Locate(args) => crate::bench_locate::bench_locate(args),
         BenchCommand::Detect(args) => crate::bench_detect::bench_detect(args),
     }
 }

@@ -2,6 +2,7 @@
 
 mod bench;
 mod bench_detect;
+mod bench_locate;
 mod compare;
 mod count;
 mod detect;
