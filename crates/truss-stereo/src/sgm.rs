@@ -18,6 +18,40 @@ use rayon::prelude::*;
 
 use crate::{GrayImage, StereoError};
 
+/// Whether the running CPU has AVX2, detected once. The hot loops are compiled twice, for the x86-64 baseline
+/// (SSE2: 8 lanes of 16 bits) and with AVX2 (16 lanes), and the wide copy runs where the CPU has it; both
+/// copies compute the same integers, so the output does not depend on the CPU.
+#[cfg(target_arch = "x86_64")]
+fn has_avx2() -> bool {
+    static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVX2.get_or_init(|| std::is_x86_feature_detected!("avx2"))
+}
+
+/// Defines `$name` as a dispatcher to `$imp` (an `#[inline(always)]` function, so that all it inlines is
+/// compiled for the caller's target features): on x86-64 CPUs with AVX2 it calls `$avx2`, a copy of `$imp`
+/// compiled with AVX2 enabled, elsewhere `$imp` itself. Dispatch happens once per row, band or sweep.
+macro_rules! dispatch_avx2 {
+    ($(#[$meta:meta])* fn $name:ident => $avx2:ident => $imp:ident ($($arg:ident : $ty:ty),* $(,)?) $(-> $ret:ty)?) => {
+        $(#[$meta])*
+        fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            if has_avx2() {
+                // SAFETY: `$avx2` only needs AVX2, which this CPU was detected to have.
+                #[allow(unsafe_code)]
+                return unsafe { $avx2($($arg),*) };
+            }
+            $imp($($arg),*)
+        }
+
+        /// The AVX2 copy of the dispatched function.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx2($($arg: $ty),*) $(-> $ret)? {
+            $imp($($arg),*)
+        }
+    };
+}
+
 /// Fixed-point scale of disparities (OpenCV's `StereoMatcher::DISP_SCALE`: 4 fractional bits).
 pub const DISP_SCALE: i32 = 16;
 
@@ -57,24 +91,11 @@ impl SgmMode {
 
     /// Paths of the downward and of the upward sweep.
     fn sweeps(self) -> (Paths, Paths) {
-        let all = Paths {
-            horizontal: true,
-            vertical: true,
-            diagonals: true,
-        };
-        let hv = Paths {
-            diagonals: false,
-            ..all
-        };
-        let h = Paths {
-            vertical: false,
-            ..hv
-        };
         match self {
-            Self::Hh => (all, all),
-            Self::Sgbm => (all, h),
-            Self::Hh4 => (hv, hv),
-            Self::ThreeWay => (hv, h),
+            Self::Hh => (Paths::All, Paths::All),
+            Self::Sgbm => (Paths::All, Paths::Horizontal),
+            Self::Hh4 => (Paths::HorizontalVertical, Paths::HorizontalVertical),
+            Self::ThreeWay => (Paths::HorizontalVertical, Paths::Horizontal),
         }
     }
 }
@@ -196,11 +217,16 @@ impl Disparity {
     }
 }
 
+/// The paths of one sweep: always a prefix of horizontal, vertical, the two diagonals (the order of
+/// [`step_paths`]' lanes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Paths {
-    horizontal: bool,
-    vertical: bool,
-    diagonals: bool,
+enum Paths {
+    /// Along the row only.
+    Horizontal,
+    /// Along the row and the column.
+    HorizontalVertical,
+    /// Row, column and both diagonals.
+    All,
 }
 
 /// Largest per-pixel cost: BT on the prefiltered image (≤ 2·cap), the scaled BT on intensities, the census term.
@@ -273,7 +299,7 @@ impl SgmMatcher {
         let cost = &self.cost;
         let row_len = w * nd;
         // An upward sweep of the right-to-left path alone needs no sweep: it runs per row.
-        let up_in_rows = up.horizontal && !up.vertical && !up.diagonals;
+        let up_in_rows = up == Paths::Horizontal;
         // The schedule depends on the threads; the result does not (tested).
         let one_thread = rayon::current_num_threads() == 1;
         if up_in_rows && one_thread {
@@ -407,20 +433,36 @@ fn validate(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Result<(
 fn prefilter(img: &GrayImage, cap: u8) -> Vec<u8> {
     let (w, h) = (img.width() as usize, img.height() as usize);
     let src = img.as_bytes();
-    let cap = i32::from(cap);
     let mut out = vec![0u8; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let up = &src[y.saturating_sub(1) * w..][..w];
-        let mid = &src[y * w..][..w];
-        let down = &src[(y + 1).min(h - 1) * w..][..w];
-        for (x, o) in row.iter_mut().enumerate() {
-            let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
-            let g = |r: &[u8]| i32::from(r[xr]) - i32::from(r[xl]);
-            let s = g(up) + 2 * g(mid) + g(down);
-            *o = u8::try_from(s.clamp(-cap, cap) + cap).unwrap_or(u8::MAX);
-        }
-    });
+    out.par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| prefilter_row(src, (w, h), y, cap, row));
     out
+}
+
+dispatch_avx2! {
+    /// Row `y` of [`prefilter`].
+    fn prefilter_row => prefilter_row_avx2 => prefilter_row_impl(
+        src: &[u8],
+        size: (usize, usize),
+        y: usize,
+        cap: u8,
+        row: &mut [u8],
+    )
+}
+
+#[inline(always)]
+fn prefilter_row_impl(src: &[u8], (w, h): (usize, usize), y: usize, cap: u8, row: &mut [u8]) {
+    let cap = i32::from(cap);
+    let up = &src[y.saturating_sub(1) * w..][..w];
+    let mid = &src[y * w..][..w];
+    let down = &src[(y + 1).min(h - 1) * w..][..w];
+    for (x, o) in row.iter_mut().enumerate() {
+        let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
+        let g = |r: &[u8]| i32::from(r[xr]) - i32::from(r[xl]);
+        let s = g(up) + 2 * g(mid) + g(down);
+        *o = u8::try_from(s.clamp(-cap, cap) + cap).unwrap_or(u8::MAX);
+    }
 }
 
 /// Radius of the census window (5x5: 24 comparison bits).
@@ -433,42 +475,53 @@ const CENSUS_WEIGHT: i16 = 2;
 fn census(img: &GrayImage) -> Vec<u32> {
     let (w, h) = (img.width() as usize, img.height() as usize);
     let src = img.as_bytes();
-    #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
-    let r = CENSUS_RADIUS as usize;
     let mut out = vec![0u32; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        // The window rows, replicated at the top and bottom borders.
-        let rows: Vec<&[u8]> = (0..=2 * r)
-            .map(|k| &src[(y + k).saturating_sub(r).min(h - 1) * w..][..w])
-            .collect();
-        let centre = rows[r];
-        // Interior columns one neighbour at a time over the whole row (vectorises); border columns clamped.
-        let interior = if w > 2 * r { r..w - r } else { 0..0 };
-        for (k, line) in rows.iter().enumerate() {
-            for dx in 0..=2 * r {
-                if k == r && dx == r {
-                    continue;
-                }
-                let n = interior.len();
-                let shifted = &line[interior.start + dx - r..][..n];
-                for ((o, &v), &c) in row[interior.clone()]
-                    .iter_mut()
-                    .zip(shifted)
-                    .zip(&centre[interior.clone()])
-                {
-                    *o = (*o << 1) | u32::from(v < c);
-                }
-                for x in (0..w).filter(|x| !interior.contains(x)) {
-                    let xx = (x + dx).saturating_sub(r).min(w - 1);
-                    row[x] = (row[x] << 1) | u32::from(line[xx] < centre[x]);
-                }
-            }
-        }
-    });
+    out.par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| census_row(src, (w, h), y, row));
     out
 }
 
+dispatch_avx2! {
+    /// Row `y` of [`census`].
+    fn census_row => census_row_avx2 => census_row_impl(src: &[u8], size: (usize, usize), y: usize, row: &mut [u32])
+}
+
+#[inline(always)]
+fn census_row_impl(src: &[u8], (w, h): (usize, usize), y: usize, row: &mut [u32]) {
+    #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
+    let r = CENSUS_RADIUS as usize;
+    // The window rows, replicated at the top and bottom borders.
+    let rows: Vec<&[u8]> = (0..=2 * r)
+        .map(|k| &src[(y + k).saturating_sub(r).min(h - 1) * w..][..w])
+        .collect();
+    let centre = rows[r];
+    // Interior columns one neighbour at a time over the whole row (vectorises); border columns clamped.
+    let interior = if w > 2 * r { r..w - r } else { 0..0 };
+    for (k, line) in rows.iter().enumerate() {
+        for dx in 0..=2 * r {
+            if k == r && dx == r {
+                continue;
+            }
+            let n = interior.len();
+            let shifted = &line[interior.start + dx - r..][..n];
+            for ((o, &v), &c) in row[interior.clone()]
+                .iter_mut()
+                .zip(shifted)
+                .zip(&centre[interior.clone()])
+            {
+                *o = (*o << 1) | u32::from(v < c);
+            }
+            for x in (0..w).filter(|x| !interior.contains(x)) {
+                let xx = (x + dx).saturating_sub(r).min(w - 1);
+                row[x] = (row[x] << 1) | u32::from(line[xx] < centre[x]);
+            }
+        }
+    }
+}
+
 /// Birchfield–Tomasi interval of each pixel of a row: min and max of the pixel and its half-way neighbours.
+#[inline(always)]
 fn bt_interval(row: &[u8]) -> (Vec<u8>, Vec<u8>) {
     let w = row.len();
     let mut lo = vec![0u8; w];
@@ -484,7 +537,7 @@ fn bt_interval(row: &[u8]) -> (Vec<u8>, Vec<u8>) {
 }
 
 /// BT dissimilarity of left pixel value `a` (interval `alo..=ahi`) and right pixel `b` (`blo..=bhi`).
-#[inline]
+#[inline(always)]
 fn bt(a: u8, alo: u8, ahi: u8, b: u8, blo: u8, bhi: u8) -> i16 {
     let c0 = a.saturating_sub(bhi).max(blo.saturating_sub(a));
     let c1 = b.saturating_sub(ahi).max(alo.saturating_sub(b));
@@ -502,6 +555,7 @@ struct BtRow {
 }
 
 impl BtRow {
+    #[inline(always)]
     fn new(row: &[u8]) -> Self {
         let (lo, hi) = bt_interval(row);
         Self {
@@ -513,6 +567,7 @@ impl BtRow {
 
     /// The row extended with replicated borders over right-image x in `lo_x .. lo_x + len`, reversed, so the
     /// right pixels `x − min_d − d` of consecutive `d` are consecutive entries.
+    #[inline(always)]
     fn reversed_extended(&self, lo_x: i64, len: usize) -> Self {
         let w = self.value.len();
         let pick = |src: &[u8]| -> Vec<u8> {
@@ -538,59 +593,87 @@ impl BtRow {
 fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &mut Vec<i16>) {
     let (w, h) = (left.width() as usize, left.height() as usize);
     let nd = params.num_disparities;
-    let r = params.block_size / 2;
     let (cl, cr) = (census(left), census(right));
     let (fl, fr) = (
         prefilter(left, params.pre_filter_cap),
         prefilter(right, params.pre_filter_cap),
     );
+    let inputs = CostInputs {
+        images: [(&fl, &fr, 0), (left.as_bytes(), right.as_bytes(), RAW_COST_SHIFT)],
+        census: (&cl, &cr),
+        size: (w, h),
+        params,
+    };
     // Every entry is overwritten below: no clearing between frames.
     cost.resize(w * h * nd, 0);
-    let ring_len = 2 * r + 1;
-    let clamp_row = |y: i64| usize::try_from(y.clamp(0, i64::try_from(h).unwrap_or(1) - 1)).unwrap_or(0);
     cost.par_chunks_mut(COST_BAND_ROWS * w * nd)
         .enumerate()
-        .for_each(|(band, out)| {
-            let y0 = i64::try_from(band * COST_BAND_ROWS).unwrap_or(0);
-            let ri = i64::try_from(r).unwrap_or(0);
-            let mut pix = vec![0i16; w * nd];
-            let mut ring: Vec<Vec<i16>> = vec![vec![0i16; w * nd]; ring_len];
-            let mut fresh = vec![0i16; w * nd];
-            let mut acc = vec![0i16; w * nd];
-            let mut hrow = |y: usize, dst: &mut [i16]| {
-                let images: [(&[u8], &[u8], u32); 2] =
-                    [(&fl, &fr, 0), (left.as_bytes(), right.as_bytes(), RAW_COST_SHIFT)];
-                pixel_costs(&images, (&cl, &cr), y, w, params, &mut pix);
-                horizontal_sum(&pix, w, nd, r, dst);
-            };
-            for (dy, slot) in ring.iter_mut().enumerate() {
-                hrow(clamp_row(y0 + i64::try_from(dy).unwrap_or(0) - ri), slot);
-                add_i16(&mut acc, slot);
-            }
-            for (i, o) in out.chunks_exact_mut(w * nd).enumerate() {
-                if i == 0 {
-                    o.copy_from_slice(&acc);
-                    continue;
-                }
-                // The oldest row of the window leaves, the row r below this output row enters; the running
-                // sum is written straight into the output row.
-                hrow(clamp_row(y0 + i64::try_from(i).unwrap_or(0) + ri), &mut fresh);
-                let oldest = &mut ring[(i - 1) % ring_len];
-                for (((o, a), &gone), &new) in o
-                    .iter_mut()
-                    .zip(acc.iter_mut())
-                    .zip(oldest.iter())
-                    .zip(fresh.iter())
-                {
-                    *a = *a - gone + new;
-                    *o = *a;
-                }
-                std::mem::swap(oldest, &mut fresh);
-            }
-        });
+        .for_each(|(band, out)| cost_band(&inputs, band, out));
+}
+
+/// What the cost of a row is computed from.
+struct CostInputs<'a> {
+    /// (left, right, shift) image pairs whose BT costs are summed: prefiltered, then raw.
+    images: [(&'a [u8], &'a [u8], u32); 2],
+    /// Census strings of the left and the right image.
+    census: (&'a [u32], &'a [u32]),
+    /// Width and height.
+    size: (usize, usize),
+    /// Matcher settings.
+    params: &'a SgmParams,
+}
+
+dispatch_avx2! {
+    /// One band of [`cost_volume`]: output rows `band · COST_BAND_ROWS ..`.
+    fn cost_band => cost_band_avx2 => cost_band_impl(inputs: &CostInputs<'_>, band: usize, out: &mut [i16])
+}
+
+#[inline(always)]
+fn cost_band_impl(inputs: &CostInputs<'_>, band: usize, out: &mut [i16]) {
+    let (w, h) = inputs.size;
+    let params = inputs.params;
+    let nd = params.num_disparities;
+    let r = params.block_size / 2;
+    let ring_len = 2 * r + 1;
+    let clamp_row = |y: i64| usize::try_from(y.clamp(0, i64::try_from(h).unwrap_or(1) - 1)).unwrap_or(0);
+    let y0 = i64::try_from(band * COST_BAND_ROWS).unwrap_or(0);
+    let ri = i64::try_from(r).unwrap_or(0);
+    let mut pix = vec![0i16; w * nd];
+    let mut ring: Vec<Vec<i16>> = vec![vec![0i16; w * nd]; ring_len];
+    let mut fresh = vec![0i16; w * nd];
+    let mut acc = vec![0i16; w * nd];
+    let mut hrow = |y: usize, dst: &mut [i16]| {
+        pixel_costs(&inputs.images, inputs.census, y, w, params, &mut pix);
+        horizontal_sum(&pix, w, nd, r, dst);
+    };
+    for (dy, slot) in ring.iter_mut().enumerate() {
+        hrow(clamp_row(y0 + i64::try_from(dy).unwrap_or(0) - ri), slot);
+        add_i16(&mut acc, slot);
+    }
+    for (i, o) in out.chunks_exact_mut(w * nd).enumerate() {
+        if i == 0 {
+            o.copy_from_slice(&acc);
+            continue;
+        }
+        // The oldest row of the window leaves, the row r below this output row enters; the running
+        // sum is written straight into the output row.
+        hrow(clamp_row(y0 + i64::try_from(i).unwrap_or(0) + ri), &mut fresh);
+        let oldest = &mut ring[(i - 1) % ring_len];
+        for (((o, a), &gone), &new) in o
+            .iter_mut()
+            .zip(acc.iter_mut())
+            .zip(oldest.iter())
+            .zip(fresh.iter())
+        {
+            *a = *a - gone + new;
+            *o = *a;
+        }
+        std::mem::swap(oldest, &mut fresh);
+    }
 }
 
 /// Per-pixel costs of row `y` for all disparities: BT on each (left, right, shift) image pair, summed.
+#[inline(always)]
 fn pixel_costs(
     images: &[(&[u8], &[u8], u32); 2],
     (census_l, census_r): (&[u32], &[u32]),
@@ -666,6 +749,7 @@ fn pixel_costs(
 }
 
 /// Running horizontal window sum of per-pixel costs (replicated borders).
+#[inline(always)]
 fn horizontal_sum(pix: &[i16], w: usize, nd: usize, r: usize, out: &mut [i16]) {
     let mut acc = vec![0i16; nd];
     for dx in 0..=2 * r {
@@ -685,131 +769,98 @@ fn horizontal_sum(pix: &[i16], w: usize, nd: usize, r: usize, out: &mut [i16]) {
     }
 }
 
-/// One aggregation step along a path, fused with adding the result into the pixel's sum `s` (set by the
-/// first path of the pixel): `out[1..=nd]` from the previous pixel's padded costs and their minimum
-/// (`prev[0]` and `prev[nd+1]` are `i16::MAX` sentinels; signed 16-bit lanes have SIMD min on every x86-64),
-/// or the matching costs where the path starts (`prev = None`). Returns the new minimum.
-#[inline]
-fn step(
-    c: &[i16],
-    prev: Option<(&[i16], i16)>,
-    p1: i16,
-    p2: i16,
-    out: &mut [i16],
-    s: &mut [u16],
-    first: &mut bool,
-) -> i16 {
-    let nd = c.len();
-    let dst = &mut out[1..=nd];
-    let mut m = i16::MAX;
-    if let Some((prev, prev_min)) = prev {
-        let jump = prev_min.saturating_add(p2);
-        let (same, lower, upper) = (&prev[1..=nd], &prev[..nd], &prev[2..nd + 2]);
-        let lanes = dst
-            .iter_mut()
-            .zip(c)
-            .zip(same)
-            .zip(lower)
-            .zip(upper)
-            .zip(s.iter_mut());
-        if *first {
-            for (((((o, &cost), &sm), &l), &u), t) in lanes {
-                let v = cost.saturating_add(sm.min(l.min(u).saturating_add(p1)).min(jump) - prev_min);
-                *o = v;
-                *t = v as u16;
-                m = m.min(v);
-            }
-        } else {
-            for (((((o, &cost), &sm), &l), &u), t) in lanes {
-                let v = cost.saturating_add(sm.min(l.min(u).saturating_add(p1)).min(jump) - prev_min);
-                *o = v;
-                *t = t.saturating_add(v as u16);
-                m = m.min(v);
-            }
-        }
-    } else {
-        dst.copy_from_slice(c);
-        m = c.iter().copied().fold(i16::MAX, i16::min);
-        if *first {
-            for (t, &v) in s.iter_mut().zip(c) {
-                *t = v as u16;
-            }
-        } else {
-            add(s, c);
-        }
-    }
-    *first = false;
-    m
-}
-
-/// All four paths of a sweep (horizontal, vertical, both diagonals) in one pass over the disparities: the
-/// same recurrence as [`step`], loading each matching cost and writing each sum once. A path start passes the
-/// zero row (minimum 0), for which the recurrence gives `L = C`.
-#[inline]
-fn step4(
+/// One aggregation step along the first `N` paths of a pixel (of horizontal, vertical, the two diagonals) in
+/// one pass over the disparities, fused with their sum: `out[k][1..=nd]` from the previous pixel's padded
+/// costs `prev[k]` (`prev[k][0]` and `prev[k][nd+1]` are `i16::MAX` sentinels; signed 16-bit lanes have SIMD
+/// min on every x86-64) and their minimum `prev_min[k]`, with
+/// `L(p,d) = C(p,d) + min(L(p−r,d), L(p−r,d±1)+p1, min L(p−r)+p2) − min L(p−r)`. The sum `s` is set, or
+/// added to when `accumulate` (saturating; the order of saturating adds of non-negative costs does not
+/// matter). A path start passes the zero row (minimum 0), for which the recurrence gives `L = C`. Returns
+/// the new minima (entries `N..` are `i16::MAX`).
+#[inline(always)]
+fn step_paths<const N: usize>(
     c: &[i16],
     prev: [&[i16]; 4],
     prev_min: [i16; 4],
-    p1: i16,
-    p2: i16,
+    (p1, p2): (i16, i16),
     out: [&mut [i16]; 4],
     s: &mut [u16],
+    accumulate: bool,
 ) -> [i16; 4] {
     let nd = c.len();
     // Every slice cut to exactly `nd` lanes, so the loop below has no bounds checks and vectorises.
     let (c, s) = (&c[..nd], &mut s[..nd]);
-    let [q0, q1, q2, q3] = prev;
-    let [m0, m1, m2, m3] = prev_min;
-    let [j0, j1, j2, j3] = prev_min.map(|m| m.saturating_add(p2));
-    let (s0, l0, u0) = (&q0[1..=nd], &q0[..nd], &q0[2..nd + 2]);
-    let (s1, l1, u1) = (&q1[1..=nd], &q1[..nd], &q1[2..nd + 2]);
-    let (s2, l2, u2) = (&q2[1..=nd], &q2[..nd], &q2[2..nd + 2]);
-    let (s3, l3, u3) = (&q3[1..=nd], &q3[..nd], &q3[2..nd + 2]);
-    let [o0, o1, o2, o3] = out;
-    let (o0, o1, o2, o3) = (&mut o0[1..=nd], &mut o1[1..=nd], &mut o2[1..=nd], &mut o3[1..=nd]);
-    let (mut n0, mut n1, mut n2, mut n3) = (i16::MAX, i16::MAX, i16::MAX, i16::MAX);
+    let jump = prev_min.map(|m| m.saturating_add(p2));
+    let same = prev.map(|q| &q[1..=nd]);
+    let lower = prev.map(|q| &q[..nd]);
+    let upper = prev.map(|q| &q[2..nd + 2]);
+    let out = out.map(|o| &mut o[1..=nd]);
+    let mut mins = [i16::MAX; 4];
     for d in 0..nd {
         let cd = c[d];
-        let v0 = cd.saturating_add(s0[d].min(l0[d].min(u0[d]).saturating_add(p1)).min(j0) - m0);
-        let v1 = cd.saturating_add(s1[d].min(l1[d].min(u1[d]).saturating_add(p1)).min(j1) - m1);
-        let v2 = cd.saturating_add(s2[d].min(l2[d].min(u2[d]).saturating_add(p1)).min(j2) - m2);
-        let v3 = cd.saturating_add(s3[d].min(l3[d].min(u3[d]).saturating_add(p1)).min(j3) - m3);
-        o0[d] = v0;
-        o1[d] = v1;
-        o2[d] = v2;
-        o3[d] = v3;
-        n0 = n0.min(v0);
-        n1 = n1.min(v1);
-        n2 = n2.min(v2);
-        n3 = n3.min(v3);
-        s[d] = (v0 as u16)
-            .saturating_add(v1 as u16)
-            .saturating_add(v2 as u16)
-            .saturating_add(v3 as u16);
+        let mut t = if accumulate { s[d] } else { 0 };
+        for k in 0..N {
+            let v = cd.saturating_add(
+                same[k][d]
+                    .min(lower[k][d].min(upper[k][d]).saturating_add(p1))
+                    .min(jump[k])
+                    - prev_min[k],
+            );
+            out[k][d] = v;
+            mins[k] = mins[k].min(v);
+            #[allow(clippy::cast_sign_loss)]
+            let v = v as u16;
+            t = t.saturating_add(v);
+        }
+        s[d] = t;
     }
-    [n0, n1, n2, n3]
+    mins
 }
 
-/// Aggregates the paths of one sweep and returns their sum per pixel and disparity. The upward sweep is the
-/// downward one on the image turned by 180 degrees (indices mirrored).
-fn sweep(
+dispatch_avx2! {
+    /// Aggregates the paths of one sweep and returns their sum per pixel and disparity. The upward sweep is
+    /// the downward one on the image turned by 180 degrees (indices mirrored).
+    fn sweep => sweep_avx2 => sweep_impl(
+        cost: &[i16],
+        size: (usize, usize),
+        params: &SgmParams,
+        paths: Paths,
+        upward: bool,
+        on_row: impl FnMut(usize, &mut [u16]),
+    )
+}
+
+#[inline(always)]
+fn sweep_impl(
+    cost: &[i16],
+    size: (usize, usize),
+    params: &SgmParams,
+    paths: Paths,
+    upward: bool,
+    on_row: impl FnMut(usize, &mut [u16]),
+) {
+    match paths {
+        Paths::Horizontal => sweep_paths::<1>(cost, size, params, upward, on_row),
+        Paths::HorizontalVertical => sweep_paths::<2>(cost, size, params, upward, on_row),
+        Paths::All => sweep_paths::<4>(cost, size, params, upward, on_row),
+    }
+}
+
+/// [`sweep_impl`] for the first `N` paths of horizontal, vertical and the two diagonals (the buffers of the
+/// unused paths are passed along but not touched).
+#[inline(always)]
+fn sweep_paths<const N: usize>(
     cost: &[i16],
     (w, h): (usize, usize),
     params: &SgmParams,
-    paths: Paths,
     upward: bool,
     mut on_row: impl FnMut(usize, &mut [u16]),
 ) {
     let nd = params.num_disparities;
     let np = nd + 2;
-    // The sums of one row, handed to `on_row` when the row is done; every entry is overwritten per row (the
-    // first path of a pixel sets it).
+    // The sums of one row, handed to `on_row` when the row is done; every entry is overwritten per row.
     let mut sum = vec![0u16; w * nd];
-    // Validated: p2 + the largest window cost fits in i16, so p1 < p2 does too.
-    let (p1, p2) = (
-        i16::try_from(params.p1).unwrap_or(i16::MAX),
-        i16::try_from(params.p2).unwrap_or(i16::MAX),
-    );
+    let penalties = penalties(params);
     let padded = || vec![i16::MAX; w * np];
     // Previous and current rows of the vertical and the two diagonal paths, and the horizontal running one.
     let (mut prev_v, mut cur_v) = (padded(), padded());
@@ -819,18 +870,8 @@ fn sweep(
     let (mut nmin_v, mut nmin_a, mut nmin_b) = (vec![0i16; w], vec![0i16; w], vec![0i16; w]);
     let mut lr = vec![i16::MAX; np];
     let mut lr_next = vec![i16::MAX; np];
-    let any = paths.horizontal || paths.vertical || paths.diagonals;
-    if !any {
-        for yy in 0..h {
-            on_row(if upward { h - 1 - yy } else { yy }, &mut sum);
-        }
-        return;
-    }
-    let all_four = paths.horizontal && paths.vertical && paths.diagonals;
     // The previous costs of a path's first pixel: zero (minimum 0) between the MAX sentinels gives L = C.
-    let mut zero = vec![0i16; np];
-    zero[0] = i16::MAX;
-    zero[np - 1] = i16::MAX;
+    let zero = zero_row(np);
     for yy in 0..h {
         let y = if upward { h - 1 - yy } else { yy };
         let mut lr_min = 0i16;
@@ -839,64 +880,42 @@ fn sweep(
             let at = (y * w + x) * nd;
             let c = &cost[at..at + nd];
             let s = &mut sum[x * nd..(x + 1) * nd];
-            if all_four {
-                let prev = [
-                    if xx > 0 { &lr[..] } else { &zero[..] },
-                    if yy > 0 {
-                        &prev_v[xx * np..][..np]
-                    } else {
-                        &zero[..]
-                    },
-                    if yy > 0 && xx > 0 {
-                        &prev_a[(xx - 1) * np..][..np]
-                    } else {
-                        &zero[..]
-                    },
-                    if yy > 0 && xx + 1 < w {
-                        &prev_b[(xx + 1) * np..][..np]
-                    } else {
-                        &zero[..]
-                    },
-                ];
-                let mins = [
-                    if xx > 0 { lr_min } else { 0 },
-                    if yy > 0 { min_v[xx] } else { 0 },
-                    if yy > 0 && xx > 0 { min_a[xx - 1] } else { 0 },
-                    if yy > 0 && xx + 1 < w { min_b[xx + 1] } else { 0 },
-                ];
-                let out = [
-                    &mut lr_next[..],
-                    &mut cur_v[xx * np..][..np],
-                    &mut cur_a[xx * np..][..np],
-                    &mut cur_b[xx * np..][..np],
-                ];
-                let [mh, mv, ma, mb] = step4(c, prev, mins, p1, p2, out, s);
-                lr_min = mh;
-                nmin_v[xx] = mv;
-                nmin_a[xx] = ma;
-                nmin_b[xx] = mb;
-                std::mem::swap(&mut lr, &mut lr_next);
-                continue;
-            }
-            let mut first = true;
-            // 1. Horizontal: from the previous pixel in the row.
-            if paths.horizontal {
-                let prev = (xx > 0).then_some((&lr[..], lr_min));
-                lr_min = step(c, prev, p1, p2, &mut lr_next, s, &mut first);
-                std::mem::swap(&mut lr, &mut lr_next);
-            }
-            // 2. Vertical: from the same column of the previous row.
-            if paths.vertical {
-                let prev = (yy > 0).then(|| (&prev_v[xx * np..][..np], min_v[xx]));
-                nmin_v[xx] = step(c, prev, p1, p2, &mut cur_v[xx * np..][..np], s, &mut first);
-            }
-            // 3. Diagonals: from the previous row, one column back and one column ahead.
-            if paths.diagonals {
-                let prev = (yy > 0 && xx > 0).then(|| (&prev_a[(xx - 1) * np..][..np], min_a[xx - 1]));
-                nmin_a[xx] = step(c, prev, p1, p2, &mut cur_a[xx * np..][..np], s, &mut first);
-                let prev = (yy > 0 && xx + 1 < w).then(|| (&prev_b[(xx + 1) * np..][..np], min_b[xx + 1]));
-                nmin_b[xx] = step(c, prev, p1, p2, &mut cur_b[xx * np..][..np], s, &mut first);
-            }
+            let prev = [
+                if xx > 0 { &lr[..] } else { &zero[..] },
+                if yy > 0 {
+                    &prev_v[xx * np..][..np]
+                } else {
+                    &zero[..]
+                },
+                if yy > 0 && xx > 0 {
+                    &prev_a[(xx - 1) * np..][..np]
+                } else {
+                    &zero[..]
+                },
+                if yy > 0 && xx + 1 < w {
+                    &prev_b[(xx + 1) * np..][..np]
+                } else {
+                    &zero[..]
+                },
+            ];
+            let mins = [
+                if xx > 0 { lr_min } else { 0 },
+                if yy > 0 { min_v[xx] } else { 0 },
+                if yy > 0 && xx > 0 { min_a[xx - 1] } else { 0 },
+                if yy > 0 && xx + 1 < w { min_b[xx + 1] } else { 0 },
+            ];
+            let out = [
+                &mut lr_next[..],
+                &mut cur_v[xx * np..][..np],
+                &mut cur_a[xx * np..][..np],
+                &mut cur_b[xx * np..][..np],
+            ];
+            let [mh, mv, ma, mb] = step_paths::<N>(c, prev, mins, penalties, out, s, false);
+            lr_min = mh;
+            nmin_v[xx] = mv;
+            nmin_a[xx] = ma;
+            nmin_b[xx] = mb;
+            std::mem::swap(&mut lr, &mut lr_next);
         }
         on_row(y, &mut sum);
         std::mem::swap(&mut prev_v, &mut cur_v);
@@ -908,43 +927,65 @@ fn sweep(
     }
 }
 
-/// Adds the horizontal path of one row (right to left when `reverse`) into the row's sums.
-fn add_row_path(cost_row: &[i16], w: usize, params: &SgmParams, reverse: bool, sums: &mut [u16]) {
-    let nd = params.num_disparities;
-    let np = nd + 2;
-    let (p1, p2) = (
+/// `p1` and `p2` as signed 16-bit (validated: `p2` plus the largest window cost fits, so `p1 < p2` does too).
+fn penalties(params: &SgmParams) -> (i16, i16) {
+    (
         i16::try_from(params.p1).unwrap_or(i16::MAX),
         i16::try_from(params.p2).unwrap_or(i16::MAX),
-    );
+    )
+}
+
+/// The previous costs of a path's first pixel: zeros (minimum 0) between `i16::MAX` sentinels, for which the
+/// recurrence gives `L = C`.
+fn zero_row(np: usize) -> Vec<i16> {
+    let mut zero = vec![0i16; np];
+    zero[0] = i16::MAX;
+    zero[np - 1] = i16::MAX;
+    zero
+}
+
+dispatch_avx2! {
+    /// Adds the horizontal path of one row (right to left when `reverse`) into the row's sums.
+    fn add_row_path => add_row_path_avx2 => add_row_path_impl(
+        cost_row: &[i16],
+        w: usize,
+        params: &SgmParams,
+        reverse: bool,
+        sums: &mut [u16],
+    )
+}
+
+#[inline(always)]
+fn add_row_path_impl(cost_row: &[i16], w: usize, params: &SgmParams, reverse: bool, sums: &mut [u16]) {
+    let nd = params.num_disparities;
+    let np = nd + 2;
+    let penalties = penalties(params);
     let (mut lr, mut next) = (vec![i16::MAX; np], vec![i16::MAX; np]);
+    let zero = zero_row(np);
+    // Lanes 1.. of `step_paths` are unused here: these rows stand in for them.
+    let mut unused = [vec![i16::MAX; np], vec![i16::MAX; np], vec![i16::MAX; np]];
     let mut lr_min = 0i16;
     for xx in 0..w {
         let x = if reverse { w - 1 - xx } else { xx };
-        let mut first = false;
-        let prev = (xx > 0).then_some((&lr[..], lr_min));
-        lr_min = step(
+        let [u1, u2, u3] = &mut unused;
+        let prev = [if xx > 0 { &lr[..] } else { &zero[..] }, &zero, &zero, &zero];
+        let mins = [if xx > 0 { lr_min } else { 0 }, 0, 0, 0];
+        let out = [&mut next[..], &mut u1[..], &mut u2[..], &mut u3[..]];
+        [lr_min, ..] = step_paths::<1>(
             &cost_row[x * nd..][..nd],
             prev,
-            p1,
-            p2,
-            &mut next,
+            mins,
+            penalties,
+            out,
             &mut sums[x * nd..][..nd],
-            &mut first,
+            true,
         );
         std::mem::swap(&mut lr, &mut next);
     }
 }
 
-/// Adds non-negative path costs into a sum, saturating.
-#[inline]
-fn add(s: &mut [u16], l: &[i16]) {
-    for (a, &b) in s.iter_mut().zip(l) {
-        *a = a.saturating_add(b as u16);
-    }
-}
-
 /// Adds bounded window costs (no overflow by validation).
-#[inline]
+#[inline(always)]
 fn add_i16(s: &mut [i16], l: &[i16]) {
     for (a, &b) in s.iter_mut().zip(l) {
         *a += b;
@@ -954,8 +995,20 @@ fn add_i16(s: &mut [i16], l: &[i16]) {
 /// Lanes compared at once when locating the minimum cost.
 const ARGMIN_BLOCK: usize = 16;
 
-/// Step 4 for one row: best disparity with uniqueness and sub-pixel fit, then the left–right check.
-fn select_row(
+dispatch_avx2! {
+    /// Step 4 for one row: best disparity with uniqueness and sub-pixel fit, then the left–right check.
+    fn select_row => select_row_avx2 => select_row_impl(
+        s_down: &[u16],
+        s_up: Option<&[u16]>,
+        w: usize,
+        params: &SgmParams,
+        invalid: i16,
+        row: &mut [i16],
+    )
+}
+
+#[inline(always)]
+fn select_row_impl(
     s_down: &[u16],
     s_up: Option<&[u16]>,
     w: usize,
