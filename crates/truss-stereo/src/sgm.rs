@@ -569,23 +569,31 @@ impl BtRow {
     /// right pixels `x − min_d − d` of consecutive `d` are consecutive entries.
     #[inline(always)]
     fn reversed_extended(&self, lo_x: i64, len: usize) -> Self {
-        let w = self.value.len();
-        let pick = |src: &[u8]| -> Vec<u8> {
-            (0..len)
-                .rev()
-                .map(|e| {
-                    let x =
-                        (i64::try_from(e).unwrap_or(0) + lo_x).clamp(0, i64::try_from(w).unwrap_or(1) - 1);
-                    src[usize::try_from(x).unwrap_or(0)]
-                })
-                .collect()
-        };
         Self {
-            value: pick(&self.value),
-            lo: pick(&self.lo),
-            hi: pick(&self.hi),
+            value: reversed_extended(&self.value, lo_x, len),
+            lo: reversed_extended(&self.lo, lo_x, len),
+            hi: reversed_extended(&self.hi, lo_x, len),
         }
     }
+}
+
+/// `src` (not empty) extended with replicated borders over x in `lo_x .. lo_x + len`, reversed: entry `e` is
+/// `src[clamp(lo_x + len − 1 − e)]`.
+#[inline(always)]
+fn reversed_extended<T: Copy>(src: &[T], lo_x: i64, len: usize) -> Vec<T> {
+    let w = i64::try_from(src.len()).unwrap_or(0);
+    let hi_x = lo_x + i64::try_from(len).unwrap_or(0);
+    let count = |n: i64| usize::try_from(n.max(0)).unwrap_or(0);
+    let (mid_lo, mid_hi) = (
+        usize::try_from(lo_x.clamp(0, w)).unwrap_or(0),
+        usize::try_from(hi_x.clamp(0, w)).unwrap_or(0),
+    );
+    let mut out = Vec::with_capacity(len);
+    out.extend(std::iter::repeat_n(src[0], count(hi_x.min(0) - lo_x)));
+    out.extend_from_slice(&src[mid_lo..mid_hi.max(mid_lo)]);
+    out.extend(std::iter::repeat_n(src[src.len() - 1], count(hi_x - lo_x.max(w))));
+    out.reverse();
+    out
 }
 
 /// Cost volume `C[y][x][d]`, the window sum of the per-pixel BT costs, in parallel row bands with a running
@@ -599,7 +607,8 @@ fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &m
         prefilter(right, params.pre_filter_cap),
     );
     let inputs = CostInputs {
-        images: [(&fl, &fr, 0), (left.as_bytes(), right.as_bytes(), RAW_COST_SHIFT)],
+        filtered: (&fl, &fr),
+        raw: (left.as_bytes(), right.as_bytes()),
         census: (&cl, &cr),
         size: (w, h),
         params,
@@ -613,8 +622,10 @@ fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &m
 
 /// What the cost of a row is computed from.
 struct CostInputs<'a> {
-    /// (left, right, shift) image pairs whose BT costs are summed: prefiltered, then raw.
-    images: [(&'a [u8], &'a [u8], u32); 2],
+    /// Prefiltered left and right image.
+    filtered: (&'a [u8], &'a [u8]),
+    /// Raw left and right image.
+    raw: (&'a [u8], &'a [u8]),
     /// Census strings of the left and the right image.
     census: (&'a [u32], &'a [u32]),
     /// Width and height.
@@ -642,12 +653,15 @@ fn cost_band_impl(inputs: &CostInputs<'_>, band: usize, out: &mut [i16]) {
     let mut ring: Vec<Vec<i16>> = vec![vec![0i16; w * nd]; ring_len];
     let mut fresh = vec![0i16; w * nd];
     let mut acc = vec![0i16; w * nd];
-    let mut hrow = |y: usize, dst: &mut [i16]| {
-        pixel_costs(&inputs.images, inputs.census, y, w, params, &mut pix);
-        horizontal_sum(&pix, w, nd, r, dst);
-    };
+    // Helpers are `#[inline(always)]` functions, not closures: a closure that is not inlined would be compiled
+    // without the caller's target features.
     for (dy, slot) in ring.iter_mut().enumerate() {
-        hrow(clamp_row(y0 + i64::try_from(dy).unwrap_or(0) - ri), slot);
+        row_cost(
+            inputs,
+            clamp_row(y0 + i64::try_from(dy).unwrap_or(0) - ri),
+            &mut pix,
+            slot,
+        );
         add_i16(&mut acc, slot);
     }
     for (i, o) in out.chunks_exact_mut(w * nd).enumerate() {
@@ -657,7 +671,12 @@ fn cost_band_impl(inputs: &CostInputs<'_>, band: usize, out: &mut [i16]) {
         }
         // The oldest row of the window leaves, the row r below this output row enters; the running
         // sum is written straight into the output row.
-        hrow(clamp_row(y0 + i64::try_from(i).unwrap_or(0) + ri), &mut fresh);
+        row_cost(
+            inputs,
+            clamp_row(y0 + i64::try_from(i).unwrap_or(0) + ri),
+            &mut pix,
+            &mut fresh,
+        );
         let oldest = &mut ring[(i - 1) % ring_len];
         for (((o, a), &gone), &new) in o
             .iter_mut()
@@ -672,16 +691,21 @@ fn cost_band_impl(inputs: &CostInputs<'_>, band: usize, out: &mut [i16]) {
     }
 }
 
-/// Per-pixel costs of row `y` for all disparities: BT on each (left, right, shift) image pair, summed.
+/// Horizontally summed costs of row `y` into `dst` (`pix`: scratch for the per-pixel costs).
 #[inline(always)]
-fn pixel_costs(
-    images: &[(&[u8], &[u8], u32); 2],
-    (census_l, census_r): (&[u32], &[u32]),
-    y: usize,
-    w: usize,
-    params: &SgmParams,
-    pix: &mut [i16],
-) {
+fn row_cost(inputs: &CostInputs<'_>, y: usize, pix: &mut [i16], dst: &mut [i16]) {
+    let params = inputs.params;
+    let w = inputs.size.0;
+    pixel_costs(inputs, y, pix);
+    horizontal_sum(pix, w, params.num_disparities, params.block_size / 2, dst);
+}
+
+/// Per-pixel costs of row `y` for all disparities, in one pass: BT on the prefiltered pair, BT on the raw pair
+/// shifted by [`RAW_COST_SHIFT`], and the weighted Hamming distance of the census strings.
+#[inline(always)]
+fn pixel_costs(inputs: &CostInputs<'_>, y: usize, pix: &mut [i16]) {
+    let (w, _) = inputs.size;
+    let params = inputs.params;
     let nd = params.num_disparities;
     let min_d = i64::from(params.min_disparity);
     let nd_i = i64::try_from(nd).unwrap_or(0);
@@ -690,60 +714,50 @@ fn pixel_costs(
     let lo_x = (-(min_d + nd_i - 1)).min(0);
     let hi_x = (wi - min_d).max(wi);
     let len = usize::try_from(hi_x - lo_x).unwrap_or(0);
-    pix.fill(0);
-    for &(l, r, shift) in images {
-        let a = BtRow::new(&l[y * w..][..w]);
-        let b = BtRow::new(&r[y * w..][..w]).reversed_extended(lo_x, len);
-        for x in 0..w {
-            // Entry of right x − min_d − d in the reversed row: start + d.
-            let start = usize::try_from(
-                i64::try_from(len).unwrap_or(0) - 1 - i64::try_from(x).unwrap_or(0) + min_d + lo_x,
-            )
-            .unwrap_or(0);
-            let (bv, blo, bhi) = (
-                &b.value[start..start + nd],
-                &b.lo[start..start + nd],
-                &b.hi[start..start + nd],
-            );
-            let (av, alo, ahi) = (a.value[x], a.lo[x], a.hi[x]);
-            let cell = &mut pix[x * nd..][..nd];
-            for (((c, &v), &vlo), &vhi) in cell.iter_mut().zip(bv).zip(blo).zip(bhi) {
-                *c += bt(av, alo, ahi, v, vlo, vhi) >> shift;
-            }
-        }
-    }
-    // Census: Hamming distance of the window bit strings, on the same reversed right row layout.
+    let (fl, fr) = inputs.filtered;
+    let (il, ir) = inputs.raw;
+    let fa = BtRow::new(&fl[y * w..][..w]);
+    let fb = BtRow::new(&fr[y * w..][..w]).reversed_extended(lo_x, len);
+    let ia = BtRow::new(&il[y * w..][..w]);
+    let ib = BtRow::new(&ir[y * w..][..w]).reversed_extended(lo_x, len);
+    // Census on the same reversed right row layout; the 24 bits as three byte planes (byte-wise popcounts
+    // vectorise).
+    let (census_l, census_r) = inputs.census;
     let cl = &census_l[y * w..][..w];
-    let row_r = &census_r[y * w..][..w];
-    // The 24 bits as three byte planes: byte-wise popcounts vectorise on every x86-64.
-    let plane = |k: u32| -> Vec<u8> {
-        (0..len)
-            .rev()
-            .map(|e| {
-                let v = row_r
-                    [usize::try_from((i64::try_from(e).unwrap_or(0) + lo_x).clamp(0, wi - 1)).unwrap_or(0)];
-                v.to_le_bytes()[k as usize]
-            })
-            .collect()
-    };
+    let cr = reversed_extended(&census_r[y * w..][..w], lo_x, len);
+    #[allow(clippy::cast_possible_truncation)]
+    let plane = |k: u32| -> Vec<u8> { cr.iter().map(|&v| (v >> (8 * k)) as u8).collect() };
     let (r0, r1, r2) = (plane(0), plane(1), plane(2));
     for x in 0..w {
+        // Entry of right x − min_d − d in the reversed rows: start + d.
         let start = usize::try_from(
             i64::try_from(len).unwrap_or(0) - 1 - i64::try_from(x).unwrap_or(0) + min_d + lo_x,
         )
         .unwrap_or(0);
-        let [a0, a1, a2, _] = cl[x].to_le_bytes();
-        let (b0, b1, b2) = (
-            &r0[start..start + nd],
-            &r1[start..start + nd],
-            &r2[start..start + nd],
+        let lanes = start..start + nd;
+        let (fv, flo, fhi) = (
+            &fb.value[lanes.clone()],
+            &fb.lo[lanes.clone()],
+            &fb.hi[lanes.clone()],
         );
-        for (((c, &v0), &v1), &v2) in pix[x * nd..][..nd].iter_mut().zip(b0).zip(b1).zip(b2) {
+        let (iv, ilo, ihi) = (
+            &ib.value[lanes.clone()],
+            &ib.lo[lanes.clone()],
+            &ib.hi[lanes.clone()],
+        );
+        let (b0, b1, b2) = (&r0[lanes.clone()], &r1[lanes.clone()], &r2[lanes]);
+        let (fav, falo, fahi) = (fa.value[x], fa.lo[x], fa.hi[x]);
+        let (iav, ialo, iahi) = (ia.value[x], ia.lo[x], ia.hi[x]);
+        let [a0, a1, a2, _] = cl[x].to_le_bytes();
+        let cell = &mut pix[x * nd..][..nd];
+        for d in 0..nd {
+            let filtered = bt(fav, falo, fahi, fv[d], flo[d], fhi[d]);
+            let raw = bt(iav, ialo, iahi, iv[d], ilo[d], ihi[d]) >> RAW_COST_SHIFT;
             // At most 24 differing bits.
-            let bits = (a0 ^ v0).count_ones() + (a1 ^ v1).count_ones() + (a2 ^ v2).count_ones();
+            let bits = (a0 ^ b0[d]).count_ones() + (a1 ^ b1[d]).count_ones() + (a2 ^ b2[d]).count_ones();
             #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
             let bits = bits as i16;
-            *c += bits * CENSUS_WEIGHT;
+            cell[d] = filtered + raw + bits * CENSUS_WEIGHT;
         }
     }
 }
