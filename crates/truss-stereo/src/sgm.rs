@@ -1009,6 +1009,12 @@ fn add_i16(s: &mut [i16], l: &[i16]) {
 /// Lanes compared at once when locating the minimum cost.
 const ARGMIN_BLOCK: usize = 16;
 
+/// Disparity index `d < num_disparities` (validated to fit 11 bits) as a 16-bit lane.
+#[inline(always)]
+fn lane_index(d: usize) -> u16 {
+    u16::try_from(d).unwrap_or(u16::MAX)
+}
+
 dispatch_avx2! {
     /// Step 4 for one row: best disparity with uniqueness and sub-pixel fit, then the left–right check.
     fn select_row => select_row_avx2 => select_row_impl(
@@ -1037,6 +1043,9 @@ fn select_row_impl(
     let mut cost2 = vec![u16::MAX; w];
     // Sums of all paths, saturating in 16 bits (SIMD on every x86-64; the minimum is far below saturation).
     let mut total = vec![0u16; nd];
+    // The disparity indices as 16-bit lanes (nd < 2^11 by validation).
+    let lanes: Vec<u16> = (0..nd).map(lane_index).collect();
+    let lanes = &lanes[..nd];
     for x in 0..w {
         let down = &s_down[x * nd..][..nd];
         match s_up {
@@ -1049,6 +1058,7 @@ fn select_row_impl(
         }
         // Minimum first (a vectorised fold), then its first position: the first block of lanes holding it
         // (vectorised compares), then the lane.
+        let total = &total[..nd];
         let best_cost = total.iter().copied().fold(u16::MAX, u16::min);
         let block = total
             .chunks(ARGMIN_BLOCK)
@@ -1059,6 +1069,7 @@ fn select_row_impl(
                 .iter()
                 .position(|&v| v == best_cost)
                 .unwrap_or(0);
+        let best16 = lane_index(best);
         // The match must land inside the right image.
         let d_abs = i64::try_from(best).unwrap_or(0) + i64::from(min_d);
         let xr = i64::try_from(x).unwrap_or(0) - d_abs;
@@ -1072,10 +1083,13 @@ fn select_row_impl(
         }
         // Uniqueness: every disparity but the best and its neighbours must cost more by the ratio.
         if params.uniqueness_ratio > 0 {
-            let below = &total[..best.saturating_sub(1)];
-            let above = &total[(best + 2).min(nd)..];
-            let fold = |v: &[u16]| v.iter().copied().fold(u16::MAX, u16::min);
-            let runner_up = fold(below).min(fold(above));
+            // The smallest cost at d < best − 1 or d > best + 1, in one masked vectorised pass.
+            let (lo, hi) = (best16.saturating_sub(1), best16 + 1);
+            let runner_up = lanes
+                .iter()
+                .zip(total)
+                .map(|(&d, &v)| if d < lo || d > hi { v } else { u16::MAX })
+                .fold(u16::MAX, u16::min);
             let keep = u64::from(100 - params.uniqueness_ratio.min(100));
             if u64::from(runner_up) * keep < u64::from(best_cost) * 100 {
                 continue;
