@@ -290,31 +290,36 @@ impl SgmMatcher {
         validate(left, right, params)?;
         let (w, h) = (left.width() as usize, left.height() as usize);
         let nd = params.num_disparities;
-        // 1-2. Matching cost volume C[y][x][d].
-        cost_volume(left, right, params, &mut self.cost);
+        // 1-2. Matching costs C[y][x][d] (below: as a volume, or streamed row by row).
+        let prepared = Prepared::new(left, right, params);
+        let inputs = prepared.inputs(left, right, params);
         // 3-4. Aggregation and selection; the schedule below depends on the mode and the threads.
         let (down, up) = params.mode.sweeps();
         let invalid = i16::try_from((params.min_disparity - 1) * DISP_SCALE).unwrap_or(i16::MIN);
         let mut data = vec![invalid; w * h];
-        let cost = &self.cost;
         let row_len = w * nd;
         // An upward sweep of the right-to-left path alone needs no sweep: it runs per row.
         let up_in_rows = up == Paths::Horizontal;
         // The schedule depends on the threads; the result does not (tested).
         let one_thread = rayon::current_num_threads() == 1;
         if up_in_rows && one_thread {
-            // 3-4 in one pass (as StereoSGBM's single pass): per row the downward paths, the right-to-left
-            // path, then selection; nothing image-sized but the cost volume.
-            sweep(cost, (w, h), params, down, false, |y, sums| {
-                let rows = y * row_len..(y + 1) * row_len;
-                add_row_path(&cost[rows], w, params, true, sums);
+            // 2-4 in one pass (as StereoSGBM's single pass): per row the costs, the downward paths, the
+            // right-to-left path, then selection; nothing image-sized, not even the cost volume.
+            let rows = CostStream::new(inputs);
+            sweep(rows, (w, h), params, down, false, |y, cost_row, sums| {
+                add_row_path(cost_row, w, params, true, sums);
                 select_row(sums, None, w, params, invalid, &mut data[y * w..(y + 1) * w]);
             });
-        } else if up_in_rows {
+            return Ok(finish(left, data, invalid, params));
+        }
+        cost_volume(&inputs, &mut self.cost);
+        let cost = &self.cost;
+        let volume = || VolumeRows { cost, row_len };
+        if up_in_rows {
             // Downward sweep, then the rows (right-to-left path and selection) in parallel.
             let sum_down = &mut self.sum_down;
             sum_down.resize(w * h * nd, 0);
-            sweep(cost, (w, h), params, down, false, |y, sums| {
+            sweep(volume(), (w, h), params, down, false, |y, _, sums| {
                 sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
             });
             let sd = &self.sum_down;
@@ -328,11 +333,11 @@ impl SgmMatcher {
             // Downward sweep into a buffer, then the upward sweep fused with selection.
             let sum_down = &mut self.sum_down;
             sum_down.resize(w * h * nd, 0);
-            sweep(cost, (w, h), params, down, false, |y, sums| {
+            sweep(volume(), (w, h), params, down, false, |y, _, sums| {
                 sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
             });
             let sd = &self.sum_down;
-            sweep(cost, (w, h), params, up, true, |y, sums| {
+            sweep(volume(), (w, h), params, up, true, |y, _, sums| {
                 select_row(
                     &sd[y * row_len..(y + 1) * row_len],
                     Some(sums),
@@ -349,12 +354,12 @@ impl SgmMatcher {
             sum_up.resize(w * h * nd, 0);
             rayon::join(
                 || {
-                    sweep(cost, (w, h), params, down, false, |y, sums| {
+                    sweep(volume(), (w, h), params, down, false, |y, _, sums| {
                         sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
                     });
                 },
                 || {
-                    sweep(cost, (w, h), params, up, true, |y, sums| {
+                    sweep(volume(), (w, h), params, up, true, |y, _, sums| {
                         sum_up[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
                     });
                 },
@@ -365,21 +370,26 @@ impl SgmMatcher {
                 select_row(&sd[rows.clone()], Some(&su[rows]), w, params, invalid, row);
             });
         }
-        let mut disp = Disparity {
-            width: left.width(),
-            height: left.height(),
-            invalid,
-            data,
-        };
-        if params.speckle_window_size > 0 {
-            filter_speckles(
-                &mut disp,
-                params.speckle_window_size,
-                params.speckle_range * DISP_SCALE,
-            );
-        }
-        Ok(disp)
+        Ok(finish(left, data, invalid, params))
     }
+}
+
+/// The disparity map of `data`, speckles removed.
+fn finish(left: &GrayImage, data: Vec<i16>, invalid: i16, params: &SgmParams) -> Disparity {
+    let mut disp = Disparity {
+        width: left.width(),
+        height: left.height(),
+        invalid,
+        data,
+    };
+    if params.speckle_window_size > 0 {
+        filter_speckles(
+            &mut disp,
+            params.speckle_window_size,
+            params.speckle_range * DISP_SCALE,
+        );
+    }
+    disp
 }
 
 fn validate(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Result<(), StereoError> {
@@ -596,28 +606,133 @@ fn reversed_extended<T: Copy>(src: &[T], lo_x: i64, len: usize) -> Vec<T> {
     out
 }
 
-/// Cost volume `C[y][x][d]`, the window sum of the per-pixel BT costs, in parallel row bands with a running
+/// The census strings and prefiltered images of a pair, from which the costs are computed.
+struct Prepared {
+    /// Census strings of the left and the right image.
+    census: (Vec<u32>, Vec<u32>),
+    /// Prefiltered left and right image.
+    filtered: (Vec<u8>, Vec<u8>),
+}
+
+impl Prepared {
+    fn new(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Self {
+        Self {
+            census: (census(left), census(right)),
+            filtered: (
+                prefilter(left, params.pre_filter_cap),
+                prefilter(right, params.pre_filter_cap),
+            ),
+        }
+    }
+
+    fn inputs<'a>(
+        &'a self,
+        left: &'a GrayImage,
+        right: &'a GrayImage,
+        params: &'a SgmParams,
+    ) -> CostInputs<'a> {
+        CostInputs {
+            filtered: (&self.filtered.0, &self.filtered.1),
+            raw: (left.as_bytes(), right.as_bytes()),
+            census: (&self.census.0, &self.census.1),
+            size: (left.width() as usize, left.height() as usize),
+            params,
+        }
+    }
+}
+
+/// Cost volume `C[y][x][d]`, the window sum of the per-pixel costs, in parallel row bands with a running
 /// vertical sum over a ring of horizontally summed rows.
-fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &mut Vec<i16>) {
-    let (w, h) = (left.width() as usize, left.height() as usize);
-    let nd = params.num_disparities;
-    let (cl, cr) = (census(left), census(right));
-    let (fl, fr) = (
-        prefilter(left, params.pre_filter_cap),
-        prefilter(right, params.pre_filter_cap),
-    );
-    let inputs = CostInputs {
-        filtered: (&fl, &fr),
-        raw: (left.as_bytes(), right.as_bytes()),
-        census: (&cl, &cr),
-        size: (w, h),
-        params,
-    };
+fn cost_volume(inputs: &CostInputs<'_>, cost: &mut Vec<i16>) {
+    let (w, h) = inputs.size;
+    let nd = inputs.params.num_disparities;
     // Every entry is overwritten below: no clearing between frames.
     cost.resize(w * h * nd, 0);
     cost.par_chunks_mut(COST_BAND_ROWS * w * nd)
         .enumerate()
-        .for_each(|(band, out)| cost_band(&inputs, band, out));
+        .for_each(|(band, out)| cost_band(inputs, band, out));
+}
+
+/// Rows of window costs as a sweep reads them.
+trait CostRows {
+    /// The costs of row `y`, `w · nd` entries.
+    fn row(&mut self, y: usize) -> &[i16];
+}
+
+/// Rows of a cost volume.
+struct VolumeRows<'a> {
+    /// The volume.
+    cost: &'a [i16],
+    /// Entries per row.
+    row_len: usize,
+}
+
+impl CostRows for VolumeRows<'_> {
+    #[inline(always)]
+    fn row(&mut self, y: usize) -> &[i16] {
+        &self.cost[y * self.row_len..][..self.row_len]
+    }
+}
+
+/// The window costs of rows 0, 1, 2, … computed as they are asked for (rows must come in this order): the
+/// running vertical sum of [`cost_band`] without the volume.
+struct CostStream<'a> {
+    inputs: CostInputs<'a>,
+    /// Scratch for one row's per-pixel costs.
+    pix: Vec<i16>,
+    /// The horizontally summed rows of the window.
+    ring: Vec<Vec<i16>>,
+    /// The row entering the window.
+    fresh: Vec<i16>,
+    /// The window sum of the current row.
+    acc: Vec<i16>,
+}
+
+impl<'a> CostStream<'a> {
+    fn new(inputs: CostInputs<'a>) -> Self {
+        Self {
+            inputs,
+            pix: Vec::new(),
+            ring: Vec::new(),
+            fresh: Vec::new(),
+            acc: Vec::new(),
+        }
+    }
+}
+
+impl CostRows for CostStream<'_> {
+    #[inline(always)]
+    fn row(&mut self, y: usize) -> &[i16] {
+        let (w, h) = self.inputs.size;
+        let params = self.inputs.params;
+        let len = w * params.num_disparities;
+        let r = params.block_size / 2;
+        let ring_len = 2 * r + 1;
+        if y == 0 {
+            // The window of row 0, replicated above the image.
+            self.pix = vec![0; len];
+            self.ring = vec![vec![0; len]; ring_len];
+            self.fresh = vec![0; len];
+            self.acc = vec![0; len];
+            for (dy, slot) in self.ring.iter_mut().enumerate() {
+                row_cost(
+                    &self.inputs,
+                    (dy.saturating_sub(r)).min(h - 1),
+                    &mut self.pix,
+                    slot,
+                );
+                add_i16(&mut self.acc, slot);
+            }
+        } else {
+            row_cost(&self.inputs, (y + r).min(h - 1), &mut self.pix, &mut self.fresh);
+            let oldest = &mut self.ring[(y - 1) % ring_len];
+            for ((a, &gone), &new) in self.acc.iter_mut().zip(oldest.iter()).zip(self.fresh.iter()) {
+                *a = *a - gone + new;
+            }
+            std::mem::swap(oldest, &mut self.fresh);
+        }
+        &self.acc
+    }
 }
 
 /// What the cost of a row is computed from.
@@ -835,23 +950,23 @@ dispatch_avx2! {
     /// Aggregates the paths of one sweep and returns their sum per pixel and disparity. The upward sweep is
     /// the downward one on the image turned by 180 degrees (indices mirrored).
     fn sweep => sweep_avx2 => sweep_impl(
-        cost: &[i16],
+        cost: impl CostRows,
         size: (usize, usize),
         params: &SgmParams,
         paths: Paths,
         upward: bool,
-        on_row: impl FnMut(usize, &mut [u16]),
+        on_row: impl FnMut(usize, &[i16], &mut [u16]),
     )
 }
 
 #[inline(always)]
 fn sweep_impl(
-    cost: &[i16],
+    cost: impl CostRows,
     size: (usize, usize),
     params: &SgmParams,
     paths: Paths,
     upward: bool,
-    on_row: impl FnMut(usize, &mut [u16]),
+    on_row: impl FnMut(usize, &[i16], &mut [u16]),
 ) {
     match paths {
         Paths::Horizontal => sweep_paths::<1>(cost, size, params, upward, on_row),
@@ -864,11 +979,11 @@ fn sweep_impl(
 /// unused paths are passed along but not touched).
 #[inline(always)]
 fn sweep_paths<const N: usize>(
-    cost: &[i16],
+    mut cost: impl CostRows,
     (w, h): (usize, usize),
     params: &SgmParams,
     upward: bool,
-    mut on_row: impl FnMut(usize, &mut [u16]),
+    mut on_row: impl FnMut(usize, &[i16], &mut [u16]),
 ) {
     let nd = params.num_disparities;
     let np = nd + 2;
@@ -889,10 +1004,10 @@ fn sweep_paths<const N: usize>(
     for yy in 0..h {
         let y = if upward { h - 1 - yy } else { yy };
         let mut lr_min = 0i16;
+        let cost_row = cost.row(y);
         for xx in 0..w {
             let x = if upward { w - 1 - xx } else { xx };
-            let at = (y * w + x) * nd;
-            let c = &cost[at..at + nd];
+            let c = &cost_row[x * nd..][..nd];
             let s = &mut sum[x * nd..(x + 1) * nd];
             let prev = [
                 if xx > 0 { &lr[..] } else { &zero[..] },
@@ -931,7 +1046,7 @@ fn sweep_paths<const N: usize>(
             nmin_b[xx] = mb;
             std::mem::swap(&mut lr, &mut lr_next);
         }
-        on_row(y, &mut sum);
+        on_row(y, cost_row, &mut sum);
         std::mem::swap(&mut prev_v, &mut cur_v);
         std::mem::swap(&mut prev_a, &mut cur_a);
         std::mem::swap(&mut prev_b, &mut cur_b);
