@@ -463,15 +463,32 @@ dispatch_avx2! {
 
 #[inline(always)]
 fn prefilter_row_impl(src: &[u8], (w, h): (usize, usize), y: usize, cap: u8, row: &mut [u8]) {
-    let cap = i32::from(cap);
+    let cap = i16::from(cap);
     let up = &src[y.saturating_sub(1) * w..][..w];
     let mid = &src[y * w..][..w];
     let down = &src[(y + 1).min(h - 1) * w..][..w];
-    for (x, o) in row.iter_mut().enumerate() {
-        let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
-        let g = |r: &[u8]| i32::from(r[xr]) - i32::from(r[xl]);
+    // |Sobel| <= 4 * 255 fits i16; the clipped value fits u8.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let sobel = |xl: usize, xr: usize| -> u8 {
+        let g = |r: &[u8]| i16::from(r[xr]) - i16::from(r[xl]);
         let s = g(up) + 2 * g(mid) + g(down);
-        *o = u8::try_from(s.clamp(-cap, cap) + cap).unwrap_or(u8::MAX);
+        (s.clamp(-cap, cap) + cap) as u8
+    };
+    // Border columns with replicated neighbours, the interior over plain slices (vectorises).
+    row[0] = sobel(0, 1.min(w - 1));
+    if w > 1 {
+        row[w - 1] = sobel(w - 2, w - 1);
+    }
+    if w > 2 {
+        let n = w - 2;
+        let (ul, ur, ml, mr, dl, dr) = (&up[..n], &up[2..], &mid[..n], &mid[2..], &down[..n], &down[2..]);
+        for (i, o) in row[1..w - 1].iter_mut().enumerate() {
+            let g = |l: &[u8], r: &[u8]| i16::from(r[i]) - i16::from(l[i]);
+            let s = g(ul, ur) + 2 * g(ml, mr) + g(dl, dr);
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let v = (s.clamp(-cap, cap) + cap) as u8;
+            *o = v;
+        }
     }
 }
 
@@ -522,7 +539,7 @@ fn census_row_impl(src: &[u8], (w, h): (usize, usize), y: usize, row: &mut [u32]
             {
                 *o = (*o << 1) | u32::from(v < c);
             }
-            for x in (0..w).filter(|x| !interior.contains(x)) {
+            for x in (0..interior.start).chain(interior.end.max(interior.start)..w) {
                 let xx = (x + dx).saturating_sub(r).min(w - 1);
                 row[x] = (row[x] << 1) | u32::from(line[xx] < centre[x]);
             }
@@ -1157,20 +1174,21 @@ fn select_row_impl(
     let mut disp2 = vec![i32::MIN; w];
     let mut cost2 = vec![u16::MAX; w];
     // Sums of all paths, saturating in 16 bits (SIMD on every x86-64; the minimum is far below saturation).
-    let mut total = vec![0u16; nd];
+    let mut total_buf = vec![0u16; nd];
     // The disparity indices as 16-bit lanes (nd < 2^11 by validation).
     let lanes: Vec<u16> = (0..nd).map(lane_index).collect();
     let lanes = &lanes[..nd];
     for x in 0..w {
         let down = &s_down[x * nd..][..nd];
-        match s_up {
+        let total: &[u16] = match s_up {
             Some(up) => {
-                for ((t, &a), &b) in total.iter_mut().zip(down).zip(&up[x * nd..][..nd]) {
+                for ((t, &a), &b) in total_buf.iter_mut().zip(down).zip(&up[x * nd..][..nd]) {
                     *t = a.saturating_add(b);
                 }
+                &total_buf
             }
-            None => total.copy_from_slice(down),
-        }
+            None => down,
+        };
         // Minimum first (a vectorised fold), then its first position: the first block of lanes holding it
         // (vectorised compares), then the lane.
         let total = &total[..nd];
@@ -1256,16 +1274,15 @@ fn filter_speckles(disp: &mut Disparity, max_size: usize, max_diff: i32) {
     let (w, h) = (disp.width as usize, disp.height as usize);
     let invalid = disp.invalid;
     let data = &mut disp.data;
-    let mut label = vec![0u32; w * h];
-    let mut next = 0u32;
+    // Whether a pixel belongs to a region already traced.
+    let mut seen = vec![false; w * h];
     let mut stack = Vec::new();
     let mut region = Vec::new();
     for start in 0..w * h {
-        if data[start] == invalid || label[start] != 0 {
+        if data[start] == invalid || seen[start] {
             continue;
         }
-        next += 1;
-        label[start] = next;
+        seen[start] = true;
         stack.push(start);
         region.clear();
         while let Some(p) = stack.pop() {
@@ -1273,8 +1290,8 @@ fn filter_speckles(disp: &mut Disparity, max_size: usize, max_diff: i32) {
             let (x, y) = (p % w, p / w);
             let v = i32::from(data[p]);
             let mut visit = |q: usize| {
-                if label[q] == 0 && data[q] != invalid && (i32::from(data[q]) - v).abs() <= max_diff {
-                    label[q] = next;
+                if !seen[q] && data[q] != invalid && (i32::from(data[q]) - v).abs() <= max_diff {
+                    seen[q] = true;
                     stack.push(q);
                 }
             };
