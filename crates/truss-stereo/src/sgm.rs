@@ -312,24 +312,45 @@ impl SgmMatcher {
             });
             return Ok(finish(left, data, invalid, params));
         }
+        if up_in_rows {
+            // The same single pass on one thread, fed with cost bands computed on another (a two-stage
+            // pipeline; nothing image-sized either).
+            let (band_tx, band_rx) = std::sync::mpsc::channel::<Vec<i16>>();
+            let (spare_tx, spare_rx) = std::sync::mpsc::channel::<Vec<i16>>();
+            let (inputs, out) = (&inputs, &mut data);
+            rayon::join(
+                // The producer goes first: `join` runs it on this thread, so it never waits for the consumer
+                // (it allocates a band when no spare one has come back yet).
+                move || {
+                    for band in 0..h.div_ceil(COST_BAND_ROWS) {
+                        let rows = COST_BAND_ROWS.min(h - band * COST_BAND_ROWS);
+                        let mut buf = spare_rx.try_recv().unwrap_or_default();
+                        buf.resize(rows * row_len, 0);
+                        cost_band(inputs, band, &mut buf);
+                        if band_tx.send(buf).is_err() {
+                            break;
+                        }
+                    }
+                },
+                move || {
+                    let rows = BandRows {
+                        bands: band_rx,
+                        spare: spare_tx,
+                        band: Vec::new(),
+                        row_len,
+                    };
+                    sweep(rows, (w, h), params, down, false, |y, cost_row, sums| {
+                        add_row_path(cost_row, w, params, true, sums);
+                        select_row(sums, None, w, params, invalid, &mut out[y * w..(y + 1) * w]);
+                    });
+                },
+            );
+            return Ok(finish(left, data, invalid, params));
+        }
         cost_volume(&inputs, &mut self.cost);
         let cost = &self.cost;
         let volume = || VolumeRows { cost, row_len };
-        if up_in_rows {
-            // Downward sweep, then the rows (right-to-left path and selection) in parallel.
-            let sum_down = &mut self.sum_down;
-            sum_down.resize(w * h * nd, 0);
-            sweep(volume(), (w, h), params, down, false, |y, _, sums| {
-                sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
-            });
-            let sd = &self.sum_down;
-            data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-                let rows = y * row_len..(y + 1) * row_len;
-                let mut sums = sd[rows.clone()].to_vec();
-                add_row_path(&cost[rows], w, params, true, &mut sums);
-                select_row(&sums, None, w, params, invalid, row);
-            });
-        } else if one_thread {
+        if one_thread {
             // Downward sweep into a buffer, then the upward sweep fused with selection.
             let sum_down = &mut self.sum_down;
             sum_down.resize(w * h * nd, 0);
@@ -688,6 +709,38 @@ impl CostRows for VolumeRows<'_> {
     #[inline(always)]
     fn row(&mut self, y: usize) -> &[i16] {
         &self.cost[y * self.row_len..][..self.row_len]
+    }
+}
+
+/// Cost rows 0, 1, 2, … (in this order) from bands of [`COST_BAND_ROWS`] rows that arrive in order on a
+/// channel; used bands go back for reuse.
+struct BandRows {
+    /// The bands, in order.
+    bands: std::sync::mpsc::Receiver<Vec<i16>>,
+    /// Where used bands go back.
+    spare: std::sync::mpsc::Sender<Vec<i16>>,
+    /// The band of the current row.
+    band: Vec<i16>,
+    /// Entries per row.
+    row_len: usize,
+}
+
+impl CostRows for BandRows {
+    #[inline(always)]
+    fn row(&mut self, y: usize) -> &[i16] {
+        let i = y % COST_BAND_ROWS;
+        if i == 0 {
+            // A closed channel means the producer panicked: `rayon::join` re-raises that panic, and these
+            // zeros are never seen.
+            let next = self
+                .bands
+                .recv()
+                .unwrap_or_else(|_| vec![0; COST_BAND_ROWS * self.row_len]);
+            let used = std::mem::replace(&mut self.band, next);
+            // The producer may be done and gone; then the band is simply dropped.
+            let _ = self.spare.send(used);
+        }
+        &self.band[i * self.row_len..][..self.row_len]
     }
 }
 
