@@ -231,8 +231,6 @@ enum Paths {
 
 /// Largest per-pixel cost: BT on the prefiltered image (≤ 2·cap), the scaled BT on intensities, the census term.
 fn max_pixel_cost(cap: u8) -> u32 {
-    /// Comparison bits of the census window.
-    const CENSUS_BITS: u32 = 24;
     2 * u32::from(cap)
         + (u32::from(u8::MAX) >> RAW_COST_SHIFT)
         + CENSUS_BITS * u32::from(CENSUS_WEIGHT.unsigned_abs())
@@ -586,10 +584,10 @@ fn bt_interval(row: &[u8]) -> (Vec<u8>, Vec<u8>) {
 
 /// BT dissimilarity of left pixel value `a` (interval `alo..=ahi`) and right pixel `b` (`blo..=bhi`).
 #[inline(always)]
-fn bt(a: u8, alo: u8, ahi: u8, b: u8, blo: u8, bhi: u8) -> i16 {
+fn bt(a: u8, alo: u8, ahi: u8, b: u8, blo: u8, bhi: u8) -> u8 {
     let c0 = a.saturating_sub(bhi).max(blo.saturating_sub(a));
     let c1 = b.saturating_sub(ahi).max(alo.saturating_sub(b));
-    i16::from(c0.min(c1))
+    c0.min(c1)
 }
 
 /// Rows per parallel band of the cost volume; each band recomputes `block_size − 1` rows of its neighbours.
@@ -913,6 +911,7 @@ fn pixel_costs(inputs: &CostInputs<'_>, y: usize, pix: &mut [i16]) {
     #[allow(clippy::cast_possible_truncation)]
     let plane = |k: u32| -> Vec<u8> { cr.iter().map(|&v| (v >> (8 * k)) as u8).collect() };
     let (r0, r1, r2) = (plane(0), plane(1), plane(2));
+    let (mut filtered_term, mut other_terms) = (vec![0u8; nd], vec![0u8; nd]);
     for x in 0..w {
         // Entry of right x − min_d − d in the reversed rows: start + d.
         let start = usize::try_from(
@@ -934,18 +933,34 @@ fn pixel_costs(inputs: &CostInputs<'_>, y: usize, pix: &mut [i16]) {
         let (fav, falo, fahi) = (fa.value[x], fa.lo[x], fa.hi[x]);
         let (iav, ialo, iahi) = (ia.value[x], ia.lo[x], ia.hi[x]);
         let [a0, a1, a2, _] = cl[x].to_le_bytes();
+        // Two 8-bit terms first (byte lanes: twice as many per vector), then their 16-bit sum.
+        let (tf, tg) = (&mut filtered_term[..nd], &mut other_terms[..nd]);
+        for d in 0..nd {
+            tf[d] = bt(fav, falo, fahi, fv[d], flo[d], fhi[d]);
+            let raw = bt(iav, ialo, iahi, iv[d], ilo[d], ihi[d]) >> RAW_COST_SHIFT;
+            // At most 24 differing bits; a byte's popcount fits u8.
+            #[allow(clippy::cast_possible_truncation)]
+            let bits = (a0 ^ b0[d]).count_ones() as u8
+                + (a1 ^ b1[d]).count_ones() as u8
+                + (a2 ^ b2[d]).count_ones() as u8;
+            tg[d] = raw + bits * CENSUS_WEIGHT_U8;
+        }
         let cell = &mut pix[x * nd..][..nd];
         for d in 0..nd {
-            let filtered = bt(fav, falo, fahi, fv[d], flo[d], fhi[d]);
-            let raw = bt(iav, ialo, iahi, iv[d], ilo[d], ihi[d]) >> RAW_COST_SHIFT;
-            // At most 24 differing bits.
-            let bits = (a0 ^ b0[d]).count_ones() + (a1 ^ b1[d]).count_ones() + (a2 ^ b2[d]).count_ones();
-            #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
-            let bits = bits as i16;
-            cell[d] = filtered + raw + bits * CENSUS_WEIGHT;
+            cell[d] = i16::from(tf[d]) + i16::from(tg[d]);
         }
     }
 }
+
+/// [`CENSUS_WEIGHT`] for the byte lanes of [`pixel_costs`], where the raw BT term plus the weighted census
+/// term must fit a byte (checked at compile time).
+#[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+const CENSUS_WEIGHT_U8: u8 = CENSUS_WEIGHT as u8;
+const _: () =
+    assert!((u8::MAX as u32 >> RAW_COST_SHIFT) + CENSUS_BITS * CENSUS_WEIGHT_U8 as u32 <= u8::MAX as u32);
+
+/// Comparison bits of the census window.
+const CENSUS_BITS: u32 = 24;
 
 /// Running horizontal window sum of per-pixel costs (replicated borders).
 #[inline(always)]
