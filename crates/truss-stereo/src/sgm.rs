@@ -11,6 +11,12 @@
 //! 4. winner-take-all with the uniqueness ratio, parabola sub-pixel fit, left–right check against the
 //!    right-image disparities taken from the same aggregated costs (`disp12_max_diff`), and the speckle filter.
 //!
+//! Where the upward sweep is the right-to-left path alone (`sgbm`, `3way`), steps 2–4 run as one pass over
+//! the rows with the costs streamed row by row (no cost volume; on several threads the cost bands are
+//! computed on one thread while another runs the pass). The hot loops are compiled twice, for the x86-64
+//! baseline and with AVX2, and dispatched at run time once per row, band or sweep; both copies give the same
+//! integers, so the output does not depend on the CPU or on the thread count.
+//!
 //! Output: fixed-point disparity × [`DISP_SCALE`] as OpenCV's `CV_16S` map; left-referenced,
 //! `x_right = x_left − d`.
 
