@@ -324,18 +324,9 @@ impl SgmMatcher {
             let (inputs, out) = (&inputs, &mut data);
             rayon::join(
                 // The producer goes first: `join` runs it on this thread, so it never waits for the consumer
-                // (it allocates a band when no spare one has come back yet).
-                move || {
-                    for band in 0..h.div_ceil(COST_BAND_ROWS) {
-                        let rows = COST_BAND_ROWS.min(h - band * COST_BAND_ROWS);
-                        let mut buf = spare_rx.try_recv().unwrap_or_default();
-                        buf.resize(rows * row_len, 0);
-                        cost_band(inputs, band, &mut buf);
-                        if band_tx.send(buf).is_err() {
-                            break;
-                        }
-                    }
-                },
+                // (it allocates a band when no spare one has come back yet). Bands of a few streamed rows
+                // stay in cache between the two threads and recompute nothing.
+                move || produce_cost_bands(inputs, &band_tx, &spare_rx),
                 move || {
                     let rows = BandRows {
                         bands: band_rx,
@@ -716,7 +707,41 @@ impl CostRows for VolumeRows<'_> {
     }
 }
 
-/// Cost rows 0, 1, 2, … (in this order) from bands of [`COST_BAND_ROWS`] rows that arrive in order on a
+/// Rows per band handed from the cost thread to the pass in the pipeline: small enough that a band (about
+/// 0.4 MB at 741 px and 64 disparities) stays in cache, large enough that messages are rare.
+const PIPE_ROWS: usize = 4;
+
+dispatch_avx2! {
+    /// The producer of the pipeline: the streamed cost rows 0, 1, 2, … in bands of [`PIPE_ROWS`] rows, sent in
+    /// order; spare bands that came back are reused.
+    fn produce_cost_bands => produce_cost_bands_avx2 => produce_cost_bands_impl(
+        inputs: &CostInputs<'_>,
+        bands: &std::sync::mpsc::Sender<Vec<i16>>,
+        spare: &std::sync::mpsc::Receiver<Vec<i16>>,
+    )
+}
+
+#[inline(always)]
+fn produce_cost_bands_impl(
+    inputs: &CostInputs<'_>,
+    bands: &std::sync::mpsc::Sender<Vec<i16>>,
+    spare: &std::sync::mpsc::Receiver<Vec<i16>>,
+) {
+    let h = inputs.size.1;
+    let mut stream = CostStream::new(*inputs);
+    for start in (0..h).step_by(PIPE_ROWS) {
+        let mut band = spare.try_recv().unwrap_or_default();
+        band.clear();
+        for y in start..(start + PIPE_ROWS).min(h) {
+            band.extend_from_slice(stream.row(y));
+        }
+        if bands.send(band).is_err() {
+            break;
+        }
+    }
+}
+
+/// Cost rows 0, 1, 2, … (in this order) from bands of [`PIPE_ROWS`] rows that arrive in order on a
 /// channel; used bands go back for reuse.
 struct BandRows {
     /// The bands, in order.
@@ -732,14 +757,14 @@ struct BandRows {
 impl CostRows for BandRows {
     #[inline(always)]
     fn row(&mut self, y: usize) -> &[i16] {
-        let i = y % COST_BAND_ROWS;
+        let i = y % PIPE_ROWS;
         if i == 0 {
             // A closed channel means the producer panicked: `rayon::join` re-raises that panic, and these
             // zeros are never seen.
             let next = self
                 .bands
                 .recv()
-                .unwrap_or_else(|_| vec![0; COST_BAND_ROWS * self.row_len]);
+                .unwrap_or_else(|_| vec![0; PIPE_ROWS * self.row_len]);
             let used = std::mem::replace(&mut self.band, next);
             // The producer may be done and gone; then the band is simply dropped.
             let _ = self.spare.send(used);
@@ -810,6 +835,7 @@ impl CostRows for CostStream<'_> {
 }
 
 /// What the cost of a row is computed from.
+#[derive(Clone, Copy)]
 struct CostInputs<'a> {
     /// Prefiltered left and right image.
     filtered: (&'a [u8], &'a [u8]),
