@@ -11,12 +11,52 @@
 //! 4. winner-take-all with the uniqueness ratio, parabola sub-pixel fit, left–right check against the
 //!    right-image disparities taken from the same aggregated costs (`disp12_max_diff`), and the speckle filter.
 //!
+//! Where the upward sweep is the right-to-left path alone (`sgbm`, `3way`), steps 2–4 run as one pass over
+//! the rows with the costs streamed row by row (no cost volume; on several threads the cost bands are
+//! computed on one thread while another runs the pass). The hot loops are compiled twice, for the x86-64
+//! baseline and with AVX2, and dispatched at run time once per row, band or sweep; both copies give the same
+//! integers, so the output does not depend on the CPU or on the thread count.
+//!
 //! Output: fixed-point disparity × [`DISP_SCALE`] as OpenCV's `CV_16S` map; left-referenced,
 //! `x_right = x_left − d`.
 
 use rayon::prelude::*;
 
 use crate::{GrayImage, StereoError};
+
+/// Whether the running CPU has AVX2, detected once. The hot loops are compiled twice, for the x86-64 baseline
+/// (SSE2: 8 lanes of 16 bits) and with AVX2 (16 lanes), and the wide copy runs where the CPU has it; both
+/// copies compute the same integers, so the output does not depend on the CPU.
+#[cfg(target_arch = "x86_64")]
+fn has_avx2() -> bool {
+    static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVX2.get_or_init(|| std::is_x86_feature_detected!("avx2"))
+}
+
+/// Defines `$name` as a dispatcher to `$imp` (an `#[inline(always)]` function, so that all it inlines is
+/// compiled for the caller's target features): on x86-64 CPUs with AVX2 it calls `$avx2`, a copy of `$imp`
+/// compiled with AVX2 enabled, elsewhere `$imp` itself. Dispatch happens once per row, band or sweep.
+macro_rules! dispatch_avx2 {
+    ($(#[$meta:meta])* fn $name:ident => $avx2:ident => $imp:ident ($($arg:ident : $ty:ty),* $(,)?) $(-> $ret:ty)?) => {
+        $(#[$meta])*
+        fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            if has_avx2() {
+                // SAFETY: `$avx2` only needs AVX2, which this CPU was detected to have.
+                #[allow(unsafe_code)]
+                return unsafe { $avx2($($arg),*) };
+            }
+            $imp($($arg),*)
+        }
+
+        /// The AVX2 copy of the dispatched function.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx2($($arg: $ty),*) $(-> $ret)? {
+            $imp($($arg),*)
+        }
+    };
+}
 
 /// Fixed-point scale of disparities (OpenCV's `StereoMatcher::DISP_SCALE`: 4 fractional bits).
 pub const DISP_SCALE: i32 = 16;
@@ -57,24 +97,11 @@ impl SgmMode {
 
     /// Paths of the downward and of the upward sweep.
     fn sweeps(self) -> (Paths, Paths) {
-        let all = Paths {
-            horizontal: true,
-            vertical: true,
-            diagonals: true,
-        };
-        let hv = Paths {
-            diagonals: false,
-            ..all
-        };
-        let h = Paths {
-            vertical: false,
-            ..hv
-        };
         match self {
-            Self::Hh => (all, all),
-            Self::Sgbm => (all, h),
-            Self::Hh4 => (hv, hv),
-            Self::ThreeWay => (hv, h),
+            Self::Hh => (Paths::All, Paths::All),
+            Self::Sgbm => (Paths::All, Paths::Horizontal),
+            Self::Hh4 => (Paths::HorizontalVertical, Paths::HorizontalVertical),
+            Self::ThreeWay => (Paths::HorizontalVertical, Paths::Horizontal),
         }
     }
 }
@@ -196,17 +223,20 @@ impl Disparity {
     }
 }
 
+/// The paths of one sweep: always a prefix of horizontal, vertical, the two diagonals (the order of
+/// [`step_paths`]' lanes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Paths {
-    horizontal: bool,
-    vertical: bool,
-    diagonals: bool,
+enum Paths {
+    /// Along the row only.
+    Horizontal,
+    /// Along the row and the column.
+    HorizontalVertical,
+    /// Row, column and both diagonals.
+    All,
 }
 
 /// Largest per-pixel cost: BT on the prefiltered image (≤ 2·cap), the scaled BT on intensities, the census term.
 fn max_pixel_cost(cap: u8) -> u32 {
-    /// Comparison bits of the census window.
-    const CENSUS_BITS: u32 = 24;
     2 * u32::from(cap)
         + (u32::from(u8::MAX) >> RAW_COST_SHIFT)
         + CENSUS_BITS * u32::from(CENSUS_WEIGHT.unsigned_abs())
@@ -264,49 +294,66 @@ impl SgmMatcher {
         validate(left, right, params)?;
         let (w, h) = (left.width() as usize, left.height() as usize);
         let nd = params.num_disparities;
-        // 1-2. Matching cost volume C[y][x][d].
-        cost_volume(left, right, params, &mut self.cost);
+        // 1-2. Matching costs C[y][x][d] (below: as a volume, or streamed row by row).
+        let prepared = Prepared::new(left, right, params);
+        let inputs = prepared.inputs(left, right, params);
         // 3-4. Aggregation and selection; the schedule below depends on the mode and the threads.
         let (down, up) = params.mode.sweeps();
         let invalid = i16::try_from((params.min_disparity - 1) * DISP_SCALE).unwrap_or(i16::MIN);
         let mut data = vec![invalid; w * h];
-        let cost = &self.cost;
         let row_len = w * nd;
         // An upward sweep of the right-to-left path alone needs no sweep: it runs per row.
-        let up_in_rows = up.horizontal && !up.vertical && !up.diagonals;
+        let up_in_rows = up == Paths::Horizontal;
         // The schedule depends on the threads; the result does not (tested).
         let one_thread = rayon::current_num_threads() == 1;
         if up_in_rows && one_thread {
-            // 3-4 in one pass (as StereoSGBM's single pass): per row the downward paths, the right-to-left
-            // path, then selection; nothing image-sized but the cost volume.
-            sweep(cost, (w, h), params, down, false, |y, sums| {
-                let rows = y * row_len..(y + 1) * row_len;
-                add_row_path(&cost[rows], w, params, true, sums);
+            // 2-4 in one pass (as StereoSGBM's single pass): per row the costs, the downward paths, the
+            // right-to-left path, then selection; nothing image-sized, not even the cost volume.
+            let rows = CostStream::new(inputs);
+            sweep(rows, (w, h), params, down, false, |y, cost_row, sums| {
+                add_row_path(cost_row, w, params, true, sums);
                 select_row(sums, None, w, params, invalid, &mut data[y * w..(y + 1) * w]);
             });
-        } else if up_in_rows {
-            // Downward sweep, then the rows (right-to-left path and selection) in parallel.
-            let sum_down = &mut self.sum_down;
-            sum_down.resize(w * h * nd, 0);
-            sweep(cost, (w, h), params, down, false, |y, sums| {
-                sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
-            });
-            let sd = &self.sum_down;
-            data.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-                let rows = y * row_len..(y + 1) * row_len;
-                let mut sums = sd[rows.clone()].to_vec();
-                add_row_path(&cost[rows], w, params, true, &mut sums);
-                select_row(&sums, None, w, params, invalid, row);
-            });
-        } else if one_thread {
+            return Ok(finish(left, data, invalid, params));
+        }
+        if up_in_rows {
+            // The same single pass on one thread, fed with cost bands computed on another (a two-stage
+            // pipeline; nothing image-sized either).
+            let (band_tx, band_rx) = std::sync::mpsc::channel::<Vec<i16>>();
+            let (spare_tx, spare_rx) = std::sync::mpsc::channel::<Vec<i16>>();
+            let (inputs, out) = (&inputs, &mut data);
+            rayon::join(
+                // The producer goes first: `join` runs it on this thread, so it never waits for the consumer
+                // (it allocates a band when no spare one has come back yet). Bands of a few streamed rows
+                // stay in cache between the two threads and recompute nothing.
+                move || produce_cost_bands(inputs, &band_tx, &spare_rx),
+                move || {
+                    let rows = BandRows {
+                        bands: band_rx,
+                        spare: spare_tx,
+                        band: Vec::new(),
+                        row_len,
+                    };
+                    sweep(rows, (w, h), params, down, false, |y, cost_row, sums| {
+                        add_row_path(cost_row, w, params, true, sums);
+                        select_row(sums, None, w, params, invalid, &mut out[y * w..(y + 1) * w]);
+                    });
+                },
+            );
+            return Ok(finish(left, data, invalid, params));
+        }
+        cost_volume(&inputs, &mut self.cost);
+        let cost = &self.cost;
+        let volume = || VolumeRows { cost, row_len };
+        if one_thread {
             // Downward sweep into a buffer, then the upward sweep fused with selection.
             let sum_down = &mut self.sum_down;
             sum_down.resize(w * h * nd, 0);
-            sweep(cost, (w, h), params, down, false, |y, sums| {
+            sweep(volume(), (w, h), params, down, false, |y, _, sums| {
                 sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
             });
             let sd = &self.sum_down;
-            sweep(cost, (w, h), params, up, true, |y, sums| {
+            sweep(volume(), (w, h), params, up, true, |y, _, sums| {
                 select_row(
                     &sd[y * row_len..(y + 1) * row_len],
                     Some(sums),
@@ -323,12 +370,12 @@ impl SgmMatcher {
             sum_up.resize(w * h * nd, 0);
             rayon::join(
                 || {
-                    sweep(cost, (w, h), params, down, false, |y, sums| {
+                    sweep(volume(), (w, h), params, down, false, |y, _, sums| {
                         sum_down[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
                     });
                 },
                 || {
-                    sweep(cost, (w, h), params, up, true, |y, sums| {
+                    sweep(volume(), (w, h), params, up, true, |y, _, sums| {
                         sum_up[y * row_len..(y + 1) * row_len].copy_from_slice(sums);
                     });
                 },
@@ -339,21 +386,26 @@ impl SgmMatcher {
                 select_row(&sd[rows.clone()], Some(&su[rows]), w, params, invalid, row);
             });
         }
-        let mut disp = Disparity {
-            width: left.width(),
-            height: left.height(),
-            invalid,
-            data,
-        };
-        if params.speckle_window_size > 0 {
-            filter_speckles(
-                &mut disp,
-                params.speckle_window_size,
-                params.speckle_range * DISP_SCALE,
-            );
-        }
-        Ok(disp)
+        Ok(finish(left, data, invalid, params))
     }
+}
+
+/// The disparity map of `data`, speckles removed.
+fn finish(left: &GrayImage, data: Vec<i16>, invalid: i16, params: &SgmParams) -> Disparity {
+    let mut disp = Disparity {
+        width: left.width(),
+        height: left.height(),
+        invalid,
+        data,
+    };
+    if params.speckle_window_size > 0 {
+        filter_speckles(
+            &mut disp,
+            params.speckle_window_size,
+            params.speckle_range * DISP_SCALE,
+        );
+    }
+    disp
 }
 
 fn validate(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Result<(), StereoError> {
@@ -407,20 +459,53 @@ fn validate(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Result<(
 fn prefilter(img: &GrayImage, cap: u8) -> Vec<u8> {
     let (w, h) = (img.width() as usize, img.height() as usize);
     let src = img.as_bytes();
-    let cap = i32::from(cap);
     let mut out = vec![0u8; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let up = &src[y.saturating_sub(1) * w..][..w];
-        let mid = &src[y * w..][..w];
-        let down = &src[(y + 1).min(h - 1) * w..][..w];
-        for (x, o) in row.iter_mut().enumerate() {
-            let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
-            let g = |r: &[u8]| i32::from(r[xr]) - i32::from(r[xl]);
-            let s = g(up) + 2 * g(mid) + g(down);
-            *o = u8::try_from(s.clamp(-cap, cap) + cap).unwrap_or(u8::MAX);
-        }
-    });
+    out.par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| prefilter_row(src, (w, h), y, cap, row));
     out
+}
+
+dispatch_avx2! {
+    /// Row `y` of [`prefilter`].
+    fn prefilter_row => prefilter_row_avx2 => prefilter_row_impl(
+        src: &[u8],
+        size: (usize, usize),
+        y: usize,
+        cap: u8,
+        row: &mut [u8],
+    )
+}
+
+#[inline(always)]
+fn prefilter_row_impl(src: &[u8], (w, h): (usize, usize), y: usize, cap: u8, row: &mut [u8]) {
+    let cap = i16::from(cap);
+    let up = &src[y.saturating_sub(1) * w..][..w];
+    let mid = &src[y * w..][..w];
+    let down = &src[(y + 1).min(h - 1) * w..][..w];
+    // |Sobel| <= 4 * 255 fits i16; the clipped value fits u8.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let sobel = |xl: usize, xr: usize| -> u8 {
+        let g = |r: &[u8]| i16::from(r[xr]) - i16::from(r[xl]);
+        let s = g(up) + 2 * g(mid) + g(down);
+        (s.clamp(-cap, cap) + cap) as u8
+    };
+    // Border columns with replicated neighbours, the interior over plain slices (vectorises).
+    row[0] = sobel(0, 1.min(w - 1));
+    if w > 1 {
+        row[w - 1] = sobel(w - 2, w - 1);
+    }
+    if w > 2 {
+        let n = w - 2;
+        let (ul, ur, ml, mr, dl, dr) = (&up[..n], &up[2..], &mid[..n], &mid[2..], &down[..n], &down[2..]);
+        for (i, o) in row[1..w - 1].iter_mut().enumerate() {
+            let g = |l: &[u8], r: &[u8]| i16::from(r[i]) - i16::from(l[i]);
+            let s = g(ul, ur) + 2 * g(ml, mr) + g(dl, dr);
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let v = (s.clamp(-cap, cap) + cap) as u8;
+            *o = v;
+        }
+    }
 }
 
 /// Radius of the census window (5x5: 24 comparison bits).
@@ -433,42 +518,53 @@ const CENSUS_WEIGHT: i16 = 2;
 fn census(img: &GrayImage) -> Vec<u32> {
     let (w, h) = (img.width() as usize, img.height() as usize);
     let src = img.as_bytes();
-    #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
-    let r = CENSUS_RADIUS as usize;
     let mut out = vec![0u32; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        // The window rows, replicated at the top and bottom borders.
-        let rows: Vec<&[u8]> = (0..=2 * r)
-            .map(|k| &src[(y + k).saturating_sub(r).min(h - 1) * w..][..w])
-            .collect();
-        let centre = rows[r];
-        // Interior columns one neighbour at a time over the whole row (vectorises); border columns clamped.
-        let interior = if w > 2 * r { r..w - r } else { 0..0 };
-        for (k, line) in rows.iter().enumerate() {
-            for dx in 0..=2 * r {
-                if k == r && dx == r {
-                    continue;
-                }
-                let n = interior.len();
-                let shifted = &line[interior.start + dx - r..][..n];
-                for ((o, &v), &c) in row[interior.clone()]
-                    .iter_mut()
-                    .zip(shifted)
-                    .zip(&centre[interior.clone()])
-                {
-                    *o = (*o << 1) | u32::from(v < c);
-                }
-                for x in (0..w).filter(|x| !interior.contains(x)) {
-                    let xx = (x + dx).saturating_sub(r).min(w - 1);
-                    row[x] = (row[x] << 1) | u32::from(line[xx] < centre[x]);
-                }
-            }
-        }
-    });
+    out.par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| census_row(src, (w, h), y, row));
     out
 }
 
+dispatch_avx2! {
+    /// Row `y` of [`census`].
+    fn census_row => census_row_avx2 => census_row_impl(src: &[u8], size: (usize, usize), y: usize, row: &mut [u32])
+}
+
+#[inline(always)]
+fn census_row_impl(src: &[u8], (w, h): (usize, usize), y: usize, row: &mut [u32]) {
+    #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
+    let r = CENSUS_RADIUS as usize;
+    // The window rows, replicated at the top and bottom borders.
+    let rows: Vec<&[u8]> = (0..=2 * r)
+        .map(|k| &src[(y + k).saturating_sub(r).min(h - 1) * w..][..w])
+        .collect();
+    let centre = rows[r];
+    // Interior columns one neighbour at a time over the whole row (vectorises); border columns clamped.
+    let interior = if w > 2 * r { r..w - r } else { 0..0 };
+    for (k, line) in rows.iter().enumerate() {
+        for dx in 0..=2 * r {
+            if k == r && dx == r {
+                continue;
+            }
+            let n = interior.len();
+            let shifted = &line[interior.start + dx - r..][..n];
+            for ((o, &v), &c) in row[interior.clone()]
+                .iter_mut()
+                .zip(shifted)
+                .zip(&centre[interior.clone()])
+            {
+                *o = (*o << 1) | u32::from(v < c);
+            }
+            for x in (0..interior.start).chain(interior.end.max(interior.start)..w) {
+                let xx = (x + dx).saturating_sub(r).min(w - 1);
+                row[x] = (row[x] << 1) | u32::from(line[xx] < centre[x]);
+            }
+        }
+    }
+}
+
 /// Birchfield–Tomasi interval of each pixel of a row: min and max of the pixel and its half-way neighbours.
+#[inline(always)]
 fn bt_interval(row: &[u8]) -> (Vec<u8>, Vec<u8>) {
     let w = row.len();
     let mut lo = vec![0u8; w];
@@ -484,11 +580,11 @@ fn bt_interval(row: &[u8]) -> (Vec<u8>, Vec<u8>) {
 }
 
 /// BT dissimilarity of left pixel value `a` (interval `alo..=ahi`) and right pixel `b` (`blo..=bhi`).
-#[inline]
-fn bt(a: u8, alo: u8, ahi: u8, b: u8, blo: u8, bhi: u8) -> i16 {
+#[inline(always)]
+fn bt(a: u8, alo: u8, ahi: u8, b: u8, blo: u8, bhi: u8) -> u8 {
     let c0 = a.saturating_sub(bhi).max(blo.saturating_sub(a));
     let c1 = b.saturating_sub(ahi).max(alo.saturating_sub(b));
-    i16::from(c0.min(c1))
+    c0.min(c1)
 }
 
 /// Rows per parallel band of the cost volume; each band recomputes `block_size − 1` rows of its neighbours.
@@ -502,6 +598,7 @@ struct BtRow {
 }
 
 impl BtRow {
+    #[inline(always)]
     fn new(row: &[u8]) -> Self {
         let (lo, hi) = bt_interval(row);
         Self {
@@ -513,92 +610,317 @@ impl BtRow {
 
     /// The row extended with replicated borders over right-image x in `lo_x .. lo_x + len`, reversed, so the
     /// right pixels `x − min_d − d` of consecutive `d` are consecutive entries.
+    #[inline(always)]
     fn reversed_extended(&self, lo_x: i64, len: usize) -> Self {
-        let w = self.value.len();
-        let pick = |src: &[u8]| -> Vec<u8> {
-            (0..len)
-                .rev()
-                .map(|e| {
-                    let x =
-                        (i64::try_from(e).unwrap_or(0) + lo_x).clamp(0, i64::try_from(w).unwrap_or(1) - 1);
-                    src[usize::try_from(x).unwrap_or(0)]
-                })
-                .collect()
-        };
         Self {
-            value: pick(&self.value),
-            lo: pick(&self.lo),
-            hi: pick(&self.hi),
+            value: reversed_extended(&self.value, lo_x, len),
+            lo: reversed_extended(&self.lo, lo_x, len),
+            hi: reversed_extended(&self.hi, lo_x, len),
         }
     }
 }
 
-/// Cost volume `C[y][x][d]`, the window sum of the per-pixel BT costs, in parallel row bands with a running
-/// vertical sum over a ring of horizontally summed rows.
-fn cost_volume(left: &GrayImage, right: &GrayImage, params: &SgmParams, cost: &mut Vec<i16>) {
-    let (w, h) = (left.width() as usize, left.height() as usize);
-    let nd = params.num_disparities;
-    let r = params.block_size / 2;
-    let (cl, cr) = (census(left), census(right));
-    let (fl, fr) = (
-        prefilter(left, params.pre_filter_cap),
-        prefilter(right, params.pre_filter_cap),
+/// `src` (not empty) extended with replicated borders over x in `lo_x .. lo_x + len`, reversed: entry `e` is
+/// `src[clamp(lo_x + len − 1 − e)]`.
+#[inline(always)]
+fn reversed_extended<T: Copy>(src: &[T], lo_x: i64, len: usize) -> Vec<T> {
+    let w = i64::try_from(src.len()).unwrap_or(0);
+    let hi_x = lo_x + i64::try_from(len).unwrap_or(0);
+    let count = |n: i64| usize::try_from(n.max(0)).unwrap_or(0);
+    let (mid_lo, mid_hi) = (
+        usize::try_from(lo_x.clamp(0, w)).unwrap_or(0),
+        usize::try_from(hi_x.clamp(0, w)).unwrap_or(0),
     );
-    // Every entry is overwritten below: no clearing between frames.
-    cost.resize(w * h * nd, 0);
-    let ring_len = 2 * r + 1;
-    let clamp_row = |y: i64| usize::try_from(y.clamp(0, i64::try_from(h).unwrap_or(1) - 1)).unwrap_or(0);
-    cost.par_chunks_mut(COST_BAND_ROWS * w * nd)
-        .enumerate()
-        .for_each(|(band, out)| {
-            let y0 = i64::try_from(band * COST_BAND_ROWS).unwrap_or(0);
-            let ri = i64::try_from(r).unwrap_or(0);
-            let mut pix = vec![0i16; w * nd];
-            let mut ring: Vec<Vec<i16>> = vec![vec![0i16; w * nd]; ring_len];
-            let mut fresh = vec![0i16; w * nd];
-            let mut acc = vec![0i16; w * nd];
-            let mut hrow = |y: usize, dst: &mut [i16]| {
-                let images: [(&[u8], &[u8], u32); 2] =
-                    [(&fl, &fr, 0), (left.as_bytes(), right.as_bytes(), RAW_COST_SHIFT)];
-                pixel_costs(&images, (&cl, &cr), y, w, params, &mut pix);
-                horizontal_sum(&pix, w, nd, r, dst);
-            };
-            for (dy, slot) in ring.iter_mut().enumerate() {
-                hrow(clamp_row(y0 + i64::try_from(dy).unwrap_or(0) - ri), slot);
-                add_i16(&mut acc, slot);
-            }
-            for (i, o) in out.chunks_exact_mut(w * nd).enumerate() {
-                if i == 0 {
-                    o.copy_from_slice(&acc);
-                    continue;
-                }
-                // The oldest row of the window leaves, the row r below this output row enters; the running
-                // sum is written straight into the output row.
-                hrow(clamp_row(y0 + i64::try_from(i).unwrap_or(0) + ri), &mut fresh);
-                let oldest = &mut ring[(i - 1) % ring_len];
-                for (((o, a), &gone), &new) in o
-                    .iter_mut()
-                    .zip(acc.iter_mut())
-                    .zip(oldest.iter())
-                    .zip(fresh.iter())
-                {
-                    *a = *a - gone + new;
-                    *o = *a;
-                }
-                std::mem::swap(oldest, &mut fresh);
-            }
-        });
+    let mut out = Vec::with_capacity(len);
+    out.extend(std::iter::repeat_n(src[0], count(hi_x.min(0) - lo_x)));
+    out.extend_from_slice(&src[mid_lo..mid_hi.max(mid_lo)]);
+    out.extend(std::iter::repeat_n(src[src.len() - 1], count(hi_x - lo_x.max(w))));
+    out.reverse();
+    out
 }
 
-/// Per-pixel costs of row `y` for all disparities: BT on each (left, right, shift) image pair, summed.
-fn pixel_costs(
-    images: &[(&[u8], &[u8], u32); 2],
-    (census_l, census_r): (&[u32], &[u32]),
-    y: usize,
-    w: usize,
-    params: &SgmParams,
-    pix: &mut [i16],
+/// The census strings and prefiltered images of a pair, from which the costs are computed.
+struct Prepared {
+    /// Census strings of the left and the right image.
+    census: (Vec<u32>, Vec<u32>),
+    /// Prefiltered left and right image.
+    filtered: (Vec<u8>, Vec<u8>),
+}
+
+impl Prepared {
+    fn new(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Self {
+        Self {
+            census: (census(left), census(right)),
+            filtered: (
+                prefilter(left, params.pre_filter_cap),
+                prefilter(right, params.pre_filter_cap),
+            ),
+        }
+    }
+
+    fn inputs<'a>(
+        &'a self,
+        left: &'a GrayImage,
+        right: &'a GrayImage,
+        params: &'a SgmParams,
+    ) -> CostInputs<'a> {
+        CostInputs {
+            filtered: (&self.filtered.0, &self.filtered.1),
+            raw: (left.as_bytes(), right.as_bytes()),
+            census: (&self.census.0, &self.census.1),
+            size: (left.width() as usize, left.height() as usize),
+            params,
+        }
+    }
+}
+
+/// Cost volume `C[y][x][d]`, the window sum of the per-pixel costs, in parallel row bands with a running
+/// vertical sum over a ring of horizontally summed rows.
+fn cost_volume(inputs: &CostInputs<'_>, cost: &mut Vec<i16>) {
+    let (w, h) = inputs.size;
+    let nd = inputs.params.num_disparities;
+    // Every entry is overwritten below: no clearing between frames.
+    cost.resize(w * h * nd, 0);
+    cost.par_chunks_mut(COST_BAND_ROWS * w * nd)
+        .enumerate()
+        .for_each(|(band, out)| cost_band(inputs, band, out));
+}
+
+/// Rows of window costs as a sweep reads them.
+trait CostRows {
+    /// The costs of row `y`, `w · nd` entries.
+    fn row(&mut self, y: usize) -> &[i16];
+}
+
+/// Rows of a cost volume.
+struct VolumeRows<'a> {
+    /// The volume.
+    cost: &'a [i16],
+    /// Entries per row.
+    row_len: usize,
+}
+
+impl CostRows for VolumeRows<'_> {
+    #[inline(always)]
+    fn row(&mut self, y: usize) -> &[i16] {
+        &self.cost[y * self.row_len..][..self.row_len]
+    }
+}
+
+/// Rows per band handed from the cost thread to the pass in the pipeline: small enough that a band (about
+/// 0.4 MB at 741 px and 64 disparities) stays in cache, large enough that messages are rare.
+const PIPE_ROWS: usize = 4;
+
+dispatch_avx2! {
+    /// The producer of the pipeline: the streamed cost rows 0, 1, 2, … in bands of [`PIPE_ROWS`] rows, sent in
+    /// order; spare bands that came back are reused.
+    fn produce_cost_bands => produce_cost_bands_avx2 => produce_cost_bands_impl(
+        inputs: &CostInputs<'_>,
+        bands: &std::sync::mpsc::Sender<Vec<i16>>,
+        spare: &std::sync::mpsc::Receiver<Vec<i16>>,
+    )
+}
+
+#[inline(always)]
+fn produce_cost_bands_impl(
+    inputs: &CostInputs<'_>,
+    bands: &std::sync::mpsc::Sender<Vec<i16>>,
+    spare: &std::sync::mpsc::Receiver<Vec<i16>>,
 ) {
+    let h = inputs.size.1;
+    let mut stream = CostStream::new(*inputs);
+    for start in (0..h).step_by(PIPE_ROWS) {
+        let mut band = spare.try_recv().unwrap_or_default();
+        band.clear();
+        for y in start..(start + PIPE_ROWS).min(h) {
+            band.extend_from_slice(stream.row(y));
+        }
+        if bands.send(band).is_err() {
+            break;
+        }
+    }
+}
+
+/// Cost rows 0, 1, 2, … (in this order) from bands of [`PIPE_ROWS`] rows that arrive in order on a
+/// channel; used bands go back for reuse.
+struct BandRows {
+    /// The bands, in order.
+    bands: std::sync::mpsc::Receiver<Vec<i16>>,
+    /// Where used bands go back.
+    spare: std::sync::mpsc::Sender<Vec<i16>>,
+    /// The band of the current row.
+    band: Vec<i16>,
+    /// Entries per row.
+    row_len: usize,
+}
+
+impl CostRows for BandRows {
+    #[inline(always)]
+    fn row(&mut self, y: usize) -> &[i16] {
+        let i = y % PIPE_ROWS;
+        if i == 0 {
+            // A closed channel means the producer panicked: `rayon::join` re-raises that panic, and these
+            // zeros are never seen.
+            let next = self
+                .bands
+                .recv()
+                .unwrap_or_else(|_| vec![0; PIPE_ROWS * self.row_len]);
+            let used = std::mem::replace(&mut self.band, next);
+            // The producer may be done and gone; then the band is simply dropped.
+            let _ = self.spare.send(used);
+        }
+        &self.band[i * self.row_len..][..self.row_len]
+    }
+}
+
+/// The window costs of rows 0, 1, 2, … computed as they are asked for (rows must come in this order): the
+/// running vertical sum of [`cost_band`] without the volume.
+struct CostStream<'a> {
+    inputs: CostInputs<'a>,
+    /// Scratch for one row's per-pixel costs.
+    pix: Vec<i16>,
+    /// The horizontally summed rows of the window.
+    ring: Vec<Vec<i16>>,
+    /// The row entering the window.
+    fresh: Vec<i16>,
+    /// The window sum of the current row.
+    acc: Vec<i16>,
+}
+
+impl<'a> CostStream<'a> {
+    fn new(inputs: CostInputs<'a>) -> Self {
+        Self {
+            inputs,
+            pix: Vec::new(),
+            ring: Vec::new(),
+            fresh: Vec::new(),
+            acc: Vec::new(),
+        }
+    }
+}
+
+impl CostRows for CostStream<'_> {
+    #[inline(always)]
+    fn row(&mut self, y: usize) -> &[i16] {
+        let (w, h) = self.inputs.size;
+        let params = self.inputs.params;
+        let len = w * params.num_disparities;
+        let r = params.block_size / 2;
+        let ring_len = 2 * r + 1;
+        if y == 0 {
+            // The window of row 0, replicated above the image.
+            self.pix = vec![0; len];
+            self.ring = vec![vec![0; len]; ring_len];
+            self.fresh = vec![0; len];
+            self.acc = vec![0; len];
+            for (dy, slot) in self.ring.iter_mut().enumerate() {
+                row_cost(
+                    &self.inputs,
+                    (dy.saturating_sub(r)).min(h - 1),
+                    &mut self.pix,
+                    slot,
+                );
+                add_i16(&mut self.acc, slot);
+            }
+        } else {
+            row_cost(&self.inputs, (y + r).min(h - 1), &mut self.pix, &mut self.fresh);
+            let oldest = &mut self.ring[(y - 1) % ring_len];
+            for ((a, &gone), &new) in self.acc.iter_mut().zip(oldest.iter()).zip(self.fresh.iter()) {
+                *a = *a - gone + new;
+            }
+            std::mem::swap(oldest, &mut self.fresh);
+        }
+        &self.acc
+    }
+}
+
+/// What the cost of a row is computed from.
+#[derive(Clone, Copy)]
+struct CostInputs<'a> {
+    /// Prefiltered left and right image.
+    filtered: (&'a [u8], &'a [u8]),
+    /// Raw left and right image.
+    raw: (&'a [u8], &'a [u8]),
+    /// Census strings of the left and the right image.
+    census: (&'a [u32], &'a [u32]),
+    /// Width and height.
+    size: (usize, usize),
+    /// Matcher settings.
+    params: &'a SgmParams,
+}
+
+dispatch_avx2! {
+    /// One band of [`cost_volume`]: output rows `band · COST_BAND_ROWS ..`.
+    fn cost_band => cost_band_avx2 => cost_band_impl(inputs: &CostInputs<'_>, band: usize, out: &mut [i16])
+}
+
+#[inline(always)]
+fn cost_band_impl(inputs: &CostInputs<'_>, band: usize, out: &mut [i16]) {
+    let (w, h) = inputs.size;
+    let params = inputs.params;
+    let nd = params.num_disparities;
+    let r = params.block_size / 2;
+    let ring_len = 2 * r + 1;
+    let clamp_row = |y: i64| usize::try_from(y.clamp(0, i64::try_from(h).unwrap_or(1) - 1)).unwrap_or(0);
+    let y0 = i64::try_from(band * COST_BAND_ROWS).unwrap_or(0);
+    let ri = i64::try_from(r).unwrap_or(0);
+    let mut pix = vec![0i16; w * nd];
+    let mut ring: Vec<Vec<i16>> = vec![vec![0i16; w * nd]; ring_len];
+    let mut fresh = vec![0i16; w * nd];
+    let mut acc = vec![0i16; w * nd];
+    // Helpers are `#[inline(always)]` functions, not closures: a closure that is not inlined would be compiled
+    // without the caller's target features.
+    for (dy, slot) in ring.iter_mut().enumerate() {
+        row_cost(
+            inputs,
+            clamp_row(y0 + i64::try_from(dy).unwrap_or(0) - ri),
+            &mut pix,
+            slot,
+        );
+        add_i16(&mut acc, slot);
+    }
+    for (i, o) in out.chunks_exact_mut(w * nd).enumerate() {
+        if i == 0 {
+            o.copy_from_slice(&acc);
+            continue;
+        }
+        // The oldest row of the window leaves, the row r below this output row enters; the running
+        // sum is written straight into the output row.
+        row_cost(
+            inputs,
+            clamp_row(y0 + i64::try_from(i).unwrap_or(0) + ri),
+            &mut pix,
+            &mut fresh,
+        );
+        let oldest = &mut ring[(i - 1) % ring_len];
+        for (((o, a), &gone), &new) in o
+            .iter_mut()
+            .zip(acc.iter_mut())
+            .zip(oldest.iter())
+            .zip(fresh.iter())
+        {
+            *a = *a - gone + new;
+            *o = *a;
+        }
+        std::mem::swap(oldest, &mut fresh);
+    }
+}
+
+/// Horizontally summed costs of row `y` into `dst` (`pix`: scratch for the per-pixel costs).
+#[inline(always)]
+fn row_cost(inputs: &CostInputs<'_>, y: usize, pix: &mut [i16], dst: &mut [i16]) {
+    let params = inputs.params;
+    let w = inputs.size.0;
+    pixel_costs(inputs, y, pix);
+    horizontal_sum(pix, w, params.num_disparities, params.block_size / 2, dst);
+}
+
+/// Per-pixel costs of row `y` for all disparities, in one pass: BT on the prefiltered pair, BT on the raw pair
+/// shifted by [`RAW_COST_SHIFT`], and the weighted Hamming distance of the census strings.
+#[inline(always)]
+fn pixel_costs(inputs: &CostInputs<'_>, y: usize, pix: &mut [i16]) {
+    let (w, _) = inputs.size;
+    let params = inputs.params;
     let nd = params.num_disparities;
     let min_d = i64::from(params.min_disparity);
     let nd_i = i64::try_from(nd).unwrap_or(0);
@@ -607,65 +929,73 @@ fn pixel_costs(
     let lo_x = (-(min_d + nd_i - 1)).min(0);
     let hi_x = (wi - min_d).max(wi);
     let len = usize::try_from(hi_x - lo_x).unwrap_or(0);
-    pix.fill(0);
-    for &(l, r, shift) in images {
-        let a = BtRow::new(&l[y * w..][..w]);
-        let b = BtRow::new(&r[y * w..][..w]).reversed_extended(lo_x, len);
-        for x in 0..w {
-            // Entry of right x − min_d − d in the reversed row: start + d.
-            let start = usize::try_from(
-                i64::try_from(len).unwrap_or(0) - 1 - i64::try_from(x).unwrap_or(0) + min_d + lo_x,
-            )
-            .unwrap_or(0);
-            let (bv, blo, bhi) = (
-                &b.value[start..start + nd],
-                &b.lo[start..start + nd],
-                &b.hi[start..start + nd],
-            );
-            let (av, alo, ahi) = (a.value[x], a.lo[x], a.hi[x]);
-            let cell = &mut pix[x * nd..][..nd];
-            for (((c, &v), &vlo), &vhi) in cell.iter_mut().zip(bv).zip(blo).zip(bhi) {
-                *c += bt(av, alo, ahi, v, vlo, vhi) >> shift;
-            }
-        }
-    }
-    // Census: Hamming distance of the window bit strings, on the same reversed right row layout.
+    let (fl, fr) = inputs.filtered;
+    let (il, ir) = inputs.raw;
+    let fa = BtRow::new(&fl[y * w..][..w]);
+    let fb = BtRow::new(&fr[y * w..][..w]).reversed_extended(lo_x, len);
+    let ia = BtRow::new(&il[y * w..][..w]);
+    let ib = BtRow::new(&ir[y * w..][..w]).reversed_extended(lo_x, len);
+    // Census on the same reversed right row layout; the 24 bits as three byte planes (byte-wise popcounts
+    // vectorise).
+    let (census_l, census_r) = inputs.census;
     let cl = &census_l[y * w..][..w];
-    let row_r = &census_r[y * w..][..w];
-    // The 24 bits as three byte planes: byte-wise popcounts vectorise on every x86-64.
-    let plane = |k: u32| -> Vec<u8> {
-        (0..len)
-            .rev()
-            .map(|e| {
-                let v = row_r
-                    [usize::try_from((i64::try_from(e).unwrap_or(0) + lo_x).clamp(0, wi - 1)).unwrap_or(0)];
-                v.to_le_bytes()[k as usize]
-            })
-            .collect()
-    };
+    let cr = reversed_extended(&census_r[y * w..][..w], lo_x, len);
+    #[allow(clippy::cast_possible_truncation)]
+    let plane = |k: u32| -> Vec<u8> { cr.iter().map(|&v| (v >> (8 * k)) as u8).collect() };
     let (r0, r1, r2) = (plane(0), plane(1), plane(2));
+    let (mut filtered_term, mut other_terms) = (vec![0u8; nd], vec![0u8; nd]);
     for x in 0..w {
+        // Entry of right x − min_d − d in the reversed rows: start + d.
         let start = usize::try_from(
             i64::try_from(len).unwrap_or(0) - 1 - i64::try_from(x).unwrap_or(0) + min_d + lo_x,
         )
         .unwrap_or(0);
-        let [a0, a1, a2, _] = cl[x].to_le_bytes();
-        let (b0, b1, b2) = (
-            &r0[start..start + nd],
-            &r1[start..start + nd],
-            &r2[start..start + nd],
+        let lanes = start..start + nd;
+        let (fv, flo, fhi) = (
+            &fb.value[lanes.clone()],
+            &fb.lo[lanes.clone()],
+            &fb.hi[lanes.clone()],
         );
-        for (((c, &v0), &v1), &v2) in pix[x * nd..][..nd].iter_mut().zip(b0).zip(b1).zip(b2) {
-            // At most 24 differing bits.
-            let bits = (a0 ^ v0).count_ones() + (a1 ^ v1).count_ones() + (a2 ^ v2).count_ones();
-            #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
-            let bits = bits as i16;
-            *c += bits * CENSUS_WEIGHT;
+        let (iv, ilo, ihi) = (
+            &ib.value[lanes.clone()],
+            &ib.lo[lanes.clone()],
+            &ib.hi[lanes.clone()],
+        );
+        let (b0, b1, b2) = (&r0[lanes.clone()], &r1[lanes.clone()], &r2[lanes]);
+        let (fav, falo, fahi) = (fa.value[x], fa.lo[x], fa.hi[x]);
+        let (iav, ialo, iahi) = (ia.value[x], ia.lo[x], ia.hi[x]);
+        let [a0, a1, a2, _] = cl[x].to_le_bytes();
+        // Two 8-bit terms first (byte lanes: twice as many per vector), then their 16-bit sum.
+        let (tf, tg) = (&mut filtered_term[..nd], &mut other_terms[..nd]);
+        for d in 0..nd {
+            tf[d] = bt(fav, falo, fahi, fv[d], flo[d], fhi[d]);
+            let raw = bt(iav, ialo, iahi, iv[d], ilo[d], ihi[d]) >> RAW_COST_SHIFT;
+            // At most 24 differing bits; a byte's popcount fits u8.
+            #[allow(clippy::cast_possible_truncation)]
+            let bits = (a0 ^ b0[d]).count_ones() as u8
+                + (a1 ^ b1[d]).count_ones() as u8
+                + (a2 ^ b2[d]).count_ones() as u8;
+            tg[d] = raw + bits * CENSUS_WEIGHT_U8;
+        }
+        let cell = &mut pix[x * nd..][..nd];
+        for d in 0..nd {
+            cell[d] = i16::from(tf[d]) + i16::from(tg[d]);
         }
     }
 }
 
+/// [`CENSUS_WEIGHT`] for the byte lanes of [`pixel_costs`], where the raw BT term plus the weighted census
+/// term must fit a byte (checked at compile time).
+#[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+const CENSUS_WEIGHT_U8: u8 = CENSUS_WEIGHT as u8;
+const _: () =
+    assert!((u8::MAX as u32 >> RAW_COST_SHIFT) + CENSUS_BITS * CENSUS_WEIGHT_U8 as u32 <= u8::MAX as u32);
+
+/// Comparison bits of the census window.
+const CENSUS_BITS: u32 = 24;
+
 /// Running horizontal window sum of per-pixel costs (replicated borders).
+#[inline(always)]
 fn horizontal_sum(pix: &[i16], w: usize, nd: usize, r: usize, out: &mut [i16]) {
     let mut acc = vec![0i16; nd];
     for dx in 0..=2 * r {
@@ -685,131 +1015,98 @@ fn horizontal_sum(pix: &[i16], w: usize, nd: usize, r: usize, out: &mut [i16]) {
     }
 }
 
-/// One aggregation step along a path, fused with adding the result into the pixel's sum `s` (set by the
-/// first path of the pixel): `out[1..=nd]` from the previous pixel's padded costs and their minimum
-/// (`prev[0]` and `prev[nd+1]` are `i16::MAX` sentinels; signed 16-bit lanes have SIMD min on every x86-64),
-/// or the matching costs where the path starts (`prev = None`). Returns the new minimum.
-#[inline]
-fn step(
-    c: &[i16],
-    prev: Option<(&[i16], i16)>,
-    p1: i16,
-    p2: i16,
-    out: &mut [i16],
-    s: &mut [u16],
-    first: &mut bool,
-) -> i16 {
-    let nd = c.len();
-    let dst = &mut out[1..=nd];
-    let mut m = i16::MAX;
-    if let Some((prev, prev_min)) = prev {
-        let jump = prev_min.saturating_add(p2);
-        let (same, lower, upper) = (&prev[1..=nd], &prev[..nd], &prev[2..nd + 2]);
-        let lanes = dst
-            .iter_mut()
-            .zip(c)
-            .zip(same)
-            .zip(lower)
-            .zip(upper)
-            .zip(s.iter_mut());
-        if *first {
-            for (((((o, &cost), &sm), &l), &u), t) in lanes {
-                let v = cost.saturating_add(sm.min(l.min(u).saturating_add(p1)).min(jump) - prev_min);
-                *o = v;
-                *t = v as u16;
-                m = m.min(v);
-            }
-        } else {
-            for (((((o, &cost), &sm), &l), &u), t) in lanes {
-                let v = cost.saturating_add(sm.min(l.min(u).saturating_add(p1)).min(jump) - prev_min);
-                *o = v;
-                *t = t.saturating_add(v as u16);
-                m = m.min(v);
-            }
-        }
-    } else {
-        dst.copy_from_slice(c);
-        m = c.iter().copied().fold(i16::MAX, i16::min);
-        if *first {
-            for (t, &v) in s.iter_mut().zip(c) {
-                *t = v as u16;
-            }
-        } else {
-            add(s, c);
-        }
-    }
-    *first = false;
-    m
-}
-
-/// All four paths of a sweep (horizontal, vertical, both diagonals) in one pass over the disparities: the
-/// same recurrence as [`step`], loading each matching cost and writing each sum once. A path start passes the
-/// zero row (minimum 0), for which the recurrence gives `L = C`.
-#[inline]
-fn step4(
+/// One aggregation step along the first `N` paths of a pixel (of horizontal, vertical, the two diagonals) in
+/// one pass over the disparities, fused with their sum: `out[k][1..=nd]` from the previous pixel's padded
+/// costs `prev[k]` (`prev[k][0]` and `prev[k][nd+1]` are `i16::MAX` sentinels; signed 16-bit lanes have SIMD
+/// min on every x86-64) and their minimum `prev_min[k]`, with
+/// `L(p,d) = C(p,d) + min(L(p−r,d), L(p−r,d±1)+p1, min L(p−r)+p2) − min L(p−r)`. The sum `s` is set, or
+/// added to when `accumulate` (saturating; the order of saturating adds of non-negative costs does not
+/// matter). A path start passes the zero row (minimum 0), for which the recurrence gives `L = C`. Returns
+/// the new minima (entries `N..` are `i16::MAX`).
+#[inline(always)]
+fn step_paths<const N: usize>(
     c: &[i16],
     prev: [&[i16]; 4],
     prev_min: [i16; 4],
-    p1: i16,
-    p2: i16,
+    (p1, p2): (i16, i16),
     out: [&mut [i16]; 4],
     s: &mut [u16],
+    accumulate: bool,
 ) -> [i16; 4] {
     let nd = c.len();
     // Every slice cut to exactly `nd` lanes, so the loop below has no bounds checks and vectorises.
     let (c, s) = (&c[..nd], &mut s[..nd]);
-    let [q0, q1, q2, q3] = prev;
-    let [m0, m1, m2, m3] = prev_min;
-    let [j0, j1, j2, j3] = prev_min.map(|m| m.saturating_add(p2));
-    let (s0, l0, u0) = (&q0[1..=nd], &q0[..nd], &q0[2..nd + 2]);
-    let (s1, l1, u1) = (&q1[1..=nd], &q1[..nd], &q1[2..nd + 2]);
-    let (s2, l2, u2) = (&q2[1..=nd], &q2[..nd], &q2[2..nd + 2]);
-    let (s3, l3, u3) = (&q3[1..=nd], &q3[..nd], &q3[2..nd + 2]);
-    let [o0, o1, o2, o3] = out;
-    let (o0, o1, o2, o3) = (&mut o0[1..=nd], &mut o1[1..=nd], &mut o2[1..=nd], &mut o3[1..=nd]);
-    let (mut n0, mut n1, mut n2, mut n3) = (i16::MAX, i16::MAX, i16::MAX, i16::MAX);
+    let jump = prev_min.map(|m| m.saturating_add(p2));
+    let same = prev.map(|q| &q[1..=nd]);
+    let lower = prev.map(|q| &q[..nd]);
+    let upper = prev.map(|q| &q[2..nd + 2]);
+    let out = out.map(|o| &mut o[1..=nd]);
+    let mut mins = [i16::MAX; 4];
     for d in 0..nd {
         let cd = c[d];
-        let v0 = cd.saturating_add(s0[d].min(l0[d].min(u0[d]).saturating_add(p1)).min(j0) - m0);
-        let v1 = cd.saturating_add(s1[d].min(l1[d].min(u1[d]).saturating_add(p1)).min(j1) - m1);
-        let v2 = cd.saturating_add(s2[d].min(l2[d].min(u2[d]).saturating_add(p1)).min(j2) - m2);
-        let v3 = cd.saturating_add(s3[d].min(l3[d].min(u3[d]).saturating_add(p1)).min(j3) - m3);
-        o0[d] = v0;
-        o1[d] = v1;
-        o2[d] = v2;
-        o3[d] = v3;
-        n0 = n0.min(v0);
-        n1 = n1.min(v1);
-        n2 = n2.min(v2);
-        n3 = n3.min(v3);
-        s[d] = (v0 as u16)
-            .saturating_add(v1 as u16)
-            .saturating_add(v2 as u16)
-            .saturating_add(v3 as u16);
+        let mut t = if accumulate { s[d] } else { 0 };
+        for k in 0..N {
+            let v = cd.saturating_add(
+                same[k][d]
+                    .min(lower[k][d].min(upper[k][d]).saturating_add(p1))
+                    .min(jump[k])
+                    - prev_min[k],
+            );
+            out[k][d] = v;
+            mins[k] = mins[k].min(v);
+            #[allow(clippy::cast_sign_loss)]
+            let v = v as u16;
+            t = t.saturating_add(v);
+        }
+        s[d] = t;
     }
-    [n0, n1, n2, n3]
+    mins
 }
 
-/// Aggregates the paths of one sweep and returns their sum per pixel and disparity. The upward sweep is the
-/// downward one on the image turned by 180 degrees (indices mirrored).
-fn sweep(
-    cost: &[i16],
-    (w, h): (usize, usize),
+dispatch_avx2! {
+    /// Aggregates the paths of one sweep and returns their sum per pixel and disparity. The upward sweep is
+    /// the downward one on the image turned by 180 degrees (indices mirrored).
+    fn sweep => sweep_avx2 => sweep_impl(
+        cost: impl CostRows,
+        size: (usize, usize),
+        params: &SgmParams,
+        paths: Paths,
+        upward: bool,
+        on_row: impl FnMut(usize, &[i16], &mut [u16]),
+    )
+}
+
+#[inline(always)]
+fn sweep_impl(
+    cost: impl CostRows,
+    size: (usize, usize),
     params: &SgmParams,
     paths: Paths,
     upward: bool,
-    mut on_row: impl FnMut(usize, &mut [u16]),
+    on_row: impl FnMut(usize, &[i16], &mut [u16]),
+) {
+    match paths {
+        Paths::Horizontal => sweep_paths::<1>(cost, size, params, upward, on_row),
+        Paths::HorizontalVertical => sweep_paths::<2>(cost, size, params, upward, on_row),
+        Paths::All => sweep_paths::<4>(cost, size, params, upward, on_row),
+    }
+}
+
+/// [`sweep_impl`] for the first `N` paths of horizontal, vertical and the two diagonals (the buffers of the
+/// unused paths are passed along but not touched).
+#[inline(always)]
+fn sweep_paths<const N: usize>(
+    mut cost: impl CostRows,
+    (w, h): (usize, usize),
+    params: &SgmParams,
+    upward: bool,
+    mut on_row: impl FnMut(usize, &[i16], &mut [u16]),
 ) {
     let nd = params.num_disparities;
     let np = nd + 2;
-    // The sums of one row, handed to `on_row` when the row is done; every entry is overwritten per row (the
-    // first path of a pixel sets it).
+    // The sums of one row, handed to `on_row` when the row is done; every entry is overwritten per row.
     let mut sum = vec![0u16; w * nd];
-    // Validated: p2 + the largest window cost fits in i16, so p1 < p2 does too.
-    let (p1, p2) = (
-        i16::try_from(params.p1).unwrap_or(i16::MAX),
-        i16::try_from(params.p2).unwrap_or(i16::MAX),
-    );
+    let penalties = penalties(params);
     let padded = || vec![i16::MAX; w * np];
     // Previous and current rows of the vertical and the two diagonal paths, and the horizontal running one.
     let (mut prev_v, mut cur_v) = (padded(), padded());
@@ -819,86 +1116,54 @@ fn sweep(
     let (mut nmin_v, mut nmin_a, mut nmin_b) = (vec![0i16; w], vec![0i16; w], vec![0i16; w]);
     let mut lr = vec![i16::MAX; np];
     let mut lr_next = vec![i16::MAX; np];
-    let any = paths.horizontal || paths.vertical || paths.diagonals;
-    if !any {
-        for yy in 0..h {
-            on_row(if upward { h - 1 - yy } else { yy }, &mut sum);
-        }
-        return;
-    }
-    let all_four = paths.horizontal && paths.vertical && paths.diagonals;
     // The previous costs of a path's first pixel: zero (minimum 0) between the MAX sentinels gives L = C.
-    let mut zero = vec![0i16; np];
-    zero[0] = i16::MAX;
-    zero[np - 1] = i16::MAX;
+    let zero = zero_row(np);
     for yy in 0..h {
         let y = if upward { h - 1 - yy } else { yy };
         let mut lr_min = 0i16;
+        let cost_row = cost.row(y);
         for xx in 0..w {
             let x = if upward { w - 1 - xx } else { xx };
-            let at = (y * w + x) * nd;
-            let c = &cost[at..at + nd];
+            let c = &cost_row[x * nd..][..nd];
             let s = &mut sum[x * nd..(x + 1) * nd];
-            if all_four {
-                let prev = [
-                    if xx > 0 { &lr[..] } else { &zero[..] },
-                    if yy > 0 {
-                        &prev_v[xx * np..][..np]
-                    } else {
-                        &zero[..]
-                    },
-                    if yy > 0 && xx > 0 {
-                        &prev_a[(xx - 1) * np..][..np]
-                    } else {
-                        &zero[..]
-                    },
-                    if yy > 0 && xx + 1 < w {
-                        &prev_b[(xx + 1) * np..][..np]
-                    } else {
-                        &zero[..]
-                    },
-                ];
-                let mins = [
-                    if xx > 0 { lr_min } else { 0 },
-                    if yy > 0 { min_v[xx] } else { 0 },
-                    if yy > 0 && xx > 0 { min_a[xx - 1] } else { 0 },
-                    if yy > 0 && xx + 1 < w { min_b[xx + 1] } else { 0 },
-                ];
-                let out = [
-                    &mut lr_next[..],
-                    &mut cur_v[xx * np..][..np],
-                    &mut cur_a[xx * np..][..np],
-                    &mut cur_b[xx * np..][..np],
-                ];
-                let [mh, mv, ma, mb] = step4(c, prev, mins, p1, p2, out, s);
-                lr_min = mh;
-                nmin_v[xx] = mv;
-                nmin_a[xx] = ma;
-                nmin_b[xx] = mb;
-                std::mem::swap(&mut lr, &mut lr_next);
-                continue;
-            }
-            let mut first = true;
-            // 1. Horizontal: from the previous pixel in the row.
-            if paths.horizontal {
-                let prev = (xx > 0).then_some((&lr[..], lr_min));
-                lr_min = step(c, prev, p1, p2, &mut lr_next, s, &mut first);
-                std::mem::swap(&mut lr, &mut lr_next);
-            }
-            // 2. Vertical: from the same column of the previous row.
-            if paths.vertical {
-                let prev = (yy > 0).then(|| (&prev_v[xx * np..][..np], min_v[xx]));
-                nmin_v[xx] = step(c, prev, p1, p2, &mut cur_v[xx * np..][..np], s, &mut first);
-            }
-            // 3. Diagonals: from the previous row, one column back and one column ahead.
-            if paths.diagonals {
-                let prev = (yy > 0 && xx > 0).then(|| (&prev_a[(xx - 1) * np..][..np], min_a[xx - 1]));
-                nmin_a[xx] = step(c, prev, p1, p2, &mut cur_a[xx * np..][..np], s, &mut first);
-                let prev = (yy > 0 && xx + 1 < w).then(|| (&prev_b[(xx + 1) * np..][..np], min_b[xx + 1]));
-                nmin_b[xx] = step(c, prev, p1, p2, &mut cur_b[xx * np..][..np], s, &mut first);
-            }
+            let prev = [
+                if xx > 0 { &lr[..] } else { &zero[..] },
+                if yy > 0 {
+                    &prev_v[xx * np..][..np]
+                } else {
+                    &zero[..]
+                },
+                if yy > 0 && xx > 0 {
+                    &prev_a[(xx - 1) * np..][..np]
+                } else {
+                    &zero[..]
+                },
+                if yy > 0 && xx + 1 < w {
+                    &prev_b[(xx + 1) * np..][..np]
+                } else {
+                    &zero[..]
+                },
+            ];
+            let mins = [
+                if xx > 0 { lr_min } else { 0 },
+                if yy > 0 { min_v[xx] } else { 0 },
+                if yy > 0 && xx > 0 { min_a[xx - 1] } else { 0 },
+                if yy > 0 && xx + 1 < w { min_b[xx + 1] } else { 0 },
+            ];
+            let out = [
+                &mut lr_next[..],
+                &mut cur_v[xx * np..][..np],
+                &mut cur_a[xx * np..][..np],
+                &mut cur_b[xx * np..][..np],
+            ];
+            let [mh, mv, ma, mb] = step_paths::<N>(c, prev, mins, penalties, out, s, false);
+            lr_min = mh;
+            nmin_v[xx] = mv;
+            nmin_a[xx] = ma;
+            nmin_b[xx] = mb;
+            std::mem::swap(&mut lr, &mut lr_next);
         }
-        on_row(y, &mut sum);
+        on_row(y, cost_row, &mut sum);
         std::mem::swap(&mut prev_v, &mut cur_v);
         std::mem::swap(&mut prev_a, &mut cur_a);
         std::mem::swap(&mut prev_b, &mut cur_b);
@@ -908,43 +1173,65 @@ fn sweep(
     }
 }
 
-/// Adds the horizontal path of one row (right to left when `reverse`) into the row's sums.
-fn add_row_path(cost_row: &[i16], w: usize, params: &SgmParams, reverse: bool, sums: &mut [u16]) {
-    let nd = params.num_disparities;
-    let np = nd + 2;
-    let (p1, p2) = (
+/// `p1` and `p2` as signed 16-bit (validated: `p2` plus the largest window cost fits, so `p1 < p2` does too).
+fn penalties(params: &SgmParams) -> (i16, i16) {
+    (
         i16::try_from(params.p1).unwrap_or(i16::MAX),
         i16::try_from(params.p2).unwrap_or(i16::MAX),
-    );
+    )
+}
+
+/// The previous costs of a path's first pixel: zeros (minimum 0) between `i16::MAX` sentinels, for which the
+/// recurrence gives `L = C`.
+fn zero_row(np: usize) -> Vec<i16> {
+    let mut zero = vec![0i16; np];
+    zero[0] = i16::MAX;
+    zero[np - 1] = i16::MAX;
+    zero
+}
+
+dispatch_avx2! {
+    /// Adds the horizontal path of one row (right to left when `reverse`) into the row's sums.
+    fn add_row_path => add_row_path_avx2 => add_row_path_impl(
+        cost_row: &[i16],
+        w: usize,
+        params: &SgmParams,
+        reverse: bool,
+        sums: &mut [u16],
+    )
+}
+
+#[inline(always)]
+fn add_row_path_impl(cost_row: &[i16], w: usize, params: &SgmParams, reverse: bool, sums: &mut [u16]) {
+    let nd = params.num_disparities;
+    let np = nd + 2;
+    let penalties = penalties(params);
     let (mut lr, mut next) = (vec![i16::MAX; np], vec![i16::MAX; np]);
+    let zero = zero_row(np);
+    // Lanes 1.. of `step_paths` are unused here: these rows stand in for them.
+    let mut unused = [vec![i16::MAX; np], vec![i16::MAX; np], vec![i16::MAX; np]];
     let mut lr_min = 0i16;
     for xx in 0..w {
         let x = if reverse { w - 1 - xx } else { xx };
-        let mut first = false;
-        let prev = (xx > 0).then_some((&lr[..], lr_min));
-        lr_min = step(
+        let [u1, u2, u3] = &mut unused;
+        let prev = [if xx > 0 { &lr[..] } else { &zero[..] }, &zero, &zero, &zero];
+        let mins = [if xx > 0 { lr_min } else { 0 }, 0, 0, 0];
+        let out = [&mut next[..], &mut u1[..], &mut u2[..], &mut u3[..]];
+        [lr_min, ..] = step_paths::<1>(
             &cost_row[x * nd..][..nd],
             prev,
-            p1,
-            p2,
-            &mut next,
+            mins,
+            penalties,
+            out,
             &mut sums[x * nd..][..nd],
-            &mut first,
+            true,
         );
         std::mem::swap(&mut lr, &mut next);
     }
 }
 
-/// Adds non-negative path costs into a sum, saturating.
-#[inline]
-fn add(s: &mut [u16], l: &[i16]) {
-    for (a, &b) in s.iter_mut().zip(l) {
-        *a = a.saturating_add(b as u16);
-    }
-}
-
 /// Adds bounded window costs (no overflow by validation).
-#[inline]
+#[inline(always)]
 fn add_i16(s: &mut [i16], l: &[i16]) {
     for (a, &b) in s.iter_mut().zip(l) {
         *a += b;
@@ -954,8 +1241,26 @@ fn add_i16(s: &mut [i16], l: &[i16]) {
 /// Lanes compared at once when locating the minimum cost.
 const ARGMIN_BLOCK: usize = 16;
 
-/// Step 4 for one row: best disparity with uniqueness and sub-pixel fit, then the left–right check.
-fn select_row(
+/// Disparity index `d < num_disparities` (validated to fit 11 bits) as a 16-bit lane.
+#[inline(always)]
+fn lane_index(d: usize) -> u16 {
+    u16::try_from(d).unwrap_or(u16::MAX)
+}
+
+dispatch_avx2! {
+    /// Step 4 for one row: best disparity with uniqueness and sub-pixel fit, then the left–right check.
+    fn select_row => select_row_avx2 => select_row_impl(
+        s_down: &[u16],
+        s_up: Option<&[u16]>,
+        w: usize,
+        params: &SgmParams,
+        invalid: i16,
+        row: &mut [i16],
+    )
+}
+
+#[inline(always)]
+fn select_row_impl(
     s_down: &[u16],
     s_up: Option<&[u16]>,
     w: usize,
@@ -969,19 +1274,24 @@ fn select_row(
     let mut disp2 = vec![i32::MIN; w];
     let mut cost2 = vec![u16::MAX; w];
     // Sums of all paths, saturating in 16 bits (SIMD on every x86-64; the minimum is far below saturation).
-    let mut total = vec![0u16; nd];
+    let mut total_buf = vec![0u16; nd];
+    // The disparity indices as 16-bit lanes (nd < 2^11 by validation).
+    let lanes: Vec<u16> = (0..nd).map(lane_index).collect();
+    let lanes = &lanes[..nd];
     for x in 0..w {
         let down = &s_down[x * nd..][..nd];
-        match s_up {
+        let total: &[u16] = match s_up {
             Some(up) => {
-                for ((t, &a), &b) in total.iter_mut().zip(down).zip(&up[x * nd..][..nd]) {
+                for ((t, &a), &b) in total_buf.iter_mut().zip(down).zip(&up[x * nd..][..nd]) {
                     *t = a.saturating_add(b);
                 }
+                &total_buf
             }
-            None => total.copy_from_slice(down),
-        }
+            None => down,
+        };
         // Minimum first (a vectorised fold), then its first position: the first block of lanes holding it
         // (vectorised compares), then the lane.
+        let total = &total[..nd];
         let best_cost = total.iter().copied().fold(u16::MAX, u16::min);
         let block = total
             .chunks(ARGMIN_BLOCK)
@@ -992,6 +1302,7 @@ fn select_row(
                 .iter()
                 .position(|&v| v == best_cost)
                 .unwrap_or(0);
+        let best16 = lane_index(best);
         // The match must land inside the right image.
         let d_abs = i64::try_from(best).unwrap_or(0) + i64::from(min_d);
         let xr = i64::try_from(x).unwrap_or(0) - d_abs;
@@ -1005,10 +1316,13 @@ fn select_row(
         }
         // Uniqueness: every disparity but the best and its neighbours must cost more by the ratio.
         if params.uniqueness_ratio > 0 {
-            let below = &total[..best.saturating_sub(1)];
-            let above = &total[(best + 2).min(nd)..];
-            let fold = |v: &[u16]| v.iter().copied().fold(u16::MAX, u16::min);
-            let runner_up = fold(below).min(fold(above));
+            // The smallest cost at d < best − 1 or d > best + 1, in one masked vectorised pass.
+            let (lo, hi) = (best16.saturating_sub(1), best16 + 1);
+            let runner_up = lanes
+                .iter()
+                .zip(total)
+                .map(|(&d, &v)| if d < lo || d > hi { v } else { u16::MAX })
+                .fold(u16::MAX, u16::min);
             let keep = u64::from(100 - params.uniqueness_ratio.min(100));
             if u64::from(runner_up) * keep < u64::from(best_cost) * 100 {
                 continue;
@@ -1060,16 +1374,15 @@ fn filter_speckles(disp: &mut Disparity, max_size: usize, max_diff: i32) {
     let (w, h) = (disp.width as usize, disp.height as usize);
     let invalid = disp.invalid;
     let data = &mut disp.data;
-    let mut label = vec![0u32; w * h];
-    let mut next = 0u32;
+    // Whether a pixel belongs to a region already traced.
+    let mut seen = vec![false; w * h];
     let mut stack = Vec::new();
     let mut region = Vec::new();
     for start in 0..w * h {
-        if data[start] == invalid || label[start] != 0 {
+        if data[start] == invalid || seen[start] {
             continue;
         }
-        next += 1;
-        label[start] = next;
+        seen[start] = true;
         stack.push(start);
         region.clear();
         while let Some(p) = stack.pop() {
@@ -1077,8 +1390,8 @@ fn filter_speckles(disp: &mut Disparity, max_size: usize, max_diff: i32) {
             let (x, y) = (p % w, p / w);
             let v = i32::from(data[p]);
             let mut visit = |q: usize| {
-                if label[q] == 0 && data[q] != invalid && (i32::from(data[q]) - v).abs() <= max_diff {
-                    label[q] = next;
+                if !seen[q] && data[q] != invalid && (i32::from(data[q]) - v).abs() <= max_diff {
+                    seen[q] = true;
                     stack.push(q);
                 }
             };
