@@ -31,8 +31,9 @@ pub use corners::{BoardSize, CornerParams, corner_subpix, find_chessboard};
 pub use error::StereoError;
 pub use gray::GrayImage;
 pub use locate::{
-    BORDER_MARGIN_PX, EdgeRefine, LocateMethod, Located, PairParams, RANGE_MARGIN_SHARE, RefineImages,
-    Sphere, locate_fruits, pair_boxes, refine_box, sphere_behind_surface, sphere_from_boxes,
+    BORDER_MARGIN_PX, EdgeRefine, LocateMethod, Located, MAX_FRUIT_DIAMETER_M, PairParams,
+    RANGE_MARGIN_SHARE, RefineImages, Sphere, locate_fruits, pair_boxes, refine_box, sphere_behind_surface,
+    sphere_from_boxes,
 };
 pub use rectify::{Rectification, RectifyMap, rectify_stereo};
 pub use rim::{Cone, RimParams, rim_cone, sphere_from_cones};

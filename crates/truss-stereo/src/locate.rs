@@ -22,6 +22,10 @@ use crate::{Disparity, RimParams, box_disparity, point_from_disparity, rim_cone,
 /// end there).
 pub const RANGE_MARGIN_SHARE: f32 = 0.25;
 
+/// Largest plausible fruit diameter, metres (beefsteak tomatoes reach about 12 cm): a location implying a
+/// larger fruit comes from a wrong disparity (e.g. the matcher's invalid range edge) and is dropped.
+pub const MAX_FRUIT_DIAMETER_M: f64 = 0.15;
+
 /// A box edge this close to the image border is taken to be cut by it, pixels.
 pub const BORDER_MARGIN_PX: f32 = 1.0;
 
@@ -321,7 +325,7 @@ pub struct RefineImages<'a> {
 /// Locates every left box. With a partner from [`pair_boxes`]: from both rims when `images` are given and
 /// the rims fit ([`LocateMethod::Rim`]), else from both boxes' tangent planes (refined on `images` when
 /// given; [`LocateMethod::Pair`]). Without one: from the matcher's disparity ([`LocateMethod::Disparity`]).
-/// `None` where nothing works.
+/// `None` where nothing works, or where the result implies a fruit wider than [`MAX_FRUIT_DIAMETER_M`].
 #[must_use]
 pub fn locate_fruits(
     k: &Intrinsics,
@@ -372,6 +376,7 @@ pub fn locate_fruits(
                 method: LocateMethod::Disparity,
             })
         })
+        .map(|found| found.filter(|f| 2.0 * f.sphere.radius_m <= MAX_FRUIT_DIAMETER_M))
         .collect()
 }
 
