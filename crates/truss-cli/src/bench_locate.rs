@@ -43,9 +43,10 @@ pub struct BenchLocateArgs {
 const GT_SIZE_FACTOR: f64 = 1.6;
 
 /// The ways of locating a fruit that are compared, in table order: key, description.
-const METHODS: [(&str, &str); 6] = [
+const METHODS: [(&str, &str); 7] = [
     ("box_centres", "box centres triangulated (seed 002), paired fruit"),
     ("tangent", "tangent planes of the detector's boxes, paired fruit"),
+    ("truss_paired", "truss stereo, the same paired fruit"),
     ("truss", "truss stereo, every located fruit"),
     ("truss_rim", "- of which located from both rims"),
     ("truss_pair", "- of which from the refined boxes' tangent planes"),
@@ -87,7 +88,7 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
     }
     let mut detector = spec.build(&args.run, &k)?;
     let pair_params = PairParams::for_range(params.min_disparity, params.num_disparities);
-    let mut errors: [Vec<f64>; 6] = Default::default();
+    let mut errors: [Vec<f64>; 7] = Default::default();
     let (mut frames, mut left_fruit, mut paired) = (0usize, 0usize, 0usize);
     for pose in poses.iter().step_by(args.every.max(1)) {
         if pose.yaw_rad != 0.0 || pose.y_m != 0.0 {
@@ -169,12 +170,15 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
                 score(1, sphere_from_boxes(&k, baseline, l, r).map(|s| s.centre_m));
             }
             if let Some(found) = found {
-                score(2, Some(found.sphere.centre_m));
                 let by_method = match found.method {
-                    LocateMethod::Rim => 3,
-                    LocateMethod::Pair => 4,
-                    LocateMethod::Disparity => 5,
+                    LocateMethod::Rim => 4,
+                    LocateMethod::Pair => 5,
+                    LocateMethod::Disparity => 6,
                 };
+                if pair.is_some() && found.method != LocateMethod::Disparity {
+                    score(2, Some(found.sphere.centre_m));
+                }
+                score(3, Some(found.sphere.centre_m));
                 score(by_method, Some(found.sphere.centre_m));
             }
         }
@@ -224,7 +228,7 @@ fn print_table(
     frames: usize,
     left_fruit: usize,
     paired: usize,
-    errors: &mut [Vec<f64>; 6],
+    errors: &mut [Vec<f64>; 7],
 ) {
     for e in errors.iter_mut() {
         e.sort_by(f64::total_cmp);

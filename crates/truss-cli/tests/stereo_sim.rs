@@ -96,6 +96,11 @@ fn simulated_pair_locates_fruit_centres_within_millimetres() {
         median_mm(&json, "tangent") < median_mm(&json, "box_centres"),
         "{json}"
     );
+    // truss on the same pairs (rims where they fit, refined boxes elsewhere) beats both.
+    assert!(
+        median_mm(&json, "truss_paired") < median_mm(&json, "tangent"),
+        "{json}"
+    );
     // Fruit whose rim fits in both views are located within a couple of millimetres: 1.7 mm median on these
     // five frames, 1.1–1.7 mm on 15-frame runs of held-out seeds 3, 4, 5 and 9.
     assert!(number_in(&json, "truss_rim", "fruit") >= 10.0, "{json}");
