@@ -15,6 +15,7 @@
 use nalgebra::{DMatrix, DVector};
 use truss_core::{BBox, Intrinsics, RgbImage};
 
+use crate::rim::strongest_change;
 use crate::{Disparity, RimParams, box_disparity, point_from_disparity, rim_cone, sphere_from_cones};
 
 /// Share of the matcher's disparity range that a pair may lie beyond it: a fruit nearer than the range
@@ -94,23 +95,10 @@ pub fn refine_box(rgb: &RgbImage, bbox: &BBox, params: &EdgeRefine) -> BBox {
             }
             profile.push(sum);
         }
-        // 2. Colour change between samples t and t + 1 (the band's sum: the scale does not matter).
-        let change: Vec<f32> = profile
-            .windows(2)
-            .map(|p| (0..3).map(|c| (p[1][c] - p[0][c]).powi(2)).sum::<f32>().sqrt())
-            .collect();
-        // 3. The largest change, refined by a parabola through its neighbours.
-        let k = (0..change.len()).max_by(|&a, &b| change[a].total_cmp(&change[b]))?;
-        let mut offset = 0.0;
-        if k > 0 && k + 1 < change.len() {
-            let den = change[k - 1] - 2.0 * change[k] + change[k + 1];
-            if den < 0.0 {
-                offset = 0.5 * (change[k - 1] - change[k + 1]) / den;
-            }
-        }
-        // The boundary between pixels t and t + 1 lies at t + 0.5.
+        // 2–3. The largest colour change (the band's sum: the scale does not matter), between pixels t and
+        // t + 1, i.e. at t + 0.5.
         #[allow(clippy::cast_precision_loss)]
-        Some((lo + i64::try_from(k).ok()?) as f32 + 0.5 + offset)
+        Some(lo as f32 + strongest_change(&profile)?)
     };
     BBox::new(
         refine(bbox.x1, true).unwrap_or(bbox.x1),

@@ -89,6 +89,12 @@ fn rim_along(
         let r = r0 + step * i as f32;
         colours.push(sample(rgb, cx + r * dx, cy + r * dy)?);
     }
+    Some(r0 + step * strongest_change(&colours)?)
+}
+
+/// Where along a colour profile the colour changes most: the fractional sample position of the boundary,
+/// `k + 0.5` for the change between samples `k` and `k + 1`, refined by a parabola through its neighbours.
+pub(crate) fn strongest_change(colours: &[[f32; 3]]) -> Option<f32> {
     let change: Vec<f32> = colours
         .windows(2)
         .map(|p| (0..3).map(|c| (p[1][c] - p[0][c]).powi(2)).sum::<f32>().sqrt())
@@ -102,7 +108,7 @@ fn rim_along(
         }
     }
     #[allow(clippy::cast_precision_loss)]
-    Some(r0 + step * (k as f32 + 0.5 + offset))
+    Some(k as f32 + 0.5 + offset)
 }
 
 /// The cone of a fruit's silhouette from its box in one view.
