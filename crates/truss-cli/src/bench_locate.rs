@@ -43,12 +43,16 @@ pub struct BenchLocateArgs {
 const GT_SIZE_FACTOR: f64 = 1.6;
 
 /// The ways of locating a fruit that are compared, in table order: key, description.
-const METHODS: [(&str, &str); 7] = [
+const METHODS: [(&str, &str); 8] = [
     ("box_centres", "box centres triangulated (seed 002), paired fruit"),
     ("tangent", "tangent planes of the detector's boxes, paired fruit"),
     ("truss_paired", "truss stereo, the same paired fruit"),
     ("truss", "truss stereo, every located fruit"),
     ("truss_rim", "- of which located from both rims"),
+    (
+        "truss_rim_box",
+        "- of which from one rim and the other view's refined box",
+    ),
     ("truss_pair", "- of which from the refined boxes' tangent planes"),
     (
         "truss_disparity",
@@ -88,7 +92,7 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
     }
     let mut detector = spec.build(&args.run, &k)?;
     let pair_params = PairParams::for_range(params.min_disparity, params.num_disparities);
-    let mut errors: [Vec<f64>; 7] = Default::default();
+    let mut errors: [Vec<f64>; 8] = Default::default();
     let (mut frames, mut left_fruit, mut paired) = (0usize, 0usize, 0usize);
     for pose in poses.iter().step_by(args.every.max(1)) {
         if pose.yaw_rad != 0.0 || pose.y_m != 0.0 {
@@ -172,8 +176,9 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
             if let Some(found) = found {
                 let by_method = match found.method {
                     LocateMethod::Rim => 4,
-                    LocateMethod::Pair => 5,
-                    LocateMethod::Disparity => 6,
+                    LocateMethod::RimAndBox => 5,
+                    LocateMethod::Pair => 6,
+                    LocateMethod::Disparity => 7,
                 };
                 if pair.is_some() && found.method != LocateMethod::Disparity {
                     score(2, Some(found.sphere.centre_m));
@@ -228,7 +233,7 @@ fn print_table(
     frames: usize,
     left_fruit: usize,
     paired: usize,
-    errors: &mut [Vec<f64>; 7],
+    errors: &mut [Vec<f64>; 8],
 ) {
     for e in errors.iter_mut() {
         e.sort_by(f64::total_cmp);

@@ -33,7 +33,7 @@ pub use gray::GrayImage;
 pub use locate::{
     BORDER_MARGIN_PX, EdgeRefine, LocateMethod, Located, MAX_FRUIT_DIAMETER_M, PairParams,
     RANGE_MARGIN_SHARE, RefineImages, Sphere, locate_fruits, pair_boxes, refine_box, sphere_behind_surface,
-    sphere_from_boxes,
+    sphere_from_boxes, sphere_from_cone_and_box,
 };
 pub use rectify::{Rectification, RectifyMap, rectify_stereo};
 pub use rim::{Cone, RimParams, rim_cone, sphere_from_cones};

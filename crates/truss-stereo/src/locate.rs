@@ -16,7 +16,7 @@ use nalgebra::{DMatrix, DVector};
 use truss_core::{BBox, Intrinsics, RgbImage};
 
 use crate::rim::strongest_change;
-use crate::{Disparity, RimParams, box_disparity, point_from_disparity, rim_cone, sphere_from_cones};
+use crate::{Cone, Disparity, RimParams, box_disparity, point_from_disparity, rim_cone, sphere_from_cones};
 
 /// Share of the matcher's disparity range that a pair may lie beyond it: a fruit nearer than the range
 /// allows is still seen in both views, and its pair then measures it (the matcher saturates at the range's
@@ -156,7 +156,9 @@ pub struct Sphere {
 pub enum LocateMethod {
     /// From its rim in both views ([`crate::rim_cone`], [`crate::sphere_from_cones`]).
     Rim,
-    /// From its boxes in both views ([`sphere_from_boxes`]), where the rim does not fit.
+    /// From its rim in one view and its box in the other ([`sphere_from_cone_and_box`]).
+    RimAndBox,
+    /// From its boxes in both views ([`sphere_from_boxes`]), where neither rim fits.
     Pair,
     /// From the matcher's disparity inside its left box (no partner in the right view): the front surface at
     /// the box centre, pushed back by the radius that the box's size gives at that depth.
@@ -164,11 +166,12 @@ pub enum LocateMethod {
 }
 
 impl LocateMethod {
-    /// `rim`, `pair` or `disparity`, as written in CSV files.
+    /// `rim`, `rim_box`, `pair` or `disparity`, as written in CSV files.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             Self::Rim => "rim",
+            Self::RimAndBox => "rim_box",
             Self::Pair => "pair",
             Self::Disparity => "disparity",
         }
@@ -203,40 +206,9 @@ pub struct Located {
 /// Returns `None` for degenerate boxes or solutions.
 #[must_use]
 pub fn sphere_from_boxes(k: &Intrinsics, baseline_m: f64, left: &BBox, right: &BBox) -> Option<Sphere> {
-    // 1. One row per edge: coefficients of (X, Y, Z, R) and the right-hand side.
-    let mut rows: Vec<([f64; 4], f64)> = Vec::with_capacity(8);
-    #[allow(clippy::cast_precision_loss)]
-    let (w, h) = (k.width as f32, k.height as f32);
-    // Pixel-centre frame: the image spans [-0.5, size - 0.5].
-    let inside =
-        |edge: f32, size: f32| edge > -0.5 + BORDER_MARGIN_PX && edge < size - 0.5 - BORDER_MARGIN_PX;
-    for (b, cam_x) in [(left, 0.0), (right, baseline_m)] {
-        if b.width() <= 0.0 || b.height() <= 0.0 {
-            return None;
-        }
-        let ax = |u: f32| (f64::from(u) - k.cx) / k.fx;
-        let ay = |v: f32| (f64::from(v) - k.cy) / k.fy;
-        let (a1, a2, b1, b2) = (ax(b.x1), ax(b.x2), ay(b.y1), ay(b.y2));
-        let s = |a: f64| (1.0 + a * a).sqrt();
-        // Left edge: (X − cam_x) − a1·Z = R·s(a1); right edge: a2·Z − (X − cam_x) = R·s(a2).
-        let (left_in, right_in) = (inside(b.x1, w), inside(b.x2, w));
-        if !left_in && !right_in {
-            return None;
-        }
-        if left_in {
-            rows.push(([1.0, 0.0, -a1, -s(a1)], cam_x));
-        }
-        if right_in {
-            rows.push(([-1.0, 0.0, a2, -s(a2)], -cam_x));
-        }
-        // Top and bottom edges (both cameras sit at y = 0).
-        if inside(b.y1, h) {
-            rows.push(([0.0, 1.0, -b1, -s(b1)], 0.0));
-        }
-        if inside(b.y2, h) {
-            rows.push(([0.0, -1.0, b2, -s(b2)], 0.0));
-        }
-    }
+    // 1. One row per edge.
+    let mut rows = edge_planes(k, left, 0.0)?;
+    rows.extend(edge_planes(k, right, baseline_m)?);
     if rows.len() < 5 {
         return None;
     }
@@ -249,6 +221,82 @@ pub fn sphere_from_boxes(k: &Intrinsics, baseline_m: f64, left: &BBox, right: &B
     (centre[2] > 0.0 && radius > 0.0 && centre.iter().all(|v| v.is_finite())).then_some(Sphere {
         centre_m: centre,
         radius_m: radius,
+    })
+}
+
+/// A tangent plane of a box edge: coefficients of `(X, Y, Z, R)` and the right-hand side.
+type EdgePlane = ([f64; 4], f64);
+
+/// The tangent planes of the edges of `b`, seen by a camera at `cam_x` along +x, that do not lie on the image
+/// border; `None` for an empty box or one cut by the border on both sides.
+fn edge_planes(k: &Intrinsics, b: &BBox, cam_x: f64) -> Option<Vec<EdgePlane>> {
+    if b.width() <= 0.0 || b.height() <= 0.0 {
+        return None;
+    }
+    #[allow(clippy::cast_precision_loss)]
+    let (w, h) = (k.width as f32, k.height as f32);
+    // Pixel-centre frame: the image spans [-0.5, size - 0.5].
+    let inside =
+        |edge: f32, size: f32| edge > -0.5 + BORDER_MARGIN_PX && edge < size - 0.5 - BORDER_MARGIN_PX;
+    let ax = |u: f32| (f64::from(u) - k.cx) / k.fx;
+    let ay = |v: f32| (f64::from(v) - k.cy) / k.fy;
+    let (a1, a2, b1, b2) = (ax(b.x1), ax(b.x2), ay(b.y1), ay(b.y2));
+    let s = |a: f64| (1.0 + a * a).sqrt();
+    let (left_in, right_in) = (inside(b.x1, w), inside(b.x2, w));
+    if !left_in && !right_in {
+        return None;
+    }
+    let mut rows = Vec::with_capacity(4);
+    // Left edge: (X − cam_x) − a1·Z = R·s(a1); right edge: a2·Z − (X − cam_x) = R·s(a2).
+    if left_in {
+        rows.push(([1.0, 0.0, -a1, -s(a1)], cam_x));
+    }
+    if right_in {
+        rows.push(([-1.0, 0.0, a2, -s(a2)], -cam_x));
+    }
+    // Top and bottom edges (both cameras sit at y = 0).
+    if inside(b.y1, h) {
+        rows.push(([0.0, 1.0, -b1, -s(b1)], 0.0));
+    }
+    if inside(b.y2, h) {
+        rows.push(([0.0, -1.0, b2, -s(b2)], 0.0));
+    }
+    Some(rows)
+}
+
+/// The sphere whose cone `cone` is seen from a camera at `cone_x` (along +x) and whose box `b` is seen from
+/// one at `box_x`: the centre lies on the cone's axis at a distance `t` with radius `t·sin(half-angle)`, and
+/// the tangent planes of the box's left and right edges each give `t` (their mean is kept). The top and bottom
+/// edges say nothing about `t`: their planes contain the baseline, so every sphere inscribed in the cone
+/// touches them. For a fruit whose rim fits in one view only.
+#[must_use]
+pub fn sphere_from_cone_and_box(
+    k: &Intrinsics,
+    cone: &Cone,
+    cone_x: f64,
+    b: &BBox,
+    box_x: f64,
+) -> Option<Sphere> {
+    let u = cone.axis;
+    let sin = cone.half_angle.sin();
+    let ts: Vec<f64> = edge_planes(k, b, box_x)?
+        .iter()
+        .filter(|(c, _)| c[0] != 0.0)
+        .filter_map(|(c, rhs)| {
+            // c · (o + t·u) + c_R · t·sin = rhs, with o = (cone_x, 0, 0).
+            let slope = c[0] * u[0] + c[1] * u[1] + c[2] * u[2] + c[3] * sin;
+            (slope.abs() > 1e-9).then(|| (rhs - c[0] * cone_x) / slope)
+        })
+        .filter(|t| t.is_finite() && *t > 0.0)
+        .collect();
+    if ts.is_empty() {
+        return None;
+    }
+    #[allow(clippy::cast_precision_loss)]
+    let t = ts.iter().sum::<f64>() / ts.len() as f64;
+    Some(Sphere {
+        centre_m: [cone_x + t * u[0], t * u[1], t * u[2]],
+        radius_m: t * sin,
     })
 }
 
@@ -328,17 +376,32 @@ pub fn locate_fruits(
         .zip(pairs)
         .map(|(l, pair)| {
             if let Some(j) = pair {
-                let rim = images.and_then(|im| {
-                    let left_cone = rim_cone(im.left, k, l, &im.rim)?;
-                    let right_cone = rim_cone(im.right, k, &right[j], &im.rim)?;
-                    sphere_from_cones(&left_cone, &right_cone, baseline_m)
+                let cones = images.map(|im| {
+                    (
+                        rim_cone(im.left, k, l, &im.rim),
+                        rim_cone(im.right, k, &right[j], &im.rim),
+                    )
                 });
-                if let Some(sphere) = rim {
+                let rim = match cones {
+                    Some((Some(a), Some(b))) => {
+                        sphere_from_cones(&a, &b, baseline_m).map(|s| (s, LocateMethod::Rim))
+                    }
+                    Some((Some(a), None)) => images
+                        .map(|im| refine_box(im.right, &right[j], &im.edges))
+                        .and_then(|rb| sphere_from_cone_and_box(k, &a, 0.0, &rb, baseline_m))
+                        .map(|s| (s, LocateMethod::RimAndBox)),
+                    Some((None, Some(b))) => images
+                        .map(|im| refine_box(im.left, l, &im.edges))
+                        .and_then(|lb| sphere_from_cone_and_box(k, &b, baseline_m, &lb, 0.0))
+                        .map(|s| (s, LocateMethod::RimAndBox)),
+                    _ => None,
+                };
+                if let Some((sphere, method)) = rim {
                     return Some(Located {
                         right: Some(j),
                         disparity_px: l.center().0 - right[j].center().0,
                         sphere,
-                        method: LocateMethod::Rim,
+                        method,
                     });
                 }
                 let (lb, rb) = images.map_or((*l, right[j]), |im| {
@@ -436,6 +499,34 @@ mod tests {
         }
         // Off the optical axis, the silhouette's centre is millimetres off the sphere's.
         assert!(worst_centre_error > 1e-3, "{worst_centre_error}");
+    }
+
+    #[test]
+    fn one_rim_and_the_other_box_give_the_sphere() {
+        let k = camera();
+        let (b, c, r): (f64, [f64; 3], f64) = (0.06, [0.07, -0.03, 0.29], 0.03);
+        let d = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+        let cone = Cone {
+            axis: [c[0] / d, c[1] / d, c[2] / d],
+            half_angle: (r / d).asin(),
+            inliers: 64,
+        };
+        let s = sphere_from_cone_and_box(&k, &cone, 0.0, &silhouette_box(&k, c, r, b), b).unwrap();
+        for (got, want) in s.centre_m.iter().zip(c) {
+            assert!((got - want).abs() < 2e-6, "{:?}", s.centre_m);
+        }
+        assert!((s.radius_m - r).abs() < 2e-6);
+        // The same from the right camera's cone and the left box.
+        let d = ((c[0] - b).powi(2) + c[1] * c[1] + c[2] * c[2]).sqrt();
+        let cone = Cone {
+            axis: [(c[0] - b) / d, c[1] / d, c[2] / d],
+            half_angle: (r / d).asin(),
+            inliers: 64,
+        };
+        let s = sphere_from_cone_and_box(&k, &cone, b, &silhouette_box(&k, c, r, 0.0), 0.0).unwrap();
+        for (got, want) in s.centre_m.iter().zip(c) {
+            assert!((got - want).abs() < 2e-6, "{:?}", s.centre_m);
+        }
     }
 
     #[test]
