@@ -133,14 +133,7 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
             rim: RimParams::default(),
             edges: EdgeRefine::default(),
         };
-        let located = locate_fruits(
-            &k,
-            baseline,
-            (&left, &right),
-            Some(&disp),
-            Some(images),
-            &pair_params,
-        );
+        let located = locate_fruits(&k, baseline, (&left, &right), &pairs, Some(&disp), Some(images));
         frames += 1;
         left_fruit += left.len();
         paired += pairs.iter().flatten().count();

@@ -10,7 +10,7 @@ use truss_stereo::{
     BoardSize, CalibParams, CameraCalibration, CornerParams, DISP_SCALE, Disparity, EdgeRefine, GrayImage,
     LocateMethod, Located, PairParams, Rectification, RectifyMap, RefineImages, RimParams, SgmMode,
     SgmParams, box_centre_point, calibrate_camera, calibrate_stereo, compute_disparity, find_chessboard,
-    locate_fruits, point_from_disparity, rectify_stereo,
+    locate_fruits, pair_boxes, point_from_disparity, rectify_stereo,
 };
 
 use crate::detector::DetectorSpec;
@@ -717,7 +717,8 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
             rim: RimParams::default(),
             edges: EdgeRefine::default(),
         };
-        let located = locate_fruits(&k, baseline, (&lb, &rb), Some(&disp), Some(images), &pp);
+        let pairs = pair_boxes(&lb, &rb, Some(&disp), &pp);
+        let located = locate_fruits(&k, baseline, (&lb, &rb), &pairs, Some(&disp), Some(images));
         let out = args.out.join("detections_3d.csv");
         std::fs::write(&out, located_csv(args.frame, &left, &rb, &located))
             .with_context(|| format!("writing {}", out.display()))?;

@@ -358,66 +358,30 @@ pub struct RefineImages<'a> {
     pub edges: EdgeRefine,
 }
 
-/// Locates every left box. With a partner from [`pair_boxes`]: from both rims when `images` are given and
-/// the rims fit ([`LocateMethod::Rim`]), else from both boxes' tangent planes (refined on `images` when
-/// given; [`LocateMethod::Pair`]). Without one: from the matcher's disparity ([`LocateMethod::Disparity`]).
-/// `None` where nothing works, or where the result implies a fruit wider than [`MAX_FRUIT_DIAMETER_M`].
+/// Locates every left box. With a partner in `pairs` (from [`pair_boxes`]): see [`locate_pair`]. Without one:
+/// from the matcher's disparity ([`LocateMethod::Disparity`]). `None` where nothing works, or where the result
+/// implies a fruit wider than [`MAX_FRUIT_DIAMETER_M`].
 #[must_use]
 pub fn locate_fruits(
     k: &Intrinsics,
     baseline_m: f64,
     (left, right): (&[BBox], &[BBox]),
+    pairs: &[Option<usize>],
     disparity: Option<&Disparity>,
     images: Option<RefineImages<'_>>,
-    params: &PairParams,
 ) -> Vec<Option<Located>> {
-    let pairs = pair_boxes(left, right, disparity, params);
     left.iter()
         .zip(pairs)
-        .map(|(l, pair)| {
-            if let Some(j) = pair {
-                let cones = images.map(|im| {
-                    (
-                        rim_cone(im.left, k, l, &im.rim),
-                        rim_cone(im.right, k, &right[j], &im.rim),
-                    )
+        .map(|(l, &pair)| {
+            if let Some(j) = pair
+                && let Some((sphere, method, disparity_px)) = locate_pair(k, baseline_m, l, &right[j], images)
+            {
+                return Some(Located {
+                    right: Some(j),
+                    disparity_px,
+                    sphere,
+                    method,
                 });
-                let rim = match cones {
-                    Some((Some(a), Some(b))) => {
-                        sphere_from_cones(&a, &b, baseline_m).map(|s| (s, LocateMethod::Rim))
-                    }
-                    Some((Some(a), None)) => images
-                        .map(|im| refine_box(im.right, &right[j], &im.edges))
-                        .and_then(|rb| sphere_from_cone_and_box(k, &a, 0.0, &rb, baseline_m))
-                        .map(|s| (s, LocateMethod::RimAndBox)),
-                    Some((None, Some(b))) => images
-                        .map(|im| refine_box(im.left, l, &im.edges))
-                        .and_then(|lb| sphere_from_cone_and_box(k, &b, baseline_m, &lb, 0.0))
-                        .map(|s| (s, LocateMethod::RimAndBox)),
-                    _ => None,
-                };
-                if let Some((sphere, method)) = rim {
-                    return Some(Located {
-                        right: Some(j),
-                        disparity_px: l.center().0 - right[j].center().0,
-                        sphere,
-                        method,
-                    });
-                }
-                let (lb, rb) = images.map_or((*l, right[j]), |im| {
-                    (
-                        refine_box(im.left, l, &im.edges),
-                        refine_box(im.right, &right[j], &im.edges),
-                    )
-                });
-                if let Some(sphere) = sphere_from_boxes(k, baseline_m, &lb, &rb) {
-                    return Some(Located {
-                        right: Some(j),
-                        disparity_px: lb.center().0 - rb.center().0,
-                        sphere,
-                        method: LocateMethod::Pair,
-                    });
-                }
             }
             let d = box_disparity(disparity?, l)?;
             Some(Located {
@@ -429,6 +393,45 @@ pub fn locate_fruits(
         })
         .map(|found| found.filter(|f| 2.0 * f.sphere.radius_m <= MAX_FRUIT_DIAMETER_M))
         .collect()
+}
+
+/// A paired fruit's sphere, how it was found and its box-centre disparity: from both rims when `images` are
+/// given and both fit ([`LocateMethod::Rim`]); from one rim and the other view's refined box
+/// ([`LocateMethod::RimAndBox`]); else from both boxes' tangent planes, refined on `images` when given
+/// ([`LocateMethod::Pair`]).
+fn locate_pair(
+    k: &Intrinsics,
+    baseline_m: f64,
+    l: &BBox,
+    r: &BBox,
+    images: Option<RefineImages<'_>>,
+) -> Option<(Sphere, LocateMethod, f32)> {
+    let raw_disparity = l.center().0 - r.center().0;
+    let Some(im) = images else {
+        return sphere_from_boxes(k, baseline_m, l, r).map(|s| (s, LocateMethod::Pair, raw_disparity));
+    };
+    let refined = || {
+        (
+            refine_box(im.left, l, &im.edges),
+            refine_box(im.right, r, &im.edges),
+        )
+    };
+    let rim = match (
+        rim_cone(im.left, k, l, &im.rim),
+        rim_cone(im.right, k, r, &im.rim),
+    ) {
+        (Some(a), Some(b)) => sphere_from_cones(&a, &b, baseline_m).map(|s| (s, LocateMethod::Rim)),
+        (Some(a), None) => sphere_from_cone_and_box(k, &a, 0.0, &refined().1, baseline_m)
+            .map(|s| (s, LocateMethod::RimAndBox)),
+        (None, Some(b)) => sphere_from_cone_and_box(k, &b, baseline_m, &refined().0, 0.0)
+            .map(|s| (s, LocateMethod::RimAndBox)),
+        (None, None) => None,
+    };
+    if let Some((sphere, method)) = rim {
+        return Some((sphere, method, raw_disparity));
+    }
+    let (lb, rb) = refined();
+    sphere_from_boxes(k, baseline_m, &lb, &rb).map(|s| (s, LocateMethod::Pair, lb.center().0 - rb.center().0))
 }
 
 /// The sphere behind the front-surface point at the centre of `bbox` with disparity `d`: its radius is half
@@ -509,7 +512,6 @@ mod tests {
         let cone = Cone {
             axis: [c[0] / d, c[1] / d, c[2] / d],
             half_angle: (r / d).asin(),
-            inliers: 64,
         };
         let s = sphere_from_cone_and_box(&k, &cone, 0.0, &silhouette_box(&k, c, r, b), b).unwrap();
         for (got, want) in s.centre_m.iter().zip(c) {
@@ -521,7 +523,6 @@ mod tests {
         let cone = Cone {
             axis: [(c[0] - b) / d, c[1] / d, c[2] / d],
             half_angle: (r / d).asin(),
-            inliers: 64,
         };
         let s = sphere_from_cone_and_box(&k, &cone, b, &silhouette_box(&k, c, r, 0.0), 0.0).unwrap();
         for (got, want) in s.centre_m.iter().zip(c) {
@@ -553,7 +554,8 @@ mod tests {
         )];
         assert_eq!(pair_boxes(&left[..1], &grown, None, &params), vec![None]);
         // Located from the pair, within a micrometre.
-        let located = locate_fruits(&k, b, (&left, &right), None, None, &params);
+        let pairs = pair_boxes(&left, &right, None, &params);
+        let located = locate_fruits(&k, b, (&left, &right), &pairs, None, None);
         let first = located[0].unwrap();
         assert_eq!(first.method, LocateMethod::Pair);
         for (got, want) in first.sphere.centre_m.iter().zip(fruit[0]) {
@@ -561,7 +563,7 @@ mod tests {
         }
         // Without a partner or a disparity map, nothing.
         assert_eq!(
-            locate_fruits(&k, b, (&left, &[]), None, None, &params),
+            locate_fruits(&k, b, (&left, &[]), &[None, None], None, None),
             vec![None, None]
         );
     }

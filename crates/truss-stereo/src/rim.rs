@@ -47,8 +47,6 @@ pub struct Cone {
     pub axis: [f64; 3],
     /// Half-angle, radians.
     pub half_angle: f64,
-    /// Rim points that fit it.
-    pub inliers: usize,
 }
 
 /// Bilinear colour at a pixel-centre coordinate; `None` outside the image.
@@ -168,7 +166,6 @@ pub fn rim_cone(rgb: &RgbImage, k: &Intrinsics, bbox: &BBox, params: &RimParams)
         cone = Some(Cone {
             axis: [axis.x, axis.y, axis.z],
             half_angle: half,
-            inliers,
         });
     }
     cone
