@@ -2,24 +2,13 @@
 
 #![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
 
+mod common;
+use common::{temp_dir, truss};
+
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use truss_io::{FrameSource, RunReader};
-
-fn truss(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_truss"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("truss-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 fn text(o: &Output) -> (String, String) {
     (

@@ -3,22 +3,11 @@
 
 #![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::{temp_dir, truss};
 
-fn truss(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_truss"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d =
-        Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("truss-detect-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+use std::path::Path;
+use std::process::Output;
 
 fn fixture(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
