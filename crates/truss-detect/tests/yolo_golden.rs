@@ -189,13 +189,7 @@ fn ort_matches_onnxruntime_and_the_numpy_reference() {
     }
     if std::env::var("ORT_DISABLE_TELEMETRY").as_deref() != Ok("1") {
         // Without the variable the library must refuse to load ONNX Runtime rather than let it phone home.
-        let cfg = YoloConfig {
-            runtime: RuntimeKind::Ort,
-            ..YoloConfig::default()
-        };
-        let err = YoloModel::load(&fixtures().join("detect.onnx"), &cfg)
-            .unwrap_err()
-            .to_string();
+        let err = ort_load_error();
         assert!(err.contains("ORT_DISABLE_TELEMETRY=1 must be set"), "{err}");
         eprintln!(
             "ONNX Runtime refused without ORT_DISABLE_TELEMETRY=1; set it to compare against the golden values"
@@ -256,16 +250,21 @@ fn a_text_file_or_a_missing_file_is_refused_with_what_to_do() {
     );
 }
 
-#[test]
-#[cfg(not(feature = "ort"))]
-fn ort_without_the_feature_says_how_to_build_it() {
+/// The error of loading the detect fixture on ONNX Runtime where that must fail.
+fn ort_load_error() -> String {
     let cfg = YoloConfig {
         runtime: RuntimeKind::Ort,
         ..YoloConfig::default()
     };
-    let err = YoloModel::load(&fixtures().join("detect.onnx"), &cfg)
+    YoloModel::load(&fixtures().join("detect.onnx"), &cfg)
         .unwrap_err()
-        .to_string();
+        .to_string()
+}
+
+#[test]
+#[cfg(not(feature = "ort"))]
+fn ort_without_the_feature_says_how_to_build_it() {
+    let err = ort_load_error();
     assert!(err.contains("--features ort"), "{err}");
 }
 
