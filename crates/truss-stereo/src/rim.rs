@@ -13,11 +13,12 @@ use crate::Sphere;
 /// 0.25–0.4 were tried, and a search of ±25% of the radius instead of ±15% was worse.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RimParams {
-    /// Rays cast from the box centre.
+    /// Rays cast from the box centre: 64 put a rim point every 5.6°, about every 8 px of rim on a fruit 160 px
+    /// wide at 0.3 m, so that a third of them (the inlier share) still covers a visible arc of 120°.
     pub rays: usize,
     /// Search along each ray, as a share of the box's radius in that direction, either side of it.
     pub search_share: f32,
-    /// Step along a ray, pixels.
+    /// Step along a ray, pixels: half a pixel, so that the parabola fit has three samples across an edge.
     pub step_px: f32,
     /// A rim point farther than this from the fitted cone is an outlier (a leaf or fruit in front, a
     /// stronger edge behind), pixels.
