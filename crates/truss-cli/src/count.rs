@@ -145,6 +145,7 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
             "correction_min_shift_px" => c.correction_min_shift_px = num()?,
             "coast_frames" => c.coast_frames = whole()?,
             "min_hits" => c.min_hits = u32::try_from(whole()?)?,
+            "coast_inside_only" => c.coast_inside_only = flag()?,
             "ripeness_source" => {
                 c.ripeness_source = match word()? {
                     "detector" => RipenessSource::Detector,

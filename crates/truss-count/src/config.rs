@@ -84,6 +84,10 @@ pub struct CountConfig {
     pub correction_min_shift_px: f64,
     /// Frames a track keeps reporting its predicted box while its detections are missed (0 = never).
     pub coast_frames: u64,
+    /// Coast only predicted boxes that lie inside the image (beyond the paper): odometry moves a box, but
+    /// cannot tell how much of a truss crossing the image border stays visible, and the scoring ignores
+    /// trusses cut by the border, so a coasted box there is never a hit.
+    pub coast_inside_only: bool,
     /// Frames a truss must be matched in before it is counted and reported (1 = every tuple counts, as in
     /// the paper); once confirmed, its earlier boxes are reported too.
     pub min_hits: u32,
@@ -149,6 +153,7 @@ impl CountConfig {
             max_correction_m: 0.06,
             correction_min_shift_px: 15.0,
             coast_frames: 0,
+            coast_inside_only: false,
             min_hits: 1,
             ripeness_source: RipenessSource::Detector,
             k_range: DEFAULT_K_RANGE,
@@ -180,6 +185,9 @@ impl Default for CountConfig {
             confirmed_first: true,
             min_hits: 5,
             coast_frames: 1,
+            // Measured on the 60 m rows of seeds 4-6 (truss bench compare): with the bundled model's
+            // detections the coasted boxes that touch the border were 250 false positives against 3 hits.
+            coast_inside_only: true,
             // Counting each fruit once over all views already recovers fruit hidden in single views; the
             // paper's compensation on top over-counts (tools/ablate.sh).
             edge_compensation: false,

@@ -616,7 +616,10 @@ impl Counter for TrussCounter {
                 let b = predicted[i];
                 let (u, _) = b.center();
                 #[allow(clippy::cast_precision_loss)]
-                if u >= 0.0 && u < self.k.width as f32 {
+                let (w, h) = (self.k.width as f32, self.k.height as f32);
+                let e = c.edge_touch_px;
+                let inside = b.x1 > e && b.y1 > e && b.x2 < w - e && b.y2 < h - e;
+                if u >= 0.0 && u < w && (inside || !c.coast_inside_only) {
                     self.frame_boxes.push(TrackBox {
                         id: t.id,
                         frame: frame.index,

@@ -57,6 +57,8 @@ pub struct Tuple {
     pub odometry_m: f64,
     /// The truss box.
     pub bbox: BBox,
+    /// The truss detection's score.
+    pub score: f32,
     /// Its fruit.
     pub fruits: Vec<FruitObs>,
     /// Whether the box touches the top or bottom image edge.
@@ -345,6 +347,7 @@ pub fn build_tuples(
             depth_m,
             odometry_m,
             bbox: t.bbox,
+            score: t.score,
             fruits: fruit,
             touches_edge,
             occlusion_estimate: None,

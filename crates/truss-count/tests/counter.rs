@@ -327,3 +327,36 @@ fn a_duplicate_box_does_not_take_over_a_confirmed_truss() {
     let (_, plain) = run_filtered(no_cascade, &things, 120, keep);
     assert_eq!(plain.trusses, 2, "without the cascade the duplicate is confirmed");
 }
+
+#[test]
+fn a_missed_truss_coasts_only_while_its_predicted_box_is_inside_the_image() {
+    // The near truss moves 36.6 px left per frame; its detection is missed in frame 40 (box well inside
+    // the image) and in frame 54 (predicted box x1 = 0.3 px: on the left border, centre still in the
+    // edge gate's band).
+    let coasted = |config: CountConfig| {
+        let things = scene();
+        let mut counter = TrussCounter::new(config, &camera());
+        let mut out = Vec::new();
+        for i in 0..70 {
+            let (f, mut d) = frame(i, i as f64 * STEP_M, &things);
+            if i == 40 || i == 54 {
+                d.retain(|d| d.class != Class::Truss || d.bbox.height() < 200.0);
+            }
+            counter.push(&f, &d).unwrap();
+            out.extend(
+                counter
+                    .frame_tracks()
+                    .iter()
+                    .filter(|b| b.predicted)
+                    .map(|b| b.frame),
+            );
+        }
+        out
+    };
+    assert_eq!(coasted(CountConfig::default()), vec![40]);
+    let anywhere = CountConfig {
+        coast_inside_only: false,
+        ..CountConfig::default()
+    };
+    assert_eq!(coasted(anywhere), vec![40, 54]);
+}

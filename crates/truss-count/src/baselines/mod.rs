@@ -27,7 +27,7 @@ pub use sort::{SortConfig, SortTracker};
 
 use std::collections::BTreeMap;
 
-use truss_core::{BBox, Camera, Class, Detection, Frame, FrameIndex, Intrinsics, RgbImage};
+use truss_core::{BBox, Camera, Detection, Frame, FrameIndex, Intrinsics, RgbImage};
 
 use crate::tuple::{FrameInput, Tuple, build_tuples};
 use crate::{CountConfig, CountError, CountSummary, Counter, TrackBox, TrussRecord};
@@ -234,15 +234,6 @@ impl<T: BoxTracker> TrackerCounter<T> {
     }
 }
 
-/// The score of the truss detection a tuple was built from (tuples keep the detection's box); 1 when
-/// none matches exactly.
-fn score_of(t: &Tuple, detections: &[Detection]) -> f32 {
-    detections
-        .iter()
-        .find(|d| d.class == Class::Truss && d.bbox == t.bbox)
-        .map_or(1.0, |d| d.score)
-}
-
 impl<T: BoxTracker> Counter for TrackerCounter<T> {
     /// Steps: 1. check the frame; 2. tuples (same gates as truss); 3. the tracker's step on the truss
     /// boxes; 4. matched tracks keep their best view and hold their box; 5. reported tracks release their
@@ -270,7 +261,7 @@ impl<T: BoxTracker> Counter for TrackerCounter<T> {
             .iter()
             .map(|t| ScoredBox {
                 bbox: t.bbox,
-                score: score_of(t, detections),
+                score: t.score,
             })
             .collect();
         self.step.clear();
