@@ -6,7 +6,8 @@
         --real ../shared/data/tomato-plant-factory
 
 AP50: all-point interpolated AP (VOC 2010+/COCO style) at IoU 0.5, detections above conf 0.001 after
-per-class NMS at IoU 0.45, at most 300 per image, matched greedily by score to the best unmatched
+per-class NMS at IoU 0.45 (trusses: `--truss-nms-iou`, default the same 0.45 that truss decodes with), at
+most 300 per image, matched greedily by score to the best unmatched
 ground truth; an unmatched detection overlapping one of the export's ignored boxes (too occluded or
 small to demand, `ignore/`) by IoU >= 0.5 is dropped rather than counted false. The real photos
 (`labels_yolo/`: 0 green -> fruit_immature, 1 red -> fruit_mature) have no truss labels: fruit only.
@@ -39,6 +40,7 @@ def main():
     ap.add_argument("--real", default=None, help="tomato-plant-factory folder (images/, labels_yolo/)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--json", default=None, help="also write the figures here")
+    ap.add_argument("--truss-nms-iou", type=float, default=0.45, help="NMS IoU of the truss class")
     args = ap.parse_args()
     import onnx
     import onnxruntime as ort
@@ -49,11 +51,12 @@ def main():
     so.intra_op_num_threads = args.threads
     so.inter_op_num_threads = 1
     sess = ort.InferenceSession(args.model, so, providers=["CPUExecutionProvider"])
-    report = {"model": args.model, "imgsz": [h, w], "nms_iou": 0.45, "conf": 0.001}
+    report = {"model": args.model, "imgsz": [h, w], "nms_iou": 0.45, "truss_nms_iou": args.truss_nms_iou, "conf": 0.001}
+    class_iou = {0: args.truss_nms_iou}
 
     if args.sim:
         data = td.build_cache(args.sim, h, w)
-        dets = [td.postprocess(o) for o in run(sess, data["images"])]
+        dets = [td.postprocess(o, class_iou=class_iou) for o in run(sess, data["images"])]
         res = {}
         for c, name in enumerate(td.NAMES):
             a, n = td.ap50(dets, data["boxes"], data["ignore"], c)

@@ -317,8 +317,9 @@ def nms(boxes, scores, iou_thr):
     return np.array(keep, dtype=np.int64)
 
 
-def postprocess(out, conf=0.001, iou=0.45, max_det=300):
-    """[4 + C, N] layout (one image) to per-class-NMS detections [k, 6] (x1, y1, x2, y2, score, cls)."""
+def postprocess(out, conf=0.001, iou=0.45, max_det=300, class_iou=None):
+    """[4 + C, N] layout (one image) to per-class-NMS detections [k, 6] (x1, y1, x2, y2, score, cls);
+    `class_iou` maps a class id to its own NMS IoU instead of `iou`."""
     box, prob = out[:4].T, out[4:].T
     xyxy = np.concatenate([box[:, :2] - box[:, 2:] / 2, box[:, :2] + box[:, 2:] / 2], 1)
     dets = []
@@ -330,7 +331,7 @@ def postprocess(out, conf=0.001, iou=0.45, max_det=300):
         if len(s) > 3000:
             top = np.argsort(s)[::-1][:3000]
             b, s = b[top], s[top]
-        k = nms(b, s, iou)
+        k = nms(b, s, (class_iou or {}).get(c, iou))
         dets.append(np.concatenate([b[k], s[k, None], np.full((len(k), 1), c)], 1))
     if not dets:
         return np.zeros((0, 6), np.float32)

@@ -34,6 +34,9 @@ pub struct DetectArgs {
     /// NMS IoU threshold (per class).
     #[arg(long, default_value_t = DecodeConfig::default().iou)]
     pub iou: f32,
+    /// NMS IoU of one class instead of --iou, as NAME=IOU (repeatable), e.g. truss=0.65.
+    #[arg(long, value_name = "NAME=IOU")]
+    pub class_iou: Vec<String>,
     /// Class names replacing the model's `names` metadata, comma-separated, in class-id order.
     #[arg(long, value_delimiter = ',')]
     pub names: Option<Vec<String>>,
@@ -60,7 +63,17 @@ fn load(args: &DetectArgs) -> Result<YoloModel> {
         },
         names: args.names.clone(),
     };
-    crate::detector::load_model(args.model.as_deref(), &config)
+    let mut model = crate::detector::load_model(args.model.as_deref(), &config)?;
+    for spec in &args.class_iou {
+        let (name, iou) = spec
+            .split_once('=')
+            .and_then(|(n, v)| Some((n, v.trim().parse::<f32>().ok()?)))
+            .with_context(|| format!("--class-iou {spec:?} must be NAME=IOU, e.g. truss=0.65"))?;
+        model
+            .set_class_iou(name.trim(), iou)
+            .map_err(anyhow::Error::msg)?;
+    }
+    Ok(model)
 }
 
 /// The frames of `input`: a run's frames, or images in name order (with their file names).

@@ -165,3 +165,52 @@ fn count_runs_a_yolo_model_on_a_simulated_row() {
     let tuples = rows(&out.join("tuples.csv"));
     assert!(!tuples.is_empty(), "no truss counted on a simulated metre");
 }
+
+/// Objects per class in a detections.csv.
+fn per_class(path: &Path) -> std::collections::BTreeMap<String, usize> {
+    let mut n = std::collections::BTreeMap::new();
+    for r in rows(path) {
+        *n.entry(r.split(',').nth(1).unwrap().to_owned()).or_default() += 1;
+    }
+    n
+}
+
+#[test]
+fn class_iou_sets_one_classes_nms_and_refuses_unknown_names() {
+    let (image, model) = (fixture("wide.png"), fixture("detect.onnx"));
+    let run = |name: &str, extra: &[&str]| {
+        let out = temp_dir(name);
+        let mut args = vec!["detect", &image, "--model", &model];
+        args.extend_from_slice(extra);
+        let o = truss(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        per_class(&out.join("detections.csv"))
+    };
+    let default = run("iou-default", &[]);
+    // No NMS for any class but trusses, which keep the default IoU.
+    let open = run("iou-open", &["--iou", "1", "--class-iou", "truss=0.45"]);
+    assert_eq!(open.get("truss"), default.get("truss"), "{open:?} vs {default:?}");
+    let fruit = |m: &std::collections::BTreeMap<String, usize>| {
+        m.iter()
+            .filter(|(k, _)| k.as_str() != "truss")
+            .map(|(_, v)| v)
+            .sum::<usize>()
+    };
+    assert!(fruit(&open) > fruit(&default), "{open:?} vs {default:?}");
+    let o = truss(&[
+        "detect",
+        &image,
+        "--model",
+        &model,
+        "--class-iou",
+        "stem=0.5",
+        "--out",
+        temp_dir("iou-bad").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("no class \"stem\"") && stderr(&o).contains("truss"),
+        "{}",
+        stderr(&o)
+    );
+}

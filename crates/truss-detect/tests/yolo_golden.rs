@@ -37,6 +37,7 @@ fn config(golden: &Value, runtime: RuntimeKind) -> YoloConfig {
             conf: f(&golden["conf"]) as f32,
             iou: f(&golden["iou"]) as f32,
             max_det: golden["max_det"].as_u64().unwrap() as usize,
+            class_iou: Vec::new(),
         },
         names: None,
     }

@@ -121,12 +121,15 @@ impl Layout {
 }
 
 /// Thresholds of decoding.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct DecodeConfig {
     /// Candidates need a score above this.
     pub conf: f32,
     /// NMS drops a box overlapping a better one of its class by more than this IoU.
     pub iou: f32,
+    /// `(class id, IoU)`: the NMS IoU of these classes instead of `iou` (objects that overlap a lot in
+    /// the image, such as tomato trusses hanging behind one another, need a higher one).
+    pub class_iou: Vec<(usize, f32)>,
     /// At most this many objects per image, the best kept.
     pub max_det: usize,
 }
@@ -138,6 +141,7 @@ impl Default for DecodeConfig {
         Self {
             conf: 0.25,
             iou: 0.45,
+            class_iou: Vec::new(),
             max_det: 300,
         }
     }
@@ -266,7 +270,13 @@ pub fn decode(
         }
     }
     // 2. Per-class NMS, then the best max_det overall.
-    let kept = nms(candidates, cfg.iou, cfg.max_det);
+    let iou_of = |class: usize| {
+        cfg.class_iou
+            .iter()
+            .find(|&&(c, _)| c == class)
+            .map_or(cfg.iou, |&(_, iou)| iou)
+    };
+    let kept = nms(candidates, iou_of, cfg.max_det);
     // 3. Back to the image.
     let (w, h) = image;
     #[allow(clippy::cast_precision_loss)]
@@ -316,13 +326,13 @@ pub fn decode(
 
 /// Greedy per-class NMS: in score order (ties: lower anchor first) a box is kept unless it overlaps a kept
 /// box of its class by more than `iou`; then the best `max_det` of all classes, in score order.
-fn nms(mut candidates: Vec<Candidate>, iou: f32, max_det: usize) -> Vec<Candidate> {
+fn nms(mut candidates: Vec<Candidate>, iou: impl Fn(usize) -> f32, max_det: usize) -> Vec<Candidate> {
     candidates.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.anchor.cmp(&b.anchor)));
     let mut kept: Vec<Candidate> = Vec::new();
     for c in candidates {
         let suppressed = kept
             .iter()
-            .any(|k| k.class == c.class && k.bbox.iou(&c.bbox) > iou);
+            .any(|k| k.class == c.class && k.bbox.iou(&c.bbox) > iou(c.class));
         if !suppressed {
             kept.push(c);
             if kept.len() == max_det {
@@ -491,11 +501,25 @@ mod tests {
                 c(2, 1, 0.6, 0.0),
                 c(3, 0, 0.7, 30.0),
             ],
-            0.45,
+            |_| 0.45,
             300,
         );
         let anchors: Vec<usize> = kept.iter().map(|k| k.anchor).collect();
         assert_eq!(anchors, vec![1, 3, 2]);
-        assert_eq!(nms(vec![c(0, 0, 0.5, 0.0), c(1, 0, 0.9, 50.0)], 0.45, 1).len(), 1);
+        assert_eq!(
+            nms(vec![c(0, 0, 0.5, 0.0), c(1, 0, 0.9, 50.0)], |_| 0.45, 1).len(),
+            1
+        );
+        // Boxes 1 px apart overlap by IoU 0.82: one class's own IoU of 0.9 keeps both, the other's
+        // 0.45 only the better.
+        let pairs = vec![
+            c(0, 0, 0.9, 0.0),
+            c(1, 0, 0.8, 1.0),
+            c(2, 1, 0.9, 0.0),
+            c(3, 1, 0.8, 1.0),
+        ];
+        let kept = nms(pairs, |class| if class == 1 { 0.9 } else { 0.45 }, 300);
+        let anchors: Vec<usize> = kept.iter().map(|k| k.anchor).collect();
+        assert_eq!(anchors, vec![0, 2, 3]);
     }
 }

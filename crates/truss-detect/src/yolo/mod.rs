@@ -103,9 +103,28 @@ impl YoloModel {
             runtime,
             layout,
             names,
-            decode: config.decode,
+            decode: config.decode.clone(),
             input: Vec::new(),
         })
+    }
+
+    /// Sets the NMS IoU of the class named `name` (a name of [`YoloModel::names`]).
+    ///
+    /// # Errors
+    /// An IoU outside `[0, 1]`, or a name the model does not have (the message lists its names).
+    pub fn set_class_iou(&mut self, name: &str, iou: f32) -> Result<(), String> {
+        if !(0.0..=1.0).contains(&iou) {
+            return Err(format!("the NMS IoU of {name:?}, {iou}, must lie in [0, 1]"));
+        }
+        let class = self.names.iter().position(|n| n == name).ok_or_else(|| {
+            format!(
+                "the model has no class {name:?}; its classes: {}",
+                self.names.join(", ")
+            )
+        })?;
+        self.decode.class_iou.retain(|&(c, _)| c != class);
+        self.decode.class_iou.push((class, iou));
+        Ok(())
     }
 
     /// The model's layout.
