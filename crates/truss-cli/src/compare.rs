@@ -136,6 +136,8 @@ struct Row {
     /// building the tuples: prediction, assignment, track bookkeeping; for truss also its fruit tracks);
     /// density's is its whole push.
     assoc_us: f64,
+    /// Of `assoc_us`, truss's fruit tracks (`None` for the other methods, which have none).
+    fruit_us: Option<f64>,
     /// Microseconds per frame of everything after detection.
     push_us: f64,
 }
@@ -201,6 +203,10 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
         #[allow(clippy::cast_precision_loss)]
         let per_frame = |d: Duration| d.as_secs_f64() * 1e6 / frames.max(1) as f64;
         let push_us = per_frame(lane.push_time);
+        let fruit_us = match &lane.counter {
+            AnyCounter::Truss(c) => Some(per_frame(c.fruit_time())),
+            _ => None,
+        };
         let assoc_us = match &lane.counter {
             AnyCounter::Truss(c) => per_frame(c.assoc_time()),
             AnyCounter::Sort(c) => per_frame(c.assoc_time()),
@@ -232,6 +238,7 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
             eval,
             tracks,
             assoc_us,
+            fruit_us,
             push_us,
         });
     }
@@ -250,7 +257,7 @@ fn row_json(r: &Row, run: &Path) -> String {
         "{{\"run\": \"{}\", \"mota\": {}, \"motp\": {}, \"idf1\": {}, \"fp\": {}, \"fn\": {}, \"idsw\": {}, \"truss_acc\": {:.4}, \
          \"mature_acc\": {:.4}, \"immature_acc\": {:.4}, \"fruit_r2\": {}, \"fruit_slope\": {}, \"frames\": {}, \"gt\": {}, \
          \"trusses\": {}, \"gt_trusses\": {}, \"mature\": {}, \"gt_mature\": {}, \"immature\": {}, \"gt_immature\": {}, \
-         \"assoc_us_per_frame\": {:.2}, \"push_us_per_frame\": {:.2}}}",
+         \"assoc_us_per_frame\": {:.2}, \"fruit_tracks_us_per_frame\": {}, \"push_us_per_frame\": {:.2}}}",
         run.display().to_string().replace('\\', "/").replace('"', "'"),
         mot(format!("{:.4}", m.mota)),
         mot(format!("{:.4}", m.motp)),
@@ -272,6 +279,7 @@ fn row_json(r: &Row, run: &Path) -> String {
         e.immature,
         e.gt_immature,
         r.assoc_us,
+        r.fruit_us.map_or("null".to_owned(), |f| format!("{f:.2}")),
         r.push_us
     )
 }
@@ -299,7 +307,7 @@ fn run_table(rows: &[Row]) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {mot} | {} ({}) | {:.2}% | {} ({}) | {:.2}% | {} ({}) | {:.2}% | {:.1} |",
+            "| {} | {} | {} | {mot} | {} ({}) | {:.2}% | {} ({}) | {:.2}% | {} ({}) | {:.2}% | {} |",
             r.method,
             m.frames,
             if r.tracks {
@@ -316,10 +324,18 @@ fn run_table(rows: &[Row]) -> String {
             e.immature,
             e.gt_immature,
             100.0 * e.immature_acc,
-            r.assoc_us
+            assoc_cell(r.assoc_us, r.fruit_us)
         );
     }
     s
+}
+
+/// An association cost, with the part spent on fruit tracks in brackets where the method has them.
+fn assoc_cell(assoc_us: f64, fruit_us: Option<f64>) -> String {
+    match fruit_us {
+        Some(f) => format!("{assoc_us:.1} (fruit {f:.1})"),
+        None => format!("{assoc_us:.1}"),
+    }
 }
 
 /// Means over runs of the headline figures, one row per method.
@@ -351,11 +367,16 @@ fn mean_table(all: &[Vec<Row>]) -> String {
         };
         let _ = writeln!(
             s,
-            "| {method} | {mot} | {:.3} | {:.3} | {:.3} | {:.1} |",
+            "| {method} | {mot} | {:.3} | {:.3} | {:.3} | {} |",
             mean(&|r| r.eval.truss_acc),
             mean(&|r| r.eval.mature_acc),
             mean(&|r| r.eval.immature_acc),
-            mean(&|r| r.assoc_us)
+            assoc_cell(
+                mean(&|r| r.assoc_us),
+                rows.iter()
+                    .all(|r| r.fruit_us.is_some())
+                    .then(|| mean(&|r| r.fruit_us.unwrap_or(0.0)))
+            )
         );
     }
     s
@@ -380,7 +401,7 @@ pub fn compare(args: &BenchCompareArgs) -> Result<()> {
             println!("{{{}}}", body.join(", "));
         } else {
             println!(
-                "truss bench compare: {} (detector {}; association: tracker steps (baselines), push less tuples (truss), whole push (density); one core)",
+                "truss bench compare: {} (detector {}; association: tracker steps (baselines), push less tuples (truss; in brackets its fruit tracks), whole push (density); one core)",
                 run.display(),
                 spec.describe()
             );

@@ -335,6 +335,17 @@ fn bench_compare_scores_every_method_on_the_same_detections() {
         }
         assert!(json_number(&o, "assoc_us_per_frame") >= 0.0, "{o}");
     }
+    // truss's fruit tracks are part of its association cost; the other methods have none.
+    let t = object("truss");
+    let fruit = json_number(&t, "fruit_tracks_us_per_frame");
+    assert!(
+        fruit > 0.0 && fruit <= json_number(&t, "assoc_us_per_frame"),
+        "{t}"
+    );
+    assert!(
+        object("sort").contains("\"fruit_tracks_us_per_frame\": null"),
+        "{json}"
+    );
     // Same run, same ground truth for everyone.
     let gt = json_number(&object("truss"), "gt_trusses");
     assert!(gt > 0.0);

@@ -112,6 +112,8 @@ pub struct TrussCounter {
     fruits: Vec<FruitTrack>,
     /// Time spent in steps 3–7 of `push` (everything but building the tuples).
     assoc_time: std::time::Duration,
+    /// The part of `assoc_time` spent following fruit.
+    fruit_time: std::time::Duration,
 }
 
 /// A fruit's surface point in the track frame: camera x is along the travel (objects move left as the
@@ -160,6 +162,7 @@ impl TrussCounter {
             reference: Reference::default(),
             fruits: Vec::new(),
             assoc_time: std::time::Duration::ZERO,
+            fruit_time: std::time::Duration::ZERO,
         }
     }
 
@@ -168,6 +171,13 @@ impl TrussCounter {
     #[must_use]
     pub fn assoc_time(&self) -> std::time::Duration {
         self.assoc_time
+    }
+
+    /// The part of [`TrussCounter::assoc_time`] spent following fruit across frames (the fruit tracks,
+    /// which no baseline tracker has).
+    #[must_use]
+    pub fn fruit_time(&self) -> std::time::Duration {
+        self.fruit_time
     }
 
     /// The settings.
@@ -591,7 +601,9 @@ impl Counter for TrussCounter {
             self.next_id += 1;
         }
         if c.fruit_count == FruitCount::Distinct3d {
+            let t = std::time::Instant::now();
             self.follow_fruits(frame.index, s, &tuples);
+            self.fruit_time += t.elapsed();
         }
         let mut tuples: Vec<Option<Tuple>> = tuples.into_iter().map(Some).collect();
         for &(i, j) in &pairs {
