@@ -146,6 +146,7 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
             "coast_frames" => c.coast_frames = whole()?,
             "min_hits" => c.min_hits = u32::try_from(whole()?)?,
             "coast_inside_only" => c.coast_inside_only = flag()?,
+            "backfill_score" => c.backfill_score = num()? as f32,
             "ripeness_source" => {
                 c.ripeness_source = match word()? {
                     "detector" => RipenessSource::Detector,

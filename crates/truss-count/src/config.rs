@@ -91,6 +91,9 @@ pub struct CountConfig {
     /// Frames a truss must be matched in before it is counted and reported (1 = every tuple counts, as in
     /// the paper); once confirmed, its earlier boxes are reported too.
     pub min_hits: u32,
+    /// A box from before the track's confirmation is reported (once it is confirmed) only when its
+    /// detection scored at least this.
+    pub backfill_score: f32,
     /// Where a fruit's maturity comes from.
     pub ripeness_source: RipenessSource,
     /// Normalisation range of k = (R + a*) / G (seed 000 eq. 6; the seed min–max normalises over its data
@@ -155,6 +158,7 @@ impl CountConfig {
             coast_frames: 0,
             coast_inside_only: false,
             min_hits: 1,
+            backfill_score: 0.0,
             ripeness_source: RipenessSource::Detector,
             k_range: DEFAULT_K_RANGE,
             k_mature: 0.74,
@@ -188,6 +192,10 @@ impl Default for CountConfig {
             // Measured on the 60 m rows of seeds 4-6 (truss bench compare): with the bundled model's
             // detections the coasted boxes that touch the border were 250 false positives against 3 hits.
             coast_inside_only: true,
+            // ByteTrack's score for starting a track (MOT17 settings); the oracle's true boxes score 0.67 or
+            // more, its spurious ones 0.3-0.6. With the bundled model on the demo row (seed 7) MOTA 0.743 at
+            // 0.0 and 0.771 at 0.6, every count unchanged.
+            backfill_score: 0.6,
             // Counting each fruit once over all views already recovers fruit hidden in single views; the
             // paper's compensation on top over-counts (tools/ablate.sh).
             edge_compensation: false,

@@ -474,11 +474,11 @@ impl TrussCounter {
 impl Track {
     /// Reports a box of this track: held back until the track is confirmed, then released with its
     /// predecessors.
-    fn report(&mut self, b: TrackBox, min_hits: u32, out: &mut Vec<TrackBox>) {
-        if self.hits >= min_hits {
+    fn report(&mut self, b: TrackBox, score: f32, c: &CountConfig, out: &mut Vec<TrackBox>) {
+        if self.hits >= c.min_hits {
             out.append(&mut self.pending);
             out.push(b);
-        } else {
+        } else if score >= c.backfill_score {
             self.pending.push(b);
         }
     }
@@ -616,7 +616,7 @@ impl Counter for TrussCounter {
                 bbox: tuple.bbox,
                 predicted: false,
             };
-            track.report(b, c.min_hits, &mut self.frame_boxes);
+            track.report(b, tuple.score, &c, &mut self.frame_boxes);
             if tuple.fruit() > track.best.fruit() {
                 track.best = tuple.clone();
             }
@@ -642,7 +642,7 @@ impl Counter for TrussCounter {
             }
         }
         for tuple in tuples.into_iter().flatten() {
-            let id = tuple.id;
+            let (id, score) = (tuple.id, tuple.score);
             let b = TrackBox {
                 id,
                 frame: frame.index,
@@ -657,7 +657,7 @@ impl Counter for TrussCounter {
                 hits: 1,
                 pending: Vec::new(),
             };
-            track.report(b, c.min_hits, &mut self.frame_boxes);
+            track.report(b, score, &c, &mut self.frame_boxes);
             self.tracks.push(track);
         }
         // 7. Finalise tracks that can no longer match: older than t frames, or predicted out of the image.

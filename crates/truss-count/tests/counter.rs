@@ -360,3 +360,39 @@ fn a_missed_truss_coasts_only_while_its_predicted_box_is_inside_the_image() {
     };
     assert_eq!(coasted(anywhere), vec![40, 54]);
 }
+
+#[test]
+fn boxes_from_before_confirmation_are_reported_only_when_they_scored_high() {
+    // The near truss's first detections score 0.5; once confirmed, its earlier boxes are reported only
+    // with the backfill score lowered below that.
+    let reported = |config: CountConfig| {
+        let things = scene();
+        let mut counter = TrussCounter::new(config, &camera());
+        let mut frames = Vec::new();
+        for i in 0..70 {
+            let (f, mut d) = frame(i, i as f64 * STEP_M, &things);
+            for d in d.iter_mut().filter(|d| d.class == Class::Truss && i < 30) {
+                d.score = 0.5;
+            }
+            counter.push(&f, &d).unwrap();
+            frames.extend(
+                counter
+                    .frame_tracks()
+                    .iter()
+                    .filter(|b| b.bbox.height() > 200.0)
+                    .map(|b| b.frame),
+            );
+        }
+        frames.sort_unstable();
+        frames
+    };
+    let strict = reported(CountConfig::default());
+    let all = reported(CountConfig {
+        backfill_score: 0.0,
+        ..CountConfig::default()
+    });
+    // The truss enters the edge gate's band at frame 26 and is confirmed at its fifth match.
+    assert_eq!(all.first(), Some(&26), "{all:?}");
+    assert_eq!(strict.first(), Some(&30), "{strict:?}");
+    assert_eq!(all.len() - strict.len(), 4);
+}
