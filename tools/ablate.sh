@@ -36,6 +36,8 @@ variants=(
     "  iou 0.7 (paper)||{iou_threshold: 0.7}"
     "  min_hits 1 (paper)||{min_hits: 1}"
     "  coasting 8 frames||{coast_frames: 8}"
+    "  coasting across the border||{coast_inside_only: false}"
+    "  every early box reported||{backfill_score: 0}"
     "  odometry correction||{odometry_correction: true}"
     "  best-view fruit (paper)||{fruit_count: best_view}"
     "  no depth consistency||{depth_consistency_m: ~}"
