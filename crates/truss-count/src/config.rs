@@ -89,7 +89,7 @@ pub struct CountConfig {
     /// trusses cut by the border, so a coasted box there is never a hit.
     pub coast_inside_only: bool,
     /// Frames a truss must be matched in before it is counted and reported (1 = every tuple counts, as in
-    /// the paper); once confirmed, its earlier boxes are reported too.
+    /// the paper); once confirmed, its earlier boxes are reported too (those scoring `backfill_score`).
     pub min_hits: u32,
     /// A box from before the track's confirmation is reported (once it is confirmed) only when its
     /// detection scored at least this.

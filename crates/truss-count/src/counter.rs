@@ -473,7 +473,7 @@ impl TrussCounter {
 
 impl Track {
     /// Reports a box of this track: held back until the track is confirmed, then released with its
-    /// predecessors.
+    /// predecessors; a box held back is kept only if its detection `score` reaches `c.backfill_score`.
     fn report(&mut self, b: TrackBox, score: f32, c: &CountConfig, out: &mut Vec<TrackBox>) {
         if self.hits >= c.min_hits {
             out.append(&mut self.pending);
