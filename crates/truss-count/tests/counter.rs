@@ -328,30 +328,38 @@ fn a_duplicate_box_does_not_take_over_a_confirmed_truss() {
     assert_eq!(plain.trusses, 2, "without the cascade the duplicate is confirmed");
 }
 
+/// The frames of the reported boxes that `pick` selects, over 70 frames of the scene, with `edit` applied
+/// to each frame's detections.
+fn reported_frames(
+    config: CountConfig,
+    edit: impl Fn(u64, &mut Vec<Detection>),
+    pick: impl Fn(&truss_count::TrackBox) -> bool,
+) -> Vec<u64> {
+    let things = scene();
+    let mut counter = TrussCounter::new(config, &camera());
+    let mut frames = Vec::new();
+    for i in 0..70 {
+        let (f, mut d) = frame(i, i as f64 * STEP_M, &things);
+        edit(i, &mut d);
+        counter.push(&f, &d).unwrap();
+        frames.extend(counter.frame_tracks().iter().filter(|b| pick(b)).map(|b| b.frame));
+    }
+    frames.sort_unstable();
+    frames
+}
+
 #[test]
 fn a_missed_truss_coasts_only_while_its_predicted_box_is_inside_the_image() {
     // The near truss moves 36.6 px left per frame; its detection is missed in frame 40 (box well inside
     // the image) and in frame 54 (predicted box x1 = 0.3 px: on the left border, centre still in the
     // edge gate's band).
     let coasted = |config: CountConfig| {
-        let things = scene();
-        let mut counter = TrussCounter::new(config, &camera());
-        let mut out = Vec::new();
-        for i in 0..70 {
-            let (f, mut d) = frame(i, i as f64 * STEP_M, &things);
+        let miss = |i: u64, d: &mut Vec<Detection>| {
             if i == 40 || i == 54 {
                 d.retain(|d| d.class != Class::Truss || d.bbox.height() < 200.0);
             }
-            counter.push(&f, &d).unwrap();
-            out.extend(
-                counter
-                    .frame_tracks()
-                    .iter()
-                    .filter(|b| b.predicted)
-                    .map(|b| b.frame),
-            );
-        }
-        out
+        };
+        reported_frames(config, miss, |b| b.predicted)
     };
     assert_eq!(coasted(CountConfig::default()), vec![40]);
     let anywhere = CountConfig {
@@ -366,25 +374,12 @@ fn boxes_from_before_confirmation_are_reported_only_when_they_scored_high() {
     // The near truss's first detections score 0.5; once confirmed, its earlier boxes are reported only
     // with the backfill score lowered below that.
     let reported = |config: CountConfig| {
-        let things = scene();
-        let mut counter = TrussCounter::new(config, &camera());
-        let mut frames = Vec::new();
-        for i in 0..70 {
-            let (f, mut d) = frame(i, i as f64 * STEP_M, &things);
+        let low = |i: u64, d: &mut Vec<Detection>| {
             for d in d.iter_mut().filter(|d| d.class == Class::Truss && i < 30) {
                 d.score = 0.5;
             }
-            counter.push(&f, &d).unwrap();
-            frames.extend(
-                counter
-                    .frame_tracks()
-                    .iter()
-                    .filter(|b| b.bbox.height() > 200.0)
-                    .map(|b| b.frame),
-            );
-        }
-        frames.sort_unstable();
-        frames
+        };
+        reported_frames(config, low, |b| b.bbox.height() > 200.0)
     };
     let strict = reported(CountConfig::default());
     let all = reported(CountConfig {
