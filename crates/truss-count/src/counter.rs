@@ -180,6 +180,14 @@ impl TrussCounter {
         self.fruit_time
     }
 
+    /// Whether `b` lies inside the image, touching none of its borders (within `edge_touch_px`).
+    fn inside_image(&self, b: &BBox) -> bool {
+        #[allow(clippy::cast_precision_loss)]
+        let (w, h) = (self.k.width as f32, self.k.height as f32);
+        let e = self.config.edge_touch_px;
+        b.x1 > e && b.x2 < w - e && b.y1 > e && b.y2 < h - e
+    }
+
     /// The settings.
     #[must_use]
     pub fn config(&self) -> &CountConfig {
@@ -546,14 +554,7 @@ impl Counter for TrussCounter {
         // box shapes are left alone: per frame, scale error and drift are far below them; slips are not.
         if c.odometry_correction && !tuples.is_empty() && !predicted.is_empty() {
             let pairs = self.pair(&predicted, &detected, c.correction_iou, Assignment::Greedy);
-            #[allow(clippy::cast_precision_loss)]
-            let (w, h) = (self.k.width as f32, self.k.height as f32);
-            let inside = |b: &BBox| {
-                b.x1 > c.edge_touch_px
-                    && b.x2 < w - c.edge_touch_px
-                    && b.y1 > c.edge_touch_px
-                    && b.y2 < h - c.edge_touch_px
-            };
+            let inside = |b: &BBox| self.inside_image(b);
             // Per pair: the image residual in pixels and the same residual in metres at the track's depth.
             let mut shifts: Vec<(f64, f64)> = pairs
                 .iter()
@@ -628,10 +629,8 @@ impl Counter for TrussCounter {
                 let b = predicted[i];
                 let (u, _) = b.center();
                 #[allow(clippy::cast_precision_loss)]
-                let (w, h) = (self.k.width as f32, self.k.height as f32);
-                let e = c.edge_touch_px;
-                let inside = b.x1 > e && b.y1 > e && b.x2 < w - e && b.y2 < h - e;
-                if u >= 0.0 && u < w && (inside || !c.coast_inside_only) {
+                let in_view = u >= 0.0 && u < self.k.width as f32;
+                if in_view && (!c.coast_inside_only || self.inside_image(&b)) {
                     self.frame_boxes.push(TrackBox {
                         id: t.id,
                         frame: frame.index,

@@ -351,8 +351,8 @@ fn reported_frames(
 #[test]
 fn a_missed_truss_coasts_only_while_its_predicted_box_is_inside_the_image() {
     // The near truss moves 36.6 px left per frame; its detection is missed in frame 40 (box well inside
-    // the image) and in frame 54 (predicted box x1 = 0.3 px: on the left border, centre still in the
-    // edge gate's band).
+    // the image) and in frame 54 (predicted box x1 about -3 px: across the left border, centre 127 px
+    // still in the edge gate's band).
     let coasted = |config: CountConfig| {
         let miss = |i: u64, d: &mut Vec<Detection>| {
             if i == 40 || i == 54 {
