@@ -270,13 +270,11 @@ pub fn decode(
         }
     }
     // 2. Per-class NMS, then the best max_det overall.
-    let iou_of = |class: usize| {
-        cfg.class_iou
-            .iter()
-            .find(|&&(c, _)| c == class)
-            .map_or(cfg.iou, |&(_, iou)| iou)
-    };
-    let kept = nms(candidates, iou_of, cfg.max_det);
+    let mut iou_by_class = vec![cfg.iou; nc];
+    for &(c, iou) in cfg.class_iou.iter().filter(|(c, _)| *c < nc) {
+        iou_by_class[c] = iou;
+    }
+    let kept = nms(candidates, |class| iou_by_class[class], cfg.max_det);
     // 3. Back to the image.
     let (w, h) = image;
     #[allow(clippy::cast_precision_loss)]
@@ -330,9 +328,10 @@ fn nms(mut candidates: Vec<Candidate>, iou: impl Fn(usize) -> f32, max_det: usiz
     candidates.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.anchor.cmp(&b.anchor)));
     let mut kept: Vec<Candidate> = Vec::new();
     for c in candidates {
+        let limit = iou(c.class);
         let suppressed = kept
             .iter()
-            .any(|k| k.class == c.class && k.bbox.iou(&c.bbox) > iou(c.class));
+            .any(|k| k.class == c.class && k.bbox.iou(&c.bbox) > limit);
         if !suppressed {
             kept.push(c);
             if kept.len() == max_det {
