@@ -410,27 +410,30 @@ fn locate_pair(
     let Some(im) = images else {
         return sphere_from_boxes(k, baseline_m, l, r).map(|s| (s, LocateMethod::Pair, raw_disparity));
     };
-    let refined = || {
-        (
-            refine_box(im.left, l, &im.edges),
-            refine_box(im.right, r, &im.edges),
-        )
-    };
-    let rim = match (
+    // 1. Both rims.
+    let cones = (
         rim_cone(im.left, k, l, &im.rim),
         rim_cone(im.right, k, r, &im.rim),
-    ) {
-        (Some(a), Some(b)) => sphere_from_cones(&a, &b, baseline_m).map(|s| (s, LocateMethod::Rim)),
-        (Some(a), None) => sphere_from_cone_and_box(k, &a, 0.0, &refined().1, baseline_m)
-            .map(|s| (s, LocateMethod::RimAndBox)),
-        (None, Some(b)) => sphere_from_cone_and_box(k, &b, baseline_m, &refined().0, 0.0)
-            .map(|s| (s, LocateMethod::RimAndBox)),
-        (None, None) => None,
-    };
-    if let Some((sphere, method)) = rim {
-        return Some((sphere, method, raw_disparity));
+    );
+    if let (Some(a), Some(b)) = &cones
+        && let Some(s) = sphere_from_cones(a, b, baseline_m)
+    {
+        return Some((s, LocateMethod::Rim, raw_disparity));
     }
-    let (lb, rb) = refined();
+    // 2. One rim and the other view's refined box (the refined boxes are computed once, for steps 2 and 3).
+    let (lb, rb) = (
+        refine_box(im.left, l, &im.edges),
+        refine_box(im.right, r, &im.edges),
+    );
+    let one_rim = match &cones {
+        (Some(a), None) => sphere_from_cone_and_box(k, a, 0.0, &rb, baseline_m),
+        (None, Some(b)) => sphere_from_cone_and_box(k, b, baseline_m, &lb, 0.0),
+        _ => None,
+    };
+    if let Some(s) = one_rim {
+        return Some((s, LocateMethod::RimAndBox, raw_disparity));
+    }
+    // 3. Both refined boxes' tangent planes.
     sphere_from_boxes(k, baseline_m, &lb, &rb).map(|s| (s, LocateMethod::Pair, lb.center().0 - rb.center().0))
 }
 
