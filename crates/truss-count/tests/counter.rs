@@ -356,6 +356,7 @@ fn a_missed_truss_coasts_only_while_its_predicted_box_is_inside_the_image() {
     let coasted = |config: CountConfig| {
         let miss = |i: u64, d: &mut Vec<Detection>| {
             if i == 40 || i == 54 {
+                // The near truss's box is 300 px tall, the background truss's 120.
                 d.retain(|d| d.class != Class::Truss || d.bbox.height() < 200.0);
             }
         };
@@ -379,7 +380,7 @@ fn boxes_from_before_confirmation_are_reported_only_when_they_scored_high() {
                 d.score = 0.5;
             }
         };
-        reported_frames(config, low, |b| b.bbox.height() > 200.0)
+        reported_frames(config, low, |b| b.bbox.height() > 200.0) // the near truss's boxes
     };
     let strict = reported(CountConfig::default());
     let all = reported(CountConfig {
