@@ -8,8 +8,8 @@ use clap::Args;
 use truss_core::{BBox, Frame, Intrinsics};
 use truss_io::{gt_files, paths};
 use truss_stereo::{
-    EdgeRefine, GrayImage, LocateMethod, PairParams, RefineImages, RimParams, compute_disparity,
-    locate_fruits, pair_boxes, point_from_disparity, sphere_from_boxes,
+    EdgeRefine, GrayImage, LocateMethod, PairParams, RefineImages, RimFitParams, RimParams,
+    compute_disparity, locate_fruits, pair_boxes, point_from_disparity, sphere_from_boxes,
 };
 
 use crate::detector::DetectorSpec;
@@ -43,17 +43,27 @@ pub struct BenchLocateArgs {
 const GT_SIZE_FACTOR: f64 = 1.6;
 
 /// The ways of locating a fruit that are compared, in table order: key, description.
-const METHODS: [(&str, &str); 8] = [
+const METHODS: [(&str, &str); 9] = [
     ("box_centres", "box centres triangulated (seed 002), paired fruit"),
     ("tangent", "tangent planes of the detector's boxes, paired fruit"),
     ("truss_paired", "truss stereo, the same paired fruit"),
     ("truss", "truss stereo, every located fruit"),
-    ("truss_rim", "- of which located from both rims"),
+    (
+        "truss_rim_fit",
+        "- of which from both views' rims, fitted around a first estimate",
+    ),
+    (
+        "truss_rim",
+        "- of which from both rims' cones (the rim fit refused)",
+    ),
     (
         "truss_rim_box",
-        "- of which from one rim and the other view's refined box",
+        "- of which from one rim and the other view's refined box (the rim fit refused)",
     ),
-    ("truss_pair", "- of which from the refined boxes' tangent planes"),
+    (
+        "truss_pair",
+        "- of which from the refined boxes' tangent planes (the rim fit refused)",
+    ),
     (
         "truss_disparity",
         "- of which from the matcher's disparity (no partner)",
@@ -92,7 +102,7 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
     }
     let mut detector = spec.build(&args.run, &k)?;
     let pair_params = PairParams::for_range(params.min_disparity, params.num_disparities);
-    let mut errors: [Vec<f64>; 8] = Default::default();
+    let mut errors: [Vec<f64>; 9] = Default::default();
     let (mut frames, mut left_fruit, mut paired) = (0usize, 0usize, 0usize);
     for pose in poses.iter().step_by(args.every.max(1)) {
         if pose.yaw_rad != 0.0 || pose.y_m != 0.0 {
@@ -132,6 +142,7 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
             right: &right_rgb,
             rim: RimParams::default(),
             edges: EdgeRefine::default(),
+            fit: RimFitParams::default(),
         };
         let located = locate_fruits(&k, baseline, (&left, &right), &pairs, Some(&disp), Some(images));
         frames += 1;
@@ -168,10 +179,11 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
             }
             if let Some(found) = found {
                 let by_method = match found.method {
-                    LocateMethod::Rim => 4,
-                    LocateMethod::RimAndBox => 5,
-                    LocateMethod::Pair => 6,
-                    LocateMethod::Disparity => 7,
+                    LocateMethod::RimFit => 4,
+                    LocateMethod::Rim => 5,
+                    LocateMethod::RimAndBox => 6,
+                    LocateMethod::Pair => 7,
+                    LocateMethod::Disparity => 8,
                 };
                 if pair.is_some() && found.method != LocateMethod::Disparity {
                     score(2, Some(found.sphere.centre_m));
@@ -226,7 +238,7 @@ fn print_table(
     frames: usize,
     left_fruit: usize,
     paired: usize,
-    errors: &mut [Vec<f64>; 8],
+    errors: &mut [Vec<f64>; 9],
 ) {
     for e in errors.iter_mut() {
         e.sort_by(f64::total_cmp);

@@ -8,9 +8,9 @@ use clap::Args;
 use truss_core::{BBox, Camera, DepthImage, Detection, Distortion, Frame, Intrinsics, RgbImage, Stereo};
 use truss_stereo::{
     BoardSize, CalibParams, CameraCalibration, CornerParams, DISP_SCALE, Disparity, EdgeRefine, GrayImage,
-    LocateMethod, Located, PairParams, Rectification, RectifyMap, RefineImages, RimParams, SgmMode,
-    SgmParams, box_centre_point, calibrate_camera, calibrate_stereo, compute_disparity, find_chessboard,
-    locate_fruits, pair_boxes, point_from_disparity, rectify_stereo,
+    LocateMethod, Located, PairParams, Rectification, RectifyMap, RefineImages, RimFitParams, RimParams,
+    SgmMode, SgmParams, box_centre_point, calibrate_camera, calibrate_stereo, compute_disparity,
+    find_chessboard, locate_fruits, pair_boxes, point_from_disparity, rectify_stereo,
 };
 
 use crate::detector::DetectorSpec;
@@ -716,6 +716,7 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
             right: &pair.right_rgb,
             rim: RimParams::default(),
             edges: EdgeRefine::default(),
+            fit: RimFitParams::default(),
         };
         let pairs = pair_boxes(&lb, &rb, Some(&disp), &pp);
         let located = locate_fruits(&k, baseline, (&lb, &rb), &pairs, Some(&disp), Some(images));
@@ -725,7 +726,7 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
         let paired = located
             .iter()
             .flatten()
-            .filter(|l| l.method == LocateMethod::Pair)
+            .filter(|l| l.method != LocateMethod::Disparity)
             .count();
         let found = located.iter().flatten().count();
         println!(

@@ -85,15 +85,17 @@ fn simulated_pair_locates_fruit_centres_within_millimetres() {
         median_mm(&json, "tangent") < median_mm(&json, "box_centres"),
         "{json}"
     );
-    // truss on the same pairs (rims where they fit, refined boxes elsewhere) beats both.
+    // truss on the same pairs (both views' rims fitted around a first estimate) beats both, and meets the
+    // issue's bar (median <= 3 mm): 0.31 mm on these five frames.
     assert!(
         median_mm(&json, "truss_paired") < median_mm(&json, "tangent"),
         "{json}"
     );
-    // Fruit whose rim fits in both views are located within a couple of millimetres: 1.7 mm median on these
-    // five frames, 1.1–1.7 mm on 15-frame runs of held-out seeds 3, 4, 5 and 9.
-    assert!(number_in(&json, "truss_rim", "fruit") >= 10.0, "{json}");
-    assert!(median_mm(&json, "truss_rim") <= 2.5, "{json}");
+    assert!(median_mm(&json, "truss_paired") <= 3.0, "{json}");
+    // Fruit whose rims take the fit are located to a fraction of a millimetre: 0.26 mm median on these five
+    // frames, 0.11–0.22 mm on 15-frame runs of held-out seeds 3, 4, 5 and 9 (smooth simulated spheres).
+    assert!(number_in(&json, "truss_rim_fit", "fruit") >= 10.0, "{json}");
+    assert!(median_mm(&json, "truss_rim_fit") <= 1.0, "{json}");
     // Every located fruit has a plausible size (a wrong disparity would give metres).
     assert!(number_in(&json, "truss", "p90_mm") < 100.0, "{json}");
     let _ = std::fs::remove_dir_all(&run);
@@ -158,7 +160,7 @@ fn camera_info_pair_rectifies_as_the_camera_file_does() {
     assert!(
         located
             .lines()
-            .any(|l| l.ends_with(",rim") || l.ends_with(",pair")),
+            .any(|l| l.ends_with(",rim_fit") || l.ends_with(",rim") || l.ends_with(",pair")),
         "{located}"
     );
     // A camera_info file alone has no right camera: the error says what to add.

@@ -36,6 +36,6 @@ pub use locate::{
     sphere_from_boxes, sphere_from_cone_and_box,
 };
 pub use rectify::{Rectification, RectifyMap, rectify_stereo};
-pub use rim::{Cone, RimParams, rim_cone, sphere_from_cones};
+pub use rim::{Cone, RimFitParams, RimParams, fit_sphere_to_rims, rim_cone, sphere_from_cones};
 pub use sgm::{DISP_SCALE, Disparity, SgmMatcher, SgmMode, SgmParams, compute_disparity};
 pub use triangulate::{box_centre_point, box_disparity, depth_from_disparity, point_from_disparity};

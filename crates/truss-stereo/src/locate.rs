@@ -16,7 +16,10 @@ use nalgebra::{DMatrix, DVector};
 use truss_core::{BBox, Intrinsics, RgbImage};
 
 use crate::rim::strongest_change;
-use crate::{Cone, Disparity, RimParams, box_disparity, point_from_disparity, rim_cone, sphere_from_cones};
+use crate::{
+    Cone, Disparity, RimFitParams, RimParams, box_disparity, fit_sphere_to_rims, point_from_disparity,
+    rim_cone, sphere_from_cones,
+};
 
 /// Share of the matcher's disparity range that a pair may lie beyond it: a fruit nearer than the range
 /// allows is still seen in both views, and its pair then measures it (the matcher saturates at the range's
@@ -98,7 +101,7 @@ pub fn refine_box(rgb: &RgbImage, bbox: &BBox, params: &EdgeRefine) -> BBox {
         // 2–3. The largest colour change (the band's sum: the scale does not matter), between pixels t and
         // t + 1, i.e. at t + 0.5.
         #[allow(clippy::cast_precision_loss)]
-        Some(lo as f32 + strongest_change(&profile)?)
+        Some(lo as f32 + strongest_change(&profile)?.0)
     };
     BBox::new(
         refine(bbox.x1, true).unwrap_or(bbox.x1),
@@ -160,19 +163,23 @@ pub enum LocateMethod {
     RimAndBox,
     /// From its boxes in both views ([`sphere_from_boxes`]), where neither rim fits.
     Pair,
+    /// From the visible stretches of its rim in both views ([`crate::fit_sphere_to_rims`]), fitted around
+    /// the sphere that one of the other methods gave.
+    RimFit,
     /// From the matcher's disparity inside its left box (no partner in the right view): the front surface at
     /// the box centre, pushed back by the radius that the box's size gives at that depth.
     Disparity,
 }
 
 impl LocateMethod {
-    /// `rim`, `rim_box`, `pair` or `disparity`, as written in CSV files.
+    /// `rim`, `rim_box`, `pair`, `rim_fit` or `disparity`, as written in CSV files.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             Self::Rim => "rim",
             Self::RimAndBox => "rim_box",
             Self::Pair => "pair",
+            Self::RimFit => "rim_fit",
             Self::Disparity => "disparity",
         }
     }
@@ -356,6 +363,8 @@ pub struct RefineImages<'a> {
     pub rim: RimParams,
     /// The box edge search.
     pub edges: EdgeRefine,
+    /// The fit of a sphere to both views' rims around a first estimate.
+    pub fit: RimFitParams,
 }
 
 /// Locates every left box. With a partner in `pairs` (from [`pair_boxes`]): see [`locate_pair`]. Without one:
@@ -384,10 +393,11 @@ pub fn locate_fruits(
                 });
             }
             let d = box_disparity(disparity?, l)?;
+            let first = sphere_behind_surface(k, baseline_m, l, d)?;
             Some(Located {
                 right: None,
                 disparity_px: d,
-                sphere: sphere_behind_surface(k, baseline_m, l, d)?,
+                sphere: first,
                 method: LocateMethod::Disparity,
             })
         })
@@ -395,10 +405,11 @@ pub fn locate_fruits(
         .collect()
 }
 
-/// A paired fruit's sphere, how it was found and its box-centre disparity: from both rims when `images` are
-/// given and both fit ([`LocateMethod::Rim`]); from one rim and the other view's refined box
-/// ([`LocateMethod::RimAndBox`]); else from both boxes' tangent planes, refined on `images` when given
-/// ([`LocateMethod::Pair`]).
+/// A paired fruit's sphere, how it was found and its box-centre disparity. Without `images`: the boxes'
+/// tangent planes ([`LocateMethod::Pair`]). With them, steps:
+/// 1. a first estimate ([`first_estimate`]);
+/// 2. both views' rims fitted around it ([`LocateMethod::RimFit`]), or, where the fit is refused, the
+///    first estimate.
 fn locate_pair(
     k: &Intrinsics,
     baseline_m: f64,
@@ -410,6 +421,28 @@ fn locate_pair(
     let Some(im) = images else {
         return sphere_from_boxes(k, baseline_m, l, r).map(|s| (s, LocateMethod::Pair, raw_disparity));
     };
+    // 1. The first estimate.
+    let (first, method, d) = first_estimate(k, baseline_m, l, r, &im)?;
+    // 2. Both views' rims, fitted around it.
+    if let Some(s) = fit_sphere_to_rims((im.left, im.right), k, baseline_m, &first, &im.fit) {
+        return Some((s, LocateMethod::RimFit, d));
+    }
+    Some((first, method, d))
+}
+
+/// The first estimate of a paired fruit's sphere from its boxes and images, how it was found and its
+/// box-centre disparity:
+/// 1. from both rims, when both fit ([`LocateMethod::Rim`]);
+/// 2. else from one rim and the other view's refined box ([`LocateMethod::RimAndBox`]);
+/// 3. else from both refined boxes' tangent planes ([`LocateMethod::Pair`]).
+fn first_estimate(
+    k: &Intrinsics,
+    baseline_m: f64,
+    l: &BBox,
+    r: &BBox,
+    im: &RefineImages<'_>,
+) -> Option<(Sphere, LocateMethod, f32)> {
+    let raw_disparity = l.center().0 - r.center().0;
     // 1. Both rims.
     let cones = (
         rim_cone(im.left, k, l, &im.rim),

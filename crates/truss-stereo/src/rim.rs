@@ -2,7 +2,7 @@
 //! the ray to its centre, so rim points found in the image give the centre's direction and the sphere's
 //! angular radius by linear least squares, and the two views' cones give the sphere.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use truss_core::{BBox, Intrinsics, RgbImage};
 
 use crate::Sphere;
@@ -72,14 +72,14 @@ fn sample(rgb: &RgbImage, x: f32, y: f32) -> Option<[f32; 3]> {
 }
 
 /// The strongest colour edge along one ray from `(cx, cy)` in direction `(dx, dy)`, between radii `r0` and
-/// `r1`: its radius, refined by a parabola between samples.
+/// `r1`: its radius, refined by a parabola between samples, and its colour change between samples.
 fn rim_along(
     rgb: &RgbImage,
     (cx, cy): (f32, f32),
     (dx, dy): (f32, f32),
     (r0, r1): (f32, f32),
     step: f32,
-) -> Option<f32> {
+) -> Option<(f32, f32)> {
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let n = ((r1 - r0) / step).ceil() as usize + 1;
     let mut colours = Vec::with_capacity(n);
@@ -88,12 +88,14 @@ fn rim_along(
         let r = r0 + step * i as f32;
         colours.push(sample(rgb, cx + r * dx, cy + r * dy)?);
     }
-    Some(r0 + step * strongest_change(&colours)?)
+    let (at, change) = strongest_change(&colours)?;
+    Some((r0 + step * at, change))
 }
 
 /// Where along a colour profile the colour changes most: the fractional sample position of the boundary,
-/// `k + 0.5` for the change between samples `k` and `k + 1`, refined by a parabola through its neighbours.
-pub(crate) fn strongest_change(colours: &[[f32; 3]]) -> Option<f32> {
+/// `k + 0.5` for the change between samples `k` and `k + 1`, refined by a parabola through its neighbours,
+/// and the change there (RGB distance).
+pub(crate) fn strongest_change(colours: &[[f32; 3]]) -> Option<(f32, f32)> {
     let change: Vec<f32> = colours
         .windows(2)
         .map(|p| (0..3).map(|c| (p[1][c] - p[0][c]).powi(2)).sum::<f32>().sqrt())
@@ -107,7 +109,7 @@ pub(crate) fn strongest_change(colours: &[[f32; 3]]) -> Option<f32> {
         }
     }
     #[allow(clippy::cast_precision_loss)]
-    Some(k as f32 + 0.5 + offset)
+    Some((k as f32 + 0.5 + offset, change[k]))
 }
 
 /// The cone of a fruit's silhouette from its box in one view.
@@ -135,7 +137,7 @@ pub fn rim_cone(rgb: &RgbImage, k: &Intrinsics, bbox: &BBox, params: &RimParams)
             rho * (1.0 - params.search_share),
             rho * (1.0 + params.search_share),
         );
-        let Some(r) = rim_along(rgb, (cx, cy), (dx, dy), span, params.step_px) else {
+        let Some((r, _)) = rim_along(rgb, (cx, cy), (dx, dy), span, params.step_px) else {
             continue;
         };
         let (u, v) = (f64::from(cx + r * dx), f64::from(cy + r * dy));
@@ -197,6 +199,189 @@ pub fn sphere_from_cones(left: &Cone, right: &Cone, baseline_m: f64) -> Option<S
         centre_m: [centre.x, centre.y, centre.z],
         radius_m: radius,
     })
+}
+
+/// How a sphere is fitted to the rim points of both views around a first estimate ([`fit_sphere_to_rims`]).
+/// The defaults were chosen on simulated pairs of seeds 7 and 11 at 0.3 m, by the 90th percentile of the
+/// paired fruit's centre error (the median stays at 0.1–0.2 mm for every setting tried): first windows of 6,
+/// 8, 12 and 16 px, inlier distances of 1.0, 1.5 and 2.5 px, at least 4, 6, 8 or 16 inliers per view, edges
+/// of at least 0, 10, 20 or 40.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RimFitParams {
+    /// Rim points searched per view, evenly spaced around the predicted silhouette.
+    pub rays: usize,
+    /// Search windows, pixels either side of the predicted silhouette, one per round: the first covers the
+    /// first estimate's error (one rim and a box are up to 10 mm off in depth, about 6 px of disparity at
+    /// 0.3 m), the later ones follow the fit in.
+    pub windows_px: [f32; 3],
+    /// A rim point farther than this from the fitted sphere's silhouette is an outlier, pixels.
+    pub inlier_px: f64,
+    /// Inliers each view must keep: the depth comes from the two views' rims together, so each view must
+    /// see a stretch of its rim (6 of 64 points: 34° of arc).
+    pub min_inliers_per_view: usize,
+    /// Weakest colour edge taken for a rim point: RGB distance between samples half a pixel apart. A fruit's
+    /// rim against leaves or the dark background changes by tens; sensor noise by a few.
+    pub min_change: f32,
+}
+
+/// Gauss–Newton steps per round: the inlier distance halves from the 12 px window to 1.5 px in three, and
+/// the fit then settles in one or two more.
+const GAUSS_NEWTON_STEPS: usize = 8;
+
+impl Default for RimFitParams {
+    fn default() -> Self {
+        Self {
+            rays: 64,
+            windows_px: [12.0, 4.0, 2.5],
+            inlier_px: 1.5,
+            min_inliers_per_view: 6,
+            min_change: 10.0,
+        }
+    }
+}
+
+/// A rim point found in one view: the view (0 left, 1 right), its camera centre (on the x axis) and the
+/// unit ray through it.
+type RimRay = (usize, f64, Vector3<f64>);
+
+/// Rim points of `sphere` seen in `view` from a camera at `cam_x`: the predicted silhouette's points, each moved onto
+/// the strongest colour edge within `window` pixels along the line from the projected centre; points whose
+/// edge is weaker than `min_change` (a hidden stretch of rim, behind a uniform leaf) are left out.
+fn rim_rays_near(
+    rgb: &RgbImage,
+    k: &Intrinsics,
+    sphere: &Sphere,
+    (view, cam_x): (usize, f64),
+    params: &RimFitParams,
+    window: f32,
+) -> Vec<RimRay> {
+    let (rays, min_change) = (params.rays, params.min_change);
+    let v = Vector3::new(sphere.centre_m[0] - cam_x, sphere.centre_m[1], sphere.centre_m[2]);
+    let dist = v.norm();
+    if v.z <= 0.0 || sphere.radius_m <= 0.0 || sphere.radius_m >= dist {
+        return Vec::new();
+    }
+    let axis = v / dist;
+    let (sin, cos) = (
+        sphere.radius_m / dist,
+        (1.0 - (sphere.radius_m / dist).powi(2)).sqrt(),
+    );
+    let e1 = Vector3::y().cross(&axis).normalize();
+    let e2 = axis.cross(&e1);
+    let project = |d: &Vector3<f64>| {
+        #[allow(clippy::cast_possible_truncation)]
+        ((k.cx + k.fx * d.x / d.z) as f32, (k.cy + k.fy * d.y / d.z) as f32)
+    };
+    let (cu, cv) = project(&axis);
+    let mut out = Vec::with_capacity(rays);
+    for i in 0..rays {
+        #[allow(clippy::cast_precision_loss)]
+        let phi = std::f64::consts::TAU * i as f64 / rays as f64;
+        let d = axis * cos + (e1 * phi.cos() + e2 * phi.sin()) * sin;
+        if d.z <= 0.0 {
+            continue;
+        }
+        let (pu, pv) = project(&d);
+        let (du, dv) = (pu - cu, pv - cv);
+        let rho = du.hypot(dv);
+        if rho <= window {
+            continue;
+        }
+        let dir = (du / rho, dv / rho);
+        let Some((r, change)) = rim_along(rgb, (cu, cv), dir, (rho - window, rho + window), 0.5) else {
+            continue;
+        };
+        if change < min_change {
+            continue;
+        }
+        let (u, v) = (f64::from(cu + r * dir.0), f64::from(cv + r * dir.1));
+        out.push((
+            view,
+            cam_x,
+            Vector3::new((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0).normalize(),
+        ));
+    }
+    out
+}
+
+/// Distance of the tangent ray `(cam_x, r)` from the sphere `(c, radius)`'s surface, in pixels at the
+/// sphere's distance, and its gradient in `(c, radius)`.
+fn rim_residual(
+    k: &Intrinsics,
+    (_, cam_x, r): &RimRay,
+    c: &Vector3<f64>,
+    radius: f64,
+) -> (f64, Vector4<f64>) {
+    let v = c - Vector3::new(*cam_x, 0.0, 0.0);
+    let w = v.cross(r);
+    let (off, scale) = (w.norm(), k.fx / v.norm());
+    let g = r.cross(&w) / off.max(f64::EPSILON);
+    (
+        scale * (off - radius),
+        Vector4::new(scale * g.x, scale * g.y, scale * g.z, -scale),
+    )
+}
+
+/// The sphere that the rims of both rectified views touch, fitted around a first estimate `start` (from
+/// [`sphere_from_cones`] or from boxes): a fruit's box in one view, or both, may cover only its visible
+/// part, but every visible stretch of its rim is still a tangent ray of the sphere, in either view.
+///
+/// Steps, one round per search window:
+/// 1. predict the sphere's silhouette in each view and move `rays` points of it onto the strongest colour
+///    edge within the window;
+/// 2. fit centre and radius to all rim rays of both views by Gauss–Newton on the ray-to-sphere distance,
+///    keeping the rays near the fit: within the window at first, then within half as much at each step,
+///    down to `inlier_px`.
+///
+/// Returns `None` when either view keeps fewer than `min_inliers_per_view` rim points, or the fit diverges.
+#[must_use]
+pub fn fit_sphere_to_rims(
+    (left, right): (&RgbImage, &RgbImage),
+    k: &Intrinsics,
+    baseline_m: f64,
+    start: &Sphere,
+    params: &RimFitParams,
+) -> Option<Sphere> {
+    let mut sphere = *start;
+    for &window in &params.windows_px {
+        // 1. Rim rays around the current sphere, left then right.
+        let mut rays = rim_rays_near(left, k, &sphere, (0, 0.0), params, window);
+        rays.extend(rim_rays_near(right, k, &sphere, (1, baseline_m), params, window));
+        // 2. Gauss–Newton on the inliers of the current fit, the inlier distance halving from the window's
+        // width down to `inlier_px`.
+        let (mut c, mut radius) = (Vector3::from(sphere.centre_m), sphere.radius_m);
+        let mut tolerance = f64::from(window);
+        for _ in 0..GAUSS_NEWTON_STEPS {
+            let (mut jtj, mut jtr) = (Matrix4::<f64>::zeros(), Vector4::<f64>::zeros());
+            let mut kept = [0usize; 2];
+            for ray in &rays {
+                let (res, grad) = rim_residual(k, ray, &c, radius);
+                if res.abs() <= tolerance {
+                    jtj += grad * grad.transpose();
+                    jtr += grad * res;
+                    kept[ray.0] += 1;
+                }
+            }
+            if kept.iter().any(|&n| n < params.min_inliers_per_view) {
+                return None;
+            }
+            let step = jtj.try_inverse()? * jtr;
+            c -= step.xyz();
+            radius -= step.w;
+            if !(c.z > 0.0 && radius > 0.0 && c.iter().all(|x| x.is_finite())) {
+                return None;
+            }
+            if step.norm() < 1e-7 && tolerance <= params.inlier_px {
+                break;
+            }
+            tolerance = (tolerance / 2.0).max(params.inlier_px);
+        }
+        sphere = Sphere {
+            centre_m: [c.x, c.y, c.z],
+            radius_m: radius,
+        };
+    }
+    Some(sphere)
 }
 
 #[cfg(test)]
@@ -274,5 +459,52 @@ mod tests {
             assert!(err < 1e-3, "{centre:?}: {:?}, error {err}", s.centre_m);
             assert!((s.radius_m - radius).abs() < 5e-4, "{}", s.radius_m);
         }
+    }
+
+    #[test]
+    fn rims_half_hidden_in_each_view_still_give_the_sphere() {
+        let k = Intrinsics::new(640, 360, 412.0, 412.0, 319.5, 179.5);
+        let (baseline, centre, radius) = (0.06, [0.04, 0.0, 0.3], 0.03);
+        let (mut left, mut right) = (
+            render(&k, centre, radius, 0.0),
+            render(&k, centre, radius, baseline),
+        );
+        // A leaf in front of the fruit's right half in the left view and of its lower half in the right one:
+        // neither view has a box or a whole rim of the fruit.
+        let leaf = |img: &mut RgbImage, (x0, y0, x1, y1): (u32, u32, u32, u32)| {
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let i = (y as usize * k.width as usize + x as usize) * 3;
+                    img.as_bytes_mut()[i..i + 3].copy_from_slice(&[60, 140, 50]);
+                }
+            }
+        };
+        let project = |cam_x: f64| {
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let u = (k.cx + k.fx * (centre[0] - cam_x) / centre[2]) as u32;
+            u
+        };
+        leaf(&mut left, (project(0.0), 0, k.width, k.height));
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let v = k.cy as u32;
+        leaf(&mut right, (0, v, k.width, k.height));
+        // The first estimate: 8 mm too far, 4 mm aside, 3 mm too large (one rim and a box do about this).
+        let start = Sphere {
+            centre_m: [centre[0] + 0.004, centre[1], centre[2] + 0.008],
+            radius_m: radius + 0.003,
+        };
+        let s = fit_sphere_to_rims((&left, &right), &k, baseline, &start, &RimFitParams::default()).unwrap();
+        let err = (0..3)
+            .map(|i| (s.centre_m[i] - centre[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(err < 1e-3, "{:?}, error {err}", s.centre_m);
+        assert!((s.radius_m - radius).abs() < 5e-4, "{}", s.radius_m);
+        // A fruit wholly hidden in one view has no depth from its rims: refused.
+        let mut hidden = right.clone();
+        leaf(&mut hidden, (0, 0, k.width, k.height));
+        assert!(
+            fit_sphere_to_rims((&left, &hidden), &k, baseline, &start, &RimFitParams::default()).is_none()
+        );
     }
 }
