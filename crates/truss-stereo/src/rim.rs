@@ -431,6 +431,16 @@ mod tests {
         )
     }
 
+    /// `s` is within 1 mm of `centre` and 0.5 mm of `radius`.
+    fn assert_near(s: &Sphere, centre: [f64; 3], radius: f64) {
+        let err = (0..3)
+            .map(|i| (s.centre_m[i] - centre[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(err < 1e-3, "{centre:?}: {:?}, error {err}", s.centre_m);
+        assert!((s.radius_m - radius).abs() < 5e-4, "{}", s.radius_m);
+    }
+
     #[test]
     fn rims_in_both_views_give_the_sphere_within_a_millimetre() {
         let k = Intrinsics::new(640, 360, 412.0, 412.0, 319.5, 179.5);
@@ -450,14 +460,8 @@ mod tests {
                 &params,
             )
             .unwrap();
-            let s = sphere_from_cones(&lc, &rc, baseline).unwrap();
-            let err = (0..3)
-                .map(|i| (s.centre_m[i] - centre[i]).powi(2))
-                .sum::<f64>()
-                .sqrt();
             // Half-pixel rim positions at 412 px: a pixel of disparity is 3.6 mm of depth here.
-            assert!(err < 1e-3, "{centre:?}: {:?}, error {err}", s.centre_m);
-            assert!((s.radius_m - radius).abs() < 5e-4, "{}", s.radius_m);
+            assert_near(&sphere_from_cones(&lc, &rc, baseline).unwrap(), centre, radius);
         }
     }
 
@@ -494,12 +498,7 @@ mod tests {
             radius_m: radius + 0.003,
         };
         let s = fit_sphere_to_rims((&left, &right), &k, baseline, &start, &RimFitParams::default()).unwrap();
-        let err = (0..3)
-            .map(|i| (s.centre_m[i] - centre[i]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        assert!(err < 1e-3, "{:?}, error {err}", s.centre_m);
-        assert!((s.radius_m - radius).abs() < 5e-4, "{}", s.radius_m);
+        assert_near(&s, centre, radius);
         // A fruit wholly hidden in one view has no depth from its rims: refused.
         let mut hidden = right.clone();
         leaf(&mut hidden, (0, 0, k.width, k.height));
