@@ -393,11 +393,10 @@ pub fn locate_fruits(
                 });
             }
             let d = box_disparity(disparity?, l)?;
-            let first = sphere_behind_surface(k, baseline_m, l, d)?;
             Some(Located {
                 right: None,
                 disparity_px: d,
-                sphere: first,
+                sphere: sphere_behind_surface(k, baseline_m, l, d)?,
                 method: LocateMethod::Disparity,
             })
         })
@@ -417,8 +416,8 @@ fn locate_pair(
     r: &BBox,
     images: Option<RefineImages<'_>>,
 ) -> Option<(Sphere, LocateMethod, f32)> {
-    let raw_disparity = l.center().0 - r.center().0;
     let Some(im) = images else {
+        let raw_disparity = l.center().0 - r.center().0;
         return sphere_from_boxes(k, baseline_m, l, r).map(|s| (s, LocateMethod::Pair, raw_disparity));
     };
     // 1. The first estimate.

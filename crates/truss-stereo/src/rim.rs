@@ -203,7 +203,7 @@ pub fn sphere_from_cones(left: &Cone, right: &Cone, baseline_m: f64) -> Option<S
 
 /// How a sphere is fitted to the rim points of both views around a first estimate ([`fit_sphere_to_rims`]).
 /// The defaults were chosen on simulated pairs of seeds 7 and 11 at 0.3 m, by the 90th percentile of the
-/// paired fruit's centre error (the median stays at 0.1–0.2 mm for every setting tried): first windows of 6,
+/// paired fruit's centre error (the median stayed at 0.1–0.3 mm for every setting tried): first windows of 6,
 /// 8, 12 and 16 px, inlier distances of 1.0, 1.5 and 2.5 px, at least 4, 6, 8 or 16 inliers per view, edges
 /// of at least 0, 10, 20 or 40.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -211,22 +211,27 @@ pub struct RimFitParams {
     /// Rim points searched per view, evenly spaced around the predicted silhouette.
     pub rays: usize,
     /// Search windows, pixels either side of the predicted silhouette, one per round: the first covers the
-    /// first estimate's error (one rim and a box are up to 10 mm off in depth, about 6 px of disparity at
-    /// 0.3 m), the later ones follow the fit in.
+    /// first estimate's error (one rim and a box were 3–11 mm off, median per seed, on the simulated pairs;
+    /// 10 mm of depth at 0.3 m is 5.5 px of disparity), the later ones follow the fit in.
     pub windows_px: [f32; 3],
     /// A rim point farther than this from the fitted sphere's silhouette is an outlier, pixels.
     pub inlier_px: f64,
     /// Inliers each view must keep: the depth comes from the two views' rims together, so each view must
     /// see a stretch of its rim (6 of 64 points: 34° of arc).
     pub min_inliers_per_view: usize,
-    /// Weakest colour edge taken for a rim point: RGB distance between samples half a pixel apart. A fruit's
-    /// rim against leaves or the dark background changes by tens; sensor noise by a few.
+    /// Weakest colour edge taken for a rim point: RGB distance between samples [`FIT_STEP_PX`] apart. 10 is
+    /// about the most that the simulator's sensor noise (peak ±3 levels per channel) can make between two
+    /// samples, √3 · 6 ≈ 10.4, so a flat stretch (a leaf over the rim) gives no point.
     pub min_change: f32,
 }
 
-/// Gauss–Newton steps per round: the inlier distance halves from the 12 px window to 1.5 px in three, and
-/// the fit then settles in one or two more.
+/// Gauss–Newton steps per round: three to halve the inlier distance from the 12 px window to 1.5 px, and five
+/// more at that distance (a round ends early once a step moves the sphere by less than 0.1 µm).
 const GAUSS_NEWTON_STEPS: usize = 8;
+
+/// Step along a search line of [`fit_sphere_to_rims`], pixels: half a pixel, as [`RimParams::step_px`], so
+/// that the parabola fit has three samples across an edge.
+const FIT_STEP_PX: f32 = 0.5;
 
 impl Default for RimFitParams {
     fn default() -> Self {
@@ -262,10 +267,8 @@ fn rim_rays_near(
         return Vec::new();
     }
     let axis = v / dist;
-    let (sin, cos) = (
-        sphere.radius_m / dist,
-        (1.0 - (sphere.radius_m / dist).powi(2)).sqrt(),
-    );
+    let sin = sphere.radius_m / dist;
+    let cos = (1.0 - sin * sin).sqrt();
     let e1 = Vector3::y().cross(&axis).normalize();
     let e2 = axis.cross(&e1);
     let project = |d: &Vector3<f64>| {
@@ -288,7 +291,8 @@ fn rim_rays_near(
             continue;
         }
         let dir = (du / rho, dv / rho);
-        let Some((r, change)) = rim_along(rgb, (cu, cv), dir, (rho - window, rho + window), 0.5) else {
+        let Some((r, change)) = rim_along(rgb, (cu, cv), dir, (rho - window, rho + window), FIT_STEP_PX)
+        else {
             continue;
         };
         if change < min_change {
