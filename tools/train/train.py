@@ -7,6 +7,8 @@
 
 The learning rate follows a cosine over the time budget, so the run ends when the budget does.
 Letterboxed images are cached once as a numpy array (`--cache`), so PNGs are decoded once.
+A run can start from a checkpoint (`--init`) or from an ONNX file `export.py` wrote (`--init-onnx`, e.g.
+the bundled model: its folded BatchNorms are unfolded so that training continues from its function).
 """
 
 from __future__ import annotations
@@ -22,6 +24,10 @@ import torch
 import torch.nn.functional as F
 
 import truss_det as td
+
+# Images whose statistics the BatchNorms take when starting from an ONNX file (`--init-onnx`): enough for
+# stable per-channel means and variances, few enough to run in one batch on the CPU.
+CALIB_IMAGES = 32
 
 
 def augment(img: torch.Tensor, boxes: np.ndarray, ign: np.ndarray, rng: np.random.Generator):
@@ -107,6 +113,10 @@ def main():
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="/tmp/truss-det/ckpt.pt")
     ap.add_argument("--init", default=None, help="start from this checkpoint's weights (a continued run)")
+    ap.add_argument(
+        "--init-onnx", default=None,
+        help="start from the weights of an ONNX file export.py wrote (e.g. the bundled model of an earlier release)",
+    )
     args = ap.parse_args()
     td.set_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -123,6 +133,10 @@ def main():
     model = td.TrussDet()
     if args.init:
         model.load_state_dict(torch.load(args.init, map_location="cpu")["model"])
+    elif args.init_onnx:
+        td.load_exported_onnx(model, args.init_onnx, h, w)
+        calib = torch.from_numpy(train["images"][rng.choice(n, CALIB_IMAGES, replace=False)])
+        td.reinflate_batchnorm(model, calib.permute(0, 3, 1, 2).float() / 255.0)
     print(f"params: {sum(p.numel() for p in model.parameters()) / 1e6:.3f} M", flush=True)
     ema = copy.deepcopy(model).eval()
     for p in ema.parameters():

@@ -128,6 +128,74 @@ class Exported(nn.Module):
         return torch.cat([box, torch.sigmoid(flat[:, 4:])], 1)
 
 
+def load_exported_onnx(model: TrussDet, path: str, h: int, w: int) -> None:
+    """Loads the weights of an ONNX file this script exported (BatchNorm folded into the convolutions)
+    back into `model`. Each folded conv's bias goes into its BatchNorm's shift, the BatchNorm itself set
+    to the identity, so `model` in eval mode computes the ONNX graph. Convolutions are paired in the
+    order the export traced them; their shapes must agree."""
+    import onnx
+    from onnx import numpy_helper
+
+    g = onnx.load(path).graph
+    inits = {i.name: numpy_helper.to_array(i).copy() for i in g.initializer}
+    folded = [[inits[n] for n in node.input[1:]] for node in g.node if node.op_type == "Conv"]
+    graph = Exported(model, h, w).eval()
+    called = []
+    hooks = [m.register_forward_hook(lambda m, i, o: called.append(m)) for m in model.modules() if isinstance(m, nn.Conv2d)]
+    with torch.no_grad():
+        graph(torch.zeros(1, 3, h, w))
+    for hk in hooks:
+        hk.remove()
+    # Each Conv2d is followed by its BatchNorm in `conv()`; the heads' last 1x1 convs have their own bias.
+    bn_of = {}
+    for m in model.modules():
+        if isinstance(m, nn.Sequential):
+            for a, b in zip(list(m)[:-1], list(m)[1:]):
+                if isinstance(a, nn.Conv2d) and isinstance(b, nn.BatchNorm2d):
+                    bn_of[a] = b
+    if len(called) != len(folded):
+        raise ValueError(f"{path}: {len(folded)} convolutions, the model has {len(called)}")
+    with torch.no_grad():
+        for conv_m, (wt, *bias) in zip(called, folded):
+            if tuple(conv_m.weight.shape) != wt.shape:
+                raise ValueError(f"{path}: conv of shape {wt.shape} where the model has {tuple(conv_m.weight.shape)}")
+            conv_m.weight.copy_(torch.from_numpy(wt))
+            b = torch.from_numpy(bias[0]) if bias else torch.zeros(wt.shape[0])
+            if conv_m in bn_of:
+                bn = bn_of[conv_m]
+                bn.weight.fill_(1.0)
+                bn.bias.copy_(b)
+                bn.running_mean.zero_()
+                bn.running_var.fill_(1.0 - bn.eps)
+            else:
+                conv_m.bias.copy_(b)
+
+
+def reinflate_batchnorm(model: TrussDet, images: torch.Tensor) -> None:
+    """Gives every identity BatchNorm (after `load_exported_onnx`) the statistics of its input on
+    `images` while keeping the function: running mean m and variance v, scale sqrt(v + eps) and shift
+    m + the old shift. In training mode a batch with those statistics then computes what eval mode
+    does, so training continues from the exported model instead of from a renormalised one."""
+    stats = {}
+    bns = [m for m in model.modules() if isinstance(m, nn.BatchNorm2d)]
+    hooks = [
+        m.register_forward_hook(lambda m, i, o: stats.__setitem__(m, (i[0].mean((0, 2, 3)), i[0].var((0, 2, 3)))))
+        for m in bns
+    ]
+    model.eval()
+    with torch.no_grad():
+        model(images)
+        for m in bns:
+            mean, var = stats[m]
+            m.running_mean.copy_(mean)
+            m.running_var.copy_(var)
+            m.bias.add_(mean)
+            m.weight.copy_((var + m.eps).sqrt())
+    for hk in hooks:
+        hk.remove()
+    model.train()
+
+
 # ------------------------------------------------------------------------------------------ letterbox
 def letterbox_params(h0: int, w0: int, h: int, w: int):
     """ultralytics LetterBox (center, no auto): scale, new size and the top-left padding."""
