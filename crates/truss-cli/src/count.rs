@@ -17,9 +17,11 @@ use truss_metrics::{GtObject, Hypothesis, MotEvaluator, count_accuracy, r2_and_s
 
 use crate::detector::DetectorSpec;
 
-/// The detector `truss count` and `truss demo` use unless told otherwise: the colour detector, which needs
-/// no model and works on any run (issue 3: the default until a learned model beats it).
-pub const DEFAULT_DETECTOR: &str = "color";
+/// The detector `truss count` and `truss demo` use unless told otherwise: the bundled model on tract. On the
+/// held-out 60 m rows (seeds 4-6) it beats the colour detector (`color`, the default before it) on MOTA
+/// (0.74-0.78 against -0.22 to -0.02) and truss ACC (92-98% against 85-93%) on every row, and reaches 95%
+/// on 5 of the 6 fruit figures against colour's 4 (docs/detect.md).
+pub const DEFAULT_DETECTOR: &str = "yolo";
 
 /// The oracle at issue 3's noise (5% misses, 3% spurious boxes, 5% box jitter): detections of a simulated
 /// run that test the counting logic apart from vision, and the input of `truss bench count`.
@@ -49,7 +51,8 @@ pub struct CountArgs {
     /// Output directory for tuples.csv, tracks_mot.txt and summary.json.
     #[arg(long)]
     pub out: PathBuf,
-    /// Detector: color[:key=value,...] (no model), oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1]
+    /// Detector: color[:key=value,...] (no model), yolo[:MODEL.onnx] (the bundled model or yours, on
+    /// tract), yolo-ort[:MODEL.onnx] (on ONNX Runtime), oracle[:miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1]
     /// (simulated runs) or file:PATH.
     #[arg(long, default_value = DEFAULT_DETECTOR)]
     pub detector: String,
