@@ -14,20 +14,18 @@ left as identities) training mode is 7.2 px off and the check fails.
 from __future__ import annotations
 
 import argparse
-import ast
 
 import numpy as np
-import onnx
 import onnxruntime as ort
 import torch
 
 import truss_det as td
 
 # Largest box difference (input pixels) allowed in eval mode: float32 round-off of the folded and unfolded
-# convolutions, two orders above what was measured.
+# convolutions, about 60 times what was measured.
 EVAL_TOL_PX = 1e-2
 # Mean box difference allowed in training mode on the calibration batch: batch statistics are recomputed in
-# float32, ten times what was measured.
+# float32, about ten times what was measured.
 TRAIN_TOL_PX = 1.5e-2
 
 
@@ -38,7 +36,7 @@ def main():
     ap.add_argument("--images", type=int, default=16)
     args = ap.parse_args()
     td.set_threads(2)
-    h, w = ast.literal_eval({p.key: p.value for p in onnx.load(args.model).metadata_props}["imgsz"])
+    h, w = td.onnx_imgsz(args.model)
     data = td.build_cache([args.data], h, w, None)
     x = torch.from_numpy(data["images"][: args.images]).permute(0, 3, 1, 2).float() / 255.0
     sess = ort.InferenceSession(args.model, providers=["CPUExecutionProvider"])

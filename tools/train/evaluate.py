@@ -16,7 +16,6 @@ small to demand, `ignore/`) by IoU >= 0.5 is dropped rather than counted false. 
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import time
 
@@ -42,11 +41,9 @@ def main():
     ap.add_argument("--json", default=None, help="also write the figures here")
     ap.add_argument("--truss-nms-iou", type=float, default=0.45, help="NMS IoU of the truss class")
     args = ap.parse_args()
-    import onnx
     import onnxruntime as ort
 
-    meta = {p.key: p.value for p in onnx.load(args.model).metadata_props}
-    h, w = ast.literal_eval(meta["imgsz"])
+    h, w = td.onnx_imgsz(args.model)
     so = ort.SessionOptions()
     so.intra_op_num_threads = args.threads
     so.inter_op_num_threads = 1

@@ -25,8 +25,9 @@ import torch.nn.functional as F
 
 import truss_det as td
 
-# Images whose statistics the BatchNorms take when starting from an ONNX file (`--init-onnx`): enough for
-# stable per-channel means and variances, few enough to run in one batch on the CPU.
+# Images whose statistics the BatchNorms take when starting from an ONNX file (`--init-onnx`): with 16,
+# check_init_onnx.py found training mode within 1.2e-3 px of the exported model; 32 is twice that, still
+# one batch on the CPU.
 CALIB_IMAGES = 32
 
 

@@ -128,6 +128,16 @@ class Exported(nn.Module):
         return torch.cat([box, torch.sigmoid(flat[:, 4:])], 1)
 
 
+def onnx_imgsz(path: str) -> tuple[int, int]:
+    """The input size (H, W) an exported model's `imgsz` metadata gives (`export.py` writes it)."""
+    import ast
+
+    import onnx
+
+    h, w = ast.literal_eval({p.key: p.value for p in onnx.load(path).metadata_props}["imgsz"])
+    return h, w
+
+
 def load_exported_onnx(model: TrussDet, path: str, h: int, w: int) -> None:
     """Loads the weights of an ONNX file this script exported (BatchNorm folded into the convolutions)
     back into `model`. Each folded conv's bias goes into its BatchNorm's shift, the BatchNorm itself set
