@@ -40,6 +40,9 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--json", default=None, help="also write the figures here")
     ap.add_argument("--truss-nms-iou", type=float, default=0.45, help="NMS IoU of the truss class")
+    ap.add_argument("--truss-confident", default="0.65:0.65", metavar="SCORE:IOU",
+                    help="truss boxes scoring SCORE or more are dropped only above NMS IoU IOU (as truss count "
+                         "decodes); 'none' for plain NMS")
     args = ap.parse_args()
     import onnxruntime as ort
 
@@ -50,10 +53,13 @@ def main():
     sess = ort.InferenceSession(args.model, so, providers=["CPUExecutionProvider"])
     report = {"model": args.model, "imgsz": [h, w], "nms_iou": 0.45, "truss_nms_iou": args.truss_nms_iou, "conf": 0.001}
     class_iou = {0: args.truss_nms_iou}
+    confident = None if args.truss_confident == "none" else tuple(map(float, args.truss_confident.split(":")))
+    report["truss_confident"] = confident
+    class_confident = {0: confident} if confident else None
 
     if args.sim:
         data = td.build_cache(args.sim, h, w)
-        dets = [td.postprocess(o, class_iou=class_iou) for o in run(sess, data["images"])]
+        dets = [td.postprocess(o, class_iou=class_iou, class_confident=class_confident) for o in run(sess, data["images"])]
         res = {}
         for c, name in enumerate(td.NAMES):
             a, n = td.ap50(dets, data["boxes"], data["ignore"], c)

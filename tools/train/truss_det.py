@@ -375,8 +375,9 @@ def losses(model_out, gts, igns):
 
 
 # ------------------------------------------------------------------------------------ evaluation
-def nms(boxes, scores, iou_thr):
-    """Greedy NMS on numpy xyxy; returns kept indices."""
+def nms(boxes, scores, iou_thr, confident=None):
+    """Greedy NMS on numpy xyxy; returns kept indices. `confident` = (score, iou): a box scoring at least
+    `score` is dropped only when it overlaps a kept box by more than `iou` (truss's `--confident-iou`)."""
     order = scores.argsort()[::-1]
     keep = []
     x1, y1, x2, y2 = boxes.T
@@ -391,13 +392,17 @@ def nms(boxes, scores, iou_thr):
         ih = (np.minimum(y2[i], y2[rest]) - np.maximum(y1[i], y1[rest])).clip(0)
         inter = iw * ih
         iou = inter / (area[i] + area[rest] - inter + 1e-9)
-        order = rest[iou <= iou_thr]
+        limit = np.full(rest.size, iou_thr)
+        if confident is not None:
+            limit[scores[rest] >= confident[0]] = max(iou_thr, confident[1])
+        order = rest[iou <= limit]
     return np.array(keep, dtype=np.int64)
 
 
-def postprocess(out, conf=0.001, iou=0.45, max_det=300, class_iou=None):
+def postprocess(out, conf=0.001, iou=0.45, max_det=300, class_iou=None, class_confident=None):
     """[4 + C, N] layout (one image) to per-class-NMS detections [k, 6] (x1, y1, x2, y2, score, cls);
-    `class_iou` maps a class id to its own NMS IoU instead of `iou`."""
+    `class_iou` maps a class id to its own NMS IoU instead of `iou`, `class_confident` to the
+    (score, iou) of `nms`'s `confident`."""
     box, prob = out[:4].T, out[4:].T
     xyxy = np.concatenate([box[:, :2] - box[:, 2:] / 2, box[:, :2] + box[:, 2:] / 2], 1)
     dets = []
@@ -409,7 +414,7 @@ def postprocess(out, conf=0.001, iou=0.45, max_det=300, class_iou=None):
         if len(s) > 3000:
             top = np.argsort(s)[::-1][:3000]
             b, s = b[top], s[top]
-        k = nms(b, s, (class_iou or {}).get(c, iou))
+        k = nms(b, s, (class_iou or {}).get(c, iou), (class_confident or {}).get(c))
         dets.append(np.concatenate([b[k], s[k, None], np.full((len(k), 1), c)], 1))
     if not dets:
         return np.zeros((0, 6), np.float32)

@@ -37,6 +37,10 @@ pub struct DetectArgs {
     /// NMS IoU of one class instead of --iou, as NAME=IOU (repeatable), e.g. truss=0.65.
     #[arg(long, value_name = "NAME=IOU")]
     pub class_iou: Vec<String>,
+    /// Boxes of one class scoring SCORE or more are dropped only when they overlap a better one by more
+    /// than IOU, as NAME=SCORE:IOU (repeatable), e.g. truss=0.65:0.65 (what `truss count` decodes with).
+    #[arg(long, value_name = "NAME=SCORE:IOU")]
+    pub confident_iou: Vec<String>,
     /// Class names replacing the model's `names` metadata, comma-separated, in class-id order.
     #[arg(long, value_delimiter = ',')]
     pub names: Option<Vec<String>>,
@@ -71,6 +75,22 @@ fn load(args: &DetectArgs) -> Result<YoloModel> {
             .with_context(|| format!("--class-iou {spec:?} must be NAME=IOU, e.g. truss=0.65"))?;
         model
             .set_class_iou(name.trim(), iou)
+            .map_err(anyhow::Error::msg)?;
+    }
+    for spec in &args.confident_iou {
+        let parsed = spec.split_once('=').and_then(|(n, v)| {
+            let (score, iou) = v.split_once(':')?;
+            Some((
+                n,
+                score.trim().parse::<f32>().ok()?,
+                iou.trim().parse::<f32>().ok()?,
+            ))
+        });
+        let (name, score, iou) = parsed.with_context(|| {
+            format!("--confident-iou {spec:?} must be NAME=SCORE:IOU, e.g. truss=0.65:0.65")
+        })?;
+        model
+            .set_class_confident(name.trim(), score, iou)
             .map_err(anyhow::Error::msg)?;
     }
     Ok(model)

@@ -214,3 +214,43 @@ fn class_iou_sets_one_classes_nms_and_refuses_unknown_names() {
         stderr(&o)
     );
 }
+
+#[test]
+fn confident_iou_loosens_nms_for_high_scores_only() {
+    let (image, model) = (fixture("wide.png"), fixture("detect.onnx"));
+    let run = |name: &str, extra: &[&str]| {
+        let out = temp_dir(name);
+        let mut args = vec!["detect", &image, "--model", &model];
+        args.extend_from_slice(extra);
+        let o = truss(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        per_class(&out.join("detections.csv"))
+    };
+    let default = run("confident-default", &[]);
+    // Every truss box confident with IoU 1: no truss NMS at all; no box confident: plain NMS.
+    let all = run("confident-all", &["--confident-iou", "truss=0:1"]);
+    let none = run("confident-none", &["--confident-iou", "truss=1:1"]);
+    let open = run("confident-open", &["--class-iou", "truss=1"]);
+    assert_eq!(all, open, "{all:?} vs {open:?}");
+    assert_eq!(none, default, "{none:?} vs {default:?}");
+    assert!(all.get("truss") > default.get("truss"), "{all:?} vs {default:?}");
+    for (spec, message) in [
+        ("truss=0.65", "NAME=SCORE:IOU"),
+        ("stem=0.6:0.6", "no class \"stem\""),
+        ("truss=0.6:1.5", "must lie in [0, 1]"),
+    ] {
+        let out = temp_dir("confident-bad");
+        let o = truss(&[
+            "detect",
+            &image,
+            "--model",
+            &model,
+            "--confident-iou",
+            spec,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(!o.status.success(), "{spec}");
+        assert!(stderr(&o).contains(message), "{spec}: {}", stderr(&o));
+    }
+}

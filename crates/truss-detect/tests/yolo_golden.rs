@@ -38,6 +38,7 @@ fn config(golden: &Value, runtime: RuntimeKind) -> YoloConfig {
             iou: f(&golden["iou"]) as f32,
             max_det: golden["max_det"].as_u64().unwrap() as usize,
             class_iou: Vec::new(),
+            class_confident: Vec::new(),
         },
         names: None,
     }

@@ -130,6 +130,10 @@ pub struct DecodeConfig {
     /// `(class id, IoU)`: the NMS IoU of these classes instead of `iou` (objects that overlap a lot in
     /// the image, such as tomato trusses hanging behind one another, need a higher one).
     pub class_iou: Vec<(usize, f32)>,
+    /// `(class id, score, IoU)`: a box of this class scoring at least `score` is dropped only when it
+    /// overlaps a better one by more than `IoU` (at least the class's NMS IoU). Two objects that overlap
+    /// a lot are found as a confident box each, while the duplicates of one object mostly score lower.
+    pub class_confident: Vec<(usize, f32, f32)>,
     /// At most this many objects per image, the best kept.
     pub max_det: usize,
 }
@@ -142,6 +146,7 @@ impl Default for DecodeConfig {
             conf: 0.25,
             iou: 0.45,
             class_iou: Vec::new(),
+            class_confident: Vec::new(),
             max_det: 300,
         }
     }
@@ -274,7 +279,15 @@ pub fn decode(
     for &(c, iou) in cfg.class_iou.iter().filter(|(c, _)| *c < nc) {
         iou_by_class[c] = iou;
     }
-    let kept = nms(candidates, |class| iou_by_class[class], cfg.max_det);
+    let mut confident_by_class = vec![None; nc];
+    for &(c, score, iou) in cfg.class_confident.iter().filter(|(c, _, _)| *c < nc) {
+        confident_by_class[c] = Some((score, iou.max(iou_by_class[c])));
+    }
+    let limit = |c: &Candidate| match confident_by_class[c.class] {
+        Some((score, iou)) if c.score >= score => iou,
+        _ => iou_by_class[c.class],
+    };
+    let kept = nms(candidates, limit, cfg.max_det);
     // 3. Back to the image.
     let (w, h) = image;
     #[allow(clippy::cast_precision_loss)]
@@ -323,12 +336,13 @@ pub fn decode(
 }
 
 /// Greedy per-class NMS: in score order (ties: lower anchor first) a box is kept unless it overlaps a kept
-/// box of its class by more than `iou`; then the best `max_det` of all classes, in score order.
-fn nms(mut candidates: Vec<Candidate>, iou: impl Fn(usize) -> f32, max_det: usize) -> Vec<Candidate> {
+/// box of its class by more than its `iou` (by class and score); then the best `max_det` of all classes,
+/// in score order.
+fn nms(mut candidates: Vec<Candidate>, iou: impl Fn(&Candidate) -> f32, max_det: usize) -> Vec<Candidate> {
     candidates.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.anchor.cmp(&b.anchor)));
     let mut kept: Vec<Candidate> = Vec::new();
     for c in candidates {
-        let limit = iou(c.class);
+        let limit = iou(&c);
         let suppressed = kept
             .iter()
             .any(|k| k.class == c.class && k.bbox.iou(&c.bbox) > limit);
@@ -517,8 +531,14 @@ mod tests {
             c(2, 1, 0.9, 0.0),
             c(3, 1, 0.8, 1.0),
         ];
-        let kept = nms(pairs, |class| if class == 1 { 0.9 } else { 0.45 }, 300);
+        let kept = nms(pairs.clone(), |c| if c.class == 1 { 0.9 } else { 0.45 }, 300);
         let anchors: Vec<usize> = kept.iter().map(|k| k.anchor).collect();
         assert_eq!(anchors, vec![0, 2, 3]);
+        // A confident box (0.8 and up) is dropped only above IoU 0.9: it survives, a weaker one does not.
+        let confident = |c: &Candidate| if c.score >= 0.8 { 0.9 } else { 0.45 };
+        let kept = nms(pairs[..2].to_vec(), confident, 300);
+        assert_eq!(kept.len(), 2);
+        let weaker = vec![c(0, 0, 0.9, 0.0), c(1, 0, 0.7, 1.0)];
+        assert_eq!(nms(weaker, confident, 300).len(), 1);
     }
 }

@@ -116,15 +116,37 @@ impl YoloModel {
         if !(0.0..=1.0).contains(&iou) {
             return Err(format!("the NMS IoU of {name:?}, {iou}, must lie in [0, 1]"));
         }
-        let class = self.names.iter().position(|n| n == name).ok_or_else(|| {
+        let class = self.class_id(name)?;
+        self.decode.class_iou.retain(|&(c, _)| c != class);
+        self.decode.class_iou.push((class, iou));
+        Ok(())
+    }
+
+    /// Lets boxes of the class named `name` that score at least `score` overlap a better one up to NMS IoU
+    /// `iou` ([`DecodeConfig::class_confident`]).
+    ///
+    /// # Errors
+    /// A score or IoU outside `[0, 1]`, or a name the model does not have (the message lists its names).
+    pub fn set_class_confident(&mut self, name: &str, score: f32, iou: f32) -> Result<(), String> {
+        if !(0.0..=1.0).contains(&score) || !(0.0..=1.0).contains(&iou) {
+            return Err(format!(
+                "the confident score {score} and IoU {iou} of {name:?} must lie in [0, 1]"
+            ));
+        }
+        let class = self.class_id(name)?;
+        self.decode.class_confident.retain(|&(c, _, _)| c != class);
+        self.decode.class_confident.push((class, score, iou));
+        Ok(())
+    }
+
+    /// The id of the class named `name`.
+    fn class_id(&self, name: &str) -> Result<usize, String> {
+        self.names.iter().position(|n| n == name).ok_or_else(|| {
             format!(
                 "the model has no class {name:?}; its classes: {}",
                 self.names.join(", ")
             )
-        })?;
-        self.decode.class_iou.retain(|&(c, _)| c != class);
-        self.decode.class_iou.push((class, iou));
-        Ok(())
+        })
     }
 
     /// The model's layout.
