@@ -42,9 +42,9 @@ pub const COUNT_CONF_TRUSS: f32 = 0.45;
 /// more than this IoU (plain NMS at 0.45 below the score). A third of the simulator's trusses hang behind
 /// another of the same plant, overlapping it by IoU 0.45 or more, and plain NMS keeps one box of the two.
 /// On nine tuning rows (`row-short`, seeds 7-15, 288 trusses; not the evaluation rows), the bundled model
-/// counted 265 trusses with plain NMS, 320 / 299 / 291 / 279 with the looser IoU from scores 0.6 / 0.62 /
-/// 0.65 / 0.7, at MOTA 0.822 plain and 0.768 / 0.801 / 0.824 / 0.828 (docs/benchmarks.md). Applied to
-/// every model, like the score thresholds above.
+/// counted 267 trusses with plain NMS, 321 / 300 / 291 / 281 with the looser IoU from scores 0.6 / 0.62 /
+/// 0.65 / 0.7, at mean MOTA 0.821 plain and 0.761 / 0.797 / 0.824 / 0.822 (`tools/sweep_confident.sh`,
+/// docs/detect.md). Applied to every model, like the score thresholds above.
 pub const COUNT_CONFIDENT_TRUSS: (f32, f32) = (0.65, 0.65);
 
 /// Where the bundled model lives in the repository, and its name in messages.
