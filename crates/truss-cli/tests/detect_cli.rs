@@ -175,20 +175,23 @@ fn per_class(path: &Path) -> std::collections::BTreeMap<String, usize> {
     n
 }
 
+/// Detections per class of the fixture model on `wide.png`, with `extra` flags, written under `name`.
+fn detections_per_class(name: &str, extra: &[&str]) -> std::collections::BTreeMap<String, usize> {
+    let (image, model) = (fixture("wide.png"), fixture("detect.onnx"));
+    let out = temp_dir(name);
+    let mut args = vec!["detect", &image, "--model", &model];
+    args.extend_from_slice(extra);
+    let o = truss(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    per_class(&out.join("detections.csv"))
+}
+
 #[test]
 fn class_iou_sets_one_classes_nms_and_refuses_unknown_names() {
     let (image, model) = (fixture("wide.png"), fixture("detect.onnx"));
-    let run = |name: &str, extra: &[&str]| {
-        let out = temp_dir(name);
-        let mut args = vec!["detect", &image, "--model", &model];
-        args.extend_from_slice(extra);
-        let o = truss(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
-        assert!(o.status.success(), "{}", stderr(&o));
-        per_class(&out.join("detections.csv"))
-    };
-    let default = run("iou-default", &[]);
+    let default = detections_per_class("iou-default", &[]);
     // No NMS for any class but trusses, which keep the default IoU.
-    let open = run("iou-open", &["--iou", "1", "--class-iou", "truss=0.45"]);
+    let open = detections_per_class("iou-open", &["--iou", "1", "--class-iou", "truss=0.45"]);
     assert_eq!(open.get("truss"), default.get("truss"), "{open:?} vs {default:?}");
     let fruit = |m: &std::collections::BTreeMap<String, usize>| {
         m.iter()
@@ -218,19 +221,11 @@ fn class_iou_sets_one_classes_nms_and_refuses_unknown_names() {
 #[test]
 fn confident_iou_loosens_nms_for_high_scores_only() {
     let (image, model) = (fixture("wide.png"), fixture("detect.onnx"));
-    let run = |name: &str, extra: &[&str]| {
-        let out = temp_dir(name);
-        let mut args = vec!["detect", &image, "--model", &model];
-        args.extend_from_slice(extra);
-        let o = truss(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
-        assert!(o.status.success(), "{}", stderr(&o));
-        per_class(&out.join("detections.csv"))
-    };
-    let default = run("confident-default", &[]);
+    let default = detections_per_class("confident-default", &[]);
     // Every truss box confident with IoU 1: no truss NMS at all; no box confident: plain NMS.
-    let all = run("confident-all", &["--confident-iou", "truss=0:1"]);
-    let none = run("confident-none", &["--confident-iou", "truss=1:1"]);
-    let open = run("confident-open", &["--class-iou", "truss=1"]);
+    let all = detections_per_class("confident-all", &["--confident-iou", "truss=0:1"]);
+    let none = detections_per_class("confident-none", &["--confident-iou", "truss=1:1"]);
+    let open = detections_per_class("confident-open", &["--class-iou", "truss=1"]);
     assert_eq!(all, open, "{all:?} vs {open:?}");
     assert_eq!(none, default, "{none:?} vs {default:?}");
     assert!(all.get("truss") > default.get("truss"), "{all:?} vs {default:?}");
