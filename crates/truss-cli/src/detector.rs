@@ -35,7 +35,7 @@ pub const COUNT_CONF_FRUIT: f32 = 0.6;
 /// demo row's trusses went uncounted. With fruit at 0.6, truss thresholds of 0.35 / 0.4 / 0.45 / 0.5 gave
 /// MOTA 0.54 / 0.70 / 0.73 / 0.75 and truss ACC 74 / 100 / 97 / 85% on the demo row; 0.45 balances the two.
 /// Both thresholds were chosen with the model of earlier releases and kept for the current one: on three
-/// tuning rows (seeds 7-9) truss 0.4 counted best and 0.5-0.55 tracked best, none both (docs/detect.md).
+/// tuning rows (seeds 7-9, plain NMS) truss 0.4 counted best and 0.5-0.55 tracked best, none both (docs/detect.md).
 pub const COUNT_CONF_TRUSS: f32 = 0.45;
 
 /// `(score, IoU)`: a YOLO truss box scoring this much is dropped only when it overlaps a better one by
