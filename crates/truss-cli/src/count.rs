@@ -150,6 +150,7 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
             "min_hits" => c.min_hits = u32::try_from(whole()?)?,
             "coast_inside_only" => c.coast_inside_only = flag()?,
             "backfill_score" => c.backfill_score = num()? as f32,
+            "min_track_score" => c.min_track_score = num()? as f32,
             "ripeness_source" => {
                 c.ripeness_source = match word()? {
                     "detector" => RipenessSource::Detector,

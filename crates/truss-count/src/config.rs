@@ -94,6 +94,10 @@ pub struct CountConfig {
     /// A box from before the track's confirmation is reported (once it is confirmed) only when its
     /// detection scored at least this.
     pub backfill_score: f32,
+    /// A track is confirmed only once the mean detection score of its matches reaches this (0 = any,
+    /// as in the paper): a box drawn around parts of two neighbouring trusses follows them for as long as
+    /// they are in view, matched every frame, but scores lower than a box around one truss.
+    pub min_track_score: f32,
     /// Where a fruit's maturity comes from.
     pub ripeness_source: RipenessSource,
     /// Normalisation range of k = (R + a*) / G (seed 000 eq. 6; the seed min–max normalises over its data
@@ -159,6 +163,7 @@ impl CountConfig {
             coast_inside_only: false,
             min_hits: 1,
             backfill_score: 0.0,
+            min_track_score: 0.0,
             ripeness_source: RipenessSource::Detector,
             k_range: DEFAULT_K_RANGE,
             k_mature: 0.74,
@@ -196,6 +201,12 @@ impl Default for CountConfig {
             // more, its spurious ones 0.3-0.6. With the bundled model on the demo row (seed 7) MOTA 0.743 at
             // 0.0 and 0.771 at 0.6, every count unchanged.
             backfill_score: 0.6,
+            // The bundled model draws boxes around parts of two neighbouring trusses that follow them through
+            // the view, scoring 0.45-0.56 where its boxes around one truss score 0.65-0.85; the oracle's true
+            // boxes score 0.67 or more. On nine tuning rows (row-short, seeds 7-15, 2% odometry noise,
+            // `--detector yolo`) mean MOTA 0.824 at 0.0, 0.834 at 0.55, 0.843 at 0.6, 0.845 at 0.62, and mean
+            // truss ACC 95.4 / 95.7 / 96.1 / 94.8%; the colour and oracle detectors' counts are unchanged.
+            min_track_score: 0.6,
             // Counting each fruit once over all views already recovers fruit hidden in single views; the
             // paper's compensation on top over-counts (tools/ablate.sh).
             edge_compensation: false,

@@ -54,6 +54,10 @@ struct Track {
     best: Tuple,
     first_frame: FrameIndex,
     hits: u32,
+    /// Sum of the detection scores of its matches.
+    score_sum: f64,
+    /// Matched `min_hits` times with a mean score of at least `min_track_score` (and counted from then on).
+    confirmed: bool,
     /// Boxes of the frames before the track was confirmed, reported once it is (so confirmation costs no
     /// missed frames in the tracker output).
     pending: Vec<TrackBox>,
@@ -114,6 +118,8 @@ pub struct TrussCounter {
     assoc_time: std::time::Duration,
     /// The part of `assoc_time` spent following fruit.
     fruit_time: std::time::Duration,
+    /// Buffers reused from frame to frame.
+    scratch: Scratch,
 }
 
 /// A fruit's surface point in the track frame: camera x is along the travel (objects move left as the
@@ -130,19 +136,155 @@ fn shifted(bbox: BBox, from_m: f64, to_m: f64, depth_m: f64, fx: f64) -> BBox {
     bbox.translated(du, 0.0)
 }
 
-/// Highest-score-first one-to-one pairing of `(score, row, column)` candidates.
-fn greedy(mut candidates: Vec<(f32, usize, usize)>, rows: usize, cols: usize) -> Vec<(usize, usize)> {
-    candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let (mut used_row, mut used_col) = (vec![false; rows], vec![false; cols]);
-    let mut out = Vec::new();
-    for (_, i, j) in candidates {
-        if !used_row[i] && !used_col[j] {
-            used_row[i] = true;
-            used_col[j] = true;
+/// Cost of a pair below the IoU threshold in the Hungarian assignment: larger than any sum of real costs.
+const FORBIDDEN: f64 = 1e6;
+
+/// `marks` value of a row or column that [`greedy`] paired.
+const PAIRED: u32 = u32::MAX;
+
+/// How many `(score, row, column)` candidates want each row, then each column, into `marks`.
+fn count_wants(candidates: &[(f32, usize, usize)], rows: usize, cols: usize, marks: &mut Vec<u32>) {
+    marks.clear();
+    marks.resize(rows + cols, 0);
+    for &(_, i, j) in candidates {
+        marks[i] += 1;
+        marks[rows + j] += 1;
+    }
+}
+
+/// Highest-score-first one-to-one pairing of `(score, row, column)` candidates among `rows` rows and
+/// `cols` columns (equal scores in row, then column order), appended to `out` (in no particular order);
+/// `marks` ends [`PAIRED`] for the rows, then the columns, that were paired.
+fn greedy(
+    candidates: &mut Vec<(f32, usize, usize)>,
+    rows: usize,
+    cols: usize,
+    marks: &mut Vec<u32>,
+    out: &mut Vec<(usize, usize)>,
+) {
+    // 1. A candidate whose row and column no other wants is paired whatever the order.
+    count_wants(candidates, rows, cols, marks);
+    candidates.retain(|&(_, i, j)| {
+        let lonely = marks[i] == 1 && marks[rows + j] == 1;
+        if lonely {
+            out.push((i, j));
+            marks[i] = PAIRED;
+            marks[rows + j] = PAIRED;
+        }
+        !lonely
+    });
+    // 2. The competing ones by score.
+    candidates.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    for &(_, i, j) in candidates.iter() {
+        if marks[i] != PAIRED && marks[rows + j] != PAIRED {
+            marks[i] = PAIRED;
+            marks[rows + j] = PAIRED;
             out.push((i, j));
         }
     }
-    out
+}
+
+/// A key ordering by `u` (IEEE total order), then by the index `i` (its low 32 bits).
+fn x_key(u: f32, i: usize) -> u64 {
+    let bits = u.to_bits();
+    let ordered = if bits >> 31 == 1 { !bits } else { bits | 1 << 31 };
+    u64::from(ordered) << 32 | (i as u64 & u64::from(u32::MAX))
+}
+
+/// The index of an [`x_key`].
+fn key_index(key: u64) -> usize {
+    #[allow(clippy::cast_possible_truncation)] // the low 32 bits
+    let i = key as u32 as usize;
+    i
+}
+
+/// The IoU of every box of `rows` with every box of `cols`, row-major, into `out`.
+fn iou_matrix(rows: &[BBox], cols: &[BBox], out: &mut Vec<f32>) {
+    out.clear();
+    out.extend(rows.iter().flat_map(|p| cols.iter().map(|b| p.iou(b))));
+}
+
+/// Reusable buffers of one frame's association, so that a warm counter allocates little per frame.
+#[derive(Debug, Default)]
+struct Scratch {
+    live: Vec<usize>,
+    predicted: Vec<BBox>,
+    detected: Vec<BBox>,
+    iou: Vec<f32>,
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    candidates: Vec<(f32, usize, usize)>,
+    marks: Vec<u32>,
+    pairs: Vec<(usize, usize)>,
+    /// Fruit observations of the frame as (tuple, fruit) indices.
+    obs: Vec<(usize, usize)>,
+    /// Fruit tracks that can match, their predicted boxes, and those sorted by centre x ([`x_key`]).
+    fruit_live: Vec<usize>,
+    fruit_predicted: Vec<BBox>,
+    by_x: Vec<u64>,
+    /// (fruit track, observation) pairs.
+    fruit_pairs: Vec<(usize, usize)>,
+    matched: Vec<bool>,
+}
+
+impl Scratch {
+    /// Pairs `(row, column)` of `self.iou` (`width` columns) among the rows `self.rows` and the columns
+    /// `self.cols` whose IoU is above `threshold`, by `method`, appended to `self.pairs`.
+    fn assign(&mut self, width: usize, threshold: f32, method: Assignment) {
+        let (rows, cols) = (&self.rows, &self.cols);
+        let at = |a: usize, b: usize| self.iou[rows[a] * width + cols[b]];
+        self.candidates.clear();
+        for a in 0..rows.len() {
+            for b in 0..cols.len() {
+                if at(a, b) > threshold {
+                    self.candidates.push((at(a, b), a, b));
+                }
+            }
+        }
+        match method {
+            Assignment::Greedy => {
+                let start = self.pairs.len();
+                greedy(
+                    &mut self.candidates,
+                    rows.len(),
+                    cols.len(),
+                    &mut self.marks,
+                    &mut self.pairs,
+                );
+                for p in &mut self.pairs[start..] {
+                    *p = (rows[p.0], cols[p.1]);
+                }
+            }
+            Assignment::Hungarian => {
+                count_wants(&self.candidates, rows.len(), cols.len(), &mut self.marks);
+                if self.marks.iter().all(|&m| m <= 1) {
+                    // Pairs above the threshold that compete for nothing are the optimal assignment as
+                    // they are (in row order, like the solver's).
+                    self.pairs
+                        .extend(self.candidates.iter().map(|&(_, a, b)| (rows[a], cols[b])));
+                    return;
+                }
+                let cost = |a, b| {
+                    let v = at(a, b);
+                    if v > threshold {
+                        1.0 - f64::from(v)
+                    } else {
+                        FORBIDDEN
+                    }
+                };
+                for (a, b) in hungarian::assign(rows.len(), cols.len(), cost)
+                    .into_iter()
+                    .enumerate()
+                {
+                    if let Some(b) = b
+                        && at(a, b) > threshold
+                    {
+                        self.pairs.push((rows[a], cols[b]));
+                    }
+                }
+            }
+        }
+    }
 }
 
 impl TrussCounter {
@@ -163,6 +305,7 @@ impl TrussCounter {
             fruits: Vec::new(),
             assoc_time: std::time::Duration::ZERO,
             fruit_time: std::time::Duration::ZERO,
+            scratch: Scratch::default(),
         }
     }
 
@@ -199,73 +342,6 @@ impl TrussCounter {
         shifted(t.last.bbox, t.last.odometry_m, s, t.last.depth_m, self.k.fx)
     }
 
-    /// Pairs of (track, tuple) with IoU above `threshold`, by the configured method.
-    fn pair(
-        &self,
-        predicted: &[BBox],
-        detected: &[BBox],
-        threshold: f32,
-        method: Assignment,
-    ) -> Vec<(usize, usize)> {
-        let iou: Vec<Vec<f32>> = predicted
-            .iter()
-            .map(|p| detected.iter().map(|b| p.iou(b)).collect())
-            .collect();
-        match method {
-            Assignment::Greedy => {
-                let mut cand: Vec<(f32, usize, usize)> = Vec::new();
-                for (i, row) in iou.iter().enumerate() {
-                    for (j, &v) in row.iter().enumerate() {
-                        if v > threshold {
-                            cand.push((v, i, j));
-                        }
-                    }
-                }
-                greedy(cand, predicted.len(), detected.len())
-            }
-            Assignment::Hungarian => {
-                /// Cost of a pair below the threshold: larger than any sum of real costs.
-                const FORBIDDEN: f64 = 1e6;
-                let costs: Vec<Vec<f64>> = iou
-                    .iter()
-                    .map(|row| {
-                        row.iter()
-                            .map(|&v| {
-                                if v > threshold {
-                                    1.0 - f64::from(v)
-                                } else {
-                                    FORBIDDEN
-                                }
-                            })
-                            .collect()
-                    })
-                    .collect();
-                hungarian::assign(&costs)
-                    .into_iter()
-                    .enumerate()
-                    .filter_map(|(i, j)| j.filter(|&j| iou[i][j] > threshold).map(|j| (i, j)))
-                    .collect()
-            }
-        }
-    }
-
-    /// Pairs confirmed tracks first, then the others with the tuples left over; indices as in [`Self::pair`].
-    fn pair_cascade(&self, predicted: &[BBox], detected: &[BBox], confirmed: &[bool]) -> Vec<(usize, usize)> {
-        let c = &self.config;
-        let mut pairs = Vec::new();
-        let mut free: Vec<usize> = (0..detected.len()).collect();
-        for stage in [true, false] {
-            let rows: Vec<usize> = (0..predicted.len()).filter(|&i| confirmed[i] == stage).collect();
-            let boxes: Vec<BBox> = rows.iter().map(|&i| predicted[i]).collect();
-            let left: Vec<BBox> = free.iter().map(|&j| detected[j]).collect();
-            let found = self.pair(&boxes, &left, c.iou_threshold, c.assignment);
-            let taken: Vec<usize> = found.iter().map(|&(_, j)| free[j]).collect();
-            pairs.extend(found.iter().map(|&(i, j)| (rows[i], free[j])));
-            free.retain(|j| !taken.contains(j));
-        }
-        pairs
-    }
-
     /// Marks tuples hidden behind an overlapping neighbour and updates the references from complete ones.
     fn post_process_frame(&mut self, tuples: &mut [Tuple]) {
         let n = tuples.len();
@@ -296,62 +372,72 @@ impl TrussCounter {
     /// the robot's displacement at the fruit's own depth and paired with this frame's nearest fruit boxes.
     /// Each fruit is then counted once, for the truss it was inside most often, however many views and
     /// however many overlapping truss boxes saw it — and a fruit hidden in one view counts from another.
-    fn follow_fruits(&mut self, frame: FrameIndex, s: f64, tuples: &[Tuple]) {
+    fn follow_fruits(&mut self, frame: FrameIndex, s: f64, tuples: &[Tuple], sc: &mut Scratch) {
         let c = &self.config;
-        let obs: Vec<(u64, &crate::tuple::FruitObs)> = tuples
-            .iter()
-            .flat_map(|t| t.fruits.iter().map(move |f| (t.id, f)))
-            .collect();
+        sc.obs.clear();
+        for (t, tuple) in tuples.iter().enumerate() {
+            sc.obs.extend((0..tuple.fruits.len()).map(|f| (t, f)));
+        }
+        let fruit = |(t, f): (usize, usize)| &tuples[t].fruits[f];
         // Fruit tracks seen in the last t frames whose predicted box is still in the image (one that has
         // left it cannot match).
         #[allow(clippy::cast_precision_loss)]
         let width = self.k.width as f32;
-        let (live, predicted): (Vec<usize>, Vec<BBox>) = (0..self.fruits.len())
-            .filter(|&i| frame - self.fruits[i].last_frame <= c.max_track_frames)
-            .map(|i| {
-                let f = &self.fruits[i];
-                (i, shifted(f.bbox, f.odometry_m, s, f.depth_m, self.k.fx))
-            })
-            .filter(|(_, p)| p.x2 > 0.0 && p.x1 < width)
-            .unzip();
+        sc.fruit_live.clear();
+        sc.fruit_predicted.clear();
+        for (i, f) in self.fruits.iter().enumerate() {
+            if frame - f.last_frame > c.max_track_frames {
+                continue;
+            }
+            let p = shifted(f.bbox, f.odometry_m, s, f.depth_m, self.k.fx);
+            if p.x2 > 0.0 && p.x1 < width {
+                sc.fruit_live.push(i);
+                sc.fruit_predicted.push(p);
+            }
+        }
         // Closeness of centres relative to the fruit's size: visible fruit boxes change shape as leaves
         // move across them, so centres pair more reliably than overlaps.
         // Only predictions whose centre x lies within reach of a fruit's can be close to it: the
         // predictions sorted by centre x, each fruit scans its window.
         let size_of = |b: &BBox| b.width().max(b.height());
-        let mut by_x: Vec<(f32, usize)> = predicted
-            .iter()
-            .enumerate()
-            .map(|(i, p)| (p.center().0, i))
-            .collect();
-        by_x.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let predicted = &sc.fruit_predicted;
+        sc.by_x.clear();
+        sc.by_x
+            .extend(predicted.iter().enumerate().map(|(i, p)| x_key(p.center().0, i)));
+        sc.by_x.sort_unstable();
         let largest = predicted.iter().map(size_of).fold(1.0_f32, f32::max);
-        let mut cand: Vec<(f32, usize, usize)> = Vec::new();
-        for (j, (_, f)) in obs.iter().enumerate() {
-            let fu = f.bbox.center().0;
+        sc.candidates.clear();
+        for (j, &o) in sc.obs.iter().enumerate() {
+            let f = fruit(o);
+            let (fu, fv) = f.bbox.center();
             let reach = c.fruit_match_radius * largest.max(size_of(&f.bbox));
-            let from = by_x.partition_point(|&(u, _)| u < fu - reach);
-            for &(_, i) in by_x[from..].iter().take_while(|&&(u, _)| u <= fu + reach) {
+            let from = sc.by_x.partition_point(|&k| k < x_key(fu - reach, 0));
+            let to = x_key(fu + reach, usize::MAX);
+            for &k in sc.by_x[from..].iter().take_while(|&&k| k <= to) {
+                let i = key_index(k);
                 let p = &predicted[i];
-                let size = p
-                    .width()
-                    .max(p.height())
-                    .max(f.bbox.width())
-                    .max(f.bbox.height())
-                    .max(1.0);
-                let ((pu, pv), (fu, fv)) = (p.center(), f.bbox.center());
-                let closeness = 1.0 - (pu - fu).hypot(pv - fv) / (c.fruit_match_radius * size);
+                let size = size_of(p).max(size_of(&f.bbox)).max(1.0);
+                let (pu, pv) = p.center();
+                let distance = ((pu - fu) * (pu - fu) + (pv - fv) * (pv - fv)).sqrt();
+                let closeness = 1.0 - distance / (c.fruit_match_radius * size);
                 if closeness > 0.0 {
-                    cand.push((closeness, i, j));
+                    sc.candidates.push((closeness, i, j));
                 }
             }
         }
-        let mut used_obs = vec![false; obs.len()];
+        let rows = predicted.len();
+        sc.fruit_pairs.clear();
+        greedy(
+            &mut sc.candidates,
+            rows,
+            sc.obs.len(),
+            &mut sc.marks,
+            &mut sc.fruit_pairs,
+        );
         let vote = |f: &crate::tuple::FruitObs| if f.mature { 1 } else { -1 };
-        for (i, j) in greedy(cand, predicted.len(), obs.len()) {
-            used_obs[j] = true;
-            let (owner, f) = obs[j];
-            let t = &mut self.fruits[live[i]];
+        for &(i, j) in &sc.fruit_pairs {
+            let (owner, f) = (tuples[sc.obs[j].0].id, fruit(sc.obs[j]));
+            let t = &mut self.fruits[sc.fruit_live[i]];
             t.parallax_travel_m += (s - t.odometry_m).abs();
             t.parallax_shift_px += f64::from((f.bbox.center().0 - t.bbox.center().0).abs());
             t.bbox = f.bbox;
@@ -368,8 +454,9 @@ impl TrussCounter {
                 None => t.owners.push((owner, 1)),
             }
         }
-        for (j, (owner, f)) in obs.iter().enumerate() {
-            if !used_obs[j] {
+        for (j, &o) in sc.obs.iter().enumerate() {
+            if sc.marks[rows + j] != PAIRED {
+                let f = fruit(o);
                 self.fruits.push(FruitTrack {
                     bbox: f.bbox,
                     odometry_m: s,
@@ -379,7 +466,7 @@ impl TrussCounter {
                     last_frame: frame,
                     parallax_travel_m: 0.0,
                     parallax_shift_px: 0.0,
-                    owners: vec![(*owner, 1)],
+                    owners: vec![(tuples[o.0].id, 1)],
                     position_sum_m: track_point(s, f),
                 });
             }
@@ -415,8 +502,8 @@ impl TrussCounter {
     }
 
     /// The final record of a track, with post-processing; `None` for unconfirmed tracks.
-    fn finalise(&mut self, t: &Track) -> Option<TrussRecord> {
-        if t.hits < self.config.min_hits {
+    fn finalise(&mut self, t: Track) -> Option<TrussRecord> {
+        if !t.confirmed {
             self.summary.unconfirmed_tracks += 1;
             let _ = self.take_fruits(t.id);
             return None;
@@ -457,7 +544,7 @@ impl TrussCounter {
         let extra_mature = (extra_mature as u32).min(extra);
         Some(TrussRecord {
             id: t.id,
-            tuple: t.best.clone(),
+            tuple: t.best,
             mature: mature + extra_mature,
             immature: immature + extra - extra_mature,
             first_frame: t.first_frame,
@@ -469,7 +556,7 @@ impl TrussCounter {
         })
     }
 
-    fn emit(&mut self, t: &Track) {
+    fn emit(&mut self, t: Track) {
         if let Some(r) = self.finalise(t) {
             self.summary.trusses += 1;
             self.summary.mature += u64::from(r.mature);
@@ -480,10 +567,35 @@ impl TrussCounter {
 }
 
 impl Track {
+    /// A track started by `tuple`.
+    fn new(tuple: Tuple, c: &CountConfig) -> Self {
+        let mut t = Self {
+            id: tuple.id,
+            first_frame: tuple.frame,
+            last: tuple.clone(),
+            best: tuple,
+            hits: 0,
+            score_sum: 0.0,
+            confirmed: false,
+            pending: Vec::new(),
+        };
+        t.hit(t.last.score, c);
+        t
+    }
+
+    /// Counts a match with a detection of `score`, confirming the track once it has enough matches of a
+    /// high enough mean score.
+    fn hit(&mut self, score: f32, c: &CountConfig) {
+        self.hits += 1;
+        self.score_sum += f64::from(score);
+        self.confirmed =
+            self.hits >= c.min_hits && self.score_sum >= f64::from(c.min_track_score) * f64::from(self.hits);
+    }
+
     /// Reports a box of this track: held back until the track is confirmed, then released with its
     /// predecessors; a box held back is kept only if its detection `score` reaches `c.backfill_score`.
     fn report(&mut self, b: TrackBox, score: f32, c: &CountConfig, out: &mut Vec<TrackBox>) {
-        if self.hits >= c.min_hits {
+        if self.confirmed {
             out.append(&mut self.pending);
             out.push(b);
         } else if score >= c.backfill_score {
@@ -542,26 +654,39 @@ impl Counter for TrussCounter {
         let (mut tuples, stats) = build_tuples(&c, &self.k, &input, s);
         self.summary.stats.add(&stats);
         let start = std::time::Instant::now();
+        let mut sc = std::mem::take(&mut self.scratch);
         // 3. Candidates: tracks seen within the last t frames.
-        let live: Vec<usize> = (0..self.tracks.len())
-            .filter(|&i| frame.index - self.tracks[i].last.frame <= c.max_track_frames)
-            .collect();
-        let mut predicted: Vec<BBox> = live.iter().map(|&i| self.predict(&self.tracks[i], s)).collect();
+        sc.live.clear();
+        sc.live.extend(
+            (0..self.tracks.len()).filter(|&i| frame.index - self.tracks[i].last.frame <= c.max_track_frames),
+        );
+        sc.predicted.clear();
+        sc.predicted
+            .extend(sc.live.iter().map(|&i| self.predict(&self.tracks[i], s)));
         // The boxes to associate (neither the correction nor post-processing moves them).
-        let detected: Vec<BBox> = tuples.iter().map(|t| t.bbox).collect();
+        sc.detected.clear();
+        sc.detected.extend(tuples.iter().map(|t| t.bbox));
+        let (n_live, n_det) = (sc.live.len(), sc.detected.len());
         // 4. Odometry correction: the median image shift between loosely paired boxes that touch no image
         // border (boxes entering or leaving the view change shape, not position). Shifts within the noise of
         // box shapes are left alone: per frame, scale error and drift are far below them; slips are not.
-        if c.odometry_correction && !tuples.is_empty() && !predicted.is_empty() {
-            let pairs = self.pair(&predicted, &detected, c.correction_iou, Assignment::Greedy);
+        if c.odometry_correction && n_det > 0 && n_live > 0 {
+            iou_matrix(&sc.predicted, &sc.detected, &mut sc.iou);
+            sc.rows.clear();
+            sc.rows.extend(0..n_live);
+            sc.cols.clear();
+            sc.cols.extend(0..n_det);
+            sc.pairs.clear();
+            sc.assign(n_det, c.correction_iou, Assignment::Greedy);
             let inside = |b: &BBox| self.inside_image(b);
             // Per pair: the image residual in pixels and the same residual in metres at the track's depth.
-            let mut shifts: Vec<(f64, f64)> = pairs
+            let mut shifts: Vec<(f64, f64)> = sc
+                .pairs
                 .iter()
-                .filter(|&&(i, j)| inside(&predicted[i]) && inside(&tuples[j].bbox))
+                .filter(|&&(i, j)| inside(&sc.predicted[i]) && inside(&tuples[j].bbox))
                 .map(|&(i, j)| {
-                    let px = tuples[j].x_px - f64::from(predicted[i].center().0);
-                    (px, px * self.tracks[live[i]].last.depth_m / self.k.fx)
+                    let px = tuples[j].x_px - f64::from(sc.predicted[i].center().0);
+                    (px, px * self.tracks[sc.live[i]].last.depth_m / self.k.fx)
                 })
                 .collect();
             shifts.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -576,7 +701,9 @@ impl Counter for TrussCounter {
                 for t in &mut tuples {
                     t.odometry_m = s;
                 }
-                predicted = live.iter().map(|&i| self.predict(&self.tracks[i], s)).collect();
+                sc.predicted.clear();
+                sc.predicted
+                    .extend(sc.live.iter().map(|&i| self.predict(&self.tracks[i], s)));
             }
         }
         if c.occlusion_compensation || c.edge_compensation {
@@ -584,18 +711,31 @@ impl Counter for TrussCounter {
         }
         // 5. Association: with the cascade, confirmed tracks first, then the tentative ones with what is left
         // (a new track started by a duplicate box must not take over an established truss).
-        let pairs = if c.confirmed_first {
-            let confirmed: Vec<bool> = live.iter().map(|&i| self.tracks[i].hits >= c.min_hits).collect();
-            self.pair_cascade(&predicted, &detected, &confirmed)
+        iou_matrix(&sc.predicted, &sc.detected, &mut sc.iou);
+        sc.pairs.clear();
+        let stages: &[Option<bool>] = if c.confirmed_first {
+            &[Some(true), Some(false)]
         } else {
-            self.pair(&predicted, &detected, c.iou_threshold, c.assignment)
+            &[None]
         };
+        for &stage in stages {
+            sc.rows.clear();
+            let tracks = &self.tracks;
+            sc.rows
+                .extend((0..n_live).filter(|&i| stage.is_none_or(|s| tracks[sc.live[i]].confirmed == s)));
+            sc.cols.clear();
+            let pairs = &sc.pairs;
+            sc.cols
+                .extend((0..n_det).filter(|&j| pairs.iter().all(|p| p.1 != j)));
+            sc.assign(n_det, c.iou_threshold, c.assignment);
+        }
         // 6. Update matched tracks, create new ones, coast the missed.
         self.frame_boxes.clear();
-        let mut matched_track = vec![false; live.len()];
-        for &(i, j) in &pairs {
-            matched_track[i] = true;
-            tuples[j].id = self.tracks[live[i]].id;
+        sc.matched.clear();
+        sc.matched.resize(n_live, false);
+        for &(i, j) in &sc.pairs {
+            sc.matched[i] = true;
+            tuples[j].id = self.tracks[sc.live[i]].id;
         }
         for t in tuples.iter_mut().filter(|t| t.id == 0) {
             t.id = self.next_id;
@@ -603,14 +743,14 @@ impl Counter for TrussCounter {
         }
         if c.fruit_count == FruitCount::Distinct3d {
             let t = std::time::Instant::now();
-            self.follow_fruits(frame.index, s, &tuples);
+            self.follow_fruits(frame.index, s, &tuples, &mut sc);
             self.fruit_time += t.elapsed();
         }
         let mut tuples: Vec<Option<Tuple>> = tuples.into_iter().map(Some).collect();
-        for &(i, j) in &pairs {
+        for &(i, j) in &sc.pairs {
             let Some(tuple) = tuples[j].take() else { continue };
-            let track = &mut self.tracks[live[i]];
-            track.hits += 1;
+            let track = &mut self.tracks[sc.live[i]];
+            track.hit(tuple.score, &c);
             let b = TrackBox {
                 id: track.id,
                 frame: frame.index,
@@ -623,10 +763,10 @@ impl Counter for TrussCounter {
             }
             track.last = tuple;
         }
-        for (i, &m) in matched_track.iter().enumerate() {
-            let t = &self.tracks[live[i]];
-            if !m && t.hits >= c.min_hits && frame.index - t.last.frame <= c.coast_frames {
-                let b = predicted[i];
+        for (i, &m) in sc.matched.iter().enumerate() {
+            let t = &self.tracks[sc.live[i]];
+            if !m && t.confirmed && frame.index - t.last.frame <= c.coast_frames {
+                let b = sc.predicted[i];
                 let (u, _) = b.center();
                 #[allow(clippy::cast_precision_loss)]
                 let in_view = u >= 0.0 && u < self.k.width as f32;
@@ -640,6 +780,7 @@ impl Counter for TrussCounter {
                 }
             }
         }
+        self.scratch = sc;
         for tuple in tuples.into_iter().flatten() {
             let (id, score) = (tuple.id, tuple.score);
             let b = TrackBox {
@@ -648,14 +789,7 @@ impl Counter for TrussCounter {
                 bbox: tuple.bbox,
                 predicted: false,
             };
-            let mut track = Track {
-                id,
-                last: tuple.clone(),
-                best: tuple,
-                first_frame: frame.index,
-                hits: 1,
-                pending: Vec::new(),
-            };
+            let mut track = Track::new(tuple, &c);
             track.report(b, score, &c, &mut self.frame_boxes);
             self.tracks.push(track);
         }
@@ -666,7 +800,7 @@ impl Counter for TrussCounter {
             let gone = frame.index - t.last.frame > c.max_track_frames || self.predict(t, s).x2 < -0.5;
             if gone {
                 let t = self.tracks.swap_remove(i);
-                self.emit(&t);
+                self.emit(t);
             } else {
                 i += 1;
             }
@@ -686,7 +820,7 @@ impl Counter for TrussCounter {
     fn finish(mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
         let tracks = std::mem::take(&mut self.tracks);
         for t in tracks {
-            self.emit(&t);
+            self.emit(t);
         }
         out.append(&mut self.finals);
         self.summary

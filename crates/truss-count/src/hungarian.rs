@@ -1,38 +1,42 @@
 //! Minimum-cost assignment (Kuhn–Munkres with potentials, O(n²m)) for rectangular cost matrices.
 
-/// For each row, the column it is assigned to (or `None`), minimising the total cost. Rows ≤ columns or
-/// not: the smaller side is fully assigned. Costs must be finite.
+/// For each of `rows` rows, the column of `cols` it is assigned to (or `None`), minimising the total of
+/// `cost(row, col)`. Rows ≤ columns or not: the smaller side is fully assigned. Costs must be finite.
 #[must_use]
-pub fn assign(costs: &[Vec<f64>]) -> Vec<Option<usize>> {
-    let rows = costs.len();
-    let cols = costs.first().map_or(0, Vec::len);
+pub fn assign(rows: usize, cols: usize, cost: impl Fn(usize, usize) -> f64) -> Vec<Option<usize>> {
+    let mut out = vec![None; rows];
     if rows == 0 || cols == 0 {
-        return vec![None; rows];
+        return out;
     }
-    if rows > cols {
-        // Solve the transpose, then invert the assignment.
-        let t: Vec<Vec<f64>> = (0..cols)
-            .map(|j| (0..rows).map(|i| costs[i][j]).collect())
-            .collect();
-        let mut out = vec![None; rows];
-        for (j, i) in assign(&t).into_iter().enumerate() {
+    if rows <= cols {
+        for (j, i) in solve(rows, cols, &cost).into_iter().enumerate() {
             if let Some(i) = i {
                 out[i] = Some(j);
             }
         }
-        return out;
+    } else {
+        // The transpose: columns become the rows to assign.
+        for (i, j) in solve(cols, rows, &|a, b| cost(b, a)).into_iter().enumerate() {
+            out[i] = j;
+        }
     }
-    // Rows <= cols: 1-based arrays as in the classic formulation; column 0 is a virtual start.
-    let (n, m) = (rows, cols);
+    out
+}
+
+/// Kuhn–Munkres with potentials for `n <= m`: for each of the `m` columns, the row assigned to it.
+fn solve(n: usize, m: usize, cost: &impl Fn(usize, usize) -> f64) -> Vec<Option<usize>> {
+    // 1-based arrays as in the classic formulation; column 0 is a virtual start.
     let mut u = vec![0.0; n + 1];
     let mut v = vec![0.0; m + 1];
     let mut p = vec![0usize; m + 1];
     let mut way = vec![0usize; m + 1];
+    let mut minv = vec![f64::INFINITY; m + 1];
+    let mut used = vec![false; m + 1];
     for i in 1..=n {
         p[0] = i;
         let mut j0 = 0;
-        let mut minv = vec![f64::INFINITY; m + 1];
-        let mut used = vec![false; m + 1];
+        minv.fill(f64::INFINITY);
+        used.fill(false);
         loop {
             used[j0] = true;
             let i0 = p[j0];
@@ -40,7 +44,7 @@ pub fn assign(costs: &[Vec<f64>]) -> Vec<Option<usize>> {
             let mut j1 = 0;
             for j in 1..=m {
                 if !used[j] {
-                    let cur = costs[i0 - 1][j - 1] - u[i0] - v[j];
+                    let cur = cost(i0 - 1, j - 1) - u[i0] - v[j];
                     if cur < minv[j] {
                         minv[j] = cur;
                         way[j] = j0;
@@ -73,13 +77,7 @@ pub fn assign(costs: &[Vec<f64>]) -> Vec<Option<usize>> {
             }
         }
     }
-    let mut out = vec![None; n];
-    for j in 1..=m {
-        if p[j] != 0 {
-            out[p[j] - 1] = Some(j - 1);
-        }
-    }
-    out
+    p[1..].iter().map(|&i| i.checked_sub(1)).collect()
 }
 
 #[cfg(test)]
@@ -122,7 +120,7 @@ mod tests {
             let costs: Vec<Vec<f64>> = (0..n)
                 .map(|_| (0..m).map(|_| rng.uniform(0.0, 10.0)).collect())
                 .collect();
-            let a = assign(&costs);
+            let a = assign(n, m, |i, j| costs[i][j]);
             let mut seen = std::collections::HashSet::new();
             assert!(
                 a.iter().all(|j| j.is_some_and(|j| seen.insert(j))),
@@ -131,8 +129,9 @@ mod tests {
             assert!((total(&costs, &a) - best(&costs)).abs() < 1e-9);
             // The transpose takes the other branch.
             let t: Vec<Vec<f64>> = (0..m).map(|j| (0..n).map(|i| costs[i][j]).collect()).collect();
-            assert!((total(&t, &assign(&t)) - best(&costs)).abs() < 1e-9);
+            assert!((total(&t, &assign(m, n, |i, j| t[i][j])) - best(&costs)).abs() < 1e-9);
         }
-        assert_eq!(assign(&[]), Vec::<Option<usize>>::new());
+        assert_eq!(assign(0, 3, |_, _| 0.0), Vec::<Option<usize>>::new());
+        assert_eq!(assign(2, 0, |_, _| 0.0), vec![None, None]);
     }
 }

@@ -329,12 +329,12 @@ fn a_duplicate_box_does_not_take_over_a_confirmed_truss() {
 }
 
 /// The frames of the reported boxes that `pick` selects, over 70 frames of the scene, with `edit` applied
-/// to each frame's detections.
+/// to each frame's detections, and the run's summary.
 fn reported_frames(
     config: CountConfig,
     edit: impl Fn(u64, &mut Vec<Detection>),
     pick: impl Fn(&truss_count::TrackBox) -> bool,
-) -> Vec<u64> {
+) -> (Vec<u64>, truss_count::CountSummary) {
     let things = scene();
     let mut counter = TrussCounter::new(config, &camera());
     let mut frames = Vec::new();
@@ -345,7 +345,7 @@ fn reported_frames(
         frames.extend(counter.frame_tracks().iter().filter(|b| pick(b)).map(|b| b.frame));
     }
     frames.sort_unstable();
-    frames
+    (frames, counter.finish(&mut Vec::new()))
 }
 
 #[test]
@@ -360,7 +360,7 @@ fn a_missed_truss_coasts_only_while_its_predicted_box_is_inside_the_image() {
                 d.retain(|d| d.class != Class::Truss || d.bbox.height() < 200.0);
             }
         };
-        reported_frames(config, miss, |b| b.predicted)
+        reported_frames(config, miss, |b| b.predicted).0
     };
     assert_eq!(coasted(CountConfig::default()), vec![40]);
     let anywhere = CountConfig {
@@ -380,15 +380,56 @@ fn boxes_from_before_confirmation_are_reported_only_when_they_scored_high() {
                 d.score = 0.5;
             }
         };
-        reported_frames(config, low, |b| b.bbox.height() > 200.0) // the near truss's boxes
+        reported_frames(config, low, |b| b.bbox.height() > 200.0).0 // the near truss's boxes
     };
-    let strict = reported(CountConfig::default());
+    // Any mean score confirms, so that confirmation waits for the matches alone.
+    let any_score = CountConfig {
+        min_track_score: 0.0,
+        ..CountConfig::default()
+    };
+    let strict = reported(any_score.clone());
     let all = reported(CountConfig {
         backfill_score: 0.0,
-        ..CountConfig::default()
+        ..any_score
     });
     // The truss enters the edge gate's band at frame 26 and is confirmed at its fifth match.
     assert_eq!(all.first(), Some(&26), "{all:?}");
     assert_eq!(strict.first(), Some(&30), "{strict:?}");
     assert_eq!(all.len() - strict.len(), 4);
+}
+
+#[test]
+fn a_track_whose_boxes_score_low_on_average_is_neither_reported_nor_counted() {
+    let near = |b: &truss_count::TrackBox| b.bbox.height() > 200.0;
+    let low_from = |first: u64| {
+        move |i: u64, d: &mut Vec<Detection>| {
+            for d in d.iter_mut().filter(|d| d.class == Class::Truss && i >= first) {
+                d.score = 0.5;
+            }
+        }
+    };
+    let default = CountConfig::default();
+    assert!((default.min_track_score - 0.6).abs() < 1e-6);
+    let (all_high, high) = reported_frames(default.clone(), |_, _| {}, near);
+    assert_eq!(all_high.first(), Some(&26), "{all_high:?}");
+    // Every box of the near truss scores 0.5: never confirmed, never reported, not counted.
+    let (frames, low) = reported_frames(default.clone(), low_from(0), near);
+    assert!(frames.is_empty(), "{frames:?}");
+    assert_eq!(low.trusses, high.trusses - 1);
+    let any_score = CountConfig {
+        min_track_score: 0.0,
+        ..default.clone()
+    };
+    let (frames, any) = reported_frames(any_score, low_from(0), near);
+    assert_eq!(frames.first(), Some(&30), "{frames:?}");
+    assert_eq!(any.trusses, high.trusses);
+    // Confirmed on 0.9s, then 0.5s: it is reported until its mean falls below 0.6, and is not counted.
+    let (frames, fading) = reported_frames(default, low_from(31), near);
+    assert_eq!(frames.first(), Some(&26), "{frames:?}");
+    let last = frames.last().copied().unwrap_or(0);
+    assert!(
+        last > 31 && last < all_high.last().copied().unwrap_or(0),
+        "{frames:?}"
+    );
+    assert_eq!(fading.trusses, high.trusses - 1);
 }

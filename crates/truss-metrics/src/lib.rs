@@ -110,11 +110,7 @@ impl MotEvaluator {
             .iter()
             .map(|g| hyp.iter().map(|h| self.distance(&g.bbox, &h.bbox)).collect())
             .collect();
-        let costs: Vec<Vec<f64>> = d
-            .iter()
-            .map(|r| r.iter().map(|x| x.unwrap_or(FORBIDDEN)).collect())
-            .collect();
-        hungarian_assign(&costs)
+        hungarian_assign(gt.len(), hyp.len(), |i, j| d[i][j].unwrap_or(FORBIDDEN))
             .into_iter()
             .enumerate()
             .filter_map(|(i, j)| j.and_then(|j| d[i][j].map(|x| (i, j, x))))
@@ -241,7 +237,7 @@ impl MotEvaluator {
                     .collect()
             })
             .collect();
-        hungarian_assign(&costs)
+        hungarian_assign(gts.len(), hyps.len(), |i, j| costs[i][j])
             .into_iter()
             .enumerate()
             .filter_map(|(i, j)| j.and_then(|j| self.co.get(&(gts[i], hyps[j])).copied()))

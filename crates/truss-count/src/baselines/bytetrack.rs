@@ -112,7 +112,10 @@ fn linear_assignment(
         .collect();
     let mut matches = Vec::new();
     let (mut row_used, mut col_used) = (vec![false; rows], vec![false; cols]);
-    for (i, j) in hungarian::assign(&clipped).into_iter().enumerate() {
+    for (i, j) in hungarian::assign(rows, cols, |i, j| clipped[i][j])
+        .into_iter()
+        .enumerate()
+    {
         if let Some(j) = j
             && clipped[i][j] <= thresh
         {

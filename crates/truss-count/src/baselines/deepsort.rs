@@ -152,7 +152,7 @@ fn min_cost_matching(cost: &[Vec<f64>], max: f64) -> Vec<(usize, usize)> {
         .iter()
         .map(|r| r.iter().map(|&v| if v > max { max + CLIP } else { v }).collect())
         .collect();
-    hungarian::assign(&clipped)
+    hungarian::assign(clipped.len(), clipped[0].len(), |i, j| clipped[i][j])
         .into_iter()
         .enumerate()
         .filter_map(|(i, j)| j.filter(|&j| clipped[i][j] <= max).map(|j| (i, j)))

@@ -65,11 +65,8 @@ impl SortTracker {
 /// the equivalent minimum of `1 − IoU` over all pairs), keeping those with IoU at least `threshold`
 /// (`associate_detections_to_trackers`: pairs under it are dropped after the assignment).
 pub(crate) fn match_iou(iou_m: &[Vec<f64>], threshold: f64) -> Vec<(usize, usize)> {
-    let costs: Vec<Vec<f64>> = iou_m
-        .iter()
-        .map(|r| r.iter().map(|&v| 1.0 - v).collect())
-        .collect();
-    hungarian::assign(&costs)
+    let cols = iou_m.first().map_or(0, Vec::len);
+    hungarian::assign(iou_m.len(), cols, |i, j| 1.0 - iou_m[i][j])
         .into_iter()
         .enumerate()
         .filter_map(|(i, j)| j.filter(|&j| iou_m[i][j] >= threshold).map(|j| (i, j)))
