@@ -16,12 +16,10 @@ WORK=${WORK:-target/sweep-confident}
 SCORES=${SCORES:-0.6 0.62 0.65 0.7 plain}
 SEEDS=${SEEDS:-7 8 9 10 11 12 13 14 15}
 mkdir -p "$WORK"
+# shellcheck source=tools/tuning_rows.sh
+source tools/tuning_rows.sh
 for s in $SEEDS; do
-    light=$(echo morning noon evening | cut -d' ' -f$((s % 3 + 1)))
-    if [ ! -f "$WORK/run-$s/.complete" ]; then
-        "$TRUSS" sim --preset row-short --seed "$s" --lighting "$light" --odometry-noise 0.02 --out "$WORK/run-$s" > /dev/null
-        touch "$WORK/run-$s/.complete"
-    fi
+    tuning_row "$s" "$WORK/run-$s"
 done
 echo "| truss decoding | MOTA mean | trusses (GT) | per row: MOTA / trusses of GT |"
 echo "|---|---:|---:|---|"

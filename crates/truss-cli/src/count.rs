@@ -19,7 +19,7 @@ use crate::detector::DetectorSpec;
 
 /// The detector `truss count` and `truss demo` use unless told otherwise: the bundled model on tract. On the
 /// held-out 60 m rows (seeds 4-6) it beats the colour detector (`color`, the default before it) on MOTA
-/// (0.71-0.78 against -0.22 to -0.02) and truss ACC (97-99% against 85-93%) on every row, and reaches 95%
+/// (0.74-0.80 against -0.22 to -0.02) and truss ACC (97-99% against 85-93%) on every row, and reaches 95%
 /// on 5 of the 6 fruit figures against colour's 4 (docs/detect.md).
 pub const DEFAULT_DETECTOR: &str = "yolo";
 

@@ -30,10 +30,11 @@ pub enum FruitCount {
 
 /// The counting pipeline's settings. [`CountConfig::paper`] is seed 000 as published; `Default` keeps the
 /// changes that measurably help on the synthetic benchmark (`tools/ablate.sh`): IoU 0.5 instead of 0.7,
-/// Hungarian assignment with confirmed tracks first, five matches before a truss counts, one frame of
-/// coasting over a missed detection, depth-consistent fruit, a fruit-size check on which fruit decide a
-/// truss's depth, a depth for trusses nested in a neighbour, fruit counted once over all views (seen at least three times) with a motion-parallax
-/// gate. Odometry correction is available but off: on the benchmark it hurt.
+/// Hungarian assignment with confirmed tracks first, five matches before a truss counts, its boxes reported
+/// while their mean detection score is 0.6 or more, one frame of coasting over a missed detection,
+/// depth-consistent fruit, a fruit-size check on which fruit decide a truss's depth, a depth for trusses
+/// nested in a neighbour, fruit counted once over all views (seen at least three times) with a
+/// motion-parallax gate. Odometry correction is available but off: on the benchmark it hurt.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CountConfig {
     /// Fruit farther than this are background (seed 000 §2.3.1: 70 cm).
@@ -94,9 +95,11 @@ pub struct CountConfig {
     /// A box from before the track's confirmation is reported (once it is confirmed) only when its
     /// detection scored at least this.
     pub backfill_score: f32,
-    /// A track is confirmed only once the mean detection score of its matches reaches this (0 = any,
-    /// as in the paper): a box drawn around parts of two neighbouring trusses follows them for as long as
-    /// they are in view, matched every frame, but scores lower than a box around one truss.
+    /// A confirmed track's boxes are reported (the tracker output that MOTA scores) only while the mean
+    /// detection score of its matches is at least this (0 = always, as in the paper); the truss is counted
+    /// either way. A box drawn around parts of two neighbouring trusses follows them for as long as they are
+    /// in view, matched every frame, but scores lower than a box around one truss — and it often stands for
+    /// the truss of the two that has no box of its own, so dropping it from the count under-counts.
     pub min_track_score: f32,
     /// Where a fruit's maturity comes from.
     pub ripeness_source: RipenessSource,
@@ -204,8 +207,8 @@ impl Default for CountConfig {
             // The bundled model draws boxes around parts of two neighbouring trusses that follow them through
             // the view, scoring 0.45-0.56 where its boxes around one truss score 0.65-0.85; the oracle's true
             // boxes score 0.67 or more. On nine tuning rows (row-short, seeds 7-15, 2% odometry noise,
-            // `--detector yolo`) mean MOTA 0.824 at 0.0, 0.834 at 0.55, 0.843 at 0.6, 0.845 at 0.62, and mean
-            // truss ACC 95.4 / 95.7 / 96.1 / 94.8%; the colour and oracle detectors' counts are unchanged.
+            // `--detector yolo`) mean MOTA 0.824 at 0.0, 0.835 at 0.55, 0.843 at 0.6, 0.846 at 0.62, 0.847 at
+            // 0.65; on nine more (seeds 16-24) 0.784 at 0.0 and 0.801 at 0.6; counts unchanged (docs/detect.md).
             min_track_score: 0.6,
             // Counting each fruit once over all views already recovers fruit hidden in single views; the
             // paper's compensation on top over-counts (tools/ablate.sh).

@@ -56,10 +56,10 @@ struct Track {
     hits: u32,
     /// Sum of the detection scores of its matches.
     score_sum: f64,
-    /// Matched `min_hits` times with a mean score of at least `min_track_score` (and counted from then on).
+    /// Matched `min_hits` times (and counted from then on).
     confirmed: bool,
-    /// Boxes of the frames before the track was confirmed, reported once it is (so confirmation costs no
-    /// missed frames in the tracker output).
+    /// Boxes of the frames before the track was confirmed, reported once it is trusted (so confirmation
+    /// costs no missed frames in the tracker output).
     pending: Vec<TrackBox>,
 }
 
@@ -583,22 +583,27 @@ impl Track {
         t
     }
 
-    /// Counts a match with a detection of `score`, confirming the track once it has enough matches of a
-    /// high enough mean score.
+    /// Counts a match with a detection of `score`, confirming the track at its `min_hits`-th.
     fn hit(&mut self, score: f32, c: &CountConfig) {
         self.hits += 1;
         self.score_sum += f64::from(score);
-        self.confirmed =
-            self.hits >= c.min_hits && self.score_sum >= f64::from(c.min_track_score) * f64::from(self.hits);
+        self.confirmed |= self.hits >= c.min_hits;
     }
 
-    /// Reports a box of this track: held back until the track is confirmed, then released with its
-    /// predecessors; a box held back is kept only if its detection `score` reaches `c.backfill_score`.
+    /// Whether the track's boxes are reported: confirmed, with a mean score of its matches of at least
+    /// `c.min_track_score`.
+    fn trusted(&self, c: &CountConfig) -> bool {
+        self.confirmed && self.score_sum >= f64::from(c.min_track_score) * f64::from(self.hits)
+    }
+
+    /// Reports a box of this track while it is trusted. Boxes from before its confirmation are held back
+    /// and released with the first reported one, kept only if their detection `score` reaches
+    /// `c.backfill_score`.
     fn report(&mut self, b: TrackBox, score: f32, c: &CountConfig, out: &mut Vec<TrackBox>) {
-        if self.confirmed {
+        if self.trusted(c) {
             out.append(&mut self.pending);
             out.push(b);
-        } else if score >= c.backfill_score {
+        } else if !self.confirmed && score >= c.backfill_score {
             self.pending.push(b);
         }
     }
@@ -765,7 +770,7 @@ impl Counter for TrussCounter {
         }
         for (i, &m) in sc.matched.iter().enumerate() {
             let t = &self.tracks[sc.live[i]];
-            if !m && t.confirmed && frame.index - t.last.frame <= c.coast_frames {
+            if !m && t.trusted(&c) && frame.index - t.last.frame <= c.coast_frames {
                 let b = sc.predicted[i];
                 let (u, _) = b.center();
                 #[allow(clippy::cast_precision_loss)]

@@ -399,7 +399,7 @@ fn boxes_from_before_confirmation_are_reported_only_when_they_scored_high() {
 }
 
 #[test]
-fn a_track_whose_boxes_score_low_on_average_is_neither_reported_nor_counted() {
+fn a_track_whose_boxes_score_low_on_average_is_counted_but_not_reported() {
     let near = |b: &truss_count::TrackBox| b.bbox.height() > 200.0;
     let low_from = |first: u64| {
         move |i: u64, d: &mut Vec<Detection>| {
@@ -412,18 +412,17 @@ fn a_track_whose_boxes_score_low_on_average_is_neither_reported_nor_counted() {
     assert!((default.min_track_score - 0.6).abs() < 1e-6);
     let (all_high, high) = reported_frames(default.clone(), |_, _| {}, near);
     assert_eq!(all_high.first(), Some(&26), "{all_high:?}");
-    // Every box of the near truss scores 0.5: never confirmed, never reported, not counted.
+    // Every box of the near truss scores 0.5: its track is confirmed and counted, but never reported.
     let (frames, low) = reported_frames(default.clone(), low_from(0), near);
     assert!(frames.is_empty(), "{frames:?}");
-    assert_eq!(low.trusses, high.trusses - 1);
+    assert_eq!(low.trusses, high.trusses);
     let any_score = CountConfig {
         min_track_score: 0.0,
         ..default.clone()
     };
-    let (frames, any) = reported_frames(any_score, low_from(0), near);
+    let (frames, _) = reported_frames(any_score, low_from(0), near);
     assert_eq!(frames.first(), Some(&30), "{frames:?}");
-    assert_eq!(any.trusses, high.trusses);
-    // Confirmed on 0.9s, then 0.5s: it is reported until its mean falls below 0.6, and is not counted.
+    // 0.9s, then 0.5s from frame 31: reported until the mean of its matches falls below 0.6.
     let (frames, fading) = reported_frames(default, low_from(31), near);
     assert_eq!(frames.first(), Some(&26), "{frames:?}");
     let last = frames.last().copied().unwrap_or(0);
@@ -431,5 +430,5 @@ fn a_track_whose_boxes_score_low_on_average_is_neither_reported_nor_counted() {
         last > 31 && last < all_high.last().copied().unwrap_or(0),
         "{frames:?}"
     );
-    assert_eq!(fading.trusses, high.trusses - 1);
+    assert_eq!(fading.trusses, high.trusses);
 }
