@@ -56,8 +56,6 @@ struct Track {
     hits: u32,
     /// Sum of the detection scores of its matches.
     score_sum: f64,
-    /// Matched `min_hits` times (and counted from then on).
-    confirmed: bool,
     /// Boxes of the frames before the track was confirmed, reported once it is trusted (so confirmation
     /// costs no missed frames in the tracker output).
     pending: Vec<TrackBox>,
@@ -342,6 +340,13 @@ impl TrussCounter {
         shifted(t.last.bbox, t.last.odometry_m, s, t.last.depth_m, self.k.fx)
     }
 
+    /// The boxes of the tracks `sc.live` predicted at robot position `s`, into `sc.predicted`.
+    fn predict_live(&self, sc: &mut Scratch, s: f64) {
+        sc.predicted.clear();
+        sc.predicted
+            .extend(sc.live.iter().map(|&i| self.predict(&self.tracks[i], s)));
+    }
+
     /// Marks tuples hidden behind an overlapping neighbour and updates the references from complete ones.
     fn post_process_frame(&mut self, tuples: &mut [Tuple]) {
         let n = tuples.len();
@@ -503,7 +508,7 @@ impl TrussCounter {
 
     /// The final record of a track, with post-processing; `None` for unconfirmed tracks.
     fn finalise(&mut self, t: Track) -> Option<TrussRecord> {
-        if !t.confirmed {
+        if !t.confirmed(&self.config) {
             self.summary.unconfirmed_tracks += 1;
             let _ = self.take_fruits(t.id);
             return None;
@@ -567,33 +572,34 @@ impl TrussCounter {
 }
 
 impl Track {
-    /// A track started by `tuple`.
-    fn new(tuple: Tuple, c: &CountConfig) -> Self {
-        let mut t = Self {
+    /// A track started by `tuple`, its first match.
+    fn new(tuple: Tuple) -> Self {
+        Self {
             id: tuple.id,
             first_frame: tuple.frame,
+            score_sum: f64::from(tuple.score),
             last: tuple.clone(),
             best: tuple,
-            hits: 0,
-            score_sum: 0.0,
-            confirmed: false,
+            hits: 1,
             pending: Vec::new(),
-        };
-        t.hit(t.last.score, c);
-        t
+        }
     }
 
-    /// Counts a match with a detection of `score`, confirming the track at its `min_hits`-th.
-    fn hit(&mut self, score: f32, c: &CountConfig) {
+    /// Counts a match with a detection of `score`.
+    fn hit(&mut self, score: f32) {
         self.hits += 1;
         self.score_sum += f64::from(score);
-        self.confirmed |= self.hits >= c.min_hits;
+    }
+
+    /// Matched `min_hits` times: counted, and matched before the tentative tracks.
+    fn confirmed(&self, c: &CountConfig) -> bool {
+        self.hits >= c.min_hits
     }
 
     /// Whether the track's boxes are reported: confirmed, with a mean score of its matches of at least
     /// `c.min_track_score`.
     fn trusted(&self, c: &CountConfig) -> bool {
-        self.confirmed && self.score_sum >= f64::from(c.min_track_score) * f64::from(self.hits)
+        self.confirmed(c) && self.score_sum >= f64::from(c.min_track_score) * f64::from(self.hits)
     }
 
     /// Reports a box of this track while it is trusted. Boxes from before its confirmation are held back
@@ -603,7 +609,7 @@ impl Track {
         if self.trusted(c) {
             out.append(&mut self.pending);
             out.push(b);
-        } else if !self.confirmed && score >= c.backfill_score {
+        } else if !self.confirmed(c) && score >= c.backfill_score {
             self.pending.push(b);
         }
     }
@@ -665,9 +671,7 @@ impl Counter for TrussCounter {
         sc.live.extend(
             (0..self.tracks.len()).filter(|&i| frame.index - self.tracks[i].last.frame <= c.max_track_frames),
         );
-        sc.predicted.clear();
-        sc.predicted
-            .extend(sc.live.iter().map(|&i| self.predict(&self.tracks[i], s)));
+        self.predict_live(&mut sc, s);
         // The boxes to associate (neither the correction nor post-processing moves them).
         sc.detected.clear();
         sc.detected.extend(tuples.iter().map(|t| t.bbox));
@@ -706,9 +710,7 @@ impl Counter for TrussCounter {
                 for t in &mut tuples {
                     t.odometry_m = s;
                 }
-                sc.predicted.clear();
-                sc.predicted
-                    .extend(sc.live.iter().map(|&i| self.predict(&self.tracks[i], s)));
+                self.predict_live(&mut sc, s);
             }
         }
         if c.occlusion_compensation || c.edge_compensation {
@@ -727,7 +729,7 @@ impl Counter for TrussCounter {
             sc.rows.clear();
             let tracks = &self.tracks;
             sc.rows
-                .extend((0..n_live).filter(|&i| stage.is_none_or(|s| tracks[sc.live[i]].confirmed == s)));
+                .extend((0..n_live).filter(|&i| stage.is_none_or(|s| tracks[sc.live[i]].confirmed(&c) == s)));
             sc.cols.clear();
             let pairs = &sc.pairs;
             sc.cols
@@ -755,7 +757,7 @@ impl Counter for TrussCounter {
         for &(i, j) in &sc.pairs {
             let Some(tuple) = tuples[j].take() else { continue };
             let track = &mut self.tracks[sc.live[i]];
-            track.hit(tuple.score, &c);
+            track.hit(tuple.score);
             let b = TrackBox {
                 id: track.id,
                 frame: frame.index,
@@ -794,7 +796,7 @@ impl Counter for TrussCounter {
                 bbox: tuple.bbox,
                 predicted: false,
             };
-            let mut track = Track::new(tuple, &c);
+            let mut track = Track::new(tuple);
             track.report(b, score, &c, &mut self.frame_boxes);
             self.tracks.push(track);
         }

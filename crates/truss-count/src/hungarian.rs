@@ -4,20 +4,17 @@
 /// `cost(row, col)`. Rows ≤ columns or not: the smaller side is fully assigned. Costs must be finite.
 #[must_use]
 pub fn assign(rows: usize, cols: usize, cost: impl Fn(usize, usize) -> f64) -> Vec<Option<usize>> {
-    let mut out = vec![None; rows];
     if rows == 0 || cols == 0 {
-        return out;
+        return vec![None; rows];
     }
-    if rows <= cols {
-        for (j, i) in solve(rows, cols, &cost).into_iter().enumerate() {
-            if let Some(i) = i {
-                out[i] = Some(j);
-            }
-        }
-    } else {
-        // The transpose: columns become the rows to assign.
-        for (i, j) in solve(cols, rows, &|a, b| cost(b, a)).into_iter().enumerate() {
-            out[i] = j;
+    if rows > cols {
+        // The transpose: the columns are assigned, and the solver gives each row's column.
+        return solve(cols, rows, &|a, b| cost(b, a));
+    }
+    let mut out = vec![None; rows];
+    for (j, i) in solve(rows, cols, &cost).into_iter().enumerate() {
+        if let Some(i) = i {
+            out[i] = Some(j);
         }
     }
     out
