@@ -411,6 +411,23 @@ pub struct EvalArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// The detections the count ran on (`truss detect`'s detections.csv): splits the misses (FN) into
+    /// the detector's, where these held no truss box of the truss's own, and the tracker's.
+    #[arg(long)]
+    pub detections: Option<PathBuf>,
+    /// With --detections, the score a truss detection needs (the count's: 0.45 for YOLO models).
+    #[arg(long, default_value_t = crate::detector::COUNT_CONF_TRUSS)]
+    pub min_score: f32,
+}
+
+/// How a count's misses (FN) split between the detector and the tracker (`truss eval --detections`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MissSplit {
+    /// Misses where the detections held no truss box of the truss's own (one-to-one at CLEAR-MOT's IoU,
+    /// with MOTChallenge's ignored boxes): no tracker reporting detected boxes could have hit them.
+    pub detector: u64,
+    /// Misses where they held one: the tracker lost or never started the truss.
+    pub tracker: u64,
 }
 
 /// The figures of `truss eval`.
@@ -450,45 +467,106 @@ fn by_frame(records: Vec<MotRecord>) -> BTreeMap<u64, Vec<MotRecord>> {
     m
 }
 
+/// The ground-truth boxes of one frame (`None`: none).
+fn gt_objects(records: Option<&Vec<MotRecord>>) -> Vec<GtObject> {
+    records
+        .map_or(&[][..], Vec::as_slice)
+        .iter()
+        .map(|r| GtObject {
+            id: r.id,
+            bbox: r.bbox,
+            consider: r.mark > 0.0,
+        })
+        .collect()
+}
+
+/// The tracker's boxes of one frame (`None`: none).
+fn hypotheses(records: Option<&Vec<MotRecord>>) -> Vec<Hypothesis> {
+    records
+        .map_or(&[][..], Vec::as_slice)
+        .iter()
+        .map(|r| Hypothesis {
+            id: r.id,
+            bbox: r.bbox,
+        })
+        .collect()
+}
+
+/// The ground truth of `run` and the tracker's boxes of the count in `out`, by frame.
+type MotByFrame = BTreeMap<u64, Vec<MotRecord>>;
+fn gt_and_tracks(run: &Path, out: &Path) -> Result<(MotByFrame, MotByFrame)> {
+    let gt = by_frame(truss_io::read_mot(
+        &run.join(paths::GT_DIR).join(gt_files::TRUSSES_MOT),
+    )?);
+    let hyp = by_frame(truss_io::read_mot(&out.join(outputs::TRACKS))?);
+    Ok((gt, hyp))
+}
+
+/// Splits the misses of the count in `out` on `run` by whether the `detections` it ran on (truss boxes
+/// scoring `min_score` or more) held a box of the truss's own. Steps: 1. per frame, the tracker's boxes and
+/// the detections (each a one-frame hypothesis) are scored against the same ground truth by two
+/// evaluators; 2. a miss of the tracker is the detector's when the detections missed that truss too.
+pub fn split_misses(run: &Path, out: &Path, detections: &Path, min_score: f32) -> Result<MissSplit> {
+    let (gt, hyp) = gt_and_tracks(run, out)?;
+    let mut tracker = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
+    let mut detector = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
+    let mut reader = truss_io::DetectionsReader::open(detections)?;
+    let mut dets = Vec::new();
+    let mut split = MissSplit {
+        detector: 0,
+        tracker: 0,
+    };
+    let mut next_id = 0;
+    let frames: BTreeSet<u64> = gt.keys().chain(hyp.keys()).copied().collect();
+    for f in frames {
+        // 1. Both evaluators on the same ground truth (MOT frames count from 1, detections from 0).
+        let g = gt_objects(gt.get(&f));
+        tracker.update(&g, &hypotheses(hyp.get(&f)));
+        dets.clear();
+        reader.detections_for(f - 1, &mut dets)?;
+        let boxes: Vec<Hypothesis> = dets
+            .iter()
+            .filter(|d| d.class == truss_core::Class::Truss && d.score >= min_score)
+            .map(|d| {
+                next_id += 1;
+                Hypothesis {
+                    id: next_id,
+                    bbox: d.bbox,
+                }
+            })
+            .collect();
+        detector.update(&g, &boxes);
+        // 2. Whose miss.
+        for id in tracker.missed() {
+            if detector.missed().contains(id) {
+                split.detector += 1;
+            } else {
+                split.tracker += 1;
+            }
+        }
+    }
+    Ok(split)
+}
+
 /// Evaluates a count against a run's ground truth.
 pub fn evaluate(run: &Path, out: &Path) -> Result<Evaluation> {
     let gt_dir = run.join(paths::GT_DIR);
-    let gt = by_frame(truss_io::read_mot(&gt_dir.join(gt_files::TRUSSES_MOT))?);
-    let hyp = by_frame(truss_io::read_mot(&out.join(outputs::TRACKS))?);
+    let (gt, hyp) = gt_and_tracks(run, out)?;
     let mut ev = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
     let frames: BTreeSet<u64> = gt.keys().chain(hyp.keys()).copied().collect();
-    let empty = Vec::new();
     // The trusses to count: every target truss whose box centre passes through seed 000's edge gate band
     // in some frame (a truss that never reaches the middle of the view is not on the stretch driven).
     let mut reader = RunReader::open(run)?;
     let (lo, hi) = CountConfig::paper().edge_band_px(reader.camera().intrinsics.width);
     let mut scored = BTreeSet::new();
     for f in frames {
-        let g: Vec<GtObject> = gt
-            .get(&f)
-            .unwrap_or(&empty)
-            .iter()
-            .map(|r| GtObject {
-                id: r.id,
-                bbox: r.bbox,
-                consider: r.mark > 0.0,
-            })
-            .collect();
+        let g = gt_objects(gt.get(&f));
         scored.extend(
             g.iter()
                 .filter(|o| (lo..=hi).contains(&f64::from(o.bbox.center().0)))
                 .map(|o| o.id),
         );
-        let h: Vec<Hypothesis> = hyp
-            .get(&f)
-            .unwrap_or(&empty)
-            .iter()
-            .map(|r| Hypothesis {
-                id: r.id,
-                bbox: r.bbox,
-            })
-            .collect();
-        ev.update(&g, &h);
+        ev.update(&g, &hypotheses(hyp.get(&f)));
     }
     // Every frame of the run counts, even those with nothing in them.
     let mut mot = ev.result();
@@ -684,10 +762,30 @@ pub fn tables(e: &Evaluation) -> String {
 /// `truss eval`.
 pub fn eval(args: &EvalArgs) -> Result<()> {
     let e = evaluate(&args.run, &args.out)?;
+    let split = match &args.detections {
+        Some(d) => Some(split_misses(&args.run, &args.out, d, args.min_score)?),
+        None => None,
+    };
     if args.json {
-        println!("{}", eval_json(&e));
+        let mut json = eval_json(&e);
+        if let Some(s) = split {
+            json.pop();
+            let _ = write!(
+                json,
+                ", \"fn_detector\": {}, \"fn_tracker\": {}}}",
+                s.detector, s.tracker
+            );
+        }
+        println!("{json}");
     } else {
         print!("{}", tables(&e));
+        if let Some(s) = split {
+            println!(
+                "misses (FN {}): {} where the detections held no truss box of the truss's own (the detector's), \
+                 {} where they held one (the tracker's)",
+                e.mot.fn_, s.detector, s.tracker
+            );
+        }
     }
     let _ = std::io::stdout().flush();
     Ok(())

@@ -254,6 +254,78 @@ fn count_and_eval_a_simulated_row() {
 }
 
 #[test]
+fn eval_splits_misses_between_the_detector_and_the_tracker() {
+    let run = simulate("split-run", "5", "1.6", "640", "360");
+    // A truss scored in the most frames, and a stretch of 10 consecutive frames where it is scored.
+    let mot = std::fs::read_to_string(run.join("gt/trusses_mot.txt")).unwrap();
+    let mut scored: std::collections::BTreeMap<u64, Vec<u64>> = Default::default();
+    for line in mot.lines() {
+        let f: Vec<&str> = line.split(',').collect();
+        if f[6].parse::<f64>().unwrap() > 0.0 {
+            scored
+                .entry(f[1].parse().unwrap())
+                .or_default()
+                .push(f[0].parse().unwrap());
+        }
+    }
+    let (&id, frames) = scored.iter().max_by_key(|(_, f)| f.len()).unwrap();
+    let start = frames.windows(10).find(|w| w[9] == w[0] + 9).unwrap()[0];
+    // Detections: the run's ground-truth boxes of every ridge and class at score 0.9 (MOT frames are
+    // 1-based, detection frames 0-based); the second file lacks that truss's box in those 10 frames.
+    let boxes = std::fs::read_to_string(run.join("gt/boxes.csv")).unwrap();
+    let (mut all, mut cut) = (
+        String::from(truss_io::DETECTIONS_HEADER),
+        String::from(truss_io::DETECTIONS_HEADER),
+    );
+    for line in boxes.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let row = format!("\n{},{},0.9,{},{},{},{}", f[0], f[1], f[4], f[5], f[6], f[7]);
+        all.push_str(&row);
+        let frame: u64 = f[0].parse().unwrap();
+        let gone = f[1] == "truss" && f[2] == id.to_string() && (start..start + 10).contains(&(frame + 1));
+        if !gone {
+            cut.push_str(&row);
+        }
+    }
+    let split = |name: &str, csv: &str| {
+        let dir = temp_dir(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        let dets = dir.join("detections.csv");
+        std::fs::write(&dets, csv).unwrap();
+        let out = temp_dir(&format!("{name}-count"));
+        let (r, o, d) = (
+            run.to_str().unwrap(),
+            out.to_str().unwrap(),
+            dets.to_str().unwrap(),
+        );
+        let c = truss(&["count", r, "--out", o, "--detector", &format!("file:{d}")]);
+        assert!(c.status.success(), "{}", text(&c).1);
+        let e = truss(&["eval", r, o, "--detections", d, "--json"]);
+        assert!(e.status.success(), "{}", text(&e).1);
+        let json = text(&e).0;
+        let n = |k| json_number(&json, k);
+        assert_eq!(n("fn_detector") + n("fn_tracker"), n("fn"), "{json}");
+        (n("fn_detector"), n("fn"), out)
+    };
+    // Every truss has a box of its own: any miss is the tracker's.
+    let (detector, fn_all, out) = split("split-all", &all);
+    assert_eq!(detector, 0.0);
+    // Ten frames without the truss's box: the tracker misses it in 9 or 10 (it may coast over one), and
+    // every miss added is the detector's, in the frames where it happened.
+    let (detector, fn_cut, _) = split("split-cut", &cut);
+    assert!((9.0..=10.0).contains(&(fn_cut - fn_all)), "{fn_all} -> {fn_cut}");
+    assert_eq!(detector, fn_cut - fn_all);
+    // A detections file that is not one is refused with its name.
+    let (r, o) = (run.to_str().unwrap(), out.to_str().unwrap());
+    let o = truss(&["eval", r, o, "--detections", "/nonexistent.csv"]);
+    assert!(
+        !o.status.success() && text(&o).1.contains("nonexistent.csv"),
+        "{}",
+        text(&o).1
+    );
+}
+
+#[test]
 fn count_refuses_bad_detectors_and_settings() {
     let run = simulate("count-bad", "7", "0.06", "160", "90");
     let out = temp_dir("count-bad-out");

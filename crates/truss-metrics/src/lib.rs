@@ -79,6 +79,8 @@ pub struct MotEvaluator {
     hyps: u64,
     distance_sum: f64,
     m: MotMetrics,
+    /// Ids of the scored ground-truth boxes the latest frame missed.
+    missed: Vec<u64>,
 }
 
 /// Cost of an impossible pair in the assignment.
@@ -96,6 +98,7 @@ impl MotEvaluator {
             hyps: 0,
             distance_sum: 0.0,
             m: MotMetrics::default(),
+            missed: Vec::new(),
         }
     }
 
@@ -192,8 +195,17 @@ impl MotEvaluator {
         }
         self.matched_last_frame = matched_now;
         // 4. Misses and false positives.
-        self.m.fn_ += gt_done.iter().filter(|d| !**d).count() as u64;
+        self.missed.clear();
+        self.missed
+            .extend(gt.iter().zip(&gt_done).filter(|(_, d)| !**d).map(|(g, _)| g.id));
+        self.m.fn_ += self.missed.len() as u64;
         self.m.fp += hyp_done.iter().filter(|d| !**d).count() as u64;
+    }
+
+    /// The ids of the scored ground-truth boxes that the latest frame ([`MotEvaluator::update`]) missed.
+    #[must_use]
+    pub fn missed(&self) -> &[u64] {
+        &self.missed
     }
 
     /// The metrics so far.
@@ -315,8 +327,10 @@ mod tests {
     fn switch_miss_and_false_positive() {
         let mut ev = MotEvaluator::new(0.5);
         ev.update(&[gt(1, 0.0), gt(2, 100.0)], &[hyp(10, 0.0), hyp(20, 100.0)]);
+        assert!(ev.missed().is_empty());
         // Hypothesis 30 takes over ground truth 1: a switch. Ground truth 2 is missed; 40 is spurious.
         ev.update(&[gt(1, 1.0), gt(2, 101.0)], &[hyp(30, 2.0), hyp(40, 300.0)]);
+        assert_eq!(ev.missed(), [2]);
         let m = ev.result();
         assert_eq!((m.gt, m.matches, m.idsw, m.fn_, m.fp), (4, 2, 1, 1, 1));
         assert!((m.mota - (1.0 - 3.0 / 4.0)).abs() < 1e-12);
@@ -341,9 +355,10 @@ mod tests {
         ev.update(&[gt(1, 0.0), ignored], &[hyp(10, 0.0), hyp(11, 200.0)]);
         let m = ev.result();
         assert_eq!((m.gt, m.fp, m.fn_, m.matches), (1, 0, 0, 1));
-        // Without a hypothesis on it, an ignored box costs nothing either.
+        // Without a hypothesis on it, an ignored box costs nothing either, and is never missed.
         ev.update(&[ignored], &[]);
         assert_eq!(ev.result().fn_, 0);
+        assert!(ev.missed().is_empty());
     }
 
     #[test]
