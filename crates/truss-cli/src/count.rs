@@ -492,8 +492,10 @@ fn hypotheses(records: Option<&Vec<MotRecord>>) -> Vec<Hypothesis> {
         .collect()
 }
 
-/// The ground truth of `run` and the tracker's boxes of the count in `out`, by frame.
+/// MOTChallenge records by frame number.
 type MotByFrame = BTreeMap<u64, Vec<MotRecord>>;
+
+/// The ground truth of `run` and the tracker's boxes of the count in `out`, by frame.
 fn gt_and_tracks(run: &Path, out: &Path) -> Result<(MotByFrame, MotByFrame)> {
     let gt = by_frame(truss_io::read_mot(
         &run.join(paths::GT_DIR).join(gt_files::TRUSSES_MOT),
@@ -507,6 +509,9 @@ fn gt_and_tracks(run: &Path, out: &Path) -> Result<(MotByFrame, MotByFrame)> {
 /// the detections (each a one-frame hypothesis) are scored against the same ground truth by two
 /// evaluators; 2. a miss of the tracker is the detector's when the detections missed that truss too.
 pub fn split_misses(run: &Path, out: &Path, detections: &Path, min_score: f32) -> Result<MissSplit> {
+    if !(0.0..=1.0).contains(&min_score) {
+        bail!("--min-score {min_score} must lie in [0, 1]");
+    }
     let (gt, hyp) = gt_and_tracks(run, out)?;
     let mut tracker = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
     let mut detector = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);

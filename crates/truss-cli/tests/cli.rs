@@ -317,6 +317,20 @@ fn eval_splits_misses_between_the_detector_and_the_tracker() {
     assert_eq!(detector, fn_cut - fn_all);
     // A detections file that is not one is refused with its name.
     let (r, o) = (run.to_str().unwrap(), out.to_str().unwrap());
+    let e = truss(&[
+        "eval",
+        r,
+        o,
+        "--detections",
+        "/nonexistent.csv",
+        "--min-score",
+        "2",
+    ]);
+    assert!(
+        !e.status.success() && text(&e).1.contains("--min-score 2"),
+        "{}",
+        text(&e).1
+    );
     let o = truss(&["eval", r, o, "--detections", "/nonexistent.csv"]);
     assert!(
         !o.status.success() && text(&o).1.contains("nonexistent.csv"),
