@@ -31,6 +31,7 @@ variants=(
     "  no cascade (all tracks at once)||{confirmed_first: false}"
     "  no fruit-size check on truss depth||{fruit_size_ratio: ~}"
     "  no depth for nested trusses||{nested_truss_depth: false}"
+    "  equal-cover fruit counted in the larger truss (paper)||{count_ties_to_smaller: false}"
     "  fruit seen twice count||{fruit_min_views: 2}"
     "  iou 0.3||{iou_threshold: 0.3}"
     "  iou 0.7 (paper)||{iou_threshold: 0.7}"

@@ -151,6 +151,7 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
             "coast_inside_only" => c.coast_inside_only = flag()?,
             "backfill_score" => c.backfill_score = num()? as f32,
             "min_track_score" => c.min_track_score = num()? as f32,
+            "count_ties_to_smaller" => c.count_ties_to_smaller = flag()?,
             "ripeness_source" => {
                 c.ripeness_source = match word()? {
                     "detector" => RipenessSource::Detector,

@@ -64,6 +64,12 @@ pub struct CountConfig {
     /// plausible size, and no far ones, takes its depth from them instead of being dropped (beyond the
     /// paper: a truss nested in a larger one's box is otherwise lost for as long as it is nested).
     pub nested_truss_depth: bool,
+    /// A fruit that two truss boxes cover about equally is counted in the smaller one (beyond the paper,
+    /// which gives it, like its depth, to the larger): trusses hang into one another, and the larger box
+    /// holds the smaller one's fruit too, which then counted none. The truss depth still takes such a fruit
+    /// from the larger box. On the simulator's true boxes (tuning rows 8, 10, 11), of the fruit inside two
+    /// or more trusses' boxes 56% go to their own truss with ties to the larger, 67% to the smaller.
+    pub count_ties_to_smaller: bool,
     /// Detections below this score are ignored.
     pub min_score: f32,
     /// Same truss when the predicted and detected boxes overlap by more than this (seed 000 §2.3.2: 0.7).
@@ -153,6 +159,7 @@ impl CountConfig {
             depth_consistency_m: None,
             fruit_size_ratio: None,
             nested_truss_depth: false,
+            count_ties_to_smaller: false,
             min_score: 0.25,
             iou_threshold: 0.7,
             max_track_frames: 70,
@@ -223,6 +230,10 @@ impl Default for CountConfig {
             depth_consistency_m: Some(0.03),
             fruit_size_ratio: Some((0.14, 0.5)),
             nested_truss_depth: true,
+            // The 60 m rows 4-6, oracle detector: per-truss fruit R² -3.76 / -3.44 / -3.10 at false,
+            // -0.22 / -0.73 / -0.87 at true (the bundled model: -5.68 / -5.34 / -5.15 and -4.35 / -4.30 /
+            // -4.20), MOTA and truss counts unchanged (docs/benchmarks.md).
+            count_ties_to_smaller: true,
             ..Self::paper()
         }
     }

@@ -506,11 +506,25 @@ impl TrussCounter {
         out
     }
 
+    /// Takes the fruit of a track that is never counted away from it: each goes to the truss it was
+    /// assigned to next most often, if that one is still tracked (a fruit also seen inside a spurious box
+    /// is still the real truss's fruit), and is dropped otherwise.
+    fn disown_fruits(&mut self, id: u64) {
+        let tracks = &self.tracks;
+        self.fruits.retain_mut(|f| {
+            if f.owner() != Some(id) {
+                return true;
+            }
+            f.owners.retain(|o| o.0 != id);
+            f.owner().is_some_and(|o| tracks.iter().any(|t| t.id == o))
+        });
+    }
+
     /// The final record of a track, with post-processing; `None` for unconfirmed tracks.
     fn finalise(&mut self, t: Track) -> Option<TrussRecord> {
         if !t.confirmed(&self.config) {
             self.summary.unconfirmed_tracks += 1;
-            let _ = self.take_fruits(t.id);
+            self.disown_fruits(t.id);
             return None;
         }
         let (mut mature, mut immature) = (t.best.mature, t.best.immature);

@@ -178,8 +178,9 @@ pub struct FrameInput<'a> {
 /// Builds the tuples of one frame. Steps: 1. fruit depth (median of the valid depths in a window at the box
 /// centre, checked for consistency over the box); 2. each truss's provisional depth from all fruit inside
 /// it, dropping background trusses; 3. near fruit assigned to the remaining truss that covers most of their
-/// box (ties to the larger truss); 4. D = mean depth of its fruit (or of the near fruit inside it when
-/// neighbours took them all), depth and edge gates; 5. ripeness; 6. the tuple
+/// box (ties: to the larger truss for its depth, to the smaller for its count with
+/// [`CountConfig::count_ties_to_smaller`]); 4. D = mean depth of the fruit assigned for depth (or of the
+/// near fruit inside it when neighbours took them all), depth and edge gates; 5. ripeness; 6. the tuple
 /// of eq. 1 with eq. 2's camera coordinates.
 #[must_use]
 pub fn build_tuples(
@@ -249,6 +250,7 @@ pub fn build_tuples(
         .collect();
     // 3. Near fruit to the accepted truss covering most of their box.
     let mut members: Vec<Vec<FruitObs>> = vec![Vec::new(); accepted.len()];
+    let mut depths: Vec<Vec<f64>> = vec![Vec::new(); accepted.len()];
     for &(bbox, detector_mature, depth) in &fruits {
         let Some(depth_m) = depth else { continue };
         if depth_m > c.fruit_max_depth_m {
@@ -256,30 +258,41 @@ pub fn build_tuples(
             continue;
         }
         let (u, v) = bbox.center();
-        // The truss covering most of the fruit box; among those covering it about equally, the largest: a
-        // far truss seen through the crop (small in the image) must not take the near truss's fruit.
+        // The truss covering most of the fruit box; among those covering it about equally, the largest
+        // for the truss depth (a far truss seen through the crop, small in the image, must not take the
+        // near truss's fruit depth), and the smallest for the count with `count_ties_to_smaller`.
         let share = |t: &Detection| {
             t.bbox
                 .intersection(&bbox)
                 .map_or(0.0, |i| i.area() / bbox.area().max(1e-6))
         };
-        let owner = accepted
-            .iter()
-            .enumerate()
-            .filter(|(_, (t, _))| t.bbox.contains(u, v))
-            .max_by(|(_, (a, _)), (_, (b, _))| {
-                let (sa, sb) = (share(a), share(b));
-                if (sa - sb).abs() > SHARE_TIE {
-                    sa.total_cmp(&sb)
-                } else {
-                    a.bbox.area().total_cmp(&b.bbox.area())
-                }
-            })
-            .map(|(i, _)| i);
-        let Some(owner) = owner else {
+        let pick = |larger: bool| {
+            accepted
+                .iter()
+                .enumerate()
+                .filter(|(_, (t, _))| t.bbox.contains(u, v))
+                .max_by(|(_, (a, _)), (_, (b, _))| {
+                    let (sa, sb) = (share(a), share(b));
+                    if (sa - sb).abs() > SHARE_TIE {
+                        sa.total_cmp(&sb)
+                    } else if larger {
+                        a.bbox.area().total_cmp(&b.bbox.area())
+                    } else {
+                        b.bbox.area().total_cmp(&a.bbox.area())
+                    }
+                })
+                .map(|(i, _)| i)
+        };
+        let Some(depth_owner) = pick(true) else {
             stats.fruits_unassigned += 1;
             continue;
         };
+        let owner = if c.count_ties_to_smaller {
+            pick(false).unwrap_or(depth_owner)
+        } else {
+            depth_owner
+        };
+        depths[depth_owner].push(depth_m);
         // 5. Ripeness: the colour index always, compared with the detector's class.
         let kn = k_index(input.rgb, &bbox, c.k_range).unwrap_or(0.0);
         let k_mature = kn >= c.k_mature;
@@ -300,12 +313,12 @@ pub fn build_tuples(
     // 4 and 6. Gates and tuples.
     let (edge_lo, edge_hi) = c.edge_band_px(k.width);
     let mut out = Vec::new();
-    for ((t, inside), fruit) in accepted.into_iter().zip(members) {
+    for (((t, inside), fruit), own_depths) in accepted.into_iter().zip(members).zip(depths) {
         // D: the mean depth of its own fruit (seed 000). A truss that owns none but holds near fruit only is
         // nested in a neighbour that took them, and takes D from them; one that also holds far fruit is a
         // background truss seen through the near ridge's fruit.
         let far = || inside.iter().any(|&z| z > c.fruit_max_depth_m);
-        let depth_m = match mean(fruit.iter().map(|f| f.depth_m)) {
+        let depth_m = match mean(own_depths.iter().copied()) {
             Some(d) => d,
             None => match mean(inside.iter().copied()) {
                 Some(d) if c.nested_truss_depth && !far() => d,
@@ -435,6 +448,81 @@ mod tests {
         let (ours, stats) = build_tuples(&CountConfig::default(), &k, &input, 0.0);
         assert!(ours.is_empty(), "background truss kept: {ours:?}");
         assert_eq!(stats.trusses_beyond_gate, 1);
+    }
+
+    #[test]
+    fn a_fruit_two_trusses_cover_alike_counts_in_the_smaller_and_gives_its_depth_to_the_larger() {
+        let k = Intrinsics::centered(1280, 720, 823.88, 823.88);
+        let det = |class, bbox| Detection {
+            class,
+            score: 0.9,
+            bbox,
+        };
+        // A large truss box holding a small one: two fruit inside both (at 0.40 m), two inside the large
+        // one only (at 0.50 m).
+        let (large, small) = (
+            BBox::new(400.0, 200.0, 800.0, 600.0),
+            BBox::new(420.0, 220.0, 620.0, 420.0),
+        );
+        let both = [
+            BBox::new(430.0, 230.0, 520.0, 320.0),
+            BBox::new(520.0, 320.0, 610.0, 410.0),
+        ];
+        let large_only = [
+            BBox::new(650.0, 450.0, 740.0, 540.0),
+            BBox::new(700.0, 300.0, 790.0, 390.0),
+        ];
+        let mut dets = vec![det(Class::Truss, large), det(Class::Truss, small)];
+        dets.extend(
+            both.iter()
+                .chain(&large_only)
+                .map(|&b| det(Class::FruitImmature, b)),
+        );
+        let mm = |x: f32, y: f32| {
+            if both.iter().any(|b| b.contains(x, y)) {
+                400
+            } else if large_only.iter().any(|b| b.contains(x, y)) {
+                500
+            } else {
+                950
+            }
+        };
+        #[allow(clippy::cast_precision_loss)]
+        let data = (0..1280u32 * 720)
+            .map(|i| mm((i % 1280) as f32, (i / 1280) as f32))
+            .collect();
+        let depth = DepthImage::new(1280, 720, data, 0.001).unwrap_or_else(|_| unreachable!());
+        let rgb = RgbImage::black(1280, 720);
+        let input = FrameInput {
+            frame: 0,
+            rgb: &rgb,
+            depth: Some(&depth),
+            detections: &dets,
+        };
+        let count = |c: &CountConfig| {
+            let (tuples, stats) = build_tuples(c, &k, &input, 0.0);
+            assert_eq!(tuples.len(), 2, "{stats:?}");
+            let of = |b: BBox| {
+                tuples
+                    .iter()
+                    .find(|t| t.bbox == b)
+                    .unwrap_or_else(|| unreachable!())
+            };
+            let (l, s) = (of(large), of(small));
+            // The depths do not depend on the switch: the large truss's from all four, the small one's
+            // from the two inside it.
+            assert!(
+                (l.depth_m - 0.45).abs() < 0.005 && (s.depth_m - 0.40).abs() < 0.005,
+                "{l:?} {s:?}"
+            );
+            (l.fruits.len(), s.fruits.len())
+        };
+        assert_eq!(count(&CountConfig::default()), (2, 2));
+        let larger = CountConfig {
+            count_ties_to_smaller: false,
+            ..CountConfig::default()
+        };
+        assert_eq!(count(&larger), (4, 0));
     }
 
     #[test]

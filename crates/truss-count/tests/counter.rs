@@ -304,6 +304,32 @@ fn a_truss_nested_in_a_larger_one_keeps_its_track() {
 }
 
 #[test]
+fn fruit_of_a_box_that_is_never_counted_go_to_the_truss_around_it() {
+    // The two mature fruit (scene indices 1 and 2) are seen in frames 38-42 only; in 39-42 a spurious
+    // small truss box (4 matches, never confirmed) also holds them, and takes them as the smaller of two
+    // boxes covering them alike. When it is dropped they belong to the near truss, which held them in
+    // frame 38.
+    let mut things = scene();
+    things.push(Thing {
+        class: Class::Truss,
+        x_m: 0.8,
+        v: 270.0,
+        size: (190.0, 90.0),
+        depth_m: 0.45,
+    });
+    let spurious = things.len() - 1;
+    let keep = |f: u64, j: usize| match j {
+        1 | 2 => (38..43).contains(&f),
+        j if j == spurious => (39..43).contains(&f),
+        _ => true,
+    };
+    let (records, summary) = run_filtered(CountConfig::default(), &things, 120, keep);
+    assert_eq!(summary.trusses, 1, "{records:?}");
+    assert!(summary.unconfirmed_tracks >= 1, "{summary:?}");
+    assert_eq!((summary.mature, summary.immature), (2, 3), "{records:?}");
+}
+
+#[test]
 fn a_duplicate_box_does_not_take_over_a_confirmed_truss() {
     // Frames 40-44: a second box 20 px off the near truss's; in frames 41-44 it is the only one.
     let mut things = scene();
