@@ -396,14 +396,23 @@ mod tests {
         DepthImage::new(w, h, data, 0.001).unwrap_or_else(|_| unreachable!())
     }
 
-    #[test]
-    fn fruit_of_a_plausible_size_decide_a_truss_depth() {
-        let k = Intrinsics::centered(1280, 720, 823.88, 823.88);
-        let det = |class, bbox| Detection {
+    /// The intrinsics of the simulator's 1280x720 camera.
+    fn camera() -> Intrinsics {
+        Intrinsics::centered(1280, 720, 823.88, 823.88)
+    }
+
+    /// A detection scoring 0.9.
+    fn det(class: Class, bbox: BBox) -> Detection {
+        Detection {
             class,
             score: 0.9,
             bbox,
-        };
+        }
+    }
+
+    #[test]
+    fn fruit_of_a_plausible_size_decide_a_truss_depth() {
+        let k = camera();
         // A near truss (400 px) with two of its own fruit (120 px, at 0.35 m) and five small background
         // fruit (40 px, 0.95 m) seen through its gaps: by number most fruit inside are far.
         let own = [
@@ -452,12 +461,7 @@ mod tests {
 
     #[test]
     fn a_fruit_two_trusses_cover_alike_counts_in_the_smaller_and_gives_its_depth_to_the_larger() {
-        let k = Intrinsics::centered(1280, 720, 823.88, 823.88);
-        let det = |class, bbox| Detection {
-            class,
-            score: 0.9,
-            bbox,
-        };
+        let k = camera();
         // A large truss box holding a small one: two fruit inside both (at 0.40 m), two inside the large
         // one only (at 0.50 m).
         let (large, small) = (
