@@ -34,7 +34,8 @@ pub enum FruitCount {
 /// while their mean detection score is 0.6 or more, one frame of coasting over a missed detection,
 /// depth-consistent fruit, a fruit-size check on which fruit decide a truss's depth, a depth for trusses
 /// nested in a neighbour, fruit counted once over all views (seen at least three times) with a
-/// motion-parallax gate. Odometry correction is available but off: on the benchmark it hurt.
+/// motion-parallax gate, a fruit two truss boxes cover alike counted in the smaller. Odometry correction
+/// is available but off: on the benchmark it hurt.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CountConfig {
     /// Fruit farther than this are background (seed 000 §2.3.1: 70 cm).
