@@ -222,7 +222,7 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
         lane.records.sort_by_key(|r| r.id);
         write_tuples(&lane.dir.join(outputs::TUPLES), &lane.records)?;
         write_fruits(&lane.dir.join(outputs::FRUITS), &lane.records)?;
-        let mut eval = evaluate(run, &lane.dir)?;
+        let mut eval = evaluate(run, &lane.dir, None)?;
         let tracks = lane.method != "density";
         if !tracks {
             // Density estimation has totals, not trusses: score its estimate.

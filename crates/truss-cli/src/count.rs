@@ -20,7 +20,7 @@ use crate::detector::DetectorSpec;
 /// The detector `truss count` and `truss demo` use unless told otherwise: the bundled model on tract. On the
 /// held-out 60 m rows (seeds 4-6) it beats the colour detector (`color`, the default before it) on MOTA
 /// (0.74-0.80 against -0.22 to -0.02) and truss ACC (97-99% against 85-93%) on every row, and reaches 95%
-/// on 5 of the 6 fruit figures against colour's 4 (docs/detect.md).
+/// on all 6 fruit figures against colour's 4 (docs/detect.md).
 pub const DEFAULT_DETECTOR: &str = "yolo";
 
 /// The oracle at issue 3's noise (5% misses, 3% spurious boxes, 5% box jitter): detections of a simulated
@@ -458,6 +458,8 @@ pub struct Evaluation {
     pub fruit_r2: f64,
     /// Slope of per-truss fruit counts.
     pub fruit_slope: f64,
+    /// With the detections the count ran on: whose its misses are.
+    pub misses: Option<MissSplit>,
 }
 
 fn by_frame(records: Vec<MotRecord>) -> BTreeMap<u64, Vec<MotRecord>> {
@@ -493,72 +495,54 @@ fn hypotheses(records: Option<&Vec<MotRecord>>) -> Vec<Hypothesis> {
         .collect()
 }
 
-/// MOTChallenge records by frame number.
-type MotByFrame = BTreeMap<u64, Vec<MotRecord>>;
-
-/// The ground truth of `run` and the tracker's boxes of the count in `out`, by frame.
-fn gt_and_tracks(run: &Path, out: &Path) -> Result<(MotByFrame, MotByFrame)> {
-    let gt = by_frame(truss_io::read_mot(
-        &run.join(paths::GT_DIR).join(gt_files::TRUSSES_MOT),
-    )?);
-    let hyp = by_frame(truss_io::read_mot(&out.join(outputs::TRACKS))?);
-    Ok((gt, hyp))
+/// The truss detections of MOT frame `frame` (1-based; detection frames count from 0) scoring `min_score`
+/// or more, each a one-frame hypothesis with an id of its own from `next_id`.
+fn detection_hypotheses(
+    reader: &mut truss_io::DetectionsReader,
+    frame: u64,
+    min_score: f32,
+    next_id: &mut u64,
+) -> Result<Vec<Hypothesis>> {
+    let mut dets = Vec::new();
+    reader.detections_for(frame - 1, &mut dets)?;
+    Ok(dets
+        .iter()
+        .filter(|d| d.class == truss_core::Class::Truss && d.score >= min_score)
+        .map(|d| {
+            *next_id += 1;
+            Hypothesis {
+                id: *next_id,
+                bbox: d.bbox,
+            }
+        })
+        .collect())
 }
 
-/// Splits the misses of the count in `out` on `run` by whether the `detections` it ran on (truss boxes
-/// scoring `min_score` or more) held a box of the truss's own. Steps: 1. per frame, the tracker's boxes and
-/// the detections (each a one-frame hypothesis) are scored against the same ground truth by two
-/// evaluators; 2. a miss of the tracker is the detector's when the detections missed that truss too.
-pub fn split_misses(run: &Path, out: &Path, detections: &Path, min_score: f32) -> Result<MissSplit> {
-    if !(0.0..=1.0).contains(&min_score) {
-        bail!("--min-score {min_score} must lie in [0, 1]");
-    }
-    let (gt, hyp) = gt_and_tracks(run, out)?;
-    let mut tracker = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
-    let mut detector = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
-    let mut reader = truss_io::DetectionsReader::open(detections)?;
-    let mut dets = Vec::new();
-    let mut split = MissSplit {
-        detector: 0,
-        tracker: 0,
+/// Evaluates a count against a run's ground truth. With `detections` (the file the count ran on and the
+/// score a truss detection needs), also splits its misses: the detections are scored against the same
+/// ground truth by a second evaluator, and a miss of the count is the detector's when the detections
+/// missed that truss too.
+pub fn evaluate(run: &Path, out: &Path, detections: Option<(&Path, f32)>) -> Result<Evaluation> {
+    let gt_dir = run.join(paths::GT_DIR);
+    let gt = by_frame(truss_io::read_mot(&gt_dir.join(gt_files::TRUSSES_MOT))?);
+    let hyp = by_frame(truss_io::read_mot(&out.join(outputs::TRACKS))?);
+    let mut ev = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
+    let mut split = match detections {
+        Some((_, min_score)) if !(0.0..=1.0).contains(&min_score) => {
+            bail!("--min-score {min_score} must lie in [0, 1]")
+        }
+        Some((path, min_score)) => Some((
+            truss_io::DetectionsReader::open(path)?,
+            min_score,
+            MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU),
+            MissSplit {
+                detector: 0,
+                tracker: 0,
+            },
+        )),
+        None => None,
     };
     let mut next_id = 0;
-    let frames: BTreeSet<u64> = gt.keys().chain(hyp.keys()).copied().collect();
-    for f in frames {
-        // 1. Both evaluators on the same ground truth (MOT frames count from 1, detections from 0).
-        let g = gt_objects(gt.get(&f));
-        tracker.update(&g, &hypotheses(hyp.get(&f)));
-        dets.clear();
-        reader.detections_for(f - 1, &mut dets)?;
-        let boxes: Vec<Hypothesis> = dets
-            .iter()
-            .filter(|d| d.class == truss_core::Class::Truss && d.score >= min_score)
-            .map(|d| {
-                next_id += 1;
-                Hypothesis {
-                    id: next_id,
-                    bbox: d.bbox,
-                }
-            })
-            .collect();
-        detector.update(&g, &boxes);
-        // 2. Whose miss.
-        for id in tracker.missed() {
-            if detector.missed().contains(id) {
-                split.detector += 1;
-            } else {
-                split.tracker += 1;
-            }
-        }
-    }
-    Ok(split)
-}
-
-/// Evaluates a count against a run's ground truth.
-pub fn evaluate(run: &Path, out: &Path) -> Result<Evaluation> {
-    let gt_dir = run.join(paths::GT_DIR);
-    let (gt, hyp) = gt_and_tracks(run, out)?;
-    let mut ev = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
     let frames: BTreeSet<u64> = gt.keys().chain(hyp.keys()).copied().collect();
     // The trusses to count: every target truss whose box centre passes through seed 000's edge gate band
     // in some frame (a truss that never reaches the middle of the view is not on the stretch driven).
@@ -573,6 +557,16 @@ pub fn evaluate(run: &Path, out: &Path) -> Result<Evaluation> {
                 .map(|o| o.id),
         );
         ev.update(&g, &hypotheses(hyp.get(&f)));
+        if let Some((reader, min_score, det_ev, misses)) = &mut split {
+            det_ev.update(&g, &detection_hypotheses(reader, f, *min_score, &mut next_id)?);
+            for id in ev.missed() {
+                if det_ev.missed().contains(id) {
+                    misses.detector += 1;
+                } else {
+                    misses.tracker += 1;
+                }
+            }
+        }
     }
     // Every frame of the run counts, even those with nothing in them.
     let mut mot = ev.result();
@@ -615,6 +609,7 @@ pub fn evaluate(run: &Path, out: &Path) -> Result<Evaluation> {
         immature_acc: count_accuracy(immature, gt_immature),
         fruit_r2,
         fruit_slope,
+        misses: split.map(|s| s.3),
     })
 }
 
@@ -695,10 +690,13 @@ pub fn read_counted(path: &Path) -> Result<BTreeMap<u64, (u32, u32)>> {
 /// The `--json` object of `truss eval`.
 pub fn eval_json(e: &Evaluation) -> String {
     let m = &e.mot;
+    let misses = e.misses.map_or(String::new(), |s| {
+        format!(", \"fn_detector\": {}, \"fn_tracker\": {}", s.detector, s.tracker)
+    });
     format!(
         "{{\"mota\": {:.4}, \"motp\": {:.4}, \"idf1\": {:.4}, \"fp\": {}, \"fn\": {}, \"idsw\": {}, \"truss_acc\": {:.4}, \
          \"mature_acc\": {:.4}, \"immature_acc\": {:.4}, \"fruit_r2\": {:.4}, \"fruit_slope\": {:.4}, \"frames\": {}, \"gt\": {}, \
-         \"trusses\": {}, \"gt_trusses\": {}, \"mature\": {}, \"gt_mature\": {}, \"immature\": {}, \"gt_immature\": {}}}",
+         \"trusses\": {}, \"gt_trusses\": {}, \"mature\": {}, \"gt_mature\": {}, \"immature\": {}, \"gt_immature\": {}{misses}}}",
         m.mota,
         m.motp,
         m.idf1,
@@ -762,36 +760,25 @@ pub fn tables(e: &Evaluation) -> String {
         "per-truss fruit counts: R² {:.3}, slope {:.3}",
         e.fruit_r2, e.fruit_slope
     );
+    if let Some(split) = e.misses {
+        let _ = writeln!(
+            s,
+            "misses (FN {}): {} where the detections held no truss box of the truss's own (the detector's), \
+             {} where they held one (the tracker's)",
+            m.fn_, split.detector, split.tracker
+        );
+    }
     s
 }
 
 /// `truss eval`.
 pub fn eval(args: &EvalArgs) -> Result<()> {
-    let e = evaluate(&args.run, &args.out)?;
-    let split = match &args.detections {
-        Some(d) => Some(split_misses(&args.run, &args.out, d, args.min_score)?),
-        None => None,
-    };
+    let detections = args.detections.as_deref().map(|d| (d, args.min_score));
+    let e = evaluate(&args.run, &args.out, detections)?;
     if args.json {
-        let mut json = eval_json(&e);
-        if let Some(s) = split {
-            json.pop();
-            let _ = write!(
-                json,
-                ", \"fn_detector\": {}, \"fn_tracker\": {}}}",
-                s.detector, s.tracker
-            );
-        }
-        println!("{json}");
+        println!("{}", eval_json(&e));
     } else {
         print!("{}", tables(&e));
-        if let Some(s) = split {
-            println!(
-                "misses (FN {}): {} where the detections held no truss box of the truss's own (the detector's), \
-                 {} where they held one (the tracker's)",
-                e.mot.fn_, s.detector, s.tracker
-            );
-        }
     }
     let _ = std::io::stdout().flush();
     Ok(())

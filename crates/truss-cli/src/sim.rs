@@ -221,7 +221,7 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
         &truss_count::CountConfig::default(),
         true,
     )?;
-    let eval = crate::count::evaluate(&run_dir, &count_dir)?;
+    let eval = crate::count::evaluate(&run_dir, &count_dir, None)?;
     println!(
         "\ncounted with detector {} ({:.0} frames/s after detection)\n",
         spec.describe(),
