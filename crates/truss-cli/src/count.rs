@@ -470,31 +470,6 @@ fn by_frame(records: Vec<MotRecord>) -> BTreeMap<u64, Vec<MotRecord>> {
     m
 }
 
-/// The ground-truth boxes of one frame (`None`: none).
-fn gt_objects(records: Option<&Vec<MotRecord>>) -> Vec<GtObject> {
-    records
-        .map_or(&[][..], Vec::as_slice)
-        .iter()
-        .map(|r| GtObject {
-            id: r.id,
-            bbox: r.bbox,
-            consider: r.mark > 0.0,
-        })
-        .collect()
-}
-
-/// The tracker's boxes of one frame (`None`: none).
-fn hypotheses(records: Option<&Vec<MotRecord>>) -> Vec<Hypothesis> {
-    records
-        .map_or(&[][..], Vec::as_slice)
-        .iter()
-        .map(|r| Hypothesis {
-            id: r.id,
-            bbox: r.bbox,
-        })
-        .collect()
-}
-
 /// The truss detections of MOT frame `frame` (1-based; detection frames count from 0) scoring `min_score`
 /// or more, each a one-frame hypothesis with an id of its own from `next_id`.
 fn detection_hypotheses(
@@ -527,7 +502,8 @@ pub fn evaluate(run: &Path, out: &Path, detections: Option<(&Path, f32)>) -> Res
     let gt = by_frame(truss_io::read_mot(&gt_dir.join(gt_files::TRUSSES_MOT))?);
     let hyp = by_frame(truss_io::read_mot(&out.join(outputs::TRACKS))?);
     let mut ev = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
-    let mut split = match detections {
+    // The detections, the score they need and their evaluator.
+    let mut scored_detections = match detections {
         Some((_, min_score)) if !(0.0..=1.0).contains(&min_score) => {
             bail!("--min-score {min_score} must lie in [0, 1]")
         }
@@ -535,35 +511,54 @@ pub fn evaluate(run: &Path, out: &Path, detections: Option<(&Path, f32)>) -> Res
             truss_io::DetectionsReader::open(path)?,
             min_score,
             MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU),
-            MissSplit {
-                detector: 0,
-                tracker: 0,
-            },
         )),
         None => None,
     };
+    let mut misses = scored_detections.as_ref().map(|_| MissSplit {
+        detector: 0,
+        tracker: 0,
+    });
     let mut next_id = 0;
     let frames: BTreeSet<u64> = gt.keys().chain(hyp.keys()).copied().collect();
+    let empty = Vec::new();
     // The trusses to count: every target truss whose box centre passes through seed 000's edge gate band
     // in some frame (a truss that never reaches the middle of the view is not on the stretch driven).
     let mut reader = RunReader::open(run)?;
     let (lo, hi) = CountConfig::paper().edge_band_px(reader.camera().intrinsics.width);
     let mut scored = BTreeSet::new();
     for f in frames {
-        let g = gt_objects(gt.get(&f));
+        let g: Vec<GtObject> = gt
+            .get(&f)
+            .unwrap_or(&empty)
+            .iter()
+            .map(|r| GtObject {
+                id: r.id,
+                bbox: r.bbox,
+                consider: r.mark > 0.0,
+            })
+            .collect();
         scored.extend(
             g.iter()
                 .filter(|o| (lo..=hi).contains(&f64::from(o.bbox.center().0)))
                 .map(|o| o.id),
         );
-        ev.update(&g, &hypotheses(hyp.get(&f)));
-        if let Some((reader, min_score, det_ev, misses)) = &mut split {
+        let h: Vec<Hypothesis> = hyp
+            .get(&f)
+            .unwrap_or(&empty)
+            .iter()
+            .map(|r| Hypothesis {
+                id: r.id,
+                bbox: r.bbox,
+            })
+            .collect();
+        ev.update(&g, &h);
+        if let (Some((reader, min_score, det_ev)), Some(m)) = (&mut scored_detections, &mut misses) {
             det_ev.update(&g, &detection_hypotheses(reader, f, *min_score, &mut next_id)?);
             for id in ev.missed() {
                 if det_ev.missed().contains(id) {
-                    misses.detector += 1;
+                    m.detector += 1;
                 } else {
-                    misses.tracker += 1;
+                    m.tracker += 1;
                 }
             }
         }
@@ -609,7 +604,7 @@ pub fn evaluate(run: &Path, out: &Path, detections: Option<(&Path, f32)>) -> Res
         immature_acc: count_accuracy(immature, gt_immature),
         fruit_r2,
         fruit_slope,
-        misses: split.map(|s| s.3),
+        misses,
     })
 }
 
