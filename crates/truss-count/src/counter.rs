@@ -839,8 +839,15 @@ impl Counter for TrussCounter {
     }
 
     fn finish(mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
-        let tracks = std::mem::take(&mut self.tracks);
-        for t in tracks {
+        // The never-counted tracks first, while the others are still tracked and can take their fruit.
+        let (unconfirmed, confirmed) = std::mem::take(&mut self.tracks)
+            .into_iter()
+            .partition::<Vec<_>, _>(|t| !t.confirmed(&self.config));
+        self.tracks = confirmed;
+        for t in unconfirmed {
+            self.emit(t);
+        }
+        for t in std::mem::take(&mut self.tracks) {
             self.emit(t);
         }
         out.append(&mut self.finals);

@@ -327,6 +327,10 @@ fn fruit_of_a_box_that_is_never_counted_go_to_the_truss_around_it() {
     assert_eq!(summary.trusses, 1, "{records:?}");
     assert!(summary.unconfirmed_tracks >= 1, "{summary:?}");
     assert_eq!((summary.mature, summary.immature), (2, 3), "{records:?}");
+    // The run ends at frame 45, with both tracks still live: the same at the end of the run.
+    let (records, summary) = run_filtered(CountConfig::default(), &things, 45, keep);
+    assert_eq!(summary.trusses, 1, "{records:?}");
+    assert_eq!((summary.mature, summary.immature), (2, 3), "{records:?}");
 }
 
 #[test]
