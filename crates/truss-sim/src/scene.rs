@@ -43,6 +43,14 @@ const TRUSS_HEIGHT_BAND_M: (f64, f64) = (0.03, 0.06);
 /// noise, so 1.12 keeps fruit from intersecting.
 const TRUSS_PACKING: f64 = 1.12;
 
+/// Tries to hang a truss clear of the fruit already grown before it is left out.
+const PLACEMENT_TRIES: usize = 8;
+/// How far back along the row a new truss's fruit are checked against the fruit already grown, metres.
+/// No fruit hangs more than 0.5 m along the row from its stem (peduncle, rachis and side column, plus a
+/// radius), and plants are grown in order of x: once a fruit more than 1.6 m behind the new stem is
+/// reached, its stem and every earlier one lie more than 1.1 m behind, so all their fruit are clear.
+const TRUSS_REACH_M: f64 = 1.6;
+
 /// Random stream of the scene's layout; ridges use the next three.
 const SCENE_STREAM: u64 = 0x5CE4E;
 
@@ -370,7 +378,7 @@ impl Builder {
         // The target ridge's trusses hang toward the camera's aisle, the far side's toward the far aisle.
         let facing = if ridge == 1 { 1.0 } else { -1.0 };
         let peduncle_dir = normalized([side * 0.6, 0.35 + rng.uniform(-0.2, 0.2), 0.45 * facing]);
-        let p1 = scale(peduncle_dir, rng.uniform(0.04, 0.08));
+        let mut p1 = scale(peduncle_dir, rng.uniform(0.04, 0.08));
         let rachis_dir = normalized([
             side * rng.uniform(0.3, 0.9),
             rng.uniform(0.6, 1.0),
@@ -403,11 +411,12 @@ impl Builder {
                 (stage + PROXIMAL_DISTAL_GRADIENT * (0.5 - pos) + rng.normal() * 0.05).clamp(0.0, 1.0);
             fruit.push((on_rachis, center, d, ripeness));
         }
-        // 2. Hang it so that its centroid lies in the camera's height band.
+        // 2. Hang it so that its centroid lies in the camera's height band, clear of the fruit already
+        // hanging: fruit are solid, so trusses of one plant or of neighbours may touch but never
+        // interpenetrate. Every try draws a new height, and every second one mirrors the truss to the
+        // plant's other side; a truss that finds no free place is not grown.
         #[allow(clippy::cast_precision_loss)]
         let centroid_y = fruit.iter().map(|f| f.1[1]).sum::<f64>() / n as f64;
-        let target_y =
-            (rng.normal() * TRUSS_HEIGHT_BAND_M.0).clamp(-TRUSS_HEIGHT_BAND_M.1, TRUSS_HEIGHT_BAND_M.1);
         let nearest = fruit
             .iter()
             .map(|f| f.1[2] - f.2 / 2.0)
@@ -417,7 +426,26 @@ impl Builder {
         } else {
             (BACKGROUND_MIN_SURFACE_Z_M - (z + 0.01 * facing + nearest)).max(0.0)
         };
-        let attach = [x, target_y - centroid_y, z + 0.01 * facing + push_back];
+        let mut placed = None;
+        for attempt in 0..PLACEMENT_TRIES {
+            if attempt % 2 == 1 {
+                p1[0] = -p1[0];
+                for f in &mut fruit {
+                    f.0[0] = -f.0[0];
+                    f.1[0] = -f.1[0];
+                }
+            }
+            let target_y = (self.rng.normal() * TRUSS_HEIGHT_BAND_M.0)
+                .clamp(-TRUSS_HEIGHT_BAND_M.1, TRUSS_HEIGHT_BAND_M.1);
+            let attach = [x, target_y - centroid_y, z + 0.01 * facing + push_back];
+            if self.clear_of_fruit(attach, &fruit) {
+                placed = Some(attach);
+                break;
+            }
+        }
+        let Some(attach) = placed else {
+            return;
+        };
         // 3. Emit primitives and ground truth.
         let ped = label(Kind::Peduncle, truss_index);
         let p1w = add(attach, p1);
@@ -470,6 +498,30 @@ impl Builder {
             immature,
             ridge,
         });
+    }
+
+    /// Whether a truss's `fruit` (rachis point, centre, diameter, ripeness; relative to `attach`) hung at
+    /// `attach` would intersect no fruit already grown.
+    fn clear_of_fruit(&self, attach: [f64; 3], fruit: &[([f64; 3], [f64; 3], f64, f64)]) -> bool {
+        // Fruit are grown ridge by ridge in order of x, so the ones within reach are the last ones (the
+        // previous ridge's last fruit lie at the far end of the row).
+        let near = self
+            .truth
+            .fruits
+            .iter()
+            .rev()
+            .take_while(|g| (g.position_m[0] - attach[0]).abs() < TRUSS_REACH_M);
+        for g in near {
+            for f in fruit {
+                let c = add(attach, f.1);
+                let d = [0, 1, 2].map(|k| c[k] - g.position_m[k]);
+                let gap = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                if gap < (f.2 + g.diameter_m) / 2.0 {
+                    return false;
+                }
+            }
+        }
+        true
     }
 }
 
@@ -620,6 +672,37 @@ mod tests {
                 assert!(near_surface > 0.71, "ridge {ridge} fruit at {near_surface}");
             }
         }
+    }
+
+    #[test]
+    fn fruit_of_different_trusses_never_intersect() {
+        // Every pair of fruit, found by a sweep along x independent of the builder's own scan.
+        let s = Scene::generate(4, 60.0, None);
+        let mut order: Vec<&GtFruit> = s.truth.fruits.iter().collect();
+        order.sort_by(|a, b| a.position_m[0].total_cmp(&b.position_m[0]));
+        let max_d = FRUIT_DIAMETER_M.1;
+        let mut pairs = 0;
+        for (i, a) in order.iter().enumerate() {
+            for b in order[i + 1..]
+                .iter()
+                .take_while(|b| b.position_m[0] - a.position_m[0] < max_d)
+            {
+                let d = [0, 1, 2].map(|k| a.position_m[k] - b.position_m[k]);
+                let gap = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                if a.truss_id != b.truss_id && gap < (a.diameter_m + b.diameter_m) / 2.0 - 1e-9 {
+                    pairs += 1;
+                }
+            }
+        }
+        assert_eq!(pairs, 0, "intersecting fruit pairs of different trusses");
+        // A plant's second truss mostly finds no free place in the height band: about 1.1 trusses per
+        // plant at 25-35 cm spacing (3.4 per metre on seed 4; 4.8 when trusses could interpenetrate).
+        let per_m =
+            s.truth.trusses.iter().filter(|t| t.ridge == 0).count() as f64 / (60.0 + 2.0 * SCENE_MARGIN_M);
+        assert!(
+            (3.0..=4.0).contains(&per_m),
+            "target-ridge trusses per metre {per_m}"
+        );
     }
 
     #[test]
