@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-import truss_det as td
+import evalkit as td
 
 
 def run(sess, images):
