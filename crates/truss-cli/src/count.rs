@@ -151,6 +151,7 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
             "coast_inside_only" => c.coast_inside_only = flag()?,
             "backfill_score" => c.backfill_score = num()? as f32,
             "min_track_score" => c.min_track_score = num()? as f32,
+            "min_truss_fruits" => c.min_truss_fruits = u32::try_from(whole()?)?,
             "count_ties_to_smaller" => c.count_ties_to_smaller = flag()?,
             "ripeness_source" => {
                 c.ripeness_source = match word()? {
@@ -331,7 +332,7 @@ fn write_summary(
         "{{\n  \"trusses\": {},\n  \"mature\": {},\n  \"immature\": {},\n  \"frames\": {},\n  \"detector\": \"{}\",\n  \
          \"settings\": \"{}\",\n  \"frames_without_depth\": {},\n  \"fruits_detected\": {},\n  \"fruits_without_depth\": {},\n  \
          \"fruits_ambiguous_depth\": {},\n  \"fruits_beyond_gate\": {},\n  \"fruits_unassigned\": {},\n  \"trusses_detected\": {},\n  \"trusses_beyond_gate\": {},\n  \
-         \"trusses_without_fruit\": {},\n  \"trusses_at_edge\": {},\n  \"unconfirmed_tracks\": {},\n  \
+         \"trusses_without_fruit\": {},\n  \"trusses_at_edge\": {},\n  \"unconfirmed_tracks\": {},\n  \"fruitless_tracks\": {},\n  \
          \"ripeness_disagreements\": {},\n  \"odometry_correction_m\": {:.4},\n  \"post_detection_fps\": {:.1}\n}}\n",
         s.trusses,
         s.mature,
@@ -350,6 +351,7 @@ fn write_summary(
         st.trusses_without_fruit,
         st.trusses_at_edge,
         s.unconfirmed_tracks,
+        s.fruitless_tracks,
         st.ripeness_disagreements,
         s.odometry_correction_m,
         fps

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use truss_core::{Class, Detection, Intrinsics};
-use truss_detect::yolo::{DecodeConfig, RuntimeKind, truss_class};
+use truss_detect::yolo::{DecodeConfig, RuntimeKind};
 use truss_detect::{
     ColorConfig, ColorDetector, Detector, OracleConfig, OracleDetector, ReplayDetector, TrueObject,
     YoloConfig, YoloDetector, YoloModel,
@@ -37,15 +37,6 @@ pub const COUNT_CONF_FRUIT: f32 = 0.6;
 /// Both thresholds were chosen with the model of earlier releases and kept for the current one: on three
 /// tuning rows (seeds 7-9, plain NMS) truss 0.4 counted best and 0.5-0.55 tracked best, none both (docs/detect.md).
 pub const COUNT_CONF_TRUSS: f32 = 0.45;
-
-/// `(score, IoU)`: a YOLO truss box scoring this much is dropped only when it overlaps a better one by
-/// more than this IoU (plain NMS at 0.45 below the score). A third of the simulator's trusses hang behind
-/// another of the same plant, overlapping it by IoU 0.45 or more, and plain NMS keeps one box of the two.
-/// On nine tuning rows (`row-short`, seeds 7-15, 288 trusses; not the evaluation rows), the bundled model
-/// counted 267 trusses with plain NMS, 321 / 300 / 291 / 281 with the looser IoU from scores 0.6 / 0.62 /
-/// 0.65 / 0.7, at mean MOTA 0.821 plain and 0.761 / 0.797 / 0.824 / 0.822 (`tools/sweep_confident.sh`,
-/// docs/detect.md). Applied to every model, like the score thresholds above.
-pub const COUNT_CONFIDENT_TRUSS: (f32, f32) = (0.65, 0.65);
 
 /// Where the bundled model lives in the repository, and its name in messages.
 pub const BUNDLED_MODEL: &str = "models/truss-det.onnx";
@@ -186,18 +177,10 @@ impl DetectorSpec {
                         COUNT_CONF_TRUSS
                     }
                 });
-                let mut model = load_model(p.as_deref(), &config)?;
-                let truss = model
-                    .names()
-                    .iter()
-                    .find(|n| truss_class(n) == Some(Class::Truss))
-                    .cloned();
-                if let Some(name) = truss {
-                    let (score, iou) = COUNT_CONFIDENT_TRUSS;
-                    model
-                        .set_class_confident(&name, score, iou)
-                        .map_err(anyhow::Error::msg)?;
-                }
+                // Plain per-class NMS: trusses no longer share space in the simulator, and the looser
+                // truss NMS once used here for trusses hanging behind one another (`truss detect
+                // --confident-iou`) now only keeps duplicate boxes (docs/detect.md).
+                let model = load_model(p.as_deref(), &config)?;
                 Ok(Box::new(YoloDetector::new(model)?.with_min_scores(by_class)))
             }
         }

@@ -108,6 +108,12 @@ pub struct CountConfig {
     /// in view, matched every frame, but scores lower than a box around one truss — and it often stands for
     /// the truss of the two that has no box of its own, so dropping it from the count under-counts.
     pub min_track_score: f32,
+    /// A confirmed track is counted only if it ends with at least this many counted fruit, and its boxes
+    /// are reported only once a view of it held that many of its own (0 = every confirmed track, as in
+    /// the paper). A truss carries 4-14 fruit; a box that never holds one of its own is a background
+    /// truss seen through a gap in the near ridge (its own fruit too small or dim to detect, the near
+    /// fruit around it someone else's) or a box around part of a truss whose fruit a neighbour counts.
+    pub min_truss_fruits: u32,
     /// Where a fruit's maturity comes from.
     pub ripeness_source: RipenessSource,
     /// Normalisation range of k = (R + a*) / G (seed 000 eq. 6; the seed min–max normalises over its data
@@ -175,6 +181,7 @@ impl CountConfig {
             min_hits: 1,
             backfill_score: 0.0,
             min_track_score: 0.0,
+            min_truss_fruits: 0,
             ripeness_source: RipenessSource::Detector,
             k_range: DEFAULT_K_RANGE,
             k_mature: 0.74,
@@ -218,19 +225,32 @@ impl Default for CountConfig {
             // `--detector yolo`) mean MOTA 0.824 at 0.0, 0.835 at 0.55, 0.843 at 0.6, 0.846 at 0.62, 0.847 at
             // 0.65; on nine more (seeds 16-24) 0.784 at 0.0 and 0.801 at 0.6; counts unchanged (docs/detect.md).
             min_track_score: 0.6,
+            // On eight tuning rows (row-short, seeds 7-9 and 11-15, bundled model, plain NMS), 16 of the 17
+            // counted tracks that matched no true truss ended with no fruit, against 3 of 186 that did
+            // match one; the summed truss count error fell from 14 to 7 (docs/benchmarks.md).
+            min_truss_fruits: 1,
             // Counting each fruit once over all views already recovers fruit hidden in single views; the
             // paper's compensation on top over-counts (tools/ablate.sh).
             edge_compensation: false,
             occlusion_compensation: false,
             fruit_count: FruitCount::Distinct3d,
-            // Fruit tracks seen in only two frames are mostly duplicates of a broken track or spurious
-            // boxes: on three 15 m calibration rows (seeds 21–23) three views raise mature ACC from
-            // 0.85–0.95 to 0.89–0.99 and immature from 0.83–0.87 to 0.95–1.00.
-            fruit_min_views: 3,
+            // A fruit track seen in only a few frames is mostly a duplicate of a longer one (its box
+            // jumped while a leaf crossed it, a new track took the views, the old one took them back) or
+            // a spurious box; the fruit a truss really holds are followed for 12 frames or more. On eight
+            // tuning rows (row-short, seeds 7-9 and 11-15, no two trusses sharing space), summed |counted -
+            // true| over the rows at 3 / 4 / 5 / 6 / 8 views: oracle mature 44 / 25 / 24 / 26 / 29 of 496,
+            // immature 131 / 74 / 51 / 42 / 60 of 1343 (net +125 / +52 / +15 / -14 / -44); bundled model
+            // mature 63 / 33 / 23 / 28 / 34, immature 164 / 86 / 50 / 48 / 66 (docs/benchmarks.md).
+            fruit_min_views: 5,
             parallax_gate: true,
             depth_consistency_m: Some(0.03),
             fruit_size_ratio: Some((0.14, 0.5)),
-            nested_truss_depth: true,
+            // Off since the simulator stopped hanging trusses inside one another: a box that owns no fruit
+            // is now mostly a background truss seen through the near ridge, or part of a truss. On the
+            // eight tuning rows (min_truss_fruits 1) the bundled model's MOTA rose on seed 13 from 0.952 to
+            // 0.985 and the oracle's (miss 5%, fp 3%) on seed 11 from 0.975 to 0.992, no row fell by more
+            // than 0.002 and the summed truss count error went from 7 to 6.
+            nested_truss_depth: false,
             // The 60 m rows 4-6, oracle detector: per-truss fruit R² -3.76 / -3.44 / -3.10 at false,
             // -0.22 / -0.73 / -0.87 at true (the bundled model: -5.68 / -5.34 / -5.15 and -4.35 / -4.30 /
             // -4.20), MOTA and truss counts unchanged (docs/benchmarks.md).

@@ -535,6 +535,11 @@ impl TrussCounter {
             mature = u32::try_from(m).unwrap_or(u32::MAX);
             immature = u32::try_from(fruits.len() - m).unwrap_or(u32::MAX);
         }
+        if mature + immature < self.config.min_truss_fruits {
+            // Its fruit (fewer than demanded) are not counted either: they were seen too rarely to count.
+            self.summary.fruitless_tracks += 1;
+            return None;
+        }
         let c = &self.config;
         let best = &t.best;
         let counted = mature + immature;
@@ -611,9 +616,11 @@ impl Track {
     }
 
     /// Whether the track's boxes are reported: confirmed, with a mean score of its matches of at least
-    /// `c.min_track_score`.
+    /// `c.min_track_score`, and a view that held `c.min_truss_fruits` of its own fruit.
     fn trusted(&self, c: &CountConfig) -> bool {
-        self.confirmed(c) && self.score_sum >= f64::from(c.min_track_score) * f64::from(self.hits)
+        self.confirmed(c)
+            && self.score_sum >= f64::from(c.min_track_score) * f64::from(self.hits)
+            && self.best.mature + self.best.immature >= c.min_truss_fruits
     }
 
     /// Reports a box of this track while it is trusted. Boxes from before its confirmation are held back

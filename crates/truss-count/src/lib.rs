@@ -143,6 +143,8 @@ pub struct CountSummary {
     pub frames_without_depth: u64,
     /// Tracks dropped for too few matches.
     pub unconfirmed_tracks: u64,
+    /// Confirmed tracks dropped for ending with fewer than `min_truss_fruits` counted fruit.
+    pub fruitless_tracks: u64,
     /// Total odometry correction applied, metres.
     pub odometry_correction_m: f64,
     /// What the gates dropped.

@@ -248,51 +248,69 @@ pub fn build_tuples(
             near.then_some((t, inside))
         })
         .collect();
-    // 3. Near fruit to the accepted truss covering most of their box.
-    let mut members: Vec<Vec<FruitObs>> = vec![Vec::new(); accepted.len()];
+    // 3. Near fruit to the accepted truss covering most of their box. Among trusses covering a fruit
+    // about equally, the largest takes it for its depth (a far truss seen through the crop, small in the
+    // image, must not take the near truss's fruit depth), and with `count_ties_to_smaller` the smallest
+    // of those that keep a depth counts it.
+    let share = |t: &Detection, bbox: &BBox| {
+        t.bbox
+            .intersection(bbox)
+            .map_or(0.0, |i| i.area() / bbox.area().max(1e-6))
+    };
+    let pick = |bbox: &BBox, larger: bool, allowed: &dyn Fn(usize) -> bool| {
+        let (u, v) = bbox.center();
+        accepted
+            .iter()
+            .enumerate()
+            .filter(|&(i, (t, _))| t.bbox.contains(u, v) && allowed(i))
+            .max_by(|(_, (a, _)), (_, (b, _))| {
+                let (sa, sb) = (share(a, bbox), share(b, bbox));
+                if (sa - sb).abs() > SHARE_TIE {
+                    sa.total_cmp(&sb)
+                } else if larger {
+                    a.bbox.area().total_cmp(&b.bbox.area())
+                } else {
+                    b.bbox.area().total_cmp(&a.bbox.area())
+                }
+            })
+            .map(|(i, _)| i)
+    };
+    // 3a. For the depth.
     let mut depths: Vec<Vec<f64>> = vec![Vec::new(); accepted.len()];
+    let mut placed = Vec::new();
     for &(bbox, detector_mature, depth) in &fruits {
         let Some(depth_m) = depth else { continue };
         if depth_m > c.fruit_max_depth_m {
             stats.fruits_beyond_gate += 1;
             continue;
         }
-        let (u, v) = bbox.center();
-        // The truss covering most of the fruit box; among those covering it about equally, the largest
-        // for the truss depth (a far truss seen through the crop, small in the image, must not take the
-        // near truss's fruit depth), and the smallest for the count with `count_ties_to_smaller`.
-        let share = |t: &Detection| {
-            t.bbox
-                .intersection(&bbox)
-                .map_or(0.0, |i| i.area() / bbox.area().max(1e-6))
-        };
-        let pick = |larger: bool| {
-            accepted
-                .iter()
-                .enumerate()
-                .filter(|(_, (t, _))| t.bbox.contains(u, v))
-                .max_by(|(_, (a, _)), (_, (b, _))| {
-                    let (sa, sb) = (share(a), share(b));
-                    if (sa - sb).abs() > SHARE_TIE {
-                        sa.total_cmp(&sb)
-                    } else if larger {
-                        a.bbox.area().total_cmp(&b.bbox.area())
-                    } else {
-                        b.bbox.area().total_cmp(&a.bbox.area())
-                    }
-                })
-                .map(|(i, _)| i)
-        };
-        let Some(depth_owner) = pick(true) else {
+        let Some(depth_owner) = pick(&bbox, true, &|_| true) else {
             stats.fruits_unassigned += 1;
             continue;
         };
+        depths[depth_owner].push(depth_m);
+        placed.push((bbox, detector_mature, depth_m, depth_owner));
+    }
+    // 4. D: the mean depth of its own fruit (seed 000). A truss that owns none but holds near fruit only is
+    // nested in a neighbour that took them, and takes D from them with `nested_truss_depth`; one that also
+    // holds far fruit is a background truss seen through the near ridge's fruit. No D: no tuple.
+    let truss_depth: Vec<Option<f64>> = accepted
+        .iter()
+        .zip(&depths)
+        .map(|((_, inside), own)| {
+            let far = inside.iter().any(|&z| z > c.fruit_max_depth_m);
+            mean(own.iter().copied())
+                .or_else(|| mean(inside.iter().copied()).filter(|_| c.nested_truss_depth && !far))
+        })
+        .collect();
+    // 3b. For the count.
+    let mut members: Vec<Vec<FruitObs>> = vec![Vec::new(); accepted.len()];
+    for (bbox, detector_mature, depth_m, depth_owner) in placed {
         let owner = if c.count_ties_to_smaller {
-            pick(false).unwrap_or(depth_owner)
+            pick(&bbox, false, &|i| truss_depth[i].is_some()).unwrap_or(depth_owner)
         } else {
             depth_owner
         };
-        depths[depth_owner].push(depth_m);
         // 5. Ripeness: the colour index always, compared with the detector's class.
         let kn = k_index(input.rgb, &bbox, c.k_range).unwrap_or(0.0);
         let k_mature = kn >= c.k_mature;
@@ -301,6 +319,7 @@ pub fn build_tuples(
             RipenessSource::Detector => detector_mature,
             RipenessSource::KIndex => k_mature,
         };
+        let (u, v) = bbox.center();
         let point_m = k.deproject(f64::from(u), f64::from(v), depth_m);
         members[owner].push(FruitObs {
             bbox,
@@ -310,23 +329,13 @@ pub fn build_tuples(
             k: kn,
         });
     }
-    // 4 and 6. Gates and tuples.
+    // 4 (gates) and 6. Tuples.
     let (edge_lo, edge_hi) = c.edge_band_px(k.width);
     let mut out = Vec::new();
-    for (((t, inside), fruit), own_depths) in accepted.into_iter().zip(members).zip(depths) {
-        // D: the mean depth of its own fruit (seed 000). A truss that owns none but holds near fruit only is
-        // nested in a neighbour that took them, and takes D from them; one that also holds far fruit is a
-        // background truss seen through the near ridge's fruit.
-        let far = || inside.iter().any(|&z| z > c.fruit_max_depth_m);
-        let depth_m = match mean(own_depths.iter().copied()) {
-            Some(d) => d,
-            None => match mean(inside.iter().copied()) {
-                Some(d) if c.nested_truss_depth && !far() => d,
-                _ => {
-                    stats.trusses_without_fruit += 1;
-                    continue;
-                }
-            },
+    for (((t, _), fruit), depth_m) in accepted.into_iter().zip(members).zip(truss_depth) {
+        let Some(depth_m) = depth_m else {
+            stats.trusses_without_fruit += 1;
+            continue;
         };
         if depth_m > c.truss_max_depth_m {
             stats.trusses_beyond_gate += 1;
@@ -503,30 +512,32 @@ mod tests {
             depth: Some(&depth),
             detections: &dets,
         };
+        // (the large truss's fruit, the small one's or `None` without a tuple).
         let count = |c: &CountConfig| {
             let (tuples, stats) = build_tuples(c, &k, &input, 0.0);
-            assert_eq!(tuples.len(), 2, "{stats:?}");
-            let of = |b: BBox| {
-                tuples
-                    .iter()
-                    .find(|t| t.bbox == b)
-                    .unwrap_or_else(|| unreachable!())
-            };
-            let (l, s) = (of(large), of(small));
-            // The depths do not depend on the switch: the large truss's from all four, the small one's
-            // from the two inside it.
-            assert!(
-                (l.depth_m - 0.45).abs() < 0.005 && (s.depth_m - 0.40).abs() < 0.005,
-                "{l:?} {s:?}"
-            );
-            (l.fruits.len(), s.fruits.len())
+            let of = |b: BBox| tuples.iter().find(|t| t.bbox == b);
+            let l = of(large).unwrap_or_else(|| unreachable!("{stats:?}"));
+            // The depths do not depend on the tie rule: the large truss's from all four fruit, the small
+            // one's (only with `nested_truss_depth`: it owns none for its depth) from the two inside it.
+            assert!((l.depth_m - 0.45).abs() < 0.005, "{l:?}");
+            let s = of(small);
+            if let Some(s) = s {
+                assert!((s.depth_m - 0.40).abs() < 0.005, "{s:?}");
+            }
+            (l.fruits.len(), s.map(|s| s.fruits.len()))
         };
-        assert_eq!(count(&CountConfig::default()), (2, 2));
-        let larger = CountConfig {
-            count_ties_to_smaller: false,
+        let nested = CountConfig {
+            nested_truss_depth: true,
             ..CountConfig::default()
         };
-        assert_eq!(count(&larger), (4, 0));
+        assert_eq!(count(&nested), (2, Some(2)));
+        let larger = CountConfig {
+            count_ties_to_smaller: false,
+            ..nested
+        };
+        assert_eq!(count(&larger), (4, Some(0)));
+        // Without a depth the small truss gives no tuple, and the fruit it would count go to the large.
+        assert_eq!(count(&CountConfig::default()), (4, None));
     }
 
     #[test]

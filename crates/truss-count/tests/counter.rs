@@ -280,7 +280,7 @@ fn counted_fruit_sit_where_they_are() {
 #[test]
 fn a_truss_nested_in_a_larger_one_keeps_its_track() {
     // A small truss whose box lies inside a large truss's box: its fruit are inside both, and the larger
-    // takes them; the small one still has a depth from them and is counted.
+    // takes them; with the switch the small one still has a depth from them.
     let mut things = scene();
     things.push(Thing {
         class: Class::Truss,
@@ -289,18 +289,22 @@ fn a_truss_nested_in_a_larger_one_keeps_its_track() {
         size: (150.0, 180.0),
         depth_m: 0.45,
     });
-    let (records, summary) = run_filtered(CountConfig::default(), &things, 120, |_, _| true);
-    assert_eq!(summary.trusses, 2, "{records:?}");
-    assert_eq!(summary.mature + summary.immature, 5, "each fruit counted once");
-    let off = CountConfig {
-        nested_truss_depth: false,
+    // It owns none of the fruit (each lies more inside the large box), so it is kept only with the
+    // switch and counted only without a minimum of fruit.
+    let on = CountConfig {
+        nested_truss_depth: true,
+        min_truss_fruits: 0,
         ..CountConfig::default()
     };
-    let (_, summary) = run_filtered(off, &things, 120, |_, _| true);
+    let (_, summary) = run_filtered(on, &things, 120, |_, _| true);
+    assert_eq!(summary.trusses, 2, "{summary:?}");
+    assert_eq!(summary.mature + summary.immature, 5, "each fruit counted once");
+    let (_, summary) = run_filtered(CountConfig::default(), &things, 120, |_, _| true);
     assert_eq!(
         summary.trusses, 1,
-        "without the switch the nested truss is dropped"
+        "without the switch (the default) the nested truss is dropped"
     );
+    assert_eq!(summary.mature + summary.immature, 5, "and its fruit count once");
 }
 
 #[test]
@@ -323,14 +327,61 @@ fn fruit_of_a_box_that_is_never_counted_go_to_the_truss_around_it() {
         j if j == spurious => (39..43).contains(&f),
         _ => true,
     };
-    let (records, summary) = run_filtered(CountConfig::default(), &things, 120, keep);
+    // The spurious box owns no fruit for its depth: it is tracked only with `nested_truss_depth`.
+    let nested = CountConfig {
+        nested_truss_depth: true,
+        ..CountConfig::default()
+    };
+    let (records, summary) = run_filtered(nested.clone(), &things, 120, keep);
     assert_eq!(summary.trusses, 1, "{records:?}");
     assert!(summary.unconfirmed_tracks >= 1, "{summary:?}");
     assert_eq!((summary.mature, summary.immature), (2, 3), "{records:?}");
     // The run ends at frame 45, with both tracks still live: the same at the end of the run.
-    let (records, summary) = run_filtered(CountConfig::default(), &things, 45, keep);
+    let (records, summary) = run_filtered(nested, &things, 45, keep);
     assert_eq!(summary.trusses, 1, "{records:?}");
     assert_eq!((summary.mature, summary.immature), (2, 3), "{records:?}");
+}
+
+#[test]
+fn a_truss_box_that_ends_with_no_counted_fruit_is_not_counted() {
+    // A spurious truss box in frames 30-35, just left of the near truss, holding a fruit in frames 30-32
+    // and another in 33-35: matched six times (confirmed), but each fruit is seen three times, fewer
+    // than the five views a fruit needs to count.
+    let mut things = scene();
+    let extra = things.len();
+    things.push(Thing {
+        class: Class::Truss,
+        x_m: 0.64,
+        v: 360.0,
+        size: (200.0, 200.0),
+        depth_m: 0.45,
+    });
+    for x_m in [0.62, 0.66] {
+        things.push(Thing {
+            class: Class::FruitImmature,
+            x_m,
+            v: 360.0,
+            size: (60.0, 60.0),
+            depth_m: 0.45,
+        });
+    }
+    let keep = |f: u64, j: usize| match j {
+        j if j == extra => (30..36).contains(&f),
+        j if j == extra + 1 => (30..33).contains(&f),
+        j if j == extra + 2 => (33..36).contains(&f),
+        _ => true,
+    };
+    let (records, summary) = run_filtered(CountConfig::default(), &things, 120, keep);
+    assert_eq!(summary.trusses, 1, "{records:?}");
+    assert_eq!(summary.fruitless_tracks, 1, "{summary:?}");
+    assert_eq!((summary.mature, summary.immature), (2, 3), "{records:?}");
+    let every_track = CountConfig {
+        min_truss_fruits: 0,
+        ..CountConfig::default()
+    };
+    let (records, summary) = run_filtered(every_track, &things, 120, keep);
+    assert_eq!(summary.trusses, 2, "{records:?}");
+    assert_eq!(summary.fruitless_tracks, 0, "{summary:?}");
 }
 
 #[test]
@@ -348,11 +399,19 @@ fn a_duplicate_box_does_not_take_over_a_confirmed_truss() {
             j != 0 || !(41..45).contains(&f)
         }
     };
-    let (_, cascade) = run_filtered(CountConfig::default(), &things, 120, keep);
+    // Both boxes cover the fruit alike, so the duplicate owns none for its depth: with
+    // `nested_truss_depth` it still takes one and is tracked, and counted without a minimum of fruit,
+    // which is where the cascade matters.
+    let nested = CountConfig {
+        nested_truss_depth: true,
+        min_truss_fruits: 0,
+        ..CountConfig::default()
+    };
+    let (_, cascade) = run_filtered(nested.clone(), &things, 120, keep);
     assert_eq!(cascade.trusses, 1, "the confirmed truss keeps the detections");
     let no_cascade = CountConfig {
         confirmed_first: false,
-        ..CountConfig::default()
+        ..nested
     };
     let (_, plain) = run_filtered(no_cascade, &things, 120, keep);
     assert_eq!(plain.trusses, 2, "without the cascade the duplicate is confirmed");
