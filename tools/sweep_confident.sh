@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # How the bundled model's truss boxes are decoded for counting: plain NMS at 0.45, or boxes scoring SCORE or
-# more kept up to IoU 0.65 (`truss detect --confident-iou truss=SCORE:0.65`, what `truss count` does with
-# COUNT_CONFIDENT_TRUSS). Counts nine tuning rows (row-short, seeds 7-15, 2% odometry noise; not the
+# more kept up to IoU 0.65 (`truss detect --confident-iou truss=SCORE:0.65`, what `truss count` did with
+# COUNT_CONFIDENT_TRUSS on the previous simulator; it now decodes with plain NMS, docs/benchmarks.md). Counts nine tuning rows (row-short, seeds 7-15, 2% odometry noise; not the
 # evaluation rows 1-6) with each setting and prints one Markdown row per setting: MOTA and trusses counted
 # of the ground truth per row, and over all rows.
 #

@@ -21,9 +21,8 @@ source tools/tuning_rows.sh
 for s in $SEEDS; do
     tuning_row "$s" "$WORK/run-$s"
     if [ ! -f "$WORK/det-$s/detections.csv" ]; then
-        # The decoding of `--detector yolo`: trusses >= 0.45 (the decoder's conf), confident trusses up to
-        # NMS IoU 0.65, fruit >= 0.6.
-        "$TRUSS" detect "$WORK/run-$s" --out "$WORK/det-$s/raw" --conf 0.45 --confident-iou truss=0.65:0.65 \
+        # The decoding of `--detector yolo`: trusses >= 0.45 (the decoder's conf), plain NMS, fruit >= 0.6.
+        "$TRUSS" detect "$WORK/run-$s" --out "$WORK/det-$s/raw" --conf 0.45 \
             --annotate-every 1000000 > /dev/null
         awk -F, 'NR == 1 || $2 == "truss" || $3 >= 0.6' "$WORK/det-$s/raw/detections.csv" > "$WORK/det-$s/detections.csv"
     fi

@@ -40,9 +40,10 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--json", default=None, help="also write the figures here")
     ap.add_argument("--truss-nms-iou", type=float, default=0.45, help="NMS IoU of the truss class")
-    ap.add_argument("--truss-confident", default="0.65:0.65", metavar="SCORE:IOU",
-                    help="truss boxes scoring SCORE or more are dropped only above NMS IoU IOU (as truss count "
-                         "decodes); 'none' for plain NMS")
+    ap.add_argument("--truss-confident", default="none", metavar="SCORE:IOU",
+                    help="truss boxes scoring SCORE or more are dropped only above NMS IoU IOU (truss count did "
+                         "so on the previous simulator, with 0.65:0.65); default 'none': plain NMS, as truss count "
+                         "decodes")
     args = ap.parse_args()
     import onnxruntime as ort
 
