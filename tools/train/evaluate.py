@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-import evalkit as td
+import evalkit as ek
 
 
 def run(sess, images):
@@ -47,7 +47,7 @@ def main():
     args = ap.parse_args()
     import onnxruntime as ort
 
-    h, w = td.onnx_imgsz(args.model)
+    h, w = ek.onnx_imgsz(args.model)
     so = ort.SessionOptions()
     so.intra_op_num_threads = args.threads
     so.inter_op_num_threads = 1
@@ -59,11 +59,11 @@ def main():
     class_confident = {0: confident} if confident else None
 
     if args.sim:
-        data = td.build_cache(args.sim, h, w)
-        dets = [td.postprocess(o, class_iou=class_iou, class_confident=class_confident) for o in run(sess, data["images"])]
+        data = ek.build_cache(args.sim, h, w)
+        dets = [ek.postprocess(o, class_iou=class_iou, class_confident=class_confident) for o in run(sess, data["images"])]
         res = {}
-        for c, name in enumerate(td.NAMES):
-            a, n = td.ap50(dets, data["boxes"], data["ignore"], c)
+        for c, name in enumerate(ek.NAMES):
+            a, n = ek.ap50(dets, data["boxes"], data["ignore"], c)
             res[name] = {"ap50": a, "boxes": n}
         report["sim"] = {"images": len(data["images"]), "classes": res}
         print(f"held-out sim ({len(data['images'])} images):")
@@ -72,12 +72,12 @@ def main():
 
     if args.real:
         # 0 = green (immature), 1 = red (mature).
-        data = td.build_cache([args.real], h, w, class_map={0: 2, 1: 1}, label_dir="labels_yolo")
-        dets = [td.postprocess(o) for o in run(sess, data["images"])]
+        data = ek.build_cache([args.real], h, w, class_map={0: 2, 1: 1}, label_dir="labels_yolo")
+        dets = [ek.postprocess(o) for o in run(sess, data["images"])]
         res = {}
         for c in (1, 2):
-            a, n = td.ap50(dets, data["boxes"], data["ignore"], c)
-            res[td.NAMES[c]] = {"ap50": a, "boxes": n}
+            a, n = ek.ap50(dets, data["boxes"], data["ignore"], c)
+            res[ek.NAMES[c]] = {"ap50": a, "boxes": n}
         # Maturity aside: any fruit box against any fruit label.
         merged = [d[d[:, 5] > 0] for d in dets]
         for d in merged:
@@ -88,8 +88,8 @@ def main():
             g[:, 0] = 1
             gts.append(g)
         # Both fruit classes of one fruit may survive per-class NMS; merge them again class-agnostically.
-        merged = [d[td.nms(d[:, :4], d[:, 4], 0.45)] if len(d) else d for d in merged]
-        a, n = td.ap50(merged, gts, data["ignore"], 1)
+        merged = [d[ek.nms(d[:, :4], d[:, 4], 0.45)] if len(d) else d for d in merged]
+        a, n = ek.ap50(merged, gts, data["ignore"], 1)
         res["fruit_any"] = {"ap50": a, "boxes": n}
         report["real"] = {"images": len(data["images"]), "classes": res}
         print(f"tomato-plant-factory ({len(data['images'])} real photos; no truss labels):")

@@ -18,9 +18,10 @@ use truss_metrics::{GtObject, Hypothesis, MotEvaluator, count_accuracy, r2_and_s
 use crate::detector::DetectorSpec;
 
 /// The detector `truss count` and `truss demo` use unless told otherwise: the bundled model on tract. On the
-/// held-out 60 m rows (seeds 4-6) it beats the colour detector (`color`, the default before it) on MOTA
-/// (0.74-0.80 against -0.22 to -0.02) and truss ACC (97-99% against 85-93%) on every row, and reaches 95%
-/// on all 6 fruit figures against colour's 4 (docs/detect.md).
+/// previous simulator's held-out 60 m rows (seeds 4-6) it beat the colour detector (`color`, the default
+/// before it) on MOTA (0.74-0.80 against -0.22 to -0.02) and truss ACC (97-99% against 85-93%) on every row
+/// and reached 95% on all 6 fruit figures against colour's 4; on the current simulator's it reaches MOTA
+/// 0.97-0.98 (colour not re-run; docs/benchmarks.md).
 pub const DEFAULT_DETECTOR: &str = "yolo";
 
 /// The oracle at issue 3's noise (5% misses, 3% spurious boxes, 5% box jitter): detections of a simulated
@@ -424,7 +425,7 @@ pub struct EvalArgs {
 }
 
 /// How a count's misses (FN) split between the detector and the tracker (`truss eval --detections`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct MissSplit {
     /// Misses where the detections held no truss box of the truss's own (one-to-one at CLEAR-MOT's IoU,
     /// with MOTChallenge's ignored boxes): no tracker reporting detected boxes could have hit them.
@@ -504,7 +505,7 @@ pub fn evaluate(run: &Path, out: &Path, detections: Option<(&Path, f32)>) -> Res
     let gt = by_frame(truss_io::read_mot(&gt_dir.join(gt_files::TRUSSES_MOT))?);
     let hyp = by_frame(truss_io::read_mot(&out.join(outputs::TRACKS))?);
     let mut ev = MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU);
-    // The detections, the score they need and their evaluator.
+    // The detections, the score they need, their evaluator and the split so far.
     let mut scored_detections = match detections {
         Some((_, min_score)) if !(0.0..=1.0).contains(&min_score) => {
             bail!("--min-score {min_score} must lie in [0, 1]")
@@ -513,13 +514,10 @@ pub fn evaluate(run: &Path, out: &Path, detections: Option<(&Path, f32)>) -> Res
             truss_io::DetectionsReader::open(path)?,
             min_score,
             MotEvaluator::new(truss_metrics::CLEAR_MOT_MIN_IOU),
+            MissSplit::default(),
         )),
         None => None,
     };
-    let mut misses = scored_detections.as_ref().map(|_| MissSplit {
-        detector: 0,
-        tracker: 0,
-    });
     let mut next_id = 0;
     let frames: BTreeSet<u64> = gt.keys().chain(hyp.keys()).copied().collect();
     let empty = Vec::new();
@@ -554,7 +552,7 @@ pub fn evaluate(run: &Path, out: &Path, detections: Option<(&Path, f32)>) -> Res
             })
             .collect();
         ev.update(&g, &h);
-        if let (Some((reader, min_score, det_ev)), Some(m)) = (&mut scored_detections, &mut misses) {
+        if let Some((reader, min_score, det_ev, m)) = &mut scored_detections {
             det_ev.update(&g, &detection_hypotheses(reader, f, *min_score, &mut next_id)?);
             for id in ev.missed() {
                 if det_ev.missed().contains(id) {
@@ -606,7 +604,7 @@ pub fn evaluate(run: &Path, out: &Path, detections: Option<(&Path, f32)>) -> Res
         immature_acc: count_accuracy(immature, gt_immature),
         fruit_r2,
         fruit_slope,
-        misses,
+        misses: scored_detections.map(|(.., split)| split),
     })
 }
 

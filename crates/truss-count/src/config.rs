@@ -32,10 +32,10 @@ pub enum FruitCount {
 /// changes that measurably help on the synthetic benchmark (`tools/ablate.sh`): IoU 0.5 instead of 0.7,
 /// Hungarian assignment with confirmed tracks first, five matches before a truss counts, its boxes reported
 /// while their mean detection score is 0.6 or more, one frame of coasting over a missed detection,
-/// depth-consistent fruit, a fruit-size check on which fruit decide a truss's depth, a depth for trusses
-/// nested in a neighbour, fruit counted once over all views (seen at least three times) with a
-/// motion-parallax gate, a fruit two truss boxes cover alike counted in the smaller. Odometry correction
-/// is available but off: on the benchmark it hurt.
+/// depth-consistent fruit, a fruit-size check on which fruit decide a truss's depth, fruit counted once
+/// over all views (seen at least five times) with a motion-parallax gate, a fruit two truss boxes cover
+/// alike counted in the smaller, and no truss counted without a fruit. Odometry correction is available
+/// but off: on the benchmark it hurt.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CountConfig {
     /// Fruit farther than this are background (seed 000 §2.3.1: 70 cm).
@@ -221,7 +221,7 @@ impl Default for CountConfig {
             backfill_score: 0.6,
             // The bundled model draws boxes around parts of two neighbouring trusses that follow them through
             // the view, scoring 0.45-0.56 where its boxes around one truss score 0.65-0.85; the oracle's true
-            // boxes score 0.67 or more. On nine tuning rows (row-short, seeds 7-15, 2% odometry noise,
+            // boxes score 0.67 or more. On nine tuning rows of the previous simulator (row-short, seeds 7-15, 2% odometry noise,
             // `--detector yolo`) mean MOTA 0.824 at 0.0, 0.835 at 0.55, 0.843 at 0.6, 0.846 at 0.62, 0.847 at
             // 0.65; on nine more (seeds 16-24) 0.784 at 0.0 and 0.801 at 0.6; counts unchanged (docs/detect.md).
             min_track_score: 0.6,
@@ -236,11 +236,13 @@ impl Default for CountConfig {
             fruit_count: FruitCount::Distinct3d,
             // A fruit track seen in only a few frames is mostly a duplicate of a longer one (its box
             // jumped while a leaf crossed it, a new track took the views, the old one took them back) or
-            // a spurious box; the fruit a truss really holds are followed for 12 frames or more. On eight
-            // tuning rows (row-short, seeds 7-9 and 11-15, no two trusses sharing space), summed |counted -
-            // true| over the rows at 3 / 4 / 5 / 6 / 8 views: oracle mature 44 / 25 / 24 / 26 / 29 of 496,
-            // immature 131 / 74 / 51 / 42 / 60 of 1343 (net +125 / +52 / +15 / -14 / -44); bundled model
-            // mature 63 / 33 / 23 / 28 / 34, immature 164 / 86 / 50 / 48 / 66 (docs/benchmarks.md).
+            // a spurious box; on the demo row (oracle, 3 views) 214 of the 222 counted fruit that alone matched
+            // a true fruit had 12 views or more. On eight tuning rows (row-short, seeds 7-9 and 11-15, no two
+            // trusses sharing space), summed |counted - true| over the rows at 3 / 4 / 5 / 6 / 8 views: oracle
+            // mature 44 / 25 / 24 / 26 / 29 of 496, immature 131 / 74 / 51 / 42 / 60 of 1343 (net +125 / +52 /
+            // +15 / -14 / -44); bundled model (decoded with the since-removed confident truss NMS) mature
+            // 63 / 33 / 23 / 28 / 34, immature 164 / 86 / 50 / 48 / 66. These net figures are confounded: the
+            // fruit of trusses a 6 m row misses at its ends offset fruit counted twice (docs/benchmarks.md).
             fruit_min_views: 5,
             parallax_gate: true,
             depth_consistency_m: Some(0.03),
@@ -251,7 +253,7 @@ impl Default for CountConfig {
             // 0.985 and the oracle's (miss 5%, fp 3%) on seed 11 from 0.975 to 0.992, no row fell by more
             // than 0.002 and the summed truss count error went from 7 to 6.
             nested_truss_depth: false,
-            // The 60 m rows 4-6, oracle detector: per-truss fruit R² -3.76 / -3.44 / -3.10 at false,
+            // The previous simulator's 60 m rows 4-6, oracle detector: per-truss fruit R² -3.76 / -3.44 / -3.10 at false,
             // -0.22 / -0.73 / -0.87 at true (the bundled model: -5.68 / -5.34 / -5.15 and -4.35 / -4.30 /
             // -4.20), MOTA and truss counts unchanged (docs/benchmarks.md).
             count_ties_to_smaller: true,

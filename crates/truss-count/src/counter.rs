@@ -536,7 +536,7 @@ impl TrussCounter {
             immature = u32::try_from(fruits.len() - m).unwrap_or(u32::MAX);
         }
         if mature + immature < self.config.min_truss_fruits {
-            // Its fruit (fewer than demanded) are not counted either: they were seen too rarely to count.
+            // Its counted fruit, fewer than demanded, go with it (with the default minimum of 1 there are none).
             self.summary.fruitless_tracks += 1;
             return None;
         }

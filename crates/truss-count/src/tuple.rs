@@ -178,10 +178,11 @@ pub struct FrameInput<'a> {
 /// Builds the tuples of one frame. Steps: 1. fruit depth (median of the valid depths in a window at the box
 /// centre, checked for consistency over the box); 2. each truss's provisional depth from all fruit inside
 /// it, dropping background trusses; 3. near fruit assigned to the remaining truss that covers most of their
-/// box (ties: to the larger truss for its depth, to the smaller for its count with
-/// [`CountConfig::count_ties_to_smaller`]); 4. D = mean depth of the fruit assigned for depth (or of the
-/// near fruit inside it when neighbours took them all), depth and edge gates; 5. ripeness; 6. the tuple
-/// of eq. 1 with eq. 2's camera coordinates.
+/// box, (a) for the truss depth, ties to the larger truss; 4. D = mean depth of the fruit assigned for
+/// depth (or, with [`CountConfig::nested_truss_depth`], of the near fruit inside it when neighbours took
+/// them all); (3b) for the count, ties to the smallest truss that has a D with
+/// [`CountConfig::count_ties_to_smaller`]; 5. ripeness; then depth and edge gates, and 6. the tuple of
+/// eq. 1 with eq. 2's camera coordinates.
 #[must_use]
 pub fn build_tuples(
     c: &CountConfig,
@@ -329,7 +330,7 @@ pub fn build_tuples(
             k: kn,
         });
     }
-    // 4 (gates) and 6. Tuples.
+    // Gates and 6. tuples.
     let (edge_lo, edge_hi) = c.edge_band_px(k.width);
     let mut out = Vec::new();
     for (((t, _), fruit), depth_m) in accepted.into_iter().zip(members).zip(truss_depth) {
