@@ -82,14 +82,22 @@ pub struct CountConfig {
     /// Match confirmed tracks before tentative ones (a cascade, as DeepSORT's), so a track started by a
     /// duplicate or background box cannot take an established truss's detection.
     pub confirmed_first: bool,
-    /// Correct the odometry from the matched boxes' median image shift (slips, scale error).
+    /// Correct the odometry where a wheel slipped (beyond the paper): the fruit seen in the previous frame
+    /// vote, from where this frame's fruit boxes lie against their predictions, for the error of the last
+    /// step, and a clear majority away from zero is added to the odometry from then on. Needs
+    /// [`FruitCount::Distinct3d`] (the fruit are its evidence).
     pub odometry_correction: bool,
-    /// Loose IoU at which boxes are paired to estimate the odometry correction.
-    pub correction_iou: f32,
     /// Largest odometry correction per frame, metres (a slip of up to 3 steps at 2 cm per frame).
     pub max_correction_m: f64,
-    /// Median image shifts below this are box-shape noise, not odometry error, pixels.
-    pub correction_min_shift_px: f64,
+    /// Smallest odometry correction, metres: a smaller error moves a fruit at 0.45 m less than 19 px, under
+    /// half its box, which fruit matching tolerates. With a 3 mm floor, the 60 m row of seed 1 (oracle)
+    /// found its 9 slips (5.9-29.7 mm true, 5.4-28.4 mm found) and 61 false ones of 3.0-7.4 mm, every one
+    /// negative (a bias whose cause is not known); with this floor the 5.9 mm slip goes uncorrected.
+    pub min_correction_m: f64,
+    /// Pair fruit seen in the latest frames before those missed for longer (DeepSORT's matching cascade,
+    /// beyond the paper): a fruit track started by a stray box on a fruit must not take that fruit over
+    /// from its own track, which then ends and is counted again.
+    pub fruit_recent_first: bool,
     /// Frames a track keeps reporting its predicted box while its detections are missed (0 = never).
     pub coast_frames: u64,
     /// Coast only predicted boxes that lie inside the image (beyond the paper): odometry moves a box, but
@@ -173,9 +181,9 @@ impl CountConfig {
             assignment: Assignment::Greedy,
             confirmed_first: false,
             odometry_correction: false,
-            correction_iou: 0.1,
             max_correction_m: 0.06,
-            correction_min_shift_px: 15.0,
+            min_correction_m: 0.01,
+            fruit_recent_first: false,
             coast_frames: 0,
             coast_inside_only: false,
             min_hits: 1,
@@ -257,6 +265,10 @@ impl Default for CountConfig {
             // -0.22 / -0.73 / -0.87 at true (the bundled model: -5.68 / -5.34 / -5.15 and -4.35 / -4.30 /
             // -4.20), MOTA and truss counts unchanged (docs/benchmarks.md).
             count_ties_to_smaller: true,
+            // On the 60 m rows of seeds 1-3 (oracle, miss 5%, fp 3%; 2% odometry noise, about six slips a
+            // row) ... (docs/benchmarks.md).
+            odometry_correction: true,
+            fruit_recent_first: true,
             ..Self::paper()
         }
     }

@@ -35,6 +35,14 @@ impl FruitTrack {
             .then(|| fx * self.parallax_travel_m / self.parallax_shift_px)
     }
 
+    /// Depth of the fruit's centre, which its box follows across the image: the measured front surface
+    /// plus the radius its box spans there. Predicting at the surface depth moved fruit at 0.42 m about 7%
+    /// too far per frame, enough to lose a fruit missed for a few frames.
+    fn centre_depth_m(&self, fx: f64) -> f64 {
+        let size_px = f64::from(self.bbox.width().max(self.bbox.height()));
+        self.depth_m * (1.0 + size_px / (2.0 * fx))
+    }
+
     /// The truss the fruit was assigned to most often.
     fn owner(&self) -> Option<u64> {
         self.owners
@@ -118,6 +126,20 @@ pub struct TrussCounter {
     fruit_time: std::time::Duration,
     /// Buffers reused from frame to frame.
     scratch: Scratch,
+}
+
+/// Half the width of the window of travel in which fruit votes agree on the odometry's error, metres:
+/// box jitter of 5% of a fruit's size at 0.45 m spreads one step's votes over about ±3 mm.
+const SLIP_VOTE_HALF_WIDTH_M: f64 = 0.003;
+/// Fewest agreeing fruit votes that can call a slip (one or two are a stray box lining up by chance).
+const MIN_SLIP_VOTES: usize = 3;
+
+/// Every fruit of the tuples as (tuple, fruit) indices, into `out`.
+fn collect_fruit(tuples: &[Tuple], out: &mut Vec<(usize, usize)>) {
+    out.clear();
+    for (t, tuple) in tuples.iter().enumerate() {
+        out.extend((0..tuple.fruits.len()).map(|f| (t, f)));
+    }
 }
 
 /// A fruit's surface point in the track frame: camera x is along the travel (objects move left as the
@@ -220,6 +242,8 @@ struct Scratch {
     fruit_live: Vec<usize>,
     fruit_predicted: Vec<BBox>,
     by_x: Vec<u64>,
+    /// The odometry errors the fruit vote for ([`TrussCounter::odometry_error`]).
+    votes: Vec<f64>,
     /// (fruit track, observation) pairs.
     fruit_pairs: Vec<(usize, usize)>,
     matched: Vec<bool>,
@@ -373,33 +397,81 @@ impl TrussCounter {
         }
     }
 
+    /// The fruit tracks seen in the last t frames whose box, predicted for the robot at `s`, is still in
+    /// the image (one that has left it cannot match), into `sc.fruit_live` and `sc.fruit_predicted`.
+    fn predict_fruits(&self, frame: FrameIndex, s: f64, sc: &mut Scratch) {
+        #[allow(clippy::cast_precision_loss)]
+        let width = self.k.width as f32;
+        sc.fruit_live.clear();
+        sc.fruit_predicted.clear();
+        for (i, f) in self.fruits.iter().enumerate() {
+            if frame - f.last_frame > self.config.max_track_frames {
+                continue;
+            }
+            let p = shifted(f.bbox, f.odometry_m, s, f.centre_depth_m(self.k.fx), self.k.fx);
+            if p.x2 > 0.0 && p.x1 < width {
+                sc.fruit_live.push(i);
+                sc.fruit_predicted.push(p);
+            }
+        }
+    }
+
+    /// The odometry's error over the last step, metres, when the fruit clearly show one. Steps: 1. every
+    /// fruit seen in the previous frame votes, for each of this frame's fruit boxes level with its
+    /// prediction, the travel that would put the prediction on that box; 2. the densest window of votes
+    /// wins; 3. it is a slip only if it holds more than twice the votes of the window around zero (a
+    /// normal step) and lies beyond the noise.
+    fn odometry_error(&self, frame: FrameIndex, s: f64, tuples: &[Tuple], sc: &mut Scratch) -> Option<f64> {
+        let (c, fx) = (&self.config, self.k.fx);
+        collect_fruit(tuples, &mut sc.obs);
+        self.predict_fruits(frame, s, sc);
+        // 1. Votes.
+        sc.votes.clear();
+        for (&i, p) in sc.fruit_live.iter().zip(&sc.fruit_predicted) {
+            let f = &self.fruits[i];
+            if frame - f.last_frame != 1 {
+                continue;
+            }
+            let (pu, pv) = p.center();
+            let level = 0.5 * p.width().max(p.height());
+            for &(t, j) in &sc.obs {
+                let (u, v) = tuples[t].fruits[j].bbox.center();
+                // Objects move left as the robot moves on: a box left of its prediction means the robot
+                // went further than the odometry says.
+                let travel = -f64::from(u - pu) * f.centre_depth_m(fx) / fx;
+                if (v - pv).abs() <= level && travel.abs() <= c.max_correction_m {
+                    sc.votes.push(travel);
+                }
+            }
+        }
+        // 2. The densest window.
+        let votes = &mut sc.votes;
+        votes.sort_unstable_by(f64::total_cmp);
+        let within = |lo: f64| {
+            votes.partition_point(|&v| v <= lo + 2.0 * SLIP_VOTE_HALF_WIDTH_M)
+                - votes.partition_point(|&v| v < lo)
+        };
+        let (mut best, mut error) = (0, 0.0);
+        for (k, &lo) in votes.iter().enumerate() {
+            let n = within(lo);
+            if n > best {
+                (best, error) = (n, votes[k + (n - 1) / 2]);
+            }
+        }
+        // 3. A clear slip.
+        let normal = within(-SLIP_VOTE_HALF_WIDTH_M);
+        (best >= MIN_SLIP_VOTES && best > 2 * normal && error.abs() >= c.min_correction_m).then_some(error)
+    }
+
     /// Follows every fruit of this frame's tuples across frames: each fruit track's box is predicted from
     /// the robot's displacement at the fruit's own depth and paired with this frame's nearest fruit boxes.
     /// Each fruit is then counted once, for the truss it was inside most often, however many views and
     /// however many overlapping truss boxes saw it — and a fruit hidden in one view counts from another.
     fn follow_fruits(&mut self, frame: FrameIndex, s: f64, tuples: &[Tuple], sc: &mut Scratch) {
         let c = &self.config;
-        sc.obs.clear();
-        for (t, tuple) in tuples.iter().enumerate() {
-            sc.obs.extend((0..tuple.fruits.len()).map(|f| (t, f)));
-        }
+        collect_fruit(tuples, &mut sc.obs);
         let fruit = |(t, f): (usize, usize)| &tuples[t].fruits[f];
-        // Fruit tracks seen in the last t frames whose predicted box is still in the image (one that has
-        // left it cannot match).
-        #[allow(clippy::cast_precision_loss)]
-        let width = self.k.width as f32;
-        sc.fruit_live.clear();
-        sc.fruit_predicted.clear();
-        for (i, f) in self.fruits.iter().enumerate() {
-            if frame - f.last_frame > c.max_track_frames {
-                continue;
-            }
-            let p = shifted(f.bbox, f.odometry_m, s, f.depth_m, self.k.fx);
-            if p.x2 > 0.0 && p.x1 < width {
-                sc.fruit_live.push(i);
-                sc.fruit_predicted.push(p);
-            }
-        }
+        self.predict_fruits(frame, s, sc);
         // Closeness of centres relative to the fruit's size: visible fruit boxes change shape as leaves
         // move across them, so centres pair more reliably than overlaps.
         // Only predictions whose centre x lies within reach of a fruit's can be close to it: the
@@ -426,7 +498,15 @@ impl TrussCounter {
                 let distance = ((pu - fu) * (pu - fu) + (pv - fv) * (pv - fv)).sqrt();
                 let closeness = 1.0 - distance / (c.fruit_match_radius * size);
                 if closeness > 0.0 {
-                    sc.candidates.push((closeness, i, j));
+                    // With the cascade, fewer frames since its last view come first and closeness (in 0..1)
+                    // orders within the same count.
+                    #[allow(clippy::cast_precision_loss)] // frame counts far below 2^24
+                    let missed = if c.fruit_recent_first {
+                        (frame - self.fruits[sc.fruit_live[i]].last_frame) as f32
+                    } else {
+                        0.0
+                    };
+                    sc.candidates.push((closeness - missed, i, j));
                 }
             }
         }
@@ -638,7 +718,7 @@ impl Track {
 
 impl Counter for TrussCounter {
     /// Steps: 1. check the frame and odometry; 2. tuples (depth, gates, ripeness); 3. predict every track
-    /// seen in the last t frames; 4. correct the odometry from the matched boxes' median shift; 5. associate
+    /// seen in the last t frames; 4. correct the odometry where the fruit show a slip; 5. associate
     /// by IoU; 6. update, create and coast tracks; 7. finalise tracks that can no longer match.
     fn push(&mut self, frame: &Frame, detections: &[Detection]) -> Result<(), CountError> {
         let c = self.config.clone();
@@ -697,42 +777,18 @@ impl Counter for TrussCounter {
         sc.detected.clear();
         sc.detected.extend(tuples.iter().map(|t| t.bbox));
         let (n_live, n_det) = (sc.live.len(), sc.detected.len());
-        // 4. Odometry correction: the median image shift between loosely paired boxes that touch no image
-        // border (boxes entering or leaving the view change shape, not position). Shifts within the noise of
-        // box shapes are left alone: per frame, scale error and drift are far below them; slips are not.
-        if c.odometry_correction && n_det > 0 && n_live > 0 {
-            iou_matrix(&sc.predicted, &sc.detected, &mut sc.iou);
-            sc.rows.clear();
-            sc.rows.extend(0..n_live);
-            sc.cols.clear();
-            sc.cols.extend(0..n_det);
-            sc.pairs.clear();
-            sc.assign(n_det, c.correction_iou, Assignment::Greedy);
-            let inside = |b: &BBox| self.inside_image(b);
-            // Per pair: the image residual in pixels and the same residual in metres at the track's depth.
-            let mut shifts: Vec<(f64, f64)> = sc
-                .pairs
-                .iter()
-                .filter(|&&(i, j)| inside(&sc.predicted[i]) && inside(&tuples[j].bbox))
-                .map(|&(i, j)| {
-                    let px = tuples[j].x_px - f64::from(sc.predicted[i].center().0);
-                    (px, px * self.tracks[sc.live[i]].last.depth_m / self.k.fx)
-                })
-                .collect();
-            shifts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            if let Some(&(px, shift_m)) = shifts.get(shifts.len() / 2)
-                && px.abs() > c.correction_min_shift_px
-            {
-                // Objects move left as the robot moves on: a box further left means the robot went further.
-                let ds = (-shift_m).clamp(-c.max_correction_m, c.max_correction_m);
-                self.odometry_offset_m += ds;
-                self.summary.odometry_correction_m += ds.abs();
-                s += ds;
-                for t in &mut tuples {
-                    t.odometry_m = s;
-                }
-                self.predict_live(&mut sc, s);
+        // 4. Odometry correction from the fruit's image shifts (slips).
+        if c.odometry_correction
+            && c.fruit_count == FruitCount::Distinct3d
+            && let Some(ds) = self.odometry_error(frame.index, s, &tuples, &mut sc)
+        {
+            self.odometry_offset_m += ds;
+            self.summary.odometry_correction_m += ds.abs();
+            s += ds;
+            for t in &mut tuples {
+                t.odometry_m = s;
             }
+            self.predict_live(&mut sc, s);
         }
         if c.occlusion_compensation || c.edge_compensation {
             self.post_process_frame(&mut tuples);

@@ -122,15 +122,27 @@ fn run(
     frames: u64,
     odometry_scale: f64,
 ) -> (Vec<TrussRecord>, truss_count::CountSummary) {
-    let things = scene();
-    let mut counter = TrussCounter::new(config, &camera());
-    let mut records = Vec::new();
-    for i in 0..frames {
-        let (mut f, d) = frame(i, i as f64 * STEP_M, &things);
+    run_edited(config, frames, |i, f, _| {
         f.odometry = Some(Odometry {
             x_m: i as f64 * STEP_M * odometry_scale,
             ..Odometry::default()
         });
+    })
+}
+
+/// Runs the scene for `frames` frames, `edit` changing each frame and its detections before they are
+/// counted.
+fn run_edited(
+    config: CountConfig,
+    frames: u64,
+    edit: impl Fn(u64, &mut Frame, &mut Vec<Detection>),
+) -> (Vec<TrussRecord>, truss_count::CountSummary) {
+    let things = scene();
+    let mut counter = TrussCounter::new(config, &camera());
+    let mut records = Vec::new();
+    for i in 0..frames {
+        let (mut f, mut d) = frame(i, i as f64 * STEP_M, &things);
+        edit(i, &mut f, &mut d);
         counter.push(&f, &d).unwrap();
         counter.drain_final(&mut records);
     }
@@ -178,6 +190,76 @@ fn wrong_odometry_breaks_the_papers_tracks() {
     );
     assert!(paper.trusses > 1, "paper counted {}", paper.trusses);
     assert_eq!(ours.trusses, 1);
+}
+
+#[test]
+fn a_wheel_slip_is_corrected_from_the_fruit_and_no_fruit_counts_twice() {
+    // From frame 40 the odometry reads 3 cm short: predictions land 55 px off at 0.45 m, beyond the fruit
+    // matching radius (30 px for 60 px boxes), while the truss box (260 px) still overlaps its prediction.
+    const SLIP_M: f64 = 0.03;
+    let slip = |i: u64, f: &mut Frame, _: &mut Vec<Detection>| {
+        let x_m = i as f64 * STEP_M - if i >= 40 { SLIP_M } else { 0.0 };
+        f.odometry = Some(Odometry {
+            x_m,
+            ..Odometry::default()
+        });
+    };
+    let (_, corrected) = run_edited(CountConfig::default(), 120, slip);
+    assert_eq!(corrected.trusses, 1);
+    assert_eq!((corrected.mature, corrected.immature), (2, 3));
+    assert!(
+        (corrected.odometry_correction_m - SLIP_M).abs() < 0.003,
+        "corrected {} m",
+        corrected.odometry_correction_m
+    );
+    let uncorrected = CountConfig {
+        odometry_correction: false,
+        ..CountConfig::default()
+    };
+    let (_, broken) = run_edited(uncorrected, 120, slip);
+    assert_eq!(broken.trusses, 1);
+    assert_eq!(
+        (broken.mature, broken.immature),
+        (4, 6),
+        "each fruit counted before and after the slip"
+    );
+    // A steady odometry is never corrected.
+    let (_, steady) = run(CountConfig::default(), 120, 1.0);
+    assert!(steady.odometry_correction_m.abs() < 1e-12);
+}
+
+#[test]
+fn a_stray_box_on_a_fruit_does_not_take_it_from_its_own_track() {
+    // The first fruit's box jitters ±6 px frame to frame; at frame 30 a stray second box sits on it. The
+    // fruit's track takes the closer box and the stray one starts a second track that is seen once, so
+    // its prediction, two frames later, lies on the fruit's next box: it must not win the fruit from the
+    // track that saw it a frame ago, or the two tracks share the fruit's views and both count.
+    let jitter = |i: u64, _: &mut Frame, d: &mut Vec<Detection>| {
+        let Some(first) = d.iter().position(|d| d.class.is_fruit()) else {
+            return;
+        };
+        let exact = d[first].bbox;
+        let dx = if i.is_multiple_of(2) { 6.0 } else { -6.0 };
+        d[first].bbox = BBox::new(exact.x1 + dx, exact.y1, exact.x2 + dx, exact.y2);
+        if i == 30 {
+            d.push(Detection {
+                bbox: exact,
+                ..d[first]
+            });
+        }
+    };
+    let (_, recent_first) = run_edited(CountConfig::default(), 120, jitter);
+    assert_eq!((recent_first.mature, recent_first.immature), (2, 3));
+    let by_closeness = CountConfig {
+        fruit_recent_first: false,
+        ..CountConfig::default()
+    };
+    let (_, shared) = run_edited(by_closeness, 120, jitter);
+    assert_eq!(
+        shared.mature + shared.immature,
+        6,
+        "the first fruit counted twice"
+    );
 }
 
 #[test]
