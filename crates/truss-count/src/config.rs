@@ -118,9 +118,10 @@ pub struct CountConfig {
     pub min_track_score: f32,
     /// A confirmed track is counted only if it ends with at least this many counted fruit, and its boxes
     /// are reported only once a view of it held that many of its own (0 = every confirmed track, as in
-    /// the paper). A truss carries 4-14 fruit; a box that never holds one of its own is a background
+    /// the paper). A truss carries 4-14 fruit; a box that holds at most one of its own is a background
     /// truss seen through a gap in the near ridge (its own fruit too small or dim to detect, the near
-    /// fruit around it someone else's) or a box around part of a truss whose fruit a neighbour counts.
+    /// fruit around it someone else's), a box around part of a truss whose fruit a neighbour counts, or a
+    /// box around a single fruit.
     pub min_truss_fruits: u32,
     /// Where a fruit's maturity comes from.
     pub ripeness_source: RipenessSource,
@@ -235,8 +236,12 @@ impl Default for CountConfig {
             min_track_score: 0.6,
             // On eight tuning rows (row-short, seeds 7-9 and 11-15, bundled model, plain NMS), 16 of the 17
             // counted tracks that matched no true truss ended with no fruit, against 3 of 186 that did
-            // match one; the summed truss count error fell from 14 to 7 (docs/benchmarks.md).
-            min_truss_fruits: 1,
+            // match one; the summed truss count error fell from 14 to 7 at 1. Once fruit stopped being
+            // counted twice, spurious tracks kept one: on the 60 m tuning rows 1-3 (bundled model) every
+            // counted track with a single fruit (4 / 1 / 1) matched no true truss or duplicated one, and
+            // the summed truss count error fell from 9 at 1 to 2 at 2; the short rows did not change
+            // (docs/benchmarks.md).
+            min_truss_fruits: 2,
             // Counting each fruit once over all views already recovers fruit hidden in single views; the
             // paper's compensation on top over-counts (tools/ablate.sh).
             edge_compensation: false,

@@ -425,7 +425,7 @@ fn fruit_of_a_box_that_is_never_counted_go_to_the_truss_around_it() {
 }
 
 #[test]
-fn a_truss_box_that_ends_with_no_counted_fruit_is_not_counted() {
+fn a_truss_box_that_ends_with_fewer_than_two_counted_fruit_is_not_counted() {
     // A spurious truss box in frames 30-35, just left of the near truss, holding a fruit in frames 30-32
     // and another in 33-35: matched six times (confirmed), but each fruit is seen three times, fewer
     // than the five views a fruit needs to count.
@@ -464,6 +464,25 @@ fn a_truss_box_that_ends_with_no_counted_fruit_is_not_counted() {
     let (records, summary) = run_filtered(every_track, &things, 120, keep);
     assert_eq!(summary.trusses, 2, "{records:?}");
     assert_eq!(summary.fruitless_tracks, 0, "{summary:?}");
+    // The same box holding its first fruit in all six frames: one counted fruit, still under the default
+    // two, and counted with its fruit at a minimum of one.
+    let one_fruit = |f: u64, j: usize| {
+        if j == extra + 1 {
+            (30..36).contains(&f)
+        } else {
+            keep(f, j)
+        }
+    };
+    let (records, summary) = run_filtered(CountConfig::default(), &things, 120, one_fruit);
+    assert_eq!(summary.trusses, 1, "{records:?}");
+    assert_eq!((summary.mature, summary.immature), (2, 3), "{records:?}");
+    let one = CountConfig {
+        min_truss_fruits: 1,
+        ..CountConfig::default()
+    };
+    let (records, summary) = run_filtered(one, &things, 120, one_fruit);
+    assert_eq!(summary.trusses, 2, "{records:?}");
+    assert_eq!((summary.mature, summary.immature), (2, 4), "{records:?}");
 }
 
 #[test]
