@@ -270,8 +270,11 @@ impl Default for CountConfig {
             // -0.22 / -0.73 / -0.87 at true (the bundled model: -5.68 / -5.34 / -5.15 and -4.35 / -4.30 /
             // -4.20), MOTA and truss counts unchanged (docs/benchmarks.md).
             count_ties_to_smaller: true,
-            // On the 60 m rows of seeds 1-3 (oracle, miss 5%, fp 3%; 2% odometry noise, about six slips a
-            // row) ... (docs/benchmarks.md).
+            // The 60 m row of seed 1 (oracle, miss 5%, fp 3%; 2% odometry noise, 9 slips): mature / immature
+            // counted 647 / 1491 of 628 / 1462 with both, 670 / 1537 without the cascade, 650 / 1502 without
+            // the correction, and 688 / 1563 before either and the centre depth. Seeds 2 and 3 went from
+            // 557 / 1627 and 649 / 1499 to 531 / 1567 and 622 / 1449, of 537 / 1578 and 628 / 1458
+            // (docs/benchmarks.md).
             odometry_correction: true,
             fruit_recent_first: true,
             ..Self::paper()
