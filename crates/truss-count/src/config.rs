@@ -33,9 +33,9 @@ pub enum FruitCount {
 /// Hungarian assignment with confirmed tracks first, five matches before a truss counts, its boxes reported
 /// while their mean detection score is 0.6 or more, one frame of coasting over a missed detection,
 /// depth-consistent fruit, a fruit-size check on which fruit decide a truss's depth, fruit counted once
-/// over all views (seen at least five times) with a motion-parallax gate, a fruit two truss boxes cover
-/// alike counted in the smaller, and no truss counted without a fruit. Odometry correction is available
-/// but off: on the benchmark it hurt.
+/// over all views (seen at least five times, paired most recently seen first, predicted at the depth of
+/// their centre) with a motion-parallax gate, a fruit two truss boxes cover alike counted in the smaller,
+/// no truss counted with fewer than two fruit, and wheel slips corrected from the fruit.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CountConfig {
     /// Fruit farther than this are background (seed 000 §2.3.1: 70 cm).
@@ -84,15 +84,18 @@ pub struct CountConfig {
     pub confirmed_first: bool,
     /// Correct the odometry where a wheel slipped (beyond the paper): the fruit seen in the previous frame
     /// vote, from where this frame's fruit boxes lie against their predictions, for the error of the last
-    /// step, and a clear majority away from zero is added to the odometry from then on. Needs
-    /// [`FruitCount::Distinct3d`] (the fruit are its evidence).
+    /// step; a window of agreeing votes (at least three, more than twice those around zero, beyond
+    /// `min_correction_m`) is added to the odometry from then on. Needs [`FruitCount::Distinct3d`] (the
+    /// fruit are its evidence).
     pub odometry_correction: bool,
-    /// Largest odometry correction per frame, metres (a slip of up to 3 steps at 2 cm per frame).
+    /// Largest odometry error per frame that is looked for, metres (a slip of up to 3 steps at 2 cm per
+    /// frame); a larger one is not corrected.
     pub max_correction_m: f64,
     /// Smallest odometry correction, metres: a smaller error moves a fruit at 0.45 m less than 19 px, under
-    /// half its box, which fruit matching tolerates. With a 3 mm floor, the 60 m row of seed 1 (oracle)
-    /// found its 9 slips (5.9-29.7 mm true, 5.4-28.4 mm found) and 61 false ones of 3.0-7.4 mm, every one
-    /// negative (a bias whose cause is not known); with this floor the 5.9 mm slip goes uncorrected.
+    /// half its box, which fruit matching tolerates. On the 60 m row of seed 1 (oracle; 9 slips of
+    /// 5.9-29.7 mm, 0.190 m in all) the corrections summed 0.162 m at this floor and 0.220 m at 3 mm, where
+    /// false ones of a few millimetres join in; the counts moved by one fruit. (Before boxes cut by the
+    /// border were kept out of the vote, a 3 mm floor called 61 false slips of 3.0-7.4 mm, all negative.)
     pub min_correction_m: f64,
     /// Pair fruit seen in the latest frames before those missed for longer (DeepSORT's matching cascade,
     /// beyond the paper): a fruit track started by a stray box on a fruit must not take that fruit over

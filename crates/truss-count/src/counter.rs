@@ -416,12 +416,20 @@ impl TrussCounter {
         }
     }
 
-    /// The odometry's error over the last step, metres, when the fruit clearly show one. Steps: 1. every
-    /// fruit seen in the previous frame votes, for each of this frame's fruit boxes level with its
-    /// prediction, the travel that would put the prediction on that box; 2. the densest window of votes
-    /// wins; 3. it is a slip only if it holds more than twice the votes of the window around zero (a
-    /// normal step) and lies beyond the noise.
-    fn odometry_error(&self, frame: FrameIndex, s: f64, tuples: &[Tuple], sc: &mut Scratch) -> Option<f64> {
+    /// The odometry's error over the step from frame `previous`, metres, when the fruit clearly show one.
+    /// Steps: 1. every fruit seen in the previous frame votes, for each of this frame's fruit boxes level
+    /// with its prediction, the travel that would put the prediction on that box (boxes cut by the image
+    /// border do not vote: their centres move less than the fruit); 2. the densest window of votes wins;
+    /// 3. it is a slip only if it holds at least [`MIN_SLIP_VOTES`], more than twice the votes of the
+    /// window around zero (a normal step), and lies beyond the noise.
+    fn odometry_error(
+        &self,
+        frame: FrameIndex,
+        previous: FrameIndex,
+        s: f64,
+        tuples: &[Tuple],
+        sc: &mut Scratch,
+    ) -> Option<f64> {
         let (c, fx) = (&self.config, self.k.fx);
         collect_fruit(tuples, &mut sc.obs);
         self.predict_fruits(frame, s, sc);
@@ -429,17 +437,18 @@ impl TrussCounter {
         sc.votes.clear();
         for (&i, p) in sc.fruit_live.iter().zip(&sc.fruit_predicted) {
             let f = &self.fruits[i];
-            if frame - f.last_frame != 1 {
+            if f.last_frame != previous || !self.inside_image(&f.bbox) {
                 continue;
             }
             let (pu, pv) = p.center();
             let level = 0.5 * p.width().max(p.height());
             for &(t, j) in &sc.obs {
-                let (u, v) = tuples[t].fruits[j].bbox.center();
+                let b = &tuples[t].fruits[j].bbox;
+                let (u, v) = b.center();
                 // Objects move left as the robot moves on: a box left of its prediction means the robot
                 // went further than the odometry says.
                 let travel = -f64::from(u - pu) * f.centre_depth_m(fx) / fx;
-                if (v - pv).abs() <= level && travel.abs() <= c.max_correction_m {
+                if (v - pv).abs() <= level && travel.abs() <= c.max_correction_m && self.inside_image(b) {
                     sc.votes.push(travel);
                 }
             }
@@ -452,10 +461,12 @@ impl TrussCounter {
                 - votes.partition_point(|&v| v < lo)
         };
         let (mut best, mut error) = (0, 0.0);
-        for (k, &lo) in votes.iter().enumerate() {
+        for &lo in votes.iter() {
             let n = within(lo);
             if n > best {
-                (best, error) = (n, votes[k + (n - 1) / 2]);
+                // The window's median (the mean of the middle two when even).
+                let start = votes.partition_point(|&v| v < lo);
+                (best, error) = (n, 0.5 * (votes[start + (n - 1) / 2] + votes[start + n / 2]));
             }
         }
         // 3. A clear slip.
@@ -464,7 +475,7 @@ impl TrussCounter {
     }
 
     /// Follows every fruit of this frame's tuples across frames: each fruit track's box is predicted from
-    /// the robot's displacement at the fruit's own depth and paired with this frame's nearest fruit boxes.
+    /// the robot's displacement at the depth of the fruit's centre and paired with this frame's nearest fruit boxes.
     /// Each fruit is then counted once, for the truss it was inside most often, however many views and
     /// however many overlapping truss boxes saw it — and a fruit hidden in one view counts from another.
     fn follow_fruits(&mut self, frame: FrameIndex, s: f64, tuples: &[Tuple], sc: &mut Scratch) {
@@ -616,7 +627,7 @@ impl TrussCounter {
             immature = u32::try_from(fruits.len() - m).unwrap_or(u32::MAX);
         }
         if mature + immature < self.config.min_truss_fruits {
-            // Its counted fruit, fewer than demanded, go with it (with the default minimum of 1 there are none).
+            // Its counted fruit, fewer than demanded, go with it (with the default minimum of 2, at most one).
             self.summary.fruitless_tracks += 1;
             return None;
         }
@@ -750,6 +761,7 @@ impl Counter for TrussCounter {
                 });
             }
         }
+        let previous_frame = self.last_odometry.map(|(f, _)| f);
         self.last_odometry = Some((frame.index, odo.x_m));
         self.summary.frames += 1;
         if frame.depth.is_none() {
@@ -780,7 +792,8 @@ impl Counter for TrussCounter {
         // 4. Odometry correction from the fruit's image shifts (slips).
         if c.odometry_correction
             && c.fruit_count == FruitCount::Distinct3d
-            && let Some(ds) = self.odometry_error(frame.index, s, &tuples, &mut sc)
+            && let Some(previous) = previous_frame
+            && let Some(ds) = self.odometry_error(frame.index, previous, s, &tuples, &mut sc)
         {
             self.odometry_offset_m += ds;
             self.summary.odometry_correction_m += ds.abs();
@@ -915,5 +928,33 @@ impl Counter for TrussCounter {
         }
         out.append(&mut self.finals);
         self.summary
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fruit_is_predicted_at_the_depth_of_its_centre() {
+        // A sphere of radius 3 cm centred 45 cm away: the depth camera sees its front at 42 cm, its box
+        // spans the silhouette, fx·r/√(z² − r²) either side of the centre.
+        let (fx, r, z) = (823.88, 0.03_f64, 0.45_f64);
+        #[allow(clippy::cast_possible_truncation)]
+        let half = (fx * r / (z * z - r * r).sqrt()) as f32;
+        let f = FruitTrack {
+            bbox: BBox::from_cxcywh(640.0, 360.0, 2.0 * half, 2.0 * half),
+            odometry_m: 0.0,
+            depth_m: z - r,
+            views: 1,
+            mature_votes: 0,
+            last_frame: 0,
+            parallax_travel_m: 0.0,
+            parallax_shift_px: 0.0,
+            owners: Vec::new(),
+            position_sum_m: [0.0; 3],
+        };
+        let centre = f.centre_depth_m(fx);
+        assert!((centre - z).abs() < 0.003, "centre depth {centre} m for {z} m");
     }
 }

@@ -230,10 +230,11 @@ fn a_wheel_slip_is_corrected_from_the_fruit_and_no_fruit_counts_twice() {
 
 #[test]
 fn a_stray_box_on_a_fruit_does_not_take_it_from_its_own_track() {
-    // The first fruit's box jitters ±6 px frame to frame; at frame 30 a stray second box sits on it. The
-    // fruit's track takes the closer box and the stray one starts a second track that is seen once, so
-    // its prediction, two frames later, lies on the fruit's next box: it must not win the fruit from the
-    // track that saw it a frame ago, or the two tracks share the fruit's views and both count.
+    // The first fruit's box jitters ±6 px frame to frame; at frame 30 a stray second box sits on the fruit
+    // unjittered. The fruit's track takes the closer box (the stray one) and the jittered box starts a
+    // second track that is seen once, so its prediction, two frames later, lies on the fruit's next box:
+    // it must not win the fruit from the track that saw it a frame ago, or the two tracks share the
+    // fruit's views and both count.
     let jitter = |i: u64, _: &mut Frame, d: &mut Vec<Detection>| {
         let Some(first) = d.iter().position(|d| d.class.is_fruit()) else {
             return;
