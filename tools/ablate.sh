@@ -69,6 +69,6 @@ import json, sys
 rows = [json.loads(l) for l in sys.stdin if l.strip()]
 m = lambda k: sum(r[k] for r in rows) / len(rows)
 lo = lambda *ks: min(r[k] for r in rows for k in ks)
-print('| $name | %.3f | %.3f | %.1f | %.3f | %.3f | %.3f | %.2f | %.3f / %.3f / %.3f |' % (m('mota'), m('idf1'), m('idsw'), m('truss_acc'), m('mature_acc'), m('immature_acc'), m('fruit_r2'), lo('mota'), lo('truss_acc'), lo('mature_acc', 'immature_acc')))
-"
+print('| ' + sys.argv[1] + ' | %.3f | %.3f | %.1f | %.3f | %.3f | %.3f | %.2f | %.3f / %.3f / %.3f |' % (m('mota'), m('idf1'), m('idsw'), m('truss_acc'), m('mature_acc'), m('immature_acc'), m('fruit_r2'), lo('mota'), lo('truss_acc'), lo('mature_acc', 'immature_acc')))
+" "$name"
 done
