@@ -312,6 +312,9 @@ fn bad_input_is_an_error_not_a_panic() {
 }
 
 /// Runs `things` for `frames` frames, keeping only the detections `keep(frame, index in things)` allows.
+/// Which detections of a frame are visible: (frame, index of the scene object).
+type Visible<'a> = dyn Fn(u64, usize) -> bool + 'a;
+
 fn run_filtered(
     config: CountConfig,
     things: &[Thing],
@@ -454,17 +457,6 @@ fn a_truss_box_that_ends_with_fewer_than_two_counted_fruit_is_not_counted() {
         j if j == extra + 2 => (33..36).contains(&f),
         _ => true,
     };
-    let (records, summary) = run_filtered(CountConfig::default(), &things, 120, keep);
-    assert_eq!(summary.trusses, 1, "{records:?}");
-    assert_eq!(summary.fruitless_tracks, 1, "{summary:?}");
-    assert_eq!((summary.mature, summary.immature), (2, 3), "{records:?}");
-    let every_track = CountConfig {
-        min_truss_fruits: 0,
-        ..CountConfig::default()
-    };
-    let (records, summary) = run_filtered(every_track, &things, 120, keep);
-    assert_eq!(summary.trusses, 2, "{records:?}");
-    assert_eq!(summary.fruitless_tracks, 0, "{summary:?}");
     // The same box holding its first fruit in all six frames: one counted fruit, still under the default
     // two, and counted with its fruit at a minimum of one.
     let one_fruit = |f: u64, j: usize| {
@@ -474,16 +466,24 @@ fn a_truss_box_that_ends_with_fewer_than_two_counted_fruit_is_not_counted() {
             keep(f, j)
         }
     };
-    let (records, summary) = run_filtered(CountConfig::default(), &things, 120, one_fruit);
-    assert_eq!(summary.trusses, 1, "{records:?}");
-    assert_eq!((summary.mature, summary.immature), (2, 3), "{records:?}");
-    let one = CountConfig {
-        min_truss_fruits: 1,
-        ..CountConfig::default()
-    };
-    let (records, summary) = run_filtered(one, &things, 120, one_fruit);
-    assert_eq!(summary.trusses, 2, "{records:?}");
-    assert_eq!((summary.mature, summary.immature), (2, 4), "{records:?}");
+    // (minimum, which detections are visible, trusses, fruitless tracks, (mature, immature)).
+    let cases = [
+        (2, &keep as &Visible<'_>, 1, 1, (2, 3)),
+        (0, &keep, 2, 0, (2, 3)),
+        (2, &one_fruit, 1, 1, (2, 3)),
+        (1, &one_fruit, 2, 0, (2, 4)),
+    ];
+    for (minimum, visible, trusses, fruitless, fruit) in cases {
+        let config = CountConfig {
+            min_truss_fruits: minimum,
+            ..CountConfig::default()
+        };
+        let (records, summary) = run_filtered(config, &things, 120, visible);
+        let name = format!("min_truss_fruits {minimum}");
+        assert_eq!(summary.trusses, trusses, "{name}: {records:?}");
+        assert_eq!(summary.fruitless_tracks, fruitless, "{name}: {summary:?}");
+        assert_eq!((summary.mature, summary.immature), fruit, "{name}: {records:?}");
+    }
 }
 
 #[test]
