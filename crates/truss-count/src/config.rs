@@ -259,6 +259,9 @@ impl Default for CountConfig {
             // +15 / -14 / -44); bundled model (decoded with the since-removed confident truss NMS) mature
             // 63 / 33 / 23 / 28 / 34, immature 164 / 86 / 50 / 48 / 66. These net figures are confounded: the
             // fruit of trusses a 6 m row misses at its ends offset fruit counted twice (docs/benchmarks.md).
+            // Once the cascade, the slip correction and the centre depth stopped most doubles, the 60 m row
+            // of seed 1 (oracle; before the border rule and min_truss_fruits 2) counted mature / immature
+            // 701 / 1640 at 3 views, 662 / 1536 at 4 and 647 / 1491 at 5, of 628 / 1462.
             fruit_min_views: 5,
             parallax_gate: true,
             depth_consistency_m: Some(0.03),

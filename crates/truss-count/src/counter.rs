@@ -36,8 +36,9 @@ impl FruitTrack {
     }
 
     /// Depth of the fruit's centre, which its box follows across the image: the measured front surface
-    /// plus the radius its box spans there. Predicting at the surface depth moved fruit at 0.42 m about 7%
-    /// too far per frame, enough to lose a fruit missed for a few frames.
+    /// plus the radius its box spans there. At the surface depth a 6 cm fruit seen at 0.42 m (110 px) is
+    /// predicted 7% too far, 2.6 px a frame: lost, against its 55 px matching radius, after about 20
+    /// frames missed.
     fn centre_depth_m(&self, fx: f64) -> f64 {
         let size_px = f64::from(self.bbox.width().max(self.bbox.height()));
         self.depth_m * (1.0 + size_px / (2.0 * fx))
@@ -128,8 +129,9 @@ pub struct TrussCounter {
     scratch: Scratch,
 }
 
-/// Half the width of the window of travel in which fruit votes agree on the odometry's error, metres:
-/// box jitter of 5% of a fruit's size at 0.45 m spreads one step's votes over about ±3 mm.
+/// Half the width of the window of travel in which fruit votes agree on the odometry's error, metres: the
+/// oracle's box jitter (5% of the size per edge) moves a 60-110 px fruit box's centre by about 3-5 px
+/// between two frames, 1.6-3 mm at 0.45 m.
 const SLIP_VOTE_HALF_WIDTH_M: f64 = 0.003;
 /// Fewest agreeing fruit votes that can call a slip (one or two are a stray box lining up by chance).
 const MIN_SLIP_VOTES: usize = 3;
@@ -422,17 +424,9 @@ impl TrussCounter {
     /// border do not vote: their centres move less than the fruit); 2. the densest window of votes wins;
     /// 3. it is a slip only if it holds at least [`MIN_SLIP_VOTES`], more than twice the votes of the
     /// window around zero (a normal step), and lies beyond the noise.
-    fn odometry_error(
-        &self,
-        frame: FrameIndex,
-        previous: FrameIndex,
-        s: f64,
-        tuples: &[Tuple],
-        sc: &mut Scratch,
-    ) -> Option<f64> {
+    /// Reads this frame's fruit and the fruit tracks' predictions from `sc` ([`Self::predict_fruits`]).
+    fn odometry_error(&self, previous: FrameIndex, tuples: &[Tuple], sc: &mut Scratch) -> Option<f64> {
         let (c, fx) = (&self.config, self.k.fx);
-        collect_fruit(tuples, &mut sc.obs);
-        self.predict_fruits(frame, s, sc);
         // 1. Votes.
         sc.votes.clear();
         for (&i, p) in sc.fruit_live.iter().zip(&sc.fruit_predicted) {
@@ -442,35 +436,38 @@ impl TrussCounter {
             }
             let (pu, pv) = p.center();
             let level = 0.5 * p.width().max(p.height());
+            let metres_per_px = f.centre_depth_m(fx) / fx;
             for &(t, j) in &sc.obs {
                 let b = &tuples[t].fruits[j].bbox;
                 let (u, v) = b.center();
                 // Objects move left as the robot moves on: a box left of its prediction means the robot
                 // went further than the odometry says.
-                let travel = -f64::from(u - pu) * f.centre_depth_m(fx) / fx;
+                let travel = -f64::from(u - pu) * metres_per_px;
                 if (v - pv).abs() <= level && travel.abs() <= c.max_correction_m && self.inside_image(b) {
                     sc.votes.push(travel);
                 }
             }
         }
-        // 2. The densest window.
+        // 2. The densest window: (first vote, count) of the window starting at `lo`.
         let votes = &mut sc.votes;
         votes.sort_unstable_by(f64::total_cmp);
-        let within = |lo: f64| {
-            votes.partition_point(|&v| v <= lo + 2.0 * SLIP_VOTE_HALF_WIDTH_M)
-                - votes.partition_point(|&v| v < lo)
+        let window = |lo: f64| {
+            let start = votes.partition_point(|&v| v < lo);
+            (
+                start,
+                votes.partition_point(|&v| v <= lo + 2.0 * SLIP_VOTE_HALF_WIDTH_M) - start,
+            )
         };
         let (mut best, mut error) = (0, 0.0);
         for &lo in votes.iter() {
-            let n = within(lo);
+            let (start, n) = window(lo);
             if n > best {
                 // The window's median (the mean of the middle two when even).
-                let start = votes.partition_point(|&v| v < lo);
                 (best, error) = (n, 0.5 * (votes[start + (n - 1) / 2] + votes[start + n / 2]));
             }
         }
         // 3. A clear slip.
-        let normal = within(-SLIP_VOTE_HALF_WIDTH_M);
+        let (_, normal) = window(-SLIP_VOTE_HALF_WIDTH_M);
         (best >= MIN_SLIP_VOTES && best > 2 * normal && error.abs() >= c.min_correction_m).then_some(error)
     }
 
@@ -478,11 +475,10 @@ impl TrussCounter {
     /// the robot's displacement at the depth of the fruit's centre and paired with this frame's nearest fruit boxes.
     /// Each fruit is then counted once, for the truss it was inside most often, however many views and
     /// however many overlapping truss boxes saw it — and a fruit hidden in one view counts from another.
+    /// Reads this frame's fruit and the predictions for the robot at `s` from `sc` ([`Self::predict_fruits`]).
     fn follow_fruits(&mut self, frame: FrameIndex, s: f64, tuples: &[Tuple], sc: &mut Scratch) {
         let c = &self.config;
-        collect_fruit(tuples, &mut sc.obs);
         let fruit = |(t, f): (usize, usize)| &tuples[t].fruits[f];
-        self.predict_fruits(frame, s, sc);
         // Closeness of centres relative to the fruit's size: visible fruit boxes change shape as leaves
         // move across them, so centres pair more reliably than overlaps.
         // Only predictions whose centre x lies within reach of a fruit's can be close to it: the
@@ -729,7 +725,7 @@ impl Track {
 
 impl Counter for TrussCounter {
     /// Steps: 1. check the frame and odometry; 2. tuples (depth, gates, ripeness); 3. predict every track
-    /// seen in the last t frames; 4. correct the odometry where the fruit show a slip; 5. associate
+    /// seen in the last t frames; 4. predict the fruit tracks, correcting the odometry where they show a slip; 5. associate
     /// by IoU; 6. update, create and coast tracks; 7. finalise tracks that can no longer match.
     fn push(&mut self, frame: &Frame, detections: &[Detection]) -> Result<(), CountError> {
         let c = self.config.clone();
@@ -789,19 +785,23 @@ impl Counter for TrussCounter {
         sc.detected.clear();
         sc.detected.extend(tuples.iter().map(|t| t.bbox));
         let (n_live, n_det) = (sc.live.len(), sc.detected.len());
-        // 4. Odometry correction from the fruit's image shifts (slips).
-        if c.odometry_correction
-            && c.fruit_count == FruitCount::Distinct3d
-            && let Some(previous) = previous_frame
-            && let Some(ds) = self.odometry_error(frame.index, previous, s, &tuples, &mut sc)
-        {
-            self.odometry_offset_m += ds;
-            self.summary.odometry_correction_m += ds.abs();
-            s += ds;
-            for t in &mut tuples {
-                t.odometry_m = s;
+        // 4. The fruit tracks' predictions, and the odometry correction where they show a slip.
+        if c.fruit_count == FruitCount::Distinct3d {
+            collect_fruit(&tuples, &mut sc.obs);
+            self.predict_fruits(frame.index, s, &mut sc);
+            if c.odometry_correction
+                && let Some(previous) = previous_frame
+                && let Some(ds) = self.odometry_error(previous, &tuples, &mut sc)
+            {
+                self.odometry_offset_m += ds;
+                self.summary.odometry_correction_m += ds.abs();
+                s += ds;
+                for t in &mut tuples {
+                    t.odometry_m = s;
+                }
+                self.predict_live(&mut sc, s);
+                self.predict_fruits(frame.index, s, &mut sc);
             }
-            self.predict_live(&mut sc, s);
         }
         if c.occlusion_compensation || c.edge_compensation {
             self.post_process_frame(&mut tuples);

@@ -130,6 +130,23 @@ fn run(
     })
 }
 
+/// Counts the frames `make(index)` gives, `frames` of them.
+fn count_frames(
+    config: CountConfig,
+    frames: u64,
+    make: impl Fn(u64) -> (Frame, Vec<Detection>),
+) -> (Vec<TrussRecord>, truss_count::CountSummary) {
+    let mut counter = TrussCounter::new(config, &camera());
+    let mut records = Vec::new();
+    for i in 0..frames {
+        let (f, d) = make(i);
+        counter.push(&f, &d).unwrap();
+        counter.drain_final(&mut records);
+    }
+    let summary = counter.finish(&mut records);
+    (records, summary)
+}
+
 /// Runs the scene for `frames` frames, `edit` changing each frame and its detections before they are
 /// counted.
 fn run_edited(
@@ -138,16 +155,11 @@ fn run_edited(
     edit: impl Fn(u64, &mut Frame, &mut Vec<Detection>),
 ) -> (Vec<TrussRecord>, truss_count::CountSummary) {
     let things = scene();
-    let mut counter = TrussCounter::new(config, &camera());
-    let mut records = Vec::new();
-    for i in 0..frames {
+    count_frames(config, frames, |i| {
         let (mut f, mut d) = frame(i, i as f64 * STEP_M, &things);
         edit(i, &mut f, &mut d);
-        counter.push(&f, &d).unwrap();
-        counter.drain_final(&mut records);
-    }
-    let summary = counter.finish(&mut records);
-    (records, summary)
+        (f, d)
+    })
 }
 
 #[test]
@@ -311,32 +323,25 @@ fn bad_input_is_an_error_not_a_panic() {
     assert_eq!(c.finish(&mut Vec::new()).trusses, 0);
 }
 
-/// Runs `things` for `frames` frames, keeping only the detections `keep(frame, index in things)` allows.
 /// Which detections of a frame are visible: (frame, index of the scene object).
 type Visible<'a> = dyn Fn(u64, usize) -> bool + 'a;
 
+/// Runs `things` for `frames` frames, keeping only the detections `keep(frame, index in things)` allows.
 fn run_filtered(
     config: CountConfig,
     things: &[Thing],
     frames: u64,
     keep: impl Fn(u64, usize) -> bool,
 ) -> (Vec<TrussRecord>, truss_count::CountSummary) {
-    let mut counter = TrussCounter::new(config, &camera());
-    let mut records = Vec::new();
-    for i in 0..frames {
-        let s = i as f64 * STEP_M;
+    count_frames(config, frames, |i| {
         let visible: Vec<Thing> = things
             .iter()
             .enumerate()
             .filter(|&(j, _)| keep(i, j))
             .map(|(_, t)| *t)
             .collect();
-        let (f, d) = frame(i, s, &visible);
-        counter.push(&f, &d).unwrap();
-        counter.drain_final(&mut records);
-    }
-    let summary = counter.finish(&mut records);
-    (records, summary)
+        frame(i, i as f64 * STEP_M, &visible)
+    })
 }
 
 #[test]
