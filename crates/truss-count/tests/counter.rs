@@ -130,15 +130,15 @@ fn run(
     })
 }
 
-/// Counts the frames `make(index)` gives, `frames` of them.
+/// Counts the frames `make(index)` gives, for each index of `frames` (a gap is a dropped frame).
 fn count_frames(
     config: CountConfig,
-    frames: u64,
+    frames: impl IntoIterator<Item = u64>,
     make: impl Fn(u64) -> (Frame, Vec<Detection>),
 ) -> (Vec<TrussRecord>, truss_count::CountSummary) {
     let mut counter = TrussCounter::new(config, &camera());
     let mut records = Vec::new();
-    for i in 0..frames {
+    for i in frames {
         let (f, d) = make(i);
         counter.push(&f, &d).unwrap();
         counter.drain_final(&mut records);
@@ -155,7 +155,7 @@ fn run_edited(
     edit: impl Fn(u64, &mut Frame, &mut Vec<Detection>),
 ) -> (Vec<TrussRecord>, truss_count::CountSummary) {
     let things = scene();
-    count_frames(config, frames, |i| {
+    count_frames(config, 0..frames, |i| {
         let (mut f, mut d) = frame(i, i as f64 * STEP_M, &things);
         edit(i, &mut f, &mut d);
         (f, d)
@@ -238,6 +238,30 @@ fn a_wheel_slip_is_corrected_from_the_fruit_and_no_fruit_counts_twice() {
     // A steady odometry is never corrected.
     let (_, steady) = run(CountConfig::default(), 120, 1.0);
     assert!(steady.odometry_correction_m.abs() < 1e-12);
+}
+
+#[test]
+fn a_wheel_slip_across_dropped_frames_is_corrected() {
+    // Frames 39 and 40 never arrive and the odometry reads 3 cm short from frame 40: the slip shows
+    // between frames 38 and 41, the two frames pushed either side of the gap, and must be voted there.
+    const SLIP_M: f64 = 0.03;
+    let things = scene();
+    let pushed = (0..120).filter(|i| !(39..=40).contains(i));
+    let (_, summary) = count_frames(CountConfig::default(), pushed, |i| {
+        let (mut f, d) = frame(i, i as f64 * STEP_M, &things);
+        f.odometry = Some(Odometry {
+            x_m: i as f64 * STEP_M - if i >= 40 { SLIP_M } else { 0.0 },
+            ..Odometry::default()
+        });
+        (f, d)
+    });
+    assert_eq!(summary.trusses, 1);
+    assert_eq!((summary.mature, summary.immature), (2, 3));
+    assert!(
+        (summary.odometry_correction_m - SLIP_M).abs() < 0.003,
+        "corrected {} m",
+        summary.odometry_correction_m
+    );
 }
 
 #[test]
@@ -333,7 +357,7 @@ fn run_filtered(
     frames: u64,
     keep: impl Fn(u64, usize) -> bool,
 ) -> (Vec<TrussRecord>, truss_count::CountSummary) {
-    count_frames(config, frames, |i| {
+    count_frames(config, 0..frames, |i| {
         let visible: Vec<Thing> = things
             .iter()
             .enumerate()
