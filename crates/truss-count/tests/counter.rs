@@ -204,26 +204,35 @@ fn wrong_odometry_breaks_the_papers_tracks() {
     assert_eq!(ours.trusses, 1);
 }
 
+/// A wheel slip: from frame 40 the odometry reads 3 cm short. Predictions land 55 px off at 0.45 m, beyond
+/// the fruit matching radius (30 px for 60 px boxes), while the truss box (260 px) still overlaps its
+/// prediction.
+const SLIP_M: f64 = 0.03;
+
+/// The odometry of frame `i` with the slip.
+fn slipped_odometry(i: u64) -> Option<Odometry> {
+    Some(Odometry {
+        x_m: i as f64 * STEP_M - if i >= 40 { SLIP_M } else { 0.0 },
+        ..Odometry::default()
+    })
+}
+
+/// The scene counted right despite the slip, and the slip found within 3 mm.
+fn assert_slip_corrected(summary: &truss_count::CountSummary) {
+    assert_eq!(summary.trusses, 1);
+    assert_eq!((summary.mature, summary.immature), (2, 3));
+    assert!(
+        (summary.odometry_correction_m - SLIP_M).abs() < 0.003,
+        "corrected {} m",
+        summary.odometry_correction_m
+    );
+}
+
 #[test]
 fn a_wheel_slip_is_corrected_from_the_fruit_and_no_fruit_counts_twice() {
-    // From frame 40 the odometry reads 3 cm short: predictions land 55 px off at 0.45 m, beyond the fruit
-    // matching radius (30 px for 60 px boxes), while the truss box (260 px) still overlaps its prediction.
-    const SLIP_M: f64 = 0.03;
-    let slip = |i: u64, f: &mut Frame, _: &mut Vec<Detection>| {
-        let x_m = i as f64 * STEP_M - if i >= 40 { SLIP_M } else { 0.0 };
-        f.odometry = Some(Odometry {
-            x_m,
-            ..Odometry::default()
-        });
-    };
+    let slip = |i: u64, f: &mut Frame, _: &mut Vec<Detection>| f.odometry = slipped_odometry(i);
     let (_, corrected) = run_edited(CountConfig::default(), 120, slip);
-    assert_eq!(corrected.trusses, 1);
-    assert_eq!((corrected.mature, corrected.immature), (2, 3));
-    assert!(
-        (corrected.odometry_correction_m - SLIP_M).abs() < 0.003,
-        "corrected {} m",
-        corrected.odometry_correction_m
-    );
+    assert_slip_corrected(&corrected);
     let uncorrected = CountConfig {
         odometry_correction: false,
         ..CountConfig::default()
@@ -242,26 +251,16 @@ fn a_wheel_slip_is_corrected_from_the_fruit_and_no_fruit_counts_twice() {
 
 #[test]
 fn a_wheel_slip_across_dropped_frames_is_corrected() {
-    // Frames 39 and 40 never arrive and the odometry reads 3 cm short from frame 40: the slip shows
-    // between frames 38 and 41, the two frames pushed either side of the gap, and must be voted there.
-    const SLIP_M: f64 = 0.03;
+    // Frames 39 and 40 never arrive: the slip shows between frames 38 and 41, the two frames pushed
+    // either side of the gap, and must be voted there.
     let things = scene();
     let pushed = (0..120).filter(|i| !(39..=40).contains(i));
     let (_, summary) = count_frames(CountConfig::default(), pushed, |i| {
         let (mut f, d) = frame(i, i as f64 * STEP_M, &things);
-        f.odometry = Some(Odometry {
-            x_m: i as f64 * STEP_M - if i >= 40 { SLIP_M } else { 0.0 },
-            ..Odometry::default()
-        });
+        f.odometry = slipped_odometry(i);
         (f, d)
     });
-    assert_eq!(summary.trusses, 1);
-    assert_eq!((summary.mature, summary.immature), (2, 3));
-    assert!(
-        (summary.odometry_correction_m - SLIP_M).abs() < 0.003,
-        "corrected {} m",
-        summary.odometry_correction_m
-    );
+    assert_slip_corrected(&summary);
 }
 
 #[test]
