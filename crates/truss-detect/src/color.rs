@@ -65,7 +65,9 @@ pub struct ColorConfig {
     pub truss_link: f64,
     /// Fruit whose inscribed radius is at least this share of the smallest fruit's radius at their depth
     /// link into trusses with each other; smaller ones (partly hidden fruit, fragments) only join the truss
-    /// of a nearby larger one, so they cannot chain two neighbouring trusses into one.
+    /// of a nearby larger one, so they cannot chain two neighbouring trusses into one. 0.65: at 0.85 too
+    /// many of a truss's own fruit were weak and its box split in two (seven short tuning rows: 252 trusses
+    /// counted of 165, mean MOTA −0.45; at 0.65: 157 of 165, MOTA 0.56; docs/benchmarks.md).
     pub truss_radius_share: f64,
     /// Least number of fruit that make a truss (a lone fruit is often a fragment or a neighbour's).
     pub min_truss_fruits: usize,
@@ -91,7 +93,7 @@ impl Default for ColorConfig {
             max_hole_share: 0.7,
             k_mature: 0.98,
             truss_link: 1.5,
-            truss_radius_share: 0.85,
+            truss_radius_share: 0.65,
             min_truss_fruits: 3,
             min_score: 0.0,
         }
