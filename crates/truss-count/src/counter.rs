@@ -244,8 +244,10 @@ struct Scratch {
     fruit_live: Vec<usize>,
     fruit_predicted: Vec<BBox>,
     by_x: Vec<u64>,
-    /// The odometry errors the fruit vote for ([`TrussCounter::odometry_error`]).
+    /// The odometry errors the fruit vote for, and the fruit box centres they vote on
+    /// ([`TrussCounter::odometry_error`]).
     votes: Vec<f64>,
+    vote_centres: Vec<(f32, f32)>,
     /// (fruit track, observation) pairs.
     fruit_pairs: Vec<(usize, usize)>,
     matched: Vec<bool>,
@@ -421,13 +423,18 @@ impl TrussCounter {
     /// The odometry's error over the step from frame `previous`, metres, when the fruit clearly show one.
     /// Steps: 1. every fruit seen in the previous frame votes, for each of this frame's fruit boxes level
     /// with its prediction, the travel that would put the prediction on that box (boxes cut by the image
-    /// border do not vote: their centres move less than the fruit); 2. the densest window of votes wins;
-    /// 3. it is a slip only if it holds at least [`MIN_SLIP_VOTES`], more than twice the votes of the
-    /// window around zero (a normal step), and lies beyond the noise.
+    /// border, this frame's or the track's last, do not vote: their centres move less than the fruit);
+    /// 2. the densest window of votes wins; 3. it is a slip only if it holds at least [`MIN_SLIP_VOTES`],
+    /// more than twice the votes of the window around zero (a normal step), and lies beyond the noise.
     /// Reads this frame's fruit and the fruit tracks' predictions from `sc` ([`Self::predict_fruits`]).
     fn odometry_error(&self, previous: FrameIndex, tuples: &[Tuple], sc: &mut Scratch) -> Option<f64> {
         let (c, fx) = (&self.config, self.k.fx);
-        // 1. Votes.
+        // 1. Votes, on the centres of this frame's fruit boxes clear of the border.
+        sc.vote_centres.clear();
+        sc.vote_centres.extend(sc.obs.iter().filter_map(|&(t, j)| {
+            let b = &tuples[t].fruits[j].bbox;
+            self.inside_image(b).then(|| b.center())
+        }));
         sc.votes.clear();
         for (&i, p) in sc.fruit_live.iter().zip(&sc.fruit_predicted) {
             let f = &self.fruits[i];
@@ -437,13 +444,11 @@ impl TrussCounter {
             let (pu, pv) = p.center();
             let level = 0.5 * p.width().max(p.height());
             let metres_per_px = f.centre_depth_m(fx) / fx;
-            for &(t, j) in &sc.obs {
-                let b = &tuples[t].fruits[j].bbox;
-                let (u, v) = b.center();
+            for &(u, v) in &sc.vote_centres {
                 // Objects move left as the robot moves on: a box left of its prediction means the robot
                 // went further than the odometry says.
                 let travel = -f64::from(u - pu) * metres_per_px;
-                if (v - pv).abs() <= level && travel.abs() <= c.max_correction_m && self.inside_image(b) {
+                if (v - pv).abs() <= level && travel.abs() <= c.max_correction_m {
                     sc.votes.push(travel);
                 }
             }
