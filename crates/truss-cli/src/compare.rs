@@ -43,9 +43,9 @@ pub struct BenchCompareArgs {
 /// The methods compared, in report order.
 const METHODS: [&str; 6] = ["truss", "truss-paper", "sort", "deepsort", "bytetrack", "density"];
 
-/// Any of the compared counters.
+/// Any of the compared counters (truss's boxed: its buffers make it the largest by far).
 enum AnyCounter {
-    Truss(TrussCounter),
+    Truss(Box<TrussCounter>),
     Sort(SortCounter),
     DeepSort(DeepSortCounter),
     ByteTrack(ByteTrackCounter),
@@ -58,7 +58,7 @@ impl AnyCounter {
     fn new(method: &str, camera: &Camera) -> Self {
         let gates = CountConfig::default();
         match method {
-            "truss-paper" => Self::Truss(TrussCounter::new(CountConfig::paper(), camera)),
+            "truss-paper" => Self::Truss(Box::new(TrussCounter::new(CountConfig::paper(), camera))),
             "sort" => Self::Sort(SortCounter::sort(SortConfig::default(), gates, camera)),
             "deepsort" => Self::DeepSort(DeepSortCounter::deepsort(
                 DeepSortConfig::default(),
@@ -71,7 +71,7 @@ impl AnyCounter {
                 camera,
             )),
             "density" => Self::Density(DensityCounter::new(DensityConfig::default(), gates, camera)),
-            _ => Self::Truss(TrussCounter::new(gates, camera)),
+            _ => Self::Truss(Box::new(TrussCounter::new(gates, camera))),
         }
     }
 
