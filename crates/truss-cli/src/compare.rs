@@ -43,7 +43,7 @@ pub struct BenchCompareArgs {
 /// The methods compared, in report order.
 const METHODS: [&str; 6] = ["truss", "truss-paper", "sort", "deepsort", "bytetrack", "density"];
 
-/// Any of the compared counters (truss's boxed: its buffers make it the largest by far).
+/// Any of the compared counters (truss's boxed: at 968 bytes against ByteTrack's 752 it is the largest).
 enum AnyCounter {
     Truss(Box<TrussCounter>),
     Sort(SortCounter),
