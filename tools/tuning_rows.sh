@@ -1,4 +1,4 @@
-# Sourced by tools/sweep_confident.sh and tools/sweep_track_score.sh (needs $TRUSS): the tuning rows they count.
+# Sourced by tools/sweep_track_score.sh (needs $TRUSS): the tuning rows it counts.
 # tuning_row SEED DIR simulates the row-short run of SEED with 2% odometry noise, lighting by seed (7 noon,
 # 8 evening, 9 morning, ...), into DIR, unless DIR already holds it.
 tuning_row() {
