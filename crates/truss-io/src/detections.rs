@@ -3,6 +3,7 @@
 //! This is the format `truss detect` writes and `truss count --detector file:PATH` reads, so any outside
 //! model can feed truss.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use truss_core::{BBox, Class, Detection, FrameIndex};
@@ -38,7 +39,6 @@ impl DetectionsReader {
         let class = Class::from_name(r.fields[1]).map_err(|e| r.error(e.to_string()))?;
         let f = |i, name| {
             r.parse_f64(i, name).map(|v| {
-                #[allow(clippy::cast_possible_truncation)] // pixel coordinates and scores fit f32
                 let v = v as f32;
                 v
             })
@@ -72,6 +72,31 @@ impl DetectionsReader {
         let lines = &mut self.lines;
         self.frames.take(frame, out, || Self::next_row(lines))
     }
+}
+
+/// Reads a whole detections file: every frame's detections, by 0-based frame (frames without
+/// detections are absent).
+///
+/// # Errors
+/// A missing file, a wrong header, a malformed row, or rows whose frames go backwards.
+pub fn read_detections(path: &Path) -> Result<BTreeMap<FrameIndex, Vec<Detection>>, IoError> {
+    let mut lines = CsvLines::open(path, Some(DETECTIONS_HEADER), "--detections")?;
+    let mut out: BTreeMap<FrameIndex, Vec<Detection>> = BTreeMap::new();
+    let mut last = None;
+    while let Some((frame, detection, line)) = DetectionsReader::next_row(&mut lines)? {
+        if let Some(previous) = last.filter(|&p| frame < p) {
+            return Err(IoError::NotMonotonic {
+                path: path.to_owned(),
+                line,
+                what: "frame",
+                previous: previous as f64,
+                found: frame as f64,
+            });
+        }
+        last = Some(frame);
+        out.entry(frame).or_default().push(detection);
+    }
+    Ok(out)
 }
 
 /// Writes a detections file.

@@ -76,6 +76,22 @@ pub enum IoError {
         /// The decoder's or encoder's message.
         message: String,
     },
+    /// A JSON file that does not parse, or does not hold what it should.
+    #[error("{path}: {message}")]
+    Json {
+        /// The JSON file.
+        path: PathBuf,
+        /// What is wrong, with line and column.
+        message: String,
+    },
+    /// A settings file that does not parse, or names a key or value its table refuses.
+    #[error("{path}: {message}")]
+    Settings {
+        /// The settings file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// A camera file that is not valid YAML or lacks a field.
     #[error("{path}: {message}")]
     Camera {

@@ -18,19 +18,25 @@
 
 mod camera_file;
 mod camera_formats;
+mod count_dir;
 mod csv;
 mod detections;
 mod error;
 mod gt;
 mod mot;
 mod run;
+mod settings;
 mod yolo_labels;
 
 pub use camera_file::{read_camera, write_camera};
 pub use camera_formats::{
     CameraInfo, read_camera_info, read_opencv_camera, write_camera_info, write_opencv_camera,
 };
-pub use detections::{DETECTIONS_HEADER, DetectionsReader, DetectionsWriter};
+pub use count_dir::{
+    CountSummaryFile, count_files, read_counted_fruits, read_json, read_tuples, round_to,
+    write_counted_fruits, write_json, write_tuples,
+};
+pub use detections::{DETECTIONS_HEADER, DetectionsReader, DetectionsWriter, read_detections};
 pub use error::IoError;
 pub use gt::{
     BoxesReader, BoxesWriter, GroundTruth, GtBox, GtFruit, GtPose, GtTruss, files as gt_files, read_fruits,
@@ -38,6 +44,7 @@ pub use gt::{
 };
 pub use mot::{MotRecord, MotWriter, read_mot};
 pub use run::{FrameRecord, RunReader, RunWriter, paths, read_rgb_image, write_depth_png, write_rgb_png};
+pub use settings::{parse_settings, read_settings};
 pub use yolo_labels::{
     YoloLabel, format_yolo_labels, list_labelled_images, parse_yolo_labels, read_yolo_labels,
     write_yolo_labels,
