@@ -21,6 +21,7 @@ mod detection;
 mod error;
 mod frame;
 mod image;
+mod records;
 pub mod rng;
 
 pub use bbox::BBox;
@@ -32,3 +33,4 @@ pub use detection::{Class, Detection};
 pub use error::CoreError;
 pub use frame::{Frame, FrameIndex};
 pub use image::{DepthImage, RgbImage};
+pub use records::{FruitRecord, TupleRow};
