@@ -14,6 +14,7 @@
 //! assert_eq!(a.iou(&a), 1.0);
 //! ```
 
+mod assign;
 mod bbox;
 mod camera;
 mod color;
@@ -21,9 +22,9 @@ mod detection;
 mod error;
 mod frame;
 mod image;
-mod records;
 pub mod rng;
 
+pub use assign::hungarian_assign;
 pub use bbox::BBox;
 pub use camera::{Camera, Distortion, Intrinsics, Odometry, Stereo};
 pub use color::{
@@ -33,4 +34,3 @@ pub use detection::{Class, Detection};
 pub use error::CoreError;
 pub use frame::{Frame, FrameIndex};
 pub use image::{DepthImage, RgbImage};
-pub use records::{FruitRecord, TupleRow};

@@ -6,7 +6,7 @@ use truss_core::{BBox, Camera, Detection, Frame, FrameIndex, Intrinsics};
 
 use crate::config::{Assignment, FruitCount};
 use crate::tuple::{FrameInput, Tuple, build_tuples};
-use crate::{CountConfig, CountError, CountSummary, Counter, FruitRecord, TrackBox, TrussRecord, hungarian};
+use crate::{CountConfig, CountError, CountSummary, Counter, FruitRecord, TrackBox, TrussRecord};
 
 /// A fruit of a track, followed over views like the truss itself: its latest box, where the robot was, and
 /// its depth.
@@ -298,7 +298,7 @@ impl Scratch {
                         FORBIDDEN
                     }
                 };
-                for (a, b) in hungarian::assign(rows.len(), cols.len(), cost)
+                for (a, b) in truss_core::hungarian_assign(rows.len(), cols.len(), cost)
                     .into_iter()
                     .enumerate()
                 {

@@ -17,12 +17,10 @@
 pub mod baselines;
 mod config;
 mod counter;
-mod hungarian;
 mod tuple;
 
 pub use config::{Assignment, CountConfig, DEFAULT_K_RANGE, FruitCount, RipenessSource};
 pub use counter::TrussCounter;
-pub use hungarian::assign as hungarian_assign;
 pub use tuple::{FrameInput, FrameStats, FruitObs, Tuple, build_tuples, k_index};
 
 use truss_core::{BBox, Detection, Frame, FrameIndex};

@@ -15,7 +15,7 @@
 use std::collections::HashMap;
 
 use truss_core::BBox;
-use truss_count::hungarian_assign;
+use truss_core::hungarian_assign;
 
 /// CLEAR-MOT's matching threshold: a hypothesis and a ground-truth box match at IoU 0.5 or more
 /// (Bernardin & Stiefelhagen 2008; MOTChallenge; seed 000's MOTA).

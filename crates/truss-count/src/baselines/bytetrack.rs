@@ -8,11 +8,10 @@
 
 use std::collections::BTreeSet;
 
-use truss_core::RgbImage;
+use truss_core::{RgbImage, hungarian_assign};
 
 use super::kalman::{XyahKalman, iou};
 use super::{BoxTracker, ScoredBox, TrackerStep, corners, to_bbox};
-use crate::hungarian;
 
 /// ByteTrack's settings; `Default` is the paper's MOT17 settings (`--track_thresh 0.5 --track_buffer 30
 /// --match_thresh 0.8`, 30 frames/s, not MOT20 so scores are fused into the first association).
@@ -112,7 +111,7 @@ fn linear_assignment(
         .collect();
     let mut matches = Vec::new();
     let (mut row_used, mut col_used) = (vec![false; rows], vec![false; cols]);
-    for (i, j) in hungarian::assign(rows, cols, |i, j| clipped[i][j])
+    for (i, j) in hungarian_assign(rows, cols, |i, j| clipped[i][j])
         .into_iter()
         .enumerate()
     {

@@ -7,11 +7,10 @@
 
 use std::collections::BTreeMap;
 
-use truss_core::{BBox, RgbImage};
+use truss_core::{BBox, RgbImage, hungarian_assign};
 
 use super::kalman::{XyahKalman, iou};
 use super::{BoxTracker, ScoredBox, TrackerStep, corners, to_bbox};
-use crate::hungarian;
 
 /// Hue bins of the appearance histogram.
 const HUE_BINS: usize = 8;
@@ -152,7 +151,7 @@ fn min_cost_matching(cost: &[Vec<f64>], max: f64) -> Vec<(usize, usize)> {
         .iter()
         .map(|r| r.iter().map(|&v| if v > max { max + CLIP } else { v }).collect())
         .collect();
-    hungarian::assign(clipped.len(), clipped[0].len(), |i, j| clipped[i][j])
+    hungarian_assign(clipped.len(), clipped[0].len(), |i, j| clipped[i][j])
         .into_iter()
         .enumerate()
         .filter_map(|(i, j)| j.filter(|&j| clipped[i][j] <= max).map(|j| (i, j)))

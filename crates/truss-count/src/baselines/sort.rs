@@ -3,11 +3,10 @@
 //! Hungarian assignment on IoU, a track output once it has `min_hits` consecutive matches and deleted
 //! after `max_age` missed frames.
 
-use truss_core::RgbImage;
+use truss_core::{RgbImage, hungarian_assign};
 
 use super::kalman::{SortKalman, iou};
 use super::{BoxTracker, ScoredBox, TrackerStep, corners, to_bbox};
-use crate::hungarian;
 
 /// SORT's settings; `Default` is `sort.py`'s (`--max_age 1 --min_hits 3 --iou_threshold 0.3`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,7 +65,7 @@ impl SortTracker {
 /// (`associate_detections_to_trackers`: pairs under it are dropped after the assignment).
 pub(crate) fn match_iou(iou_m: &[Vec<f64>], threshold: f64) -> Vec<(usize, usize)> {
     let cols = iou_m.first().map_or(0, Vec::len);
-    hungarian::assign(iou_m.len(), cols, |i, j| 1.0 - iou_m[i][j])
+    hungarian_assign(iou_m.len(), cols, |i, j| 1.0 - iou_m[i][j])
         .into_iter()
         .enumerate()
         .filter_map(|(i, j)| j.filter(|&j| iou_m[i][j] >= threshold).map(|j| (i, j)))
