@@ -125,8 +125,7 @@ pub fn apply_config_file(c: &mut CountConfig, path: &Path) -> Result<()> {
         };
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         match key {
-            "fruit_max_depth_m" => c.fruit_max_depth_m = num()?,
-            "truss_max_depth_m" => c.truss_max_depth_m = num()?,
+            "max_depth_m" | "fruit_max_depth_m" | "truss_max_depth_m" => c.max_depth_m = num()?,
             "edge_min_x_px" => c.edge_min_x_px = num()?,
             "edge_max_x_px" => c.edge_max_x_px = num()?,
             "depth_window_px" => c.depth_window_px = u32::try_from(whole()?)?,

@@ -574,7 +574,7 @@ impl TrussCounter {
     /// at its mean position over its views.
     fn take_fruits(&mut self, id: u64) -> Vec<FruitRecord> {
         let (min_views, fx) = (self.config.fruit_min_views, self.k.fx);
-        let gate = self.config.parallax_gate.then_some(self.config.fruit_max_depth_m);
+        let gate = self.config.parallax_gate.then_some(self.config.max_depth_m);
         let mut out = Vec::new();
         self.fruits.retain(|f| {
             if f.owner() != Some(id) {

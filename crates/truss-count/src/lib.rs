@@ -19,7 +19,9 @@ mod config;
 mod counter;
 mod tuple;
 
-pub use config::{Assignment, CountConfig, DEFAULT_K_RANGE, FruitCount, RipenessSource};
+pub use config::{
+    Assignment, ConfigDomain, ConfigError, CountConfig, DEFAULT_K_RANGE, FruitCount, RipenessSource,
+};
 pub use counter::TrussCounter;
 pub use tuple::{FrameInput, FrameStats, FruitObs, Tuple, build_tuples, k_index};
 

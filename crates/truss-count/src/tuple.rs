@@ -244,7 +244,7 @@ pub fn build_tuples(
             if inside.is_empty() {
                 return Some((t, inside)); // decided below: no near fruit
             }
-            let near = median(&mut inside).is_some_and(|m| m <= c.truss_max_depth_m);
+            let near = median(&mut inside).is_some_and(|m| m <= c.max_depth_m);
             stats.trusses_beyond_gate += u64::from(!near);
             near.then_some((t, inside))
         })
@@ -281,7 +281,7 @@ pub fn build_tuples(
     let mut placed = Vec::new();
     for &(bbox, detector_mature, depth) in &fruits {
         let Some(depth_m) = depth else { continue };
-        if depth_m > c.fruit_max_depth_m {
+        if depth_m > c.max_depth_m {
             stats.fruits_beyond_gate += 1;
             continue;
         }
@@ -299,7 +299,7 @@ pub fn build_tuples(
         .iter()
         .zip(&depths)
         .map(|((_, inside), own)| {
-            let far = inside.iter().any(|&z| z > c.fruit_max_depth_m);
+            let far = inside.iter().any(|&z| z > c.max_depth_m);
             mean(own.iter().copied())
                 .or_else(|| mean(inside.iter().copied()).filter(|_| c.nested_truss_depth && !far))
         })
@@ -338,7 +338,7 @@ pub fn build_tuples(
             stats.trusses_without_fruit += 1;
             continue;
         };
-        if depth_m > c.truss_max_depth_m {
+        if depth_m > c.max_depth_m {
             stats.trusses_beyond_gate += 1;
             continue;
         }
