@@ -9,8 +9,8 @@ use truss_core::{BBox, Camera, DepthImage, Detection, Distortion, Frame, Intrins
 use truss_stereo::{
     BoardSize, CalibParams, CameraCalibration, CornerParams, DISP_SCALE, Disparity, EdgeRefine, GrayImage,
     LocateMethod, Located, PairParams, Rectification, RectifyMap, RefineImages, RimFitParams, RimParams,
-    SgmMode, SgmParams, box_centre_point, calibrate_camera, calibrate_stereo, compute_disparity,
-    find_chessboard, locate_fruits, pair_boxes, point_from_disparity, rectify_stereo,
+    SgmParams, box_centre_point, calibrate_camera, calibrate_stereo, compute_disparity, find_chessboard,
+    locate_fruits, pair_boxes, point_from_disparity, rectify_stereo,
 };
 
 use crate::detector::DetectorSpec;
@@ -337,7 +337,7 @@ pub struct MatcherArgs {
     /// Smallest disparity searched.
     #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
     pub min_disparity: i32,
-    /// Number of disparities searched.
+    /// Number of disparities searched (a positive multiple of 16, at most 1024).
     #[arg(long, default_value_t = 64)]
     pub num_disparities: usize,
     /// Matching window side (odd).
@@ -370,39 +370,33 @@ pub struct MatcherArgs {
 }
 
 impl MatcherArgs {
-    /// The library's parameter struct.
+    /// The library's parameter table, with OpenCV's penalty rule where `--p1` / `--p2` are not given,
+    /// validated.
     pub fn params(&self) -> Result<SgmParams> {
-        /// OpenCV's penalty rule per window pixel (gray images).
-        const P1_PER_PIXEL: usize = 8;
-        /// OpenCV's penalty rule per window pixel (gray images).
-        const P2_PER_PIXEL: usize = 32;
-        let area = self.block_size * self.block_size;
-        let penalty = |v: Option<u16>, per: usize, name: &str| -> Result<u16> {
-            v.map_or_else(
-                || {
-                    u16::try_from(per * area).with_context(|| {
-                        format!(
-                            "default --{name} for block size {} overflows; give --{name}",
-                            self.block_size
-                        )
-                    })
-                },
-                Ok,
-            )
+        let (rule_p1, rule_p2) = SgmParams::opencv_penalties(self.block_size);
+        let penalty = |given: Option<u16>, rule: Option<u16>, name: &str| {
+            given.or(rule).with_context(|| {
+                format!(
+                    "default --{name} for block size {} overflows; give --{name}",
+                    self.block_size
+                )
+            })
         };
-        Ok(SgmParams {
+        let params = SgmParams {
             min_disparity: self.min_disparity,
             num_disparities: self.num_disparities,
             block_size: self.block_size,
-            p1: penalty(self.p1, P1_PER_PIXEL, "p1")?,
-            p2: penalty(self.p2, P2_PER_PIXEL, "p2")?,
+            p1: penalty(self.p1, rule_p1, "p1")?,
+            p2: penalty(self.p2, rule_p2, "p2")?,
             disp12_max_diff: self.disp12_max_diff,
             pre_filter_cap: self.pre_filter_cap,
             uniqueness_ratio: self.uniqueness_ratio,
             speckle_window_size: self.speckle_window_size,
             speckle_range: self.speckle_range,
-            mode: SgmMode::from_name(&self.mode)?,
-        })
+            mode: self.mode.parse()?,
+        };
+        params.validate()?;
+        Ok(params)
     }
 }
 

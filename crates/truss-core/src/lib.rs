@@ -33,4 +33,4 @@ pub use color::{
 pub use detection::{Class, Detection};
 pub use error::CoreError;
 pub use frame::{Frame, FrameIndex};
-pub use image::{DepthImage, RgbImage};
+pub use image::{DepthImage, GrayImage, Image, RgbImage};

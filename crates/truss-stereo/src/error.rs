@@ -36,6 +36,9 @@ pub enum StereoError {
         /// The rule it breaks.
         reason: &'static str,
     },
+    /// An image buffer that does not match the image's size.
+    #[error(transparent)]
+    Image(#[from] truss_core::CoreError),
     /// Calibration could not be solved (too few views, degenerate geometry).
     #[error("calibration failed: {reason}")]
     Degenerate {

@@ -16,7 +16,6 @@
 mod calib;
 mod corners;
 mod error;
-mod gray;
 mod locate;
 mod rectify;
 mod rim;
@@ -29,7 +28,6 @@ pub use calib::{
 };
 pub use corners::{BoardSize, CornerParams, corner_subpix, find_chessboard};
 pub use error::StereoError;
-pub use gray::GrayImage;
 pub use locate::{
     BORDER_MARGIN_PX, EdgeRefine, LocateMethod, Located, MAX_FRUIT_DIAMETER_M, PairParams,
     RANGE_MARGIN_SHARE, RefineImages, Sphere, locate_fruits, pair_boxes, refine_box, sphere_behind_surface,
@@ -37,5 +35,9 @@ pub use locate::{
 };
 pub use rectify::{Rectification, RectifyMap, rectify_stereo};
 pub use rim::{Cone, RimFitParams, RimParams, fit_sphere_to_rims, rim_cone, sphere_from_cones};
-pub use sgm::{DISP_SCALE, Disparity, SgmMatcher, SgmMode, SgmParams, compute_disparity};
+pub use sgm::{
+    DISP_SCALE, Disparity, MAX_ABS_MIN_DISPARITY, MAX_NUM_DISPARITIES, NUM_DISPARITIES_STEP, SgmMatcher,
+    SgmMode, SgmParamError, SgmParams, compute_disparity,
+};
 pub use triangulate::{box_centre_point, box_disparity, depth_from_disparity, point_from_disparity};
+pub use truss_core::GrayImage;

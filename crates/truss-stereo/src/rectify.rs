@@ -255,7 +255,7 @@ impl RectifyMap {
             });
         }
         let channels = remap_channels(&self.map, img.width(), img.height(), img.as_bytes(), 1);
-        GrayImage::new(self.width, self.height, channels)
+        Ok(GrayImage::new(self.width, self.height, channels)?)
     }
 
     /// Remaps an interleaved 8-bit image with `channels` values per pixel (RGB: 3).
