@@ -74,7 +74,8 @@ fn main() -> Result<()> {
     }
     let mut reader = RunReader::open(&run)?;
     let k = reader.camera().intrinsics;
-    let mut detector = ColorDetector::new(ColorConfig::parse(&params)?, k);
+    let gate = truss_count::CountConfig::default().max_depth_m;
+    let mut detector = ColorDetector::new(ColorConfig::parse(&params)?, k, gate);
     let mut boxes = BoxesReader::open(&run.join(paths::GT_DIR).join(gt_files::BOXES))?;
     let names = ["truss", "fruit (any class)", "mature", "immature"];
     let mut totals = [Tally::default(); 4];

@@ -70,7 +70,8 @@ fn main() -> Result<()> {
         let rgb = RgbImage::new(w, h, img.into_raw())?;
         let truth = labels(&label_path, w as f32, h as f32)?;
         let fx = f64::from(w) / 2.0 / (hfov / 2.0).to_radians().tan();
-        let mut detector = ColorDetector::new(config, Intrinsics::centered(w, h, fx, fx));
+        let gate = truss_count::CountConfig::default().max_depth_m;
+        let mut detector = ColorDetector::new(config, Intrinsics::centered(w, h, fx, fx), gate);
         let frame = Frame {
             index: 0,
             timestamp_s: 0.0,

@@ -163,7 +163,8 @@ fn bench_count(args: &BenchCountArgs) -> Result<()> {
     let spec = crate::detector::DetectorSpec::parse(&args.detector)?;
     let mut reader = truss_io::RunReader::open(&args.run)?;
     let camera = *reader.camera();
-    let mut detector = spec.build(&args.run, &camera.intrinsics)?;
+    let gate = crate::detector::default_max_depth_m();
+    let mut detector = crate::detector::build(&spec, &args.run, &camera.intrinsics, gate)?;
     let mut frames = Vec::new();
     while frames.len() < args.frames.max(1) {
         let Some(frame) = reader.next_frame() else { break };

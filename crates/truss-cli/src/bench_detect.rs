@@ -38,9 +38,7 @@ fn time_stages(model: &mut YoloModel, rgb: &RgbImage, repeat: usize) -> Result<S
     let mut runs = Vec::with_capacity(repeat);
     for i in 0..WARM_UP + repeat {
         objects.clear();
-        let t = model
-            .detect_timed(rgb, &mut objects)
-            .map_err(anyhow::Error::msg)?;
+        let t = model.detect_timed(rgb, &mut objects)?;
         if i >= WARM_UP {
             runs.push(t);
         }
@@ -98,7 +96,7 @@ pub fn bench_detect(args: &BenchDetectArgs) -> Result<()> {
         Some(p) => p.clone(),
         None => {
             let p = std::env::temp_dir().join(format!("truss-bench-detect-{}.onnx", std::process::id()));
-            std::fs::write(&p, crate::detector::bundled_model()?)?;
+            std::fs::write(&p, crate::detector::bundled_model())?;
             p
         }
     };

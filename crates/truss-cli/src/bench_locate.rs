@@ -100,7 +100,8 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
             spec.describe()
         );
     }
-    let mut detector = spec.build(&args.run, &k)?;
+    let gate = crate::detector::default_max_depth_m();
+    let mut detector = crate::detector::build(&spec, &args.run, &k, gate)?;
     let pair_params = PairParams::for_range(params.min_disparity, params.num_disparities);
     let mut errors: [Vec<f64>; 9] = Default::default();
     let (mut frames, mut left_fruit, mut paired) = (0usize, 0usize, 0usize);

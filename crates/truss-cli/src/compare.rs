@@ -147,7 +147,7 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
     let mut reader = RunReader::open(run)?;
     let camera = *reader.camera();
     let k = camera.intrinsics;
-    let mut detector = spec.build(run, &k)?;
+    let mut detector = crate::detector::build(spec, run, &k, crate::detector::default_max_depth_m())?;
     let mut lanes = Vec::new();
     for method in METHODS {
         let dir = out.join(method);

@@ -212,7 +212,7 @@ pub fn count_run(
     let mut reader = RunReader::open(run)?;
     let camera = *reader.camera();
     let k = camera.intrinsics;
-    let mut detector = spec.build(run, &k)?;
+    let mut detector = crate::detector::build(spec, run, &k, config.max_depth_m)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut mot = MotWriter::create(&out.join(outputs::TRACKS))?;
     let mut counter = TrussCounter::new(config.clone(), &camera);

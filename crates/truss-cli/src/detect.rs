@@ -1,5 +1,6 @@
-//! `truss detect`: a YOLO ONNX model on an image, a folder of images or a run directory; writes the
-//! detections `truss count --detector file:PATH` reads, every object of the model, and annotated images.
+//! `truss detect`: a YOLO ONNX model (`--detector yolo[:MODEL.onnx]`, the grammar of `truss count`) on an
+//! image, a folder of images or a run directory; writes the detections `truss count --detector file:PATH`
+//! reads, every object of the model, and annotated images.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -7,8 +8,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use truss_core::{Class, Detection, Frame, RgbImage};
+use truss_detect::DetectorSpec;
 use truss_detect::yolo::{
-    DecodeConfig, RuntimeKind, StageTimes, YoloConfig, YoloModel, YoloObject, names_preview, truss_class,
+    DecodeConfig, RuntimeKind, StageTimes, YoloConfig, YoloModel, YoloObject, load_model, names_preview,
+    truss_class,
 };
 use truss_io::{DetectionsWriter, FrameSource, RunReader, read_rgb_image, write_rgb_png};
 
@@ -19,15 +22,21 @@ use crate::show::{draw_box, draw_dot, track_colour};
 pub struct DetectArgs {
     /// An image (PNG / JPEG), a folder of images, or a run directory.
     pub input: PathBuf,
-    /// The ONNX model (ultralytics detect / v5 / pose / seg layout); default: truss's bundled model.
-    #[arg(long)]
+    /// The YOLO ONNX model (ultralytics detect / v5 / pose / seg layout), in `truss count`'s grammar:
+    /// yolo[:MODEL.onnx] on tract (pure Rust) or yolo-ort[:MODEL.onnx] on ONNX Runtime (build with
+    /// --features ort, set ORT_DYLIB_PATH); without a path, truss's bundled model. [default: yolo]
+    #[arg(long, value_name = "SPEC")]
+    pub detector: Option<DetectorSpec>,
+    /// Hidden alias, kept for scripts written before --detector: `--model M.onnx` is `--detector yolo:M.onnx`.
+    #[arg(long, hide = true, conflicts_with = "detector")]
     pub model: Option<PathBuf>,
+    /// Hidden alias, kept for scripts written before --detector: `--runtime ort` makes the model's spec
+    /// `yolo-ort` (`tract`, the default, `yolo`).
+    #[arg(long, hide = true, conflicts_with = "detector")]
+    pub runtime: Option<RuntimeKind>,
     /// Output directory: detections.csv, objects.csv, images.csv (folders) and annotated/.
     #[arg(long, default_value = "truss-detect")]
     pub out: PathBuf,
-    /// Runtime: tract (pure Rust) or ort (ONNX Runtime; build with --features ort, set ORT_DYLIB_PATH).
-    #[arg(long, default_value = "tract")]
-    pub runtime: String,
     /// Confidence threshold.
     #[arg(long, default_value_t = DecodeConfig::default().conf)]
     pub conf: f32,
@@ -38,7 +47,8 @@ pub struct DetectArgs {
     #[arg(long, value_name = "NAME=IOU")]
     pub class_iou: Vec<String>,
     /// Boxes of one class scoring SCORE or more are dropped only when they overlap a better one by more
-    /// than IOU, as NAME=SCORE:IOU (repeatable), e.g. truss=0.65:0.65 (what `truss count` decodes with).
+    /// than IOU, as NAME=SCORE:IOU (repeatable), e.g. truss=0.65:0.65, for objects that hang behind one
+    /// another (`truss count` decodes with plain per-class NMS).
     #[arg(long, value_name = "NAME=SCORE:IOU")]
     pub confident_iou: Vec<String>,
     /// Class names replacing the model's `names` metadata, comma-separated, in class-id order.
@@ -52,13 +62,27 @@ pub struct DetectArgs {
     pub annotate_every: u64,
 }
 
+/// The model file (`None`: the bundled model) and runtime the flags name.
+fn model_spec(args: &DetectArgs) -> Result<(Option<PathBuf>, RuntimeKind)> {
+    match &args.detector {
+        Some(DetectorSpec::Yolo(path, runtime)) => Ok((path.clone(), *runtime)),
+        Some(other) => bail!(
+            "--detector {}: truss detect runs YOLO models (yolo[:MODEL.onnx] or yolo-ort[:MODEL.onnx]); \
+             the other detectors run inside truss count",
+            other.name()
+        ),
+        None => Ok((args.model.clone(), args.runtime.unwrap_or_default())),
+    }
+}
+
 /// Loads the model with the flags' settings.
 fn load(args: &DetectArgs) -> Result<YoloModel> {
     if !(0.0..=1.0).contains(&args.conf) || !(0.0..=1.0).contains(&args.iou) {
         bail!("--conf {} and --iou {} must lie in [0, 1]", args.conf, args.iou);
     }
+    let (path, runtime) = model_spec(args)?;
     let config = YoloConfig {
-        runtime: RuntimeKind::parse(&args.runtime).map_err(anyhow::Error::msg)?,
+        runtime,
         threads: args.threads,
         decode: DecodeConfig {
             conf: args.conf,
@@ -67,15 +91,13 @@ fn load(args: &DetectArgs) -> Result<YoloModel> {
         },
         names: args.names.clone(),
     };
-    let mut model = crate::detector::load_model(args.model.as_deref(), &config)?;
+    let mut model = load_model(path.as_deref(), &config)?;
     for spec in &args.class_iou {
         let (name, iou) = spec
             .split_once('=')
             .and_then(|(n, v)| Some((n, v.trim().parse::<f32>().ok()?)))
             .with_context(|| format!("--class-iou {spec:?} must be NAME=IOU, e.g. truss=0.65"))?;
-        model
-            .set_class_iou(name.trim(), iou)
-            .map_err(anyhow::Error::msg)?;
+        model.set_class_iou(name.trim(), iou)?;
     }
     for spec in &args.confident_iou {
         let parsed = spec.split_once('=').and_then(|(n, v)| {
@@ -89,9 +111,7 @@ fn load(args: &DetectArgs) -> Result<YoloModel> {
         let (name, score, iou) = parsed.with_context(|| {
             format!("--confident-iou {spec:?} must be NAME=SCORE:IOU, e.g. truss=0.65:0.65")
         })?;
-        model
-            .set_class_confident(name.trim(), score, iou)
-            .map_err(anyhow::Error::msg)?;
+        model.set_class_confident(name.trim(), score, iou)?;
     }
     Ok(model)
 }
@@ -194,7 +214,6 @@ pub fn detect(args: &DetectArgs) -> Result<()> {
         detections.clear();
         let t = model
             .detect_timed(&frame.rgb, &mut objects)
-            .map_err(anyhow::Error::msg)
             .with_context(|| format!("frame {}", frame.index))?;
         times.preprocess_s += t.preprocess_s;
         times.inference_s += t.inference_s;
@@ -223,7 +242,6 @@ pub fn detect(args: &DetectArgs) -> Result<()> {
     }
     dets.finish()?;
     objects_csv.flush()?;
-    #[allow(clippy::cast_precision_loss)]
     let per = |s: f64| s * 1e3 / frames.max(1) as f64;
     println!(
         "{frames} frames, {n_objects} objects; per frame: preprocess {:.1} ms, inference {:.1} ms, decode {:.1} ms -> {}",
@@ -282,7 +300,6 @@ fn tint(img: &mut RgbImage, m: &truss_detect::yolo::Mask, colour: [u8; 3]) {
     for (i, _) in m.bits.iter().enumerate().filter(|(_, b)| **b) {
         let (x, y) = (m.x + (i % m.width) as i64, m.y + (i / m.width) as i64);
         if (0..w).contains(&x) && (0..h).contains(&y) {
-            #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
             let p = ((y * w + x) * 3) as usize;
             for c in 0..3 {
                 data[p + c] = ((u16::from(data[p + c]) + u16::from(colour[c])) / 2) as u8;

@@ -607,7 +607,8 @@ fn fruit_boxes(
                 spec.describe()
             );
         }
-        let mut detector = spec.build(Path::new("."), k)?;
+        let gate = crate::detector::default_max_depth_m();
+        let mut detector = crate::detector::build(&spec, Path::new("."), k, gate)?;
         let mut views = [Vec::new(), Vec::new()];
         for (rgb, out) in [&pair.left_rgb, &pair.right_rgb].into_iter().zip(&mut views) {
             let frame = Frame {

@@ -158,7 +158,7 @@ fn count_runs_a_yolo_model_on_a_simulated_row() {
     assert!(o.status.success(), "{}", stderr(&o));
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(
-        summary.contains("\"detector\": \"yolo:models/truss-det.onnx\""),
+        summary.contains("\"detector\": \"yolo\""),
         "{summary}"
     );
     // A metre of row holds trusses; the bundled model must find some of them.

@@ -3,6 +3,8 @@
 //! into trusses by depth), [`OracleDetector`] (simulated runs: ground truth degraded the way a real
 //! detector errs) and [`ReplayDetector`] (detections computed elsewhere) — and [`RipenessClassifier`], the
 //! mature / immature decision on a fruit box of a real photo, beside seed 000's k-index baseline.
+//! [`DetectorSpec`] names any detector, YOLO models included, in the one grammar every command takes
+//! (`--detector`), prints it back in full and builds it.
 //!
 //! ```
 //! use truss_core::{BBox, Class, Frame, RgbImage};
@@ -20,80 +22,24 @@
 //! ```
 
 mod color;
+mod error;
 mod oracle;
+mod params;
 mod ripeness;
+mod spec;
 pub mod yolo;
 
 pub use color::{ColorConfig, ColorDetector};
+pub use error::DetectError;
 pub use oracle::{OracleConfig, OracleDetector, TrueObject};
 pub use ripeness::{
     ELLIPSE_SCALE, GrayWorld, K_INDEX_MATURE, RipenessClassifier, best_threshold, k_index_mature,
     k_index_raw, normalise_min_max,
 };
+pub use spec::{DetectionSource, DetectorSpec, GRAMMAR, NoSources, SourceError, Sources, TruthSource};
 pub use yolo::{YoloConfig, YoloDetector, YoloModel};
 
 use truss_core::{Detection, Frame, FrameIndex};
-
-/// What can go wrong detecting.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum DetectError {
-    /// A detector specification that cannot be parsed.
-    #[error("invalid detector spec {spec:?}: {message}")]
-    Spec {
-        /// The spec as given.
-        spec: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// A model that cannot be loaded or used.
-    #[error("{}: {message}", path.display())]
-    Model {
-        /// The model file.
-        path: std::path::PathBuf,
-        /// What is wrong and what to do.
-        message: String,
-    },
-    /// The source of ground truth or recorded detections failed.
-    #[error("frame {frame}: {message}")]
-    Source {
-        /// The frame being detected.
-        frame: FrameIndex,
-        /// The source's error.
-        message: String,
-    },
-}
-
-/// The error about a parameter of detector spec `name:spec`.
-fn spec_error<'s>(name: &'s str, spec: &'s str) -> impl Fn(String) -> DetectError + 's {
-    move |message| DetectError::Spec {
-        spec: format!("{name}:{spec}"),
-        message,
-    }
-}
-
-/// The `key=value` pairs of a detector's parameters (comma-separated, blanks ignored), each value a finite
-/// number; malformed pairs are reported through `err`.
-fn spec_pairs<'a>(
-    spec: &'a str,
-    err: &impl Fn(String) -> DetectError,
-) -> Result<Vec<(&'a str, f64)>, DetectError> {
-    let mut pairs = Vec::new();
-    for pair in spec.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-        let (key, value) = pair
-            .split_once('=')
-            .ok_or_else(|| err(format!("{pair:?} is not key=value")))?;
-        let (key, value) = (key.trim(), value.trim());
-        let v: f64 = value
-            .parse()
-            .map_err(|_| err(format!("{key}={value:?} is not a number")))?;
-        if !v.is_finite() {
-            return Err(err(format!("{key}={value:?} is not finite")));
-        }
-        pairs.push((key, v));
-    }
-    Ok(pairs)
-}
 
 /// Finds trusses and fruit in one frame.
 pub trait Detector {

@@ -6,6 +6,7 @@
 use truss_core::rng::Rng;
 use truss_core::{BBox, Class, Detection, Frame, FrameIndex};
 
+use crate::params::{Domain, Field, Param, Table};
 use crate::{DetectError, Detector};
 
 /// An object truly visible in a frame, as the simulator records it (`gt/boxes.csv`).
@@ -19,23 +20,27 @@ pub struct TrueObject {
     pub visibility: f32,
 }
 
-/// How the oracle errs; parsed from `miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1`.
+/// How the oracle errs; parsed from `miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1,...` (see
+/// [`OracleConfig::parse`]), printed in that form with every key by `Display`, and read from or written to
+/// settings files by serde under the same keys (unknown keys refused, missing keys at their defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OracleConfig {
-    /// Probability of missing a visible object.
+    /// Probability of missing a visible object. Key `miss`.
     pub miss: f64,
     /// Probability, per real detection, of an extra spurious box of the same class somewhere in the image.
+    /// Key `fp`.
     pub fp: f64,
-    /// Standard deviation of each box edge, as a share of the box's width or height.
+    /// Standard deviation of each box edge, as a share of the box's width or height. Key `jitter`.
     pub jitter: f64,
-    /// Probability of reporting a fruit with the other maturity class.
+    /// Probability of reporting a fruit with the other maturity class. Key `flip`.
     pub flip: f64,
-    /// Seed of the oracle's randomness.
+    /// Seed of the oracle's randomness. Key `seed`, a whole number below 2^53 (exact in the f64 the
+    /// grammar reads).
     pub seed: u64,
     /// Least visible share at which a truss is detected at all (detectors rarely find a truss that is
-    /// mostly hidden).
+    /// mostly hidden). Key `min_truss_vis`.
     pub min_truss_visibility: f32,
-    /// Least visible share at which a fruit is detected at all.
+    /// Least visible share at which a fruit is detected at all. Key `min_fruit_vis`.
     pub min_fruit_visibility: f32,
 }
 
@@ -53,49 +58,94 @@ impl Default for OracleConfig {
     }
 }
 
+/// Largest seed the grammar takes: every whole number up to 2^53 is exact in an f64.
+const MAX_SEED: u64 = 1 << 53;
+
+/// The oracle's keys: name, field, values. The one place a key is written.
+static TABLE: Table<OracleConfig> = Table {
+    detector: "oracle",
+    params: &[
+        Param {
+            name: "miss",
+            field: Field::F64(|c| &mut c.miss),
+            domain: Domain::Unit,
+        },
+        Param {
+            name: "fp",
+            field: Field::F64(|c| &mut c.fp),
+            domain: Domain::Unit,
+        },
+        Param {
+            name: "jitter",
+            field: Field::F64(|c| &mut c.jitter),
+            domain: Domain::Unit,
+        },
+        Param {
+            name: "flip",
+            field: Field::F64(|c| &mut c.flip),
+            domain: Domain::Unit,
+        },
+        Param {
+            name: "seed",
+            field: Field::U64(|c| &mut c.seed),
+            domain: Domain::Whole(0, MAX_SEED),
+        },
+        Param {
+            name: "min_truss_vis",
+            field: Field::F32(|c| &mut c.min_truss_visibility),
+            domain: Domain::Unit,
+        },
+        Param {
+            name: "min_fruit_vis",
+            field: Field::F32(|c| &mut c.min_fruit_visibility),
+            domain: Domain::Unit,
+        },
+    ],
+    check: |_| Ok(()),
+    moved: &[],
+};
+
 impl OracleConfig {
-    /// Parses `key=value` pairs separated by commas (keys: miss, fp, jitter, flip, seed, min_truss_vis,
-    /// min_fruit_vis); keys not given keep their defaults. An empty string gives the defaults.
+    /// Parses `key=value` pairs separated by commas (keys: [`OracleConfig::keys`]); keys not given keep
+    /// their defaults. An empty string gives the defaults.
     ///
     /// # Errors
-    /// [`DetectError::Spec`] for unknown keys, values that are not numbers, or probabilities outside
-    /// `[0, 1]`.
+    /// [`DetectError::Spec`], naming the key, for unknown keys, keys given twice, values that are not
+    /// numbers, or values out of range (probabilities and shares outside `[0, 1]`).
     pub fn parse(spec: &str) -> Result<Self, DetectError> {
-        let err = crate::spec_error("oracle", spec);
-        let pairs = crate::spec_pairs(spec, &err)?;
-        let mut c = Self::default();
-        for (key, number) in pairs {
-            let prob = |v: f64| {
-                if (0.0..=1.0).contains(&v) {
-                    Ok(v)
-                } else {
-                    Err(err(format!("{key}={v} must be in [0, 1]")))
-                }
-            };
-            match key {
-                "miss" => c.miss = prob(number)?,
-                "fp" => c.fp = prob(number)?,
-                "flip" => c.flip = prob(number)?,
-                "jitter" if (0.0..=1.0).contains(&number) => c.jitter = number,
-                "seed" if number >= 0.0 && number.fract() == 0.0 => {
-                    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-                    // checked whole and >= 0
-                    let s = number as u64;
-                    c.seed = s;
-                }
-                #[allow(clippy::cast_possible_truncation)]
-                "min_truss_vis" => c.min_truss_visibility = prob(number)? as f32,
-                #[allow(clippy::cast_possible_truncation)]
-                "min_fruit_vis" => c.min_fruit_visibility = prob(number)? as f32,
-                "jitter" | "seed" => return Err(err(format!("{key}={number} is out of range"))),
-                other => {
-                    return Err(err(format!(
-                        "unknown key {other:?}; expected miss, fp, jitter, flip, seed, min_truss_vis, min_fruit_vis"
-                    )));
-                }
-            }
-        }
-        Ok(c)
+        TABLE.parse(spec)
+    }
+
+    /// The keys of [`OracleConfig::parse`], in the order `Display` writes them.
+    pub fn keys() -> impl Iterator<Item = &'static str> {
+        TABLE.keys()
+    }
+
+    /// Checks every field as [`OracleConfig::parse`] checks its key (for settings built in code).
+    ///
+    /// # Errors
+    /// [`DetectError::Spec`] naming the first key out of range.
+    pub fn validate(&self) -> Result<(), DetectError> {
+        TABLE.validate(self)
+    }
+}
+
+impl std::fmt::Display for OracleConfig {
+    /// Every key as `key=value,...`, which [`OracleConfig::parse`] reads back to the same settings.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        TABLE.write(self, f)
+    }
+}
+
+impl serde::Serialize for OracleConfig {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        TABLE.serialize(self, serializer)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for OracleConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        TABLE.deserialize(deserializer)
     }
 }
 
@@ -162,7 +212,6 @@ where
             };
             let b = o.bbox;
             let (bw, bh) = (f64::from(b.width()), f64::from(b.height()));
-            #[allow(clippy::cast_possible_truncation)]
             let j = |v: f32, n: f64, size: f64| (f64::from(v) + n * c.jitter * size) as f32;
             let bbox = BBox::new(
                 j(b.x1, jit[0], bw),
@@ -170,15 +219,12 @@ where
                 j(b.x2, jit[2], bw),
                 j(b.y2, jit[3], bh),
             );
-            #[allow(clippy::cast_possible_truncation)]
             let score = (0.55 + 0.4 * f64::from(o.visibility) + 0.05 * score_noise).min(1.0) as f32;
             out.push(Detection { class, score, bbox });
             if spurious < c.fp {
                 let (fw, fh) = (bw * ss, bh * ss);
                 let (x1, y1) = (sx * (w - fw).max(1.0), sy * (h - fh).max(1.0));
-                #[allow(clippy::cast_possible_truncation)]
                 let bbox = BBox::new(x1 as f32, y1 as f32, (x1 + fw) as f32, (y1 + fh) as f32);
-                #[allow(clippy::cast_possible_truncation)]
                 let score = (0.3 + 0.3 * score_noise) as f32;
                 out.push(Detection { class, score, bbox });
             }
@@ -204,7 +250,6 @@ mod tests {
 
     fn truth(_: FrameIndex, out: &mut Vec<TrueObject>) -> Result<(), String> {
         for i in 0..100 {
-            #[allow(clippy::cast_precision_loss)]
             let x = (i * 10) as f32;
             let class = if i % 2 == 0 {
                 Class::FruitMature
@@ -269,9 +314,51 @@ mod tests {
 
     #[test]
     fn bad_specs_are_refused() {
-        for spec in ["miss=2", "fp=abc", "color=1", "miss", "seed=1.5"] {
+        for spec in [
+            "miss=2",
+            "fp=abc",
+            "color=1",
+            "miss",
+            "seed=1.5",
+            "jitter=-0.1",
+            "seed=-1",
+        ] {
             assert!(OracleConfig::parse(spec).is_err(), "{spec}");
         }
         assert_eq!(OracleConfig::parse("").unwrap(), OracleConfig::default());
+        for key in OracleConfig::keys() {
+            let e = OracleConfig::parse(&format!("{key}=2.5"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(&format!("{key}=2.5")), "{e}");
+        }
+    }
+
+    #[test]
+    fn display_prints_every_key_and_parses_back() {
+        let changed = OracleConfig {
+            miss: 0.1,
+            fp: 0.2,
+            jitter: 0.07,
+            flip: 0.25,
+            seed: 9,
+            min_truss_visibility: 0.35,
+            min_fruit_visibility: 0.45,
+        };
+        for c in [OracleConfig::default(), changed] {
+            let text = c.to_string();
+            assert_eq!(text.split(',').count(), 7, "{text}");
+            assert_eq!(OracleConfig::parse(&text).unwrap(), c, "{text}");
+            let json = serde_json::to_string(&c).unwrap();
+            assert_eq!(serde_json::from_str::<OracleConfig>(&json).unwrap(), c, "{json}");
+        }
+        assert_eq!(
+            OracleConfig::default().to_string(),
+            "miss=0.05,fp=0.03,jitter=0.05,flip=0.02,seed=1,min_truss_vis=0.3,min_fruit_vis=0.4"
+        );
+        let e = serde_json::from_str::<OracleConfig>(r#"{"mis": 0.1}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("\"mis\"") && e.contains("min_fruit_vis"), "{e}");
     }
 }

@@ -87,7 +87,6 @@ impl GrayWorld {
             }
         }
         let n = (image.as_bytes().len() / 3).max(1);
-        #[allow(clippy::cast_precision_loss)] // pixel sums of real images are far below 2^52
         let means = sum.map(|s| (s as f64 / n as f64).max(CHANNEL_FLOOR));
         let gray = means.iter().sum::<f64>() / 3.0;
         Self {
@@ -149,7 +148,6 @@ impl RipenessClassifier {
         let (mut votes, mut n) = (0.0, 0u32);
         // (2) the pixel rows and columns that can be inside the ellipse and the image
         if ax > 0.0 && ay > 0.0 {
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to the image
             let (x0, x1, y0, y1) = (
                 (cx - ax).ceil().clamp(0.0, max_x) as u32,
                 (cx + ax).floor().clamp(0.0, max_x) as u32,
@@ -172,7 +170,6 @@ impl RipenessClassifier {
         if n == 0 {
             // a box too thin for its ellipse to hold a pixel centre: its centre pixel, inside the image
             let (x, y) = clipped.center();
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to the image
             let (x, y) = (
                 f64::from(x).round().clamp(0.0, max_x) as u32,
                 f64::from(y).round().clamp(0.0, max_y) as u32,
@@ -276,7 +273,6 @@ pub fn best_threshold(scores: &[f64], mature: &[bool]) -> Option<(f64, f64)> {
             best = (order.get(i).map_or(f64::INFINITY, |p| p.0), correct);
         }
     }
-    #[allow(clippy::cast_precision_loss)] // box counts are far below 2^52
     let accuracy = best.1 as f64 / order.len() as f64;
     Some((best.0, accuracy))
 }
@@ -320,7 +316,6 @@ mod tests {
             .as_bytes()
             .chunks_exact(3)
             .flat_map(|p| {
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
                 let q = [0, 1, 2].map(|c| (f64::from(p[c]) * cast[c]).round().clamp(0.0, 255.0) as u8);
                 q
             })

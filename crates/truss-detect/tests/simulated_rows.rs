@@ -60,7 +60,8 @@ fn finds_most_fruit_and_trusses_of_simulated_rows() {
         c.lighting = lighting;
         c.length_m = 1.0;
         let sim = Simulation::new(c).unwrap();
-        let mut detector = ColorDetector::new(ColorConfig::default(), sim.camera().intrinsics);
+        let gate = 0.70; // the counter's default depth gate (CountConfig::max_depth_m)
+        let mut detector = ColorDetector::new(ColorConfig::default(), sim.camera().intrinsics, gate);
         let mut out = Vec::new();
         for plan in sim.plan().iter().step_by(12) {
             let f = sim.render(plan);

@@ -2,7 +2,7 @@
 //! (`tools/golden/yolo.py`): the letterboxed input, the raw outputs, and the decoded objects of each
 //! layout (detect, v5, pose, seg) on two fixture images, on tract and (feature `ort`) ONNX Runtime.
 
-#![allow(clippy::unwrap_used, clippy::panic, clippy::cast_possible_truncation)] // test helpers fail loudly on broken fixtures
+#![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
 
 use std::path::{Path, PathBuf};
 
@@ -29,7 +29,6 @@ fn f(v: &Value) -> f64 {
 }
 
 fn config(golden: &Value, runtime: RuntimeKind) -> YoloConfig {
-    #[allow(clippy::cast_possible_truncation)]
     YoloConfig {
         runtime,
         threads: 1,

@@ -4,6 +4,7 @@
 use truss_core::BBox;
 
 use super::letterbox::Letterbox;
+use crate::DetectError;
 
 /// Mask coefficients of a YOLO segmentation model (ultralytics' 32 prototypes).
 pub const MASK_COEFFICIENTS: usize = 32;
@@ -55,13 +56,16 @@ impl Layout {
     /// or the user states it and the keypoint shape `(K, dims)` when the model states it.
     ///
     /// # Errors
-    /// A description of what was found when the shapes fit none of [`SUPPORTED_LAYOUTS`].
+    /// [`DetectError::Layout`], naming the shapes found, when they fit none of [`SUPPORTED_LAYOUTS`].
     pub fn infer(
         shapes: &[Vec<usize>],
         classes: Option<usize>,
         keypoints: Option<(usize, usize)>,
-    ) -> Result<Self, String> {
-        let found = || format!("outputs {shapes:?}; truss decodes {SUPPORTED_LAYOUTS}");
+    ) -> Result<Self, DetectError> {
+        let found = || DetectError::Layout {
+            shapes: shapes.to_vec(),
+            detail: String::new(),
+        };
         let Some([1, a, b]) = shapes.first().map(Vec::as_slice) else {
             return Err(found());
         };
@@ -100,11 +104,13 @@ impl Layout {
                 dims: 3,
             }),
             (None, None) => Ok(Self::Detect { classes: rest }),
-            _ => Err(format!(
-                "{}; the model's {} class names (and keypoint shape {keypoints:?}) do not fit",
-                found(),
-                classes.unwrap_or(0)
-            )),
+            _ => Err(DetectError::Layout {
+                shapes: shapes.to_vec(),
+                detail: format!(
+                    "; the model's {} class names (and keypoint shape {keypoints:?}) do not fit",
+                    classes.unwrap_or(0)
+                ),
+            }),
         }
     }
 
@@ -216,7 +222,7 @@ struct Candidate {
 /// 3. the best `max_det` mapped back to the image, with keypoints and masks.
 ///
 /// # Errors
-/// Outputs whose sizes do not match the layout.
+/// [`DetectError::Outputs`] when the outputs' sizes do not match the layout.
 pub fn decode(
     layout: Layout,
     outputs: &[Tensor],
@@ -224,19 +230,25 @@ pub fn decode(
     image: (u32, u32),
     cfg: &DecodeConfig,
     out: &mut Vec<YoloObject>,
-) -> Result<(), String> {
-    let first = outputs.first().ok_or("the model returned no output")?;
+) -> Result<(), DetectError> {
+    let first = outputs
+        .first()
+        .ok_or_else(|| outputs_error("the model returned no output".into()))?;
     let (rows, anchors, anchors_first) = match (layout, first.shape.as_slice()) {
         (Layout::V5 { .. }, [1, n, r]) => (*r, *n, true),
         (_, [1, r, n]) => (*r, *n, false),
-        (_, s) => return Err(format!("output of shape {s:?} does not fit layout {layout:?}")),
+        (_, s) => {
+            return Err(outputs_error(format!(
+                "output of shape {s:?} does not fit layout {layout:?}"
+            )));
+        }
     };
     if first.data.len() != rows * anchors {
-        return Err(format!(
+        return Err(outputs_error(format!(
             "output of shape {:?} holds {} values",
             first.shape,
             first.data.len()
-        ));
+        )));
     }
     let at = |row: usize, i: usize| {
         if anchors_first {
@@ -290,7 +302,6 @@ pub fn decode(
     let kept = nms(candidates, limit, cfg.max_det);
     // 3. Back to the image.
     let (w, h) = image;
-    #[allow(clippy::cast_precision_loss)]
     let (xmax, ymax) = (w as f32 - 0.5, h as f32 - 0.5);
     let prototypes = match layout {
         Layout::Seg { .. } => Some(prototypes(outputs, lb)?),
@@ -365,25 +376,29 @@ struct Prototypes<'a> {
     per_input: (f32, f32),
 }
 
+/// The error of outputs that do not fit the layout.
+fn outputs_error(message: String) -> DetectError {
+    DetectError::Outputs { message }
+}
+
 /// The second output of a segmentation model, checked.
-fn prototypes<'a>(outputs: &'a [Tensor], lb: &Letterbox) -> Result<Prototypes<'a>, String> {
+fn prototypes<'a>(outputs: &'a [Tensor], lb: &Letterbox) -> Result<Prototypes<'a>, DetectError> {
     let p = outputs
         .get(1)
-        .ok_or("a segmentation model needs a second output of prototypes")?;
+        .ok_or_else(|| outputs_error("a segmentation model needs a second output of prototypes".into()))?;
     let [1, MASK_COEFFICIENTS, height, width] = p.shape.as_slice() else {
-        return Err(format!(
+        return Err(outputs_error(format!(
             "prototypes of shape {:?}, expected [1, 32, H/4, W/4]",
             p.shape
-        ));
+        )));
     };
     if p.data.len() != MASK_COEFFICIENTS * height * width || *height == 0 || *width == 0 {
-        return Err(format!(
+        return Err(outputs_error(format!(
             "prototypes of shape {:?} hold {} values",
             p.shape,
             p.data.len()
-        ));
+        )));
     }
-    #[allow(clippy::cast_precision_loss)]
     let per_input = (
         *width as f32 / lb.input_width as f32,
         *height as f32 / lb.input_height as f32,
@@ -411,17 +426,14 @@ impl Prototypes<'_> {
         }
         // 2. The box's pixels (corner frame: a pixel u spans [u, u + 1]).
         let (x1, y1, x2, y2) = (bbox.x1 + 0.5, bbox.y1 + 0.5, bbox.x2 + 0.5, bbox.y2 + 0.5);
-        #[allow(clippy::cast_possible_truncation)]
         let (u0, v0, u1, v1) = (
             x1.floor() as i64,
             y1.floor() as i64,
             x2.ceil() as i64,
             y2.ceil() as i64,
         );
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let (width, height) = ((u1 - u0).max(0) as usize, (v1 - v0).max(0) as usize);
         let mut bits = Vec::with_capacity(width * height);
-        #[allow(clippy::cast_precision_loss)]
         let (left, top, xmax, ymax) = (
             lb.left as f32,
             lb.top as f32,
@@ -429,11 +441,9 @@ impl Prototypes<'_> {
             (self.height - 1) as f32,
         );
         for v in v0..v1 {
-            #[allow(clippy::cast_precision_loss)]
             let yc = v as f32 + 0.5;
             let py = ((yc * lb.scale + top) * self.per_input.1 - 0.5).clamp(0.0, ymax);
             for u in u0..u1 {
-                #[allow(clippy::cast_precision_loss)]
                 let xc = u as f32 + 0.5;
                 let inside = xc >= x1 && xc < x2 && yc >= y1 && yc < y2;
                 let px = ((xc * lb.scale + left) * self.per_input.0 - 0.5).clamp(0.0, xmax);
@@ -452,10 +462,8 @@ impl Prototypes<'_> {
 
 /// Bilinear sample of a `width` x `height` map at `(x, y)`, inside the map.
 fn sample(map: &[f32], width: usize, height: usize, x: f32, y: f32) -> f32 {
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let (x0, y0) = (x.floor() as usize, y.floor() as usize);
     let (x1, y1) = ((x0 + 1).min(width - 1), (y0 + 1).min(height - 1));
-    #[allow(clippy::cast_precision_loss)]
     let (fx, fy) = (x - x0 as f32, y - y0 as f32);
     let row = |y: usize| map[y * width + x0] * (1.0 - fx) + map[y * width + x1] * fx;
     row(y0) * (1.0 - fy) + row(y1) * fy
@@ -473,29 +481,29 @@ mod tests {
     fn layouts_are_told_apart_by_their_shapes_and_names() {
         let infer = |s: &[&[usize]], nc, kpt| Layout::infer(&shapes(s), nc, kpt);
         assert_eq!(
-            infer(&[&[1, 84, 8400]], Some(80), None),
-            Ok(Layout::Detect { classes: 80 })
+            infer(&[&[1, 84, 8400]], Some(80), None).ok(),
+            Some(Layout::Detect { classes: 80 })
         );
         assert_eq!(
-            infer(&[&[1, 7, 8400]], None, None),
-            Ok(Layout::Detect { classes: 3 })
+            infer(&[&[1, 7, 8400]], None, None).ok(),
+            Some(Layout::Detect { classes: 3 })
         );
         assert_eq!(
-            infer(&[&[1, 25200, 85]], Some(80), None),
-            Ok(Layout::V5 { classes: 80 })
+            infer(&[&[1, 25200, 85]], Some(80), None).ok(),
+            Some(Layout::V5 { classes: 80 })
         );
         let pose = Layout::Pose {
             classes: 1,
             keypoints: 17,
             dims: 3,
         };
-        assert_eq!(infer(&[&[1, 56, 8400]], Some(1), None), Ok(pose));
-        assert_eq!(infer(&[&[1, 56, 8400]], Some(1), Some((17, 3))), Ok(pose));
+        assert_eq!(infer(&[&[1, 56, 8400]], Some(1), None).ok(), Some(pose));
+        assert_eq!(infer(&[&[1, 56, 8400]], Some(1), Some((17, 3))).ok(), Some(pose));
         let seg = &[&[1, 116, 8400][..], &[1, 32, 160, 160]];
-        assert_eq!(infer(seg, Some(80), None), Ok(Layout::Seg { classes: 80 }));
+        assert_eq!(infer(seg, Some(80), None).ok(), Some(Layout::Seg { classes: 80 }));
         // Wrong: names that do not fit, feature maps, prototypes of the wrong depth.
-        assert!(infer(&[&[1, 84, 8400]], Some(3), None).is_err_and(|e| e.contains("do not fit")));
-        assert!(infer(&[&[1, 7, 8, 12]], None, None).is_err_and(|e| e.contains("truss decodes")));
+        assert!(infer(&[&[1, 84, 8400]], Some(3), None).is_err_and(|e| e.to_string().contains("do not fit")));
+        assert!(infer(&[&[1, 7, 8, 12]], None, None).is_err_and(|e| e.to_string().contains("truss decodes")));
         assert!(infer(&[&[1, 116, 8400], &[1, 16, 160, 160]], None, None).is_err());
     }
 

@@ -27,7 +27,6 @@ pub struct Letterbox {
 }
 
 /// Rounds half away from zero and converts to a pixel count (`x` is a small non-negative size).
-#[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
 fn round_px(x: f64) -> usize {
     x.round().max(0.0) as usize
 }
@@ -39,17 +38,14 @@ impl Letterbox {
     #[must_use]
     pub fn new(width: u32, height: u32, input_width: usize, input_height: usize) -> Self {
         let (w, h) = (f64::from(width.max(1)), f64::from(height.max(1)));
-        #[allow(clippy::cast_precision_loss)] // model inputs are a few thousand pixels at most
         let (iw, ih) = (input_width as f64, input_height as f64);
         let scale = (ih / h).min(iw / w);
         let scaled_width = round_px(w * scale).clamp(1, input_width.max(1));
         let scaled_height = round_px(h * scale).clamp(1, input_height.max(1));
-        #[allow(clippy::cast_precision_loss)]
         let (pad_w, pad_h) = (
             (input_width - scaled_width) as f64 / 2.0,
             (input_height - scaled_height) as f64 / 2.0,
         );
-        #[allow(clippy::cast_possible_truncation)] // a ratio of pixel sizes
         let scale = scale as f32;
         Self {
             scale,
@@ -102,7 +98,6 @@ impl Letterbox {
     /// An input x coordinate (pixel-corner frame) in the image's pixel-centre frame (truss' `BBox`).
     #[must_use]
     pub fn image_x(&self, x: f32) -> f32 {
-        #[allow(clippy::cast_precision_loss)]
         let left = self.left as f32;
         (x - left) / self.scale - 0.5
     }
@@ -110,7 +105,6 @@ impl Letterbox {
     /// An input y coordinate (pixel-corner frame) in the image's pixel-centre frame (truss' `BBox`).
     #[must_use]
     pub fn image_y(&self, y: f32) -> f32 {
-        #[allow(clippy::cast_precision_loss)]
         let top = self.top as f32;
         (y - top) / self.scale - 0.5
     }
@@ -125,17 +119,12 @@ fn lerp(a: u8, b: u8, t: f32) -> f32 {
 /// For each of `n_out` output pixels, the two source pixels and the weight of the second, pixel centres
 /// aligned and clamped to the edges.
 fn taps(n_out: usize, n_in: usize) -> Vec<(usize, usize, f32)> {
-    #[allow(clippy::cast_precision_loss)]
     let ratio = n_in as f32 / n_out as f32;
-    #[allow(clippy::cast_precision_loss)]
     let last = (n_in - 1) as f32;
     (0..n_out)
         .map(|i| {
-            #[allow(clippy::cast_precision_loss)]
             let s = ((i as f32 + 0.5) * ratio - 0.5).clamp(0.0, last);
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let i0 = s.floor() as usize;
-            #[allow(clippy::cast_precision_loss)]
             let frac = s - i0 as f32;
             (i0, (i0 + 1).min(n_in - 1), frac)
         })

@@ -2,14 +2,19 @@
 //! Runtime: letterbox, inference, decoding, per-class NMS, and the objects mapped back to the image.
 //!
 //! [`YoloModel`] is the model on its own (any classes, keypoints, masks); [`YoloDetector`] is a model used
-//! as a truss [`Detector`], its class names mapped to truss' classes by [`truss_class`].
+//! as a truss [`Detector`], its class names mapped to truss' classes by [`truss_class`]; [`load_model`]
+//! loads a file or the bundled model, and [`counting_detector`] applies the counting thresholds.
 
+mod bundled;
+mod counting;
 mod decode;
 mod letterbox;
 mod runtime;
 
 use std::path::Path;
 
+pub use bundled::{BUNDLED_MODEL, bundled_model, load_model};
+pub use counting::{COUNT_CONF_FRUIT, COUNT_CONF_TRUSS, counting_config, counting_detector};
 pub use decode::{
     DecodeConfig, Keypoint, Layout, MASK_COEFFICIENTS, Mask, SUPPORTED_LAYOUTS, Tensor, YoloObject, decode,
 };
@@ -87,7 +92,7 @@ impl YoloModel {
             path: name.to_owned(),
             message,
         };
-        let runtime = runtime::load_bytes(bytes, name, config.runtime, config.threads).map_err(err)?;
+        let runtime = runtime::load_bytes(bytes, name, config.runtime, config.threads)?;
         let names = match &config.names {
             Some(n) => Some(n.clone()),
             None => runtime
@@ -96,8 +101,8 @@ impl YoloModel {
                 .transpose()?,
         };
         let keypoints = runtime.metadata("kpt_shape").and_then(|k| parse_pair(&k));
-        let layout =
-            Layout::infer(&runtime.output_shapes(), names.as_ref().map(Vec::len), keypoints).map_err(err)?;
+        let layout = Layout::infer(&runtime.output_shapes(), names.as_ref().map(Vec::len), keypoints)
+            .map_err(|e| err(e.to_string()))?;
         let names = names.unwrap_or_else(|| (0..layout.classes()).map(|i| format!("class{i}")).collect());
         Ok(Self {
             runtime,
@@ -111,11 +116,10 @@ impl YoloModel {
     /// Sets the NMS IoU of the class named `name` (a name of [`YoloModel::names`]).
     ///
     /// # Errors
-    /// An IoU outside `[0, 1]`, or a name the model does not have (the message lists its names).
-    pub fn set_class_iou(&mut self, name: &str, iou: f32) -> Result<(), String> {
-        if !(0.0..=1.0).contains(&iou) {
-            return Err(format!("the NMS IoU of {name:?}, {iou}, must lie in [0, 1]"));
-        }
+    /// [`DetectError::OutOfRange`] for an IoU outside `[0, 1]`, [`DetectError::UnknownClass`] for a name
+    /// the model does not have (the message lists its names).
+    pub fn set_class_iou(&mut self, name: &str, iou: f32) -> Result<(), DetectError> {
+        unit(iou, || format!("the NMS IoU of {name:?}"))?;
         let class = self.class_id(name)?;
         self.decode.class_iou.retain(|&(c, _)| c != class);
         self.decode.class_iou.push((class, iou));
@@ -126,13 +130,11 @@ impl YoloModel {
     /// `iou` ([`DecodeConfig::class_confident`]).
     ///
     /// # Errors
-    /// A score or IoU outside `[0, 1]`, or a name the model does not have (the message lists its names).
-    pub fn set_class_confident(&mut self, name: &str, score: f32, iou: f32) -> Result<(), String> {
-        if !(0.0..=1.0).contains(&score) || !(0.0..=1.0).contains(&iou) {
-            return Err(format!(
-                "the confident score {score} and IoU {iou} of {name:?} must lie in [0, 1]"
-            ));
-        }
+    /// [`DetectError::OutOfRange`] for a score or IoU outside `[0, 1]`, [`DetectError::UnknownClass`] for
+    /// a name the model does not have (the message lists its names).
+    pub fn set_class_confident(&mut self, name: &str, score: f32, iou: f32) -> Result<(), DetectError> {
+        unit(score, || format!("the confident score of {name:?}"))?;
+        unit(iou, || format!("the confident IoU of {name:?}"))?;
         let class = self.class_id(name)?;
         self.decode.class_confident.retain(|&(c, _, _)| c != class);
         self.decode.class_confident.push((class, score, iou));
@@ -140,13 +142,14 @@ impl YoloModel {
     }
 
     /// The id of the class named `name`.
-    fn class_id(&self, name: &str) -> Result<usize, String> {
-        self.names.iter().position(|n| n == name).ok_or_else(|| {
-            format!(
-                "the model has no class {name:?}; its classes: {}",
-                self.names.join(", ")
-            )
-        })
+    fn class_id(&self, name: &str) -> Result<usize, DetectError> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .ok_or_else(|| DetectError::UnknownClass {
+                name: name.to_owned(),
+                classes: self.names.clone(),
+            })
     }
 
     /// The model's layout.
@@ -178,8 +181,8 @@ impl YoloModel {
     /// The model's raw outputs on `rgb`.
     ///
     /// # Errors
-    /// The runtime failed.
-    pub fn raw_outputs(&mut self, rgb: &RgbImage) -> Result<Vec<Tensor>, String> {
+    /// [`DetectError::Inference`]: the runtime failed.
+    pub fn raw_outputs(&mut self, rgb: &RgbImage) -> Result<Vec<Tensor>, DetectError> {
         self.preprocess(rgb);
         self.runtime.run(&self.input)
     }
@@ -187,8 +190,9 @@ impl YoloModel {
     /// Appends the objects in `rgb` to `out`.
     ///
     /// # Errors
-    /// The runtime failed or returned outputs that do not fit the layout.
-    pub fn detect(&mut self, rgb: &RgbImage, out: &mut Vec<YoloObject>) -> Result<(), String> {
+    /// [`DetectError::Inference`]: the runtime failed; [`DetectError::Outputs`]: it returned outputs that do
+    /// not fit the layout.
+    pub fn detect(&mut self, rgb: &RgbImage, out: &mut Vec<YoloObject>) -> Result<(), DetectError> {
         self.detect_timed(rgb, out).map(|_| ())
     }
 
@@ -196,7 +200,11 @@ impl YoloModel {
     ///
     /// # Errors
     /// As [`YoloModel::detect`].
-    pub fn detect_timed(&mut self, rgb: &RgbImage, out: &mut Vec<YoloObject>) -> Result<StageTimes, String> {
+    pub fn detect_timed(
+        &mut self,
+        rgb: &RgbImage,
+        out: &mut Vec<YoloObject>,
+    ) -> Result<StageTimes, DetectError> {
         let t0 = std::time::Instant::now();
         let (_, lb) = self.preprocess(rgb);
         let t1 = std::time::Instant::now();
@@ -216,6 +224,15 @@ impl YoloModel {
             inference_s: (t2 - t1).as_secs_f64(),
             decode_s: (t3 - t2).as_secs_f64(),
         })
+    }
+}
+
+/// `Ok` when `value` lies in `[0, 1]`, else [`DetectError::OutOfRange`] naming it as `what()`.
+fn unit(value: f32, what: impl FnOnce() -> String) -> Result<(), DetectError> {
+    if (0.0..=1.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(DetectError::OutOfRange { what: what(), value })
     }
 }
 
@@ -293,9 +310,9 @@ impl Detector for YoloDetector {
         self.objects.clear();
         self.model
             .detect(&frame.rgb, &mut self.objects)
-            .map_err(|message| DetectError::Source {
+            .map_err(|e| DetectError::Source {
                 frame: frame.index,
-                message,
+                message: e.to_string(),
             })?;
         out.extend(self.objects.iter().filter_map(|o| {
             let class = self.classes.get(o.class_id).copied().flatten()?;

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use super::decode::Tensor;
+use crate::DetectError;
 
 /// Which runtime runs a model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -16,16 +17,12 @@ pub enum RuntimeKind {
 }
 
 impl RuntimeKind {
-    /// Parses `tract` or `ort`.
+    /// Parses `tract` or `ort` (as [`str::parse`] does).
     ///
     /// # Errors
-    /// Any other name.
-    pub fn parse(name: &str) -> Result<Self, String> {
-        match name {
-            "tract" => Ok(Self::Tract),
-            "ort" => Ok(Self::Ort),
-            _ => Err(format!("unknown runtime {name:?}; expected tract or ort")),
-        }
+    /// [`DetectError::UnknownRuntime`] for any other name.
+    pub fn parse(name: &str) -> Result<Self, DetectError> {
+        name.parse()
     }
 
     /// The runtime's name.
@@ -35,6 +32,26 @@ impl RuntimeKind {
             Self::Tract => "tract",
             Self::Ort => "ort",
         }
+    }
+}
+
+impl std::str::FromStr for RuntimeKind {
+    type Err = DetectError;
+
+    fn from_str(name: &str) -> Result<Self, DetectError> {
+        match name {
+            "tract" => Ok(Self::Tract),
+            "ort" => Ok(Self::Ort),
+            _ => Err(DetectError::UnknownRuntime {
+                name: name.to_owned(),
+            }),
+        }
+    }
+}
+
+impl std::fmt::Display for RuntimeKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -49,8 +66,8 @@ pub trait Runtime {
     /// Runs the model on `input` (`[1, 3, height, width]`, row-major) and returns its outputs in order.
     ///
     /// # Errors
-    /// The runtime's error, as text.
-    fn run(&mut self, input: &[f32]) -> Result<Vec<Tensor>, String>;
+    /// [`DetectError::Inference`] with the runtime's error.
+    fn run(&mut self, input: &[f32]) -> Result<Vec<Tensor>, DetectError>;
 }
 
 /// The variable that stops ONNX Runtime's PyPI builds from sending telemetry; it must be `1` before the
@@ -86,9 +103,13 @@ fn thread_count(threads: usize) -> usize {
 /// Loads `path` on `kind` with `threads` threads (0 = all cores).
 ///
 /// # Errors
-/// The file is missing or not ONNX, the runtime is not built in or cannot start, or the model does not load.
-pub fn load(path: &Path, kind: RuntimeKind, threads: usize) -> Result<Box<dyn Runtime>, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+/// [`DetectError::Model`] when the file cannot be read or the runtime cannot start or load it,
+/// [`DetectError::NotOnnx`], or [`DetectError::RuntimeNotBuilt`].
+pub fn load(path: &Path, kind: RuntimeKind, threads: usize) -> Result<Box<dyn Runtime>, DetectError> {
+    let bytes = std::fs::read(path).map_err(|e| DetectError::Model {
+        path: path.to_owned(),
+        message: format!("cannot read the model: {e}"),
+    })?;
     load_bytes(&bytes, path, kind, threads)
 }
 
@@ -101,17 +122,34 @@ pub fn load_bytes(
     path: &Path,
     kind: RuntimeKind,
     threads: usize,
-) -> Result<Box<dyn Runtime>, String> {
+) -> Result<Box<dyn Runtime>, DetectError> {
     if !looks_like_onnx(bytes) {
-        return Err(format!(
-            "{} is not an ONNX model; export one with e.g. `yolo export model=best.pt format=onnx opset=12`",
-            path.display()
-        ));
+        return Err(DetectError::NotOnnx {
+            path: path.to_owned(),
+        });
     }
-    match kind {
+    let loaded = match kind {
         RuntimeKind::Tract => tract::load(bytes),
         RuntimeKind::Ort => ort_rt::load(bytes, thread_count(threads)),
-    }
+    };
+    // The runtimes' own failures are about this file: name it.
+    loaded.map_err(|e| match e {
+        Load::Failed(message) => DetectError::Model {
+            path: path.to_owned(),
+            message,
+        },
+        Load::NotBuilt => DetectError::RuntimeNotBuilt { runtime: kind },
+    })
+}
+
+/// Why a runtime did not load a model.
+enum Load {
+    /// The runtime's error, as text.
+    #[cfg_attr(not(any(feature = "tract", feature = "ort")), allow(dead_code))]
+    Failed(String),
+    /// The runtime is not built into this truss (unused when both are).
+    #[cfg_attr(all(feature = "tract", feature = "ort"), allow(dead_code))]
+    NotBuilt,
 }
 
 /// Whether `bytes` start like a serialised ONNX `ModelProto`: protobuf field 1 (`ir_version`, varint) or,
@@ -130,7 +168,8 @@ mod tract {
     use tract_onnx::prelude::*;
     use tract_onnx::tract_hir::infer::Factoid;
 
-    use super::{DEFAULT_INPUT_SIDE, Runtime, Tensor, parse_imgsz};
+    use super::{DEFAULT_INPUT_SIDE, Load, Runtime, Tensor, parse_imgsz};
+    use crate::DetectError;
 
     /// A model on tract, optimised for one input size.
     pub(super) struct TractRuntime {
@@ -147,11 +186,11 @@ mod tract {
 
     /// Loads on tract, which runs one thread (its multi-threaded matrix products need a feature that
     /// scales poorly on 2 cores), so the thread count does not apply.
-    pub(super) fn load(bytes: &[u8]) -> Result<Box<dyn Runtime>, String> {
+    pub(super) fn load(bytes: &[u8]) -> Result<Box<dyn Runtime>, Load> {
         let onnx = tract_onnx::onnx();
         let model = onnx
             .model_for_read(&mut &bytes[..])
-            .map_err(|e| format!("tract cannot load the model: {}", text(&e)))?;
+            .map_err(|e| Load::Failed(format!("tract cannot load the model: {}", text(&e))))?;
         let metadata: std::collections::HashMap<String, String> = model
             .properties
             .iter()
@@ -164,7 +203,7 @@ mod tract {
             .collect();
         let fact = model
             .input_fact(0)
-            .map_err(|e| format!("the model has no input: {}", text(&e)))?;
+            .map_err(|e| Load::Failed(format!("the model has no input: {}", text(&e))))?;
         let declared: Option<Vec<usize>> = fact
             .shape
             .dims()
@@ -185,12 +224,12 @@ mod tract {
             .with_input_fact(0, f32::fact([1, 3, size.1, size.0]).into())
             .and_then(InferenceModelExt::into_optimized)
             .map_err(|e| {
-                format!(
+                Load::Failed(format!(
                     "tract cannot prepare the model for a 1x3x{}x{} input: {}",
                     size.1,
                     size.0,
                     text(&e)
-                )
+                ))
             })?;
         let outputs = (0..model.outputs.len())
             .map(|i| {
@@ -204,7 +243,7 @@ mod tract {
         let plan = model
             .into_runnable()
             .and_then(|p| p.spawn())
-            .map_err(|e| format!("tract cannot plan the model: {}", text(&e)))?;
+            .map_err(|e| Load::Failed(format!("tract cannot plan the model: {}", text(&e))))?;
         Ok(Box::new(TractRuntime {
             plan,
             size,
@@ -226,16 +265,17 @@ mod tract {
             self.metadata.get(key).cloned()
         }
 
-        fn run(&mut self, input: &[f32]) -> Result<Vec<Tensor>, String> {
+        fn run(&mut self, input: &[f32]) -> Result<Vec<Tensor>, DetectError> {
             let (w, h) = self.size;
+            let fail = |e: &TractError| DetectError::Inference { message: text(e) };
             let tensor =
-                tract_onnx::prelude::Tensor::from_shape(&[1, 3, h, w], input).map_err(|e| text(&e))?;
-            let outputs = self.plan.run(tvec!(tensor.into())).map_err(|e| text(&e))?;
+                tract_onnx::prelude::Tensor::from_shape(&[1, 3, h, w], input).map_err(|e| fail(&e))?;
+            let outputs = self.plan.run(tvec!(tensor.into())).map_err(|e| fail(&e))?;
             outputs
                 .iter()
                 .map(|t| {
-                    let view = t.try_as_plain_ram().map_err(|e| text(&e))?;
-                    let data = view.as_slice::<f32>().map_err(|e| text(&e))?;
+                    let view = t.try_as_plain_ram().map_err(|e| fail(&e))?;
+                    let data = view.as_slice::<f32>().map_err(|e| fail(&e))?;
                     Ok(Tensor {
                         shape: t.shape().to_vec(),
                         data: data.to_vec(),
@@ -248,10 +288,10 @@ mod tract {
 
 #[cfg(not(feature = "tract"))]
 mod tract {
-    use super::Runtime;
+    use super::{Load, Runtime};
 
-    pub(super) fn load(_: &[u8]) -> Result<Box<dyn Runtime>, String> {
-        Err("this truss was built without tract (cargo feature `tract`); rebuild with it or use --runtime ort".into())
+    pub(super) fn load(_: &[u8]) -> Result<Box<dyn Runtime>, Load> {
+        Err(Load::NotBuilt)
     }
 }
 
@@ -264,7 +304,8 @@ mod ort_rt {
     use ort::session::builder::GraphOptimizationLevel;
     use ort::value::TensorRef;
 
-    use super::{DEFAULT_INPUT_SIDE, Runtime, TELEMETRY_VAR, Tensor, parse_imgsz};
+    use super::{DEFAULT_INPUT_SIDE, Load, Runtime, TELEMETRY_VAR, Tensor, parse_imgsz};
+    use crate::DetectError;
 
     /// The variable naming the ONNX Runtime library.
     const DYLIB_VAR: &str = "ORT_DYLIB_PATH";
@@ -310,9 +351,10 @@ mod ort_rt {
         input_name: String,
     }
 
-    pub(super) fn load(bytes: &[u8], threads: usize) -> Result<Box<dyn Runtime>, String> {
-        let env = environment()?;
-        let fail = |e: &dyn std::fmt::Display| format!("ONNX Runtime cannot load the model: {e}");
+    pub(super) fn load(bytes: &[u8], threads: usize) -> Result<Box<dyn Runtime>, Load> {
+        let env = environment().map_err(Load::Failed)?;
+        let fail =
+            |e: &dyn std::fmt::Display| Load::Failed(format!("ONNX Runtime cannot load the model: {e}"));
         let session = Session::builder(env)
             .map_err(|e| fail(&e))?
             .with_optimization_level(GraphOptimizationLevel::All)
@@ -321,7 +363,10 @@ mod ort_rt {
             .map_err(|e| fail(&e))?
             .commit_from_memory(bytes)
             .map_err(|e| fail(&e))?;
-        let input = session.inputs().first().ok_or("the model has no input")?;
+        let input = session
+            .inputs()
+            .first()
+            .ok_or_else(|| Load::Failed("the model has no input".into()))?;
         let input_name = input.name().to_owned();
         let declared: Option<Vec<usize>> = input.dtype().tensor_shape().and_then(|s| {
             s.iter()
@@ -365,17 +410,20 @@ mod ort_rt {
             self.session.metadata().ok()?.custom(key)
         }
 
-        fn run(&mut self, input: &[f32]) -> Result<Vec<Tensor>, String> {
+        fn run(&mut self, input: &[f32]) -> Result<Vec<Tensor>, DetectError> {
             let (w, h) = self.size;
-            let tensor = TensorRef::from_array_view(([1usize, 3, h, w], input)).map_err(|e| e.to_string())?;
+            let fail = |e: &dyn std::fmt::Display| DetectError::Inference {
+                message: e.to_string(),
+            };
+            let tensor = TensorRef::from_array_view(([1usize, 3, h, w], input)).map_err(|e| fail(&e))?;
             let outputs = self
                 .session
                 .run(ort::inputs![self.input_name.as_str() => tensor])
-                .map_err(|e| e.to_string())?;
+                .map_err(|e| fail(&e))?;
             outputs
                 .values()
                 .map(|v| {
-                    let (shape, data) = v.try_extract_tensor::<f32>().map_err(|e| e.to_string())?;
+                    let (shape, data) = v.try_extract_tensor::<f32>().map_err(|e| fail(&e))?;
                     Ok(Tensor {
                         shape: shape.iter().map(|&d| usize::try_from(d).unwrap_or(0)).collect(),
                         data: data.to_vec(),
@@ -388,14 +436,10 @@ mod ort_rt {
 
 #[cfg(not(feature = "ort"))]
 mod ort_rt {
-    use super::Runtime;
+    use super::{Load, Runtime};
 
-    pub(super) fn load(_: &[u8], _: usize) -> Result<Box<dyn Runtime>, String> {
-        Err(
-            "this truss was built without ONNX Runtime; rebuild with `cargo build --release -p truss-cli \
-             --features ort` and set ORT_DYLIB_PATH (see README)"
-                .into(),
-        )
+    pub(super) fn load(_: &[u8], _: usize) -> Result<Box<dyn Runtime>, Load> {
+        Err(Load::NotBuilt)
     }
 }
 
