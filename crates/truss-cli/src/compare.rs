@@ -9,14 +9,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use truss_core::{Camera, Detection, Frame};
-use truss_count::baselines::{
-    ByteTrackConfig, ByteTrackCounter, DeepSortConfig, DeepSortCounter, DensityConfig, DensityCounter,
-    SortConfig, SortCounter,
-};
-use truss_count::{
-    CountConfig, CountError, CountSummary, Counter, FrameInput, TrackBox, TrussCounter, TrussRecord,
-};
+use truss_count::{CountConfig, Counter, FrameInput, Method, TrussRecord};
 use truss_io::{FrameSource, MotWriter, RunReader};
 
 use crate::count::{Evaluation, evaluate, outputs, write_fruits, write_tuples};
@@ -40,86 +33,10 @@ pub struct BenchCompareArgs {
     json: bool,
 }
 
-/// The methods compared, in report order.
-const METHODS: [&str; 6] = ["truss", "truss-paper", "sort", "deepsort", "bytetrack", "density"];
-
-/// Any of the compared counters (truss's boxed: at 968 bytes against ByteTrack's 752 it is the largest).
-enum AnyCounter {
-    Truss(Box<TrussCounter>),
-    Sort(SortCounter),
-    DeepSort(DeepSortCounter),
-    ByteTrack(ByteTrackCounter),
-    Density(DensityCounter),
-}
-
-impl AnyCounter {
-    /// The counter of `method`. Every baseline builds its tuples with truss's default gates (ByteTrack and
-    /// DeepSORT adjust only the score floor to their own).
-    fn new(method: &str, camera: &Camera) -> Self {
-        let gates = CountConfig::default();
-        match method {
-            "truss-paper" => Self::Truss(Box::new(TrussCounter::new(CountConfig::paper(), camera))),
-            "sort" => Self::Sort(SortCounter::sort(SortConfig::default(), gates, camera)),
-            "deepsort" => Self::DeepSort(DeepSortCounter::deepsort(
-                DeepSortConfig::default(),
-                gates,
-                camera,
-            )),
-            "bytetrack" => Self::ByteTrack(ByteTrackCounter::bytetrack(
-                ByteTrackConfig::default(),
-                gates,
-                camera,
-            )),
-            "density" => Self::Density(DensityCounter::new(DensityConfig::default(), gates, camera)),
-            _ => Self::Truss(Box::new(TrussCounter::new(gates, camera))),
-        }
-    }
-
-    fn push(&mut self, f: &Frame, d: &[Detection]) -> Result<(), CountError> {
-        match self {
-            Self::Truss(c) => c.push(f, d),
-            Self::Sort(c) => c.push(f, d),
-            Self::DeepSort(c) => c.push(f, d),
-            Self::ByteTrack(c) => c.push(f, d),
-            Self::Density(c) => c.push(f, d),
-        }
-    }
-
-    fn frame_tracks(&self) -> &[TrackBox] {
-        match self {
-            Self::Truss(c) => c.frame_tracks(),
-            Self::Sort(c) => c.frame_tracks(),
-            Self::DeepSort(c) => c.frame_tracks(),
-            Self::ByteTrack(c) => c.frame_tracks(),
-            Self::Density(c) => c.frame_tracks(),
-        }
-    }
-
-    fn drain_final(&mut self, out: &mut Vec<TrussRecord>) {
-        match self {
-            Self::Truss(c) => c.drain_final(out),
-            Self::Sort(c) => c.drain_final(out),
-            Self::DeepSort(c) => c.drain_final(out),
-            Self::ByteTrack(c) => c.drain_final(out),
-            Self::Density(c) => c.drain_final(out),
-        }
-    }
-
-    fn finish(self, out: &mut Vec<TrussRecord>) -> CountSummary {
-        match self {
-            Self::Truss(c) => c.finish(out),
-            Self::Sort(c) => c.finish(out),
-            Self::DeepSort(c) => c.finish(out),
-            Self::ByteTrack(c) => c.finish(out),
-            Self::Density(c) => c.finish(out),
-        }
-    }
-}
-
 /// One method on one run while it is being counted.
 struct Lane {
-    method: &'static str,
-    counter: AnyCounter,
+    method: Method,
+    counter: Box<dyn Counter>,
     mot: MotWriter,
     records: Vec<TrussRecord>,
     dir: PathBuf,
@@ -128,7 +45,7 @@ struct Lane {
 
 /// A method's figures on one run.
 struct Row {
-    method: &'static str,
+    method: Method,
     eval: Evaluation,
     /// Whether it tracks (density estimation does not: no MOT figures).
     tracks: bool,
@@ -149,12 +66,12 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
     let k = camera.intrinsics;
     let mut detector = crate::detector::build(spec, run, &k, crate::detector::default_max_depth_m())?;
     let mut lanes = Vec::new();
-    for method in METHODS {
-        let dir = out.join(method);
+    for method in Method::ALL {
+        let dir = out.join(method.name());
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         lanes.push(Lane {
             method,
-            counter: AnyCounter::new(method, &camera),
+            counter: method.counter(&method.settings(), &camera),
             mot: MotWriter::create(&dir.join(outputs::TRACKS))?,
             records: Vec::new(),
             dir,
@@ -200,30 +117,20 @@ fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> 
     bar.finish_and_clear();
     let mut rows = Vec::new();
     for mut lane in lanes {
-        #[allow(clippy::cast_precision_loss)]
         let per_frame = |d: Duration| d.as_secs_f64() * 1e6 / frames.max(1) as f64;
         let push_us = per_frame(lane.push_time);
-        let fruit_us = match &lane.counter {
-            AnyCounter::Truss(c) => Some(per_frame(c.fruit_time())),
-            _ => None,
-        };
-        let assoc_us = match &lane.counter {
-            AnyCounter::Truss(c) => per_frame(c.assoc_time()),
-            AnyCounter::Sort(c) => per_frame(c.assoc_time()),
-            AnyCounter::DeepSort(c) => per_frame(c.assoc_time()),
-            AnyCounter::ByteTrack(c) => per_frame(c.assoc_time()),
-            AnyCounter::Density(d) => {
-                sampled = d.samples();
-                push_us
-            }
-        };
+        let fruit_us = lane.counter.fruit_time().map(per_frame);
+        let assoc_us = lane.counter.assoc_time().map_or(push_us, per_frame);
+        if let Some(n) = lane.counter.sampled_frames() {
+            sampled = n;
+        }
         let summary = lane.counter.finish(&mut lane.records);
         lane.mot.finish()?;
         lane.records.sort_by_key(|r| r.id);
         write_tuples(&lane.dir.join(outputs::TUPLES), &lane.records)?;
         write_fruits(&lane.dir.join(outputs::FRUITS), &lane.records)?;
         let mut eval = evaluate(run, &lane.dir, None)?;
-        let tracks = lane.method != "density";
+        let tracks = lane.method.tracks();
         if !tracks {
             // Density estimation has totals, not trusses: score its estimate.
             eval.trusses = summary.trusses;
@@ -347,12 +254,10 @@ fn mean_table(all: &[Vec<Row>]) -> String {
         all.len()
     );
     let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
-    #[allow(clippy::cast_precision_loss)]
     let n = all.len().max(1) as f64;
-    for (i, method) in METHODS.iter().enumerate() {
+    for (i, method) in Method::ALL.iter().enumerate() {
         let rows: Vec<&Row> = all.iter().filter_map(|r| r.get(i)).collect();
         let mean = |f: &dyn Fn(&Row) -> f64| rows.iter().map(|r| f(r)).sum::<f64>() / n;
-        #[allow(clippy::cast_precision_loss)]
         let mot = if rows.iter().all(|r| r.tracks) {
             format!(
                 "{:.3} | {:.3} | {:.1} | {:.1} | {:.1}",

@@ -231,7 +231,7 @@ impl ConfigDomain {
     }
 }
 
-/// What can be wrong with counting settings.
+/// What can be wrong with how counting is set up: its settings, or the name of its method.
 #[derive(Debug, Clone, thiserror::Error, PartialEq)]
 #[non_exhaustive]
 pub enum ConfigError {
@@ -248,6 +248,15 @@ pub enum ConfigError {
         value: String,
         /// What it may be.
         domain: ConfigDomain,
+    },
+    /// A counting method's name that no [`crate::Method`] has.
+    #[error(
+        "unknown counting method {name:?}; the methods are {}",
+        crate::Method::names()
+    )]
+    UnknownMethod {
+        /// The name given.
+        name: String,
     },
 }
 

@@ -153,7 +153,6 @@ fn track_point(s: f64, f: &crate::tuple::FruitObs) -> [f64; 3] {
 /// A box seen with the robot at `from_m`, predicted with the robot at `to_m` for an object at `depth_m`
 /// (seed 000 eqs. 3–4: constant depth, shifted by the displacement).
 fn shifted(bbox: BBox, from_m: f64, to_m: f64, depth_m: f64, fx: f64) -> BBox {
-    #[allow(clippy::cast_possible_truncation)]
     let du = (-(to_m - from_m) * fx / depth_m) as f32;
     bbox.translated(du, 0.0)
 }
@@ -215,9 +214,7 @@ fn x_key(u: f32, i: usize) -> u64 {
 
 /// The index of an [`x_key`].
 fn key_index(key: u64) -> usize {
-    #[allow(clippy::cast_possible_truncation)] // the low 32 bits
-    let i = key as u32 as usize;
-    i
+    key as u32 as usize
 }
 
 /// The IoU of every box of `rows` with every box of `cols`, row-major, into `out`.
@@ -335,23 +332,8 @@ impl TrussCounter {
         }
     }
 
-    /// Time spent associating so far: prediction, assignment, track and fruit-track updates and
-    /// finalisation (steps 3–7 of `push`), everything but building the tuples.
-    #[must_use]
-    pub fn assoc_time(&self) -> std::time::Duration {
-        self.assoc_time
-    }
-
-    /// The part of [`TrussCounter::assoc_time`] spent following fruit across frames (the fruit tracks,
-    /// which no baseline tracker has).
-    #[must_use]
-    pub fn fruit_time(&self) -> std::time::Duration {
-        self.fruit_time
-    }
-
     /// Whether `b` lies inside the image, touching none of its borders (within `edge_touch_px`).
     fn inside_image(&self, b: &BBox) -> bool {
-        #[allow(clippy::cast_precision_loss)]
         let (w, h) = (self.k.width as f32, self.k.height as f32);
         let e = self.config.edge_touch_px;
         b.x1 > e && b.x2 < w - e && b.y1 > e && b.y2 < h - e
@@ -385,7 +367,6 @@ impl TrussCounter {
                 if i != j && a.bbox.iou(&b.bbox) > self.config.occlusion_min_iou && a.depth_m > b.depth_m {
                     // a is behind b: estimate a's fruit from b's density over a's area.
                     let density = f64::from(b.fruit()) / (b.w_m * b.h_m).max(1e-6);
-                    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // non-negative, small
                     let estimate = (density * a.w_m * a.h_m).round() as u32;
                     occluded[i] = Some(estimate.max(occluded[i].unwrap_or(0)));
                 }
@@ -404,7 +385,6 @@ impl TrussCounter {
     /// The fruit tracks seen in the last t frames whose box, predicted for the robot at `s`, is still in
     /// the image (one that has left it cannot match), into `sc.fruit_live` and `sc.fruit_predicted`.
     fn predict_fruits(&self, frame: FrameIndex, s: f64, sc: &mut Scratch) {
-        #[allow(clippy::cast_precision_loss)]
         let width = self.k.width as f32;
         sc.fruit_live.clear();
         sc.fruit_predicted.clear();
@@ -512,7 +492,6 @@ impl TrussCounter {
                 if closeness > 0.0 {
                     // With the cascade, fewer frames since its last view come first and closeness (in 0..1)
                     // orders within the same count.
-                    #[allow(clippy::cast_precision_loss)] // frame counts far below 2^24
                     let missed = if c.fruit_recent_first {
                         (frame - self.fruits[sc.fruit_live[i]].last_frame) as f32
                     } else {
@@ -639,7 +618,6 @@ impl TrussCounter {
         if c.edge_compensation && best.touches_edge {
             // The part cut off by the edge, from the reference shape, filled at the reference density.
             let hidden_h = (self.reference.aspect() * best.w_m - best.h_m).max(0.0);
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // non-negative, small
             let e = (self.reference.density() * best.w_m * hidden_h).round() as u32;
             edge = e;
         }
@@ -656,7 +634,6 @@ impl TrussCounter {
         } else {
             0.0
         };
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // in 0..=extra
         let extra_mature = (extra_mature as u32).min(extra);
         Some(TrussRecord {
             id: t.id,
@@ -870,7 +847,6 @@ impl Counter for TrussCounter {
             if !m && t.trusted(&c) && frame.index - t.last.frame <= c.coast_frames {
                 let b = sc.predicted[i];
                 let (u, _) = b.center();
-                #[allow(clippy::cast_precision_loss)]
                 let in_view = u >= 0.0 && u < self.k.width as f32;
                 if in_view && (!c.coast_inside_only || self.inside_image(&b)) {
                     self.frame_boxes.push(TrackBox {
@@ -919,7 +895,7 @@ impl Counter for TrussCounter {
         out.append(&mut self.finals);
     }
 
-    fn finish(mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
+    fn finish(&mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
         // The never-counted tracks first, while the others are still tracked and can take their fruit.
         let (unconfirmed, confirmed) = std::mem::take(&mut self.tracks)
             .into_iter()
@@ -934,6 +910,16 @@ impl Counter for TrussCounter {
         out.append(&mut self.finals);
         self.summary
     }
+
+    /// Prediction, assignment, track and fruit-track updates and finalisation (steps 3–7 of `push`).
+    fn assoc_time(&self) -> Option<std::time::Duration> {
+        Some(self.assoc_time)
+    }
+
+    /// Following fruit across frames (the fruit tracks, which no baseline tracker has).
+    fn fruit_time(&self) -> Option<std::time::Duration> {
+        Some(self.fruit_time)
+    }
 }
 
 #[cfg(test)]
@@ -945,7 +931,6 @@ mod tests {
         // A sphere of radius 3 cm centred 45 cm away: the depth camera sees its front at 42 cm, its box
         // spans the silhouette, fx·r/√(z² − r²) either side of the centre.
         let (fx, r, z) = (823.88, 0.03_f64, 0.45_f64);
-        #[allow(clippy::cast_possible_truncation)]
         let half = (fx * r / (z * z - r * r).sqrt()) as f32;
         let f = FruitTrack {
             bbox: BBox::from_cxcywh(640.0, 360.0, 2.0 * half, 2.0 * half),

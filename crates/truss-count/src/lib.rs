@@ -2,13 +2,13 @@
 //! §2.3 (YOLO detections, depth gate, odometry-based inter-frame prediction, IoU association,
 //! post-processing) and truss's improvements on it, as a streaming [`Counter`] with bounded memory; and, in
 //! [`baselines`], the methods it is compared with behind the same interface (SORT, ByteTrack, DeepSORT-style,
-//! density estimation).
+//! density estimation); [`Method`] names them all.
 //!
 //! ```
 //! use truss_core::{Camera, Intrinsics};
 //! use truss_count::{CountConfig, Counter, TrussCounter};
 //! let camera = Camera::pinhole(Intrinsics::centered(1280, 720, 823.88, 823.88));
-//! let counter = TrussCounter::new(CountConfig::paper(), &camera);
+//! let mut counter = TrussCounter::new(CountConfig::paper(), &camera);
 //! let mut records = Vec::new();
 //! let summary = counter.finish(&mut records);
 //! assert_eq!(summary.trusses, 0);
@@ -17,13 +17,17 @@
 pub mod baselines;
 mod config;
 mod counter;
+mod method;
 mod tuple;
 
 pub use config::{
     Assignment, ConfigDomain, ConfigError, CountConfig, DEFAULT_K_RANGE, FruitCount, RipenessSource,
 };
 pub use counter::TrussCounter;
+pub use method::Method;
 pub use tuple::{FrameInput, FrameStats, FruitObs, Tuple, build_tuples, k_index};
+
+use std::time::Duration;
 
 use truss_core::{BBox, Detection, Frame, FrameIndex};
 
@@ -151,7 +155,10 @@ pub struct CountSummary {
     pub stats: FrameStats,
 }
 
-/// A streaming counter: truss's own and every baseline share this interface.
+/// A streaming counter: truss's own and every baseline share this interface, and [`Method::counter`]
+/// gives any of them as a `Box<dyn Counter>`. Per frame: [`Counter::push`], then the boxes of
+/// [`Counter::frame_tracks`] and the records of [`Counter::drain_final`]; after the last frame,
+/// [`Counter::finish`].
 pub trait Counter {
     /// Processes one frame and its detections.
     ///
@@ -163,6 +170,53 @@ pub trait Counter {
     fn frame_tracks(&self) -> &[TrackBox];
     /// Moves the trusses that became final to `out`.
     fn drain_final(&mut self, out: &mut Vec<TrussRecord>);
-    /// Finalises every remaining track into `out` and returns the totals.
-    fn finish(self, out: &mut Vec<TrussRecord>) -> CountSummary;
+    /// Finalises every remaining track into `out` and returns the run's totals. Call it once, after the
+    /// last frame: the counter holds no tracks afterwards.
+    fn finish(&mut self, out: &mut Vec<TrussRecord>) -> CountSummary;
+    /// Time spent associating so far: everything in `push` after building the tuples (prediction,
+    /// assignment, track bookkeeping). `None` for a method with no association (density estimation),
+    /// whose cost is its whole push.
+    fn assoc_time(&self) -> Option<Duration>;
+    /// The part of [`Counter::assoc_time`] spent following fruit across frames; `None` for a method
+    /// without fruit tracks.
+    fn fruit_time(&self) -> Option<Duration> {
+        None
+    }
+    /// Frames counted so far by a method that samples the row (density estimation); `None` for one that
+    /// counts every frame.
+    fn sampled_frames(&self) -> Option<u64> {
+        None
+    }
+}
+
+/// A boxed counter is a counter (so `Box<dyn Counter>`, as [`Method::counter`] gives, goes wherever a
+/// generic `impl Counter` does).
+impl<C: Counter + ?Sized> Counter for Box<C> {
+    fn push(&mut self, frame: &Frame, detections: &[Detection]) -> Result<(), CountError> {
+        (**self).push(frame, detections)
+    }
+
+    fn frame_tracks(&self) -> &[TrackBox] {
+        (**self).frame_tracks()
+    }
+
+    fn drain_final(&mut self, out: &mut Vec<TrussRecord>) {
+        (**self).drain_final(out);
+    }
+
+    fn finish(&mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
+        (**self).finish(out)
+    }
+
+    fn assoc_time(&self) -> Option<Duration> {
+        (**self).assoc_time()
+    }
+
+    fn fruit_time(&self) -> Option<Duration> {
+        (**self).fruit_time()
+    }
+
+    fn sampled_frames(&self) -> Option<u64> {
+        (**self).sampled_frames()
+    }
 }

@@ -2,20 +2,14 @@
 //! fixed spacing, each with the same fruit) that every method must count, and a box whose score drops for a
 //! few frames, which ByteTrack follows and SORT loses.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::panic,
-    clippy::cast_precision_loss,
-    clippy::cast_possible_truncation,
-    clippy::cast_sign_loss
-)]
+#![allow(clippy::unwrap_used, clippy::panic)]
 
 use truss_core::{BBox, Camera, Class, DepthImage, Detection, Frame, Intrinsics, Odometry, RgbImage};
 use truss_count::baselines::{
     BoxTracker, ByteTrackConfig, ByteTrackCounter, ByteTracker, DeepSortConfig, DeepSortCounter,
     DensityConfig, DensityCounter, ScoredBox, SortConfig, SortCounter, SortTracker, TrackerStep,
 };
-use truss_count::{CountConfig, CountError, CountSummary, Counter, TrussRecord};
+use truss_count::{CountConfig, CountError, CountSummary, Counter, Method, TrussCounter, TrussRecord};
 
 const W: u32 = 1280;
 const H: u32 = 720;
@@ -150,6 +144,47 @@ fn every_tracker_counts_the_uniform_row_with_its_best_view() {
             truth,
             "{name}: tracks != trusses"
         );
+    }
+}
+
+#[test]
+fn the_registry_builds_each_method_as_its_constructor_does() {
+    let (default, cam) = (CountConfig::default, camera());
+    let direct: [(Method, Box<dyn Counter>); 6] = [
+        (Method::Truss, Box::new(TrussCounter::new(default(), &cam))),
+        (
+            Method::TrussPaper,
+            Box::new(TrussCounter::new(CountConfig::paper(), &cam)),
+        ),
+        (
+            Method::Sort,
+            Box::new(SortCounter::sort(SortConfig::default(), default(), &cam)),
+        ),
+        (
+            Method::DeepSort,
+            Box::new(DeepSortCounter::deepsort(
+                DeepSortConfig::default(),
+                default(),
+                &cam,
+            )),
+        ),
+        (
+            Method::ByteTrack,
+            Box::new(ByteTrackCounter::bytetrack(
+                ByteTrackConfig::default(),
+                default(),
+                &cam,
+            )),
+        ),
+        (
+            Method::Density,
+            Box::new(DensityCounter::new(DensityConfig::default(), default(), &cam)),
+        ),
+    ];
+    for (method, counter) in direct {
+        let from_registry = run(method.counter(&method.settings(), &cam));
+        assert_eq!(from_registry, run(counter), "{method}");
+        assert!(from_registry.1.trusses > 0, "{method} counted nothing");
     }
 }
 

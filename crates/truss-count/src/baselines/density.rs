@@ -57,12 +57,6 @@ impl DensityCounter {
         }
     }
 
-    /// Frames sampled so far.
-    #[must_use]
-    pub fn samples(&self) -> u64 {
-        self.samples
-    }
-
     /// Eq. 10: the ridge length of one image width at the sampling depth, metres.
     #[must_use]
     pub fn sample_interval_m(&self) -> f64 {
@@ -84,7 +78,6 @@ impl DensityCounter {
         if self.samples == 0 || self.covered_m <= 0.0 {
             return [0.0; 3];
         }
-        #[allow(clippy::cast_precision_loss)]
         let mean_band = self.covered_m / self.samples as f64;
         let row_m = (self.last_m - self.first_m.unwrap_or(self.last_m)).max(0.0) + mean_band;
         self.sums.map(|v| v / self.covered_m * row_m)
@@ -124,7 +117,6 @@ impl Counter for DensityCounter {
         };
         let (tuples, stats) = build_tuples(&self.tuples_config, &self.k, &input, odo.x_m);
         self.summary.stats.add(&stats);
-        #[allow(clippy::cast_precision_loss)]
         let depth_m = if tuples.is_empty() {
             self.config.sample_depth_m
         } else {
@@ -132,10 +124,7 @@ impl Counter for DensityCounter {
         };
         self.samples += 1;
         self.covered_m += self.band_m(depth_m);
-        #[allow(clippy::cast_precision_loss)]
-        {
-            self.sums[0] += tuples.len() as f64;
-        }
+        self.sums[0] += tuples.len() as f64;
         for t in &tuples {
             self.sums[1] += f64::from(t.mature);
             self.sums[2] += f64::from(t.immature);
@@ -149,9 +138,8 @@ impl Counter for DensityCounter {
 
     fn drain_final(&mut self, _out: &mut Vec<TrussRecord>) {}
 
-    fn finish(self, _out: &mut Vec<TrussRecord>) -> CountSummary {
+    fn finish(&mut self, _out: &mut Vec<TrussRecord>) -> CountSummary {
         let [t, m, i] = self.estimate();
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // non-negative counts
         let round = |v: f64| v.round().max(0.0) as u64;
         CountSummary {
             trusses: round(t),
@@ -159,5 +147,15 @@ impl Counter for DensityCounter {
             immature: round(i),
             ..self.summary
         }
+    }
+
+    /// None: no association; its cost is its whole push.
+    fn assoc_time(&self) -> Option<std::time::Duration> {
+        None
+    }
+
+    /// The frames sampled, one image width of ridge apart.
+    fn sampled_frames(&self) -> Option<u64> {
+        Some(self.samples)
     }
 }

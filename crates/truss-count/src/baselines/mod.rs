@@ -74,7 +74,6 @@ pub(crate) fn corners(b: &BBox) -> [f64; 4] {
 }
 
 /// A box from f64 corners.
-#[allow(clippy::cast_possible_truncation)] // pixel coordinates
 pub(crate) fn to_bbox(b: [f64; 4]) -> BBox {
     BBox::new(b[0] as f32, b[1] as f32, b[2] as f32, b[3] as f32)
 }
@@ -193,13 +192,6 @@ impl<T: BoxTracker> TrackerCounter<T> {
             summary: CountSummary::default(),
             assoc_time: std::time::Duration::ZERO,
         }
-    }
-
-    /// Time spent associating so far: the tracker's steps and the bookkeeping of tracks (steps 3–6 of
-    /// `push`), everything but building the tuples.
-    #[must_use]
-    pub fn assoc_time(&self) -> std::time::Duration {
-        self.assoc_time
     }
 
     /// The tracker.
@@ -328,12 +320,17 @@ impl<T: BoxTracker> Counter for TrackerCounter<T> {
         out.append(&mut self.finals);
     }
 
-    fn finish(mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
+    fn finish(&mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
         let keys: Vec<u64> = self.ledgers.keys().copied().collect();
         for key in keys {
             self.finalise(key);
         }
         out.append(&mut self.finals);
         self.summary
+    }
+
+    /// The tracker's steps and the bookkeeping of tracks (steps 3–6 of `push`).
+    fn assoc_time(&self) -> Option<std::time::Duration> {
+        Some(self.assoc_time)
     }
 }
