@@ -6,7 +6,7 @@
 use truss_core::rng::Rng;
 use truss_core::{BBox, Class, Detection, Frame, FrameIndex};
 
-use crate::params::{Domain, Field, Param, Table};
+use crate::params::{Domain, Field, Param, Table, table_settings};
 use crate::{DetectError, Detector};
 
 /// An object truly visible in a frame, as the simulator records it (`gt/boxes.csv`).
@@ -115,39 +115,9 @@ impl OracleConfig {
     pub fn parse(spec: &str) -> Result<Self, DetectError> {
         TABLE.parse(spec)
     }
-
-    /// The keys of [`OracleConfig::parse`], in the order `Display` writes them.
-    pub fn keys() -> impl Iterator<Item = &'static str> {
-        TABLE.keys()
-    }
-
-    /// Checks every field as [`OracleConfig::parse`] checks its key (for settings built in code).
-    ///
-    /// # Errors
-    /// [`DetectError::Spec`] naming the first key out of range.
-    pub fn validate(&self) -> Result<(), DetectError> {
-        TABLE.validate(self)
-    }
 }
 
-impl std::fmt::Display for OracleConfig {
-    /// Every key as `key=value,...`, which [`OracleConfig::parse`] reads back to the same settings.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        TABLE.write(self, f)
-    }
-}
-
-impl serde::Serialize for OracleConfig {
-    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        TABLE.serialize(self, serializer)
-    }
-}
-
-impl<'de> serde::Deserialize<'de> for OracleConfig {
-    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        TABLE.deserialize(deserializer)
-    }
-}
+table_settings!(OracleConfig, TABLE);
 
 /// Hash stream of the oracle.
 const ORACLE_STREAM: u64 = 0x0AC1E;

@@ -280,3 +280,46 @@ impl<'de, C: Clone + Default> Visitor<'de> for TableVisitor<C> {
         Ok(c)
     }
 }
+
+/// The items every settings type with a [`Table`] has, written once: `keys()`, `validate()`, `Display`
+/// (every key as `key=value,...`, which the type's `parse` reads back) and serde's `Serialize` /
+/// `Deserialize` (a map of the same keys). `table_settings!(Type, TABLE)`, beside the type's own `parse`.
+macro_rules! table_settings {
+    ($ty:ty, $table:expr) => {
+        impl $ty {
+            /// The keys of the spec grammar and settings files, in the order `Display` writes them.
+            pub fn keys() -> impl Iterator<Item = &'static str> {
+                $table.keys()
+            }
+
+            /// Checks every field as the spec grammar checks its key (for settings built in code).
+            ///
+            /// # Errors
+            /// [`DetectError::Spec`](crate::DetectError::Spec) naming the first key out of range.
+            pub fn validate(&self) -> Result<(), crate::DetectError> {
+                $table.validate(self)
+            }
+        }
+
+        impl std::fmt::Display for $ty {
+            /// Every key as `key=value,...`, which `parse` reads back to the same settings.
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                $table.write(self, f)
+            }
+        }
+
+        impl serde::Serialize for $ty {
+            fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+                $table.serialize(self, serializer)
+            }
+        }
+
+        impl<'de> serde::Deserialize<'de> for $ty {
+            fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+                $table.deserialize(deserializer)
+            }
+        }
+    };
+}
+
+pub(crate) use table_settings;

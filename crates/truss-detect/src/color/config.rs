@@ -1,10 +1,8 @@
 //! [`ColorConfig`], the colour detector's settings, and their one table of keys ([`TABLE`]): the spec
 //! grammar `color:key=value,...`, its printed form, validation and serde all read it.
 
-use std::fmt;
-
 use crate::DetectError;
-use crate::params::{Domain, Field, Param, Table};
+use crate::params::{Domain, Field, Param, Table, table_settings};
 
 /// Settings of the colour detector; parsed from `key=value,...` (see [`ColorConfig::parse`]), printed
 /// in that form with every key by `Display`, and read from or written to settings files by serde under the
@@ -227,36 +225,6 @@ impl ColorConfig {
     pub fn parse(spec: &str) -> Result<Self, DetectError> {
         TABLE.parse(spec)
     }
-
-    /// The keys of [`ColorConfig::parse`], in the order `Display` writes them.
-    pub fn keys() -> impl Iterator<Item = &'static str> {
-        TABLE.keys()
-    }
-
-    /// Checks every field as [`ColorConfig::parse`] checks its key (for settings built in code).
-    ///
-    /// # Errors
-    /// [`DetectError::Spec`] naming the first key out of range.
-    pub fn validate(&self) -> Result<(), DetectError> {
-        TABLE.validate(self)
-    }
 }
 
-impl fmt::Display for ColorConfig {
-    /// Every key as `key=value,...`, which [`ColorConfig::parse`] reads back to the same settings.
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        TABLE.write(self, f)
-    }
-}
-
-impl serde::Serialize for ColorConfig {
-    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        TABLE.serialize(self, serializer)
-    }
-}
-
-impl<'de> serde::Deserialize<'de> for ColorConfig {
-    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        TABLE.deserialize(deserializer)
-    }
-}
+table_settings!(ColorConfig, TABLE);
