@@ -138,7 +138,6 @@ fn main() -> Result<()> {
     println!("| class | TP | FP | FN | precision | recall |");
     println!("|---|---|---|---|---|---|");
     for (name, t) in names.iter().zip(totals) {
-        #[allow(clippy::cast_precision_loss)]
         let (p, r) = (
             t.tp as f64 / (t.tp + t.fp).max(1) as f64,
             t.tp as f64 / (t.tp + t.fn_).max(1) as f64,
@@ -151,7 +150,6 @@ fn main() -> Result<()> {
             diag[0], diag[1], diag[2], diag[3], diag[4], diag[5]
         );
     }
-    #[allow(clippy::cast_precision_loss)]
     let fps = frames as f64 / busy.as_secs_f64().max(1e-9);
     println!(
         "detector alone: {fps:.1} frames/s ({}x{}, one thread)",

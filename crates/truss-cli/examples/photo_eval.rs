@@ -149,7 +149,6 @@ fn main() -> Result<()> {
     println!("| class | TP | FP | FN | precision | recall |");
     println!("|---|---|---|---|---|---|");
     for (name, [tp, fp, fn_]) in ["fruit (any class)", "mature", "immature"].iter().zip(t) {
-        #[allow(clippy::cast_precision_loss)]
         let (p, r) = (
             tp as f64 / (tp + fp).max(1) as f64,
             tp as f64 / (tp + fn_).max(1) as f64,

@@ -64,7 +64,7 @@ pub struct BenchCountArgs {
     repeat: usize,
     /// Detector.
     #[arg(long, default_value = crate::count::ORACLE_DETECTOR)]
-    detector: String,
+    detector: crate::detector::DetectorSpec,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -116,9 +116,7 @@ fn bench_sim(args: &BenchSimArgs) -> Result<()> {
     let time = |f: &dyn Fn()| {
         let t = Instant::now();
         f();
-        #[allow(clippy::cast_precision_loss)]
-        let fps = n as f64 / t.elapsed().as_secs_f64();
-        fps
+        n as f64 / t.elapsed().as_secs_f64()
     };
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let render_1 = one.install(|| time(&|| plans.iter().for_each(|p| drop(sim.render(p)))));
@@ -160,11 +158,11 @@ fn bench_sim(args: &BenchSimArgs) -> Result<()> {
 fn bench_count(args: &BenchCountArgs) -> Result<()> {
     use truss_count::{CountConfig, Counter, TrussCounter};
     use truss_io::FrameSource;
-    let spec = crate::detector::DetectorSpec::parse(&args.detector)?;
+    let spec = &args.detector;
     let mut reader = truss_io::RunReader::open(&args.run)?;
     let camera = *reader.camera();
     let gate = crate::detector::default_max_depth_m();
-    let mut detector = crate::detector::build(&spec, &args.run, &camera.intrinsics, gate)?;
+    let mut detector = crate::detector::build(spec, &args.run, &camera.intrinsics, gate)?;
     let mut frames = Vec::new();
     while frames.len() < args.frames.max(1) {
         let Some(frame) = reader.next_frame() else { break };
@@ -184,7 +182,6 @@ fn bench_count(args: &BenchCountArgs) -> Result<()> {
             }
             std::hint::black_box(c.finish(&mut Vec::new()));
         }
-        #[allow(clippy::cast_precision_loss)]
         let fps = n as f64 / start.elapsed().as_secs_f64();
         Ok(fps)
     };
@@ -262,8 +259,8 @@ fn bench_stereo(args: &BenchStereoArgs) -> Result<()> {
         anyhow::bail!("{} not found: give --data DIR or set TRUSS_DATA", root.display());
     }
     let params = args.matcher.params()?;
-    let left = crate::stereo::read_gray(&root.join("motorcycle_left.png"))?;
-    let right = crate::stereo::read_gray(&root.join("motorcycle_right.png"))?;
+    let left = truss_io::read_gray_image(&root.join("motorcycle_left.png"))?;
+    let right = truss_io::read_gray_image(&root.join("motorcycle_right.png"))?;
     let pairs = [
         (left.clone(), right.clone()),
         (crop(&left, VGA.0, VGA.1)?, crop(&right, VGA.0, VGA.1)?),

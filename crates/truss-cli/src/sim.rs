@@ -101,7 +101,6 @@ fn write_run(config: SimConfig, out: &Path) -> Result<(Simulation, RunSummary, f
 
 fn print_summary(sim: &Simulation, summary: &RunSummary, seconds: f64, out: &Path) {
     let c = sim.config();
-    #[allow(clippy::cast_precision_loss)]
     let fps = summary.frames as f64 / seconds.max(1e-9);
     println!(
         "wrote {} ({} frames, {}x{}, {} light, ridge at {:.3} m) in {seconds:.1} s ({fps:.1} frames/s)",
@@ -199,7 +198,7 @@ pub struct DemoArgs {
     seed: u64,
     /// Detector to count with (as `truss count --detector`), e.g. `oracle` for the tracker apart from vision.
     #[arg(long, default_value = crate::count::DEFAULT_DETECTOR)]
-    detector: String,
+    detector: crate::detector::DetectorSpec,
     #[command(flatten)]
     scene: SceneArgs,
 }
@@ -212,12 +211,12 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
     let (sim, summary, seconds) = write_run(config, &run_dir)?;
     print_summary(&sim, &summary, seconds, &run_dir);
     // Count with the chosen detector and the default settings, then score against the ground truth.
-    let spec = crate::detector::DetectorSpec::parse(&args.detector)?;
+    let spec = &args.detector;
     let count_dir = args.out.join("count");
     let counted = crate::count::count_run(
         &run_dir,
         &count_dir,
-        &spec,
+        spec,
         &truss_count::CountConfig::default(),
         true,
     )?;
@@ -227,7 +226,7 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
         spec.describe(),
         counted.post_detection_fps
     );
-    let tables = crate::count::tables(&eval);
+    let tables = eval.tables();
     print!("{tables}");
     // One annotated frame from the middle of the run: ground truth (cyan scored, orange ignored) and the
     // tracker's boxes, each track in its own colour.
@@ -238,13 +237,10 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
         );
     };
     let frame_png = args.out.join("frame.png");
-    crate::show::show(&crate::show::ShowArgs {
-        run: run_dir.clone(),
-        frame: middle,
-        out: frame_png.clone(),
-        shrink: 2,
-        count: Some(count_dir.clone()),
-    })?;
+    let picture = truss_pipeline::picture::frame_picture(&run_dir, middle, 2, Some(&count_dir))?;
+    truss_io::write_rgb_png(&frame_png, &picture)
+        .with_context(|| format!("writing {}", frame_png.display()))?;
+    println!("wrote {}", frame_png.display());
     let report = args.out.join("report.md");
     let text = format!(
         "# truss demo\n\nSimulated row `{}` (seed {}, {} frames, {} light), counted with `{}` and truss's default \

@@ -125,7 +125,6 @@ impl BBox {
     /// The box clipped to an image of `width` by `height` pixels, or `None` when nothing is left.
     #[must_use]
     pub fn clipped(&self, width: u32, height: u32) -> Option<Self> {
-        #[allow(clippy::cast_precision_loss)] // image sizes are far below 2^24
         let frame = Self::new(-0.5, -0.5, width as f32 - 0.5, height as f32 - 0.5);
         self.intersection(&frame)
     }
@@ -142,9 +141,7 @@ mod tests {
             state ^= state << 13;
             state ^= state >> 17;
             state ^= state << 5;
-            #[allow(clippy::cast_precision_loss)]
-            let r = (state % 10_000) as f32 / 100.0;
-            r
+            (state % 10_000) as f32 / 100.0
         };
         (0..200)
             .map(|_| BBox::new(next(), next(), next(), next()))

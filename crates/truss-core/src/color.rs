@@ -74,7 +74,6 @@ pub fn box_ripeness_k(rgb: &crate::RgbImage, bbox: &crate::BBox) -> Option<f64> 
     let (cx, cy) = bbox.center();
     let inner = crate::BBox::from_cxcywh(cx, cy, bbox.width() / 2.0, bbox.height() / 2.0)
         .clipped(rgb.width(), rgb.height())?;
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clipped to the image
     let (x0, x1, y0, y1) = (
         (inner.x1 + 0.5).ceil().max(0.0) as u32,
         (inner.x2 - 0.5).floor().max(0.0) as u32,
@@ -95,7 +94,6 @@ pub fn box_ripeness_k(rgb: &crate::RgbImage, bbox: &crate::BBox) -> Option<f64> 
     if n == 0 {
         return None;
     }
-    #[allow(clippy::cast_possible_truncation)] // a mean of u8 values
     let mean = sum.map(|s| (s / n) as u8);
     Some(ripeness_k(mean))
 }
@@ -144,11 +142,9 @@ pub fn srgb_from_lab(lab: Lab) -> [u8; 3] {
         finv(fz) * WHITE_D65[2],
     ];
     mul(&LINEAR_FROM_XYZ, xyz).map(|c| {
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to [0, 255] first
-        let v = (srgb_from_linear(c.clamp(0.0, 1.0)) * 255.0)
+        (srgb_from_linear(c.clamp(0.0, 1.0)) * 255.0)
             .round()
-            .clamp(0.0, 255.0) as u8;
-        v
+            .clamp(0.0, 255.0) as u8
     })
 }
 

@@ -36,7 +36,6 @@ pub fn bounded_normal(h: u64) -> f32 {
     /// Scale of the Irwin–Hall(4) sum to unit variance: its variance is 4/12.
     const UNIT_VARIANCE: f32 = 1.732_050_8; // sqrt(3)
     let sum: u32 = (0..4).map(|i| ((h >> (16 * i)) & 0xFFFF) as u32).sum();
-    #[allow(clippy::cast_precision_loss)]
     let s = sum as f32 / 65_536.0;
     (s - 2.0) * UNIT_VARIANCE
 }
@@ -61,9 +60,7 @@ impl Rng {
 
     /// Uniform in `[0, 1)`.
     pub fn unit(&mut self) -> f64 {
-        #[allow(clippy::cast_precision_loss)] // 53 bits are exact in f64
-        let v = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        v
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 
     /// Uniform in `[lo, hi)`.
@@ -86,9 +83,7 @@ impl Rng {
     /// Uniform integer in `lo..=hi`.
     pub fn int(&mut self, lo: u32, hi: u32) -> u32 {
         let span = u64::from(hi - lo) + 1;
-        #[allow(clippy::cast_possible_truncation)] // < span <= u32::MAX + 1
-        let v = lo + (self.next_u64() % span) as u32;
-        v
+        lo + (self.next_u64() % span) as u32
     }
 }
 

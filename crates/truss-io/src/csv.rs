@@ -228,7 +228,6 @@ impl<T> ByFrame<T> {
                     if let Some(last) = self.last_frame
                         && row.0 < last
                     {
-                        #[allow(clippy::cast_precision_loss)] // only for the message
                         return Err(IoError::NotMonotonic {
                             path: self.path.clone(),
                             line: row.2,

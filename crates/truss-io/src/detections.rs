@@ -39,8 +39,7 @@ impl DetectionsReader {
         let class = Class::from_name(r.fields[1]).map_err(|e| r.error(e.to_string()))?;
         let f = |i, name| {
             r.parse_f64(i, name).map(|v| {
-                let v = v as f32;
-                v
+                v as f32
             })
         };
         let score = f(2, "score")?;

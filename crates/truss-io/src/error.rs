@@ -84,13 +84,21 @@ pub enum IoError {
         /// What is wrong, with line and column.
         message: String,
     },
-    /// A settings file that does not parse, or names a key or value its table refuses.
-    #[error("{path}: {message}")]
-    Settings {
-        /// The settings file.
-        path: PathBuf,
-        /// What is wrong.
-        message: String,
+    /// A file pattern (`DIR/left*.jpg`) that matches no file.
+    #[error("no files match {pattern}")]
+    NoMatch {
+        /// The pattern.
+        pattern: String,
+    },
+    /// A format name that is not one of those known.
+    #[error("{what} {name:?}: expected {expected}")]
+    UnknownFormat {
+        /// What kind of format, e.g. `camera format`.
+        what: &'static str,
+        /// The name that was given.
+        name: String,
+        /// The known names.
+        expected: &'static str,
     },
     /// A camera file that is not valid YAML or lacks a field.
     #[error("{path}: {message}")]

@@ -315,9 +315,7 @@ impl BoxesReader {
         let class = truss_core::Class::from_name(r.fields[1]).map_err(|e| r.error(e.to_string()))?;
         let f = |i, name| {
             r.parse_f64(i, name).map(|v| {
-                #[allow(clippy::cast_possible_truncation)] // pixel coordinates fit f32
-                let v = v as f32;
-                v
+                v as f32
             })
         };
         let b = GtBox {

@@ -79,9 +79,7 @@ pub fn read_mot(path: &Path) -> Result<Vec<MotRecord>, IoError> {
     while let Some(r) = lines.next_row_within(9, 10)? {
         let f = |i, name| {
             r.parse_f64(i, name).map(|v| {
-                #[allow(clippy::cast_possible_truncation)] // pixel coordinates fit f32
-                let v = v as f32;
-                v
+                v as f32
             })
         };
         let (width, height) = (f(4, "width")?, f(5, "height")?);

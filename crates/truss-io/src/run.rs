@@ -113,7 +113,6 @@ impl RunReader {
             })
         };
         if let Some((prev_frame, prev_t)) = self.previous {
-            #[allow(clippy::cast_precision_loss)] // only for the message
             if frame <= prev_frame {
                 return Err(IoError::NotMonotonic {
                     path: self.frames_path.clone(),
@@ -419,7 +418,6 @@ impl RunWriter {
     pub fn push(&mut self, record: &FrameRecord) -> Result<(), IoError> {
         let line = self.rows + 2;
         if let Some((prev_frame, prev_t)) = self.previous {
-            #[allow(clippy::cast_precision_loss)] // only for the message
             if record.frame <= prev_frame || record.timestamp_s <= prev_t {
                 let (what, previous, found) = if record.frame <= prev_frame {
                     ("frame", prev_frame as f64, record.frame as f64)

@@ -84,7 +84,6 @@ pub fn parse_yolo_labels(
             }
         }
         let (fw, fh) = (f64::from(width), f64::from(height));
-        #[allow(clippy::cast_possible_truncation)] // pixel coordinates fit f32
         let bbox = BBox::from_cxcywh(
             (cx * fw - 0.5) as f32,
             (cy * fh - 0.5) as f32,

@@ -20,13 +20,10 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 fn frame(index: u64) -> Frame {
-    #[allow(clippy::cast_possible_truncation)]
     let rgb: Vec<u8> = (0..W * H * 3).map(|i| (u64::from(i) * 7 + index) as u8).collect();
-    #[allow(clippy::cast_possible_truncation)]
     let depth: Vec<u16> = (0..W * H)
         .map(|i| if i % 11 == 0 { 0 } else { 400 + (i as u16) * 3 })
         .collect();
-    #[allow(clippy::cast_precision_loss)]
     let t = index as f64 * 0.2;
     Frame {
         index,

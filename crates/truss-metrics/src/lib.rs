@@ -12,6 +12,10 @@
 //! assert_eq!((m.mota, m.idf1), (1.0, 1.0));
 //! ```
 
+mod count_eval;
+
+pub use count_eval::{BoxesByFrame, CountEvaluation, CountTruth, MissSplit, evaluate_count};
+
 use std::collections::HashMap;
 
 use truss_core::BBox;
@@ -212,7 +216,6 @@ impl MotEvaluator {
     #[must_use]
     pub fn result(&self) -> MotMetrics {
         let mut m = self.m;
-        #[allow(clippy::cast_precision_loss)]
         {
             m.mota = if m.gt > 0 {
                 1.0 - (m.fn_ + m.fp + m.idsw) as f64 / m.gt as f64
@@ -240,7 +243,6 @@ impl MotEvaluator {
         gts.dedup();
         hyps.sort_unstable();
         hyps.dedup();
-        #[allow(clippy::cast_precision_loss)]
         let costs: Vec<Vec<f64>> = gts
             .iter()
             .map(|g| {
@@ -277,9 +279,7 @@ pub fn count_accuracy(estimated: u64, actual: u64) -> f64 {
     if actual == 0 {
         return if estimated == 0 { 1.0 } else { 0.0 };
     }
-    #[allow(clippy::cast_precision_loss)]
-    let acc = 1.0 - (estimated as f64 - actual as f64).abs() / actual as f64;
-    acc
+    1.0 - (estimated as f64 - actual as f64).abs() / actual as f64
 }
 
 /// Coefficient of determination of estimates against truths (seed 000 eq. 9, `1 - SSE / SST` about the
@@ -290,7 +290,6 @@ pub fn r2_and_slope(pairs: &[(f64, f64)]) -> Option<(f64, f64)> {
     if pairs.len() < 2 {
         return None;
     }
-    #[allow(clippy::cast_precision_loss)]
     let n = pairs.len() as f64;
     let mean_t = pairs.iter().map(|p| p.1).sum::<f64>() / n;
     let mean_e = pairs.iter().map(|p| p.0).sum::<f64>() / n;

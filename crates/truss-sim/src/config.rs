@@ -252,7 +252,6 @@ impl SimConfig {
     /// Number of frames captured (before drops).
     #[must_use]
     pub fn frame_count(&self) -> u64 {
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // validated positive and bounded
         let n = (self.length_m / self.step_m()).round() as u64;
         n.max(1)
     }

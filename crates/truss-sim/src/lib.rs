@@ -212,7 +212,6 @@ impl Simulation {
             self.config.seed,
             plan.index | RIGHT_VIEW_FRAME_BIT,
         );
-        #[allow(clippy::cast_possible_truncation)]
         let disparity = left
             .rendered
             .depth_m
@@ -239,7 +238,6 @@ impl Simulation {
         let name = format!("{:06}.png", plan.index);
         let (right_dir, disp_dir) = stereo_dirs(dir);
         truss_io::write_rgb_png(&right_dir.join(&name), &rgb)?;
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to u16
         let raw = disparity
             .iter()
             .map(|&d| (d * DISPARITY_SCALE).round().clamp(0.0, f32::from(u16::MAX)) as u16)
@@ -367,9 +365,7 @@ fn plan_frames(config: &SimConfig) -> Vec<FramePlan> {
         if drop < config.drop_rate {
             continue;
         }
-        #[allow(clippy::cast_precision_loss)]
         let t = n as f64 / config.fps;
-        #[allow(clippy::cast_precision_loss)]
         let true_x_m = n as f64 * step;
         plan.push(FramePlan {
             index: n,

@@ -58,11 +58,9 @@ struct Rays {
 
 impl Rays {
     fn new(k: &Intrinsics) -> Self {
-        #[allow(clippy::cast_possible_truncation)]
         let x = (0..k.width)
             .map(|u| ((f64::from(u) - k.cx) / k.fx) as f32)
             .collect();
-        #[allow(clippy::cast_possible_truncation)]
         let y = (0..k.height)
             .map(|v| ((f64::from(v) - k.cy) / k.fy) as f32)
             .collect();
@@ -97,7 +95,6 @@ pub(crate) fn pixel_bounds(
     if lo[2] <= NEAR_PLANE_M {
         return None;
     }
-    #[allow(clippy::cast_possible_truncation)]
     let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
     let (mut u_lo, mut u_hi, mut v_lo, mut v_hi) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
     // The box's projection is the hull of its corners' projections.
@@ -115,9 +112,7 @@ pub(crate) fn pixel_bounds(
             v_hi = v_hi.max(v);
         }
     }
-    #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
     let (w, h) = (k.width as i32, k.height as i32);
-    #[allow(clippy::cast_possible_truncation)] // bounded by the clamps below
     let (mut u0, mut u1, mut v0, mut v1) = (
         u_lo.floor().max(-1e6) as i32,
         u_hi.ceil().min(1e6) as i32,
@@ -258,15 +253,12 @@ impl Buffers {
 
 /// Texture value in `[0, 1)` of a 2D cell, for the floor and wall.
 fn texture(seed: u64, a: f32, b: f32) -> f32 {
-    #[allow(clippy::cast_possible_truncation)]
     let h = hash3(
         seed ^ STREAM_TEXTURE,
         a.floor() as i64 as u64,
         b.floor() as i64 as u64,
     );
-    #[allow(clippy::cast_precision_loss)]
-    let t = (h >> 40) as f32 / (1u64 << 24) as f32;
-    t
+    (h >> 40) as f32 / (1u64 << 24) as f32
 }
 
 /// Draws the floor and the far wall behind everything.
@@ -313,7 +305,6 @@ fn draw(buf: &mut Buffers, rays: &Rays, p: &Primitive, camera_x: f32, k: &Intrin
     let Some((u0, u1, v0, v1)) = pixel_bounds(lo, hi, k, true) else {
         return;
     };
-    #[allow(clippy::cast_sign_loss)] // clipped to the image, so non-negative
     let (u0, u1, v0, v1) = (u0 as usize, u1 as usize, v0 as usize, v1 as usize);
     // A leaflet's plane normal, once per primitive rather than per pixel.
     let leaf_normal = match shape {
@@ -371,11 +362,6 @@ fn srgb_table() -> &'static SrgbTable {
 
 impl SrgbTable {
     fn new() -> Self {
-        #[allow(
-            clippy::cast_precision_loss,
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss
-        )]
         Self(std::array::from_fn(|i| {
             let c = i as f64 / (SRGB_TABLE_SIZE - 1) as f64;
             (srgb_from_linear(c) * 255.0).round() as u8
@@ -384,11 +370,6 @@ impl SrgbTable {
 
     #[inline]
     fn get(&self, linear: f32) -> u8 {
-        #[allow(
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss,
-            clippy::cast_precision_loss
-        )]
         let i = (linear.clamp(0.0, 1.0) * (SRGB_TABLE_SIZE - 1) as f32 + 0.5) as usize;
         self.0[i.min(SRGB_TABLE_SIZE - 1)]
     }
@@ -416,12 +397,10 @@ pub fn render(
         color: vec![[0.0; 3]; w * h],
         labels: vec![0; w * h],
     };
-    #[allow(clippy::cast_possible_truncation)]
     let cam_x = camera_x as f32;
     // 1. Background.
     draw_background(&mut buf, &rays, cam_x, light, seed);
     // 2. The crop: everything within the widest view of the nearest ridges.
-    #[allow(clippy::cast_possible_truncation)]
     let half_view = scene.max_z() * (k.cx.max(f64::from(k.width) - k.cx) / k.fx) as f32;
     for p in scene.primitives_between(cam_x - half_view, cam_x + half_view) {
         draw(&mut buf, &rays, p, cam_x, k, light);
@@ -438,7 +417,6 @@ pub fn render(
             let b = ((noise >> (16 * ch + 8)) & 0xFF) as f32;
             let n = (a + b - 255.0) / 255.0 * COLOR_NOISE_LEVELS;
             let level = f32::from(table.get(c[ch] * gain[ch])) + n;
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped
             rgb.push(level.round().clamp(0.0, 255.0) as u8);
         }
     }
@@ -467,7 +445,6 @@ pub fn sense_depth(
     frame: u64,
 ) -> DepthImage {
     let (w, h) = (k.width as usize, k.height as usize);
-    #[allow(clippy::cast_possible_truncation)]
     let (bf, scale) = (IR_BASELINE_M * k.fx as f32, scale_m as f32);
     let mut out = vec![0u16; w * h];
     let rgb = rgb.as_bytes();
@@ -478,7 +455,6 @@ pub fn sense_depth(
         for u in (0..w).rev() {
             let i = row + u;
             let z = r.depth_m[i];
-            #[allow(clippy::cast_precision_loss)]
             let x_right = u as f32 - bf / z;
             let occluded = min_right < x_right - 0.5;
             min_right = min_right.min(x_right);
@@ -486,14 +462,12 @@ pub fn sense_depth(
                 continue;
             }
             let hsh = hash3(seed ^ STREAM_DEPTH, frame, i as u64);
-            #[allow(clippy::cast_precision_loss)]
             let coin = (hsh >> 11) as f64 / (1u64 << 53) as f64;
             let saturated = rgb[3 * i..3 * i + 3].iter().all(|&c| c >= SATURATED_LEVEL);
             if coin < DEPTH_DROPOUT || (saturated && coin < SPECULAR_DROPOUT) {
                 continue;
             }
             let noisy = z + DEPTH_NOISE_PER_M * z * z * bounded_normal(mix_again(hsh));
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to u16
             let units = (noisy / scale).round().clamp(1.0, f32::from(u16::MAX)) as u16;
             out[i] = units;
         }
@@ -535,7 +509,6 @@ impl Extent {
         self.v1 = self.v1.max(v);
     }
 
-    #[allow(clippy::cast_precision_loss)]
     fn bbox(&self) -> BBox {
         BBox::new(
             self.u0 as f32 - 0.5,
@@ -557,10 +530,8 @@ fn coverage(spheres: &[([f32; 3], f32)], k: &Intrinsics) -> Extent {
         return ext;
     };
     for v in v0..=v1 {
-        #[allow(clippy::cast_possible_truncation)]
         let ry = ((f64::from(v) - k.cy) / k.fy) as f32;
         for u in u0..=u1 {
-            #[allow(clippy::cast_possible_truncation)]
             let rx = ((f64::from(u) - k.cx) / k.fx) as f32;
             if spheres.iter().any(|&(c, r)| hit_sphere(rx, ry, c, r).is_some()) {
                 ext.add(u, v);
@@ -589,7 +560,6 @@ fn full_extent(scene: &Scene, truss: usize, k: &Intrinsics, camera_x: f32) -> Ex
 /// `None` when none of it is in front of the camera.
 #[must_use]
 pub fn unoccluded_box(scene: &Scene, truss: usize, k: &Intrinsics, camera_x: f64) -> Option<BBox> {
-    #[allow(clippy::cast_possible_truncation)]
     let ext = full_extent(scene, truss, k, camera_x as f32);
     (ext.pixels > 0).then(|| ext.bbox())
 }
@@ -613,7 +583,6 @@ pub fn object_boxes(scene: &Scene, r: &Rendered, k: &Intrinsics, camera_x: f64, 
         if kind != Kind::Fruit {
             continue;
         }
-        #[allow(clippy::cast_possible_truncation, clippy::cast_possible_wrap)]
         let (u, v) = ((i % w) as i32, (i / w) as i32);
         trusses
             .entry(scene.fruit_truss[fruit])
@@ -621,12 +590,9 @@ pub fn object_boxes(scene: &Scene, r: &Rendered, k: &Intrinsics, camera_x: f64, 
             .add(u, v);
         fruits.entry(fruit).or_insert_with(Extent::new).add(u, v);
     }
-    #[allow(clippy::cast_possible_truncation)]
     let cam_x = camera_x as f32;
-    #[allow(clippy::cast_possible_wrap)]
     let (wi, hi) = (k.width as i32, k.height as i32);
     let make = |class: Class, id: u64, ridge: u8, seen: &Extent, full: &Extent| {
-        #[allow(clippy::cast_precision_loss)]
         let visibility = (seen.pixels as f32 / full.pixels.max(seen.pixels) as f32).min(1.0);
         let cut = full.u0 < 0 || full.v0 < 0 || full.u1 >= wi || full.v1 >= hi;
         GtBox {

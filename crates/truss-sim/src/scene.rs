@@ -78,7 +78,6 @@ const INDEX_BITS: u32 = 28;
 /// A pixel label: what surface is seen and, for fruit and peduncles, which object.
 #[must_use]
 pub fn label(kind: Kind, index: usize) -> u32 {
-    #[allow(clippy::cast_possible_truncation)] // scenes hold far fewer than 2^28 objects
     let i = index as u32 & ((1 << INDEX_BITS) - 1);
     ((kind as u32) << INDEX_BITS) | i
 }
@@ -152,7 +151,6 @@ pub struct Primitive {
 }
 
 fn f32s(v: [f64; 3]) -> [f32; 3] {
-    #[allow(clippy::cast_possible_truncation)] // scene coordinates are metres within a kilometre
     v.map(|x| x as f32)
 }
 
@@ -218,7 +216,6 @@ pub fn fruit_albedo(ripeness: f64) -> [f32; 3] {
         .unwrap_or(0)
         .min(STOPS.len() - 2);
     let ((t0, c0), (t1, c1)) = (STOPS[i], STOPS[i + 1]);
-    #[allow(clippy::cast_possible_truncation)]
     let f = ((r - t0) / (t1 - t0)) as f32;
     std::array::from_fn(|k| c0[k] + (c1[k] - c0[k]) * f)
 }
@@ -282,7 +279,6 @@ impl Builder {
     }
 
     fn capsule(&mut self, a: [f64; 3], b: [f64; 3], radius: f64, material: Material, label: u32) {
-        #[allow(clippy::cast_possible_truncation)]
         let radius = radius as f32;
         self.push(
             Shape::Capsule {
@@ -338,7 +334,6 @@ impl Builder {
         let tip = add(origin, scale(dir, length));
         self.capsule(origin, tip, 0.0025, STEM, label(Kind::Stem, 0));
         let shade = self.rng.uniform(0.8, 1.2);
-        #[allow(clippy::cast_possible_truncation)]
         let albedo = LEAF.albedo.map(|c| c * shade as f32);
         let material = Material { albedo, ..LEAF };
         let pairs = self.rng.int(3, 5);
@@ -367,7 +362,6 @@ impl Builder {
     fn truss(&mut self, ridge: u8, plant: u64, x: f64, z: f64) {
         let rng = &mut self.rng;
         let truss_index = self.truth.trusses.len();
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped to 4..=14
         let n = (FRUITS_PER_TRUSS.2 + rng.normal() * FRUITS_PER_TRUSS_SD)
             .round()
             .clamp(FRUITS_PER_TRUSS.0, FRUITS_PER_TRUSS.1) as usize;
@@ -386,7 +380,6 @@ impl Builder {
         ]);
         let perp = normalized([-rachis_dir[1], rachis_dir[0], 0.0]);
         let mut fruit = Vec::with_capacity(n);
-        #[allow(clippy::cast_precision_loss)]
         for i in 0..n {
             let pos = if n > 1 { i as f64 / (n - 1) as f64 } else { 0.0 };
             let d = (mean_d * (1.08 - 0.16 * pos) + rng.normal() * 0.002)
@@ -415,7 +408,6 @@ impl Builder {
         // hanging: fruit are solid, so trusses of one plant or of neighbours may touch but never
         // interpenetrate. Every try draws a new height, and every second one mirrors the truss to the
         // plant's other side; a truss that finds no free place is not grown.
-        #[allow(clippy::cast_precision_loss)]
         let centroid_y = fruit.iter().map(|f| f.1[1]).sum::<f64>() / n as f64;
         let nearest = fruit
             .iter()
@@ -469,7 +461,6 @@ impl Builder {
                 specular: FRUIT_SPECULAR,
                 sharpness: FRUIT_SHARPNESS,
             };
-            #[allow(clippy::cast_possible_truncation)]
             self.push(
                 Shape::Sphere {
                     center: f32s(c),
@@ -488,7 +479,6 @@ impl Builder {
             });
             self.fruit_truss.push(truss_index);
         }
-        #[allow(clippy::cast_precision_loss)]
         let position_m = scale(sum, 1.0 / f64::from(mature + immature));
         self.truth.trusses.push(GtTruss {
             id: truss_index as u64 + 1,
@@ -560,7 +550,6 @@ impl Scene {
             .fruits
             .iter()
             .map(|f| {
-                #[allow(clippy::cast_possible_truncation)]
                 let r = (f.diameter_m / 2.0) as f32;
                 (f32s(f.position_m), r)
             })

@@ -54,7 +54,6 @@ impl YoloLabel {
     /// The label of a pixel box (pixel centres at integers, so the image spans `-0.5..width-0.5`).
     #[must_use]
     pub fn from_bbox(class: Class, b: &BBox, width: u32, height: u32) -> Self {
-        #[allow(clippy::cast_precision_loss)]
         let (w, h) = (width as f32, height as f32);
         Self {
             class_id: class_id(class),
@@ -68,7 +67,6 @@ impl YoloLabel {
     /// The pixel box of this label in an image of `width` x `height`.
     #[must_use]
     pub fn to_bbox(&self, width: u32, height: u32) -> BBox {
-        #[allow(clippy::cast_precision_loss)]
         let (w, h) = (width as f32, height as f32);
         let (cx, cy) = (self.cx * w - 0.5, self.cy * h - 0.5);
         let (hw, hh) = (0.5 * self.w * w, 0.5 * self.h * h);
@@ -127,7 +125,6 @@ pub fn split_labels(
     height: u32,
     shrink: u32,
 ) -> (Vec<YoloLabel>, Vec<YoloLabel>) {
-    #[allow(clippy::cast_precision_loss)]
     let min_side = MIN_BOX_PX * shrink.max(1) as f32;
     let (mut keep, mut ignore) = (Vec::new(), Vec::new());
     for o in objects {
@@ -172,7 +169,6 @@ pub fn shrink_image(rgb: &RgbImage, factor: u32) -> RgbImage {
                 }
             }
             for s in sum {
-                #[allow(clippy::cast_possible_truncation)] // a mean of u8s
                 out.push(((s + n / 2) / n) as u8);
             }
         }

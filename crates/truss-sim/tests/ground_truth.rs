@@ -78,7 +78,6 @@ fn unoccluded_fruit_centres_show_their_colour_class_and_surface_depth() {
                 if pu < 0.0 || pv < 0.0 || pu >= f64::from(k.width) || pv >= f64::from(k.height) {
                     continue;
                 }
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
                 let (x, y) = (pu as u32, pv as u32);
                 let pixel = (y * k.width + x) as usize;
                 if f.rendered.labels[pixel] != label(Kind::Fruit, i) {
@@ -154,7 +153,6 @@ fn truss_boxes_are_tight_around_visible_fruit() {
             if kind != Kind::Fruit || scene.truth.trusses[(truss_id - 1) as usize].ridge != 0 {
                 continue;
             }
-            #[allow(clippy::cast_possible_truncation)]
             let (x, y) = ((i % k.width as usize) as u32, (i / k.width as usize) as u32);
             let e = seen.entry(truss_id).or_insert((x, x, y, y));
             *e = (e.0.min(x), e.1.max(x), e.2.min(y), e.3.max(y));
@@ -294,7 +292,6 @@ fn odometry_without_noise_is_the_true_displacement() {
         let frame = frame.unwrap();
         let pose = poses.iter().find(|p| p.frame == frame.index).unwrap();
         // The robot drives at 0.1 m/s and films at 5 frames/s: 2 cm per frame.
-        #[allow(clippy::cast_precision_loss)]
         let expected = frame.index as f64 * 0.02;
         assert!((pose.x_m - expected).abs() < 1e-6);
         assert!((frame.timestamp_s - frame.index as f64 * 0.2).abs() < 1e-6);

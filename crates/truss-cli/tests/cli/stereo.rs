@@ -2,30 +2,8 @@
 
 #![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
 
-use std::path::PathBuf;
+use crate::common::{data, json_number, truss};
 use std::process::Command;
-
-fn data(sub: &str) -> Option<PathBuf> {
-    let root = std::env::var_os("TRUSS_DATA").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-        PathBuf::from,
-    );
-    let d = root.join(sub);
-    if d.is_dir() {
-        Some(d)
-    } else {
-        eprintln!("skipping: {} not found (set TRUSS_DATA)", d.display());
-        None
-    }
-}
-
-fn json_number(text: &str, key: &str) -> f64 {
-    let at = text
-        .find(&format!("\"{key}\": "))
-        .unwrap_or_else(|| panic!("{key} missing in {text}"));
-    let rest = &text[at + key.len() + 4..];
-    rest[..rest.find([',', '}']).unwrap()].trim().parse().unwrap()
-}
 
 #[test]
 fn calib_then_stereo_on_the_opencv_samples() {
@@ -133,4 +111,76 @@ fn wrong_board_size_and_missing_files_are_clear_errors() {
     };
     assert!(refused("9by6").contains("9by6"));
     assert!(refused("9x6").contains("/nonexistent"));
+}
+
+#[test]
+fn matcher_settings_outside_their_domain_are_refused_by_field() {
+    // Refused before any image is read: each error names the field and what it may be.
+    for (flags, field) in [
+        (["--num-disparities", "50"], "num_disparities"),
+        (["--block-size", "4"], "block_size"),
+        (["--uniqueness-ratio", "101"], "uniqueness_ratio"),
+        (["--min-disparity", "-2000"], "min_disparity"),
+        (["--mode", "4way"], "mode"),
+    ] {
+        let mut args = vec![
+            "stereo",
+            "/nonexistent/l.png",
+            "/nonexistent/r.png",
+            "--out",
+            "/tmp/never",
+        ];
+        args.extend_from_slice(&flags);
+        let o = truss(&args);
+        assert!(!o.status.success(), "{flags:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains(field) && !err.contains("/nonexistent"),
+            "{flags:?}: {err}"
+        );
+    }
+    let o = truss(&[
+        "calib", "--board", "9x6", "--left", "x*.jpg", "--out", "x.yaml", "--format", "xml",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("truss, opencv or ros"));
+}
+
+#[test]
+fn a_ros_calibration_of_a_pair_is_two_rectified_files() {
+    let Some(dir) = data("opencv-chessboard") else {
+        return;
+    };
+    let out = crate::common::temp_dir("calib-ros");
+    std::fs::create_dir_all(&out).unwrap();
+    let left = out.join("pair.yaml");
+    let o = truss(&[
+        "calib",
+        "--board",
+        "9x6",
+        "--format",
+        "ros",
+        "--left",
+        dir.join("left0*.jpg").to_str().unwrap(),
+        "--right",
+        dir.join("right0*.jpg").to_str().unwrap(),
+        "--out",
+        left.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let right = out.join("pair_right.yaml");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains(&format!("wrote {}, {}", left.display(), right.display())),
+        "{stdout}"
+    );
+    let (l, r) = (
+        truss_io::read_camera_info(&left).unwrap(),
+        truss_io::read_camera_info(&right).unwrap(),
+    );
+    // Rectified: one focal length, the right projection carrying -fx * baseline (about 84 mm here).
+    assert_eq!(l.projection[0][0], r.projection[0][0]);
+    let baseline = -r.projection[0][3] / r.projection[0][0];
+    assert!((0.07..0.1).contains(&baseline), "{baseline}");
+    let _ = std::fs::remove_dir_all(&out);
 }

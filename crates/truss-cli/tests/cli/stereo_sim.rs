@@ -3,8 +3,7 @@
 
 #![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
 
-mod common;
-use common::{temp_dir, truss};
+use crate::common::{temp_dir, truss};
 
 use std::path::{Path, PathBuf};
 use std::process::Output;

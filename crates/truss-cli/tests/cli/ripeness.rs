@@ -6,6 +6,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use crate::common::json_number;
+
 /// The photos of seed 000's issue 4 item 6, 841 boxes.
 const BOXES: usize = 841;
 /// Accuracy truss's classifier must reach on them (issue 4 item 6).
@@ -28,28 +30,13 @@ fn truss(args: &[&std::ffi::OsStr]) -> Output {
 }
 
 fn data() -> Option<PathBuf> {
-    let root = std::env::var_os("TRUSS_DATA").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-        PathBuf::from,
-    );
-    let d = root.join("tomato-plant-factory");
+    let d = crate::common::data("tomato-plant-factory")?;
     if d.join("images").is_dir() && d.join("labels_yolo").is_dir() {
         Some(d)
     } else {
-        eprintln!(
-            "skipping: {} (images/, labels_yolo/) not found (set TRUSS_DATA)",
-            d.display()
-        );
+        eprintln!("skipping: {} lacks images/ or labels_yolo/", d.display());
         None
     }
-}
-
-fn json_number(text: &str, key: &str) -> f64 {
-    let at = text
-        .find(&format!("\"{key}\": "))
-        .unwrap_or_else(|| panic!("{key} missing in {text}"));
-    let rest = &text[at + key.len() + 4..];
-    rest[..rest.find([',', '}']).unwrap()].trim().parse().unwrap()
 }
 
 #[test]

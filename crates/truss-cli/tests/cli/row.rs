@@ -2,8 +2,7 @@
 
 #![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
 
-mod common;
-use common::{temp_dir, truss};
+use crate::common::{json_number, temp_dir, truss};
 
 use std::path::PathBuf;
 use std::process::Output;
@@ -83,7 +82,7 @@ fn sim_writes_a_readable_run_with_ground_truth() {
 
 #[test]
 fn bad_flags_get_clear_errors() {
-    let out = temp_dir("bad");
+    let out = temp_dir("row-bad");
     let o = truss(&["sim", "--preset", "row-medium", "--out", out.to_str().unwrap()]);
     let (_, stderr) = text(&o);
     assert!(!o.status.success());
@@ -197,15 +196,6 @@ const EVAL_KEYS: [&str; 12] = [
     "fruit_slope",
     "frames",
 ];
-
-/// Parses one numeric field of a flat JSON object.
-fn json_number(json: &str, key: &str) -> f64 {
-    let at = json
-        .find(&format!("\"{key}\":"))
-        .unwrap_or_else(|| panic!("{key} missing from {json}"));
-    let rest = &json[at + key.len() + 3..];
-    rest[..rest.find([',', '}']).unwrap()].trim().parse().unwrap()
-}
 
 #[test]
 fn count_and_eval_a_simulated_row() {
@@ -377,6 +367,14 @@ fn count_refuses_bad_detectors_and_settings() {
     let o = count(&["--config", cfg.to_str().unwrap()]);
     assert!(
         !o.status.success() && text(&o).1.contains("iou_treshold"),
+        "{}",
+        text(&o).1
+    );
+    // A setting outside its domain is refused, not run to a count of nothing.
+    std::fs::write(&cfg, "iou_threshold: 1.5\n").unwrap();
+    let o = count(&["--config", cfg.to_str().unwrap()]);
+    assert!(
+        !o.status.success() && text(&o).1.contains("iou_threshold"),
         "{}",
         text(&o).1
     );

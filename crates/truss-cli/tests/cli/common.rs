@@ -1,0 +1,53 @@
+//! Helpers shared by the `truss` binary's integration tests.
+
+#![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Runs `truss` with `args`.
+pub fn truss(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_truss"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// An empty scratch path under the target's temporary directory, unique to this test binary, `name` and
+/// process.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
+        "truss-{}-{name}-{}",
+        env!("CARGO_CRATE_NAME"),
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// One numeric field of a JSON text: the first `"key":` in it (with or without a space after the colon).
+pub fn json_number(json: &str, key: &str) -> f64 {
+    let pat = format!("\"{key}\":");
+    let at = json
+        .find(&pat)
+        .unwrap_or_else(|| panic!("{key} missing from {json}"))
+        + pat.len();
+    let rest = &json[at..];
+    rest[..rest.find([',', '}']).unwrap()].trim().parse().unwrap()
+}
+
+/// `sub` in the shared data folder (`$TRUSS_DATA`, else `../shared/data` beside the repository), or `None`
+/// with a note when it is not there (the tests that need it are skipped).
+pub fn data(sub: &str) -> Option<PathBuf> {
+    let root = std::env::var_os("TRUSS_DATA").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+        PathBuf::from,
+    );
+    let d = root.join(sub);
+    if d.is_dir() {
+        Some(d)
+    } else {
+        eprintln!("skipping: {} not found (set TRUSS_DATA)", d.display());
+        None
+    }
+}

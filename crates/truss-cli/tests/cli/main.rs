@@ -1,0 +1,9 @@
+//! The `truss` binary as a user runs it: one test binary, a module per area (as ripgrep lays its tests out).
+
+mod common;
+mod detect;
+mod layout;
+mod ripeness;
+mod row;
+mod stereo;
+mod stereo_sim;

@@ -1,0 +1,26 @@
+//! The error of a pipeline: whichever stage failed, with what it was working on.
+
+use std::path::PathBuf;
+
+/// A failed pipeline stage.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PipelineError {
+    /// Reading or writing a file.
+    #[error(transparent)]
+    Io(#[from] truss_io::IoError),
+    /// The detector failed on a frame.
+    #[error(transparent)]
+    Detect(#[from] truss_detect::DetectError),
+    /// The counter refused a frame of `run`.
+    #[error("counting {run}: {source}")]
+    Count {
+        /// The run directory.
+        run: PathBuf,
+        /// What the counter said.
+        source: truss_count::CountError,
+    },
+    /// A setting outside its domain.
+    #[error("{0}")]
+    Setting(String),
+}

@@ -1,0 +1,17 @@
+//! truss's pipelines end to end, for any program that wants what the `truss` binary does without its
+//! flags: a run directory through a detector and a counter into a count folder ([`count_run`]), and a
+//! count scored against the run's ground truth ([`evaluate`]). The algorithm crates never read files;
+//! this crate wires truss-io's readers and writers to them.
+
+mod count;
+mod detector;
+mod error;
+mod eval;
+pub mod picture;
+
+pub use count::{
+    CountOutcome, count_run, counted_fruits, summary_file, tuple_row, write_records, write_track_boxes,
+};
+pub use detector::{build_detector, default_max_depth_m};
+pub use error::PipelineError;
+pub use eval::{evaluate, read_count_truth};
