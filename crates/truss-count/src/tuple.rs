@@ -130,7 +130,6 @@ fn depth_consistent(img: &DepthImage, b: &BBox, z: f64, tol_m: f64) -> bool {
             if x < 0.0 || y < 0.0 || x > (img.width() - 1) as f32 || y > (img.height() - 1) as f32 {
                 return false;
             }
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // checked to be in the image
             let d = img.median_depth_m(x.round() as u32, y.round() as u32, SAMPLE_RADIUS);
             d.is_some_and(|d| (d - z).abs() <= tol_m)
         })
@@ -175,6 +174,37 @@ pub struct FrameInput<'a> {
     pub detections: &'a [Detection],
 }
 
+/// One fruit detection of the frame, with its depth (step 1).
+struct FruitSeen {
+    bbox: BBox,
+    /// The detector's class is mature.
+    detector_mature: bool,
+    /// Its depth, metres (`None`: no valid depth, or no single surface under its box).
+    depth_m: Option<f64>,
+}
+
+/// A near fruit placed in a truss for the truss's depth (step 3a).
+struct Placed {
+    bbox: BBox,
+    detector_mature: bool,
+    depth_m: f64,
+    /// The truss (index into the candidates) whose depth it votes on.
+    depth_owner: usize,
+}
+
+/// A truss detection that passed the background check (step 2), as the later steps fill it in.
+struct Candidate<'a> {
+    truss: &'a Detection,
+    /// Depths of the fitting fruit inside its box, near or far.
+    inside: Vec<f64>,
+    /// Depths of the near fruit assigned to it for its depth (step 3a).
+    own: Vec<f64>,
+    /// D (step 4; `None`: no tuple).
+    depth_m: Option<f64>,
+    /// The fruit counted for it (steps 3b and 5).
+    fruits: Vec<FruitObs>,
+}
+
 /// Builds the tuples of one frame. Steps: 1. fruit depth (median of the valid depths in a window at the box
 /// centre, checked for consistency over the box); 2. each truss's provisional depth from all fruit inside
 /// it, dropping background trusses; 3. near fruit assigned to the remaining truss that covers most of their
@@ -194,12 +224,35 @@ pub fn build_tuples(
     let dets = input.detections.iter().filter(|d| d.score >= c.min_score);
     let trusses: Vec<&Detection> = dets.clone().filter(|d| d.class == Class::Truss).collect();
     // 1. Fruit and their depth.
-    let mut fruits: Vec<(BBox, bool, Option<f64>)> = Vec::new();
-    for d in dets.filter(|d| d.class.is_fruit()) {
+    let fruits = fruit_depths(c, input, dets.filter(|d| d.class.is_fruit()), &mut stats);
+    // 2. Background trusses out.
+    let mut candidates = near_trusses(c, trusses, &fruits, &mut stats);
+    // 3a. Near fruit to a truss, for its depth.
+    let placed = place_for_depth(c, &mut candidates, &fruits, &mut stats);
+    // 4. D.
+    truss_depths(c, &mut candidates);
+    // 3b and 5. Near fruit to a truss, for its count, with their ripeness.
+    place_for_count(c, k, input.rgb, &mut candidates, placed, &mut stats);
+    // Gates and 6. Tuples.
+    let tuples = gated_tuples(c, k, input.frame, odometry_m, candidates, &mut stats);
+    (tuples, stats)
+}
+
+/// Step 1: each fruit detection with its depth, the median of the valid depths in a window at its box
+/// centre; `None` where there is none, or where the box does not sit on one surface (a background fruit
+/// seen through a gap, a box straddling a leaf: no trustworthy depth in this view; other views will give
+/// one).
+fn fruit_depths<'a>(
+    c: &CountConfig,
+    input: &FrameInput<'_>,
+    fruit_detections: impl Iterator<Item = &'a Detection>,
+    stats: &mut FrameStats,
+) -> Vec<FruitSeen> {
+    let mut fruits = Vec::new();
+    for d in fruit_detections {
         stats.fruits += 1;
         let (u, v) = d.bbox.center();
         let depth = input.depth.and_then(|img| {
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clamped into the image
             let (x, y) = (
                 u.round().clamp(0.0, (img.width() - 1) as f32) as u32,
                 v.round().clamp(0.0, (img.height() - 1) as f32) as u32,
@@ -209,8 +262,6 @@ pub fn build_tuples(
         if depth.is_none() {
             stats.fruits_without_depth += 1;
         }
-        // A fruit whose box does not sit on one surface (a background fruit seen through a gap, a box
-        // straddling a leaf) gives no trustworthy depth in this view; other views will.
         let depth = match (depth, input.depth, c.depth_consistency_m) {
             (Some(z), Some(img), Some(tol)) if !depth_consistent(img, &d.bbox, z, tol) => {
                 stats.fruits_ambiguous_depth += 1;
@@ -218,11 +269,25 @@ pub fn build_tuples(
             }
             _ => depth,
         };
-        fruits.push((d.bbox, d.class == Class::FruitMature, depth));
+        fruits.push(FruitSeen {
+            bbox: d.bbox,
+            detector_mature: d.class == Class::FruitMature,
+            depth_m: depth,
+        });
     }
-    // 2. Background trusses: most of the fruit inside them that are of a plausible size for it are beyond
-    // the gate (a near truss's gaps show small background fruit; a near fruit in front of a background
-    // truss looks large against it).
+    fruits
+}
+
+/// Step 2: the trusses that are not background: those where most of the fruit inside them that are of a
+/// plausible size for them are within the gate (a near truss's gaps show small background fruit; a near
+/// fruit in front of a background truss looks large against it). Each keeps the depths of the fitting
+/// fruit inside it, for step 4; a truss with none is decided there (no near fruit).
+fn near_trusses<'a>(
+    c: &CountConfig,
+    trusses: Vec<&'a Detection>,
+    fruits: &[FruitSeen],
+    stats: &mut FrameStats,
+) -> Vec<Candidate<'a>> {
     stats.trusses = trusses.len() as u64;
     let fits = |t: &BBox, f: &BBox| {
         let (u, v) = f.center();
@@ -232,108 +297,161 @@ pub fn build_tuples(
                 (lo..=hi).contains(&r)
             })
     };
-    // Each accepted truss keeps the depths of the fitting fruit inside it, for step 4.
-    let accepted: Vec<(&Detection, Vec<f64>)> = trusses
+    trusses
         .into_iter()
         .filter_map(|t| {
             let mut inside: Vec<f64> = fruits
                 .iter()
-                .filter(|(b, _, _)| fits(&t.bbox, b))
-                .filter_map(|f| f.2)
+                .filter(|f| fits(&t.bbox, &f.bbox))
+                .filter_map(|f| f.depth_m)
                 .collect();
-            if inside.is_empty() {
-                return Some((t, inside)); // decided below: no near fruit
-            }
-            let near = median(&mut inside).is_some_and(|m| m <= c.max_depth_m);
-            stats.trusses_beyond_gate += u64::from(!near);
-            near.then_some((t, inside))
-        })
-        .collect();
-    // 3. Near fruit to the accepted truss covering most of their box. Among trusses covering a fruit
-    // about equally, the largest takes it for its depth (a far truss seen through the crop, small in the
-    // image, must not take the near truss's fruit depth), and with `count_ties_to_smaller` the smallest
-    // of those that keep a depth counts it.
-    let share = |t: &Detection, bbox: &BBox| {
-        t.bbox
-            .intersection(bbox)
-            .map_or(0.0, |i| i.area() / bbox.area().max(1e-6))
-    };
-    let pick = |bbox: &BBox, larger: bool, allowed: &dyn Fn(usize) -> bool| {
-        let (u, v) = bbox.center();
-        accepted
-            .iter()
-            .enumerate()
-            .filter(|&(i, (t, _))| t.bbox.contains(u, v) && allowed(i))
-            .max_by(|(_, (a, _)), (_, (b, _))| {
-                let (sa, sb) = (share(a, bbox), share(b, bbox));
-                if (sa - sb).abs() > SHARE_TIE {
-                    sa.total_cmp(&sb)
-                } else if larger {
-                    a.bbox.area().total_cmp(&b.bbox.area())
-                } else {
-                    b.bbox.area().total_cmp(&a.bbox.area())
-                }
+            let near = inside.is_empty() || {
+                let near = median(&mut inside).is_some_and(|m| m <= c.max_depth_m);
+                stats.trusses_beyond_gate += u64::from(!near);
+                near
+            };
+            near.then_some(Candidate {
+                truss: t,
+                inside,
+                own: Vec::new(),
+                depth_m: None,
+                fruits: Vec::new(),
             })
-            .map(|(i, _)| i)
-    };
-    // 3a. For the depth.
-    let mut depths: Vec<Vec<f64>> = vec![Vec::new(); accepted.len()];
+        })
+        .collect()
+}
+
+/// The share of `bbox`'s area that truss `t`'s box covers.
+fn share(t: &Detection, bbox: &BBox) -> f32 {
+    t.bbox
+        .intersection(bbox)
+        .map_or(0.0, |i| i.area() / bbox.area().max(1e-6))
+}
+
+/// The candidate whose box contains `bbox`'s centre and covers most of it, among those `allowed`. Among
+/// trusses covering it about equally, the largest with `larger` (a far truss seen through the crop, small
+/// in the image, must not take the near truss's fruit depth), the smallest otherwise.
+fn pick(
+    candidates: &[Candidate<'_>],
+    bbox: &BBox,
+    larger: bool,
+    allowed: &dyn Fn(usize) -> bool,
+) -> Option<usize> {
+    let (u, v) = bbox.center();
+    candidates
+        .iter()
+        .enumerate()
+        .filter(|&(i, t)| t.truss.bbox.contains(u, v) && allowed(i))
+        .max_by(|(_, a), (_, b)| {
+            let (sa, sb) = (share(a.truss, bbox), share(b.truss, bbox));
+            if (sa - sb).abs() > SHARE_TIE {
+                sa.total_cmp(&sb)
+            } else if larger {
+                a.truss.bbox.area().total_cmp(&b.truss.bbox.area())
+            } else {
+                b.truss.bbox.area().total_cmp(&a.truss.bbox.area())
+            }
+        })
+        .map(|(i, _)| i)
+}
+
+/// Step 3a: each near fruit to the candidate covering most of its box, ties to the larger, for that
+/// truss's depth (into its `own`). Returns the fruit placed, for the count.
+fn place_for_depth(
+    c: &CountConfig,
+    candidates: &mut [Candidate<'_>],
+    fruits: &[FruitSeen],
+    stats: &mut FrameStats,
+) -> Vec<Placed> {
     let mut placed = Vec::new();
-    for &(bbox, detector_mature, depth) in &fruits {
-        let Some(depth_m) = depth else { continue };
+    for f in fruits {
+        let Some(depth_m) = f.depth_m else { continue };
         if depth_m > c.max_depth_m {
             stats.fruits_beyond_gate += 1;
             continue;
         }
-        let Some(depth_owner) = pick(&bbox, true, &|_| true) else {
+        let Some(depth_owner) = pick(candidates, &f.bbox, true, &|_| true) else {
             stats.fruits_unassigned += 1;
             continue;
         };
-        depths[depth_owner].push(depth_m);
-        placed.push((bbox, detector_mature, depth_m, depth_owner));
+        candidates[depth_owner].own.push(depth_m);
+        placed.push(Placed {
+            bbox: f.bbox,
+            detector_mature: f.detector_mature,
+            depth_m,
+            depth_owner,
+        });
     }
-    // 4. D: the mean depth of its own fruit (seed 000). A truss that owns none but holds near fruit only is
-    // nested in a neighbour that took them, and takes D from them with `nested_truss_depth`; one that also
-    // holds far fruit is a background truss seen through the near ridge's fruit. No D: no tuple.
-    let truss_depth: Vec<Option<f64>> = accepted
-        .iter()
-        .zip(&depths)
-        .map(|((_, inside), own)| {
-            let far = inside.iter().any(|&z| z > c.max_depth_m);
-            mean(own.iter().copied())
-                .or_else(|| mean(inside.iter().copied()).filter(|_| c.nested_truss_depth && !far))
-        })
-        .collect();
-    // 3b. For the count.
-    let mut members: Vec<Vec<FruitObs>> = vec![Vec::new(); accepted.len()];
-    for (bbox, detector_mature, depth_m, depth_owner) in placed {
+    placed
+}
+
+/// Step 4: each candidate's D, the mean depth of its own fruit (seed 000). A truss that owns none but
+/// holds near fruit only is nested in a neighbour that took them, and takes D from them with
+/// `nested_truss_depth`; one that also holds far fruit is a background truss seen through the near
+/// ridge's fruit. No D: no tuple.
+fn truss_depths(c: &CountConfig, candidates: &mut [Candidate<'_>]) {
+    for t in candidates {
+        let far = t.inside.iter().any(|&z| z > c.max_depth_m);
+        t.depth_m = mean(t.own.iter().copied())
+            .or_else(|| mean(t.inside.iter().copied()).filter(|_| c.nested_truss_depth && !far));
+    }
+}
+
+/// Steps 3b and 5: each placed fruit counted for the truss that took it for its depth or, with
+/// `count_ties_to_smaller`, for the smallest of the trusses covering it about equally that have a D; its
+/// ripeness from the colour index always, compared with the detector's class.
+fn place_for_count(
+    c: &CountConfig,
+    k: &Intrinsics,
+    rgb: &RgbImage,
+    candidates: &mut [Candidate<'_>],
+    placed: Vec<Placed>,
+    stats: &mut FrameStats,
+) {
+    for p in placed {
         let owner = if c.count_ties_to_smaller {
-            pick(&bbox, false, &|i| truss_depth[i].is_some()).unwrap_or(depth_owner)
+            pick(candidates, &p.bbox, false, &|i| candidates[i].depth_m.is_some()).unwrap_or(p.depth_owner)
         } else {
-            depth_owner
+            p.depth_owner
         };
-        // 5. Ripeness: the colour index always, compared with the detector's class.
-        let kn = k_index(input.rgb, &bbox, c.k_range).unwrap_or(0.0);
+        let kn = k_index(rgb, &p.bbox, c.k_range).unwrap_or(0.0);
         let k_mature = kn >= c.k_mature;
-        stats.ripeness_disagreements += u64::from(k_mature != detector_mature);
+        stats.ripeness_disagreements += u64::from(k_mature != p.detector_mature);
         let mature = match c.ripeness_source {
-            RipenessSource::Detector => detector_mature,
+            RipenessSource::Detector => p.detector_mature,
             RipenessSource::KIndex => k_mature,
         };
-        let (u, v) = bbox.center();
-        let point_m = k.deproject(f64::from(u), f64::from(v), depth_m);
-        members[owner].push(FruitObs {
-            bbox,
-            depth_m,
+        let (u, v) = p.bbox.center();
+        let point_m = k.deproject(f64::from(u), f64::from(v), p.depth_m);
+        candidates[owner].fruits.push(FruitObs {
+            bbox: p.bbox,
+            depth_m: p.depth_m,
             point_m,
             mature,
             k: kn,
         });
     }
-    // Gates and 6. tuples.
+}
+
+/// The depth and edge gates, and step 6: the tuple of eq. 1, with eq. 2's camera coordinates, of every
+/// candidate with a D within the gate and its box centre within the edge band.
+fn gated_tuples(
+    c: &CountConfig,
+    k: &Intrinsics,
+    frame: FrameIndex,
+    odometry_m: f64,
+    candidates: Vec<Candidate<'_>>,
+    stats: &mut FrameStats,
+) -> Vec<Tuple> {
     let (edge_lo, edge_hi) = c.edge_band_px(k.width);
     let mut out = Vec::new();
-    for (((t, _), fruit), depth_m) in accepted.into_iter().zip(members).zip(truss_depth) {
+    for Candidate {
+        truss: t,
+        depth_m,
+        fruits: fruit,
+        ..
+    } in candidates
+    {
         let Some(depth_m) = depth_m else {
             stats.trusses_without_fruit += 1;
             continue;
@@ -355,7 +473,7 @@ pub fn build_tuples(
         let touches_edge =
             t.bbox.y1 <= c.edge_touch_px - 0.5 || t.bbox.y2 >= k.height as f32 - 0.5 - c.edge_touch_px;
         out.push(Tuple {
-            frame: input.frame,
+            frame,
             id: 0,
             x_px,
             y_px,
@@ -376,7 +494,7 @@ pub fn build_tuples(
             occlusion_estimate: None,
         });
     }
-    (out, stats)
+    out
 }
 
 #[cfg(test)]
@@ -391,7 +509,6 @@ mod tests {
     /// A 1280x720 frame whose depth is `far_m` everywhere but inside `near` boxes (`near_m`).
     fn depth_with(near: &[BBox], near_m: f64, far_m: f64) -> DepthImage {
         let (w, h) = (1280u32, 720u32);
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let data = (0..w * h)
             .map(|i| {
                 let (x, y) = ((i % w) as f32, (i / w) as f32);
@@ -501,7 +618,6 @@ mod tests {
                 950
             }
         };
-        #[allow(clippy::cast_precision_loss)]
         let data = (0..1280u32 * 720)
             .map(|i| mm((i % 1280) as f32, (i / 1280) as f32))
             .collect();
