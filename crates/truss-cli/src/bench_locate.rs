@@ -5,14 +5,12 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use truss_core::{BBox, Frame, Intrinsics};
+use truss_core::{BBox, Intrinsics};
 use truss_io::{gt_files, paths};
-use truss_stereo::{
-    EdgeRefine, GrayImage, LocateMethod, PairParams, RefineImages, RimFitParams, RimParams,
-    compute_disparity, locate_fruits, pair_boxes, point_from_disparity, sphere_from_boxes,
-};
+use truss_stereo::{LocateMethod, RectifiedPair, compute_disparity, point_from_disparity, sphere_from_boxes};
 
 use crate::detector::DetectorSpec;
+use crate::stereo::detect_fruit;
 
 /// Flags of `truss bench locate`.
 #[derive(Args)]
@@ -102,7 +100,6 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
     }
     let gate = crate::detector::default_max_depth_m();
     let mut detector = crate::detector::build(&spec, &args.run, &k, gate)?;
-    let pair_params = PairParams::for_range(params.min_disparity, params.num_disparities);
     let mut errors: [Vec<f64>; 9] = Default::default();
     let (mut frames, mut left_fruit, mut paired) = (0usize, 0usize, 0usize);
     for pose in poses.iter().step_by(args.every.max(1)) {
@@ -113,39 +110,21 @@ pub fn bench_locate(args: &BenchLocateArgs) -> Result<()> {
             );
         }
         let name = format!("{:06}.png", pose.frame);
-        let left_rgb = truss_io::read_rgb_image(&args.run.join(paths::RGB_DIR).join(&name))?;
-        let right_rgb = truss_io::read_rgb_image(&args.run.join(paths::RIGHT_DIR).join(&name))?;
-        // 1. Match.
-        let disp = compute_disparity(
-            &GrayImage::from_rgb(&left_rgb),
-            &GrayImage::from_rgb(&right_rgb),
-            &params,
+        let pair = RectifiedPair::as_given(
+            truss_io::read_rgb_image(&args.run.join(paths::RGB_DIR).join(&name))?,
+            truss_io::read_rgb_image(&args.run.join(paths::RIGHT_DIR).join(&name))?,
+            Some((k, baseline)),
         )?;
+        // 1. Match.
+        let disp = compute_disparity(&pair.left, &pair.right, &params)?;
         // 2. Detect.
-        let mut views: [Vec<BBox>; 2] = Default::default();
-        for (rgb, boxes) in [&left_rgb, &right_rgb].into_iter().zip(&mut views) {
-            let frame = Frame {
-                index: pose.frame,
-                timestamp_s: 0.0,
-                rgb: rgb.clone(),
-                depth: None,
-                odometry: None,
-            };
-            let mut dets = Vec::new();
-            detector.detect(&frame, &mut dets)?;
-            boxes.extend(dets.iter().filter(|d| d.class.is_fruit()).map(|d| d.bbox));
-        }
-        let [left, right] = views;
+        let [left, right] = [&pair.left_rgb, &pair.right_rgb].map(|rgb| {
+            detect_fruit(detector.as_mut(), rgb, pose.frame)
+                .map(|d| d.iter().map(|d| d.bbox).collect::<Vec<BBox>>())
+        });
+        let (left, right) = (left?, right?);
         // 3. Pair and locate, as `truss stereo` does.
-        let pairs = pair_boxes(&left, &right, Some(&disp), &pair_params);
-        let images = RefineImages {
-            left: &left_rgb,
-            right: &right_rgb,
-            rim: RimParams::default(),
-            edges: EdgeRefine::default(),
-            fit: RimFitParams::default(),
-        };
-        let located = locate_fruits(&k, baseline, (&left, &right), &pairs, Some(&disp), Some(images));
+        let (pairs, located) = pair.locate((&k, baseline), &disp, &params, (&left, &right));
         frames += 1;
         left_fruit += left.len();
         paired += pairs.iter().flatten().count();
@@ -205,7 +184,6 @@ fn true_centre(k: &Intrinsics, b: &BBox, truth: &[([f64; 3], f64)]) -> Option<[f
     let mut best: Option<(f64, [f64; 3])> = None;
     for &(c, diameter) in truth {
         let Some((u, v)) = k.project(c) else { continue };
-        #[allow(clippy::cast_possible_truncation)]
         let inside = b.contains(u as f32, v as f32);
         let size = k.fx * diameter / c[2];
         if !inside || size > side * GT_SIZE_FACTOR || size * GT_SIZE_FACTOR < side {
@@ -225,11 +203,6 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 /// The `q`-quantile of sorted values (nearest rank).
 fn quantile(sorted: &[f64], q: f64) -> f64 {
-    #[allow(
-        clippy::cast_precision_loss,
-        clippy::cast_possible_truncation,
-        clippy::cast_sign_loss
-    )]
     let i = ((sorted.len() as f64 - 1.0) * q).round() as usize;
     sorted.get(i).copied().unwrap_or(f64::NAN)
 }

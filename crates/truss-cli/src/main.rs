@@ -3,6 +3,7 @@
 mod bench;
 mod bench_detect;
 mod bench_locate;
+mod calib;
 mod compare;
 mod count;
 mod detect;
@@ -40,7 +41,7 @@ enum Command {
     /// Draw one frame of a run: colour with ground-truth boxes, above false-colour depth.
     Show(show::ShowArgs),
     /// Calibrate a camera (or a stereo pair) from chessboard images.
-    Calib(stereo::CalibArgs),
+    Calib(calib::CalibArgs),
     /// Disparity, a false-colour preview and 3D points from a stereo pair.
     Stereo(stereo::StereoArgs),
     /// Measure speed.
@@ -71,7 +72,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Demo(args) => sim::demo(&args),
         Command::Ripeness(args) => ripeness::ripeness(&args),
         Command::Show(args) => show::show(&args),
-        Command::Calib(args) => stereo::calib(&args),
+        Command::Calib(args) => calib::calib(&args),
         Command::Stereo(args) => stereo::stereo(&args),
         Command::Bench(cmd) => bench::bench(&cmd),
     }

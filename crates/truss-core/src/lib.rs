@@ -22,7 +22,9 @@ mod detection;
 mod error;
 mod frame;
 mod image;
+mod records;
 pub mod rng;
+mod stereo_records;
 
 pub use assign::hungarian_assign;
 pub use bbox::BBox;
@@ -34,3 +36,5 @@ pub use detection::{Class, Detection};
 pub use error::CoreError;
 pub use frame::{Frame, FrameIndex};
 pub use image::{DepthImage, GrayImage, Image, RgbImage};
+pub use records::{FruitRecord, TupleRow};
+pub use stereo_records::{BoxCentre, CloudPoint, FruitCentre, LocatedDetection};

@@ -1,8 +1,10 @@
 //! Camera files of other tools, so existing calibrations plug in: ROS `camera_info` YAML
-//! (camera_calibration_parsers) and OpenCV `FileStorage` YAML (`calibrateCamera` / `stereo_calib` samples).
+//! (camera_calibration_parsers) and OpenCV `FileStorage` YAML (`calibrateCamera` / `stereo_calib` samples);
+//! and every format by name ([`CameraFormat`]): read with the format recognised, written in the one asked for.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
 
 use truss_core::{Camera, Distortion, Intrinsics, Stereo};
 use yaml_rust2::{Yaml, YamlLoader};
@@ -67,7 +69,6 @@ fn load(path: &Path) -> Result<Yaml, IoError> {
 }
 
 fn number(v: &Yaml) -> Option<f64> {
-    #[allow(clippy::cast_precision_loss)] // sizes and coefficients are far below 2^53
     match v {
         Yaml::Integer(i) => Some(*i as f64),
         Yaml::Real(s) => s.parse().ok().filter(|x: &f64| x.is_finite()),
@@ -301,6 +302,165 @@ pub fn write_opencv_camera(path: &Path, camera: &Camera) -> Result<(), IoError> 
     std::fs::write(path, s).map_err(|e| IoError::os(path, e))
 }
 
+/// The camera file formats truss reads and writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CameraFormat {
+    /// truss's `camera.yaml` (a run's camera, with the stereo block of a pair).
+    #[default]
+    Truss,
+    /// OpenCV `FileStorage` YAML, as `calibrateCamera` / `stereo_calib` write it.
+    OpenCv,
+    /// ROS `camera_info` YAML; a stereo pair is two files, both rectified as `stereoRectify` does.
+    Ros,
+}
+
+/// The formats with their names.
+const CAMERA_FORMATS: [(CameraFormat, &str); 3] = [
+    (CameraFormat::Truss, "truss"),
+    (CameraFormat::OpenCv, "opencv"),
+    (CameraFormat::Ros, "ros"),
+];
+
+impl CameraFormat {
+    /// The format's name: `truss`, `opencv` or `ros`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        CAMERA_FORMATS
+            .iter()
+            .find(|(f, _)| *f == self)
+            .map_or("truss", |(_, n)| n)
+    }
+
+    /// The format of a camera file's text: OpenCV by its `%YAML` header or `!!opencv-matrix` entries, ROS
+    /// camera_info by its `camera_matrix` and `projection_matrix` entries, otherwise truss's camera.yaml.
+    #[must_use]
+    pub fn sniff(text: &str) -> Self {
+        if text.starts_with("%YAML") || text.contains("!!opencv-matrix") {
+            Self::OpenCv
+        } else if text.contains("camera_matrix:") && text.contains("projection_matrix:") {
+            Self::Ros
+        } else {
+            Self::Truss
+        }
+    }
+}
+
+impl FromStr for CameraFormat {
+    type Err = IoError;
+
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        CAMERA_FORMATS
+            .iter()
+            .find(|(_, n)| *n == name)
+            .map(|(f, _)| *f)
+            .ok_or_else(|| IoError::UnknownFormat {
+                what: "camera format",
+                name: name.to_owned(),
+                expected: "truss, opencv or ros",
+            })
+    }
+}
+
+impl std::fmt::Display for CameraFormat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Reads a camera file of any [`CameraFormat`], recognised by [`CameraFormat::sniff`]; a ROS camera_info file
+/// gives one camera, without a stereo block.
+///
+/// # Errors
+/// [`IoError::Os`] when the file cannot be read, and the errors of the format's reader.
+pub fn read_camera_any(path: &Path) -> Result<Camera, IoError> {
+    let text = std::fs::read_to_string(path).map_err(|e| IoError::os(path, e))?;
+    match CameraFormat::sniff(&text) {
+        CameraFormat::OpenCv => read_opencv_camera(path, None),
+        CameraFormat::Ros => {
+            let info = read_camera_info(path)?;
+            let mut camera = Camera::pinhole(info.intrinsics);
+            camera.distortion = info.distortion;
+            Ok(camera)
+        }
+        CameraFormat::Truss => crate::read_camera(path),
+    }
+}
+
+/// A stereo pair's rectification as ROS camera_info files carry it: each camera's rotation into the common
+/// rectified frame (`R`) and its rectified projection (`P`), OpenCV `stereoRectify`'s R1, P1, R2, P2 (truss
+/// computes them with `truss_stereo::rectify_stereo`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairRectification {
+    /// The left camera's rotation into the rectified frame.
+    pub r1: [[f64; 3]; 3],
+    /// The left camera's rectified projection.
+    pub p1: [[f64; 4]; 3],
+    /// The right camera's rotation into the rectified frame.
+    pub r2: [[f64; 3]; 3],
+    /// The right camera's rectified projection, `P[0][3] = −fx·baseline`.
+    pub p2: [[f64; 4]; 3],
+}
+
+/// The right camera's camera_info file beside the left one's: `DIR/left.yaml` -> `DIR/left_right.yaml`.
+#[must_use]
+pub fn right_info_path(left: &Path) -> PathBuf {
+    let stem = left
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let ext = left
+        .extension()
+        .map_or_else(|| "yaml".to_owned(), |e| e.to_string_lossy().into_owned());
+    left.with_file_name(format!("{stem}_right.{ext}"))
+}
+
+/// Writes a camera in `format`; returns the files written. ROS camera_info is one file for a mono camera and
+/// for a pair two, the left camera's at `path` and the right one's at [`right_info_path`], with the pair's
+/// `rectification`, as ROS's stereo calibrator writes them.
+///
+/// # Errors
+/// [`IoError::Os`] when a file cannot be written; [`IoError::Camera`] for a stereo camera in ROS format
+/// without its `rectification`.
+pub fn write_camera_as(
+    path: &Path,
+    format: CameraFormat,
+    camera: &Camera,
+    rectification: Option<&PairRectification>,
+) -> Result<Vec<PathBuf>, IoError> {
+    match format {
+        CameraFormat::Truss => crate::write_camera(path, camera)?,
+        CameraFormat::OpenCv => write_opencv_camera(path, camera)?,
+        CameraFormat::Ros => {
+            let Some(st) = camera.stereo else {
+                let info = CameraInfo::mono(camera.intrinsics, camera.distortion);
+                write_camera_info(path, "camera", &info)?;
+                return Ok(vec![path.to_owned()]);
+            };
+            let rect = rectification.ok_or_else(|| IoError::Camera {
+                path: path.to_owned(),
+                message: "a stereo pair's camera_info files need its rectification (R and P of both cameras)"
+                    .to_owned(),
+            })?;
+            let left = CameraInfo {
+                intrinsics: camera.intrinsics,
+                distortion: camera.distortion,
+                rectification: rect.r1,
+                projection: rect.p1,
+            };
+            let right = CameraInfo {
+                intrinsics: st.right,
+                distortion: st.right_distortion,
+                rectification: rect.r2,
+                projection: rect.p2,
+            };
+            let right_path = right_info_path(path);
+            write_camera_info(path, "left", &left)?;
+            write_camera_info(&right_path, "right", &right)?;
+            return Ok(vec![path.to_owned(), right_path]);
+        }
+    }
+    Ok(vec![path.to_owned()])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -373,6 +533,72 @@ mod tests {
             read_opencv_camera(&dir.join("intrinsics.yml"), None),
             Err(IoError::Camera { .. })
         ));
+        Ok(())
+    }
+
+    #[test]
+    fn formats_by_name_and_by_content() -> Result<(), IoError> {
+        for (format, name) in CAMERA_FORMATS {
+            assert_eq!(name.parse::<CameraFormat>()?, format);
+            assert_eq!(format.to_string(), name);
+        }
+        assert!(matches!(
+            "xml".parse::<CameraFormat>(),
+            Err(IoError::UnknownFormat { .. })
+        ));
+        let cam = stereo_camera();
+        let (cv, ros, truss) = (temp("any-cv.yml"), temp("any-ros.yaml"), temp("any-truss.yaml"));
+        write_opencv_camera(&cv, &cam)?;
+        write_camera_info(&ros, "left", &CameraInfo::mono(cam.intrinsics, cam.distortion))?;
+        crate::write_camera(&truss, &cam)?;
+        for (p, format) in [
+            (&cv, CameraFormat::OpenCv),
+            (&ros, CameraFormat::Ros),
+            (&truss, CameraFormat::Truss),
+        ] {
+            let text = std::fs::read_to_string(p).map_err(|e| IoError::os(p, e))?;
+            assert_eq!(CameraFormat::sniff(&text), format, "{}", p.display());
+        }
+        // camera_info holds one camera: no stereo block.
+        let mono = read_camera_any(&ros)?;
+        assert_eq!((mono.intrinsics, mono.stereo), (cam.intrinsics, None));
+        assert!(read_camera_any(&truss)?.stereo.is_some());
+        for p in [cv, ros, truss] {
+            let _ = std::fs::remove_file(p);
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn a_ros_pair_is_two_files_with_the_rectification() -> Result<(), IoError> {
+        assert_eq!(
+            right_info_path(Path::new("d/left.yaml")),
+            PathBuf::from("d/left_right.yaml")
+        );
+        assert_eq!(right_info_path(Path::new("cam")), PathBuf::from("cam_right.yaml"));
+        let cam = stereo_camera();
+        let p = temp("pair.yaml");
+        assert!(matches!(
+            write_camera_as(&p, CameraFormat::Ros, &cam, None),
+            Err(IoError::Camera { .. })
+        ));
+        let mut rect = PairRectification {
+            r1: IDENTITY,
+            p1: CameraInfo::mono(cam.intrinsics, cam.distortion).projection,
+            r2: IDENTITY,
+            p2: CameraInfo::mono(cam.intrinsics, cam.distortion).projection,
+        };
+        rect.p2[0][3] = -45.0;
+        let written = write_camera_as(&p, CameraFormat::Ros, &cam, Some(&rect))?;
+        assert_eq!(written, vec![p.clone(), right_info_path(&p)]);
+        let right = read_camera_info(&written[1])?;
+        assert_eq!(
+            (right.intrinsics, right.projection),
+            (cam.stereo.map_or(cam.intrinsics, |s| s.right), rect.p2)
+        );
+        for f in written {
+            let _ = std::fs::remove_file(f);
+        }
         Ok(())
     }
 }

@@ -22,15 +22,17 @@ mod count_dir;
 mod csv;
 mod detections;
 mod error;
+mod glob;
 mod gt;
 mod mot;
 mod run;
-mod settings;
+mod stereo_files;
 mod yolo_labels;
 
 pub use camera_file::{read_camera, write_camera};
 pub use camera_formats::{
-    CameraInfo, read_camera_info, read_opencv_camera, write_camera_info, write_opencv_camera,
+    CameraFormat, CameraInfo, PairRectification, read_camera_any, read_camera_info, read_opencv_camera,
+    right_info_path, write_camera_as, write_camera_info, write_opencv_camera,
 };
 pub use count_dir::{
     CountSummaryFile, count_files, read_counted_fruits, read_json, read_tuples, round_to,
@@ -38,13 +40,17 @@ pub use count_dir::{
 };
 pub use detections::{DETECTIONS_HEADER, DetectionsReader, DetectionsWriter, read_detections};
 pub use error::IoError;
+pub use glob::expand_glob;
 pub use gt::{
     BoxesReader, BoxesWriter, GroundTruth, GtBox, GtFruit, GtPose, GtTruss, files as gt_files, read_fruits,
     read_poses, read_trusses, write_fruits, write_poses, write_trusses,
 };
 pub use mot::{MotRecord, MotWriter, read_mot};
 pub use run::{FrameRecord, RunReader, RunWriter, paths, read_rgb_image, write_depth_png, write_rgb_png};
-pub use settings::{parse_settings, read_settings};
+pub use stereo_files::{
+    BOXES_HEADER, LOCATED_HEADER, POINTS_HEADER, read_gray_image, write_box_centres, write_located,
+    write_points_csv, write_points_ply,
+};
 pub use yolo_labels::{
     YoloLabel, format_yolo_labels, list_labelled_images, parse_yolo_labels, read_yolo_labels,
     write_yolo_labels,

@@ -275,7 +275,6 @@ impl Problem for MonoProblem<'_> {
 fn homography(object: &[[f64; 3]], image: &[[f64; 2]]) -> Option<Matrix3<f64>> {
     // 1. Hartley normalisation of both point sets.
     let norm = |pts: &[[f64; 2]]| {
-        #[allow(clippy::cast_precision_loss)]
         let n = pts.len() as f64;
         let mx = pts.iter().map(|p| p[0]).sum::<f64>() / n;
         let my = pts.iter().map(|p| p[1]).sum::<f64>() / n;
@@ -447,11 +446,9 @@ pub fn calibrate_camera(
     for (b, v) in views.iter().enumerate() {
         let mut r = vec![0.0; 2 * v.len()];
         prob.residuals(&p, b, &mut r);
-        #[allow(clippy::cast_precision_loss)]
         per_view.push((r.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt());
         poses.push(pose_at(&p, N_INTRINSIC + 6 * b));
     }
-    #[allow(clippy::cast_precision_loss)]
     let rms_px = (err / n_points as f64).sqrt();
     if !rms_px.is_finite() {
         return Err(degenerate("refinement diverged".to_string()));
@@ -584,7 +581,6 @@ pub fn calibrate_stereo(
     let r = Rotation3::from_scaled_axis(Vector3::new(p[0], p[1], p[2]));
     let m = r.matrix();
     let n_points: usize = left_views.iter().map(Vec::len).sum();
-    #[allow(clippy::cast_precision_loss)]
     let rms_px = (err / (2 * n_points) as f64).sqrt();
     Ok(StereoCalibration {
         rotation: [

@@ -54,7 +54,6 @@ impl BoardSize {
         let mut out = Vec::with_capacity(self.count());
         for r in 0..self.rows {
             for c in 0..self.cols {
-                #[allow(clippy::cast_precision_loss)]
                 out.push([c as f64 * square_m, r as f64 * square_m, 0.0]);
             }
         }
@@ -252,11 +251,9 @@ pub fn corner_subpix(
     max_iter: usize,
     eps: f64,
 ) {
-    #[allow(clippy::cast_possible_wrap)]
     let win = half_window as i64;
     let side = 2 * half_window + 1;
     // Window weights exp(-(x² + y²) / win²), as OpenCV's mask.
-    #[allow(clippy::cast_precision_loss)]
     let coeff = 1.0 / (win * win).max(1) as f64;
     let weights: Vec<f64> = (-win..=win)
         .flat_map(|y| (-win..=win).map(move |x| (-((x * x + y * y) as f64) * coeff).exp()))
@@ -268,11 +265,9 @@ pub fn corner_subpix(
         let mut c = start;
         for _ in 0..max_iter.max(1) {
             // 1. Bilinear sub-window centred on c (getRectSubPix), one pixel wider on each side.
-            #[allow(clippy::cast_precision_loss)]
             let origin = [c[0] - (win + 1) as f64, c[1] - (win + 1) as f64];
             for (k, row) in sub.chunks_exact_mut(sub_side).enumerate() {
                 for (l, v) in row.iter_mut().enumerate() {
-                    #[allow(clippy::cast_precision_loss)]
                     let (x, y) = (origin[0] + l as f64, origin[1] + k as f64);
                     *v = img.bilinear(x, y);
                 }
@@ -280,10 +275,8 @@ pub fn corner_subpix(
             // 2. Normal equations of the gradient-orthogonality condition.
             let (mut a, mut b, mut cc, mut bb1, mut bb2) = (0.0, 0.0, 0.0, 0.0, 0.0);
             for i in 0..side {
-                #[allow(clippy::cast_precision_loss, clippy::cast_possible_wrap)]
                 let py = (i as i64 - win) as f64;
                 for j in 0..side {
-                    #[allow(clippy::cast_precision_loss, clippy::cast_possible_wrap)]
                     let px = (j as i64 - win) as f64;
                     let m = weights[i * side + j];
                     let gx = sub[(i + 1) * sub_side + j + 2] - sub[(i + 1) * sub_side + j];
@@ -312,7 +305,6 @@ pub fn corner_subpix(
             }
         }
         // 4. A corner that ran out of its window is left where it was (as OpenCV).
-        #[allow(clippy::cast_precision_loss)]
         let limit = win as f64;
         if (c[0] - start[0]).abs() > limit
             || (c[1] - start[1]).abs() > limit
@@ -328,9 +320,7 @@ pub fn corner_subpix(
 /// Separable Gaussian blur to f32, replicated borders.
 fn gaussian_blur(img: &GrayImage, sigma: f64) -> Vec<f32> {
     let (w, h) = (img.width() as usize, img.height() as usize);
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let r = (3.0 * sigma).ceil().max(1.0) as usize;
-    #[allow(clippy::cast_precision_loss, clippy::cast_possible_truncation)]
     let kernel: Vec<f32> = {
         let k: Vec<f64> = (0..=2 * r)
             .map(|i| (-((i as f64 - r as f64).powi(2)) / (2.0 * sigma * sigma)).exp())
@@ -384,11 +374,9 @@ fn local_maxima(r: &[f32], w: usize, h: usize) -> Vec<(u32, u32, f32)> {
     let max = r.iter().copied().fold(0.0f32, f32::max);
     let threshold = max * MIN_RELATIVE_RESPONSE;
     let mut out = Vec::new();
-    #[allow(clippy::cast_possible_wrap)]
     let (wi, hi) = (w as i64, h as i64);
     for y in NMS_RADIUS..hi - NMS_RADIUS {
         for x in NMS_RADIUS..wi - NMS_RADIUS {
-            #[allow(clippy::cast_sign_loss)]
             let v = r[(y * wi + x) as usize];
             if v <= threshold || v <= 0.0 {
                 continue;
@@ -396,7 +384,6 @@ fn local_maxima(r: &[f32], w: usize, h: usize) -> Vec<(u32, u32, f32)> {
             let mut is_max = true;
             'win: for dy in -NMS_RADIUS..=NMS_RADIUS {
                 for dx in -NMS_RADIUS..=NMS_RADIUS {
-                    #[allow(clippy::cast_sign_loss)]
                     let u = r[((y + dy) * wi + x + dx) as usize];
                     // Ties broken by scan order so a plateau yields one maximum.
                     if u > v || (u == v && (dy, dx) < (0, 0)) {
@@ -406,7 +393,6 @@ fn local_maxima(r: &[f32], w: usize, h: usize) -> Vec<(u32, u32, f32)> {
                 }
             }
             if is_max {
-                #[allow(clippy::cast_sign_loss, clippy::cast_possible_truncation)]
                 out.push((x as u32, y as u32, v));
             }
         }
@@ -417,13 +403,10 @@ fn local_maxima(r: &[f32], w: usize, h: usize) -> Vec<(u32, u32, f32)> {
 
 /// Bilinear sample of a float image, clamped.
 fn sample(s: &[f32], w: usize, h: usize, x: f64, y: f64) -> f64 {
-    #[allow(clippy::cast_precision_loss)]
     let (xm, ym) = ((w - 1) as f64, (h - 1) as f64);
     let (x, y) = (x.clamp(0.0, xm), y.clamp(0.0, ym));
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let (x0, y0) = (x.floor() as usize, y.floor() as usize);
     let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    #[allow(clippy::cast_precision_loss)]
     let (fx, fy) = (x - x0 as f64, y - y0 as f64);
     let p = |xx: usize, yy: usize| f64::from(s[yy * w + xx]);
     (1.0 - fy) * ((1.0 - fx) * p(x0, y0) + fx * p(x1, y0)) + fy * ((1.0 - fx) * p(x0, y1) + fx * p(x1, y1))
@@ -433,7 +416,6 @@ fn sample(s: &[f32], w: usize, h: usize, x: f64, y: f64) -> f64 {
 fn is_x_junction(s: &[f32], w: usize, h: usize, p: [f64; 2]) -> bool {
     let values: Vec<f64> = (0..XTEST_SAMPLES)
         .map(|k| {
-            #[allow(clippy::cast_precision_loss)]
             let a = std::f64::consts::TAU * k as f64 / XTEST_SAMPLES as f64;
             sample(
                 s,
@@ -454,7 +436,6 @@ fn is_x_junction(s: &[f32], w: usize, h: usize, p: [f64; 2]) -> bool {
     // T-junction on the board's edge does not.
     let half = XTEST_SAMPLES / 2;
     let quarter = XTEST_SAMPLES / 4;
-    #[allow(clippy::cast_precision_loss)]
     let n = XTEST_SAMPLES as f64;
     let opposite = (0..XTEST_SAMPLES)
         .map(|k| (values[k] - values[(k + half) % XTEST_SAMPLES]).abs())
@@ -569,7 +550,6 @@ fn predict(grid: &HashMap<Cell, usize>, points: &[[f64; 2]], c: Cell) -> Option<
     if preds.is_empty() {
         return None;
     }
-    #[allow(clippy::cast_precision_loss)]
     let n = preds.len() as f64;
     let x = preds.iter().map(|p| p.0[0]).sum::<f64>() / n;
     let y = preds.iter().map(|p| p.0[1]).sum::<f64>() / n;
@@ -586,9 +566,7 @@ fn extent(grid: &HashMap<Cell, usize>) -> (usize, usize) {
         j0 = j0.min(j);
         j1 = j1.max(j);
     }
-    #[allow(clippy::cast_sign_loss)]
-    let e = ((i1 - i0 + 1) as usize, (j1 - j0 + 1) as usize);
-    e
+    ((i1 - i0 + 1) as usize, (j1 - j0 + 1) as usize)
 }
 
 /// OpenCV's corner order for a complete lattice (see the module docs, step 4).
@@ -606,7 +584,6 @@ fn order(
     let transpose = ni != board.cols;
     let mut out = vec![[0.0; 2]; board.count()];
     for (&(i, j), &k) in grid {
-        #[allow(clippy::cast_sign_loss)]
         let (a, b) = ((i - i0) as usize, (j - j0) as usize);
         let (col, row) = if transpose { (b, a) } else { (a, b) };
         out[row * board.cols + col] = points[k];

@@ -26,6 +26,30 @@ pub enum StereoError {
         /// Height of the second image.
         right_height: u32,
     },
+    /// A camera calibrated for images of another size than those given.
+    #[error(
+        "the {camera} camera is calibrated for {width}x{height} images, the pair is {image_width}x{image_height}"
+    )]
+    CameraSize {
+        /// `left` or `right`.
+        camera: &'static str,
+        /// The calibration's image width.
+        width: u32,
+        /// The calibration's image height.
+        height: u32,
+        /// The images' width.
+        image_width: u32,
+        /// The images' height.
+        image_height: u32,
+    },
+    /// The calibration of one camera of a pair, or of the pair, failed.
+    #[error("calibrating the {what}: {source}")]
+    Calibrating {
+        /// `left camera`, `right camera` or `stereo pair`.
+        what: &'static str,
+        /// Why.
+        source: Box<StereoError>,
+    },
     /// A parameter outside its valid range.
     #[error("invalid parameter {name} = {value}: {reason}")]
     InvalidParameter {

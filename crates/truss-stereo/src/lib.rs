@@ -17,10 +17,12 @@ mod calib;
 mod corners;
 mod error;
 mod locate;
+mod pair;
 mod rectify;
 mod rim;
 mod sgm;
 mod triangulate;
+mod views;
 
 pub use calib::{
     CalibParams, CameraCalibration, StereoCalibration, calibrate_camera, calibrate_stereo,
@@ -33,11 +35,15 @@ pub use locate::{
     RANGE_MARGIN_SHARE, RefineImages, Sphere, locate_fruits, pair_boxes, refine_box, sphere_behind_surface,
     sphere_from_boxes, sphere_from_cone_and_box,
 };
+pub use pair::{RectifiedPair, StereoRig};
 pub use rectify::{Rectification, RectifyMap, rectify_stereo};
 pub use rim::{Cone, RimFitParams, RimParams, fit_sphere_to_rims, rim_cone, sphere_from_cones};
 pub use sgm::{
     DISP_SCALE, Disparity, MAX_ABS_MIN_DISPARITY, MAX_NUM_DISPARITIES, NUM_DISPARITIES_STEP, SgmMatcher,
     SgmMode, SgmParamError, SgmParams, compute_disparity,
 };
-pub use triangulate::{box_centre_point, box_disparity, depth_from_disparity, point_from_disparity};
+pub use triangulate::{
+    box_centre_point, box_centres, box_disparity, cloud_points, depth_from_disparity, point_from_disparity,
+};
 pub use truss_core::GrayImage;
+pub use views::{BoardViews, PairCalibration, calibrate_pair};

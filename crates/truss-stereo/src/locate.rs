@@ -73,12 +73,10 @@ pub fn refine_box(rgb: &RgbImage, bbox: &BBox, params: &EdgeRefine) -> BBox {
         } else {
             (rgb.height(), rgb.width(), cx, params.band_share * bbox.width())
         };
-        #[allow(clippy::cast_possible_truncation)]
         let (lo, hi) = (
             (edge - params.search_px).floor() as i64,
             (edge + params.search_px).ceil() as i64,
         );
-        #[allow(clippy::cast_possible_truncation)]
         let (a0, a1) = (
             ((across_centre - across_half).round() as i64).max(0),
             ((across_centre + across_half).round() as i64).min(i64::from(across_size) - 1),
@@ -100,7 +98,6 @@ pub fn refine_box(rgb: &RgbImage, bbox: &BBox, params: &EdgeRefine) -> BBox {
         }
         // 2–3. The largest colour change (the band's sum: the scale does not matter), between pixels t and
         // t + 1, i.e. at t + 0.5.
-        #[allow(clippy::cast_precision_loss)]
         Some(lo as f32 + strongest_change(&profile)?.0)
     };
     BBox::new(
@@ -134,7 +131,6 @@ impl PairParams {
     /// Defaults for a matcher searching `[min_disparity, min_disparity + num_disparities)`.
     #[must_use]
     pub fn for_range(min_disparity: i32, num_disparities: usize) -> Self {
-        #[allow(clippy::cast_precision_loss)]
         let (lo, n) = (min_disparity as f32, num_disparities as f32);
         Self {
             max_row_share: 0.15,
@@ -240,7 +236,6 @@ fn edge_planes(k: &Intrinsics, b: &BBox, cam_x: f64) -> Option<Vec<EdgePlane>> {
     if b.width() <= 0.0 || b.height() <= 0.0 {
         return None;
     }
-    #[allow(clippy::cast_precision_loss)]
     let (w, h) = (k.width as f32, k.height as f32);
     // Pixel-centre frame: the image spans [-0.5, size - 0.5].
     let inside =
@@ -299,7 +294,6 @@ pub fn sphere_from_cone_and_box(
     if ts.is_empty() {
         return None;
     }
-    #[allow(clippy::cast_precision_loss)]
     let t = ts.iter().sum::<f64>() / ts.len() as f64;
     Some(Sphere {
         centre_m: [cone_x + t * u[0], t * u[1], t * u[2]],
@@ -495,7 +489,6 @@ mod tests {
         };
         let (x1, x2) = extent(c[0] - cam_x, c[2], k.fx, k.cx);
         let (y1, y2) = extent(c[1], c[2], k.fy, k.cy);
-        #[allow(clippy::cast_possible_truncation)]
         BBox::new(x1 as f32, y1 as f32, x2 as f32, y2 as f32)
     }
 

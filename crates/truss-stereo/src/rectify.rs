@@ -218,10 +218,8 @@ impl RectifyMap {
         let mut map = vec![[0.0f32; 2]; w * h];
         map.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
             for (u, m) in row.iter_mut().enumerate() {
-                #[allow(clippy::cast_precision_loss)]
                 let ray = rt * Vector3::new((u as f64 - cx) / fx, (v as f64 - cy) / fy, 1.0);
                 let (xd, yd) = distort_normalized(d, ray.x / ray.z, ray.y / ray.z);
-                #[allow(clippy::cast_possible_truncation)]
                 {
                     *m = [(k.fx * xd + k.cx) as f32, (k.fy * yd + k.cy) as f32];
                 }
@@ -272,19 +270,16 @@ fn remap_channels(map: &[[f32; 2]], width: u32, height: u32, src: &[u8], ch: usi
         for u in 0..w {
             let [sx, sy] = map[v * w + u];
             let (x0, y0) = (sx.floor(), sy.floor());
-            #[allow(clippy::cast_precision_loss)]
             let inside = x0 >= 0.0 && y0 >= 0.0 && x0 + 1.0 <= (w - 1) as f32 && y0 + 1.0 <= (h - 1) as f32;
             if !inside {
                 continue;
             }
             let (fx, fy) = (sx - x0, sy - y0);
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let (xi, yi) = (x0 as usize, y0 as usize);
             for c in 0..ch {
                 let p = |x: usize, y: usize| f32::from(src[(y * w + x) * ch + c]);
                 let val = (1.0 - fy) * ((1.0 - fx) * p(xi, yi) + fx * p(xi + 1, yi))
                     + fy * ((1.0 - fx) * p(xi, yi + 1) + fx * p(xi + 1, yi + 1));
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
                 {
                     row[u * ch + c] = val.round().clamp(0.0, 255.0) as u8;
                 }

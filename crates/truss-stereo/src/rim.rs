@@ -55,7 +55,6 @@ fn sample(rgb: &RgbImage, x: f32, y: f32) -> Option<[f32; 3]> {
     if x < 0.0 || y < 0.0 {
         return None;
     }
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let (x0, y0) = (x.floor() as u32, y.floor() as u32);
     let (fx, fy) = (x - x.floor(), y - y.floor());
     let (a, b, c, d) = (
@@ -80,11 +79,9 @@ fn rim_along(
     (r0, r1): (f32, f32),
     step: f32,
 ) -> Option<(f32, f32)> {
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let n = ((r1 - r0) / step).ceil() as usize + 1;
     let mut colours = Vec::with_capacity(n);
     for i in 0..n {
-        #[allow(clippy::cast_precision_loss)]
         let r = r0 + step * i as f32;
         colours.push(sample(rgb, cx + r * dx, cy + r * dy)?);
     }
@@ -108,7 +105,6 @@ pub(crate) fn strongest_change(colours: &[[f32; 3]]) -> Option<(f32, f32)> {
             offset = 0.5 * (change[k - 1] - change[k + 1]) / den;
         }
     }
-    #[allow(clippy::cast_precision_loss)]
     Some((k as f32 + 0.5 + offset, change[k]))
 }
 
@@ -129,7 +125,6 @@ pub fn rim_cone(rgb: &RgbImage, k: &Intrinsics, bbox: &BBox, params: &RimParams)
     // 1. Rim points.
     let mut rays: Vec<Vector3<f64>> = Vec::with_capacity(params.rays);
     for i in 0..params.rays {
-        #[allow(clippy::cast_precision_loss)]
         let phi = std::f32::consts::TAU * i as f32 / params.rays as f32;
         let (dx, dy) = (phi.cos(), phi.sin());
         let rho = a * b / ((b * dx).powi(2) + (a * dy).powi(2)).sqrt();
@@ -144,7 +139,6 @@ pub fn rim_cone(rgb: &RgbImage, k: &Intrinsics, bbox: &BBox, params: &RimParams)
         rays.push(Vector3::new((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0).normalize());
     }
     // 2–3. Fit, then refit on the inliers.
-    #[allow(clippy::cast_precision_loss)]
     let needed = (params.min_inlier_share * params.rays as f64).ceil();
     let mut keep: Vec<bool> = vec![true; rays.len()];
     let mut cone = None;
@@ -162,7 +156,6 @@ pub fn rim_cone(rgb: &RgbImage, k: &Intrinsics, bbox: &BBox, params: &RimParams)
             *kept = (r.dot(&axis).clamp(-1.0, 1.0).acos() - half).abs() <= tolerance;
         }
         let inliers = keep.iter().filter(|k| **k).count();
-        #[allow(clippy::cast_precision_loss)]
         if (inliers as f64) < needed {
             return None;
         }
@@ -271,14 +264,10 @@ fn rim_rays_near(
     let cos = (1.0 - sin * sin).sqrt();
     let e1 = Vector3::y().cross(&axis).normalize();
     let e2 = axis.cross(&e1);
-    let project = |d: &Vector3<f64>| {
-        #[allow(clippy::cast_possible_truncation)]
-        ((k.cx + k.fx * d.x / d.z) as f32, (k.cy + k.fy * d.y / d.z) as f32)
-    };
+    let project = |d: &Vector3<f64>| ((k.cx + k.fx * d.x / d.z) as f32, (k.cy + k.fy * d.y / d.z) as f32);
     let (cu, cv) = project(&axis);
     let mut out = Vec::with_capacity(rays);
     for i in 0..rays {
-        #[allow(clippy::cast_precision_loss)]
         let phi = std::f64::consts::TAU * i as f64 / rays as f64;
         let d = axis * cos + (e1 * phi.cos() + e2 * phi.sin()) * sin;
         if d.z <= 0.0 {
@@ -410,7 +399,6 @@ mod tests {
                     let stripe = if (u / 7 + v / 11) % 2 == 0 { 90.0 } else { 50.0 };
                     [40.0, stripe, 30.0]
                 };
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
                 let px = rgb.map(|x: f64| x.round().clamp(0.0, 255.0) as u8);
                 let i = (v as usize * k.width as usize + u as usize) * 3;
                 img.as_bytes_mut()[i..i + 3].copy_from_slice(&px);
@@ -426,7 +414,6 @@ mod tests {
         let (a, h) = (x.atan2(centre[2]), (radius / d).asin());
         let dy = centre[1].hypot(centre[2]);
         let (ay, hy) = (centre[1].atan2(centre[2]), (radius / dy).asin());
-        #[allow(clippy::cast_possible_truncation)]
         BBox::new(
             (k.cx + k.fx * (a - h).tan()) as f32 - slack,
             (k.cy + k.fy * (ay - hy).tan()) as f32 + slack,
@@ -487,13 +474,8 @@ mod tests {
                 }
             }
         };
-        let project = |cam_x: f64| {
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-            let u = (k.cx + k.fx * (centre[0] - cam_x) / centre[2]) as u32;
-            u
-        };
+        let project = |cam_x: f64| (k.cx + k.fx * (centre[0] - cam_x) / centre[2]) as u32;
         leaf(&mut left, (project(0.0), 0, k.width, k.height));
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let v = k.cy as u32;
         leaf(&mut right, (0, v, k.width, k.height));
         // The first estimate: 8 mm too far, 4 mm aside, 3 mm too large (one rim and a box do about this).

@@ -1,6 +1,6 @@
 //! Depth and 3D points from disparity on a rectified pair (left camera frame: x right, y down, z forward).
 
-use truss_core::{BBox, Intrinsics};
+use truss_core::{BBox, BoxCentre, CloudPoint, Intrinsics, RgbImage};
 
 use crate::Disparity;
 
@@ -38,7 +38,6 @@ pub fn box_disparity(disp: &Disparity, bbox: &BBox) -> Option<f32> {
     )
     .clipped(disp.width(), disp.height())?;
     let mut values = Vec::new();
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let (x0, y0, x1, y1) = (
         core.x1.ceil() as u32,
         core.y1.ceil() as u32,
@@ -67,6 +66,46 @@ pub fn box_centre_point(disp: &Disparity, k: &Intrinsics, baseline_m: f64, bbox:
     let d = box_disparity(disp, bbox)?;
     let (cx, cy) = bbox.center();
     point_from_disparity(k, baseline_m, f64::from(cx), f64::from(cy), f64::from(d))
+}
+
+/// Every valid pixel of `disp` in 3D with its colour in `rgb` (the rectified left image; black outside it),
+/// row by row: the rows of `points.csv`.
+#[must_use]
+pub fn cloud_points(disp: &Disparity, rgb: &RgbImage, k: &Intrinsics, baseline_m: f64) -> Vec<CloudPoint> {
+    let mut points = Vec::new();
+    for v in 0..disp.height() {
+        for u in 0..disp.width() {
+            let Some(d) = disp.get(u, v) else { continue };
+            let Some(p) = point_from_disparity(k, baseline_m, f64::from(u), f64::from(v), f64::from(d))
+            else {
+                continue;
+            };
+            points.push(CloudPoint {
+                u,
+                v,
+                disparity_px: d,
+                position_m: p,
+                rgb: rgb.get(u, v).unwrap_or([0, 0, 0]),
+            });
+        }
+    }
+    points
+}
+
+/// The [`box_centre_point`] of each box given as `x1, y1, x2, y2` (rectified left pixels): the rows of
+/// `boxes.csv`.
+#[must_use]
+pub fn box_centres(disp: &Disparity, k: &Intrinsics, baseline_m: f64, boxes: &[[f32; 4]]) -> Vec<BoxCentre> {
+    boxes
+        .iter()
+        .map(|&corners| {
+            let [x1, y1, x2, y2] = corners;
+            BoxCentre {
+                corners,
+                centre_m: box_centre_point(disp, k, baseline_m, &BBox::new(x1, y1, x2, y2)),
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

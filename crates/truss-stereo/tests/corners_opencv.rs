@@ -40,7 +40,6 @@ fn corners_found_in_all_views_and_match_opencv() {
             }
         }
     }
-    #[allow(clippy::cast_precision_loss)]
     let mean = sum / n as f64;
     eprintln!("corners vs OpenCV: mean {mean:.4} px, worst {worst:.4} px over {n}");
     dists.sort_by(f64::total_cmp);

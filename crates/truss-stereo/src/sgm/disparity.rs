@@ -1,4 +1,9 @@
-//! The matcher's output: a disparity map in OpenCV's fixed point.
+//! The matcher's output: a disparity map in OpenCV's fixed point, and its views as images.
+
+use truss_core::{DepthImage, RgbImage};
+
+use super::SgmParams;
+use crate::StereoError;
 
 /// Fixed-point scale of disparities (OpenCV's `StereoMatcher::DISP_SCALE`: 4 fractional bits).
 pub const DISP_SCALE: i32 = 16;
@@ -65,5 +70,50 @@ impl Disparity {
                 }
             })
             .collect()
+    }
+
+    /// Number of valid pixels.
+    #[must_use]
+    pub fn valid_count(&self) -> usize {
+        self.data.iter().filter(|&&v| v != self.invalid).count()
+    }
+
+    /// The map as `disparity.png` holds it: [`Disparity::to_png_u16`] with `1 / DISP_SCALE` pixels per unit.
+    ///
+    /// # Errors
+    /// None in practice: the buffer has the map's size.
+    pub fn to_depth_image(&self) -> Result<DepthImage, StereoError> {
+        Ok(DepthImage::new(
+            self.width,
+            self.height,
+            self.to_png_u16(),
+            1.0 / f64::from(DISP_SCALE),
+        )?)
+    }
+
+    /// The map in false colour over the searched range of `params`: far blue through green to near red,
+    /// black where invalid (`disparity_preview.png`).
+    #[must_use]
+    pub fn preview(&self, params: &SgmParams) -> RgbImage {
+        let (lo, hi) = (
+            params.min_disparity as f32,
+            (params.min_disparity + params.num_disparities as i32) as f32,
+        );
+        let mut out = RgbImage::black(self.width, self.height);
+        let bytes = out.as_bytes_mut();
+        for y in 0..self.height {
+            for x in 0..self.width {
+                let Some(d) = self.get(x, y) else { continue };
+                let t = ((d - lo) / (hi - lo)).clamp(0.0, 1.0);
+                let c = |v: f32| (v.clamp(0.0, 1.0) * 255.0) as u8;
+                let i = (y as usize * self.width as usize + x as usize) * 3;
+                bytes[i..i + 3].copy_from_slice(&[
+                    c(2.0 * t - 0.5),
+                    c(1.0 - (2.0 * t - 1.0).abs() * 1.2),
+                    c(1.5 - 2.0 * t),
+                ]);
+            }
+        }
+        out
     }
 }
