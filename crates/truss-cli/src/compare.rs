@@ -4,15 +4,13 @@
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use truss_count::{CountConfig, Counter, FrameInput, Method, TrussRecord};
-use truss_io::{FrameSource, MotWriter, RunReader};
+use truss_count::Method;
+use truss_pipeline::MethodFigures as Row;
 
-use crate::count::{Evaluation, evaluate, outputs, write_fruits, write_tuples};
 use crate::detector::DetectorSpec;
 
 /// Flags of `truss bench compare`.
@@ -23,7 +21,7 @@ pub struct BenchCompareArgs {
     runs: Vec<PathBuf>,
     /// Detector (the same detections go to every method).
     #[arg(long, default_value = crate::count::DEFAULT_DETECTOR)]
-    detector: String,
+    detector: DetectorSpec,
     /// Keep each method's outputs (tuples.csv, tracks_mot.txt, ...) under DIR/<run>/<method>; by default
     /// they go to a temporary directory that is removed.
     #[arg(long)]
@@ -33,133 +31,11 @@ pub struct BenchCompareArgs {
     json: bool,
 }
 
-/// One method on one run while it is being counted.
-struct Lane {
-    method: Method,
-    counter: Box<dyn Counter>,
-    mot: MotWriter,
-    records: Vec<TrussRecord>,
-    dir: PathBuf,
-    push_time: Duration,
-}
-
-/// A method's figures on one run.
-struct Row {
-    method: Method,
-    eval: Evaluation,
-    /// Whether it tracks (density estimation does not: no MOT figures).
-    tracks: bool,
-    /// Microseconds per frame of association, as each counter times it (everything in its push after
-    /// building the tuples: prediction, assignment, track bookkeeping; for truss also its fruit tracks);
-    /// density's is its whole push.
-    assoc_us: f64,
-    /// Of `assoc_us`, truss's fruit tracks (`None` for the other methods, which have none).
-    fruit_us: Option<f64>,
-    /// Microseconds per frame of everything after detection.
-    push_us: f64,
-}
-
-/// Counts `run` with every method on one pass over its frames, then scores each.
-fn compare_run(run: &Path, spec: &DetectorSpec, out: &Path) -> Result<Vec<Row>> {
-    let mut reader = RunReader::open(run)?;
-    let camera = *reader.camera();
-    let k = camera.intrinsics;
-    let mut detector = crate::detector::build(spec, run, &k, crate::detector::default_max_depth_m())?;
-    let mut lanes = Vec::new();
-    for method in Method::ALL {
-        let dir = out.join(method.name());
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        lanes.push(Lane {
-            method,
-            counter: method.counter(&method.settings(), &camera),
-            mot: MotWriter::create(&dir.join(outputs::TRACKS))?,
-            records: Vec::new(),
-            dir,
-            push_time: Duration::ZERO,
-        });
-    }
-    let bar = ProgressBar::new_spinner();
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} comparing {pos} frames {per_sec}")
-            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
-    );
-    let mut detections = Vec::new();
-    let mut frames = 0u64;
-    let mut sampled = 0u64;
-    // Steps per frame: 1. detect once; 2. build the tuples once untimed (warm caches); 3. for each method,
-    // its push (tuples and association, the counter timing its association itself); 4. write its MOT boxes
-    // and collect its final trusses.
-    while let Some(frame) = reader.next_frame() {
-        let frame = frame?;
-        frames += 1;
-        detections.clear();
-        detector.detect(&frame, &mut detections)?;
-        let s = frame.odometry.map_or(0.0, |o| o.x_m);
-        let input = FrameInput {
-            frame: frame.index,
-            rgb: &frame.rgb,
-            depth: frame.depth.as_ref(),
-            detections: &detections,
-        };
-        // Warm-up, untimed: the frame's pixels in cache for every method alike.
-        std::hint::black_box(truss_count::build_tuples(&CountConfig::default(), &k, &input, s));
-        for lane in &mut lanes {
-            let t = Instant::now();
-            lane.counter
-                .push(&frame, &detections)
-                .with_context(|| format!("{} on {}", lane.method, run.display()))?;
-            lane.push_time += t.elapsed();
-            crate::count::write_track_boxes(&mut lane.mot, lane.counter.frame_tracks())?;
-            lane.counter.drain_final(&mut lane.records);
-        }
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let mut rows = Vec::new();
-    for mut lane in lanes {
-        let per_frame = |d: Duration| d.as_secs_f64() * 1e6 / frames.max(1) as f64;
-        let push_us = per_frame(lane.push_time);
-        let fruit_us = lane.counter.fruit_time().map(per_frame);
-        let assoc_us = lane.counter.assoc_time().map_or(push_us, per_frame);
-        if let Some(n) = lane.counter.sampled_frames() {
-            sampled = n;
-        }
-        let summary = lane.counter.finish(&mut lane.records);
-        lane.mot.finish()?;
-        lane.records.sort_by_key(|r| r.id);
-        write_tuples(&lane.dir.join(outputs::TUPLES), &lane.records)?;
-        write_fruits(&lane.dir.join(outputs::FRUITS), &lane.records)?;
-        let mut eval = evaluate(run, &lane.dir, None)?;
-        let tracks = lane.method.tracks();
-        if !tracks {
-            // Density estimation has totals, not trusses: score its estimate.
-            eval.trusses = summary.trusses;
-            eval.mature = summary.mature;
-            eval.immature = summary.immature;
-            eval.truss_acc = truss_metrics::count_accuracy(summary.trusses, eval.gt_trusses);
-            eval.mature_acc = truss_metrics::count_accuracy(summary.mature, eval.gt_mature);
-            eval.immature_acc = truss_metrics::count_accuracy(summary.immature, eval.gt_immature);
-        }
-        rows.push(Row {
-            method: lane.method,
-            eval,
-            tracks,
-            assoc_us,
-            fruit_us,
-            push_us,
-        });
-    }
-    if sampled > 0 {
-        eprintln!("density estimation sampled {sampled} of {frames} frames");
-    }
-    Ok(rows)
-}
-
 /// A method's `--json` object: the keys of `truss eval --json` plus the costs; MOT fields null for density.
 fn row_json(r: &Row, run: &Path) -> String {
     let e = &r.eval;
     let m = &e.mot;
-    let mot = |v: String| if r.tracks { v } else { "null".to_owned() };
+    let mot = |v: String| if r.method.tracks() { v } else { "null".to_owned() };
     format!(
         "{{\"run\": \"{}\", \"mota\": {}, \"motp\": {}, \"idf1\": {}, \"fp\": {}, \"fn\": {}, \"idsw\": {}, \"truss_acc\": {:.4}, \
          \"mature_acc\": {:.4}, \"immature_acc\": {:.4}, \"fruit_r2\": {}, \"fruit_slope\": {}, \"frames\": {}, \"gt\": {}, \
@@ -204,7 +80,7 @@ fn run_table(rows: &[Row]) -> String {
     );
     for r in rows {
         let (e, m) = (&r.eval, &r.eval.mot);
-        let mot = if r.tracks {
+        let mot = if r.method.tracks() {
             format!(
                 "{} | {} | {} | {:.3} | {:.3}",
                 m.fn_, m.fp, m.idsw, m.mota, m.idf1
@@ -217,7 +93,7 @@ fn run_table(rows: &[Row]) -> String {
             "| {} | {} | {} | {mot} | {} ({}) | {:.2}% | {} ({}) | {:.2}% | {} ({}) | {:.2}% | {} |",
             r.method,
             m.frames,
-            if r.tracks {
+            if r.method.tracks() {
                 m.gt.to_string()
             } else {
                 "–".to_owned()
@@ -258,7 +134,7 @@ fn mean_table(all: &[Vec<Row>]) -> String {
     for (i, method) in Method::ALL.iter().enumerate() {
         let rows: Vec<&Row> = all.iter().filter_map(|r| r.get(i)).collect();
         let mean = |f: &dyn Fn(&Row) -> f64| rows.iter().map(|r| f(r)).sum::<f64>() / n;
-        let mot = if rows.iter().all(|r| r.tracks) {
+        let mot = if rows.iter().all(|r| r.method.tracks()) {
             format!(
                 "{:.3} | {:.3} | {:.1} | {:.1} | {:.1}",
                 mean(&|r| r.eval.mot.mota),
@@ -289,7 +165,7 @@ fn mean_table(all: &[Vec<Row>]) -> String {
 
 /// `truss bench compare`.
 pub fn compare(args: &BenchCompareArgs) -> Result<()> {
-    let spec = DetectorSpec::parse(&args.detector)?;
+    let spec = &args.detector;
     let temp = std::env::temp_dir().join(format!("truss-compare-{}", std::process::id()));
     let root = args.out.clone().unwrap_or_else(|| temp.clone());
     let mut all = Vec::new();
@@ -297,7 +173,20 @@ pub fn compare(args: &BenchCompareArgs) -> Result<()> {
         let name = run
             .file_name()
             .map_or_else(|| format!("run-{i}"), |n| format!("{i}-{}", n.to_string_lossy()));
-        let rows = compare_run(run, &spec, &root.join(name))?;
+        let bar = ProgressBar::new_spinner();
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} comparing {pos} frames {per_sec}")
+                .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        );
+        let c = truss_pipeline::compare_run(run, spec, &root.join(name), &mut || bar.inc(1))?;
+        bar.finish_and_clear();
+        if c.density_sampled > 0 {
+            eprintln!(
+                "density estimation sampled {} of {} frames",
+                c.density_sampled, c.frames
+            );
+        }
+        let rows = c.methods;
         if args.json {
             let body: Vec<String> = rows
                 .iter()

@@ -21,34 +21,12 @@ pub const ORACLE_DETECTOR: &str = "oracle:miss=0.05,fp=0.03,jitter=0.05";
 
 /// Outputs of `truss count` inside `--out`.
 pub use truss_io::count_files as outputs;
-pub use truss_pipeline::{CountOutcome, write_track_boxes};
-
-/// A count's figures (the name `truss bench compare` uses).
-pub type Evaluation = truss_metrics::CountEvaluation;
-
-/// Scores the count in `out` against `run`'s ground truth.
-pub fn evaluate(run: &Path, out: &Path, detections: Option<(&Path, f32)>) -> Result<Evaluation> {
-    Ok(truss_pipeline::evaluate(run, out, detections)?)
-}
-
-/// Writes counted trusses to tuples.csv at `path`.
-pub fn write_tuples(path: &Path, records: &[truss_count::TrussRecord]) -> Result<()> {
-    let rows: Vec<_> = records.iter().map(truss_pipeline::tuple_row).collect();
-    Ok(truss_io::write_tuples(path, &rows)?)
-}
-
-/// Writes counted trusses' fruit to fruits.csv at `path`.
-pub fn write_fruits(path: &Path, records: &[truss_count::TrussRecord]) -> Result<()> {
-    Ok(truss_io::write_counted_fruits(
-        path,
-        &truss_pipeline::counted_fruits(records),
-    )?)
-}
+pub use truss_pipeline::CountOutcome;
 
 /// Flags of `truss count`.
 #[derive(Args)]
 pub struct CountArgs {
-    /// Run directory (DESIGN.md §3).
+    /// Run directory (docs/design.md §3).
     pub run: PathBuf,
     /// Output directory for tuples.csv, tracks_mot.txt and summary.json.
     #[arg(long)]

@@ -220,7 +220,7 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
         &truss_count::CountConfig::default(),
         true,
     )?;
-    let eval = crate::count::evaluate(&run_dir, &count_dir, None)?;
+    let eval = truss_pipeline::evaluate(&run_dir, &count_dir, None)?;
     println!(
         "\ncounted with detector {} ({:.0} frames/s after detection)\n",
         spec.describe(),

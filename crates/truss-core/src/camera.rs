@@ -5,7 +5,7 @@ const MIN_PROJECTABLE_DEPTH_M: f64 = 1e-9;
 
 /// Pinhole intrinsics of one camera, in pixels, with the image size they belong to.
 ///
-/// Conventions (DESIGN.md §4): camera frame x right, y down, z forward, metres; pixel `(0, 0)` is the centre
+/// Conventions (docs/design.md §4): camera frame x right, y down, z forward, metres; pixel `(0, 0)` is the centre
 /// of the top-left pixel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Intrinsics {

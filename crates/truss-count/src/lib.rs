@@ -25,6 +25,7 @@ pub use config::{
 };
 pub use counter::TrussCounter;
 pub use method::Method;
+pub use truss_core::{FruitRecord, TupleRow};
 pub use tuple::{FrameInput, FrameStats, FruitObs, Tuple, build_tuples, k_index};
 
 use std::time::Duration;
@@ -115,21 +116,28 @@ pub struct TrussRecord {
     pub fruits: Vec<FruitRecord>,
 }
 
-/// A counted fruit: where it is and how ripe.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FruitRecord {
-    /// The truss it was counted for.
-    pub truss_id: u64,
-    /// Along the travel, metres from the run's start (odometry plus camera x): the track frame.
-    pub x_m: f64,
-    /// Down from the camera's height, metres.
-    pub y_m: f64,
-    /// Away from the camera path, metres: the depth of its visible surface.
-    pub z_m: f64,
-    /// Counted as mature (majority of its views).
-    pub mature: bool,
-    /// Frames it was seen in.
-    pub views: u32,
+impl TrussRecord {
+    /// The truss's row of tuples.csv: its retained tuple with its final counts.
+    #[must_use]
+    pub fn row(&self) -> TupleRow {
+        let t = &self.tuple;
+        TupleRow {
+            frame: t.frame,
+            id: self.id,
+            x_px: t.x_px,
+            y_px: t.y_px,
+            x_m: t.x_m,
+            y_m: t.y_m,
+            w_px: t.w_px,
+            h_px: t.h_px,
+            w_m: t.w_m,
+            h_m: t.h_m,
+            mature: self.mature,
+            immature: self.immature,
+            depth_m: t.depth_m,
+            odometry_m: t.odometry_m,
+        }
+    }
 }
 
 /// The totals of a counted run.

@@ -1,7 +1,7 @@
 //! The oracle detector: a simulated run's ground truth, degraded the way real detectors err — missed
 //! objects, spurious boxes, box jitter, maturity flips — so the counting logic can be tested apart from
 //! vision. Like a real detector it sees every ridge; it never passes on ids, depths or truss membership
-//! (DESIGN.md §4).
+//! (docs/design.md §4).
 
 use truss_core::rng::Rng;
 use truss_core::{BBox, Class, Detection, Frame, FrameIndex};

@@ -1,5 +1,5 @@
 //! Ground truth of synthetic or annotated runs: `gt/trusses.csv`, `gt/fruits.csv`, `gt/poses.csv`
-//! (DESIGN.md §3). The per-frame boxes, `gt/trusses_mot.txt`, are MOTChallenge files (see [`crate::MotRecord`]).
+//! (docs/design.md §3). The per-frame boxes, `gt/trusses_mot.txt`, are MOTChallenge files (see [`crate::MotRecord`]).
 //!
 //! Positions are in the track frame: x along the robot's travel (metres from the camera's position at the
 //! first frame), y down, z from the camera's optical centre toward the target ridge.
@@ -313,11 +313,7 @@ impl BoxesReader {
             return Ok(None);
         };
         let class = truss_core::Class::from_name(r.fields[1]).map_err(|e| r.error(e.to_string()))?;
-        let f = |i, name| {
-            r.parse_f64(i, name).map(|v| {
-                v as f32
-            })
-        };
+        let f = |i, name| r.parse_f64(i, name).map(|v| v as f32);
         let b = GtBox {
             frame: r.parse(0, "frame")?,
             class,

@@ -1,4 +1,4 @@
-//! Run directories: `camera.yaml`, `frames.csv`, `rgb/`, `depth/` (DESIGN.md §3).
+//! Run directories: `camera.yaml`, `frames.csv`, `rgb/`, `depth/` (docs/design.md §3).
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};

@@ -101,9 +101,11 @@ pub fn write_track_boxes(mot: &mut MotWriter, boxes: &[truss_count::TrackBox]) -
 /// # Errors
 /// A file cannot be written.
 pub fn write_records(out: &Path, records: &[TrussRecord]) -> Result<(), PipelineError> {
-    let rows: Vec<truss_core::TupleRow> = records.iter().map(tuple_row).collect();
+    let rows: Vec<truss_core::TupleRow> = records.iter().map(TrussRecord::row).collect();
     truss_io::write_tuples(&out.join(count_files::TUPLES), &rows)?;
-    truss_io::write_counted_fruits(&out.join(count_files::FRUITS), &counted_fruits(records))?;
+    let fruits: Vec<truss_core::FruitRecord> =
+        records.iter().flat_map(|r| r.fruits.iter().copied()).collect();
+    truss_io::write_counted_fruits(&out.join(count_files::FRUITS), &fruits)?;
     Ok(())
 }
 
@@ -138,44 +140,5 @@ pub fn summary_file(
         ripeness_disagreements: st.ripeness_disagreements,
         odometry_correction_m: round_to(s.odometry_correction_m, 4),
         post_detection_fps: round_to(fps, 1),
-    }
-}
-
-/// The fruits.csv rows of counted trusses.
-#[must_use]
-pub fn counted_fruits(records: &[TrussRecord]) -> Vec<truss_core::FruitRecord> {
-    records
-        .iter()
-        .flat_map(|r| r.fruits.iter())
-        .map(|f| truss_core::FruitRecord {
-            truss_id: f.truss_id,
-            x_m: f.x_m,
-            y_m: f.y_m,
-            z_m: f.z_m,
-            mature: f.mature,
-            views: f.views,
-        })
-        .collect()
-}
-
-/// The tuples.csv row of a counted truss: its retained tuple with its final counts.
-#[must_use]
-pub fn tuple_row(r: &TrussRecord) -> truss_core::TupleRow {
-    let t = &r.tuple;
-    truss_core::TupleRow {
-        frame: t.frame,
-        id: r.id,
-        x_px: t.x_px,
-        y_px: t.y_px,
-        x_m: t.x_m,
-        y_m: t.y_m,
-        w_px: t.w_px,
-        h_px: t.h_px,
-        w_m: t.w_m,
-        h_m: t.h_m,
-        mature: r.mature,
-        immature: r.immature,
-        depth_m: t.depth_m,
-        odometry_m: t.odometry_m,
     }
 }

@@ -3,15 +3,15 @@
 //! count scored against the run's ground truth ([`evaluate`]). The algorithm crates never read files;
 //! this crate wires truss-io's readers and writers to them.
 
+mod compare;
 mod count;
 mod detector;
 mod error;
 mod eval;
 pub mod picture;
 
-pub use count::{
-    CountOutcome, count_run, counted_fruits, summary_file, tuple_row, write_records, write_track_boxes,
-};
+pub use compare::{Comparison, MethodFigures, compare_run};
+pub use count::{CountOutcome, count_run, summary_file, write_records, write_track_boxes};
 pub use detector::{build_detector, default_max_depth_m};
 pub use error::PipelineError;
 pub use eval::{evaluate, read_count_truth};

@@ -251,7 +251,7 @@ impl Simulation {
         truss_io::write_depth_png(&disp_dir.join(&name), &image)
     }
 
-    /// Writes the run directory of DESIGN.md §3 with its ground truth, rendering frames in parallel (in
+    /// Writes the run directory of docs/design.md §3 with its ground truth, rendering frames in parallel (in
     /// bounded batches, so memory does not grow with the run). `progress` is called with the number of
     /// frames done.
     ///

@@ -1,7 +1,7 @@
 //! The procedural greenhouse: plants on three ridges, with stems, leaves, trusses and fruit, as render
 //! primitives plus their ground truth.
 //!
-//! Track frame (DESIGN.md §4): x along the robot's travel from the camera's first position, y down from the
+//! Track frame (docs/design.md §4): x along the robot's travel from the camera's first position, y down from the
 //! camera's height, z from the camera toward the target ridge. The camera looks along +z.
 
 use truss_io::{GroundTruth, GtFruit, GtTruss};

@@ -1,0 +1,172 @@
+//! `truss bench compare`'s pipeline: every counting method of truss-count's registry on the same
+//! detections of one run, in one pass over its frames, each scored like `truss eval` with its per-frame
+//! cost.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use truss_count::{CountConfig, Counter, FrameInput, Method, TrussRecord};
+use truss_detect::DetectorSpec;
+use truss_io::{FrameSource, MotWriter, RunReader, count_files};
+use truss_metrics::{BoxesByFrame, CountEvaluation, Hypothesis, count_accuracy};
+
+use crate::{
+    PipelineError, build_detector, default_max_depth_m, read_count_truth, write_records, write_track_boxes,
+};
+
+/// One method's figures on one run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MethodFigures {
+    /// The method.
+    pub method: Method,
+    /// Its count scored against the run's ground truth (density: its totals, no MOT figures).
+    pub eval: CountEvaluation,
+    /// Microseconds per frame of association, as each counter times it (everything in its push after
+    /// building the tuples: prediction, assignment, track bookkeeping; for truss also its fruit tracks);
+    /// density's is its whole push.
+    pub assoc_us: f64,
+    /// Of `assoc_us`, truss's fruit tracks (`None` for the methods that have none).
+    pub fruit_us: Option<f64>,
+    /// Microseconds per frame of everything after detection.
+    pub push_us: f64,
+}
+
+/// What [`compare_run`] measured on one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    /// One entry per method, in [`Method::ALL`]'s order.
+    pub methods: Vec<MethodFigures>,
+    /// Frames in the run.
+    pub frames: u64,
+    /// Frames density estimation sampled (0 when it sampled none).
+    pub density_sampled: u64,
+}
+
+/// One method on one run while it is being counted.
+struct Lane {
+    method: Method,
+    counter: Box<dyn Counter>,
+    mot: MotWriter,
+    tracks: BoxesByFrame<Hypothesis>,
+    records: Vec<TrussRecord>,
+    dir: PathBuf,
+    push_time: Duration,
+}
+
+/// Counts the run at `run` with every method on the detections of `spec`, writing each method's count
+/// folder under `out/<method>`, calling `progress` after each frame.
+///
+/// Steps per frame: 1. detect once; 2. build the tuples once untimed (warm caches); 3. for each method,
+/// its push (tuples and association, the counter timing its association itself); 4. its track boxes and
+/// final trusses. Then each method's count is finished, written and scored against the ground truth read
+/// once.
+///
+/// # Errors
+/// A frame, detector or counter failure, or a file that cannot be read or written.
+pub fn compare_run(
+    run: &Path,
+    spec: &DetectorSpec,
+    out: &Path,
+    progress: &mut dyn FnMut(),
+) -> Result<Comparison, PipelineError> {
+    let mut reader = RunReader::open(run)?;
+    let camera = *reader.camera();
+    let k = camera.intrinsics;
+    let mut detector = build_detector(spec, run, &k, default_max_depth_m())?;
+    let mut lanes = Vec::new();
+    for method in Method::ALL {
+        let dir = out.join(method.name());
+        std::fs::create_dir_all(&dir).map_err(|e| truss_io::IoError::Os {
+            path: dir.clone(),
+            source: e,
+        })?;
+        lanes.push(Lane {
+            method,
+            counter: method.counter(&method.settings(), &camera),
+            mot: MotWriter::create(&dir.join(count_files::TRACKS))?,
+            tracks: BTreeMap::new(),
+            records: Vec::new(),
+            dir,
+            push_time: Duration::ZERO,
+        });
+    }
+    let mut detections = Vec::new();
+    let mut frames = 0u64;
+    while let Some(frame) = reader.next_frame() {
+        let frame = frame?;
+        frames += 1;
+        // 1. Detect once.
+        detections.clear();
+        detector.detect(&frame, &mut detections)?;
+        // 2. Warm-up, untimed: the frame's pixels in cache for every method alike.
+        let input = FrameInput {
+            frame: frame.index,
+            rgb: &frame.rgb,
+            depth: frame.depth.as_ref(),
+            detections: &detections,
+        };
+        let s = frame.odometry.map_or(0.0, |o| o.x_m);
+        std::hint::black_box(truss_count::build_tuples(&CountConfig::default(), &k, &input, s));
+        for lane in &mut lanes {
+            // 3. The method's push, timed.
+            let t = Instant::now();
+            lane.counter
+                .push(&frame, &detections)
+                .map_err(|source| PipelineError::Count {
+                    run: run.to_owned(),
+                    source,
+                })?;
+            lane.push_time += t.elapsed();
+            // 4. Its boxes and final trusses.
+            write_track_boxes(&mut lane.mot, lane.counter.frame_tracks())?;
+            for b in lane.counter.frame_tracks() {
+                lane.tracks.entry(b.frame + 1).or_default().push(Hypothesis {
+                    id: b.id,
+                    bbox: b.bbox,
+                });
+            }
+            lane.counter.drain_final(&mut lane.records);
+        }
+        progress();
+    }
+    let truth = read_count_truth(run)?;
+    let mut methods = Vec::new();
+    let mut density_sampled = 0;
+    for mut lane in lanes {
+        let per_frame = |d: Duration| d.as_secs_f64() * 1e6 / frames.max(1) as f64;
+        let push_us = per_frame(lane.push_time);
+        let fruit_us = lane.counter.fruit_time().map(per_frame);
+        let assoc_us = lane.counter.assoc_time().map_or(push_us, per_frame);
+        if let Some(n) = lane.counter.sampled_frames() {
+            density_sampled = n;
+        }
+        let summary = lane.counter.finish(&mut lane.records);
+        lane.mot.finish()?;
+        lane.records.sort_by_key(|r| r.id);
+        write_records(&lane.dir, &lane.records)?;
+        let rows: Vec<truss_core::TupleRow> = lane.records.iter().map(TrussRecord::row).collect();
+        let mut eval = truss_metrics::evaluate_count(&truth, &lane.tracks, &rows, None);
+        if !lane.method.tracks() {
+            // Density estimation has totals, not trusses: score its estimate.
+            eval.trusses = summary.trusses;
+            eval.mature = summary.mature;
+            eval.immature = summary.immature;
+            eval.truss_acc = count_accuracy(summary.trusses, eval.gt_trusses);
+            eval.mature_acc = count_accuracy(summary.mature, eval.gt_mature);
+            eval.immature_acc = count_accuracy(summary.immature, eval.gt_immature);
+        }
+        methods.push(MethodFigures {
+            method: lane.method,
+            eval,
+            assoc_us,
+            fruit_us,
+            push_us,
+        });
+    }
+    Ok(Comparison {
+        methods,
+        frames,
+        density_sampled,
+    })
+}
