@@ -70,3 +70,15 @@ pub enum StereoError {
         reason: String,
     },
 }
+
+impl StereoError {
+    /// [`StereoError::SizeMismatch`] of a first and a second image, `(width, height)` each.
+    pub(crate) fn size_mismatch(first: (u32, u32), second: (u32, u32)) -> Self {
+        Self::SizeMismatch {
+            left_width: first.0,
+            left_height: first.1,
+            right_width: second.0,
+            right_height: second.1,
+        }
+    }
+}

@@ -118,12 +118,10 @@ pub struct RectifiedPair {
 fn same_size(left: &RgbImage, right: &RgbImage) -> Result<(u32, u32), StereoError> {
     let (w, h) = (left.width(), left.height());
     if (right.width(), right.height()) != (w, h) {
-        return Err(StereoError::SizeMismatch {
-            left_width: w,
-            left_height: h,
-            right_width: right.width(),
-            right_height: right.height(),
-        });
+        return Err(StereoError::size_mismatch(
+            (w, h),
+            (right.width(), right.height()),
+        ));
     }
     Ok((w, h))
 }

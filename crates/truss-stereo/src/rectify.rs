@@ -245,12 +245,10 @@ impl RectifyMap {
     /// [`StereoError::SizeMismatch`] when the image size differs from the map's.
     pub fn remap(&self, img: &GrayImage) -> Result<GrayImage, StereoError> {
         if img.width() != self.width || img.height() != self.height {
-            return Err(StereoError::SizeMismatch {
-                left_width: self.width,
-                left_height: self.height,
-                right_width: img.width(),
-                right_height: img.height(),
-            });
+            return Err(StereoError::size_mismatch(
+                (self.width, self.height),
+                (img.width(), img.height()),
+            ));
         }
         let channels = remap_channels(&self.map, img.width(), img.height(), img.as_bytes(), 1);
         Ok(GrayImage::new(self.width, self.height, channels)?)

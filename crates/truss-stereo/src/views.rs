@@ -41,12 +41,7 @@ impl BoardViews {
         let s = (img.width(), img.height());
         let first = *self.size.get_or_insert(s);
         if first != s {
-            return Err(StereoError::SizeMismatch {
-                left_width: first.0,
-                left_height: first.1,
-                right_width: s.0,
-                right_height: s.1,
-            });
+            return Err(StereoError::size_mismatch(first, s));
         }
         let (corners, skipped) = match find_chessboard(img, self.board, &self.params) {
             Ok(c) => (Some(c), None),
@@ -109,12 +104,7 @@ pub fn calibrate_pair(
 ) -> Result<PairCalibration, StereoError> {
     let (size, right_size) = (left.size(), right.size());
     if right_size != size {
-        return Err(StereoError::SizeMismatch {
-            left_width: size.0,
-            left_height: size.1,
-            right_width: right_size.0,
-            right_height: right_size.1,
-        });
+        return Err(StereoError::size_mismatch(size, right_size));
     }
     let (lv, rv): (Vec<_>, Vec<_>) = left
         .corners

@@ -210,12 +210,10 @@ fn finish(left: &GrayImage, data: Vec<i16>, invalid: i16, params: &SgmParams) ->
 /// Step 0: the pair and the settings are usable.
 fn validate(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Result<(), StereoError> {
     if left.width() != right.width() || left.height() != right.height() {
-        return Err(StereoError::SizeMismatch {
-            left_width: left.width(),
-            left_height: left.height(),
-            right_width: right.width(),
-            right_height: right.height(),
-        });
+        return Err(StereoError::size_mismatch(
+            (left.width(), left.height()),
+            (right.width(), right.height()),
+        ));
     }
     params.validate()?;
     if left.width() == 0 || left.height() == 0 {
