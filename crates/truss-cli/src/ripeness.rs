@@ -73,7 +73,6 @@ pub fn ripeness(args: &RipenessArgs) -> Result<()> {
     let ks: Vec<f64> = scored.iter().map(|s| s.k).collect();
     let truth: Vec<bool> = scored.iter().map(|s| s.mature).collect();
     let k_mature = k_index_mature(&ks);
-    #[allow(clippy::cast_precision_loss)] // box counts are far below 2^52
     let share = |n: usize| n as f64 / scored.len() as f64;
     let accuracy = share(scored.iter().filter(|s| s.classified_mature == s.mature).count());
     let k_accuracy = share(truth.iter().zip(&k_mature).filter(|(t, k)| t == k).count());

@@ -6,8 +6,6 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 
-pub(crate) use truss_pipeline::picture::{draw_box, draw_dot, track_colour};
-
 /// Flags of `truss show`.
 #[derive(Args)]
 pub struct ShowArgs {

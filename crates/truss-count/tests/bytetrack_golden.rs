@@ -2,12 +2,7 @@
 //! (`tools/golden/bytetrack_golden.py` wrote `tests/data/bytetrack/golden_mot.txt`): both scored against the
 //! fixture's ground truth, MOTA and IDF1 must agree within 0.005.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::panic,
-    clippy::cast_possible_truncation,
-    clippy::cast_precision_loss
-)]
+#![allow(clippy::unwrap_used, clippy::panic)]
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;

@@ -1,12 +1,7 @@
 //! The counter on hand-made frames whose truth is known exactly: a truss moving across a static depth
 //! scene as the robot drives, a background truss behind the depth gate, and bad inputs.
 
-#![allow(
-    clippy::unwrap_used,
-    clippy::panic,
-    clippy::cast_precision_loss,
-    clippy::cast_possible_truncation
-)]
+#![allow(clippy::unwrap_used, clippy::panic)]
 
 use truss_core::{BBox, Camera, Class, DepthImage, Detection, Frame, Intrinsics, Odometry, RgbImage};
 use truss_count::{CountConfig, CountError, Counter, FruitCount, TrussCounter, TrussRecord};

@@ -315,10 +315,7 @@ mod tests {
         let data = image
             .as_bytes()
             .chunks_exact(3)
-            .flat_map(|p| {
-                let q = [0, 1, 2].map(|c| (f64::from(p[c]) * cast[c]).round().clamp(0.0, 255.0) as u8);
-                q
-            })
+            .flat_map(|p| [0, 1, 2].map(|c| (f64::from(p[c]) * cast[c]).round().clamp(0.0, 255.0) as u8))
             .collect();
         RgbImage::new(image.width(), image.height(), data).unwrap_or_else(|_| RgbImage::black(1, 1))
     }

@@ -159,7 +159,6 @@ impl Fields<'_> {
     fn size(&self, key: &str) -> Result<u32, IoError> {
         let v = self.number(key)?;
         if v >= 1.0 && v <= f64::from(u32::MAX) && v.fract() == 0.0 {
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // range checked above
             Ok(v as u32)
         } else {
             Err(self.err(format!(
@@ -189,7 +188,6 @@ impl Fields<'_> {
 }
 
 fn as_number(v: &Yaml) -> Option<f64> {
-    #[allow(clippy::cast_precision_loss)] // pixel sizes and coefficients are far below 2^53
     match v {
         Yaml::Integer(i) => Some(*i as f64),
         Yaml::Real(s) => s.parse().ok().filter(|x: &f64| x.is_finite()),

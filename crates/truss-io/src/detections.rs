@@ -37,11 +37,7 @@ impl DetectionsReader {
             return Ok(None);
         };
         let class = Class::from_name(r.fields[1]).map_err(|e| r.error(e.to_string()))?;
-        let f = |i, name| {
-            r.parse_f64(i, name).map(|v| {
-                v as f32
-            })
-        };
+        let f = |i, name| r.parse_f64(i, name).map(|v| v as f32);
         let score = f(2, "score")?;
         if !(0.0..=1.0).contains(&score) {
             return Err(r.error(format!("score {score} is outside [0, 1]")));

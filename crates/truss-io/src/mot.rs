@@ -77,11 +77,7 @@ pub fn read_mot(path: &Path) -> Result<Vec<MotRecord>, IoError> {
     let mut lines = CsvLines::open(path, None, "the command line")?;
     let mut out = Vec::new();
     while let Some(r) = lines.next_row_within(9, 10)? {
-        let f = |i, name| {
-            r.parse_f64(i, name).map(|v| {
-                v as f32
-            })
-        };
+        let f = |i, name| r.parse_f64(i, name).map(|v| v as f32);
         let (width, height) = (f(4, "width")?, f(5, "height")?);
         if width < 0.0 || height < 0.0 {
             return Err(r.error(format!("negative box size {width}x{height}")));

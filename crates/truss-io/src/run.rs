@@ -417,21 +417,21 @@ impl RunWriter {
     /// [`IoError::NotMonotonic`] when the frame index or timestamp does not increase, or a write error.
     pub fn push(&mut self, record: &FrameRecord) -> Result<(), IoError> {
         let line = self.rows + 2;
-        if let Some((prev_frame, prev_t)) = self.previous {
-            if record.frame <= prev_frame || record.timestamp_s <= prev_t {
-                let (what, previous, found) = if record.frame <= prev_frame {
-                    ("frame", prev_frame as f64, record.frame as f64)
-                } else {
-                    ("timestamp_s", prev_t, record.timestamp_s)
-                };
-                return Err(IoError::NotMonotonic {
-                    path: self.frames_path.clone(),
-                    line,
-                    what,
-                    previous,
-                    found,
-                });
-            }
+        if let Some((prev_frame, prev_t)) = self.previous
+            && (record.frame <= prev_frame || record.timestamp_s <= prev_t)
+        {
+            let (what, previous, found) = if record.frame <= prev_frame {
+                ("frame", prev_frame as f64, record.frame as f64)
+            } else {
+                ("timestamp_s", prev_t, record.timestamp_s)
+            };
+            return Err(IoError::NotMonotonic {
+                path: self.frames_path.clone(),
+                line,
+                what,
+                previous,
+                found,
+            });
         }
         let odom = record.odometry.map_or_else(
             || ",,".to_owned(),

@@ -50,7 +50,6 @@ fn clear_mot_and_idf1_equal_py_motmetrics() {
         ev.update(gt, hyp);
     }
     let m = ev.result();
-    #[allow(clippy::cast_precision_loss)]
     let counts = [
         (m.frames as f64, "num_frames"),
         (m.gt as f64, "num_objects"),

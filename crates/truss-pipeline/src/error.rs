@@ -12,6 +12,14 @@ pub enum PipelineError {
     /// The detector failed on a frame.
     #[error(transparent)]
     Detect(#[from] truss_detect::DetectError),
+    /// The detector failed on one frame.
+    #[error("frame {frame}: {source}")]
+    AtFrame {
+        /// The frame.
+        frame: u64,
+        /// What the detector said.
+        source: truss_detect::DetectError,
+    },
     /// The counter refused a frame of `run`.
     #[error("counting {run}: {source}")]
     Count {

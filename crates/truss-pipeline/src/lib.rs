@@ -5,6 +5,7 @@
 
 mod compare;
 mod count;
+mod detect;
 mod detector;
 mod error;
 mod eval;
@@ -12,6 +13,7 @@ pub mod picture;
 
 pub use compare::{Comparison, MethodFigures, compare_run};
 pub use count::{CountOutcome, count_run, summary_file, write_records, write_track_boxes};
+pub use detect::{DetectOutcome, detect_to_folder};
 pub use detector::{build_detector, default_max_depth_m};
 pub use error::PipelineError;
 pub use eval::{evaluate, read_count_truth};

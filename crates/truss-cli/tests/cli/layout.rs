@@ -1,6 +1,8 @@
 //! The workspace's dependency directions as ARCHITECTURE.md's crate table states them: every crate has a
 //! row, and no crate depends on a truss crate its row does not allow, so the picture cannot rot.
 
+#![allow(clippy::unwrap_used, clippy::panic)] // a broken manifest or table fails the test loudly
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::process::Command;

@@ -69,7 +69,6 @@ pub fn color_histogram(rgb: &RgbImage, bbox: &BBox) -> [f32; FEATURE_LEN] {
     let Some(b) = bbox.clipped(rgb.width(), rgb.height()) else {
         return h;
     };
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)] // clipped to the image
     let (x0, x1, y0, y1) = (
         b.x1.max(0.0).ceil() as u32,
         b.x2.max(0.0).floor() as u32,
@@ -94,11 +93,6 @@ pub fn color_histogram(rgb: &RgbImage, bbox: &BBox) -> [f32; FEATURE_LEN] {
             } / 6.0;
             let sat = if max > 0.0 { c / max } else { 0.0 };
             let val = max / 255.0;
-            #[allow(
-                clippy::cast_possible_truncation,
-                clippy::cast_sign_loss,
-                clippy::cast_precision_loss
-            )]
             let bin = |v: f32, n: usize| ((v * n as f32) as usize).min(n - 1);
             h[(bin(hue, HUE_BINS) * SAT_BINS + bin(sat, SAT_BINS)) * VAL_BINS + bin(val, VAL_BINS)] += 1.0;
         }

@@ -270,8 +270,9 @@ mod tract {
             let fail = |e: &TractError| DetectError::Inference { message: text(e) };
             let tensor =
                 tract_onnx::prelude::Tensor::from_shape(&[1, 3, h, w], input).map_err(|e| fail(&e))?;
-            let outputs = self.plan.run(tvec!(tensor.into())).map_err(|e| fail(&e))?;
-            outputs
+            self.plan
+                .run(tvec!(tensor.into()))
+                .map_err(|e| fail(&e))?
                 .iter()
                 .map(|t| {
                     let view = t.try_as_plain_ram().map_err(|e| fail(&e))?;
@@ -416,11 +417,9 @@ mod ort_rt {
                 message: e.to_string(),
             };
             let tensor = TensorRef::from_array_view(([1usize, 3, h, w], input)).map_err(|e| fail(&e))?;
-            let outputs = self
-                .session
+            self.session
                 .run(ort::inputs![self.input_name.as_str() => tensor])
-                .map_err(|e| fail(&e))?;
-            outputs
+                .map_err(|e| fail(&e))?
                 .values()
                 .map(|v| {
                     let (shape, data) = v.try_extract_tensor::<f32>().map_err(|e| fail(&e))?;
