@@ -1,4 +1,4 @@
-//! `camera.yaml`: the camera of a run (DESIGN.md §3).
+//! `camera.yaml`: the camera of a run (docs/design.md §3).
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -72,7 +72,7 @@ pub fn read_camera(path: &Path) -> Result<Camera, IoError> {
 /// [`IoError::Os`] when the file cannot be written.
 pub fn write_camera(path: &Path, camera: &Camera) -> Result<(), IoError> {
     let mut s = String::from(
-        "# truss camera file (DESIGN.md §3); pixel (0, 0) is the centre of the top-left pixel\n",
+        "# truss camera file (docs/design.md §3); pixel (0, 0) is the centre of the top-left pixel\n",
     );
     write_intrinsics(&mut s, "", &camera.intrinsics);
     let _ = writeln!(s, "distortion: {}", list(&camera.distortion.coefficients));

@@ -1,5 +1,5 @@
 //! Reading and writing truss's files: run directories (`camera.yaml`, `frames.csv`, `rgb/`, `depth/`, `gt/`),
-//! camera files, MOTChallenge text files — the formats of DESIGN.md §3 — and YOLO label files of labelled
+//! camera files, MOTChallenge text files — the formats of docs/design.md §3 — and YOLO label files of labelled
 //! photo folders.
 //!
 //! Runs are streamed frame by frame: [`RunReader`] holds one CSV line and one frame in memory at a time, so
