@@ -4,8 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use truss_core::{Detection, Frame, Intrinsics, RgbImage};
-use truss_detect::Detector;
+use truss_core::{Detection, Intrinsics, RgbImage};
 use truss_stereo::{RectifiedPair, SgmParams, StereoRig, box_centres, cloud_points, compute_disparity};
 
 use crate::detector::DetectorSpec;
@@ -115,7 +114,7 @@ pub struct StereoArgs {
     /// Detect fruit in both rectified views with this detector (yolo[:MODEL.onnx], yolo-ort[:MODEL.onnx] or
     /// color[:k=v,...]), pair them and locate each fruit's centre (detections_3d.csv).
     #[arg(long, conflicts_with = "detections")]
-    detector: Option<String>,
+    detector: Option<DetectorSpec>,
     /// Left detections (truss's `frame,class,score,x1,y1,x2,y2` CSV) in the original left image's pixels;
     /// their 3D centres go to `detections_3d.csv`.
     #[arg(long)]
@@ -198,21 +197,6 @@ fn rectify_pair(args: &StereoArgs, left_rgb: RgbImage, right_rgb: RgbImage) -> R
     RectifiedPair::rectify(&left_rgb, &right_rgb, rig).with_context(pair_name)
 }
 
-/// The fruit `detector` finds in one image (frame `index`).
-pub fn detect_fruit(detector: &mut dyn Detector, rgb: &RgbImage, index: u64) -> Result<Vec<Detection>> {
-    let frame = Frame {
-        index,
-        timestamp_s: 0.0,
-        rgb: rgb.clone(),
-        depth: None,
-        odometry: None,
-    };
-    let mut out = Vec::new();
-    detector.detect(&frame, &mut out)?;
-    out.retain(|d| d.class.is_fruit());
-    Ok(out)
-}
-
 /// Fruit detections of both views in rectified pixels: from `--detector` on the rectified images, or from
 /// `--detections` / `--right-detections` mapped into them. `None` when neither is asked for.
 fn fruit_boxes(
@@ -221,7 +205,6 @@ fn fruit_boxes(
     k: &Intrinsics,
 ) -> Result<Option<(Vec<Detection>, Vec<Detection>)>> {
     if let Some(spec) = &args.detector {
-        let spec = DetectorSpec::parse(spec)?;
         if matches!(spec, DetectorSpec::Oracle(_) | DetectorSpec::File(_)) {
             bail!(
                 "--detector {}: a stereo pair needs an image detector (yolo, yolo-ort or color); give files with \
@@ -230,9 +213,9 @@ fn fruit_boxes(
             );
         }
         let gate = crate::detector::default_max_depth_m();
-        let mut detector = crate::detector::build(&spec, Path::new("."), k, gate)?;
-        let left = detect_fruit(detector.as_mut(), &pair.left_rgb, 0)?;
-        let right = detect_fruit(detector.as_mut(), &pair.right_rgb, 0)?;
+        let mut detector = crate::detector::build(spec, Path::new("."), k, gate)?;
+        let left = truss_pipeline::detect_fruit(detector.as_mut(), &pair.left_rgb, 0)?;
+        let right = truss_pipeline::detect_fruit(detector.as_mut(), &pair.right_rgb, 0)?;
         return Ok(Some((left, right)));
     }
     let Some(path) = &args.detections else {

@@ -12,6 +12,9 @@ pub enum PipelineError {
     /// The detector failed on a frame.
     #[error(transparent)]
     Detect(#[from] truss_detect::DetectError),
+    /// Stereo matching or locating failed.
+    #[error(transparent)]
+    Stereo(#[from] truss_stereo::StereoError),
     /// The detector failed on one frame.
     #[error("frame {frame}: {source}")]
     AtFrame {

@@ -9,6 +9,7 @@ mod detect;
 mod detector;
 mod error;
 mod eval;
+mod locate;
 pub mod picture;
 
 pub use compare::{Comparison, MethodFigures, compare_run};
@@ -17,3 +18,4 @@ pub use detect::{DetectOutcome, detect_to_folder};
 pub use detector::{build_detector, default_max_depth_m};
 pub use error::PipelineError;
 pub use eval::{evaluate, read_count_truth};
+pub use locate::{GT_SIZE_FACTOR, LOCATE_METHODS, LocateScores, detect_fruit, locate_run, quantile};
