@@ -4,7 +4,6 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use rayon::prelude::*;
 use truss_sim::{Preset, SimConfig, Simulation};
 
 /// What to measure.
@@ -101,33 +100,9 @@ pub fn bench(cmd: &BenchCommand) -> Result<()> {
 
 fn bench_sim(args: &BenchSimArgs) -> Result<()> {
     let sim = Simulation::new(SimConfig::preset(Preset::from_name(&args.preset)?, args.seed))?;
-    // Frames spread along the row, so the measurement sees the whole scene's variety.
-    let stride = (sim.plan().len() / args.frames.max(1)).max(1);
-    let plans: Vec<_> = sim
-        .plan()
-        .iter()
-        .step_by(stride)
-        .take(args.frames.max(1))
-        .copied()
-        .collect();
-    let dir = std::env::temp_dir().join(format!("truss-bench-sim-{}", std::process::id()));
-    let writer = truss_io::RunWriter::create(&dir, sim.camera())?;
-    let n = plans.len();
-    let time = |f: &dyn Fn()| {
-        let t = Instant::now();
-        f();
-        n as f64 / t.elapsed().as_secs_f64()
-    };
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-    let render_1 = one.install(|| time(&|| plans.iter().for_each(|p| drop(sim.render(p)))));
-    let render_all = time(&|| plans.par_iter().for_each(|p| drop(sim.render(p))));
-    let full_all = time(&|| {
-        plans.par_iter().for_each(|p| {
-            let _ = writer.write_images(&sim.render(p).frame);
-        });
-    });
-    let _ = std::fs::remove_dir_all(&dir);
-    let threads = rayon::current_num_threads();
+    let r = truss_pipeline::bench::sim_rates(&sim, args.frames)?;
+    let (n, threads) = (r.frames, r.threads);
+    let (render_1, render_all, full_all) = (r.render_fps_1_thread, r.render_fps, r.render_and_write_fps);
     let k = sim.camera().intrinsics;
     if args.json {
         println!(
@@ -156,37 +131,8 @@ fn bench_sim(args: &BenchSimArgs) -> Result<()> {
 }
 
 fn bench_count(args: &BenchCountArgs) -> Result<()> {
-    use truss_count::{CountConfig, Counter, TrussCounter};
-    use truss_io::FrameSource;
-    let spec = &args.detector;
-    let mut reader = truss_io::RunReader::open(&args.run)?;
-    let camera = *reader.camera();
-    let gate = crate::detector::default_max_depth_m();
-    let mut detector = crate::detector::build(spec, &args.run, &camera.intrinsics, gate)?;
-    let mut frames = Vec::new();
-    while frames.len() < args.frames.max(1) {
-        let Some(frame) = reader.next_frame() else { break };
-        let frame = frame?;
-        let mut d = Vec::new();
-        detector.detect(&frame, &mut d)?;
-        frames.push((frame, d));
-    }
-    let n = frames.len() * args.repeat.max(1);
-    // One core: the counter is a sequential state machine.
-    let measure = |config: &CountConfig| -> Result<f64> {
-        let start = Instant::now();
-        for _ in 0..args.repeat.max(1) {
-            let mut c = TrussCounter::new(config.clone(), &camera);
-            for (f, d) in &frames {
-                c.push(f, d)?;
-            }
-            std::hint::black_box(c.finish(&mut Vec::new()));
-        }
-        let fps = n as f64 / start.elapsed().as_secs_f64();
-        Ok(fps)
-    };
-    let paper = measure(&CountConfig::paper())?;
-    let ours = measure(&CountConfig::default())?;
+    let r = truss_pipeline::bench::count_rates(&args.run, &args.detector, args.frames, args.repeat)?;
+    let (n, ours, paper, camera) = (r.frames, r.truss_fps, r.paper_fps, r.camera);
     /// Seed 000 §3: 0.18 s per frame for tuple creation.
     const SEED_SECONDS_PER_FRAME: f64 = 0.18;
     if args.json {

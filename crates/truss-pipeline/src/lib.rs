@@ -3,7 +3,8 @@
 //! count scored against the run's ground truth ([`evaluate`]). The algorithm crates never read files;
 //! this crate wires truss-io's readers and writers to them.
 
-mod compare;
+pub mod bench;
+pub mod compare;
 mod count;
 mod detect;
 mod detector;
