@@ -6,7 +6,6 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use truss_pipeline::compare::{mean_table, row_json, run_table};
 
 use crate::detector::DetectorSpec;
@@ -39,11 +38,7 @@ pub fn compare(args: &BenchCompareArgs) -> Result<()> {
         let name = run
             .file_name()
             .map_or_else(|| format!("run-{i}"), |n| format!("{i}-{}", n.to_string_lossy()));
-        let bar = ProgressBar::new_spinner();
-        bar.set_style(
-            ProgressStyle::with_template("{spinner} comparing {pos} frames {per_sec}")
-                .unwrap_or_else(|_| ProgressStyle::default_spinner()),
-        );
+        let bar = crate::count::frame_spinner("comparing");
         let c = truss_pipeline::compare_run(run, spec, &root.join(name), &mut || bar.inc(1))?;
         bar.finish_and_clear();
         if c.density_sampled > 0 {

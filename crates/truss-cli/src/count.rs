@@ -48,6 +48,16 @@ pub struct CountArgs {
     pub json: bool,
 }
 
+/// A spinner on stderr counting frames as `verb` goes through them, with the rate.
+pub fn frame_spinner(verb: &str) -> ProgressBar {
+    let bar = ProgressBar::new_spinner();
+    bar.set_style(
+        ProgressStyle::with_template(&format!("{{spinner}} {verb} {{pos}} frames {{per_sec}}"))
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    bar
+}
+
 /// Counts a run directory into `out` with the detector `spec`: tuples.csv, fruits.csv, tracks_mot.txt,
 /// summary.json; a spinner on stderr when `progress`.
 pub fn count_run(
@@ -61,14 +71,10 @@ pub fn count_run(
     let k = reader.camera().intrinsics;
     let mut detector = crate::detector::build(spec, run, &k, config.max_depth_m)?;
     let bar = if progress {
-        ProgressBar::new_spinner()
+        frame_spinner("counting")
     } else {
         ProgressBar::hidden()
     };
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} counting {pos} frames {per_sec}")
-            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
-    );
     let outcome = truss_pipeline::count_run(
         run,
         &mut reader,

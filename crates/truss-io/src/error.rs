@@ -112,7 +112,8 @@ pub enum IoError {
 
 impl IoError {
     /// Wraps an operating-system error with its path.
-    pub(crate) fn os(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    #[must_use]
+    pub fn os(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Self::Os {
             path: path.into(),
             source,

@@ -2,19 +2,17 @@
 //! detections of one run, in one pass over its frames, each scored like `truss eval` with its per-frame
 //! cost.
 
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::time::Duration;
 
-use truss_count::{CountConfig, Counter, FrameInput, Method, TrussRecord};
+use truss_count::{CountConfig, FrameInput, Method};
 use truss_detect::DetectorSpec;
-use truss_io::{FrameSource, MotWriter, RunReader, count_files};
-use truss_metrics::{BoxesByFrame, CountEvaluation, Hypothesis, count_accuracy};
+use truss_io::{FrameSource, RunReader};
+use truss_metrics::{CountEvaluation, count_accuracy};
 
-use crate::{
-    PipelineError, build_detector, default_max_depth_m, read_count_truth, write_records, write_track_boxes,
-};
+use crate::count::Lane;
+use crate::{PipelineError, build_detector, default_max_depth_m, read_count_truth};
 
 /// One method's figures on one run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,17 +42,6 @@ pub struct Comparison {
     pub density_sampled: u64,
 }
 
-/// One method on one run while it is being counted.
-struct Lane {
-    method: Method,
-    counter: Box<dyn Counter>,
-    mot: MotWriter,
-    tracks: BoxesByFrame<Hypothesis>,
-    records: Vec<TrussRecord>,
-    dir: PathBuf,
-    push_time: Duration,
-}
-
 /// Counts the run at `run` with every method on the detections of `spec`, writing each method's count
 /// folder under `out/<method>`, calling `progress` after each frame.
 ///
@@ -77,20 +64,8 @@ pub fn compare_run(
     let mut detector = build_detector(spec, run, &k, default_max_depth_m())?;
     let mut lanes = Vec::new();
     for method in Method::ALL {
-        let dir = out.join(method.name());
-        std::fs::create_dir_all(&dir).map_err(|e| truss_io::IoError::Os {
-            path: dir.clone(),
-            source: e,
-        })?;
-        lanes.push(Lane {
-            method,
-            counter: method.counter(&method.settings(), &camera),
-            mot: MotWriter::create(&dir.join(count_files::TRACKS))?,
-            tracks: BTreeMap::new(),
-            records: Vec::new(),
-            dir,
-            push_time: Duration::ZERO,
-        });
+        let counter = method.counter(&method.settings(), &camera);
+        lanes.push((method, Lane::create(&out.join(method.name()), counter, true)?));
     }
     let mut detections = Vec::new();
     let mut frames = 0u64;
@@ -109,32 +84,16 @@ pub fn compare_run(
         };
         let s = frame.odometry.map_or(0.0, |o| o.x_m);
         std::hint::black_box(truss_count::build_tuples(&CountConfig::default(), &k, &input, s));
-        for lane in &mut lanes {
-            // 3. The method's push, timed.
-            let t = Instant::now();
-            lane.counter
-                .push(&frame, &detections)
-                .map_err(|source| PipelineError::Count {
-                    run: run.to_owned(),
-                    source,
-                })?;
-            lane.push_time += t.elapsed();
-            // 4. Its boxes and final trusses.
-            write_track_boxes(&mut lane.mot, lane.counter.frame_tracks())?;
-            for b in lane.counter.frame_tracks() {
-                lane.tracks.entry(b.frame + 1).or_default().push(Hypothesis {
-                    id: b.id,
-                    bbox: b.bbox,
-                });
-            }
-            lane.counter.drain_final(&mut lane.records);
+        // 3. Each method's push, timed, and 4. its boxes and final trusses.
+        for (_, lane) in &mut lanes {
+            lane.push(run, &frame, &detections)?;
         }
         progress();
     }
     let truth = read_count_truth(run)?;
     let mut methods = Vec::new();
     let mut density_sampled = 0;
-    for mut lane in lanes {
+    for (method, mut lane) in lanes {
         let per_frame = |d: Duration| d.as_secs_f64() * 1e6 / frames.max(1) as f64;
         let push_us = per_frame(lane.push_time);
         let fruit_us = lane.counter.fruit_time().map(per_frame);
@@ -142,13 +101,10 @@ pub fn compare_run(
         if let Some(n) = lane.counter.sampled_frames() {
             density_sampled = n;
         }
-        let summary = lane.counter.finish(&mut lane.records);
-        lane.mot.finish()?;
-        lane.records.sort_by_key(|r| r.id);
-        write_records(&lane.dir, &lane.records)?;
-        let rows: Vec<truss_core::TupleRow> = lane.records.iter().map(TrussRecord::row).collect();
-        let mut eval = truss_metrics::evaluate_count(&truth, &lane.tracks, &rows, None);
-        if !lane.method.tracks() {
+        let tracks = lane.tracks.take().unwrap_or_default();
+        let (summary, rows) = lane.finish()?;
+        let mut eval = truss_metrics::evaluate_count(&truth, &tracks, &rows, None);
+        if !method.tracks() {
             // Density estimation has totals, not trusses: score its estimate.
             eval.trusses = summary.trusses;
             eval.mature = summary.mature;
@@ -158,7 +114,7 @@ pub fn compare_run(
             eval.immature_acc = count_accuracy(summary.immature, eval.gt_immature);
         }
         methods.push(MethodFigures {
-            method: lane.method,
+            method,
             eval,
             assoc_us,
             fruit_us,

@@ -1,12 +1,14 @@
 //! `truss count`'s pipeline: frames from any source, through a detector and the counter, into a count
 //! folder (tuples.csv, fruits.csv, tracks_mot.txt, summary.json).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use truss_core::{Detection, Frame, FruitRecord, TupleRow};
 use truss_count::{CountConfig, CountSummary, Counter, TrussCounter, TrussRecord};
 use truss_detect::Detector;
-use truss_io::{CountSummaryFile, FrameSource, MotRecord, MotWriter, count_files, round_to};
+use truss_io::{CountSummaryFile, FrameSource, IoError, MotRecord, MotWriter, count_files, round_to};
+use truss_metrics::{BoxesByFrame, Hypothesis};
 
 use crate::PipelineError;
 
@@ -37,45 +39,97 @@ pub fn count_run(
     out: &Path,
     progress: &mut dyn FnMut(),
 ) -> Result<CountOutcome, PipelineError> {
-    std::fs::create_dir_all(out).map_err(|e| truss_io::IoError::Os {
-        path: out.to_owned(),
-        source: e,
-    })?;
-    let mut mot = MotWriter::create(&out.join(count_files::TRACKS))?;
-    let mut counter = TrussCounter::new(config.clone(), source.camera());
+    let counter = Box::new(TrussCounter::new(config.clone(), source.camera()));
+    let mut lane = Lane::create(out, counter, false)?;
     let mut detections = Vec::new();
-    let mut records: Vec<TrussRecord> = Vec::new();
-    let mut count_time = Duration::ZERO;
     // 1. Detect, count and write each frame's track boxes.
     while let Some(frame) = source.next_frame() {
         let frame = frame?;
         detections.clear();
         detector.detect(&frame, &mut detections)?;
-        let t = Instant::now();
-        counter
-            .push(&frame, &detections)
-            .map_err(|source| PipelineError::Count {
-                run: run.to_owned(),
-                source,
-            })?;
-        count_time += t.elapsed();
-        write_track_boxes(&mut mot, counter.frame_tracks())?;
-        counter.drain_final(&mut records);
+        lane.push(run, &frame, &detections)?;
         progress();
     }
-    // 2. The tracks still open.
-    let summary = counter.finish(&mut records);
-    mot.finish()?;
-    // 3. The count's files.
-    records.sort_by_key(|r| r.id);
-    write_records(out, &records)?;
-    let post_detection_fps = summary.frames as f64 / count_time.as_secs_f64().max(1e-9);
+    // 2. The tracks still open, and 3. the count's files.
+    let push_time = lane.push_time;
+    let (summary, _) = lane.finish()?;
+    let post_detection_fps = summary.frames as f64 / push_time.as_secs_f64().max(1e-9);
     let file = summary_file(&summary, detector_spec, config, post_detection_fps);
     truss_io::write_json(&out.join(count_files::SUMMARY), &file)?;
     Ok(CountOutcome {
         summary,
         post_detection_fps,
     })
+}
+
+/// One counter filling one count folder as frames arrive: its track boxes go to tracks_mot.txt (and,
+/// where asked, stay in memory for scoring), its final trusses are collected, its pushes are timed.
+pub(crate) struct Lane {
+    /// The counter.
+    pub counter: Box<dyn Counter>,
+    mot: MotWriter,
+    /// The track boxes by 1-based MOT frame, when kept.
+    pub tracks: Option<BoxesByFrame<Hypothesis>>,
+    records: Vec<TrussRecord>,
+    dir: PathBuf,
+    /// Time spent in the counter's pushes.
+    pub push_time: Duration,
+}
+
+impl Lane {
+    /// A lane writing into the folder `dir` (created), keeping its track boxes in memory when `keep_tracks`.
+    pub fn create(dir: &Path, counter: Box<dyn Counter>, keep_tracks: bool) -> Result<Self, PipelineError> {
+        std::fs::create_dir_all(dir).map_err(|e| IoError::os(dir, e))?;
+        Ok(Self {
+            counter,
+            mot: MotWriter::create(&dir.join(count_files::TRACKS))?,
+            tracks: keep_tracks.then(BoxesByFrame::new),
+            records: Vec::new(),
+            dir: dir.to_owned(),
+            push_time: Duration::ZERO,
+        })
+    }
+
+    /// Pushes one frame (timed), writes the boxes it reports and collects the trusses it finalised.
+    pub fn push(&mut self, run: &Path, frame: &Frame, detections: &[Detection]) -> Result<(), PipelineError> {
+        let t = Instant::now();
+        self.counter
+            .push(frame, detections)
+            .map_err(|source| PipelineError::Count {
+                run: run.to_owned(),
+                source,
+            })?;
+        self.push_time += t.elapsed();
+        let boxes = self.counter.frame_tracks();
+        write_track_boxes(&mut self.mot, boxes)?;
+        if let Some(tracks) = &mut self.tracks {
+            for b in boxes {
+                tracks.entry(b.frame + 1).or_default().push(Hypothesis {
+                    id: b.id,
+                    bbox: b.bbox,
+                });
+            }
+        }
+        self.counter.drain_final(&mut self.records);
+        Ok(())
+    }
+
+    /// Finalises the counter and writes the folder's tuples.csv and fruits.csv: the totals and the
+    /// counted trusses' rows, by id.
+    pub fn finish(mut self) -> Result<(CountSummary, Vec<TupleRow>), PipelineError> {
+        let summary = self.counter.finish(&mut self.records);
+        self.mot.finish()?;
+        self.records.sort_by_key(|r| r.id);
+        let rows: Vec<TupleRow> = self.records.iter().map(TrussRecord::row).collect();
+        truss_io::write_tuples(&self.dir.join(count_files::TUPLES), &rows)?;
+        let fruits: Vec<FruitRecord> = self
+            .records
+            .iter()
+            .flat_map(|r| r.fruits.iter().copied())
+            .collect();
+        truss_io::write_counted_fruits(&self.dir.join(count_files::FRUITS), &fruits)?;
+        Ok((summary, rows))
+    }
 }
 
 /// Writes a counter's boxes of one frame as MOTChallenge hypotheses (1-based frames).
@@ -96,19 +150,6 @@ pub fn write_track_boxes(mot: &mut MotWriter, boxes: &[truss_count::TrackBox]) -
     Ok(())
 }
 
-/// Writes the counted trusses (sorted by id) to `out`'s tuples.csv and their fruit to fruits.csv.
-///
-/// # Errors
-/// A file cannot be written.
-pub fn write_records(out: &Path, records: &[TrussRecord]) -> Result<(), PipelineError> {
-    let rows: Vec<truss_core::TupleRow> = records.iter().map(TrussRecord::row).collect();
-    truss_io::write_tuples(&out.join(count_files::TUPLES), &rows)?;
-    let fruits: Vec<truss_core::FruitRecord> =
-        records.iter().flat_map(|r| r.fruits.iter().copied()).collect();
-    truss_io::write_counted_fruits(&out.join(count_files::FRUITS), &fruits)?;
-    Ok(())
-}
-
 /// The contents of summary.json for a count: its totals, the detector spec, every setting, and the speed.
 #[must_use]
 pub fn summary_file(
@@ -124,6 +165,7 @@ pub fn summary_file(
         immature: s.immature,
         frames: s.frames,
         detector: detector_spec.to_owned(),
+        // A table of plain fields and string-keyed enums: serde_json cannot fail on it.
         settings: serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
         frames_without_depth: s.frames_without_depth,
         fruits_detected: st.fruits,

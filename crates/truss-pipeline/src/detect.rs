@@ -44,10 +44,7 @@ fn open_input(input: &Path) -> Result<Input, PipelineError> {
         return Ok(Input::Run(Box::new(RunReader::open(input)?)));
     }
     let mut images: Vec<PathBuf> = std::fs::read_dir(input)
-        .map_err(|e| IoError::Os {
-            path: input.to_owned(),
-            source: e,
-        })?
+        .map_err(|e| IoError::os(input, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
             p.extension()
@@ -84,7 +81,7 @@ pub fn detect_to_folder(
     let classes: Vec<Option<Class>> = model.names().iter().map(|n| truss_class(n)).collect();
     let os = |path: &Path| {
         let path = path.to_owned();
-        move |e: std::io::Error| PipelineError::from(IoError::Os { path, source: e })
+        move |e: std::io::Error| PipelineError::from(IoError::os(&path, e))
     };
     let annotated = out.join("annotated");
     std::fs::create_dir_all(&annotated).map_err(os(&annotated))?;

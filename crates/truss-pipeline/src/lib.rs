@@ -14,7 +14,7 @@ mod locate;
 pub mod picture;
 
 pub use compare::{Comparison, MethodFigures, compare_run};
-pub use count::{CountOutcome, count_run, summary_file, write_records, write_track_boxes};
+pub use count::{CountOutcome, count_run, summary_file, write_track_boxes};
 pub use detect::{DetectOutcome, detect_to_folder};
 pub use detector::{build_detector, default_max_depth_m};
 pub use error::PipelineError;

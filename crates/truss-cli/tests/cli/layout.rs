@@ -68,7 +68,9 @@ fn actual() -> BTreeMap<String, BTreeSet<String>> {
 fn crates_depend_only_as_architecture_md_allows() {
     let allowed = allowed();
     let actual = actual();
-    assert!(actual.len() >= 8, "cargo metadata listed {actual:?}");
+    // The workspace has nine crates; fewer means cargo metadata read the wrong manifest, and the checks
+    // below would pass on nothing.
+    assert!(actual.len() >= 9, "cargo metadata listed {actual:?}");
     for (name, deps) in &actual {
         let Some(may) = allowed.get(name) else {
             panic!("{name} has no row in ARCHITECTURE.md's crate table");
