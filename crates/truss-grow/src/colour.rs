@@ -1,0 +1,206 @@
+//! Ripeness from colour (seed 003 §3.7): per-point CIELAB (truss-core's D65 conversion), the slope of each
+//! fruit's a*–b* scatter, its mean hue, and a stage classifier on them.
+
+use truss_core::{Lab, lab_from_srgb};
+
+/// The six USDA ripening stages the seed's colour table grades (by the share of the surface that is red:
+/// none, < 10 %, 10–30 %, 30–60 %, 60–90 %, > 90 %).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Stage {
+    /// Entirely green.
+    Green,
+    /// First colour, under a tenth of the surface.
+    Breaker,
+    /// 10–30 % coloured.
+    Turning,
+    /// 30–60 % pink or red.
+    Pink,
+    /// 60–90 % red.
+    LightRed,
+    /// Over 90 % red.
+    Red,
+}
+
+impl Stage {
+    /// All stages, least ripe first.
+    pub const ALL: [Stage; 6] = [
+        Stage::Green,
+        Stage::Breaker,
+        Stage::Turning,
+        Stage::Pink,
+        Stage::LightRed,
+        Stage::Red,
+    ];
+
+    /// The stage's name as the tables write it.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Green => "green",
+            Stage::Breaker => "breaker",
+            Stage::Turning => "turning",
+            Stage::Pink => "pink",
+            Stage::LightRed => "light_red",
+            Stage::Red => "red",
+        }
+    }
+
+    /// Parses [`Stage::name`].
+    #[must_use]
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|st| st.name() == s)
+    }
+
+    /// The stage of a surface whose share `red` (in [0, 1]) is coloured, by the USDA bounds.
+    #[must_use]
+    pub fn from_red_share(red: f64) -> Self {
+        match red {
+            r if r <= 0.0 => Stage::Green,
+            r if r < 0.1 => Stage::Breaker,
+            r if r < 0.3 => Stage::Turning,
+            r if r < 0.6 => Stage::Pink,
+            r if r < 0.9 => Stage::LightRed,
+            _ => Stage::Red,
+        }
+    }
+
+    /// 0 (green) … 5 (red).
+    #[must_use]
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// Colour summary of one fruit's points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ColourStats {
+    /// Mean L*.
+    pub l: f64,
+    /// Mean a*.
+    pub a: f64,
+    /// Mean b*.
+    pub b: f64,
+    /// The least-squares slope of b* on a* over the points (seed §3.7, Fig. 8); NaN with no a* spread.
+    pub slope: f64,
+    /// Hue angle of the mean colour, degrees (atan2(b*, a*)): about 110° green, 40° red.
+    pub hue_deg: f64,
+}
+
+/// CIELAB of 8-bit sRGB points, as `[L*, a*, b*]`.
+#[must_use]
+pub fn lab_points(rgb: &[[u8; 3]]) -> Vec<[f64; 3]> {
+    rgb.iter()
+        .map(|&c| {
+            let Lab { l, a, b } = lab_from_srgb(c);
+            [l, a, b]
+        })
+        .collect()
+}
+
+/// Means, a*–b* slope and hue of a fruit's CIELAB points (`None` when empty).
+#[must_use]
+pub fn colour_stats(lab: &[[f64; 3]]) -> Option<ColourStats> {
+    if lab.is_empty() {
+        return None;
+    }
+    let n = lab.len() as f64;
+    let mean = lab
+        .iter()
+        .fold([0.0; 3], |s, c| [s[0] + c[0], s[1] + c[1], s[2] + c[2]])
+        .map(|v| v / n);
+    let (mut sab, mut saa) = (0.0, 0.0);
+    for c in lab {
+        sab += (c[1] - mean[1]) * (c[2] - mean[2]);
+        saa += (c[1] - mean[1]).powi(2);
+    }
+    let slope = if saa > 0.0 { sab / saa } else { f64::NAN };
+    Some(ColourStats {
+        l: mean[0],
+        a: mean[1],
+        b: mean[2],
+        slope,
+        hue_deg: mean[2].atan2(mean[1]).to_degrees(),
+    })
+}
+
+/// Hue bounds (degrees) between successive stages, ripest last: a fruit whose mean hue is above
+/// `HUE_BOUNDS[0]` is green, between `[0]` and `[1]` breaker, …, below `[4]` red. Fitted on simulated truth
+/// only (`truss_grow::colour::fit_hue_bounds` over the training season of docs/grow.md; the test
+/// `hue_bounds_refit` re-derives them).
+pub const HUE_BOUNDS: [f64; 5] = [100.0, 90.0, 75.0, 60.0, 48.0];
+
+/// The stage of a mean hue by [`HUE_BOUNDS`].
+#[must_use]
+pub fn classify_stage(stats: &ColourStats, bounds: &[f64; 5]) -> Stage {
+    let k = bounds.iter().take_while(|&&b| stats.hue_deg < b).count();
+    Stage::ALL[k]
+}
+
+/// Fits the five hue bounds to labelled samples `(hue_deg, stage)`: each bound is the cut between two
+/// successive stages that misclassifies fewest of their samples (ties: the midpoint of the best run).
+/// Stages without samples keep `fallback`'s bound.
+#[must_use]
+pub fn fit_hue_bounds(samples: &[(f64, Stage)], fallback: &[f64; 5]) -> [f64; 5] {
+    let mut out = *fallback;
+    for (k, bound) in out.iter_mut().enumerate() {
+        let (lo_stage, hi_stage) = (Stage::ALL[k], Stage::ALL[k + 1]);
+        // Less ripe stage has the larger hue.
+        let mut pts: Vec<(f64, bool)> = samples
+            .iter()
+            .filter(|(_, s)| *s == lo_stage || *s == hi_stage)
+            .map(|&(h, s)| (h, s == hi_stage))
+            .collect();
+        if pts.iter().all(|p| p.1) || pts.iter().all(|p| !p.1) {
+            continue;
+        }
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // Cut after position i: samples 0..=i are called ripe (hi), the rest lo.
+        let mut best = (usize::MAX, 0.0);
+        let total_hi = pts.iter().filter(|p| p.1).count();
+        let mut hi_below = 0;
+        for i in 0..pts.len() - 1 {
+            hi_below += usize::from(pts[i].1);
+            let lo_below = i + 1 - hi_below;
+            let errors = lo_below + (total_hi - hi_below);
+            if errors < best.0 {
+                best = (errors, (pts[i].0 + pts[i + 1].0) / 2.0);
+            }
+        }
+        *bound = best.1;
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slope_of_a_line() {
+        let lab: Vec<[f64; 3]> = (0..20)
+            .map(|i| [50.0, f64::from(i), 3.0 + 0.5 * f64::from(i)])
+            .collect();
+        let s = colour_stats(&lab).unwrap();
+        assert!((s.slope - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bounds_fit_separable_samples() {
+        let samples: Vec<(f64, Stage)> = Stage::ALL
+            .iter()
+            .enumerate()
+            .flat_map(|(k, &s)| (0..5).map(move |j| (110.0 - 12.0 * k as f64 - f64::from(j), s)))
+            .collect();
+        let b = fit_hue_bounds(&samples, &HUE_BOUNDS);
+        let stats = |h: f64| ColourStats {
+            l: 50.0,
+            a: 0.0,
+            b: 0.0,
+            slope: 0.0,
+            hue_deg: h,
+        };
+        for &(h, s) in &samples {
+            assert_eq!(classify_stage(&stats(h), &b), s, "hue {h}");
+        }
+    }
+}
