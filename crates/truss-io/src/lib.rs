@@ -25,6 +25,7 @@ mod error;
 mod glob;
 mod gt;
 mod mot;
+pub mod ply;
 mod run;
 mod stereo_files;
 mod yolo_labels;
