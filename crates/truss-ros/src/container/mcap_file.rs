@@ -1,0 +1,272 @@
+//! ROS 2 MCAP files through the `mcap` crate's sans-io readers: the summary (channels, schemas, counts)
+//! when the file has one, else one streaming pass for the channels; then the messages, chunk by chunk.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::{Read, Seek};
+use std::path::{Path, PathBuf};
+
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader};
+
+use super::{Connection, MessageStream, Opened, RawMessage};
+use crate::RosError;
+use crate::decode::Encoding;
+
+/// Largest record the reader accepts (a 4K 16-bit image is 25 MB; chunks hold a few frames).
+const RECORD_LIMIT: usize = 1 << 30;
+
+pub(crate) fn open(path: &Path) -> Result<Opened, RosError> {
+    let mut file = File::open(path).map_err(|e| RosError::os(path, e))?;
+    let size = file.metadata().map_err(|e| RosError::os(path, e))?.len();
+    let table = match read_summary(&mut file) {
+        Some(summary) if !summary.channels.is_empty() => Table::from_summary(&summary),
+        _ => scan_channels(path, size)?,
+    };
+    let stream = McapStream::new(path, size, table.by_channel.clone())?;
+    Ok(Opened {
+        connections: table.connections,
+        definitions: table.definitions,
+        stream: Box::new(stream),
+    })
+}
+
+/// Channels found in a file: connections, definitions, and MCAP channel id → connection index.
+#[derive(Default)]
+struct Table {
+    connections: Vec<Connection>,
+    definitions: Vec<Option<String>>,
+    by_channel: HashMap<u16, usize>,
+}
+
+impl Table {
+    fn add(
+        &mut self,
+        channel: u16,
+        topic: &str,
+        encoding: &str,
+        schema: Option<(&str, &str, &[u8])>,
+        count: Option<u64>,
+    ) {
+        if self.by_channel.contains_key(&channel) {
+            return;
+        }
+        let (msgtype, definition) = match schema {
+            Some((name, schema_encoding, data)) => (
+                name.to_owned(),
+                matches!(schema_encoding, "ros2msg" | "ros1msg")
+                    .then(|| String::from_utf8_lossy(data).into_owned()),
+            ),
+            None => (String::new(), None),
+        };
+        let encoding = if encoding == "ros1" {
+            Encoding::Ros1
+        } else {
+            Encoding::Cdr
+        };
+        let id = self.connections.len();
+        self.by_channel.insert(channel, id);
+        self.connections.push(Connection {
+            id,
+            topic: topic.to_owned(),
+            msgtype: super::ros2_type_name(&msgtype),
+            encoding,
+            count,
+        });
+        self.definitions.push(definition);
+    }
+
+    fn from_summary(summary: &mcap::Summary) -> Self {
+        let mut table = Self::default();
+        let mut ids: Vec<u16> = summary.channels.keys().copied().collect();
+        ids.sort_unstable();
+        for id in ids {
+            let c = &summary.channels[&id];
+            let count = summary
+                .stats
+                .as_ref()
+                .and_then(|s| s.channel_message_counts.get(&id).copied());
+            let schema = c
+                .schema
+                .as_ref()
+                .map(|s| (s.name.as_str(), s.encoding.as_str(), s.data.as_ref()));
+            table.add(id, &c.topic, &c.message_encoding, schema, count);
+        }
+        table
+    }
+}
+
+/// The summary section, when the file has a valid one (a truncated file has none).
+fn read_summary(file: &mut File) -> Option<mcap::Summary> {
+    let mut reader = SummaryReader::new();
+    while let Some(event) = reader.next_event() {
+        match event.ok()? {
+            SummaryReadEvent::ReadRequest(need) => {
+                let n = file.read(reader.insert(need)).ok()?;
+                reader.notify_read(n);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let pos = file.seek(to).ok()?;
+                reader.notify_seeked(pos);
+            }
+        }
+    }
+    reader.finish()
+}
+
+/// A file without summary: one pass over every record for the channels (memory: one chunk). A pass that
+/// breaks (truncated file) keeps the channels found before the break; the message pass reports the error.
+fn scan_channels(path: &Path, size: u64) -> Result<Table, RosError> {
+    let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
+    let mut table = Table::default();
+    let mut counts: HashMap<u16, u64> = HashMap::new();
+    let mut order = Vec::new();
+    let mut channels = HashMap::new();
+    let mut pass = Pass::open(path, size)?;
+    let mut on_record = |op: u8, data: &[u8]| {
+        match mcap::parse_record(op, data) {
+            Ok(mcap::records::Record::Schema { header, data }) => {
+                schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            Ok(mcap::records::Record::Channel(c)) => {
+                if !channels.contains_key(&c.id) {
+                    order.push(c.id);
+                    channels.insert(c.id, c);
+                }
+            }
+            Ok(mcap::records::Record::Message { header, .. }) => {
+                *counts.entry(header.channel_id).or_default() += 1;
+            }
+            _ => {}
+        }
+        None::<()>
+    };
+    let _ = pass.next_record(&mut on_record);
+    for id in order {
+        let c = &channels[&id];
+        let schema = schemas
+            .get(&c.schema_id)
+            .map(|(n, e, d)| (n.as_str(), e.as_str(), d.as_slice()));
+        table.add(
+            id,
+            &c.topic,
+            &c.message_encoding,
+            schema,
+            Some(counts.get(&id).copied().unwrap_or(0)),
+        );
+    }
+    Ok(table)
+}
+
+/// One linear pass over the records of a file, decompressing chunks as they come.
+struct Pass {
+    path: PathBuf,
+    file: File,
+    reader: LinearReader,
+    read: u64,
+    size: u64,
+}
+
+impl Pass {
+    fn open(path: &Path, size: u64) -> Result<Self, RosError> {
+        let file = File::open(path).map_err(|e| RosError::os(path, e))?;
+        let options = LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT);
+        Ok(Self {
+            path: path.to_owned(),
+            file,
+            reader: LinearReader::new_with_options(options),
+            read: 0,
+            size,
+        })
+    }
+
+    /// Runs `f` on each record until it returns a value.
+    fn next_record<T>(&mut self, mut f: impl FnMut(u8, &[u8]) -> Option<T>) -> Result<Option<T>, RosError> {
+        loop {
+            let Some(event) = self.reader.next_event() else {
+                return Ok(None);
+            };
+            let event = match event {
+                Ok(e) => e,
+                Err(e) => {
+                    let at_end = self.read >= self.size;
+                    return Err(if at_end {
+                        RosError::Truncated {
+                            path: self.path.clone(),
+                            offset: self.read,
+                            message: e.to_string(),
+                        }
+                    } else {
+                        RosError::container(&self.path, format!("{e} (within the first {} bytes)", self.read))
+                    });
+                }
+            };
+            match event {
+                LinearReadEvent::ReadRequest(need) => {
+                    let n = self
+                        .file
+                        .read(self.reader.insert(need))
+                        .map_err(|e| RosError::os(&self.path, e))?;
+                    self.reader.notify_read(n);
+                    self.read += n as u64;
+                }
+                LinearReadEvent::Record { opcode, data } => {
+                    if let Some(t) = f(opcode, data) {
+                        return Ok(Some(t));
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The message pass.
+struct McapStream {
+    pass: Pass,
+    by_channel: HashMap<u16, usize>,
+}
+
+impl McapStream {
+    fn new(path: &Path, size: u64, by_channel: HashMap<u16, usize>) -> Result<Self, RosError> {
+        Ok(Self {
+            pass: Pass::open(path, size)?,
+            by_channel,
+        })
+    }
+}
+
+impl MessageStream for McapStream {
+    fn next_message(&mut self) -> Result<Option<RawMessage>, RosError> {
+        let by_channel = &self.by_channel;
+        let mut bad = None;
+        let found = self
+            .pass
+            .next_record(|op, data| match mcap::parse_record(op, data) {
+                Ok(mcap::records::Record::Message { header, data }) => {
+                    let connection = *by_channel.get(&header.channel_id)?;
+                    Some(RawMessage {
+                        connection,
+                        log_time_ns: header.log_time,
+                        data: data.into_owned(),
+                    })
+                }
+                Ok(_) => None,
+                Err(e) => {
+                    bad = Some(e.to_string());
+                    Some(RawMessage {
+                        connection: usize::MAX,
+                        log_time_ns: 0,
+                        data: Vec::new(),
+                    })
+                }
+            })?;
+        if let Some(e) = bad {
+            return Err(RosError::container(&self.pass.path, e));
+        }
+        Ok(found)
+    }
+
+    fn progress(&self) -> (u64, u64) {
+        (self.pass.read, self.pass.size)
+    }
+}
