@@ -43,6 +43,8 @@ pub struct CountArgs {
     /// Start from seed 000's published settings instead of truss's defaults.
     #[arg(long)]
     pub paper: bool,
+    #[command(flatten)]
+    pub store: crate::db::StoreArgs,
     /// Print one JSON object with the totals.
     #[arg(long)]
     pub json: bool,
@@ -108,6 +110,7 @@ pub fn count(args: &CountArgs) -> Result<()> {
     let spec = &args.detector;
     let config = settings(args.paper, args.config.as_deref())?;
     let o = count_run(&args.run, &args.out, spec, &config, !args.json)?;
+    crate::db::store_count(&args.store, &args.out)?;
     let s = &o.summary;
     if args.json {
         println!(

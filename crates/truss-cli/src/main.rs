@@ -6,8 +6,10 @@ mod bench_locate;
 mod calib;
 mod compare;
 mod count;
+mod db;
 mod detect;
 mod detector;
+mod report;
 mod ripeness;
 mod show;
 mod sim;
@@ -44,6 +46,13 @@ enum Command {
     Calib(calib::CalibArgs),
     /// Disparity, a false-colour preview and 3D points from a stereo pair.
     Stereo(stereo::StereoArgs),
+    /// The season's record: add counts to a store (an SQLite file or PostgreSQL), list runs and per-row
+    /// totals, export every table.
+    #[command(subcommand)]
+    Db(db::DbCommand),
+    /// Write the store's report: one self-contained HTML file (totals per row and date, the season's
+    /// charts, each row's latest run).
+    Report(report::ReportArgs),
     /// Measure speed.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -74,6 +83,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Show(args) => show::show(&args),
         Command::Calib(args) => calib::calib(&args),
         Command::Stereo(args) => stereo::stereo(&args),
+        Command::Db(cmd) => db::db(&cmd),
+        Command::Report(args) => report::report(&args),
         Command::Bench(cmd) => bench::bench(&cmd),
     }
 }

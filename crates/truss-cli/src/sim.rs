@@ -256,5 +256,10 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
     );
     std::fs::write(&report, text).with_context(|| format!("writing {}", report.display()))?;
     println!("\nreport: {}", report.display());
+    let caption = format!(
+        "frame {middle} of the demo run: ground truth in cyan (scored) and orange (ignored), the tracker's \
+         boxes labelled #id nM nI, dots the counted fruit (red mature, green immature)"
+    );
+    crate::report::demo_store(&args.out, &count_dir, &frame_png, &caption)?;
     Ok(())
 }

@@ -19,7 +19,7 @@ pub const TABLES: [(&str, &str); 7] = [
 ];
 
 /// A CSV field: quoted when it holds a comma, quote or line break.
-fn csv_field(v: &Value) -> String {
+pub(crate) fn csv_field(v: &Value) -> String {
     match v {
         Value::Null => String::new(),
         Value::Int(i) => i.to_string(),

@@ -72,6 +72,56 @@ pub struct RowDay {
 }
 
 impl RowDay {
+    /// The columns of [`RowDay::csv_line`], and the keys of [`RowDay::to_json`].
+    pub const CSV_HEADER: &str = "site,row,date,runs,run_id,trusses,mature,immature,mature_share,previous_date,\
+                                  change_trusses,change_mature,change_immature";
+
+    /// The entry as one JSON object: `site`, `row`, `date`, `runs`, `run_id`, `trusses`, `mature`,
+    /// `immature`, `mature_share` (0.001), `previous_date` and the `change_trusses`, `change_mature`,
+    /// `change_immature` since it (null for a row's first date).
+    #[must_use]
+    pub fn to_json(&self) -> serde_json::Value {
+        let c = self.change;
+        serde_json::json!({
+            "site": self.site,
+            "row": self.row,
+            "date": self.date,
+            "runs": self.runs,
+            "run_id": self.run_id,
+            "trusses": self.trusses,
+            "mature": self.mature,
+            "immature": self.immature,
+            "mature_share": truss_io::round_to(self.mature_share(), 3),
+            "previous_date": self.previous_date,
+            "change_trusses": c.map(|c| c.trusses),
+            "change_mature": c.map(|c| c.mature),
+            "change_immature": c.map(|c| c.immature),
+        })
+    }
+
+    /// The entry as a CSV line of [`RowDay::CSV_HEADER`]'s columns (empty where there is no change).
+    #[must_use]
+    pub fn csv_line(&self) -> String {
+        let c = self.change;
+        let opt = |v: Option<i64>| v.map_or_else(String::new, |v| v.to_string());
+        [
+            crate::export::csv_field(&Value::from(self.site.as_str())),
+            crate::export::csv_field(&Value::from(self.row.as_str())),
+            self.date.clone(),
+            self.runs.to_string(),
+            self.run_id.to_string(),
+            self.trusses.to_string(),
+            self.mature.to_string(),
+            self.immature.to_string(),
+            format!("{:.3}", self.mature_share()),
+            self.previous_date.clone().unwrap_or_default(),
+            opt(c.map(|c| c.trusses)),
+            opt(c.map(|c| c.mature)),
+            opt(c.map(|c| c.immature)),
+        ]
+        .join(",")
+    }
+
     /// Mature fruit as a share of all counted fruit (0 without fruit).
     #[must_use]
     pub fn mature_share(&self) -> f64 {

@@ -19,7 +19,7 @@ max-width:960px;padding:12px;color:#222;line-height:1.4}h1{font-size:1.5em}h2{fo
 border-bottom:1px solid #ddd;text-align:right;white-space:nowrap}th:first-child,td:first-child{text-align:left}\
 .chart{width:100%;height:auto}figure{margin:0 0 1em}figcaption{font-weight:600}.legend span{margin-right:1em}\
 .legend i{display:inline-block;width:12px;height:12px;margin-right:4px;vertical-align:middle}\
-img{max-width:100%;height:auto}.up{color:#00794f}.down{color:#b3261e}.note{color:#555;font-size:14px}";
+img{max-width:100%;height:auto}.up{color:#00794f}.down{color:#b3261e}.note{color:#555;font-size:14px;overflow-wrap:anywhere}";
 
 fn signed(v: Option<i64>) -> String {
     match v {

@@ -8,10 +8,10 @@ const PALETTE: [&str; 8] = [
 ];
 
 /// The chart's size in SVG units; it scales to the page's width (phones included) through `viewBox`.
-const WIDTH: f64 = 640.0;
-const HEIGHT: f64 = 300.0;
+const WIDTH: f64 = 480.0;
+const HEIGHT: f64 = 270.0;
 /// Room for the axes' labels: left, right, top, bottom.
-const MARGIN: (f64, f64, f64, f64) = (48.0, 12.0, 12.0, 56.0);
+const MARGIN: (f64, f64, f64, f64) = (64.0, 16.0, 12.0, 64.0);
 /// Most date labels drawn under the x axis before only every n-th is.
 const MAX_X_LABELS: usize = 8;
 
@@ -90,7 +90,7 @@ pub(crate) fn line_chart(
         let _ = write!(
             s,
             "<line x1=\"{ml}\" x2=\"{}\" y1=\"{yy:.1}\" y2=\"{yy:.1}\" stroke=\"#ddd\"/>\
-             <text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\" font-size=\"12\">{label}</text>",
+             <text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\" font-size=\"13\">{label}</text>",
             ml + pw,
             ml - 6.0,
             y(v) + 4.0,
@@ -102,7 +102,7 @@ pub(crate) fn line_chart(
     for (i, d) in dates.iter().enumerate().filter(|(i, _)| i % every == 0) {
         let _ = write!(
             s,
-            "<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"12\" text-anchor=\"end\" transform=\"rotate(-35 {:.1} {:.1})\">{}</text>",
+            "<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"13\" text-anchor=\"end\" transform=\"rotate(-35 {:.1} {:.1})\">{}</text>",
             x(i),
             mt + ph + 16.0,
             x(i),

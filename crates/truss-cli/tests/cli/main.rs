@@ -7,3 +7,4 @@ mod ripeness;
 mod row;
 mod stereo;
 mod stereo_sim;
+mod store;
