@@ -48,6 +48,10 @@ pub struct CountArgs {
     /// Print one JSON object with the totals.
     #[arg(long)]
     pub json: bool,
+    /// Write into `--out` even when it holds files that are not an earlier count (those are kept; an
+    /// earlier count's files are always replaced).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// A spinner on stderr counting frames as `verb` goes through them, with the rate.
@@ -61,15 +65,17 @@ pub fn frame_spinner(verb: &str) -> ProgressBar {
 }
 
 /// Counts a run directory into `out` with the detector `spec`: tuples.csv, fruits.csv, tracks_mot.txt,
-/// summary.json; a spinner on stderr when `progress`.
+/// summary.json; a spinner on stderr when `progress`. `out` must be empty or an earlier count, or `force`.
 pub fn count_run(
     run: &Path,
     out: &Path,
     spec: &DetectorSpec,
     config: &CountConfig,
     progress: bool,
+    force: bool,
 ) -> Result<CountOutcome> {
     let mut reader = RunReader::open(run)?;
+    truss_io::prepare_output(out, &truss_io::COUNT_OUTPUT, force)?;
     let k = reader.camera().intrinsics;
     let mut detector = crate::detector::build(spec, run, &k, config.max_depth_m)?;
     let bar = if progress {
@@ -109,7 +115,7 @@ pub fn settings(paper: bool, file: Option<&Path>) -> Result<CountConfig> {
 pub fn count(args: &CountArgs) -> Result<()> {
     let spec = &args.detector;
     let config = settings(args.paper, args.config.as_deref())?;
-    let o = count_run(&args.run, &args.out, spec, &config, !args.json)?;
+    let o = count_run(&args.run, &args.out, spec, &config, !args.json, args.force)?;
     crate::db::store_count(&args.store, &args.out)?;
     let s = &o.summary;
     if args.json {

@@ -66,7 +66,7 @@ fn main() -> std::process::ExitCode {
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", one_line(&e));
             std::process::ExitCode::FAILURE
         }
     }
@@ -87,4 +87,18 @@ fn run(cli: Cli) -> Result<()> {
         Command::Report(args) => report::report(&args),
         Command::Bench(cmd) => bench::bench(&cmd),
     }
+}
+
+/// An error and its causes on one line, each cause once: errors that already quote their source (most of
+/// truss's do, so that they read whole on their own) are not followed by it a second time.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text.push_str(": ");
+            text.push_str(&c);
+        }
+    }
+    text
 }

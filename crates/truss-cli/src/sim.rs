@@ -31,6 +31,10 @@ pub struct SimArgs {
     /// 1280x720 [default: 1].
     #[arg(long)]
     export_shrink: Option<u32>,
+    /// Write into `--out` even when it holds files that are not an earlier run (those are kept; an
+    /// earlier run's files are always replaced, stale frames included).
+    #[arg(long)]
+    force: bool,
     #[command(flatten)]
     scene: SceneArgs,
 }
@@ -83,8 +87,11 @@ impl SceneArgs {
 }
 
 /// Writes a run with a progress bar on stderr.
-fn write_run(config: SimConfig, out: &Path) -> Result<(Simulation, RunSummary, f64)> {
+/// Simulates `config` into the run directory `out`: an empty folder or an earlier run (replaced whole);
+/// another folder only with `force` (its run files replaced, the rest kept).
+fn write_run(config: SimConfig, out: &Path, force: bool) -> Result<(Simulation, RunSummary, f64)> {
     let sim = Simulation::new(config)?;
+    truss_io::prepare_output(out, &truss_io::RUN_OUTPUT, force)?;
     let bar = ProgressBar::new(sim.plan().len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{spinner} rendering [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}")
@@ -142,7 +149,7 @@ pub fn sim(args: &SimArgs) -> Result<()> {
     let Some(out) = &args.out else {
         anyhow::bail!("truss sim needs --out DIR (or --export-yolo DIR)");
     };
-    let (sim, summary, seconds) = write_run(config, out)?;
+    let (sim, summary, seconds) = write_run(config, out, args.force)?;
     print_summary(&sim, &summary, seconds, out);
     Ok(())
 }
@@ -208,7 +215,7 @@ pub struct DemoArgs {
 pub fn demo(args: &DemoArgs) -> Result<()> {
     let config = args.scene.config("row-short", args.seed)?;
     let run_dir = args.out.join("run");
-    let (sim, summary, seconds) = write_run(config, &run_dir)?;
+    let (sim, summary, seconds) = write_run(config, &run_dir, false)?;
     print_summary(&sim, &summary, seconds, &run_dir);
     // Count with the chosen detector and the default settings, then score against the ground truth.
     let spec = &args.detector;
@@ -219,6 +226,7 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
         spec,
         &truss_count::CountConfig::default(),
         true,
+        false,
     )?;
     let eval = truss_pipeline::evaluate(&run_dir, &count_dir, None)?;
     println!(
@@ -254,12 +262,14 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
         sim.config().lighting.name(),
         spec.describe(),
     );
-    std::fs::write(&report, text).with_context(|| format!("writing {}", report.display()))?;
+    truss_io::write_atomic(&report, text.as_bytes())
+        .with_context(|| format!("writing {}", report.display()))?;
     println!("\nreport: {}", report.display());
     let caption = format!(
         "frame {middle} of the demo run: ground truth in cyan (scored) and orange (ignored), the tracker's \
          boxes labelled #id nM nI, dots the counted fruit (red mature, green immature)"
     );
+    crate::report::demo_store(&args.out, &count_dir, &frame_png, &caption)?;
     crate::report::demo_store(&args.out, &count_dir, &frame_png, &caption)?;
     Ok(())
 }

@@ -48,6 +48,11 @@ pub trait Detector {
     /// # Errors
     /// The detector's source or model failed on this frame.
     fn detect(&mut self, frame: &Frame, out: &mut Vec<Detection>) -> Result<(), DetectError>;
+
+    /// Detections dropped so far as invalid (a model's non-finite or empty boxes), for the summary.
+    fn dropped(&self) -> u64 {
+        0
+    }
 }
 
 /// Detections computed by anything else (another model, a file), replayed frame by frame.

@@ -4,9 +4,10 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use truss_core::{Camera, Distortion, Intrinsics, Stereo};
-use yaml_rust2::{Yaml, YamlLoader};
+use yaml_rust2::Yaml;
 
 use crate::IoError;
+use crate::yaml_file::show;
 
 /// Reads a truss camera file.
 ///
@@ -14,18 +15,12 @@ use crate::IoError;
 /// [`IoError::MissingFile`] when it is absent, [`IoError::Camera`] for invalid YAML, a missing or
 /// non-numeric field, or non-positive sizes and focal lengths.
 pub fn read_camera(path: &Path) -> Result<Camera, IoError> {
-    let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => IoError::MissingFile {
-            path: path.to_owned(),
-            referenced_by: "run directory".to_owned(),
-        },
-        _ => IoError::os(path, e),
-    })?;
+    let text = crate::yaml_file::read_text(path, "run directory")?;
     let err = |message: String| IoError::Camera {
         path: path.to_owned(),
         message,
     };
-    let docs = YamlLoader::load_from_str(&text).map_err(|e| err(format!("invalid YAML: {e}")))?;
+    let docs = crate::yaml_file::load(&text, path)?;
     let doc = docs.first().ok_or_else(|| err("empty file".to_owned()))?;
     let fields = Fields { doc, path };
     let intrinsics = fields.intrinsics("")?;
@@ -89,7 +84,7 @@ pub fn write_camera(path: &Path, camera: &Camera) -> Result<(), IoError> {
         let _ = writeln!(s, "  R: {}", list(&st.rotation.concat()));
         let _ = writeln!(s, "  T: {}", list(&st.translation_m));
     }
-    std::fs::write(path, s).map_err(|e| IoError::os(path, e))
+    crate::write_atomic(path, s.as_bytes())
 }
 
 fn write_intrinsics(s: &mut String, prefix: &str, k: &Intrinsics) {
@@ -126,7 +121,7 @@ impl Fields<'_> {
             Yaml::BadValue | Yaml::Null => Ok(None),
             v => as_number(v)
                 .map(Some)
-                .ok_or_else(|| self.err(format!("{key} must be a number, found {v:?}"))),
+                .ok_or_else(|| self.err(format!("{key} must be a finite number, found {}", show(v)))),
         }
     }
 
@@ -142,7 +137,10 @@ impl Fields<'_> {
         let values: Option<Vec<f64>> = items.iter().map(as_number).collect();
         match values {
             Some(v) if v.len() == n => Ok(v),
-            _ => Err(self.err(format!("{key} must be a list of {n} numbers, found {items:?}"))),
+            _ => Err(self.err(format!(
+                "{key} must be a list of {n} finite numbers, found {}",
+                show(&self.doc[key])
+            ))),
         }
     }
 

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use truss_core::{Camera, Distortion, Intrinsics, Stereo};
-use yaml_rust2::{Yaml, YamlLoader};
+use yaml_rust2::Yaml;
 
 use crate::IoError;
 
@@ -45,23 +45,14 @@ impl CameraInfo {
 }
 
 fn load(path: &Path) -> Result<Yaml, IoError> {
-    let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => IoError::MissingFile {
-            path: path.to_owned(),
-            referenced_by: "camera file".to_owned(),
-        },
-        _ => IoError::os(path, e),
-    })?;
+    let text = crate::yaml_file::read_text(path, "camera file")?;
     // OpenCV writes a YAML 1.0 directive (`%YAML:1.0`) that YAML 1.2 parsers reject: drop it.
     let body: String = text
         .lines()
         .filter(|l| !l.starts_with("%YAML"))
         .collect::<Vec<_>>()
         .join("\n");
-    let docs = YamlLoader::load_from_str(&body).map_err(|e| IoError::Camera {
-        path: path.to_owned(),
-        message: format!("invalid YAML: {e}"),
-    })?;
+    let docs = crate::yaml_file::load(&body, path)?;
     docs.into_iter().next().ok_or_else(|| IoError::Camera {
         path: path.to_owned(),
         message: "empty file".to_owned(),
@@ -99,7 +90,10 @@ fn matrix(doc: &Yaml, key: &str, n: usize, path: &Path) -> Result<Option<Vec<f64
             d.truncate(n);
             Ok(Some(d))
         }
-        _ => Err(err(format!("{key} must hold {n} numbers, found {items:?}"))),
+        _ => Err(err(format!(
+            "{key} must hold {n} finite numbers, found {}",
+            crate::yaml_file::show(&m["data"])
+        ))),
     }
 }
 
@@ -112,7 +106,10 @@ fn size(doc: &Yaml, key: &str, path: &Path) -> Result<Option<u32>, IoError> {
         }),
         v => Err(IoError::Camera {
             path: path.to_owned(),
-            message: format!("{key} must be a positive whole number, found {v:?}"),
+            message: format!(
+                "{key} must be a positive whole number, found {}",
+                crate::yaml_file::show(v)
+            ),
         }),
     }
 }
@@ -223,7 +220,7 @@ pub fn write_camera_info(path: &Path, camera_name: &str, info: &CameraInfo) -> R
         list(&info.projection.concat())
     );
     s.push_str(&tail);
-    std::fs::write(path, s).map_err(|e| IoError::os(path, e))
+    crate::write_atomic(path, s.as_bytes())
 }
 
 /// Reads an OpenCV `FileStorage` YAML camera: `camera_matrix` + `distortion_coefficients` (+ `image_width`,
@@ -299,7 +296,7 @@ pub fn write_opencv_camera(path: &Path, camera: &Camera) -> Result<(), IoError> 
         mat("R", 3, 3, &st.rotation.concat());
         mat("T", 3, 1, &st.translation_m);
     }
-    std::fs::write(path, s).map_err(|e| IoError::os(path, e))
+    crate::write_atomic(path, s.as_bytes())
 }
 
 /// The camera file formats truss reads and writes.
@@ -373,7 +370,7 @@ impl std::fmt::Display for CameraFormat {
 /// # Errors
 /// [`IoError::Os`] when the file cannot be read, and the errors of the format's reader.
 pub fn read_camera_any(path: &Path) -> Result<Camera, IoError> {
-    let text = std::fs::read_to_string(path).map_err(|e| IoError::os(path, e))?;
+    let text = crate::yaml_file::read_text(path, "the command line")?;
     match CameraFormat::sniff(&text) {
         CameraFormat::OpenCv => read_opencv_camera(path, None),
         CameraFormat::Ros => {

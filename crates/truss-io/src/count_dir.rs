@@ -1,6 +1,7 @@
 //! A count's output folder (`truss count --out DIR`): `tuples.csv` (one row per counted truss),
 //! `fruits.csv` (one row per counted fruit), `tracks_mot.txt` (the tracker's boxes, MOTChallenge; written
-//! with [`crate::MotWriter`]) and `summary.json` (totals, the detector and every counting setting).
+//! with [`crate::MotWriter`]) and `summary.json` (totals, the detector and every counting setting, the
+//! source and the other files' hashes: the manifest, written last; see [`crate::check_count`]).
 
 use std::path::Path;
 
@@ -129,6 +130,13 @@ pub fn read_counted_fruits(path: &Path) -> Result<Vec<FruitRecord>, IoError> {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CountSummaryFile {
+    /// The truss version that wrote the count.
+    pub truss_version: String,
+    /// The run (or recording) the count was made from.
+    pub source: crate::SourceIdentity,
+    /// The content hash of each other file of the folder, by name: a reader refuses a folder whose files
+    /// differ ([`crate::check_count`]).
+    pub files: std::collections::BTreeMap<String, String>,
     /// Counted trusses.
     pub trusses: u64,
     /// Counted mature fruit.
@@ -143,6 +151,9 @@ pub struct CountSummaryFile {
     pub settings: serde_json::Value,
     /// Frames whose depth image held no valid pixel.
     pub frames_without_depth: u64,
+    /// Detections the model gave with a non-finite or empty box or a non-finite score, dropped before
+    /// counting.
+    pub detections_dropped: u64,
     /// Fruit detections seen.
     pub fruits_detected: u64,
     /// Fruit detections without depth.
@@ -190,7 +201,7 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), IoError> {
         message: e.to_string(),
     })?;
     text.push('\n');
-    std::fs::write(path, text).map_err(|e| IoError::os(path, e))
+    crate::write_atomic(path, text.as_bytes())
 }
 
 /// Reads a JSON file into `T`.

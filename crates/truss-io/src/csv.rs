@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use crate::IoError;
+use crate::atomic::AtomicFile;
 
 /// Reads a CSV file line by line, checking its header.
 pub(crate) struct CsvLines {
@@ -145,17 +146,17 @@ impl Row<'_> {
     }
 }
 
-/// Creates a file for writing, with its path in the error.
-pub(crate) fn create(path: &Path) -> Result<std::io::BufWriter<File>, IoError> {
-    File::create(path)
-        .map(std::io::BufWriter::new)
-        .map_err(|e| IoError::os(path, e))
+/// Creates a file for writing under a temporary name (renamed onto `path` by [`AtomicFile::commit`]),
+/// with its path in the error.
+pub(crate) fn create(path: &Path) -> Result<AtomicFile, IoError> {
+    AtomicFile::create(path)
 }
 
-/// A buffered text file written line by line, with its path in every error.
+/// A buffered text file written line by line, with its path in every error; it appears under its name
+/// only when [`LineWriter::finish`] succeeds.
 pub(crate) struct LineWriter {
     path: PathBuf,
-    out: std::io::BufWriter<File>,
+    out: AtomicFile,
 }
 
 impl LineWriter {
@@ -177,10 +178,9 @@ impl LineWriter {
         writeln!(self.out, "{args}").map_err(|e| IoError::os(&self.path, e))
     }
 
-    /// Flushes the file.
-    pub fn finish(mut self) -> Result<(), IoError> {
-        use std::io::Write as _;
-        self.out.flush().map_err(|e| IoError::os(&self.path, e))
+    /// Flushes the file and renames it onto its name.
+    pub fn finish(self) -> Result<(), IoError> {
+        self.out.commit()
     }
 }
 

@@ -126,7 +126,7 @@ impl DetectionsWriter {
         Ok(())
     }
 
-    /// Flushes the file.
+    /// Completes the file: until this call it exists only under a temporary name.
     ///
     /// # Errors
     /// The final write fails.

@@ -100,6 +100,30 @@ pub enum IoError {
         /// The known names.
         expected: &'static str,
     },
+    /// A file given where a folder was expected.
+    #[error("{path}: is a file, not {expected}")]
+    NotAFolder {
+        /// The file.
+        path: PathBuf,
+        /// What was expected.
+        expected: &'static str,
+    },
+    /// An output folder that a command may not write into as it is.
+    #[error("{path}: {message}")]
+    OutputNotEmpty {
+        /// The folder.
+        path: PathBuf,
+        /// Why, and what to do.
+        message: String,
+    },
+    /// A count folder that is incomplete or was not made from the run it is scored against.
+    #[error("{path}: {message}")]
+    Manifest {
+        /// The count folder.
+        path: PathBuf,
+        /// What does not match.
+        message: String,
+    },
     /// A camera file that is not valid YAML or lacks a field.
     #[error("{path}: {message}")]
     Camera {

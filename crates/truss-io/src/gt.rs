@@ -281,7 +281,7 @@ impl BoxesWriter {
         ))
     }
 
-    /// Flushes the file.
+    /// Completes the file: until this call it exists only under a temporary name.
     ///
     /// # Errors
     /// The final write fails.

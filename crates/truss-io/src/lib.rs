@@ -16,6 +16,7 @@
 //! # Ok::<(), truss_io::IoError>(())
 //! ```
 
+mod atomic;
 mod camera_file;
 mod camera_formats;
 mod count_dir;
@@ -24,12 +25,16 @@ mod detections;
 mod error;
 mod glob;
 mod gt;
+mod manifest;
 mod mot;
 pub mod ply;
+mod out_dir;
 mod run;
 mod stereo_files;
+mod yaml_file;
 mod yolo_labels;
 
+pub use atomic::{AtomicFile, PARTIAL_SUFFIX, is_partial, write_atomic};
 pub use camera_file::{read_camera, write_camera};
 pub use camera_formats::{
     CameraFormat, CameraInfo, PairRectification, read_camera_any, read_camera_info, read_opencv_camera,
@@ -46,6 +51,8 @@ pub use gt::{
     BoxesReader, BoxesWriter, GroundTruth, GtBox, GtFruit, GtPose, GtTruss, files as gt_files, read_fruits,
     read_poses, read_trusses, write_fruits, write_poses, write_trusses,
 };
+pub use out_dir::{COUNT_OUTPUT, OutputKind, RUN_OUTPUT, prepare_output};
+pub use manifest::{SourceIdentity, check_count, count_file_hashes, file_hash, source_identity};
 pub use mot::{MotRecord, MotWriter, read_mot};
 pub use run::{FrameRecord, RunReader, RunWriter, paths, read_rgb_image, write_depth_png, write_rgb_png};
 pub use stereo_files::{

@@ -59,7 +59,7 @@ impl MotWriter {
         ))
     }
 
-    /// Flushes the file.
+    /// Completes the file: until this call it exists only under a temporary name.
     ///
     /// # Errors
     /// The final write fails.

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use image::{DynamicImage, ImageEncoder, ImageReader};
 use truss_core::{Camera, DepthImage, Frame, FrameIndex, Odometry, RgbImage};
 
+use crate::atomic::AtomicFile;
 use crate::csv::{CsvLines, create};
 use crate::{FrameSource, IoError, read_camera, write_camera};
 
@@ -32,6 +33,29 @@ pub mod paths {
 
 /// Columns of `frames.csv`.
 const FRAMES_COLUMNS: usize = 7;
+
+/// The largest odometry position a run may hold, metres: 100 km, far beyond any greenhouse (a 1e30 is a
+/// corrupt file, not a long row).
+const MAX_ODOMETRY_M: f64 = 1e5;
+
+/// The largest odometry yaw, radians: a thousand turns; wheel odometry may accumulate turns, but not more.
+const MAX_YAW_RAD: f64 = 2e3 * std::f64::consts::PI;
+
+/// Checks that an image path of `frames.csv` stays inside the run: relative, without `..`, so that a run
+/// cannot make truss read files elsewhere on the machine.
+fn inside_run(row: &crate::csv::Row<'_>, column: &str, rel: &str) -> Result<(), IoError> {
+    use std::path::Component;
+    let confined = Path::new(rel)
+        .components()
+        .all(|c| matches!(c, Component::Normal(_) | Component::CurDir));
+    if confined {
+        Ok(())
+    } else {
+        Err(row.error(format!(
+            "{column} path {rel:?} leaves the run directory (paths are relative to the run, without ..)"
+        )))
+    }
+}
 
 /// One row of `frames.csv`: a frame's index, time, image paths (relative to the run) and odometry.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,6 +88,12 @@ impl RunReader {
     /// A missing or invalid `camera.yaml` or `frames.csv`, or a `frames.csv` with the wrong header.
     pub fn open(dir: impl AsRef<Path>) -> Result<Self, IoError> {
         let dir = dir.as_ref().to_owned();
+        if dir.is_file() {
+            return Err(IoError::NotAFolder {
+                path: dir,
+                expected: "a run directory (a folder holding camera.yaml and frames.csv)",
+            });
+        }
         if !dir.is_dir() {
             return Err(IoError::MissingFile {
                 path: dir,
@@ -102,15 +132,31 @@ impl RunReader {
         if rgb.is_empty() {
             return Err(row.error("rgb path is empty".to_owned()));
         }
+        inside_run(&row, "rgb", &rgb)?;
         let depth = Some(row.fields[3].to_owned()).filter(|d| !d.is_empty());
+        if let Some(d) = &depth {
+            inside_run(&row, "depth", d)?;
+        }
         let odometry = if row.fields[4..7].iter().all(|f| f.is_empty()) {
             None
         } else {
-            Some(Odometry {
+            let odom = Odometry {
                 x_m: row.parse_f64(4, "odom_x_m")?,
                 y_m: row.parse_f64(5, "odom_y_m")?,
                 yaw_rad: row.parse_f64(6, "odom_yaw_rad")?,
-            })
+            };
+            for (name, v, limit) in [
+                ("odom_x_m", odom.x_m, MAX_ODOMETRY_M),
+                ("odom_y_m", odom.y_m, MAX_ODOMETRY_M),
+                ("odom_yaw_rad", odom.yaw_rad, MAX_YAW_RAD),
+            ] {
+                if !v.is_finite() || v.abs() > limit {
+                    return Err(row.error(format!(
+                        "{name} {v:e} is not a plausible odometry value (|{name}| <= {limit:e})"
+                    )));
+                }
+            }
+            Some(odom)
         };
         if let Some((prev_frame, prev_t)) = self.previous {
             if frame <= prev_frame {
@@ -206,7 +252,7 @@ fn check_size(path: &Path, found: (u32, u32), expected: (u32, u32)) -> Result<()
     })
 }
 
-fn decode(path: &Path, referenced_by: &str) -> Result<DynamicImage, IoError> {
+pub(crate) fn decode(path: &Path, referenced_by: &str) -> Result<DynamicImage, IoError> {
     if !path.is_file() {
         return Err(IoError::MissingFile {
             path: path.to_owned(),
@@ -217,12 +263,41 @@ fn decode(path: &Path, referenced_by: &str) -> Result<DynamicImage, IoError> {
         path: path.to_owned(),
         message: e.to_string(),
     };
-    ImageReader::open(path)
-        .map_err(|e| IoError::os(path, e))?
+    let bytes = std::fs::read(path).map_err(|e| IoError::os(path, e))?;
+    if let Some(why) = truncation(&bytes) {
+        return Err(IoError::Image {
+            path: path.to_owned(),
+            message: why.to_owned(),
+        });
+    }
+    ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| IoError::os(path, e))?
         .decode()
         .map_err(|e| image_err(&e))
+}
+
+/// Why an encoded image is cut short, when it is: decoders fill a truncated JPEG's missing rows with grey
+/// and say nothing, so the end markers are checked first. A JPEG must hold an end-of-image marker (FF D9)
+/// after its last start-of-scan (FF DA: inside entropy-coded data 0xFF is always followed by 0x00 or a
+/// restart marker, so neither pair occurs there); a PNG must hold its IEND chunk.
+pub(crate) fn truncation(bytes: &[u8]) -> Option<&'static str> {
+    const JPEG: &[u8] = &[0xFF, 0xD8];
+    const PNG: &[u8] = b"\x89PNG";
+    let last = |pair: [u8; 2]| bytes.windows(2).rposition(|w| w == pair);
+    if bytes.starts_with(JPEG) {
+        let Some(sos) = last([0xFF, 0xDA]) else {
+            return Some("truncated JPEG: no image data (no start-of-scan marker)");
+        };
+        return match last([0xFF, 0xD9]) {
+            Some(eoi) if eoi > sos => None,
+            _ => Some("truncated JPEG: the image data ends without an end-of-image marker"),
+        };
+    }
+    if bytes.starts_with(PNG) && !bytes.windows(4).any(|w| w == b"IEND") {
+        return Some("truncated PNG: no IEND chunk");
+    }
+    None
 }
 
 /// Reads an 8-bit colour image (PNG or JPEG; grey and RGBA images are converted to RGB).
@@ -296,12 +371,14 @@ fn write_png(
     height: u32,
     color: image::ExtendedColorType,
 ) -> Result<(), IoError> {
-    png_encoder(create(path)?)
+    let mut file = create(path)?;
+    png_encoder(&mut file)
         .write_image(bytes, width, height, color)
         .map_err(|e| IoError::Image {
             path: path.to_owned(),
             message: e.to_string(),
-        })
+        })?;
+    file.commit()
 }
 
 /// Writes an 8-bit RGB PNG.
@@ -340,7 +417,7 @@ pub fn write_depth_png(path: &Path, depth: &DepthImage) -> Result<(), IoError> {
 pub struct RunWriter {
     dir: PathBuf,
     camera: Camera,
-    frames: std::io::BufWriter<std::fs::File>,
+    frames: AtomicFile,
     frames_path: PathBuf,
     previous: Option<(FrameIndex, f64)>,
     rows: usize,
@@ -460,11 +537,13 @@ impl RunWriter {
         self.push(&record)
     }
 
-    /// Flushes `frames.csv`.
+    /// Completes `frames.csv`: until this call it exists only under a temporary name, so a run whose
+    /// writer was interrupted has no frame index and is refused by [`RunReader::open`]. Call it after every
+    /// other file of the run is written.
     ///
     /// # Errors
-    /// The final write fails.
-    pub fn finish(mut self) -> Result<(), IoError> {
-        self.frames.flush().map_err(|e| IoError::os(&self.frames_path, e))
+    /// The final write or the rename fails.
+    pub fn finish(self) -> Result<(), IoError> {
+        self.frames.commit()
     }
 }

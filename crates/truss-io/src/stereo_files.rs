@@ -31,7 +31,7 @@ pub fn read_gray_image(path: &Path) -> Result<GrayImage, IoError> {
         path: path.to_owned(),
         message: e.to_string(),
     };
-    let img = image::open(path).map_err(|e| image_err(&e))?;
+    let img = crate::run::decode(path, "the command line")?;
     if let image::DynamicImage::ImageLuma8(g) = img {
         let (w, h) = g.dimensions();
         return GrayImage::new(w, h, g.into_raw()).map_err(|e| image_err(&e));
@@ -44,7 +44,7 @@ pub fn read_gray_image(path: &Path) -> Result<GrayImage, IoError> {
 
 /// Writes `text` to `path`.
 fn write(path: &Path, text: String) -> Result<(), IoError> {
-    std::fs::write(path, text).map_err(|e| IoError::os(path, e))
+    crate::write_atomic(path, text.as_bytes())
 }
 
 /// Writes `points.csv` ([`POINTS_HEADER`]; metres with five decimals).

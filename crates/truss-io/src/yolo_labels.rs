@@ -134,7 +134,7 @@ pub fn format_yolo_labels(labels: &[YoloLabel], width: u32, height: u32) -> Stri
 /// # Errors
 /// The file cannot be written.
 pub fn write_yolo_labels(path: &Path, labels: &[YoloLabel], width: u32, height: u32) -> Result<(), IoError> {
-    std::fs::write(path, format_yolo_labels(labels, width, height)).map_err(|e| IoError::os(path, e))
+    crate::write_atomic(path, format_yolo_labels(labels, width, height).as_bytes())
 }
 
 /// The images of `images_dir` (`.jpg`, `.jpeg`, `.png`, any case), sorted by name, each with its label file

@@ -25,11 +25,17 @@ pub struct CountOutcome {
 /// `out`, calling `progress` after each frame. `detector_spec` is the detector as its spec, written to
 /// summary.json so that the run can be reproduced.
 ///
+/// Every file appears whole or not at all, and summary.json, the manifest (the source's identity and
+/// the other files' hashes), comes last: an earlier count's manifest in `out` is removed first, so an
+/// interrupted count leaves a folder that [`truss_io::check_count`] refuses. (Callers that take `--out`
+/// from a user check the folder first with [`truss_io::prepare_output`].)
+///
 /// Steps: 1. per frame, detect, push to the counter (timed) and write the tracks' boxes; 2. finalise the
-/// tracks left; 3. write the trusses, their fruit and the summary.
+/// tracks left; 3. write the trusses, their fruit and, last, the summary.
 ///
 /// # Errors
-/// A frame that cannot be read, a detector or counter failure, or an output that cannot be written.
+/// A frame that cannot be read, a source without frames, a detector or counter failure, or an output
+/// that cannot be written.
 pub fn count_run(
     run: &Path,
     source: &mut dyn FrameSource,
@@ -39,6 +45,11 @@ pub fn count_run(
     out: &Path,
     progress: &mut dyn FnMut(),
 ) -> Result<CountOutcome, PipelineError> {
+    let identity = truss_io::source_identity(run)?;
+    let manifest = out.join(count_files::SUMMARY);
+    if manifest.exists() {
+        std::fs::remove_file(&manifest).map_err(|e| IoError::os(&manifest, e))?;
+    }
     let counter = Box::new(TrussCounter::new(config.clone(), source.camera()));
     let mut lane = Lane::create(out, counter, false)?;
     let mut detections = Vec::new();
@@ -50,12 +61,18 @@ pub fn count_run(
         lane.push(run, &frame, &detections)?;
         progress();
     }
-    // 2. The tracks still open, and 3. the count's files.
+    if lane.frames == 0 {
+        return Err(PipelineError::NoFrames { run: run.to_owned() });
+    }
+    // 2. The tracks still open, and 3. the count's files, the manifest last.
     let push_time = lane.push_time;
     let (summary, _) = lane.finish()?;
     let post_detection_fps = summary.frames as f64 / push_time.as_secs_f64().max(1e-9);
-    let file = summary_file(&summary, detector_spec, config, post_detection_fps);
-    truss_io::write_json(&out.join(count_files::SUMMARY), &file)?;
+    let mut file = summary_file(&summary, detector_spec, config, post_detection_fps);
+    file.source = identity;
+    file.detections_dropped = detector.dropped();
+    file.files = truss_io::count_file_hashes(out)?;
+    truss_io::write_json(&manifest, &file)?;
     Ok(CountOutcome {
         summary,
         post_detection_fps,
@@ -74,6 +91,8 @@ pub(crate) struct Lane {
     dir: PathBuf,
     /// Time spent in the counter's pushes.
     pub push_time: Duration,
+    /// Frames pushed.
+    pub frames: u64,
 }
 
 impl Lane {
@@ -87,6 +106,7 @@ impl Lane {
             records: Vec::new(),
             dir: dir.to_owned(),
             push_time: Duration::ZERO,
+            frames: 0,
         })
     }
 
@@ -100,6 +120,7 @@ impl Lane {
                 source,
             })?;
         self.push_time += t.elapsed();
+        self.frames += 1;
         let boxes = self.counter.frame_tracks();
         write_track_boxes(&mut self.mot, boxes)?;
         if let Some(tracks) = &mut self.tracks {
@@ -150,7 +171,8 @@ pub fn write_track_boxes(mot: &mut MotWriter, boxes: &[truss_count::TrackBox]) -
     Ok(())
 }
 
-/// The contents of summary.json for a count: its totals, the detector spec, every setting, and the speed.
+/// The contents of summary.json for a count: its totals, the detector spec, every setting, and the speed
+/// (its source, file hashes and dropped detections are left empty for the caller to fill).
 #[must_use]
 pub fn summary_file(
     s: &CountSummary,
@@ -160,6 +182,13 @@ pub fn summary_file(
 ) -> CountSummaryFile {
     let st = &s.stats;
     CountSummaryFile {
+        truss_version: env!("CARGO_PKG_VERSION").to_owned(),
+        source: truss_io::SourceIdentity {
+            path: String::new(),
+            hash: String::new(),
+        },
+        files: std::collections::BTreeMap::new(),
+        detections_dropped: 0,
         trusses: s.trusses,
         mature: s.mature,
         immature: s.immature,

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use truss_core::Intrinsics;
 use truss_detect::{DetectionSource, Detector, DetectorSpec, SourceError, Sources, TrueObject, TruthSource};
-use truss_io::{BoxesReader, DetectionsReader, GtBox, gt_files, paths};
+use truss_io::{BoxesReader, DetectionsReader, GtBox, RunReader, gt_files, paths};
 
 use crate::PipelineError;
 
@@ -60,9 +60,42 @@ impl Sources for RunFiles<'_> {
     }
 
     fn detections(&mut self, path: &Path) -> Result<DetectionSource, SourceError> {
+        check_detection_frames(path, self.run)?;
         let mut reader = DetectionsReader::open(path)?;
         Ok(Box::new(move |frame, out| {
             reader.detections_for(frame, out).map_err(|e| e.to_string())
         }))
     }
+}
+
+/// Checks that the detections file at `path` belongs to the run at `run`: it holds detections, and
+/// every frame it names is a frame of the run (a file of another run, or shifted frames, would otherwise
+/// count nothing and look like an empty row).
+fn check_detection_frames(path: &Path, run: &Path) -> Result<(), SourceError> {
+    let detected = truss_io::read_detections(path)?;
+    if detected.is_empty() {
+        return Err(format!(
+            "{}: holds no detections (only its header): nothing to count; was it written for this run?",
+            path.display()
+        )
+        .into());
+    }
+    let mut reader = RunReader::open(run)?;
+    let mut frames = std::collections::BTreeSet::new();
+    while let Some(r) = reader.next_record()? {
+        frames.insert(r.frame);
+    }
+    if let Some(stray) = detected.keys().find(|f| !frames.contains(f)) {
+        let range = match (frames.first(), frames.last()) {
+            (Some(a), Some(b)) => format!("frames {a} to {b}"),
+            _ => "no frames".to_owned(),
+        };
+        return Err(format!(
+            "{}: names frame {stray}, which {} does not have (it has {range}): the detections are not this run's",
+            path.display(),
+            run.display()
+        )
+        .into());
+    }
+    Ok(())
 }

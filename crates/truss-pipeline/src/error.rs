@@ -31,6 +31,12 @@ pub enum PipelineError {
         /// What the counter said.
         source: truss_count::CountError,
     },
+    /// A source that gave no frame.
+    #[error("{run}: the run has no frames (frames.csv holds only its header?): nothing to count")]
+    NoFrames {
+        /// The run directory or recording.
+        run: PathBuf,
+    },
     /// A setting outside its domain.
     #[error("{0}")]
     Setting(String),

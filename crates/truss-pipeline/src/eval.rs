@@ -49,13 +49,17 @@ pub fn read_count_truth(run: &Path) -> Result<CountTruth, PipelineError> {
 /// the count ran on and the score a truss detection needs), also splits the count's misses between the
 /// detector and the tracker.
 ///
+/// The count must be complete and made from `run` ([`truss_io::check_count`]).
+///
 /// # Errors
-/// A missing or malformed file, or a `min_score` outside [0, 1].
+/// A missing or malformed file, a count that is incomplete, mixed or made from another run, or a
+/// `min_score` outside [0, 1].
 pub fn evaluate(
     run: &Path,
     out: &Path,
     detections: Option<(&Path, f32)>,
 ) -> Result<CountEvaluation, PipelineError> {
+    truss_io::check_count(out, Some(run))?;
     let truth = read_count_truth(run)?;
     let mut tracks: BoxesByFrame<Hypothesis> = BTreeMap::new();
     for r in truss_io::read_mot(&out.join(count_files::TRACKS))? {

@@ -21,7 +21,8 @@ const DEPTH_RANGE_M: (f64, f64) = (0.25, 1.6);
 /// fruit, above its false-colour depth; both shrunk by `shrink`.
 ///
 /// # Errors
-/// A `shrink` of 0, a frame the run does not have, or a file that cannot be read.
+/// A `shrink` of 0, a frame the run does not have, a count that is incomplete or made from another run,
+/// or a file that cannot be read.
 pub fn frame_picture(
     run: &Path,
     index: u64,
@@ -30,6 +31,9 @@ pub fn frame_picture(
 ) -> Result<RgbImage, PipelineError> {
     if shrink_by == 0 {
         return Err(PipelineError::Setting("--shrink must be at least 1".into()));
+    }
+    if let Some(count) = count {
+        truss_io::check_count(count, Some(run))?;
     }
     let mut reader = RunReader::open(run)?;
     let frame = loop {

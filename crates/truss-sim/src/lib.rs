@@ -18,6 +18,7 @@
 //! ```
 
 mod config;
+pub mod growth;
 pub mod render;
 pub mod scene;
 pub mod yolo;
@@ -308,9 +309,10 @@ impl Simulation {
                 progress(done);
             }
         }
-        writer.finish()?;
         mot.finish()?;
         objects.finish()?;
+        // frames.csv last: a run interrupted before this line has no frame index and is refused.
+        writer.finish()?;
         let mut summary = RunSummary {
             frames: done,
             ..RunSummary::default()

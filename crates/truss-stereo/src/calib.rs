@@ -523,6 +523,10 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The shortest baseline a stereo calibration accepts, as a share of the board's extent: a thousandth
+/// (0.2 mm for a 20 cm board), far below any stereo rig and far above the 1e-13 that identical images give.
+const MIN_BASELINE_PER_BOARD: f64 = 1e-3;
+
 /// Stereo extrinsics with both cameras' intrinsics fixed (OpenCV's `CALIB_FIX_INTRINSIC`): refines R, T and
 /// the left board poses on both cameras' reprojection errors.
 ///
@@ -578,6 +582,21 @@ pub fn calibrate_stereo(
         ],
     };
     let (p, err) = levenberg_marquardt(&prob, p, params);
+    // 3. Two cameras at one place are no stereo pair (the same images given as both, say).
+    let baseline = Vector3::new(p[3], p[4], p[5]).norm();
+    let board = object
+        .iter()
+        .flat_map(|a| object.iter().map(move |b| Vector3::from(*a) - Vector3::from(*b)))
+        .map(|d| d.norm())
+        .fold(0.0, f64::max);
+    if !(baseline > MIN_BASELINE_PER_BOARD * board) {
+        return Err(StereoError::Degenerate {
+            reason: format!(
+                "the two cameras sit at the same place (baseline {baseline:.3e} in board units, the board spans \
+                 {board:.3}): are the left and right images the same?"
+            ),
+        });
+    }
     let r = Rotation3::from_scaled_axis(Vector3::new(p[0], p[1], p[2]));
     let m = r.matrix();
     let n_points: usize = left_views.iter().map(Vec::len).sum();

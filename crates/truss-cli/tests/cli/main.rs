@@ -3,6 +3,7 @@
 mod common;
 mod detect;
 mod layout;
+mod reliability;
 mod ripeness;
 mod row;
 mod stereo;

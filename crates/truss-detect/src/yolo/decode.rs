@@ -216,8 +216,10 @@ struct Candidate {
     bbox: BBox,
 }
 
-/// Decodes `outputs` of a model of `layout` for an image placed by `lb`, appending to `out`:
-/// 1. candidates whose score (v5: objectness x class) beats `conf`;
+/// Decodes `outputs` of a model of `layout` for an image placed by `lb`, appending to `out`, and returns
+/// how many candidates it dropped as invalid:
+/// 1. candidates whose score (v5: objectness x class) beats `conf`; those with a non-finite score or a
+///    box that is non-finite or empty are dropped and counted (they would poison NMS and the counter);
 /// 2. per-class NMS in score order;
 /// 3. the best `max_det` mapped back to the image, with keypoints and masks.
 ///
@@ -230,7 +232,7 @@ pub fn decode(
     image: (u32, u32),
     cfg: &DecodeConfig,
     out: &mut Vec<YoloObject>,
-) -> Result<(), DetectError> {
+) -> Result<usize, DetectError> {
     let first = outputs
         .first()
         .ok_or_else(|| outputs_error("the model returned no output".into()))?;
@@ -264,20 +266,35 @@ pub fn decode(
     };
     // 1. Candidates.
     let mut candidates = Vec::new();
+    let mut dropped = 0;
     for i in 0..anchors {
         let obj = if objectness { at(4, i) } else { 1.0 };
+        if !obj.is_finite() {
+            dropped += 1;
+            continue;
+        }
         if objectness && obj <= cfg.conf {
             continue;
         }
-        let (mut class, mut score) = (0, f32::NEG_INFINITY);
+        let (mut class, mut score, mut finite) = (0, f32::NEG_INFINITY, true);
         for c in 0..nc {
             let s = at(class_row + c, i) * obj;
+            finite &= s.is_finite();
             if s > score {
                 (class, score) = (c, s);
             }
         }
+        if !finite {
+            dropped += 1;
+            continue;
+        }
         if score > cfg.conf {
-            let bbox = BBox::from_cxcywh(at(0, i), at(1, i), at(2, i), at(3, i));
+            let (cx, cy, bw, bh) = (at(0, i), at(1, i), at(2, i), at(3, i));
+            if ![cx, cy, bw, bh].iter().all(|v| v.is_finite()) || bw <= 0.0 || bh <= 0.0 {
+                dropped += 1;
+                continue;
+            }
+            let bbox = BBox::from_cxcywh(cx, cy, bw, bh);
             candidates.push(Candidate {
                 anchor: i,
                 class,
@@ -343,7 +360,7 @@ pub fn decode(
             mask,
         });
     }
-    Ok(())
+    Ok(dropped)
 }
 
 /// Greedy per-class NMS: in score order (ties: lower anchor first) a box is kept unless it overlaps a kept

@@ -45,6 +45,7 @@ pub struct YoloModel {
     names: Vec<String>,
     decode: DecodeConfig,
     input: Vec<f32>,
+    dropped: u64,
 }
 
 impl std::fmt::Debug for YoloModel {
@@ -110,6 +111,7 @@ impl YoloModel {
             names,
             decode: config.decode.clone(),
             input: Vec::new(),
+            dropped: 0,
         })
     }
 
@@ -150,6 +152,12 @@ impl YoloModel {
                 name: name.to_owned(),
                 classes: self.names.clone(),
             })
+    }
+
+    /// Candidates dropped so far for a non-finite score or a non-finite or empty box.
+    #[must_use]
+    pub fn dropped(&self) -> u64 {
+        self.dropped
     }
 
     /// The model's layout.
@@ -210,14 +218,14 @@ impl YoloModel {
         let t1 = std::time::Instant::now();
         let outputs = self.runtime.run(&self.input)?;
         let t2 = std::time::Instant::now();
-        decode(
+        self.dropped += decode(
             self.layout,
             &outputs,
             &lb,
             (rgb.width(), rgb.height()),
             &self.decode,
             out,
-        )?;
+        )? as u64;
         let t3 = std::time::Instant::now();
         Ok(StageTimes {
             preprocess_s: (t1 - t0).as_secs_f64(),
@@ -323,6 +331,10 @@ impl Detector for YoloDetector {
             })
         }));
         Ok(())
+    }
+
+    fn dropped(&self) -> u64 {
+        self.model.dropped()
     }
 }
 

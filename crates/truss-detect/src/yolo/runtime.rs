@@ -78,6 +78,7 @@ pub const TELEMETRY_VAR: &str = "ORT_DISABLE_TELEMETRY";
 pub const DEFAULT_INPUT_SIDE: usize = 640;
 
 /// `[h, w]` or `h` from ultralytics' `imgsz` metadata.
+#[cfg_attr(not(any(feature = "tract", feature = "ort")), allow(dead_code))]
 pub(super) fn parse_imgsz(text: &str) -> Option<(usize, usize)> {
     let nums: Vec<usize> = text
         .trim_matches(|c: char| c == '[' || c == ']' || c == '(' || c == ')' || c.is_whitespace())
@@ -88,6 +89,47 @@ pub(super) fn parse_imgsz(text: &str) -> Option<(usize, usize)> {
         [s] => Some((*s, *s)),
         [h, w] => Some((*w, *h)),
         _ => None,
+    }
+}
+
+/// The input `(width, height)` truss feeds a model whose input declares `declared` (`None` for a
+/// dimension that is not fixed): truss feeds `[1, 3, height, width]` images, so a fixed batch other than 1
+/// or a fixed channel count other than 3 is refused with the shapes; a fixed height and width are used,
+/// else `imgsz` (the model's metadata), else [`DEFAULT_INPUT_SIDE`].
+#[cfg_attr(not(any(feature = "tract", feature = "ort")), allow(dead_code))]
+pub(super) fn checked_input_size(
+    declared: &[Option<usize>],
+    imgsz: Option<(usize, usize)>,
+) -> Result<(usize, usize), String> {
+    let fallback = imgsz.unwrap_or((DEFAULT_INPUT_SIDE, DEFAULT_INPUT_SIDE));
+    if declared.is_empty() {
+        return Ok(fallback);
+    }
+    let shown: Vec<String> = declared
+        .iter()
+        .map(|d| d.map_or_else(|| "?".to_owned(), |d| d.to_string()))
+        .collect();
+    let refuse = |why: &str| {
+        Err(format!(
+            "the model's input has shape [{}] ({why}); truss feeds it [1, 3, height, width] RGB images",
+            shown.join(", ")
+        ))
+    };
+    match declared {
+        [b, c, h, w] => {
+            if b.is_some_and(|b| b != 1) {
+                return refuse("a batch other than 1");
+            }
+            if c.is_some_and(|c| c != 3) {
+                return refuse("not 3 colour channels");
+            }
+            match (h, w) {
+                (Some(0), _) | (_, Some(0)) => refuse("an empty image"),
+                (Some(h), Some(w)) => Ok((*w, *h)),
+                _ => Ok(fallback),
+            }
+        }
+        _ => refuse("not 4 dimensions"),
     }
 }
 
@@ -168,7 +210,7 @@ mod tract {
     use tract_onnx::prelude::*;
     use tract_onnx::tract_hir::infer::Factoid;
 
-    use super::{DEFAULT_INPUT_SIDE, Load, Runtime, Tensor, parse_imgsz};
+    use super::{Load, Runtime, Tensor, checked_input_size, parse_imgsz};
     use crate::DetectError;
 
     /// A model on tract, optimised for one input size.
@@ -204,7 +246,7 @@ mod tract {
         let fact = model
             .input_fact(0)
             .map_err(|e| Load::Failed(format!("the model has no input: {}", text(&e))))?;
-        let declared: Option<Vec<usize>> = fact
+        let declared: Vec<Option<usize>> = fact
             .shape
             .dims()
             .map(|d| {
@@ -213,13 +255,8 @@ mod tract {
                     .and_then(|d| usize::try_from(d).ok())
             })
             .collect();
-        let size = match declared.as_deref() {
-            Some([1, 3, h, w]) => (*w, *h),
-            _ => metadata
-                .get("imgsz")
-                .and_then(|s| parse_imgsz(s))
-                .unwrap_or((DEFAULT_INPUT_SIDE, DEFAULT_INPUT_SIDE)),
-        };
+        let imgsz = metadata.get("imgsz").and_then(|s| parse_imgsz(s));
+        let size = checked_input_size(&declared, imgsz).map_err(Load::Failed)?;
         let model = model
             .with_input_fact(0, f32::fact([1, 3, size.1, size.0]).into())
             .and_then(InferenceModelExt::into_optimized)
@@ -305,7 +342,7 @@ mod ort_rt {
     use ort::session::builder::GraphOptimizationLevel;
     use ort::value::TensorRef;
 
-    use super::{DEFAULT_INPUT_SIDE, Load, Runtime, TELEMETRY_VAR, Tensor, parse_imgsz};
+    use super::{Load, Runtime, TELEMETRY_VAR, Tensor, checked_input_size, parse_imgsz};
     use crate::DetectError;
 
     /// The variable naming the ONNX Runtime library.
@@ -369,19 +406,14 @@ mod ort_rt {
             .first()
             .ok_or_else(|| Load::Failed("the model has no input".into()))?;
         let input_name = input.name().to_owned();
-        let declared: Option<Vec<usize>> = input.dtype().tensor_shape().and_then(|s| {
-            s.iter()
-                .map(|&d| usize::try_from(d).ok())
-                .collect::<Option<Vec<_>>>()
-        });
+        let declared: Vec<Option<usize>> = input
+            .dtype()
+            .tensor_shape()
+            .map(|s| s.iter().map(|&d| usize::try_from(d).ok()).collect())
+            .unwrap_or_default();
         let meta = session.metadata().ok().and_then(|m| m.custom("imgsz"));
-        let size = match declared.as_deref() {
-            Some([1, 3, h, w]) => (*w, *h),
-            _ => meta
-                .as_deref()
-                .and_then(parse_imgsz)
-                .unwrap_or((DEFAULT_INPUT_SIDE, DEFAULT_INPUT_SIDE)),
-        };
+        let imgsz = meta.as_deref().and_then(parse_imgsz);
+        let size = checked_input_size(&declared, imgsz).map_err(Load::Failed)?;
         Ok(Box::new(OrtRuntime {
             session,
             size,
@@ -450,6 +482,30 @@ mod tests {
     fn imgsz_metadata_in_its_forms() {
         assert_eq!(parse_imgsz("[384, 640]"), Some((640, 384)));
         assert_eq!(parse_imgsz("640"), Some((640, 640)));
+    }
+
+    #[test]
+    fn inputs_truss_cannot_feed_are_refused_with_their_shape() {
+        let fixed = |d: &[usize]| d.iter().map(|&d| Some(d)).collect::<Vec<_>>();
+        assert_eq!(
+            checked_input_size(&fixed(&[1, 3, 100, 120]), None),
+            Ok((120, 100))
+        );
+        assert_eq!(
+            checked_input_size(&[Some(1), Some(3), None, None], Some((320, 320))),
+            Ok((320, 320))
+        );
+        assert_eq!(
+            checked_input_size(&[], None),
+            Ok((DEFAULT_INPUT_SIDE, DEFAULT_INPUT_SIDE))
+        );
+        let e = checked_input_size(&fixed(&[1, 1, 100, 100]), None)
+            .err()
+            .unwrap_or_default();
+        assert!(e.contains("[1, 1, 100, 100]") && e.contains("channels"), "{e}");
+        assert!(checked_input_size(&fixed(&[2, 3, 640, 640]), None).is_err());
+        assert!(checked_input_size(&fixed(&[1, 3, 640]), None).is_err());
+        assert!(checked_input_size(&fixed(&[1, 3, 0, 640]), None).is_err());
         assert_eq!(parse_imgsz("[a, 3]"), None);
     }
 }

@@ -223,7 +223,51 @@ fn validate(left: &GrayImage, right: &GrayImage, params: &SgmParams) -> Result<(
             reason: "images must not be empty",
         });
     }
+    // A disparity d matches column x of the left image with column x - d of the right one, which must
+    // lie in the image for some x: the whole range must fall inside (-width, width).
+    let width = i64::from(left.width());
+    let lowest = i64::from(params.min_disparity);
+    let highest = lowest + params.num_disparities as i64 - 1;
+    if lowest <= -width || highest >= width {
+        return Err(StereoError::InvalidParameter {
+            name: "min_disparity + num_disparities",
+            value: format!("{lowest}..={highest} on an image {width} px wide"),
+            reason: "every disparity must be smaller than the image width (and min_disparity larger than \
+                     minus it): lower --min-disparity or --num-disparities",
+        });
+    }
+    let bytes = volume_bytes(left.width() as usize, left.height() as usize, params);
+    if bytes > MAX_VOLUME_BYTES {
+        return Err(StereoError::InvalidParameter {
+            name: "num_disparities",
+            value: format!(
+                "{} on {}x{} ({:.1} GiB of cost volumes)",
+                params.num_disparities,
+                left.width(),
+                left.height(),
+                bytes as f64 / f64::from(1u32 << 30)
+            ),
+            reason: "the matcher's buffers would exceed 4 GiB: lower --num-disparities, shrink the images, or \
+                     use a streaming mode (sgbm, sgbm3way)",
+        });
+    }
     Ok(())
+}
+
+/// The most memory the matcher's image-sized cost buffers may take: a quarter of a 16 GiB machine, so a
+/// setting a user mistyped is refused with its estimate instead of meeting the kernel's OOM killer.
+const MAX_VOLUME_BYTES: u64 = 4 << 30;
+
+/// The bytes of the image-sized buffers `params.mode` needs on a `w` x `h` pair: the modes whose upward
+/// sweep needs more than one row keep the cost volume and two path sums (`i16` each); the others stream
+/// rows and need a few rows only.
+fn volume_bytes(w: usize, h: usize, params: &SgmParams) -> u64 {
+    let (_, up) = sweeps(params.mode);
+    if up == Paths::Horizontal {
+        return 0;
+    }
+    let cells = (w as u64) * (h as u64) * (params.num_disparities as u64);
+    3 * cells * std::mem::size_of::<i16>() as u64
 }
 
 #[cfg(test)]
