@@ -29,6 +29,9 @@ pub enum BenchCommand {
     /// the seed's box-centre triangulation, the boxes' tangent planes, and truss's (tangent planes of
     /// refined boxes), with the same detections and pairs.
     Locate(crate::bench_locate::BenchLocateArgs),
+    /// Seed 003 on a 1M-point day cloud: DBSCAN against scikit-learn's (--sklearn-python, same features,
+    /// eps and min_samples, one thread each) and the whole day, cloud to fruit table.
+    Grow(crate::grow_bench::BenchGrowArgs),
 }
 
 /// Flags of `truss bench stereo`.
@@ -94,6 +97,7 @@ pub fn bench(cmd: &BenchCommand) -> Result<()> {
         BenchCommand::Compare(args) => crate::compare::compare(args),
         BenchCommand::Stereo(args) => bench_stereo(args),
         BenchCommand::Locate(args) => crate::bench_locate::bench_locate(args),
+        BenchCommand::Grow(args) => crate::grow_bench::bench_grow(args),
         BenchCommand::Detect(args) => crate::bench_detect::bench_detect(args),
     }
 }

@@ -9,6 +9,9 @@ mod count;
 mod db;
 mod detect;
 mod detector;
+mod grow;
+mod grow_bench;
+mod grow_eval;
 mod report;
 mod ripeness;
 mod show;
@@ -55,6 +58,10 @@ enum Command {
     Report(report::ReportArgs),
     /// Measure speed.
     #[command(subcommand)]
+    /// Seed 003: fruit size, ripeness and growth curves from a season of point clouds (a series folder).
+    Grow(grow::GrowArgs),
+    /// Score a `truss grow` folder against its simulated season's truth.
+    EvalGrow(grow_eval::EvalGrowArgs),
     Bench(bench::BenchCommand),
 }
 
@@ -85,6 +92,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Stereo(args) => stereo::stereo(&args),
         Command::Db(cmd) => db::db(&cmd),
         Command::Report(args) => report::report(&args),
+        Command::Grow(args) => grow::grow(&args),
+        Command::EvalGrow(args) => grow_eval::eval_grow(&args),
         Command::Bench(cmd) => bench::bench(&cmd),
     }
 }

@@ -10,9 +10,16 @@ use truss_sim::{LightingPreset, OdometryNoise, Preset, RunSummary, SimConfig, Si
 /// Flags of `truss sim`.
 #[derive(Args)]
 pub struct SimArgs {
-    /// Run length: row-short (6 m, 300 frames) or row-full (60 m, 3000 frames).
+    /// Run length: row-short (6 m, 300 frames) or row-full (60 m, 3000 frames); or growth, a season of
+    /// daily point clouds of one plant (seed 003: `truss grow`).
     #[arg(long, default_value = "row-short")]
     preset: String,
+    /// With --preset growth: days of the season [default: 40].
+    #[arg(long)]
+    days: Option<u32>,
+    /// With --preset growth: summer or winter (slower, ~10 days later).
+    #[arg(long, default_value = "summer")]
+    season: String,
     /// Seed of every random choice; the same seed and flags give byte-identical files.
     #[arg(long, default_value_t = 7)]
     seed: u64,
@@ -134,6 +141,15 @@ fn print_summary(sim: &Simulation, summary: &RunSummary, seconds: f64, out: &Pat
 
 /// `truss sim`.
 pub fn sim(args: &SimArgs) -> Result<()> {
+    if args.preset == "growth" {
+        let Some(out) = &args.out else {
+            anyhow::bail!("truss sim --preset growth needs --out DIR");
+        };
+        return crate::grow::sim_growth(args.seed, args.days.unwrap_or(40), &args.season, out);
+    }
+    if args.days.is_some() {
+        anyhow::bail!("--days only applies with --preset growth");
+    }
     let config = args.scene.config(&args.preset, args.seed)?;
     if let Some(dir) = &args.export_yolo {
         return export_yolo(

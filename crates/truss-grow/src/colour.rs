@@ -125,9 +125,9 @@ pub fn colour_stats(lab: &[[f64; 3]]) -> Option<ColourStats> {
 
 /// Hue bounds (degrees) between successive stages, ripest last: a fruit whose mean hue is above
 /// `HUE_BOUNDS[0]` is green, between `[0]` and `[1]` breaker, …, below `[4]` red. Fitted on simulated truth
-/// only (`truss_grow::colour::fit_hue_bounds` over the training season of docs/grow.md; the test
-/// `hue_bounds_refit` re-derives them).
-pub const HUE_BOUNDS: [f64; 5] = [100.0, 90.0, 75.0, 60.0, 48.0];
+/// only: [`fit_hue_bounds`] over the training seasons of docs/grow.md (seed 1 summer, seed 2 winter, 60 days;
+/// `truss eval-grow` prints the refit of any season as `stage_hue_bounds_refit`).
+pub const HUE_BOUNDS: [f64; 5] = [116.17, 107.83, 86.31, 56.8, 39.27];
 
 /// The stage of a mean hue by [`HUE_BOUNDS`].
 #[must_use]
@@ -169,6 +169,74 @@ pub fn fit_hue_bounds(samples: &[(f64, Stage)], fallback: &[f64; 5]) -> [f64; 5]
         *bound = best.1;
     }
     out
+}
+
+/// a* above which a point counts as coloured: midway between a green fruit's −20 and a red one's +50.
+pub const RED_A_CUT: f64 = 15.0;
+
+/// The share of a fruit's surface that is coloured, from where its colour front lies. Tomatoes colour from
+/// the blossom end, so the coloured area is a cap: its pole is the direction from the centre to the
+/// coloured points (a* > [`RED_A_CUT`]); with `z` each point's cosine to that pole, `u = (1 − z) / 2` is the
+/// share of the area nearer the pole than the point (exact on a sphere, Archimedes), and the front is the
+/// cut in `u` that best separates coloured points below it from green ones above. A cloud seen from one
+/// side still shows where the front is. The pole comes from the colour, not the shape's axis, which a
+/// near-spherical fruit does not define. `offsets` are the points minus the fruit's centre.
+#[must_use]
+pub fn front_red_share(offsets: &[[f64; 3]], lab: &[[f64; 3]]) -> f64 {
+    let red: Vec<bool> = lab.iter().map(|c| c[1] > RED_A_CUT).collect();
+    let n_red = red.iter().filter(|&&r| r).count();
+    if n_red == 0 {
+        return 0.0;
+    }
+    if n_red == red.len() {
+        return 1.0;
+    }
+    // 1. The pole: mean unit direction of the coloured points.
+    let unit = |p: &[f64; 3]| {
+        let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+            .sqrt()
+            .max(f64::MIN_POSITIVE);
+        [p[0] / n, p[1] / n, p[2] / n]
+    };
+    let mut pole = [0.0; 3];
+    for (p, _) in offsets.iter().zip(&red).filter(|(_, r)| **r) {
+        let u = unit(p);
+        pole = [pole[0] + u[0], pole[1] + u[1], pole[2] + u[2]];
+    }
+    let pole = unit(&pole);
+    // 2. Area coordinate from the pole, and the best cut.
+    let mut v: Vec<(f64, bool)> = offsets
+        .iter()
+        .zip(&red)
+        .map(|(p, &r)| {
+            let d = unit(p);
+            (
+                ((1.0 - (d[0] * pole[0] + d[1] * pole[1] + d[2] * pole[2])) / 2.0).clamp(0.0, 1.0),
+                r,
+            )
+        })
+        .collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (mut best, mut green_below, mut red_below) = ((n_red, 0.0), 0, 0);
+    for i in 0..v.len() {
+        if v[i].1 {
+            red_below += 1;
+        } else {
+            green_below += 1;
+        }
+        let errors = green_below + (n_red - red_below);
+        if errors < best.0 {
+            best = (
+                errors,
+                if i + 1 < v.len() {
+                    (v[i].0 + v[i + 1].0) / 2.0
+                } else {
+                    1.0
+                },
+            );
+        }
+    }
+    best.1
 }
 
 #[cfg(test)]

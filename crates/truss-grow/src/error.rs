@@ -40,4 +40,9 @@ pub enum GrowError {
         /// Why.
         why: &'static str,
     },
+    /// A cloud of unknown unit without a reference ball to scale it.
+    #[error(
+        "no reference sphere found and the cloud's scale is unknown (give a metric cloud or put the ball in view)"
+    )]
+    NoReference,
 }

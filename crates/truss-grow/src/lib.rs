@@ -5,14 +5,16 @@
 //! colour with scikit-learn's labels; the [`shape`] fits (the seed's least-squares ellipsoid, eq. 1–3, a
 //! geometric spheroid for partial clouds, the reference sphere and eq. 4's scale) with residual and
 //! coverage; [`colour`] (the a*–b* slope, hue, the stage classifier); the [`logistic`] curve (eq. 5) by
-//! Levenberg–Marquardt ([`lm`]). No file I/O: readers live in truss-io.
+//! Levenberg–Marquardt ([`lm`]); [`day`] runs them on one day's cloud, [`season`] links days and fits curves. No file I/O: readers live in truss-io.
 
 pub mod colour;
+pub mod day;
 pub mod dbscan;
 mod error;
 pub mod grid;
 pub mod lm;
 pub mod logistic;
+pub mod season;
 pub mod shape;
 
 pub use colour::{ColourStats, Stage, classify_stage, colour_stats, lab_points};

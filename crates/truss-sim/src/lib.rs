@@ -19,6 +19,7 @@
 
 mod config;
 pub mod growth;
+pub mod growth;
 pub mod render;
 pub mod scene;
 pub mod yolo;

@@ -2,6 +2,7 @@
 
 mod common;
 mod detect;
+mod grow;
 mod layout;
 mod reliability;
 mod ripeness;

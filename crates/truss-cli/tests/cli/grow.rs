@@ -1,0 +1,135 @@
+//! `truss sim --preset growth`, `truss grow` and `truss eval-grow` on a short simulated season, both cloud
+//! paths, against the season's exact truth; and the bad inputs a user meets.
+
+#![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly
+
+use crate::common::{json_number, temp_dir, truss};
+
+fn ok(o: &std::process::Output) -> String {
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn a_season_both_ways_meets_the_bar() {
+    let dir = temp_dir("grow");
+    let series = dir.join("season");
+    ok(&truss(&[
+        "sim",
+        "--preset",
+        "growth",
+        "--days",
+        "34",
+        "--seed",
+        "5",
+        "--out",
+        series.to_str().unwrap(),
+    ]));
+    for cloud in ["fused", "mvs"] {
+        let out = dir.join(format!("out-{cloud}"));
+        let o = out.to_str().unwrap();
+        ok(&truss(&[
+            "grow",
+            series.to_str().unwrap(),
+            "--out",
+            o,
+            "--cloud",
+            cloud,
+            "--json",
+        ]));
+        for f in ["fruit_days.csv", "growth.csv", "growth.svg"] {
+            assert!(out.join(f).is_file(), "{cloud}: {f}");
+        }
+        let j = ok(&truss(&["eval-grow", series.to_str().unwrap(), o, "--json"]));
+        // The issue's bar (held-out season: seed 5 is not a training seed of the stage bounds).
+        assert!(json_number(&j, "fruits") >= 10.0, "{j}");
+        assert!(json_number(&j, "recall") >= 0.95, "{cloud}: {j}");
+        assert!(json_number(&j, "diameter_err_median") <= 0.02, "{cloud}: {j}");
+        assert!(json_number(&j, "diameter_err_p90") <= 0.05, "{cloud}: {j}");
+        assert!(json_number(&j, "volume_err_median") <= 0.06, "{cloud}: {j}");
+        assert!(json_number(&j, "stage_accuracy") >= 0.9, "{cloud}: {j}");
+        assert!(json_number(&j, "id_accuracy") >= 0.98, "{cloud}: {j}");
+        assert!(json_number(&j, "curves_scored") >= 5.0, "{cloud}: {j}");
+        assert!(json_number(&j, "curve_a_err_median") <= 0.03, "{cloud}: {j}");
+        assert!(json_number(&j, "curve_x0_err_days_median") <= 1.0, "{cloud}: {j}");
+    }
+    // A missing day is a counted skip.
+    std::fs::remove_dir_all(series.join("day_012")).unwrap();
+    let out = dir.join("out-gap");
+    let j = ok(&truss(&[
+        "grow",
+        series.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]));
+    assert!(j.contains("\"days_missing\": [\n    12\n  ]"), "{j}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_clouds_give_one_line_errors() {
+    let dir = temp_dir("grow-bad");
+    let day = dir.join("day_000");
+    std::fs::create_dir_all(&day).unwrap();
+    std::fs::write(dir.join("series.json"), "{\"days\": 1}\n").unwrap();
+    let head = "ply\nformat ascii 1.0\nelement vertex N\nproperty float x\nproperty float y\nproperty float z\n\
+                property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
+    // No vertices.
+    std::fs::write(day.join("cloud.ply"), head.replace('N', "0")).unwrap();
+    let o = truss(&[
+        "grow",
+        dir.to_str().unwrap(),
+        "--out",
+        dir.join("o").to_str().unwrap(),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && e.contains("no vertices") && e.lines().count() == 1,
+        "{e}"
+    );
+    // A NaN coordinate.
+    std::fs::write(
+        day.join("cloud.ply"),
+        head.replace('N', "1") + "0 nan 1 10 200 10\n",
+    )
+    .unwrap();
+    let e = String::from_utf8_lossy(
+        &truss(&[
+            "grow",
+            dir.to_str().unwrap(),
+            "--out",
+            dir.join("o").to_str().unwrap(),
+        ])
+        .stderr,
+    )
+    .into_owned();
+    assert!(e.contains("not finite"), "{e}");
+    // An SfM cloud (unknown scale) with no reference ball.
+    let body: String = (0..200)
+        .map(|i| {
+            format!(
+                "{} {} 0.5 30 160 40\n",
+                f64::from(i % 20) * 0.001,
+                f64::from(i / 20) * 0.001
+            )
+        })
+        .collect();
+    std::fs::write(day.join("cloud_mvs.ply"), head.replace('N', "200") + &body).unwrap();
+    let o = truss(&[
+        "grow",
+        dir.to_str().unwrap(),
+        "--cloud",
+        "mvs",
+        "--out",
+        dir.join("o").to_str().unwrap(),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("no reference sphere"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,376 @@
+//! One day's cloud to a fruit table (seed 003 §3.5–3.7 as numbered steps): find the reference ball, scale
+//! to millimetres (eq. 4), cluster by space + colour, fit each cluster, keep those shaped like fruit, grade
+//! their colour.
+
+use truss_core::ripeness_k;
+
+use crate::colour::{
+    ColourStats, HUE_BOUNDS, Stage, classify_stage, colour_stats, front_red_share, lab_points,
+};
+use crate::dbscan::{Dbscan, NOISE};
+use crate::shape::{
+    Diameters, Ellipsoid, FitQuality, QualityGate, Sphere, diameters, fit_ellipsoid_algebraic, fit_sphere,
+    fit_spheroid, quality,
+};
+use crate::{GrowError, metric_size};
+
+/// Settings of the day step. Lengths in millimetres (after eq. 4's scale).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DaySettings {
+    /// True diameter of the reference ball, mm (the seed's 40 mm ping-pong ball).
+    pub reference_mm: f64,
+    /// Millimetres per cloud unit when the cloud has no ball (1000 for a metric cloud in metres); `None`
+    /// where the unit is unknown (SfM), so a missing ball is an error.
+    pub fallback_mm_per_unit: Option<f64>,
+    /// DBSCAN radius, mm: three times a fused cloud's ~1 mm spacing, well under the 6 mm between fruit.
+    pub eps_mm: f64,
+    /// DBSCAN `min_samples`.
+    pub min_samples: usize,
+    /// Millimetres per CIELAB unit in the clustering distance (a*, b*): 0.03 keeps a ripening fruit whole
+    /// (its front, 70 units over a few mm, adds 2 mm) and still parts a red fruit from a green leaf it touches
+    /// by 2 mm more than space alone. 0.1 split turning fruit at their front in MVS clouds.
+    pub colour_mm: f64,
+    /// Smallest cluster fitted, points.
+    pub min_points: usize,
+    /// Fit gate.
+    pub gate: QualityGate,
+    /// Plausible transverse diameters of a fruit, mm.
+    pub fruit_mm: (f64, f64),
+    /// Plausible shape indices (vertical / transverse).
+    pub shape_index: (f64, f64),
+    /// Hue bounds of the stage classifier.
+    pub hue_bounds: [f64; 5],
+}
+
+impl Default for DaySettings {
+    fn default() -> Self {
+        Self {
+            reference_mm: 40.0,
+            fallback_mm_per_unit: None,
+            eps_mm: 3.0,
+            min_samples: 10,
+            colour_mm: 0.03,
+            min_points: 60,
+            gate: QualityGate::default(),
+            fruit_mm: (4.0, 60.0),
+            shape_index: (0.6, 1.4),
+            hue_bounds: HUE_BOUNDS,
+        }
+    }
+}
+
+/// The reference ball found in a cloud.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    /// Its sphere, cloud units.
+    pub sphere: Sphere,
+    /// Millimetres per cloud unit (eq. 4: true over measured diameter).
+    pub mm_per_unit: f64,
+    /// Points on it.
+    pub points: usize,
+    /// Its fit quality.
+    pub quality: FitQuality,
+}
+
+/// One fruit seen on one day.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FruitObservation {
+    /// Centre relative to the reference ball's centre, mm (cloud axes).
+    pub centre_mm: [f64; 3],
+    /// Centre in cloud units and frame.
+    pub centre_cloud: [f64; 3],
+    /// The fitted spheroid, mm, relative to the ball (polar axis last).
+    pub ellipsoid: Ellipsoid,
+    /// Diameters, volume, shape index (mm, mm³).
+    pub size: Diameters,
+    /// Residual and coverage.
+    pub quality: FitQuality,
+    /// Whether the fit passed the gate.
+    pub good: bool,
+    /// Colour summary.
+    pub colour: ColourStats,
+    /// Stage from the colour front ([`crate::colour::front_red_share`]).
+    pub stage: Stage,
+    /// The coloured share of the surface that stage is graded on.
+    pub red_share: f64,
+    /// Stage from the mean hue alone ([`classify_stage`]), for comparison.
+    pub stage_hue: Stage,
+    /// Seed 000's k-index of the mean colour.
+    pub k_index: f64,
+    /// Points in the cluster.
+    pub points: usize,
+    /// Indices of those points in the input.
+    pub members: Vec<usize>,
+}
+
+/// One day's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DayResult {
+    /// The reference, when the cloud had one.
+    pub reference: Option<Reference>,
+    /// Millimetres per cloud unit used.
+    pub mm_per_unit: f64,
+    /// Fruit, in cluster order.
+    pub fruit: Vec<FruitObservation>,
+    /// Clusters found (all, fruit or not).
+    pub clusters: usize,
+    /// Clusters rejected as not fruit-shaped (leaves, stems) or too small.
+    pub rejected: usize,
+    /// Noise points.
+    pub noise: usize,
+    /// Centroids (mm from the ball) of every cluster of at least `min_points`, fruit or not (leaves, stem):
+    /// the landmarks that register days of unknown frame.
+    pub landmarks: Vec<[f64; 3]>,
+}
+
+/// Lightness and chroma of a ping-pong ball's white, shaded down to 0.7 of its 93: greyer than any fruit or
+/// leaf (their chroma is over 30) and brighter than dark noise.
+const WHITE_MIN_L: f64 = 55.0;
+/// See [`WHITE_MIN_L`].
+const WHITE_MAX_CHROMA: f64 = 12.0;
+/// Sampled points of the white-point spacing estimate.
+const SPACING_SAMPLES: usize = 400;
+
+fn norm3(p: [f64; 3]) -> f64 {
+    (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
+}
+
+fn is_white(lab: &[f64; 3]) -> bool {
+    lab[0] > WHITE_MIN_L && lab[1].hypot(lab[2]) < WHITE_MAX_CHROMA
+}
+
+/// Median nearest-neighbour distance of (a sample of) `pts`, brute force: the ball has a few thousand.
+fn median_spacing(pts: &[[f64; 3]]) -> f64 {
+    let step = (pts.len() / SPACING_SAMPLES).max(1);
+    let mut d: Vec<f64> = (0..pts.len())
+        .step_by(step)
+        .map(|i| {
+            pts.iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, q)| crate::grid::dist2(&pts[i], q))
+                .fold(f64::INFINITY, f64::min)
+                .sqrt()
+        })
+        .collect();
+    d.sort_by(f64::total_cmp);
+    d.get(d.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// Finds the reference ball: white points, their largest DBSCAN cluster (radius four spacings), a sphere
+/// fit, then a refit on the points within three RMS of it.
+fn find_reference(
+    points: &[[f64; 3]],
+    lab: &[[f64; 3]],
+    s: &DaySettings,
+) -> Result<Option<Reference>, GrowError> {
+    let white: Vec<[f64; 3]> = points
+        .iter()
+        .zip(lab)
+        .filter(|(_, c)| is_white(c))
+        .map(|(p, _)| *p)
+        .collect();
+    if white.len() < s.min_points {
+        return Ok(None);
+    }
+    let spacing = median_spacing(&white);
+    if spacing <= 0.0 {
+        return Ok(None);
+    }
+    let c = Dbscan {
+        eps: 4.0 * spacing,
+        min_samples: s.min_samples,
+    }
+    .fit(&white)?;
+    let mut sizes = vec![0usize; c.clusters];
+    for &l in &c.labels {
+        if l != NOISE {
+            sizes[l as usize] += 1;
+        }
+    }
+    let Some(best) = (0..c.clusters).max_by_key(|&k| sizes[k]) else {
+        return Ok(None);
+    };
+    let ball: Vec<[f64; 3]> = white
+        .iter()
+        .zip(&c.labels)
+        .filter(|(_, l)| **l == best as i32)
+        .map(|(p, _)| *p)
+        .collect();
+    if ball.len() < s.min_points {
+        return Ok(None);
+    }
+    let first = fit_sphere(&ball)?;
+    let as_ellipsoid = |sp: &Sphere| Ellipsoid {
+        centre: sp.centre,
+        semi_axes: [sp.radius; 3],
+        axes_dir: nalgebra::Matrix3::identity(),
+    };
+    let q = quality(&as_ellipsoid(&first), &ball);
+    let inliers: Vec<[f64; 3]> = ball
+        .iter()
+        .copied()
+        .filter(|p| as_ellipsoid(&first).radial_distance(p).abs() <= 3.0 * q.rms)
+        .collect();
+    let sphere = if inliers.len() >= s.min_points {
+        fit_sphere(&inliers)?
+    } else {
+        first
+    };
+    let quality = quality(&as_ellipsoid(&sphere), &inliers);
+    Ok(Some(Reference {
+        sphere,
+        mm_per_unit: metric_size(1.0, 2.0 * sphere.radius, s.reference_mm),
+        points: inliers.len(),
+        quality,
+    }))
+}
+
+/// Fits one cluster (mm coordinates): the seed's algebraic ellipsoid where it is one, as the start of the
+/// geometric spheroid; else the sphere fit as the start.
+fn fit_cluster(pts: &[[f64; 3]]) -> Result<Ellipsoid, GrowError> {
+    let (start, axis) = match fit_ellipsoid_algebraic(pts) {
+        Ok(e) if e.semi_axes.iter().all(|&a| a > 1.0 && a < 60.0) => (e, e.distinct_axis()),
+        _ => {
+            let s = fit_sphere(pts)?;
+            (
+                Ellipsoid {
+                    centre: s.centre,
+                    semi_axes: [s.radius; 3],
+                    axes_dir: nalgebra::Matrix3::identity(),
+                },
+                2,
+            )
+        }
+    };
+    fit_spheroid(pts, &start, axis)
+}
+
+/// Analyses one day's cloud (`points` in any unit and frame, `rgb` 8-bit sRGB per point).
+///
+/// # Errors
+/// Lengths that differ, a non-finite coordinate, or no reference ball where the unit is unknown.
+pub fn analyse_day(points: &[[f64; 3]], rgb: &[[u8; 3]], s: &DaySettings) -> Result<DayResult, GrowError> {
+    if points.len() != rgb.len() {
+        return Err(GrowError::TooFewPoints {
+            what: "colours",
+            got: rgb.len(),
+            need: points.len(),
+        });
+    }
+    if let Some(index) = points.iter().position(|p| p.iter().any(|c| !c.is_finite())) {
+        return Err(GrowError::NotFinite {
+            what: "cloud point",
+            index,
+        });
+    }
+    // 1. CIELAB per point (truss-core's D65 conversion).
+    let lab = lab_points(rgb);
+    // 2. The reference ball and eq. 4's scale.
+    let reference = find_reference(points, &lab, s)?;
+    let (mm_per_unit, origin) = match (&reference, s.fallback_mm_per_unit) {
+        (Some(r), _) => (r.mm_per_unit, r.sphere.centre),
+        (None, Some(k)) => (k, [0.0; 3]),
+        (None, None) => return Err(GrowError::NoReference),
+    };
+    // 3. Space (mm, from the ball) + colour (a*, b*) features of the non-white points.
+    let keep: Vec<usize> = (0..points.len()).filter(|&i| !is_white(&lab[i])).collect();
+    let features: Vec<[f64; 5]> = keep
+        .iter()
+        .map(|&i| {
+            let p = points[i];
+            let m = [0, 1, 2].map(|k| (p[k] - origin[k]) * mm_per_unit);
+            [m[0], m[1], m[2], lab[i][1] * s.colour_mm, lab[i][2] * s.colour_mm]
+        })
+        .collect();
+    // 4. DBSCAN.
+    let c = Dbscan {
+        eps: s.eps_mm,
+        min_samples: s.min_samples,
+    }
+    .fit(&features)?;
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); c.clusters];
+    let mut noise = 0;
+    for (k, &l) in c.labels.iter().enumerate() {
+        if l == NOISE {
+            noise += 1;
+        } else {
+            members[l as usize].push(k);
+        }
+    }
+    // 5. Fit every cluster; keep the fruit-shaped ones.
+    let mut fruit = Vec::new();
+    let mut rejected = 0;
+    let mut landmarks = Vec::new();
+    for m in members {
+        if m.len() < s.min_points {
+            rejected += 1;
+            continue;
+        }
+        let pts: Vec<[f64; 3]> = m
+            .iter()
+            .map(|&k| [features[k][0], features[k][1], features[k][2]])
+            .collect();
+        let n = pts.len() as f64;
+        landmarks.push(pts.iter().fold([0.0; 3], |a, p| {
+            [a[0] + p[0] / n, a[1] + p[1] / n, a[2] + p[2] / n]
+        }));
+        let Ok(e) = fit_cluster(&pts) else {
+            rejected += 1;
+            continue;
+        };
+        let size = diameters(&e, 2);
+        let q = quality(&e, &pts);
+        // The ball's shadowed side, if any of it escaped the white mask, is no fruit.
+        let on_ball = reference.is_some_and(|r| norm3(e.centre) < r.sphere.radius * mm_per_unit);
+        let fruit_like = !on_ball
+            && (s.fruit_mm.0..=s.fruit_mm.1).contains(&size.transverse)
+            && (s.shape_index.0..=s.shape_index.1).contains(&size.shape_index)
+            && q.rms_rel <= 2.0 * s.gate.max_rms_rel;
+        if !fruit_like {
+            rejected += 1;
+            continue;
+        }
+        // 6. Colour: a*–b* slope, hue, stage, k-index.
+        let idx: Vec<usize> = m.iter().map(|&k| keep[k]).collect();
+        let fl: Vec<[f64; 3]> = idx.iter().map(|&i| lab[i]).collect();
+        let Some(colour) = colour_stats(&fl) else { continue };
+        let mean_rgb = {
+            let n = idx.len() as f64;
+            let sum = idx
+                .iter()
+                .fold([0.0; 3], |a, &i| [0, 1, 2].map(|k| a[k] + f64::from(rgb[i][k])));
+            sum.map(|v| (v / n).round() as u8)
+        };
+        let centre_cloud = [0, 1, 2].map(|k| e.centre[k] / mm_per_unit + origin[k]);
+        let offsets: Vec<[f64; 3]> = pts
+            .iter()
+            .map(|p| [0, 1, 2].map(|k| p[k] - e.centre[k]))
+            .collect();
+        let red_share = front_red_share(&offsets, &fl);
+        fruit.push(FruitObservation {
+            centre_mm: e.centre,
+            centre_cloud,
+            ellipsoid: e,
+            size,
+            quality: q,
+            good: s.gate.passes(&q),
+            stage: Stage::from_red_share(red_share),
+            red_share,
+            stage_hue: classify_stage(&colour, &s.hue_bounds),
+            colour,
+            k_index: ripeness_k(mean_rgb),
+            points: idx.len(),
+            members: idx,
+        });
+    }
+    Ok(DayResult {
+        reference,
+        mm_per_unit,
+        fruit,
+        clusters: c.clusters,
+        rejected,
+        noise,
+        landmarks,
+    })
+}
