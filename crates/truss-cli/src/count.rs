@@ -26,8 +26,10 @@ pub use truss_pipeline::CountOutcome;
 /// Flags of `truss count`.
 #[derive(Args)]
 pub struct CountArgs {
-    /// Run directory (docs/design.md §3).
+    /// Run directory (docs/design.md §3), or a recording (.mcap, .db3, .bag, a rosbag2 folder).
     pub run: PathBuf,
+    #[command(flatten)]
+    pub topics: crate::recording::TopicArgs,
     /// Output directory for tuples.csv, tracks_mot.txt and summary.json.
     #[arg(long)]
     pub out: PathBuf,
@@ -115,7 +117,12 @@ pub fn settings(paper: bool, file: Option<&Path>) -> Result<CountConfig> {
 pub fn count(args: &CountArgs) -> Result<()> {
     let spec = &args.detector;
     let config = settings(args.paper, args.config.as_deref())?;
-    let o = count_run(&args.run, &args.out, spec, &config, !args.json, args.force)?;
+    let o = if crate::recording::is_recording(&args.run) {
+        let (run, out, topics) = (&args.run, &args.out, &args.topics);
+        crate::recording::count(run, out, spec, &config, !args.json, args.force, topics)?
+    } else {
+        count_run(&args.run, &args.out, spec, &config, !args.json, args.force)?
+    };
     crate::db::store_count(&args.store, &args.out)?;
     let s = &o.summary;
     if args.json {

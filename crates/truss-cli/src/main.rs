@@ -13,6 +13,7 @@ mod grow;
 mod grow_bench;
 mod grow_eval;
 mod report;
+mod recording;
 mod ripeness;
 mod show;
 mod sim;
@@ -43,6 +44,10 @@ enum Command {
     Demo(sim::DemoArgs),
     /// Score truss's ripeness classifier and seed 000's k-index on photos with YOLO labels (0 green, 1 red).
     Ripeness(ripeness::RipenessArgs),
+    /// What a recording (ROS 2 MCAP / SQLite3, ROS 1 or RealSense bag) holds, and which topics truss would use.
+    Info(recording::InfoArgs),
+    /// Write a recording's frames as a run directory.
+    Import(recording::ImportArgs),
     /// Draw one frame of a run: colour with ground-truth boxes, above false-colour depth.
     Show(show::ShowArgs),
     /// Calibrate a camera (or a stereo pair) from chessboard images.
@@ -88,6 +93,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Demo(args) => sim::demo(&args),
         Command::Ripeness(args) => ripeness::ripeness(&args),
         Command::Show(args) => show::show(&args),
+        Command::Info(args) => recording::info(&args),
+        Command::Import(args) => recording::import(&args),
         Command::Calib(args) => calib::calib(&args),
         Command::Stereo(args) => stereo::stereo(&args),
         Command::Db(cmd) => db::db(&cmd),

@@ -15,11 +15,18 @@ mod builtin;
 mod container;
 pub mod decode;
 mod error;
+mod frames;
 pub mod imaging;
 pub mod messages;
 pub mod msgdef;
+pub mod register;
+pub mod select;
+mod survey;
 
 pub use builtin::DEFINITIONS as BUILTIN_DEFINITIONS;
 pub use container::{Connection, Format, RawMessage, Recording};
 pub use decode::{Encoding, Value};
 pub use error::RosError;
+pub use frames::{MAX_IN_FLIGHT, RecordingSource, SourceOptions, SourceStats};
+pub use select::{Selection, TopicFlags};
+pub use survey::{Survey, TopicSurvey, import, survey};

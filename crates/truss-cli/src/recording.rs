@@ -1,0 +1,192 @@
+//! Recordings (ROS 2 MCAP / SQLite3, ROS 1 and RealSense bags): `truss info`, `truss import`, and the
+//! recording half of `truss count`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use truss_count::CountConfig;
+use truss_io::FrameSource;
+use truss_pipeline::CountOutcome;
+use truss_ros::{Recording, RecordingSource, SourceOptions, TopicFlags};
+
+use crate::detector::DetectorSpec;
+
+/// Which topics of a recording to read (found by type and name when not given).
+#[derive(Args, Clone, Debug, Default)]
+pub struct TopicArgs {
+    /// Recordings: the colour image topic (sensor_msgs/Image or CompressedImage).
+    #[arg(long)]
+    pub color_topic: Option<String>,
+    /// Recordings: the depth image topic (`none`: no depth).
+    #[arg(long)]
+    pub depth_topic: Option<String>,
+    /// Recordings: the colour camera's sensor_msgs/CameraInfo topic.
+    #[arg(long)]
+    pub camera_info_topic: Option<String>,
+    /// Recordings: the odometry topic (nav_msgs/Odometry or geometry_msgs/PoseStamped; `none`: no odometry).
+    #[arg(long)]
+    pub odom_topic: Option<String>,
+    /// Recordings: the colour camera's TF frame; odometry is moved from the base to it along the TF tree.
+    #[arg(long)]
+    pub camera_frame: Option<String>,
+    /// Recordings: colour–depth pairing tolerance in seconds (default: half the colour period).
+    #[arg(long)]
+    pub pair_tolerance_s: Option<f64>,
+}
+
+impl TopicArgs {
+    fn options(&self) -> SourceOptions {
+        SourceOptions {
+            topics: TopicFlags {
+                color: self.color_topic.clone(),
+                depth: self.depth_topic.clone(),
+                camera_info: self.camera_info_topic.clone(),
+                odom: self.odom_topic.clone(),
+                camera_frame: self.camera_frame.clone(),
+            },
+            pair_tolerance_s: self.pair_tolerance_s,
+        }
+    }
+}
+
+/// Whether `path` is a recording rather than a run directory.
+pub fn is_recording(path: &Path) -> bool {
+    !path.join(truss_io::paths::FRAMES).is_file() && Recording::detect(path).is_some()
+}
+
+fn byte_bar(verb: &str) -> ProgressBar {
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template(&format!("{{bar:30}} {verb} {{bytes}}/{{total_bytes}} {{bytes_per_sec}}"))
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// The frames of a recording.
+fn open_source(rec: &Path, topics: &TopicArgs) -> Result<RecordingSource> {
+    Ok(RecordingSource::open(rec, &topics.options())?)
+}
+
+fn report_stats(source: &RecordingSource) {
+    let s = source.stats();
+    if s.color_unpaired + s.depth_unpaired + s.out_of_order + s.odometry_clamped + s.frame_gaps > 0 {
+        eprintln!(
+            "recording: {} frames; {} colour without depth, {} depth unpaired, {} colour out of order (skipped), \
+             {} outside the odometry's span, {} frame gaps",
+            s.frames, s.color_unpaired, s.depth_unpaired, s.out_of_order, s.odometry_clamped, s.frame_gaps
+        );
+    }
+}
+
+/// `truss count` on a recording: like a run directory's count, the detector's files (`file:PATH`) named
+/// explicitly.
+pub fn count(
+    rec: &Path,
+    out: &Path,
+    spec: &DetectorSpec,
+    config: &CountConfig,
+    progress: bool,
+    force: bool,
+    topics: &TopicArgs,
+) -> Result<CountOutcome> {
+    let mut source = open_source(rec, topics)?;
+    truss_io::prepare_output(out, &truss_io::COUNT_OUTPUT, force)?;
+    let k = source.camera().intrinsics;
+    let mut detector = crate::detector::build(spec, rec, &k, config.max_depth_m)?;
+    let bar = if progress {
+        crate::count::frame_spinner("counting")
+    } else {
+        ProgressBar::hidden()
+    };
+    let outcome = truss_pipeline::count_run(
+        rec,
+        &mut source,
+        detector.as_mut(),
+        &spec.describe(),
+        config,
+        out,
+        &mut || bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+    report_stats(&source);
+    Ok(outcome)
+}
+
+/// Flags of `truss info`.
+#[derive(Args)]
+pub struct InfoArgs {
+    /// The recording: .mcap, .db3 or .bag file, or a rosbag2 folder.
+    pub recording: PathBuf,
+    #[command(flatten)]
+    pub topics: TopicArgs,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `truss info`.
+pub fn info(args: &InfoArgs) -> Result<()> {
+    let mut rec = Recording::open(&args.recording)?;
+    let bar = if args.json { ProgressBar::hidden() } else { byte_bar("reading") };
+    let survey = truss_ros::survey(&mut rec, &mut |read, total| {
+        bar.set_length(total);
+        bar.set_position(read);
+    })?;
+    bar.finish_and_clear();
+    let rec = Recording::open(&args.recording)?;
+    let selection = truss_ros::select::select(&rec, &args.topics.options());
+    if args.json {
+        let mut v = serde_json::to_value(&survey)?;
+        v["uses"] = match &selection {
+            Ok(s) => serde_json::json!(s.reasons),
+            Err(e) => serde_json::json!([e.to_string()]),
+        };
+        println!("{v}");
+        return Ok(());
+    }
+    println!(
+        "{} ({}): {} messages over {:.2} s",
+        args.recording.display(),
+        survey.format,
+        survey.messages,
+        survey.duration_s
+    );
+    println!("| topic | type | messages | rate (Hz) | decodable |");
+    println!("|---|---|---:|---:|---|");
+    for t in &survey.topics {
+        let rate = t.rate_hz.map_or_else(|| "-".to_owned(), |r| format!("{r:.2}"));
+        println!("| {} | {} | {} | {rate} | {} |", t.topic, t.msgtype, t.count, if t.decodable { "yes" } else { "no" });
+    }
+    println!("truss would use:");
+    match selection {
+        Ok(s) => s.reasons.iter().for_each(|r| println!("- {r}")),
+        Err(e) => println!("- nothing: {e}"),
+    }
+    Ok(())
+}
+
+/// Flags of `truss import`.
+#[derive(Args)]
+pub struct ImportArgs {
+    /// The recording: .mcap, .db3 or .bag file, or a rosbag2 folder.
+    pub recording: PathBuf,
+    /// The run directory to write (docs/design.md §3).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub topics: TopicArgs,
+}
+
+/// `truss import`.
+pub fn import(args: &ImportArgs) -> Result<()> {
+    let mut source = open_source(&args.recording, &args.topics)?;
+    let bar = crate::count::frame_spinner("importing");
+    let stats = truss_ros::import(&mut source, &args.out, &mut || bar.inc(1))?;
+    bar.finish_and_clear();
+    report_stats(&source);
+    println!("imported {} frames into {}", stats.frames, args.out.display());
+    Ok(())
+}
