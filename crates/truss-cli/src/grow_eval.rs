@@ -1,7 +1,7 @@
 //! `truss eval-grow`: a `truss grow` folder against the simulated season's exact truth.
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -24,27 +24,7 @@ pub struct EvalGrowArgs {
 /// Fewest days a fruit must be seen for its curve to be scored (the bar).
 const CURVE_MIN_DAYS: usize = 10;
 
-/// A CSV as header → column index and rows of fields.
-fn read_csv(path: &Path) -> Result<(HashMap<String, usize>, Vec<Vec<String>>)> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .with_context(|| format!("{}: empty", path.display()))?;
-    let cols = header
-        .split(',')
-        .enumerate()
-        .map(|(i, h)| (h.to_string(), i))
-        .collect();
-    Ok((
-        cols,
-        lines
-            .filter(|l| !l.is_empty())
-            .map(|l| l.split(',').map(str::to_string).collect())
-            .collect(),
-    ))
-}
-
+/// A CSV: header → column index, and rows of fields.
 struct Table {
     cols: HashMap<String, usize>,
     rows: Vec<Vec<String>>,
@@ -53,7 +33,20 @@ struct Table {
 
 impl Table {
     fn open(path: PathBuf) -> Result<Self> {
-        let (cols, rows) = read_csv(&path)?;
+        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+        let mut lines = text.lines();
+        let header = lines
+            .next()
+            .with_context(|| format!("{}: empty", path.display()))?;
+        let cols = header
+            .split(',')
+            .enumerate()
+            .map(|(i, h)| (h.to_string(), i))
+            .collect();
+        let rows = lines
+            .filter(|l| !l.is_empty())
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect();
         Ok(Self { cols, rows, path })
     }
     fn f(&self, row: usize, col: &str) -> Result<f64> {

@@ -226,9 +226,16 @@ fn find_reference(
     }))
 }
 
+/// Most points a spheroid fit iterates on (an even stride through the cluster): 800 surface points pin a
+/// fruit's five shape parameters far below the noise, and bound the cost of large clusters.
+const FIT_POINTS: usize = 800;
+
 /// Fits one cluster (mm coordinates): the seed's algebraic ellipsoid where it is one, as the start of the
 /// geometric spheroid; else the sphere fit as the start.
-fn fit_cluster(pts: &[[f64; 3]]) -> Result<Ellipsoid, GrowError> {
+fn fit_cluster(all: &[[f64; 3]]) -> Result<Ellipsoid, GrowError> {
+    let stride = all.len().div_ceil(FIT_POINTS).max(1);
+    let sample: Vec<[f64; 3]> = all.iter().step_by(stride).copied().collect();
+    let pts = sample.as_slice();
     let (start, axis) = match fit_ellipsoid_algebraic(pts) {
         Ok(e) if e.semi_axes.iter().all(|&a| a > 1.0 && a < 60.0) => (e, e.distinct_axis()),
         _ => {

@@ -633,7 +633,7 @@ pub fn mean_lab(f: &SimFruit, day: f64) -> [f64; 3] {
     let red = f.red_share(day);
     let mut s = [0.0; 3];
     for k in 0..n {
-        let u = (k as f64 + 0.5) / f64::from(n);
+        let u = (f64::from(k) + 0.5) / f64::from(n);
         let c = SimFruit::surface_lab(u, red);
         for i in 0..3 {
             s[i] += c[i] / f64::from(n);
