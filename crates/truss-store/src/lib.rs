@@ -25,6 +25,7 @@ mod backend;
 mod error;
 mod export;
 mod ingest;
+pub mod load;
 #[cfg(feature = "postgres")]
 mod postgres;
 mod query;

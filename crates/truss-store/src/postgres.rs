@@ -61,7 +61,8 @@ fn param(v: &Value, ty: &Type) -> Result<Box<dyn ToSql + Sync>, String> {
         (&Type::INT4, Value::Int(i)) => Box::new(i32::try_from(*i).map_err(|_| bad())?),
         (&Type::FLOAT8, Value::Int(i)) => Box::new(Value::Int(*i).as_real().ok_or_else(bad)?),
         (&Type::FLOAT8, Value::Real(f)) => Box::new(*f),
-        (&Type::TEXT | &Type::VARCHAR, Value::Text(s)) => Box::new(s.clone()),
+        // TEXT, VARCHAR, NAME (the catalogue's names): the client checks the rest.
+        (_, Value::Text(s)) => Box::new(s.clone()),
         _ => return Err(bad()),
     })
 }
