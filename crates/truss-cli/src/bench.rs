@@ -32,6 +32,9 @@ pub enum BenchCommand {
     /// Seed 003 on a 1M-point day cloud: DBSCAN against scikit-learn's (--sklearn-python, same features,
     /// eps and min_samples, one thread each) and the whole day, cloud to fruit table.
     Grow(crate::grow_bench::BenchGrowArgs),
+    /// The results store: concurrent writers into SQLite (and PostgreSQL with --postgres), every run then
+    /// checked present once with matching totals; `truss db rows` on a store of 1,000 runs.
+    Store(crate::bench_store::BenchStoreArgs),
 }
 
 /// Flags of `truss bench stereo`.
@@ -99,6 +102,7 @@ pub fn bench(cmd: &BenchCommand) -> Result<()> {
         BenchCommand::Locate(args) => crate::bench_locate::bench_locate(args),
         BenchCommand::Grow(args) => crate::grow_bench::bench_grow(args),
         BenchCommand::Detect(args) => crate::bench_detect::bench_detect(args),
+        BenchCommand::Store(args) => crate::bench_store::bench_store(args),
     }
 }
 

@@ -146,17 +146,21 @@ fn record(
             truss_store::format_system_time(modified)
         }
     };
+    let row = match row {
+        Some(r) => r.to_owned(),
+        None => {
+            let summary: truss_io::CountSummaryFile =
+                truss_io::read_json(&dir.join(truss_io::count_files::SUMMARY))?;
+            folder_name(&summary.source.path)
+        }
+    };
     let meta = RunMeta {
         site: site.to_owned(),
-        row: row.unwrap_or_default().to_owned(),
+        row,
         robot: robot.map(str::to_owned),
         started_at,
     };
-    let mut run = RunRecord::from_count_dir(dir, meta)?;
-    if row.is_none() {
-        run.meta.row = folder_name(&run.summary.source.path);
-    }
-    Ok(run)
+    Ok(RunRecord::from_count_dir(dir, meta)?)
 }
 
 /// Adds one run, printing what happened on stderr (stdout stays the command's own output).

@@ -325,3 +325,18 @@ fn the_report_shows_every_row_and_date() {
         );
     }
 }
+
+#[test]
+fn the_load_bench_finds_every_run_once_with_its_totals() {
+    for loc in locations("load") {
+        let l = truss_store::load::load(&loc, 4, 3).unwrap();
+        assert_eq!(
+            (l.runs_expected, l.runs_found, l.duplicates),
+            (12, 12, 0),
+            "{loc}"
+        );
+        assert!(l.totals_match && l.runs_per_s > 0.0);
+        // The bench needs an empty store: a second load would find the first one's runs.
+        assert!(truss_store::load::load(&loc, 4, 3).is_err());
+    }
+}

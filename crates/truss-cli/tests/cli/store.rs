@@ -136,6 +136,12 @@ fn counts_go_into_the_store_and_the_db_commands_read_them() {
     let trusses = std::fs::read_to_string(export.join("trusses.jsonl")).unwrap();
     let expected = sa["trusses"].as_u64().unwrap() + sb["trusses"].as_u64().unwrap();
     assert_eq!(trusses.lines().count() as u64, expected);
+    // Without --row, a run is filed under its run folder's name.
+    let other = dir.join("other.db");
+    ok(&truss(&["db", "add", s(&ca), "--db", s(&other)]));
+    let runs = json(&ok(&truss(&["db", "runs", "--db", s(&other), "--json"])));
+    let name = a.file_name().unwrap().to_str().unwrap();
+    assert_eq!(runs[0]["row"].as_str(), Some(name), "{runs}");
     // A file that is not a store: a clear error, no panic.
     let junk = dir.join("junk.db");
     std::fs::write(
