@@ -19,7 +19,6 @@
 
 mod config;
 pub mod growth;
-pub mod growth;
 pub mod render;
 pub mod scene;
 pub mod yolo;
