@@ -59,8 +59,10 @@ pub fn is_recording(path: &Path) -> bool {
 fn byte_bar(verb: &str) -> ProgressBar {
     let bar = ProgressBar::new(0);
     bar.set_style(
-        ProgressStyle::with_template(&format!("{{bar:30}} {verb} {{bytes}}/{{total_bytes}} {{bytes_per_sec}}"))
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(&format!(
+            "{{bar:30}} {verb} {{bytes}}/{{total_bytes}} {{bytes_per_sec}}"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar
 }
@@ -130,7 +132,11 @@ pub struct InfoArgs {
 /// `truss info`.
 pub fn info(args: &InfoArgs) -> Result<()> {
     let mut rec = Recording::open(&args.recording)?;
-    let bar = if args.json { ProgressBar::hidden() } else { byte_bar("reading") };
+    let bar = if args.json {
+        ProgressBar::hidden()
+    } else {
+        byte_bar("reading")
+    };
     let survey = truss_ros::survey(&mut rec, &mut |read, total| {
         bar.set_length(total);
         bar.set_position(read);
@@ -158,7 +164,13 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     println!("|---|---|---:|---:|---|");
     for t in &survey.topics {
         let rate = t.rate_hz.map_or_else(|| "-".to_owned(), |r| format!("{r:.2}"));
-        println!("| {} | {} | {} | {rate} | {} |", t.topic, t.msgtype, t.count, if t.decodable { "yes" } else { "no" });
+        println!(
+            "| {} | {} | {} | {rate} | {} |",
+            t.topic,
+            t.msgtype,
+            t.count,
+            if t.decodable { "yes" } else { "no" }
+        );
     }
     println!("truss would use:");
     match selection {

@@ -262,7 +262,8 @@ impl RecordingSource {
                 return Ok(());
             }
             self.latest_odom_ns = Some(p.stamp_ns);
-            self.odom.push_back((p.stamp_ns, [pose.translation[0], pose.translation[1], pose.yaw()]));
+            self.odom
+                .push_back((p.stamp_ns, [pose.translation[0], pose.translation[1], pose.yaw()]));
         } else if Some(c) == self.sel.depth_info {
             let info = content(&self.rec, m, index, CameraInfoMsg::from_value(&v), "CameraInfo")?;
             let model = CameraModel::from_info(&info).map_err(|e| self.content_error(m, index, e))?;
@@ -291,12 +292,24 @@ impl RecordingSource {
         }
     }
 
-    fn color_image(&self, m: &RawMessage, index: u64, ty: &str, v: Value) -> Result<(i64, RgbImage), RosError> {
+    fn color_image(
+        &self,
+        m: &RawMessage,
+        index: u64,
+        ty: &str,
+        v: Value,
+    ) -> Result<(i64, RgbImage), RosError> {
         let (stamp, rgb) = if ty == types::IMAGE {
             let img = content(&self.rec, m, index, ImageMsg::from_value(v), "Image")?;
             (img.stamp_ns, imaging::raw_rgb(&img))
         } else {
-            let img = content(&self.rec, m, index, CompressedMsg::from_value(v), "CompressedImage")?;
+            let img = content(
+                &self.rec,
+                m,
+                index,
+                CompressedMsg::from_value(v),
+                "CompressedImage",
+            )?;
             (img.stamp_ns, imaging::compressed_rgb(&img))
         };
         let rgb = rgb.map_err(|e| self.content_error(m, index, e))?;
@@ -305,18 +318,36 @@ impl RecordingSource {
             return Err(self.content_error(
                 m,
                 index,
-                format!("image is {}x{}, its camera_info says {}x{}", rgb.width(), rgb.height(), k.width, k.height),
+                format!(
+                    "image is {}x{}, its camera_info says {}x{}",
+                    rgb.width(),
+                    rgb.height(),
+                    k.width,
+                    k.height
+                ),
             ));
         }
         Ok((stamp, rgb))
     }
 
-    fn depth_image(&self, m: &RawMessage, index: u64, ty: &str, v: Value) -> Result<(i64, DepthImage), RosError> {
+    fn depth_image(
+        &self,
+        m: &RawMessage,
+        index: u64,
+        ty: &str,
+        v: Value,
+    ) -> Result<(i64, DepthImage), RosError> {
         let (stamp, depth) = if ty == types::IMAGE {
             let img = content(&self.rec, m, index, ImageMsg::from_value(v), "Image")?;
             (img.stamp_ns, imaging::raw_depth(&img, self.depth_scale_m))
         } else {
-            let img = content(&self.rec, m, index, CompressedMsg::from_value(v), "CompressedImage")?;
+            let img = content(
+                &self.rec,
+                m,
+                index,
+                CompressedMsg::from_value(v),
+                "CompressedImage",
+            )?;
             (img.stamp_ns, imaging::compressed_depth(&img, self.depth_scale_m))
         };
         Ok((stamp, depth.map_err(|e| self.content_error(m, index, e))?))
@@ -408,13 +439,21 @@ impl RecordingSource {
         };
         self.depth_used[i] = true;
         let (_, depth, index) = &self.depth[i];
-        let depth = DepthImage::new(depth.width(), depth.height(), depth.as_raw().to_vec(), self.depth_scale_m)
-            .map_err(|e| RosError::container(self.rec.path(), e.to_string()))?;
+        let depth = DepthImage::new(
+            depth.width(),
+            depth.height(),
+            depth.as_raw().to_vec(),
+            self.depth_scale_m,
+        )
+        .map_err(|e| RosError::container(self.rec.path(), e.to_string()))?;
         let index = *index;
         let k = self.color_model.intrinsics;
         if self.sel.depth_aligned {
             if (depth.width(), depth.height()) != (k.width, k.height) {
-                let topic = self.sel.depth.map_or(String::new(), |d| self.rec.connections()[d].topic.clone());
+                let topic = self
+                    .sel
+                    .depth
+                    .map_or(String::new(), |d| self.rec.connections()[d].topic.clone());
                 return Err(RosError::Content {
                     topic,
                     index,
@@ -431,7 +470,12 @@ impl RecordingSource {
         }
         let (model, extrinsic) = self.registration()?;
         self.stats.registered += 1;
-        Ok(Some(register_depth(&depth, &model, &self.color_model, &extrinsic)))
+        Ok(Some(register_depth(
+            &depth,
+            &model,
+            &self.color_model,
+            &extrinsic,
+        )))
     }
 
     /// The depth camera and the depth → colour transform: RealSense SDK stream extrinsics (each stream's
@@ -441,9 +485,9 @@ impl RecordingSource {
             path: self.rec.path().to_owned(),
             message: message.to_owned(),
         };
-        let model = self
-            .depth_model
-            .ok_or_else(|| missing("unaligned depth but no depth camera_info before the first depth image"))?;
+        let model = self.depth_model.ok_or_else(|| {
+            missing("unaligned depth but no depth camera_info before the first depth image")
+        })?;
         if let [Some(color), Some(depth)] = self.stream_extrinsics {
             return Ok((model, color.inverse().compose(&depth)));
         }
@@ -464,7 +508,11 @@ impl RecordingSource {
             Some(&(t1, p1)) if t0 <= tc => {
                 let a = (tc - t0) as f64 / (t1 - t0) as f64;
                 let dyaw = wrap(p1[2] - p0[2]);
-                [p0[0] + (p1[0] - p0[0]) * a, p0[1] + (p1[1] - p0[1]) * a, wrap(p0[2] + dyaw * a)]
+                [
+                    p0[0] + (p1[0] - p0[0]) * a,
+                    p0[1] + (p1[1] - p0[1]) * a,
+                    wrap(p0[2] + dyaw * a),
+                ]
             }
             _ => {
                 if tc != t0 {

@@ -140,12 +140,18 @@ pub fn register_depth(
             let (Some(((u0, v0), z0)), Some(((u1, v1), z1))) = (corner(-0.5), corner(0.5)) else {
                 continue;
             };
-            if u1.max(u0) < -0.5 || v1.max(v0) < -0.5 || u0.min(u1) > f64::from(cw) - 0.5 || v0.min(v1) > f64::from(ch) - 0.5 {
+            if u1.max(u0) < -0.5
+                || v1.max(v0) < -0.5
+                || u0.min(u1) > f64::from(cw) - 0.5
+                || v0.min(v1) > f64::from(ch) - 0.5
+            {
                 continue;
             }
             // 3. Fill the colour pixels whose centres the square covers (the nearest pixel when it covers
             //    none: depth finer than colour), keeping the nearest depth.
-            let zc = ((z0 + z1) / 2.0 / scale).round().clamp(1.0, f64::from(u16::MAX - 1));
+            let zc = ((z0 + z1) / 2.0 / scale)
+                .round()
+                .clamp(1.0, f64::from(u16::MAX - 1));
             #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let zc = zc as u16;
             let span = |a: f64, b: f64, n: u32| {
@@ -191,7 +197,10 @@ pub struct TfTree {
 impl TfTree {
     /// Adds or replaces the edge `child` in `parent`.
     pub fn insert(&mut self, parent: &str, child: &str, transform: Transform) {
-        self.edges.insert(child.trim_start_matches('/').to_owned(), (parent.trim_start_matches('/').to_owned(), transform));
+        self.edges.insert(
+            child.trim_start_matches('/').to_owned(),
+            (parent.trim_start_matches('/').to_owned(), transform),
+        );
     }
 
     /// The chain from `frame` up to its root: `frame`-to-ancestor transforms.
@@ -237,11 +246,19 @@ mod tests {
 
     #[test]
     fn ray_inverts_projection_with_rational_distortion() {
-        let m = model(640, 480, 600.0, [0.1, -0.05, 0.001, -0.002, 0.01, 0.05, -0.01, 0.002]);
+        let m = model(
+            640,
+            480,
+            600.0,
+            [0.1, -0.05, 0.001, -0.002, 0.01, 0.05, -0.01, 0.002],
+        );
         for (u, v) in [(10.0, 20.0), (320.0, 240.0), (600.0, 450.0)] {
             let r = m.ray(u, v);
             let (pu, pv) = m.project(r).unwrap();
-            assert!((pu - u).abs() < 1e-6 && (pv - v).abs() < 1e-6, "{u} {v} -> {pu} {pv}");
+            assert!(
+                (pu - u).abs() < 1e-6 && (pv - v).abs() < 1e-6,
+                "{u} {v} -> {pu} {pv}"
+            );
         }
     }
 

@@ -162,9 +162,10 @@ pub fn select(rec: &Recording, flags: &TopicFlags) -> Result<Selection, RosError
         None => {
             let id = best(conns, color_score).ok_or_else(|| RosError::Missing {
                 path: rec.path().to_owned(),
-                message: "no colour image topic (sensor_msgs Image or CompressedImage without \"depth\" in its \
+                message:
+                    "no colour image topic (sensor_msgs Image or CompressedImage without \"depth\" in its \
                           name); name one with --color-topic"
-                    .to_owned(),
+                        .to_owned(),
             })?;
             reasons.push(format!(
                 "colour: {} ({}; named like a colour stream, raw preferred to compressed)",
@@ -200,7 +201,10 @@ pub fn select(rec: &Recording, flags: &TopicFlags) -> Result<Selection, RosError
         None => {
             let id = nearest(conns, types::CAMERA_INFO, &color_topic, "color");
             if let Some(id) = id {
-                reasons.push(format!("camera_info: {} (beside the colour topic)", conns[id].topic));
+                reasons.push(format!(
+                    "camera_info: {} (beside the colour topic)",
+                    conns[id].topic
+                ));
             }
             id
         }
@@ -251,7 +255,11 @@ pub fn select(rec: &Recording, flags: &TopicFlags) -> Result<Selection, RosError
             id
         }
     };
-    let tf = conns.iter().filter(|c| c.msgtype == types::TF).map(|c| c.id).collect();
+    let tf = conns
+        .iter()
+        .filter(|c| c.msgtype == types::TF)
+        .map(|c| c.id)
+        .collect();
     let depth_units = depth_topic.as_deref().and_then(|t| {
         let sensor = t.split('/').take(3).collect::<Vec<_>>().join("/");
         conns

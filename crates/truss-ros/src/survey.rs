@@ -90,7 +90,11 @@ pub fn survey(rec: &mut Recording, progress: &mut dyn FnMut(u64, u64)) -> Result
 ///
 /// # Errors
 /// A broken recording or a run directory that cannot be written.
-pub fn import(source: &mut RecordingSource, out: &Path, progress: &mut dyn FnMut()) -> Result<SourceStats, RosError> {
+pub fn import(
+    source: &mut RecordingSource,
+    out: &Path,
+    progress: &mut dyn FnMut(),
+) -> Result<SourceStats, RosError> {
     let mut writer: Option<RunWriter> = None;
     while let Some(frame) = source.next()? {
         // The camera's depth scale is known once the stream's options have arrived: at the first frame.
