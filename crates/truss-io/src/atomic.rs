@@ -53,11 +53,18 @@ impl AtomicFile {
         let Some(out) = self.out.take() else {
             return Ok(());
         };
-        let file = out
-            .into_inner()
-            .map_err(|e| IoError::os(&self.path, e.into_error()))?;
-        drop(file);
-        std::fs::rename(&self.temp, &self.path).map_err(|e| IoError::os(&self.path, e))
+        let done = match out.into_inner() {
+            Ok(file) => {
+                drop(file);
+                std::fs::rename(&self.temp, &self.path)
+            }
+            Err(e) => Err(e.into_error()),
+        };
+        done.map_err(|e| {
+            // Nothing useful can be done if the removal fails too (the name marks the file as partial).
+            let _ = std::fs::remove_file(&self.temp);
+            IoError::os(&self.path, e)
+        })
     }
 }
 

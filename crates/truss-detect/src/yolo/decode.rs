@@ -524,6 +524,49 @@ mod tests {
         assert!(infer(&[&[1, 116, 8400], &[1, 16, 160, 160]], None, None).is_err());
     }
 
+    /// A detect-layout output (`[1, 4 + 1, anchors]`, one class) holding `anchors` as (cx, cy, w, h, score).
+    fn one_class_output(anchors: &[[f32; 5]]) -> Tensor {
+        let n = anchors.len();
+        let mut data = vec![0.0; 5 * n];
+        for (i, a) in anchors.iter().enumerate() {
+            for (row, v) in a.iter().enumerate() {
+                data[row * n + i] = *v;
+            }
+        }
+        Tensor {
+            shape: vec![1, 5, n],
+            data,
+        }
+    }
+
+    #[test]
+    fn non_finite_and_empty_boxes_are_dropped_and_counted() {
+        let (nan, inf) = (f32::NAN, f32::INFINITY);
+        let output = one_class_output(&[
+            [100.0, 100.0, 40.0, 40.0, 0.9], // kept
+            [nan, 100.0, 40.0, 40.0, 0.9],   // non-finite centre
+            [300.0, 300.0, inf, 40.0, 0.9],  // infinite width
+            [200.0, 200.0, 0.0, 40.0, 0.9],  // empty
+            [250.0, 250.0, 30.0, -5.0, 0.9], // negative height
+            [400.0, 400.0, 30.0, 30.0, nan], // non-finite score
+            [500.0, 500.0, 30.0, 30.0, 0.1], // below conf: neither kept nor dropped
+        ]);
+        let lb = Letterbox::new(640, 640, 640, 640);
+        let mut out = Vec::new();
+        let dropped = decode(
+            Layout::Detect { classes: 1 },
+            &[output],
+            &lb,
+            (640, 640),
+            &DecodeConfig::default(),
+            &mut out,
+        )
+        .unwrap_or(usize::MAX);
+        assert_eq!(dropped, 5);
+        assert_eq!(out.len(), 1);
+        assert!((out[0].bbox.x1 - 80.0).abs() < 1e-3, "{:?}", out[0].bbox);
+    }
+
     #[test]
     fn nms_keeps_the_best_of_each_class_and_overlaps_across_classes() {
         let c = |anchor, class, score, x: f32| Candidate {
