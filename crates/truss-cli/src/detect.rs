@@ -28,9 +28,13 @@ pub struct DetectArgs {
     /// `yolo-ort` (`tract`, the default, `yolo`).
     #[arg(long, hide = true, conflicts_with = "detector")]
     pub runtime: Option<RuntimeKind>,
-    /// Output directory: detections.csv, objects.csv, images.csv (folders) and annotated/.
+    /// Output directory: detections.csv, objects.csv, images.csv (folders) and annotated/; empty, or an
+    /// earlier `truss detect` output (replaced).
     #[arg(long, default_value = "truss-detect")]
     pub out: PathBuf,
+    /// Write into `--out` even when it holds other files (those are kept).
+    #[arg(long)]
+    pub force: bool,
     /// Confidence threshold.
     #[arg(long, default_value_t = DecodeConfig::default().conf)]
     pub conf: f32,
@@ -119,6 +123,7 @@ pub fn detect(args: &DetectArgs) -> Result<()> {
             names_preview(model.names())
         );
     }
+    truss_io::prepare_output(&args.out, &truss_io::DETECT_OUTPUT, args.force)?;
     let o = truss_pipeline::detect_to_folder(&mut model, &args.input, &args.out, args.annotate_every)?;
     let per = |s: f64| s * 1e3 / o.frames.max(1) as f64;
     println!(

@@ -125,9 +125,12 @@ pub struct StereoArgs {
     /// Frame of --detections (and --right-detections) that belongs to this pair.
     #[arg(long, default_value_t = 0)]
     frame: u64,
-    /// Output directory.
+    /// Output directory: empty, or an earlier `truss stereo` output (replaced).
     #[arg(long)]
     out: PathBuf,
+    /// Write into `--out` even when it holds other files (those are kept).
+    #[arg(long)]
+    force: bool,
     #[command(flatten)]
     matcher: MatcherArgs,
 }
@@ -252,7 +255,7 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
     let ms = start.elapsed().as_secs_f64() * 1000.0;
     // 3. Write.
     let out = |name: &str| args.out.join(name);
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    truss_io::prepare_output(&args.out, &truss_io::STEREO_OUTPUT, args.force)?;
     truss_io::write_depth_png(&out("disparity.png"), &disp.to_depth_image()?)?;
     truss_io::write_rgb_png(&out("disparity_preview.png"), &disp.preview(&params))?;
     let share = disp.valid_count() as f64 / (f64::from(w) * f64::from(h));

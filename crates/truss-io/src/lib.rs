@@ -27,8 +27,8 @@ mod glob;
 mod gt;
 mod manifest;
 mod mot;
-pub mod ply;
 mod out_dir;
+pub mod ply;
 mod run;
 mod stereo_files;
 mod yaml_file;
@@ -51,9 +51,9 @@ pub use gt::{
     BoxesReader, BoxesWriter, GroundTruth, GtBox, GtFruit, GtPose, GtTruss, files as gt_files, read_fruits,
     read_poses, read_trusses, write_fruits, write_poses, write_trusses,
 };
-pub use out_dir::{COUNT_OUTPUT, OutputKind, RUN_OUTPUT, prepare_output};
 pub use manifest::{SourceIdentity, check_count, count_file_hashes, file_hash, source_identity};
 pub use mot::{MotRecord, MotWriter, read_mot};
+pub use out_dir::{COUNT_OUTPUT, DETECT_OUTPUT, OutputKind, RUN_OUTPUT, STEREO_OUTPUT, prepare_output};
 pub use run::{FrameRecord, RunReader, RunWriter, paths, read_rgb_image, write_depth_png, write_rgb_png};
 pub use stereo_files::{
     BOXES_HEADER, LOCATED_HEADER, POINTS_HEADER, read_gray_image, write_box_centres, write_located,

@@ -45,6 +45,26 @@ pub const RUN_OUTPUT: OutputKind = OutputKind {
     ],
 };
 
+/// The folder of `truss detect`.
+pub const DETECT_OUTPUT: OutputKind = OutputKind {
+    name: "detect",
+    manifest: "detections.csv",
+    entries: &["objects.csv", "images.csv", "annotated"],
+};
+
+/// The folder of `truss stereo`.
+pub const STEREO_OUTPUT: OutputKind = OutputKind {
+    name: "stereo",
+    manifest: "disparity.png",
+    entries: &[
+        "disparity_preview.png",
+        "points.csv",
+        "points.ply",
+        "boxes.csv",
+        "detections_3d.csv",
+    ],
+};
+
 impl OutputKind {
     fn owns(&self, name: &str) -> bool {
         name == self.manifest || self.entries.contains(&name) || is_partial(name)

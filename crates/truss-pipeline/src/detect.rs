@@ -87,8 +87,7 @@ pub fn detect_to_folder(
     std::fs::create_dir_all(&annotated).map_err(os(&annotated))?;
     let mut dets = DetectionsWriter::create(&out.join("detections.csv"))?;
     let objects_path = out.join("objects.csv");
-    let mut objects_csv =
-        std::io::BufWriter::new(std::fs::File::create(&objects_path).map_err(os(&objects_path))?);
+    let mut objects_csv = truss_io::AtomicFile::create(&objects_path)?;
     writeln!(
         objects_csv,
         "frame,class_id,class,score,x1,y1,x2,y2,keypoints,mask_area"
@@ -101,7 +100,7 @@ pub fn detect_to_folder(
         for (i, p) in images.iter().enumerate() {
             text.push_str(&format!("{i},{}\n", p.display()));
         }
-        std::fs::write(&path, text).map_err(os(&path))?;
+        truss_io::write_atomic(&path, text.as_bytes())?;
     }
     let annotate_every = match input {
         Input::Run(_) => annotate_every.max(1),
@@ -164,7 +163,7 @@ pub fn detect_to_folder(
         outcome.frames += 1;
     }
     dets.finish()?;
-    objects_csv.flush().map_err(os(&objects_path))?;
+    objects_csv.commit()?;
     Ok(outcome)
 }
 
