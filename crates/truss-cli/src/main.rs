@@ -62,12 +62,12 @@ enum Command {
     /// Write the store's report: one self-contained HTML file (totals per row and date, the season's
     /// charts, each row's latest run).
     Report(report::ReportArgs),
-    /// Measure speed.
-    #[command(subcommand)]
     /// Seed 003: fruit size, ripeness and growth curves from a season of point clouds (a series folder).
     Grow(grow::GrowArgs),
     /// Score a `truss grow` folder against its simulated season's truth.
     EvalGrow(grow_eval::EvalGrowArgs),
+    /// Measure speed.
+    #[command(subcommand)]
     Bench(bench::BenchCommand),
 }
 

@@ -143,7 +143,7 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     })?;
     bar.finish_and_clear();
     let rec = Recording::open(&args.recording)?;
-    let selection = truss_ros::select::select(&rec, &args.topics.options());
+    let selection = truss_ros::select::select(&rec, &args.topics.options().topics);
     if args.json {
         let mut v = serde_json::to_value(&survey)?;
         v["uses"] = match &selection {

@@ -43,7 +43,7 @@ pub fn read_gray_image(path: &Path) -> Result<GrayImage, IoError> {
 }
 
 /// Writes `text` to `path`.
-fn write(path: &Path, text: String) -> Result<(), IoError> {
+fn write(path: &Path, text: &str) -> Result<(), IoError> {
     crate::write_atomic(path, text.as_bytes())
 }
 
@@ -61,7 +61,7 @@ pub fn write_points_csv(path: &Path, points: &[CloudPoint]) -> Result<(), IoErro
             p.u, p.v, p.disparity_px
         );
     }
-    write(path, csv)
+    write(path, &csv)
 }
 
 /// Writes `points.ply`: ASCII PLY, one coloured vertex per point (metres with five decimals).
@@ -78,7 +78,7 @@ pub fn write_points_ply(path: &Path, points: &[CloudPoint]) -> Result<(), IoErro
         let ([x, y, z], [r, g, b]) = (p.position_m, p.rgb);
         let _ = writeln!(ply, "{x:.5} {y:.5} {z:.5} {r} {g} {b}");
     }
-    write(path, ply)
+    write(path, &ply)
 }
 
 /// Writes `boxes.csv` ([`BOXES_HEADER`]).
@@ -95,7 +95,7 @@ pub fn write_box_centres(path: &Path, boxes: &[BoxCentre]) -> Result<(), IoError
             None => writeln!(csv, ",,"),
         };
     }
-    write(path, csv)
+    write(path, &csv)
 }
 
 /// Writes `detections_3d.csv` ([`LOCATED_HEADER`]): pixels with two decimals, the disparity with three,
@@ -135,7 +135,7 @@ pub fn write_located(path: &Path, rows: &[LocatedDetection]) -> Result<(), IoErr
             f.disparity_px, f.diameter_m, f.method
         );
     }
-    write(path, csv)
+    write(path, &csv)
 }
 
 #[cfg(test)]

@@ -200,7 +200,7 @@ impl RecordingSource {
     ///
     /// # Errors
     /// A broken container, a message that does not decode, an image truss cannot use.
-    pub fn next(&mut self) -> Result<Option<Frame>, RosError> {
+    pub fn read_frame(&mut self) -> Result<Option<Frame>, RosError> {
         loop {
             if let Some(frame) = self.try_emit()? {
                 return Ok(Some(frame));
@@ -556,7 +556,7 @@ impl FrameSource for RecordingSource {
         if self.failed {
             return None;
         }
-        match self.next() {
+        match self.read_frame() {
             Ok(f) => f.map(Ok),
             Err(e) => {
                 self.failed = true;

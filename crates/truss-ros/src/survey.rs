@@ -96,7 +96,7 @@ pub fn import(
     progress: &mut dyn FnMut(),
 ) -> Result<SourceStats, RosError> {
     let mut writer: Option<RunWriter> = None;
-    while let Some(frame) = source.next()? {
+    while let Some(frame) = source.read_frame()? {
         // The camera's depth scale is known once the stream's options have arrived: at the first frame.
         let w = match &mut writer {
             Some(w) => w,

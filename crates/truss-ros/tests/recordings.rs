@@ -3,6 +3,8 @@
 //! (the simulator re-renders it here, byte-identical for the same seed and flags), counts equal to the
 //! run's, registered depth close to the simulator's aligned depth.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests fail loudly on broken fixtures
+
 use std::path::{Path, PathBuf};
 
 use truss_core::Frame;
@@ -214,7 +216,7 @@ fn a_recording_cut_mid_chunk_reads_to_the_break_then_names_the_offset() {
         let mut source = RecordingSource::open(&cut, &SourceOptions::default()).unwrap();
         let mut n = 0;
         let err = loop {
-            match source.next() {
+            match source.read_frame() {
                 Ok(Some(_)) => n += 1,
                 Ok(None) => panic!("{name}: read to the end of a cut file"),
                 Err(e) => break e.to_string(),

@@ -2,6 +2,8 @@
 //! decoded by truss-ros and compared field by field with the Python `rosbags` package's reading of the
 //! same files (`tests/fixtures/ros2_bags_golden.json`, from `tools/golden/ros2_bags.py`).
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests fail loudly on broken fixtures
+
 use std::path::PathBuf;
 
 use serde_json::Value as J;

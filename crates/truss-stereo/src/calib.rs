@@ -589,7 +589,7 @@ pub fn calibrate_stereo(
         .flat_map(|a| object.iter().map(move |b| Vector3::from(*a) - Vector3::from(*b)))
         .map(|d| d.norm())
         .fold(0.0, f64::max);
-    if !(baseline > MIN_BASELINE_PER_BOARD * board) {
+    if baseline.is_nan() || baseline <= MIN_BASELINE_PER_BOARD * board {
         return Err(StereoError::Degenerate {
             reason: format!(
                 "the two cameras sit at the same place (baseline {baseline:.3e} in board units, the board spans \

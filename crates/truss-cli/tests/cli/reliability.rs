@@ -294,7 +294,7 @@ fn runs_that_cannot_be_counted_are_refused_by_name() {
     let mut bomb = String::from("a0: &a0 [x, x, x, x, x, x, x, x, x, x]\n");
     for i in 1..10 {
         let p = format!("*a{}", i - 1);
-        bomb.push_str(&format!("a{i}: &a{i} [{}]\n", vec![p.as_str(); 10].join(", ")));
+        bomb.push_str(&format!("a{i}: &a{i} [{}]\n", [p.as_str(); 10].join(", ")));
     }
     std::fs::write(cam.join("camera.yaml"), format!("{bomb}{text}")).unwrap();
     fails_with(&count(&cam, &out, &[]), &["camera.yaml", "aliases"]);

@@ -129,9 +129,10 @@ fn scan_channels(path: &Path, size: u64) -> Result<Table, RosError> {
                 schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
             }
             Ok(mcap::records::Record::Channel(c)) => {
-                if !channels.contains_key(&c.id) {
-                    order.push(c.id);
-                    channels.insert(c.id, c);
+                // A channel record may repeat (chunked files restate it); its first sighting orders it.
+                let id = c.id;
+                if channels.insert(id, c).is_none() {
+                    order.push(id);
                 }
             }
             Ok(mcap::records::Record::Message { header, .. }) => {
