@@ -87,8 +87,10 @@ fn detect_on_a_folder_with_the_bundled_model_lists_its_images() {
 #[test]
 fn detect_refuses_bad_models_in_one_line() {
     let out = temp_dir("detect-bad");
-    std::fs::create_dir_all(&out).unwrap();
-    let text_file = out.join("model.onnx");
+    // The model sits outside the output folder (a folder holding it is not truss detect's to write into).
+    let models = temp_dir("detect-bad-models");
+    std::fs::create_dir_all(&models).unwrap();
+    let text_file = models.join("model.onnx");
     std::fs::write(&text_file, "not a model at all, just some text\n").unwrap();
     for (model, says) in [
         (text_file.to_str().unwrap().to_owned(), "is not an ONNX model"),

@@ -41,6 +41,8 @@ fn calib_then_stereo_on_the_opencv_samples() {
     // A detection on the board of view 03: disparities 140..185 px with f = 539 px and an 84 mm baseline put
     // the board 0.24..0.32 m away.
     let dets = out.join("dets.csv");
+    // The outputs in a folder of their own (`out` holds the camera and detections files).
+    let stereo_out = out.join("stereo");
     std::fs::write(
         &dets,
         "frame,class,score,x1,y1,x2,y2\n0,fruit_mature,0.9,240,80,300,140\n",
@@ -53,7 +55,7 @@ fn calib_then_stereo_on_the_opencv_samples() {
         .arg("--camera")
         .arg(&cam)
         .arg("--out")
-        .arg(&out)
+        .arg(&stereo_out)
         .arg("--detections")
         .arg(&dets)
         .args([
@@ -67,7 +69,7 @@ fn calib_then_stereo_on_the_opencv_samples() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let located = std::fs::read_to_string(out.join("detections_3d.csv")).unwrap();
+    let located = std::fs::read_to_string(stereo_out.join("detections_3d.csv")).unwrap();
     let mut lines = located.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let row: Vec<&str> = lines.next().unwrap().split(',').collect();
@@ -83,9 +85,9 @@ fn calib_then_stereo_on_the_opencv_samples() {
         "points.csv",
         "points.ply",
     ] {
-        assert!(out.join(f).is_file(), "{f} missing");
+        assert!(stereo_out.join(f).is_file(), "{f} missing");
     }
-    let png = image::open(out.join("disparity.png")).unwrap();
+    let png = image::open(stereo_out.join("disparity.png")).unwrap();
     assert!(matches!(png, image::DynamicImage::ImageLuma16(_)));
     let _ = std::fs::remove_dir_all(&out);
 }
