@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Fuzzes every parser truss reads user files with (fuzz/fuzz_targets/), each for SECONDS, with corpora
 # seeded from real files: a small simulated run (camera.yaml, frames.csv, ground truth, a count, its
-# detections), the shared data's OpenCV camera files, YOLO labels and photos, and the PLY fixtures.
+# detections), the shared data's OpenCV camera files, YOLO labels, photos and rosbag2 MCAP files, and the
+# PLY and recording fixtures.
 #
 #   tools/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]      (default 90 s; all targets)
 #
@@ -13,7 +14,7 @@ cd "$(dirname "$0")/.."
 SECONDS_PER_TARGET=${1:-90}
 shift || true
 TARGETS=("$@")
-[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(camera_file frames_csv csv_files settings yolo_labels ply image)
+[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(camera_file frames_csv csv_files settings yolo_labels ply image recording)
 DATA=${TRUSS_DATA:-../shared/data}
 export CARGO_TARGET_DIR=${FUZZ_TARGET_DIR:-$PWD/fuzz/target}
 TRUSS=${TRUSS:-target/debug/truss}
@@ -50,6 +51,14 @@ seed image "$SCRATCH/run/rgb/000000.png"
 seed image "$SCRATCH/run/depth/000000.png"
 if [ -f "$DATA/opencv-chessboard/left01.jpg" ]; then seed image "$DATA/opencv-chessboard/left01.jpg"; fi
 
+mkdir -p fuzz/corpus/recording
+for f in "$DATA"/ros2-bags/*/*.mcap crates/truss-ros/tests/fixtures/recordings/*.mcap; do
+    [ -f "$f" ] && { printf '\x00'; cat "$f"; } >"fuzz/corpus/recording/$(basename "$(dirname "$f")")-$(basename "$f")"
+done
+for f in crates/truss-ros/tests/fixtures/recordings/*.bag; do
+    [ -f "$f" ] && { printf '\x01'; cat "$f"; } >"fuzz/corpus/recording/$(basename "$f")"
+done
+
 # 2. Build, then run each target for its time (one job, one worker: this machine has 2 cores).
 cargo +nightly fuzz build -O "${TARGETS[@]:0:1}" >/dev/null 2>&1 || true
 printf '| target | seconds | executions | crashes |\n|---|---:|---:|---:|\n'
@@ -57,7 +66,7 @@ status=0
 for t in "${TARGETS[@]}"; do
     mkdir -p "fuzz/artifacts/$t"
     max_len=4096
-    [ "$t" = image ] && max_len=65536
+    case "$t" in image) max_len=65536 ;; recording) max_len=262144 ;; esac
     log="$SCRATCH/$t.log"
     cargo +nightly fuzz run -O "$t" "fuzz/corpus/$t" -- -max_total_time="$SECONDS_PER_TARGET" \
         -max_len="$max_len" -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 >"$log" 2>&1 || true
