@@ -564,7 +564,8 @@ mod tests {
         .unwrap_or(usize::MAX);
         assert_eq!(dropped, 5);
         assert_eq!(out.len(), 1);
-        assert!((out[0].bbox.x1 - 80.0).abs() < 1e-3, "{:?}", out[0].bbox);
+        // Corner 80 in input pixels is 79.5 in the pixel-centre frame of the image.
+        assert!((out[0].bbox.x1 - 79.5).abs() < 1e-3, "{:?}", out[0].bbox);
     }
 
     #[test]
