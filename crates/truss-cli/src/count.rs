@@ -77,17 +77,30 @@ pub fn count_run(
     force: bool,
 ) -> Result<CountOutcome> {
     let mut reader = RunReader::open(run)?;
+    count_source(run, &mut reader, out, spec, config, progress, force)
+}
+
+/// Counts the frames of `source` (the run or recording at `name`) into `out`, as [`count_run`] does.
+pub fn count_source(
+    name: &Path,
+    source: &mut dyn FrameSource,
+    out: &Path,
+    spec: &DetectorSpec,
+    config: &CountConfig,
+    progress: bool,
+    force: bool,
+) -> Result<CountOutcome> {
     truss_io::prepare_output(out, &truss_io::COUNT_OUTPUT, force)?;
-    let k = reader.camera().intrinsics;
-    let mut detector = crate::detector::build(spec, run, &k, config.max_depth_m)?;
+    let k = source.camera().intrinsics;
+    let mut detector = crate::detector::build(spec, name, &k, config.max_depth_m)?;
     let bar = if progress {
         frame_spinner("counting")
     } else {
         ProgressBar::hidden()
     };
     let outcome = truss_pipeline::count_run(
-        run,
-        &mut reader,
+        name,
+        source,
         detector.as_mut(),
         &spec.describe(),
         config,

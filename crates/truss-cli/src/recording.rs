@@ -7,7 +7,6 @@ use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use truss_count::CountConfig;
-use truss_io::FrameSource;
 use truss_pipeline::CountOutcome;
 use truss_ros::{Recording, RecordingSource, SourceOptions, TopicFlags};
 
@@ -95,24 +94,7 @@ pub fn count(
     topics: &TopicArgs,
 ) -> Result<CountOutcome> {
     let mut source = open_source(rec, topics)?;
-    truss_io::prepare_output(out, &truss_io::COUNT_OUTPUT, force)?;
-    let k = source.camera().intrinsics;
-    let mut detector = crate::detector::build(spec, rec, &k, config.max_depth_m)?;
-    let bar = if progress {
-        crate::count::frame_spinner("counting")
-    } else {
-        ProgressBar::hidden()
-    };
-    let outcome = truss_pipeline::count_run(
-        rec,
-        &mut source,
-        detector.as_mut(),
-        &spec.describe(),
-        config,
-        out,
-        &mut || bar.inc(1),
-    )?;
-    bar.finish_and_clear();
+    let outcome = crate::count::count_source(rec, &mut source, out, spec, config, progress, force)?;
     report_stats(&source);
     Ok(outcome)
 }
