@@ -1,6 +1,7 @@
 //! Evaluation metrics of the seed papers: CLEAR-MOT (MOTA of seed 000 eq. 7, MOTP, FP, FN, IDSW) and IDF1
 //! computed as py-motmetrics does, with MOTChallenge's ignored boxes; counting accuracy (eq. 8); and the
-//! coefficient of determination of per-truss fruit counts (eq. 9).
+//! coefficient of determination of per-truss fruit counts (eq. 9); and detection AP as pycocotools'
+//! COCOeval computes it ([`detection`]).
 //!
 //! ```
 //! use truss_core::BBox;
@@ -13,6 +14,7 @@
 //! ```
 
 mod count_eval;
+pub mod detection;
 
 pub use count_eval::{BoxesByFrame, CountEvaluation, CountTruth, MissSplit, evaluate_count};
 
