@@ -10,33 +10,40 @@ use truss_store::{RowDay, RunMeta, RunRecord, Store};
 /// The site a run is filed under unless told otherwise.
 pub const DEFAULT_SITE: &str = "greenhouse";
 
-/// Where a count goes in the store: `truss count --db` and `truss db add`.
+/// Where a run is filed in the store: `truss count --db` and `truss db add`.
+#[derive(Args, Clone, Default)]
+pub struct RunFlags {
+    /// The row (a named ridge side) the run is filed under [default: the counted run's folder name].
+    #[arg(long)]
+    pub row: Option<String>,
+    /// The site (greenhouse) of the row.
+    #[arg(long, default_value = DEFAULT_SITE)]
+    pub site: String,
+    /// The robot that recorded the run.
+    #[arg(long)]
+    pub robot: Option<String>,
+    /// When the run was recorded, YYYY-MM-DD or YYYY-MM-DDTHH:MM:SSZ (UTC) [default: a recording's first
+    /// frame stamp; else `truss count`: now, `truss db add`: when the count's summary.json was written].
+    #[arg(long)]
+    pub started_at: Option<String>,
+}
+
+/// `truss count --db`: the store a count goes into, and where in it.
 #[derive(Args, Clone, Default)]
 pub struct StoreArgs {
     /// Also write the count into this store: an SQLite file (created when missing) or a
     /// postgres://user@host/db URL (built with feature `postgres`).
     #[arg(long)]
     pub db: Option<String>,
-    /// With --db: the row (a named ridge side) the run is filed under [default: the run's folder name].
-    #[arg(long)]
-    pub row: Option<String>,
-    /// With --db: the site (greenhouse) of the row.
-    #[arg(long, default_value = DEFAULT_SITE)]
-    pub site: String,
-    /// With --db: the robot that recorded the run.
-    #[arg(long)]
-    pub robot: Option<String>,
-    /// With --db: when the run was recorded, YYYY-MM-DD or YYYY-MM-DDTHH:MM:SSZ (UTC) [default: `truss
-    /// count`: now; `truss db add`: when the count's summary.json was written].
-    #[arg(long)]
-    pub started_at: Option<String>,
+    #[command(flatten)]
+    pub run: RunFlags,
 }
 
 /// `truss db` subcommands.
 #[derive(Subcommand)]
 pub enum DbCommand {
-    /// Add count folders (`truss count --out DIR`) to the store; one already there (same content hash) is
-    /// replaced.
+    /// Add count folders (`truss count --out DIR`) and growth folders (`truss grow --out DIR`) to the
+    /// store; one already there (same content hash) is replaced.
     Add(AddArgs),
     /// List the stored runs.
     Runs(RunsArgs),
@@ -58,25 +65,13 @@ pub struct DbFlag {
 /// Flags of `truss db add`.
 #[derive(Args)]
 pub struct AddArgs {
-    /// Count folders.
+    /// Count folders and growth folders.
     #[arg(required = true)]
     pub counts: Vec<PathBuf>,
-    /// The store: an SQLite file or a postgres:// URL.
-    #[arg(long, default_value = truss_store::DEFAULT_LOCATION)]
-    pub db: String,
-    /// The row the runs are filed under [default: each run's folder name].
-    #[arg(long)]
-    pub row: Option<String>,
-    /// The site of the row.
-    #[arg(long, default_value = DEFAULT_SITE)]
-    pub site: String,
-    /// The robot that recorded the runs.
-    #[arg(long)]
-    pub robot: Option<String>,
-    /// When the runs were recorded, YYYY-MM-DD or YYYY-MM-DDTHH:MM:SSZ [default: when each count's
-    /// summary.json was written].
-    #[arg(long)]
-    pub started_at: Option<String>,
+    #[command(flatten)]
+    pub store: DbFlag,
+    #[command(flatten)]
+    pub run: RunFlags,
 }
 
 /// Flags of `truss db runs`.
@@ -127,40 +122,45 @@ fn folder_name(path: &str) -> String {
         .map_or_else(|| path.to_owned(), |n| n.to_string_lossy().into_owned())
 }
 
-/// Reads a count folder into a run of `row` (default: the counted run's folder name) at `started_at`
-/// (default: when summary.json was written).
-fn record(
-    dir: &Path,
-    site: &str,
-    row: Option<&str>,
-    robot: Option<&str>,
-    started_at: Option<&str>,
-) -> Result<RunRecord> {
-    let started_at = match started_at {
-        Some(t) => truss_store::parse_time(t)?,
-        None => {
-            let summary = dir.join(truss_io::count_files::SUMMARY);
-            let modified = std::fs::metadata(&summary)
-                .and_then(|m| m.modified())
-                .with_context(|| format!("{}: not a count folder", dir.display()))?;
-            truss_store::format_system_time(modified)
-        }
-    };
-    let row = match row {
-        Some(r) => r.to_owned(),
-        None => {
-            let summary: truss_io::CountSummaryFile =
-                truss_io::read_json(&dir.join(truss_io::count_files::SUMMARY))?;
-            folder_name(&summary.source.path)
-        }
-    };
+/// When a count's run started: `--started-at` if given, else when its recording's first frame was
+/// recorded (summary.json's `recorded_at_unix_s`), else `fallback` (a simulated run has no clock).
+fn started_at(
+    flag: Option<&str>,
+    summary: &truss_io::CountSummaryFile,
+    fallback: impl FnOnce() -> Result<String>,
+) -> Result<String> {
+    match (flag, summary.recorded_at_unix_s) {
+        (Some(t), _) => Ok(truss_store::parse_time(t)?),
+        (None, Some(s)) => Ok(truss_store::format_unix(s)),
+        (None, None) => fallback(),
+    }
+}
+
+/// Reads a count folder into a run filed by `flags` (the row defaults to the counted run's folder name),
+/// started at [`started_at`] with `fallback` when nothing dates it.
+fn record(dir: &Path, flags: &RunFlags, fallback: impl FnOnce() -> Result<String>) -> Result<RunRecord> {
+    let summary_path = dir.join(truss_io::count_files::SUMMARY);
+    let summary: truss_io::CountSummaryFile = truss_io::read_json(&summary_path)
+        .with_context(|| format!("{}: not a count folder", dir.display()))?;
     let meta = RunMeta {
-        site: site.to_owned(),
-        row,
-        robot: robot.map(str::to_owned),
-        started_at,
+        site: flags.site.clone(),
+        row: flags
+            .row
+            .clone()
+            .unwrap_or_else(|| folder_name(&summary.source.path)),
+        robot: flags.robot.clone(),
+        started_at: started_at(flags.started_at.as_deref(), &summary, fallback)?,
     };
     Ok(RunRecord::from_count_dir(dir, meta)?)
+}
+
+/// When `summary` (a count folder's summary.json) was written, for a count `truss db add` cannot date
+/// otherwise.
+fn written_at(summary: &Path) -> Result<String> {
+    let modified = std::fs::metadata(summary)
+        .and_then(|m| m.modified())
+        .with_context(|| format!("reading the time of {}", summary.display()))?;
+    Ok(truss_store::format_system_time(modified))
 }
 
 /// Adds one run, printing what happened on stderr (stdout stays the command's own output).
@@ -183,20 +183,48 @@ fn add(store: &mut Store, run: &RunRecord, dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Adds a `truss grow --out DIR` folder: its row defaults to the series folder's name, day 0 to when
+/// grow.json was written.
+fn add_growth(store: &mut Store, dir: &Path, flags: &RunFlags) -> Result<()> {
+    let summary = dir.join(truss_store::GROW_SUMMARY_FILE);
+    let started_at = match &flags.started_at {
+        Some(t) => truss_store::parse_time(t)?,
+        None => written_at(&summary)?,
+    };
+    let series: serde_json::Value = truss_io::read_json(&summary)?;
+    let meta = RunMeta {
+        site: flags.site.clone(),
+        row: flags
+            .row
+            .clone()
+            .unwrap_or_else(|| folder_name(series["series"].as_str().unwrap_or(&dir.display().to_string()))),
+        robot: flags.robot.clone(),
+        started_at,
+    };
+    let g = truss_store::GrowthRecord::from_grow_dir(dir, meta)?;
+    let added = store
+        .add_growth(&g)
+        .with_context(|| format!("adding {} to {}", dir.display(), store.location()))?;
+    eprintln!(
+        "{} growth series {} ({} / {}, day 0 {}: {} days, {} fruit) in {}",
+        if added.replaced { "replaced" } else { "stored" },
+        added.run_id,
+        g.meta.site,
+        g.meta.row,
+        g.meta.started_at,
+        g.days,
+        g.curves.len(),
+        store.location()
+    );
+    Ok(())
+}
+
 /// `truss count --db`: files the count just written to `out` (started now unless told) under `--row`.
 pub fn store_count(args: &StoreArgs, out: &Path) -> Result<()> {
     let Some(location) = &args.db else {
         return Ok(());
     };
-    let now = truss_store::now();
-    let started_at = args.started_at.as_deref().unwrap_or(&now);
-    let run = record(
-        out,
-        &args.site,
-        args.row.as_deref(),
-        args.robot.as_deref(),
-        Some(started_at),
-    )?;
+    let run = record(out, &args.run, || Ok(truss_store::now()))?;
     add(&mut open(location)?, &run, out)
 }
 
@@ -204,15 +232,15 @@ pub fn store_count(args: &StoreArgs, out: &Path) -> Result<()> {
 pub fn db(cmd: &DbCommand) -> Result<()> {
     match cmd {
         DbCommand::Add(a) => {
-            let mut store = open(&a.db)?;
+            let mut store = open(&a.store.db)?;
             for dir in &a.counts {
-                let run = record(
-                    dir,
-                    &a.site,
-                    a.row.as_deref(),
-                    a.robot.as_deref(),
-                    a.started_at.as_deref(),
-                )?;
+                if dir.join(truss_store::GROW_SUMMARY_FILE).is_file() {
+                    add_growth(&mut store, dir, &a.run)?;
+                    continue;
+                }
+                let run = record(dir, &a.run, || {
+                    written_at(&dir.join(truss_io::count_files::SUMMARY))
+                })?;
                 add(&mut store, &run, dir)?;
             }
             Ok(())

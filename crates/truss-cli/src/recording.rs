@@ -142,18 +142,7 @@ pub fn info(args: &InfoArgs) -> Result<()> {
         survey.messages,
         survey.duration_s
     );
-    println!("| topic | type | messages | rate (Hz) | decodable |");
-    println!("|---|---|---:|---:|---|");
-    for t in &survey.topics {
-        let rate = t.rate_hz.map_or_else(|| "-".to_owned(), |r| format!("{r:.2}"));
-        println!(
-            "| {} | {} | {} | {rate} | {} |",
-            t.topic,
-            t.msgtype,
-            t.count,
-            if t.decodable { "yes" } else { "no" }
-        );
-    }
+    print!("{}", survey.topic_table());
     println!("truss would use:");
     match selection {
         Ok(s) => s.reasons.iter().for_each(|r| println!("- {r}")),

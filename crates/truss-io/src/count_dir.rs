@@ -134,6 +134,10 @@ pub struct CountSummaryFile {
     pub truss_version: String,
     /// The run (or recording) the count was made from.
     pub source: crate::SourceIdentity,
+    /// When the source's first frame was recorded (seconds since 1970-01-01 UTC), for sources that
+    /// know it ([`crate::FrameSource::recorded_at_unix_s`]); absent for simulated runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorded_at_unix_s: Option<i64>,
     /// The content hash of each other file of the folder, by name: a reader refuses a folder whose files
     /// differ ([`crate::check_count`]).
     pub files: std::collections::BTreeMap<String, String>,

@@ -25,6 +25,7 @@ mod detections;
 mod error;
 mod glob;
 mod gt;
+mod label_sets;
 mod manifest;
 mod mot;
 mod out_dir;
@@ -51,9 +52,12 @@ pub use gt::{
     BoxesReader, BoxesWriter, GroundTruth, GtBox, GtFruit, GtPose, GtTruss, files as gt_files, read_fruits,
     read_poses, read_trusses, write_fruits, write_poses, write_trusses,
 };
+pub use label_sets::{CocoImage, CocoLabels, read_coco_labels, read_dataset_names};
 pub use manifest::{SourceIdentity, check_count, count_file_hashes, file_hash, source_identity};
 pub use mot::{MotRecord, MotWriter, read_mot};
-pub use out_dir::{COUNT_OUTPUT, DETECT_OUTPUT, OutputKind, RUN_OUTPUT, STEREO_OUTPUT, prepare_output};
+pub use out_dir::{
+    COUNT_OUTPUT, DETECT_OUTPUT, OutputKind, RUN_OUTPUT, STEREO_OUTPUT, VAL_OUTPUT, prepare_output,
+};
 pub use run::{FrameRecord, RunReader, RunWriter, paths, read_rgb_image, write_depth_png, write_rgb_png};
 pub use stereo_files::{
     BOXES_HEADER, LOCATED_HEADER, POINTS_HEADER, read_gray_image, write_box_centres, write_located,
@@ -72,4 +76,10 @@ pub trait FrameSource {
     fn camera(&self) -> &Camera;
     /// The next frame, `None` at the end of the stream.
     fn next_frame(&mut self) -> Option<Result<Frame, IoError>>;
+    /// When the first frame read so far was recorded, in whole seconds since 1970-01-01 UTC, where the
+    /// source knows (a recording's message stamps); `None` for sources without a clock, such as a
+    /// simulated run.
+    fn recorded_at_unix_s(&self) -> Option<i64> {
+        None
+    }
 }

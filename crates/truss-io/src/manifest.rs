@@ -73,14 +73,15 @@ pub fn file_hash(path: &Path) -> Result<String, IoError> {
     Ok(h.hex())
 }
 
-/// The identity of a count's source: a run directory (its camera.yaml and frames.csv) or a recording file
-/// (its size and its first and last [`RECORDING_SAMPLE_BYTES`]).
+/// The identity of a count's source: a run directory (its camera.yaml and frames.csv), a recording file
+/// (its size and its first and last [`RECORDING_SAMPLE_BYTES`]), or a recording folder such as a rosbag2
+/// bag (each file's name and sample, in name order).
 ///
 /// # Errors
 /// A file that cannot be read.
 pub fn source_identity(path: &Path) -> Result<SourceIdentity, IoError> {
     let mut h = Fnv::new();
-    if path.is_dir() {
+    if path.join(paths::FRAMES).is_file() {
         for name in [paths::CAMERA, paths::FRAMES] {
             h.update(name.as_bytes());
             hash_file_into(&mut h, &path.join(name))?;
@@ -94,25 +95,49 @@ pub fn source_identity(path: &Path) -> Result<SourceIdentity, IoError> {
                 hash_file_into(&mut h, &image)?;
             }
         }
+    } else if path.is_dir() {
+        let mut files: Vec<_> = std::fs::read_dir(path)
+            .map_err(|e| IoError::os(path, e))?
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .filter(|p| p.is_file())
+            .collect();
+        files.sort();
+        if files.is_empty() {
+            return Err(IoError::os(
+                path.join(paths::FRAMES),
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            ));
+        }
+        for f in files {
+            h.update(f.file_name().map_or(&[][..], |n| n.as_encoded_bytes()));
+            sample_file_into(&mut h, &f)?;
+        }
     } else {
-        use std::io::{Seek as _, SeekFrom};
-        let mut f = std::fs::File::open(path).map_err(|e| IoError::os(path, e))?;
-        let size = f.metadata().map_err(|e| IoError::os(path, e))?.len();
-        h.update(&size.to_le_bytes());
-        let mut buf = Vec::new();
-        (&mut f)
-            .take(RECORDING_SAMPLE_BYTES)
-            .read_to_end(&mut buf)
-            .map_err(|e| IoError::os(path, e))?;
-        let tail = size.saturating_sub(RECORDING_SAMPLE_BYTES).max(buf.len() as u64);
-        f.seek(SeekFrom::Start(tail)).map_err(|e| IoError::os(path, e))?;
-        f.read_to_end(&mut buf).map_err(|e| IoError::os(path, e))?;
-        h.update(&buf);
+        sample_file_into(&mut h, path)?;
     }
     Ok(SourceIdentity {
         path: path.display().to_string(),
         hash: h.hex(),
     })
+}
+
+/// Hashes a file's size and its first and last [`RECORDING_SAMPLE_BYTES`] (a recording can be gigabytes).
+fn sample_file_into(h: &mut Fnv, path: &Path) -> Result<(), IoError> {
+    use std::io::{Seek as _, SeekFrom};
+    let mut f = std::fs::File::open(path).map_err(|e| IoError::os(path, e))?;
+    let size = f.metadata().map_err(|e| IoError::os(path, e))?.len();
+    h.update(&size.to_le_bytes());
+    let mut buf = Vec::new();
+    (&mut f)
+        .take(RECORDING_SAMPLE_BYTES)
+        .read_to_end(&mut buf)
+        .map_err(|e| IoError::os(path, e))?;
+    let tail = size.saturating_sub(RECORDING_SAMPLE_BYTES).max(buf.len() as u64);
+    f.seek(SeekFrom::Start(tail)).map_err(|e| IoError::os(path, e))?;
+    f.read_to_end(&mut buf).map_err(|e| IoError::os(path, e))?;
+    h.update(&buf);
+    Ok(())
 }
 
 /// The image paths (colour, then depth) of the first and last rows of a `frames.csv`, as written.
@@ -214,6 +239,30 @@ mod tests {
         bytes[(3 << 20) - 1] = 8;
         std::fs::write(&p, bytes).map_err(|e| IoError::os(&p, e))?;
         assert_ne!(source_identity(&p)?.hash, a.hash, "the last byte is hashed");
+        Ok(())
+    }
+
+    #[test]
+    fn a_recording_folder_identity_covers_each_file() -> Result<(), IoError> {
+        let d = std::env::temp_dir().join(format!("truss-manifest-dir-{}", std::process::id()));
+        let bag = d.join("bag");
+        std::fs::create_dir_all(&bag).map_err(|e| IoError::os(&bag, e))?;
+        let write = |name: &str, text: &str| {
+            let p = bag.join(name);
+            std::fs::write(&p, text).map_err(|e| IoError::os(&p, e))
+        };
+        write("metadata.yaml", "storage_identifier: sqlite3")?;
+        write("bag_0.db3", "first")?;
+        let a = source_identity(&bag)?;
+        assert_eq!(source_identity(&bag)?, a, "the same folder, the same identity");
+        write("bag_0.db3", "other")?;
+        let b = source_identity(&bag)?;
+        assert_ne!(b.hash, a.hash, "a part's content is hashed");
+        write("bag_1.db3", "first")?;
+        assert_ne!(source_identity(&bag)?.hash, b.hash, "a new part is hashed");
+        let empty = d.join("empty");
+        std::fs::create_dir_all(&empty).map_err(|e| IoError::os(&empty, e))?;
+        assert!(source_identity(&empty).is_err(), "an empty folder is no source");
         Ok(())
     }
 }

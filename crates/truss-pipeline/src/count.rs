@@ -70,6 +70,7 @@ pub fn count_run(
     let post_detection_fps = summary.frames as f64 / push_time.as_secs_f64().max(1e-9);
     let mut file = summary_file(&summary, detector_spec, config, post_detection_fps);
     file.source = identity;
+    file.recorded_at_unix_s = source.recorded_at_unix_s();
     file.detections_dropped = detector.dropped();
     file.files = truss_io::count_file_hashes(out)?;
     truss_io::write_json(&manifest, &file)?;
@@ -187,6 +188,7 @@ pub fn summary_file(
             path: String::new(),
             hash: String::new(),
         },
+        recorded_at_unix_s: None,
         files: std::collections::BTreeMap::new(),
         detections_dropped: 0,
         trusses: s.trusses,

@@ -564,4 +564,19 @@ impl FrameSource for RecordingSource {
             }
         }
     }
+
+    /// The first frame's colour stamp, when it reads as wall-clock time (on or after
+    /// [`EARLIEST_WALL_CLOCK_S`]); stamps from a clock that starts at boot or at a simulation's zero
+    /// give `None`.
+    fn recorded_at_unix_s(&self) -> Option<i64> {
+        let s = self.first_ns?.div_euclid(NS_PER_S);
+        (s >= EARLIEST_WALL_CLOCK_S).then_some(s)
+    }
 }
+
+/// 2000-01-01T00:00:00Z in seconds since 1970: a message stamp before it comes from a clock that started
+/// at boot or at a simulation's zero (ROS `use_sim_time`), not from the wall clock, so it dates nothing.
+pub const EARLIEST_WALL_CLOCK_S: i64 = 946_684_800;
+
+/// Nanoseconds in a second.
+const NS_PER_S: i64 = 1_000_000_000;

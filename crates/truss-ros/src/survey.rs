@@ -39,6 +39,24 @@ pub struct Survey {
     pub duration_s: f64,
 }
 
+impl Survey {
+    /// Its topics as a Markdown table (topic, type, messages, rate, decodable), as `truss info` prints.
+    #[must_use]
+    pub fn topic_table(&self) -> String {
+        let mut out =
+            String::from("| topic | type | messages | rate (Hz) | decodable |\n|---|---|---:|---:|---|\n");
+        for t in &self.topics {
+            let rate = t.rate_hz.map_or_else(|| "-".to_owned(), |r| format!("{r:.2}"));
+            let decodable = if t.decodable { "yes" } else { "no" };
+            out += &format!(
+                "| {} | {} | {} | {rate} | {decodable} |\n",
+                t.topic, t.msgtype, t.count
+            );
+        }
+        out
+    }
+}
+
 /// Reads every message once (without decoding) for counts, spans and rates; `progress(read, total)` in
 /// bytes.
 ///

@@ -59,6 +59,9 @@ fn open(name: &str, topics: TopicFlags) -> RecordingSource {
     .unwrap()
 }
 
+/// `EPOCH_S` of tools/golden/ros_recordings.py: the fixtures' stamp of the run's time 0.
+const FIXTURE_EPOCH_S: i64 = 1_700_000_000;
+
 const LOSSLESS_ALIGNED: [&str; 4] = ["row_zstd.mcap", "row_lz4.mcap", "row_db3", "row_wrapper.bag"];
 
 #[test]
@@ -66,6 +69,11 @@ fn lossless_aligned_recordings_give_the_run_directory_frames() {
     let run = run_dir("frames");
     let expected = frames(&mut RunReader::open(&run).unwrap());
     let camera = *RunReader::open(&run).unwrap().camera();
+    assert_eq!(
+        RunReader::open(&run).unwrap().recorded_at_unix_s(),
+        None,
+        "a simulated run has no clock"
+    );
     assert_eq!(expected.len(), 10);
     for name in LOSSLESS_ALIGNED {
         let mut source = open(name, TopicFlags::default());
@@ -79,6 +87,10 @@ fn lossless_aligned_recordings_give_the_run_directory_frames() {
             assert_eq!(g.odometry, e.odometry, "{name} frame {}", e.index);
             assert!((g.timestamp_s - e.timestamp_s).abs() < 1e-9, "{name}");
         }
+        // The fixtures' stamps are FIXTURE_EPOCH_S + the run's timestamps: the wall-clock start.
+        #[allow(clippy::cast_possible_truncation)] // a few seconds
+        let start = FIXTURE_EPOCH_S + expected[0].timestamp_s.floor() as i64;
+        assert_eq!(source.recorded_at_unix_s(), Some(start), "{name}");
         let s = source.stats();
         assert_eq!(
             (s.color_unpaired, s.depth_unpaired, s.frame_gaps),

@@ -8,7 +8,7 @@ use crate::backend::Value;
 use crate::{Store, StoreError};
 
 /// The tables, each with the order its rows are exported in.
-pub const TABLES: [(&str, &str); 7] = [
+pub const TABLES: [(&str, &str); 10] = [
     ("truss_schema", "version"),
     ("sites", "id"),
     ("rows", "id"),
@@ -16,6 +16,9 @@ pub const TABLES: [(&str, &str); 7] = [
     ("trusses", "run_id, truss_id"),
     ("fruits", "run_id, fruit_index"),
     ("frames", "run_id"),
+    ("grow_series", "id"),
+    ("growth", "series_id, fruit"),
+    ("fruit_days", "series_id, fruit, day"),
 ];
 
 /// A CSV field: quoted when it holds a comma, quote or line break.

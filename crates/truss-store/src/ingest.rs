@@ -256,16 +256,7 @@ impl Store {
                 .execute("DELETE FROM runs WHERE id = ?", &[Value::Int(*id)])?;
         }
         // 3. The site and row, created when new.
-        let site = self.upsert_id(
-            "INSERT INTO sites (name) VALUES (?) ON CONFLICT (name) DO NOTHING",
-            "SELECT id FROM sites WHERE name = ?",
-            &[Value::from(m.site.as_str())],
-        )?;
-        let row = self.upsert_id(
-            "INSERT INTO rows (site_id, name) VALUES (?, ?) ON CONFLICT (site_id, name) DO NOTHING",
-            "SELECT id FROM rows WHERE site_id = ? AND name = ?",
-            &[Value::Int(site), Value::from(m.row.as_str())],
-        )?;
+        let row = self.row_id(&m.site, &m.row)?;
         // 4. The run.
         let s = &run.summary;
         let settings = serde_json::to_string(&s.settings).map_err(|e| StoreError::invalid("settings", e))?;
@@ -359,6 +350,20 @@ impl Store {
             run_id,
             replaced: !old.is_empty(),
         })
+    }
+
+    /// The id of `row` of `site`, both created when new (inside the caller's transaction).
+    pub(crate) fn row_id(&mut self, site: &str, row: &str) -> Result<i64, StoreError> {
+        let site = self.upsert_id(
+            "INSERT INTO sites (name) VALUES (?) ON CONFLICT (name) DO NOTHING",
+            "SELECT id FROM sites WHERE name = ?",
+            &[Value::from(site)],
+        )?;
+        self.upsert_id(
+            "INSERT INTO rows (site_id, name) VALUES (?, ?) ON CONFLICT (site_id, name) DO NOTHING",
+            "SELECT id FROM rows WHERE site_id = ? AND name = ?",
+            &[Value::Int(site), Value::from(row)],
+        )
     }
 
     /// Inserts (unless there) and gives the id that `select` finds with the same parameters.

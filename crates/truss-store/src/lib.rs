@@ -24,6 +24,7 @@
 mod backend;
 mod error;
 mod export;
+mod growth;
 mod ingest;
 pub mod load;
 #[cfg(feature = "postgres")]
@@ -39,10 +40,14 @@ mod time;
 pub use backend::{Engine, Rows, Value};
 pub use error::StoreError;
 pub use export::TABLES;
+pub use growth::{
+    FRUIT_DAYS_FILE, FruitCurve, FruitDay, FruitForecast, GROW_SUMMARY_FILE, GROWTH_FILE, GrowthRecord,
+    SeriesForecast,
+};
 pub use ingest::{Added, FRAME_FILE, FramePicture, RunMeta, RunRecord, WriteStep, content_hash};
 pub use query::{Change, RowDay, RunInfo, StoredTruss};
 pub use schema::SCHEMA_VERSION;
-pub use time::{date_of, format_system_time, now, parse_time};
+pub use time::{date_of, format_system_time, format_unix, now, parse_time, unix_seconds};
 
 use backend::Backend;
 

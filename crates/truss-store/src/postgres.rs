@@ -17,7 +17,7 @@ impl Postgres {
     /// Connects to `url` (`postgres://user@host:port/db`, or `?host=/socket/dir`); `location` is the
     /// URL without its password, for messages.
     pub fn connect(url: &str, location: &str) -> Result<Self, StoreError> {
-        let client = Client::connect(url, NoTls).map_err(|e| StoreError::db(location, e))?;
+        let client = Client::connect(url, NoTls).map_err(|e| StoreError::db(location, chain(&e)))?;
         Ok(Self {
             client,
             location: location.to_owned(),
@@ -28,8 +28,17 @@ impl Postgres {
         // The server's message (with its detail) reads better than the client's "db error".
         let message = e
             .as_db_error()
-            .map_or_else(|| e.to_string(), |d| d.message().to_owned());
+            .map_or_else(|| chain(e), |d| d.message().to_owned());
         StoreError::db(&self.location, message)
+    }
+}
+
+/// A client error with its cause ("error connecting to server: Connection refused (os error 111)"):
+/// the client's own message alone does not say what went wrong.
+fn chain(e: &postgres::Error) -> String {
+    match std::error::Error::source(e) {
+        Some(cause) => format!("{e}: {cause}"),
+        None => e.to_string(),
     }
 }
 

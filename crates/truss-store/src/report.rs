@@ -7,9 +7,9 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use crate::svg::{Series, esc, line_chart};
-use crate::{RowDay, Store, StoreError};
+use crate::{RowDay, SeriesForecast, Store, StoreError};
 
-/// The table the growth pipeline (`truss grow`) will write; the report's growth section appears when it
+/// The table of the growth pipeline's curves (`truss grow`); the report's growth section appears when it
 /// holds rows.
 pub const GROWTH_TABLE: &str = "growth";
 
@@ -39,6 +39,120 @@ fn row_label(day: &RowDay, many_sites: bool) -> String {
     }
 }
 
+/// Fruit whose fitted size curves one chart draws (more would not read on a phone).
+const MAX_CURVES: usize = 8;
+
+/// Days a chart runs past the series' last day, so that the forecast part of each curve shows.
+const FORECAST_DAYS: i64 = 14;
+
+/// Days in a harvest-forecast bucket.
+const DAYS_PER_WEEK: f64 = 7.0;
+
+fn cell(v: Option<f64>, decimals: usize) -> String {
+    v.map_or_else(|| "–".to_owned(), |v| format!("{v:.decimals$}"))
+}
+
+/// One row's latest growth series: its fitted size curves, each fruit's forecast, and the fruit
+/// reaching the harvest stage per week.
+fn growth_section(g: &SeriesForecast, many_sites: bool) -> String {
+    let name = if many_sites {
+        format!("{} / {}", g.site, g.row)
+    } else {
+        g.row.clone()
+    };
+    let fitted: Vec<_> = g
+        .fruits
+        .iter()
+        .filter(|f| f.a_mm.is_some() && f.x0_day.is_some() && f.d_per_day.is_some())
+        .collect();
+    let mut out = String::new();
+    let _ = write!(
+        out,
+        "<section class=\"growth\" data-row=\"{}\"><h3>{}</h3><p class=\"note\">{}-day series from {} ({} clouds): \
+         {} fruit, {} with a fitted curve.</p>",
+        esc(&g.row),
+        esc(&name),
+        g.days,
+        crate::date_of(&g.started_at),
+        esc(&g.cloud),
+        g.fruits.len(),
+        fitted.len()
+    );
+    // 1. The fitted size curves over the series and a little past it (eq. 5).
+    let last_day = g.days - 1 + FORECAST_DAYS;
+    let start = crate::unix_seconds(&g.started_at).unwrap_or_default();
+    let dates: Vec<String> = (0..=last_day)
+        .map(|d| crate::date_of(&crate::format_unix(start + d * 86_400)).to_owned())
+        .collect();
+    #[allow(clippy::cast_precision_loss)] // days of a season
+    let series: Vec<Series> = fitted
+        .iter()
+        .take(MAX_CURVES)
+        .map(|f| {
+            let (a, x0, d) = (
+                f.a_mm.unwrap_or(0.0),
+                f.x0_day.unwrap_or(0.0),
+                f.d_per_day.unwrap_or(0.0),
+            );
+            Series {
+                name: format!("fruit {}", f.fruit),
+                values: (0..=last_day)
+                    .map(|t| Some(a / (1.0 + (-d * (t as f64 - x0)).exp())))
+                    .collect(),
+            }
+        })
+        .collect();
+    if !series.is_empty() {
+        out.push_str(&line_chart(
+            &format!("growth-{}", esc(&g.row)),
+            &format!("Fitted transverse diameter (mm), {name}"),
+            &dates,
+            &series,
+            false,
+        ));
+    }
+    // 2. Each fruit's forecast.
+    out.push_str(
+        "<div class=\"scroll\"><table class=\"forecast\"><thead><tr><th>fruit</th><th>days seen</th>\
+         <th>final diameter (mm)</th><th>fastest growth (mm/day)</th><th>size plateau</th><th>harvest</th></tr></thead><tbody>",
+    );
+    for f in &g.fruits {
+        let _ = write!(
+            out,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            f.fruit,
+            f.days_seen,
+            cell(f.a_mm, 1),
+            cell(f.g_max_mm_per_day, 2),
+            f.plateau_date.as_deref().unwrap_or("–"),
+            f.harvest_date.as_deref().unwrap_or("–")
+        );
+    }
+    out.push_str("</tbody></table></div>");
+    // 3. Fruit reaching the harvest stage, per week from day 0.
+    let mut weeks: BTreeMap<i64, usize> = BTreeMap::new();
+    for f in &g.fruits {
+        if let Some(d) = f.harvest_date.as_deref().and_then(crate::unix_seconds) {
+            #[allow(clippy::cast_possible_truncation, clippy::cast_precision_loss)] // days of a season
+            let week = ((d - start) as f64 / 86_400.0 / DAYS_PER_WEEK).floor() as i64;
+            *weeks.entry(week).or_default() += 1;
+        }
+    }
+    if !weeks.is_empty() {
+        out.push_str(
+            "<div class=\"scroll\"><table class=\"harvest\"><thead><tr><th>week from</th><th>fruit reaching harvest</th>\
+             </tr></thead><tbody>",
+        );
+        for (week, n) in weeks {
+            let from = crate::date_of(&crate::format_unix(start + week * 7 * 86_400)).to_owned();
+            let _ = write!(out, "<tr><td>{from}</td><td data-fruit=\"{n}\">{n}</td></tr>");
+        }
+        out.push_str("</tbody></table></div>");
+    }
+    out.push_str("</section>");
+    out
+}
+
 /// The report of everything in `store`, as one HTML document; `generated` is the time it names.
 ///
 /// Steps: 1. per row and date; 2. the totals table; 3. the charts over the season; 4. each row's latest
@@ -66,20 +180,43 @@ pub fn html(store: &mut Store, generated: &str) -> Result<String, StoreError> {
         esc(store.location()),
         esc(generated)
     );
-    if days.is_empty() {
+    let has_growth = store.count_rows(GROWTH_TABLE)? > 0;
+    if days.is_empty() && !has_growth {
         out.push_str(
             "<p id=\"empty\">The store holds no runs yet: <code>truss count RUN --out DIR --db truss.db --row R</code> \
              or <code>truss db add COUNT_DIR</code> adds one.</p></body></html>\n",
         );
         return Ok(out);
     }
+    if !days.is_empty() {
+        counts(store, &days, &runs, many_sites, &mut out)?;
+    }
+    // 5. Growth and harvest forecasts, once the growth pipeline writes its table.
+    if has_growth {
+        out.push_str("<h2 id=\"growth\">Growth and harvest forecast</h2>");
+        for series in store.growth_forecasts()? {
+            out.push_str(&growth_section(&series, many_sites));
+        }
+    }
+    out.push_str("</body></html>\n");
+    Ok(out)
+}
+
+/// Steps 2–4 of [`html`]: the totals table, the charts over the season, each row's latest run.
+fn counts(
+    store: &mut Store,
+    days: &[RowDay],
+    runs: &[crate::RunInfo],
+    many_sites: bool,
+    out: &mut String,
+) -> Result<(), StoreError> {
     // 2. Totals per row and date.
     out.push_str(
         "<h2>Totals per row and date</h2><div class=\"scroll\"><table id=\"totals\"><thead><tr><th>row</th>\
          <th>date</th><th>runs</th><th>trusses</th><th>mature</th><th>immature</th><th>mature share</th>\
          <th>Δ trusses</th><th>Δ mature</th><th>Δ immature</th></tr></thead><tbody>",
     );
-    for d in &days {
+    for d in days {
         let _ = write!(
             out,
             "<tr data-row=\"{}\" data-date=\"{}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
@@ -107,7 +244,7 @@ pub fn html(store: &mut Store, generated: &str) -> Result<String, StoreError> {
         .into_iter()
         .collect();
     let mut by_row: BTreeMap<String, Vec<&RowDay>> = BTreeMap::new();
-    for d in &days {
+    for d in days {
         by_row.entry(row_label(d, many_sites)).or_default().push(d);
     }
     let series = |f: &dyn Fn(&RowDay) -> f64| -> Vec<Series> {
@@ -198,14 +335,5 @@ pub fn html(store: &mut Store, generated: &str) -> Result<String, StoreError> {
         }
         out.push_str("</tbody></table></div></section>");
     }
-    // 5. Growth and harvest forecasts, once the growth pipeline writes its table.
-    let growth = store.count_rows(GROWTH_TABLE)?;
-    if growth > 0 {
-        let _ = write!(
-            out,
-            "<h2 id=\"growth\">Growth and harvest forecast</h2><p>{growth} growth results are in the store.</p>"
-        );
-    }
-    out.push_str("</body></html>\n");
-    Ok(out)
+    Ok(())
 }

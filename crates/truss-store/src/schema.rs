@@ -3,7 +3,7 @@
 //!
 //! The SQL is shared by both engines: `BIGINT`, `DOUBLE PRECISION` and `TEXT` mean the same to both, and
 //! `{id}` stands for the engine's auto-numbered key. Times are UTC text (`YYYY-MM-DDTHH:MM:SSZ`), JSON is
-//! text. Picks and growth get their tables in the migration that lands with their pipelines.
+//! text. Picks get their tables in the migration that lands with their pipeline.
 
 use crate::backend::{Backend, Value};
 use crate::{StoreError, time};
@@ -15,7 +15,7 @@ pub const SCHEMA_VERSION: i64 = MIGRATIONS.len() as i64;
 const MIGRATION_LOCK: i64 = 0x74_72_75_73_73;
 
 /// Migration `i + 1` is `MIGRATIONS[i]`.
-pub const MIGRATIONS: [&str; 2] = [
+pub const MIGRATIONS: [&str; 3] = [
     // 1: sites, rows, runs and what a count found.
     "CREATE TABLE sites (
         id {id},
@@ -82,6 +82,44 @@ pub const MIGRATIONS: [&str; 2] = [
         caption TEXT NOT NULL,
         png_base64 TEXT NOT NULL
     );",
+    // 3: growth series (`truss grow`): per fruit its curves, per fruit and day its measurements.
+    "CREATE TABLE grow_series (
+        id {id},
+        row_id BIGINT NOT NULL REFERENCES rows (id),
+        content_hash TEXT NOT NULL UNIQUE,
+        source TEXT NOT NULL,
+        started_at TEXT NOT NULL,
+        cloud TEXT NOT NULL,
+        days BIGINT NOT NULL,
+        fruits BIGINT NOT NULL,
+        summary TEXT NOT NULL,
+        truss_version TEXT NOT NULL,
+        ingested_at TEXT NOT NULL
+    );
+    CREATE INDEX grow_series_by_row_and_time ON grow_series (row_id, started_at);
+    CREATE TABLE growth (
+        series_id BIGINT NOT NULL REFERENCES grow_series (id),
+        fruit BIGINT NOT NULL,
+        days_seen BIGINT NOT NULL,
+        a_mm DOUBLE PRECISION,
+        x0_day DOUBLE PRECISION,
+        d_per_day DOUBLE PRECISION,
+        g_max_mm_per_day DOUBLE PRECISION,
+        r2 DOUBLE PRECISION,
+        plateau_day DOUBLE PRECISION,
+        harvest_day DOUBLE PRECISION,
+        PRIMARY KEY (series_id, fruit)
+    );
+    CREATE TABLE fruit_days (
+        series_id BIGINT NOT NULL REFERENCES grow_series (id),
+        fruit BIGINT NOT NULL,
+        day BIGINT NOT NULL,
+        transverse_mm DOUBLE PRECISION NOT NULL,
+        vertical_mm DOUBLE PRECISION NOT NULL,
+        volume_mm3 DOUBLE PRECISION NOT NULL,
+        stage TEXT NOT NULL
+    );
+    CREATE INDEX fruit_days_by_series ON fruit_days (series_id, fruit, day);",
 ];
 
 /// The store's schema version (0 for a new store) — inside a transaction that holds the migration lock.

@@ -76,6 +76,7 @@ impl RunRecord {
                 path: format!("synthetic:{seed}"),
                 hash: content_hash(&[("synthetic", identity.as_bytes())]),
             },
+            recorded_at_unix_s: None,
             files: BTreeMap::new(),
             trusses: n,
             mature,

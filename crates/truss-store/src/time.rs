@@ -63,6 +63,16 @@ pub fn now() -> String {
 /// # Errors
 /// Anything else, or a field out of range (month 13, 31 February, hour 24).
 pub fn parse_time(text: &str) -> Result<String, StoreError> {
+    parse_unix(text).map(format_unix)
+}
+
+/// Seconds since 1970-01-01 UTC of a time [`parse_time`] reads; `None` for text it refuses.
+#[must_use]
+pub fn unix_seconds(text: &str) -> Option<i64> {
+    parse_unix(text).ok()
+}
+
+fn parse_unix(text: &str) -> Result<i64, StoreError> {
     let bad = || StoreError::BadTime {
         value: text.to_owned(),
     };
@@ -100,9 +110,7 @@ pub fn parse_time(text: &str) -> Result<String, StoreError> {
     if hh > 23 || mm > 59 || ss > 59 {
         return Err(bad());
     }
-    Ok(format_unix(
-        days_from_civil(y, m, d) * 86_400 + hh * 3600 + mm * 60 + ss,
-    ))
+    Ok(days_from_civil(y, m, d) * 86_400 + hh * 3600 + mm * 60 + ss)
 }
 
 /// The date part (`YYYY-MM-DD`) of a store time.

@@ -310,10 +310,7 @@ fn the_report_shows_every_row_and_date() {
         assert!(!html.contains("data:image/png"));
         assert!(!html.contains("id=\"growth\""));
         assert!(!html.contains("http"), "no network in the report");
-        s.query("CREATE TABLE growth (truss BIGINT)", &[]).unwrap();
-        s.query("INSERT INTO growth (truss) VALUES (1)", &[]).unwrap();
-        let html = truss_store::report::html(&mut s, "now").unwrap();
-        assert!(html.contains("id=\"growth\""));
+        // The growth section is tested with real series in tests/growth.rs.
         // A frame of a latest run is inside the file.
         let mut b = run("r3", "2026-05-09", 9);
         b.frame = a.frame.clone();

@@ -58,6 +58,56 @@ fn a_season_both_ways_meets_the_bar() {
         assert!(json_number(&j, "curve_a_err_median") <= 0.03, "{cloud}: {j}");
         assert!(json_number(&j, "curve_x0_err_days_median") <= 1.0, "{cloud}: {j}");
     }
+    // Into the season's record: stored once, its forecasts in the report.
+    let db = dir.join("truss.db");
+    let (db_s, fused) = (db.to_str().unwrap(), dir.join("out-fused"));
+    for _ in 0..2 {
+        let o = truss(&[
+            "db",
+            "add",
+            fused.to_str().unwrap(),
+            "--db",
+            db_s,
+            "--row",
+            "r1",
+            "--started-at",
+            "2026-05-01",
+        ]);
+        ok(&o);
+    }
+    let export = dir.join("export");
+    let listed = ok(&truss(&[
+        "db",
+        "export",
+        "--db",
+        db_s,
+        "--out",
+        export.to_str().unwrap(),
+    ]));
+    assert!(listed.contains("grow_series: 1 rows"), "{listed}");
+    let curves = std::fs::read_to_string(fused.join("growth.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert!(listed.contains(&format!("growth: {curves} rows")), "{listed}");
+    let report = dir.join("report.html");
+    ok(&truss(&[
+        "report",
+        "--db",
+        db_s,
+        "--out",
+        report.to_str().unwrap(),
+    ]));
+    let html = std::fs::read_to_string(&report).unwrap();
+    assert!(
+        html.contains("<section class=\"growth\" data-row=\"r1\">"),
+        "{html}"
+    );
+    assert!(
+        html.contains("-day series from 2026-05-01 (fused clouds)"),
+        "{html}"
+    );
     // A missing day is a counted skip.
     std::fs::remove_dir_all(series.join("day_012")).unwrap();
     let out = dir.join("out-gap");

@@ -4,6 +4,7 @@ mod common;
 mod detect;
 mod grow;
 mod layout;
+mod recording;
 mod reliability;
 mod ripeness;
 mod row;

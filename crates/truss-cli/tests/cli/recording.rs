@@ -1,0 +1,157 @@
+//! Recordings through the binary: `truss info`, `truss import`, `truss count REC` (the recordings are
+//! truss-ros's fixtures, written by tools/golden/ros_recordings.py with rosbags / mcap, not by truss).
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+
+use crate::common::{temp_dir, truss};
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../truss-ros/tests/fixtures/recordings")
+        .join(name)
+}
+
+/// The run the fixtures were recorded from.
+fn sim(dir: &Path) -> PathBuf {
+    let run = dir.join("run");
+    let o = truss(&[
+        "sim",
+        "--seed",
+        "5",
+        "--length-m",
+        "0.2",
+        "--width",
+        "64",
+        "--height",
+        "36",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run
+}
+
+#[test]
+fn info_lists_topics_and_what_truss_uses() {
+    let o = truss(&["info", fixture("row_wrapper.bag").to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("ROS 1 bag v2.0"), "{out}");
+    assert!(
+        out.contains("| /camera/color/image_raw | sensor_msgs/msg/Image | 10 | 5.00 | yes |"),
+        "{out}"
+    );
+    assert!(out.contains("- colour: /camera/color/image_raw"), "{out}");
+    assert!(
+        out.contains("- depth: /camera/aligned_depth_to_color/image_raw"),
+        "{out}"
+    );
+    assert!(out.contains("- odometry: /odom"), "{out}");
+    let o = truss(&["info", "--json", fixture("row_lz4.mcap").to_str().unwrap()]);
+    let json = String::from_utf8_lossy(&o.stdout);
+    // 10 messages on each of five topics, and one /tf_static.
+    assert!(json.contains("\"messages\":51"), "{json}");
+}
+
+#[test]
+fn counting_a_recording_gives_the_run_directory_count() {
+    let dir = temp_dir("rec-count");
+    let run = sim(&dir);
+    let count = |input: &Path, out: &str| {
+        let out = dir.join(out);
+        let o = truss(&[
+            "count",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--detector",
+            "color",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        (
+            std::fs::read_to_string(out.join("tuples.csv")).unwrap(),
+            std::fs::read_to_string(out.join("fruits.csv")).unwrap(),
+        )
+    };
+    let want = count(&run, "run-count");
+    for name in ["row_lz4.mcap", "row_db3", "row_wrapper.bag"] {
+        assert_eq!(count(&fixture(name), name), want, "{name}");
+    }
+}
+
+#[test]
+fn import_writes_the_run_directory_back() {
+    let dir = temp_dir("rec-import");
+    let run = sim(&dir);
+    let out = dir.join("imported");
+    let o = truss(&[
+        "import",
+        fixture("row_zstd.mcap").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("imported 10 frames"));
+    let read = |d: &Path, f: &str| std::fs::read(d.join(f)).unwrap();
+    assert_eq!(read(&out, "frames.csv"), read(&run, "frames.csv"));
+    for f in ["rgb/000004.png", "depth/000009.png"] {
+        let (a, b) = (
+            image::open(out.join(f)).unwrap(),
+            image::open(run.join(f)).unwrap(),
+        );
+        assert_eq!(a.as_bytes(), b.as_bytes(), "{f}");
+    }
+}
+
+#[test]
+fn a_cut_recording_fails_with_the_byte_offset() {
+    let dir = temp_dir("rec-cut");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bytes = std::fs::read(fixture("row_wrapper.bag")).unwrap();
+    let cut = dir.join("cut.bag");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let o = truss(&[
+        "count",
+        cut.to_str().unwrap(),
+        "--out",
+        dir.join("c").to_str().unwrap(),
+        "--detector",
+        "color",
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("recording is cut at byte"), "{err}");
+    assert_eq!(
+        err.lines().filter(|l| l.starts_with("error:")).count(),
+        1,
+        "{err}"
+    );
+}
+
+#[test]
+fn a_stored_recording_is_dated_by_its_first_frame() {
+    let dir = temp_dir("rec-db");
+    std::fs::create_dir_all(&dir).unwrap();
+    let db = dir.join("truss.db");
+    let o = truss(&[
+        "count",
+        fixture("row_db3").to_str().unwrap(),
+        "--out",
+        dir.join("c").to_str().unwrap(),
+        "--detector",
+        "color",
+        "--db",
+        db.to_str().unwrap(),
+        "--row",
+        "r1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = truss(&["db", "runs", "--db", db.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let runs = String::from_utf8_lossy(&o.stdout);
+    // tools/golden/ros_recordings.py stamps the first frame 1,700,000,000 s after the Unix epoch.
+    assert!(runs.contains("\"started_at\":\"2023-11-14T22:13:20Z\""), "{runs}");
+}
