@@ -22,39 +22,55 @@ pub struct BenchGrowArgs {
     /// A Python with numpy and scikit-learn: times sklearn's DBSCAN in the same run (tools/bench_grow_sklearn.py).
     #[arg(long)]
     sklearn_python: Option<PathBuf>,
+    /// Threads of truss's passes (the bar is on 2 cores); scikit-learn runs on one.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
     /// Print JSON.
     #[arg(long)]
     json: bool,
 }
 
-/// Points of one plant on mid-season days, to size the bench cloud.
-const POINTS_PER_PLANT_GUESS: usize = 30_000;
+/// Most plants simulated side by side, whatever `--points` asks.
+const MAX_PLANTS: u32 = 10_000;
 
 /// `truss bench grow`.
 pub fn bench_grow(args: &BenchGrowArgs) -> Result<()> {
-    // 1. A day cloud of at least `points` points.
-    let mut plants = (args.points / POINTS_PER_PLANT_GUESS).max(1) as u32;
-    let cloud = loop {
-        let scene = GrowthScene::new(GrowthConfig {
+    if args.threads == 0 {
+        bail!("--threads must be at least 1");
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads)
+        .build()
+        .context("starting the thread pool")?;
+    // 1. A day cloud of at least `points` points: one plant's count sizes the first try, then plants are
+    // added until the cloud is large enough.
+    let day_cloud = |plants: u32| {
+        GrowthScene::new(GrowthConfig {
             seed: 11,
             days: args.day + 1,
             season: Season::Summer,
             plants,
-        });
-        let c = scene.day_cloud(args.day);
-        if c.points.len() >= args.points || plants > 10_000 {
+        })
+        .day_cloud(args.day)
+    };
+    let per_plant = day_cloud(1).points.len().max(1);
+    let mut plants = args.points.div_ceil(per_plant).clamp(1, MAX_PLANTS as usize) as u32;
+    let cloud = loop {
+        let c = day_cloud(plants);
+        if c.points.len() >= args.points || plants >= MAX_PLANTS {
             break c;
         }
-        plants = (plants as usize * args.points / c.points.len().max(1) + 1) as u32;
+        let short = args.points - c.points.len();
+        plants += short.div_ceil(per_plant).max(1) as u32;
     };
     let n = cloud.points.len();
     let settings = DaySettings {
         fallback_mm_per_unit: Some(1000.0),
         ..DaySettings::default()
     };
-    // 2. The whole day, one thread (truss-grow's day step is single-threaded).
+    // 2. The whole day on `threads` threads.
     let t = Instant::now();
-    let day = analyse_day(&cloud.points, &cloud.colours, &settings)?;
+    let day = pool.install(|| analyse_day(&cloud.points, &cloud.colours, &settings))?;
     let day_s = t.elapsed().as_secs_f64();
     // 3. DBSCAN alone on the day's features (mm from the ball, a*, b* scaled), as the day step builds them.
     let lab = truss_grow::lab_points(&cloud.colours);
@@ -79,8 +95,18 @@ pub fn bench_grow(args: &BenchGrowArgs) -> Result<()> {
         min_samples: settings.min_samples,
     };
     let t = Instant::now();
-    let ours = db.fit(&features)?;
+    let ours = pool.install(|| db.fit(&features))?;
     let dbscan_s = t.elapsed().as_secs_f64();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .context("starting the thread pool")?;
+    let t = Instant::now();
+    let ours_1 = one.install(|| db.fit(&features))?;
+    let dbscan_1_s = t.elapsed().as_secs_f64();
+    if ours_1.labels != ours.labels {
+        bail!("DBSCAN labels differ between 1 and {} threads", args.threads);
+    }
     // 4. scikit-learn on the same features.
     let sklearn = match &args.sklearn_python {
         None => None,
@@ -129,9 +155,10 @@ pub fn bench_grow(args: &BenchGrowArgs) -> Result<()> {
         "day_s": day_s,
         "dbscan_s": dbscan_s,
         "sklearn_dbscan_s": sklearn.map(|s| s.0),
-        "sklearn_over_truss": sklearn.map(|s| s.0 / dbscan_s),
+        "dbscan_1_thread_s": dbscan_1_s,
+        "sklearn_over_truss_1_thread": sklearn.map(|s| s.0 / dbscan_1_s),
         "labels_equal_sklearn": sklearn.map(|s| s.1),
-        "threads": 1,
+        "threads": args.threads,
     });
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -141,15 +168,16 @@ pub fn bench_grow(args: &BenchGrowArgs) -> Result<()> {
             day.fruit.len(),
             ours.clusters
         );
-        println!("whole day (cloud -> fruit table), 1 thread: {day_s:.3} s");
+        let th = args.threads;
+        println!("whole day (cloud -> fruit table), {th} threads: {day_s:.3} s");
         println!(
-            "DBSCAN (eps {} mm, min_samples {}), 1 thread: truss {dbscan_s:.3} s",
+            "DBSCAN (eps {} mm, min_samples {}): truss {dbscan_s:.3} s on {th} threads, {dbscan_1_s:.3} s on 1",
             settings.eps_mm, settings.min_samples
         );
         if let Some((s, same)) = sklearn {
             println!(
-                "scikit-learn DBSCAN, 1 thread: {s:.3} s ({:.1}x truss); labels equal: {same}",
-                s / dbscan_s
+                "scikit-learn DBSCAN, 1 thread: {s:.3} s ({:.1}x truss on 1 thread); labels equal: {same}",
+                s / dbscan_1_s
             );
         }
     }

@@ -89,7 +89,8 @@ pub struct ColourStats {
 /// CIELAB of 8-bit sRGB points, as `[L*, a*, b*]`.
 #[must_use]
 pub fn lab_points(rgb: &[[u8; 3]]) -> Vec<[f64; 3]> {
-    rgb.iter()
+    use rayon::prelude::*;
+    rgb.par_iter()
         .map(|&c| {
             let Lab { l, a, b } = lab_from_srgb(c);
             [l, a, b]

@@ -2,6 +2,7 @@
 //! to millimetres (eq. 4), cluster by space + colour, fit each cluster, keep those shaped like fruit, grade
 //! their colour.
 
+use rayon::prelude::*;
 use truss_core::ripeness_k;
 
 use crate::colour::{
@@ -9,8 +10,8 @@ use crate::colour::{
 };
 use crate::dbscan::{Dbscan, NOISE};
 use crate::shape::{
-    Diameters, Ellipsoid, FitQuality, QualityGate, Sphere, diameters, fit_ellipsoid_algebraic, fit_sphere,
-    fit_spheroid, quality,
+    Diameters, Ellipsoid, FitQuality, QualityGate, Sphere, diameters, even_subsample,
+    fit_ellipsoid_algebraic, fit_sphere, fit_spheroid, quality,
 };
 use crate::{GrowError, metric_size};
 
@@ -226,15 +227,15 @@ fn find_reference(
     }))
 }
 
-/// Most points a spheroid fit iterates on (an even stride through the cluster): 800 surface points pin a
-/// fruit's five shape parameters far below the noise, and bound the cost of large clusters.
+/// Most points a spheroid fit iterates on ([`even_subsample`]: spread evenly over the cluster's surface):
+/// 800 surface points pin a fruit's five shape parameters far below the noise, and bound the cost of large
+/// clusters.
 const FIT_POINTS: usize = 800;
 
 /// Fits one cluster (mm coordinates): the seed's algebraic ellipsoid where it is one, as the start of the
 /// geometric spheroid; else the sphere fit as the start.
 fn fit_cluster(all: &[[f64; 3]]) -> Result<Ellipsoid, GrowError> {
-    let stride = all.len().div_ceil(FIT_POINTS).max(1);
-    let sample: Vec<[f64; 3]> = all.iter().step_by(stride).copied().collect();
+    let sample = even_subsample(all, FIT_POINTS);
     let pts = sample.as_slice();
     let (start, axis) = match fit_ellipsoid_algebraic(pts) {
         Ok(e) if e.semi_axes.iter().all(|&a| a > 1.0 && a < 60.0) => (e, e.distinct_axis()),
@@ -251,6 +252,117 @@ fn fit_cluster(all: &[[f64; 3]]) -> Result<Ellipsoid, GrowError> {
         }
     };
     fit_spheroid(pts, &start, axis)
+}
+
+/// What one cluster turned out to be (its landmark: the centroid, mm from the ball).
+enum Outcome {
+    /// Fewer than `min_points`: not fitted, no landmark.
+    TooSmall,
+    /// Not fruit-shaped (a leaf, the stem) or no fit.
+    Rejected([f64; 3]),
+    /// Fruit-shaped but with no colour to grade (no points left).
+    NoColour([f64; 3]),
+    /// A fruit.
+    Fruit([f64; 3], Box<FruitObservation>),
+}
+
+/// Extent past which a cluster is no fruit and is not fitted: two of the largest plausible fruit.
+const MAX_EXTENT_FRUITS: f64 = 2.0;
+
+/// What every cluster's analysis reads.
+struct ClusterContext<'a> {
+    features: &'a [[f64; 5]],
+    keep: &'a [usize],
+    lab: &'a [[f64; 3]],
+    rgb: &'a [[u8; 3]],
+    reference: Option<&'a Reference>,
+    mm_per_unit: f64,
+    origin: [f64; 3],
+    settings: &'a DaySettings,
+}
+
+impl ClusterContext<'_> {
+    /// One cluster (indices into `features`): its centroid, fit, gate and colour.
+    fn analyse(&self, m: &[usize]) -> Outcome {
+        let s = self.settings;
+        if m.len() < s.min_points {
+            return Outcome::TooSmall;
+        }
+        let pts: Vec<[f64; 3]> = m
+            .iter()
+            .map(|&k| [self.features[k][0], self.features[k][1], self.features[k][2]])
+            .collect();
+        let n = pts.len() as f64;
+        let landmark = pts.iter().fold([0.0; 3], |a, p| {
+            [a[0] + p[0] / n, a[1] + p[1] / n, a[2] + p[2] / n]
+        });
+        let extent = (0..3)
+            .map(|k| {
+                let (lo, hi) = pts
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                        (lo.min(p[k]), hi.max(p[k]))
+                    });
+                hi - lo
+            })
+            .fold(0.0f64, f64::max);
+        if extent > MAX_EXTENT_FRUITS * s.fruit_mm.1 {
+            return Outcome::Rejected(landmark);
+        }
+        let Ok(e) = fit_cluster(&pts) else {
+            return Outcome::Rejected(landmark);
+        };
+        let size = diameters(&e, 2);
+        let q = quality(&e, &pts);
+        // The ball's shadowed side, if any of it escaped the white mask, is no fruit.
+        let on_ball = self
+            .reference
+            .is_some_and(|r| norm3(e.centre) < r.sphere.radius * self.mm_per_unit);
+        let fruit_like = !on_ball
+            && (s.fruit_mm.0..=s.fruit_mm.1).contains(&size.transverse)
+            && (s.shape_index.0..=s.shape_index.1).contains(&size.shape_index)
+            && q.rms_rel <= 2.0 * s.gate.max_rms_rel;
+        if !fruit_like {
+            return Outcome::Rejected(landmark);
+        }
+        // 6. Colour: a*–b* slope, hue, stage, k-index.
+        let idx: Vec<usize> = m.iter().map(|&k| self.keep[k]).collect();
+        let fl: Vec<[f64; 3]> = idx.iter().map(|&i| self.lab[i]).collect();
+        let Some(colour) = colour_stats(&fl) else {
+            return Outcome::NoColour(landmark);
+        };
+        let mean_rgb = {
+            let n = idx.len() as f64;
+            let sum = idx.iter().fold([0.0; 3], |a, &i| {
+                [0, 1, 2].map(|k| a[k] + f64::from(self.rgb[i][k]))
+            });
+            sum.map(|v| (v / n).round() as u8)
+        };
+        let centre_cloud = [0, 1, 2].map(|k| e.centre[k] / self.mm_per_unit + self.origin[k]);
+        let offsets: Vec<[f64; 3]> = pts
+            .iter()
+            .map(|p| [0, 1, 2].map(|k| p[k] - e.centre[k]))
+            .collect();
+        let red_share = front_red_share(&offsets, &fl);
+        Outcome::Fruit(
+            landmark,
+            Box::new(FruitObservation {
+                centre_mm: e.centre,
+                centre_cloud,
+                ellipsoid: e,
+                size,
+                quality: q,
+                good: s.gate.passes(&q),
+                stage: Stage::from_red_share(red_share),
+                red_share,
+                stage_hue: classify_stage(&colour, &s.hue_bounds),
+                colour,
+                k_index: ripeness_k(mean_rgb),
+                points: idx.len(),
+                members: idx,
+            }),
+        )
+    }
 }
 
 /// Analyses one day's cloud (`points` in any unit and frame, `rgb` 8-bit sRGB per point).
@@ -281,9 +393,12 @@ pub fn analyse_day(points: &[[f64; 3]], rgb: &[[u8; 3]], s: &DaySettings) -> Res
         (None, None) => return Err(GrowError::NoReference),
     };
     // 3. Space (mm, from the ball) + colour (a*, b*) features of the non-white points.
-    let keep: Vec<usize> = (0..points.len()).filter(|&i| !is_white(&lab[i])).collect();
+    let keep: Vec<usize> = (0..points.len())
+        .into_par_iter()
+        .filter(|&i| !is_white(&lab[i]))
+        .collect();
     let features: Vec<[f64; 5]> = keep
-        .iter()
+        .par_iter()
         .map(|&i| {
             let p = points[i];
             let m = [0, 1, 2].map(|k| (p[k] - origin[k]) * mm_per_unit);
@@ -305,71 +420,34 @@ pub fn analyse_day(points: &[[f64; 3]], rgb: &[[u8; 3]], s: &DaySettings) -> Res
             members[l as usize].push(k);
         }
     }
-    // 5. Fit every cluster; keep the fruit-shaped ones.
+    // 5. Fit every cluster (in parallel); keep the fruit-shaped ones, in cluster order.
+    let ctx = ClusterContext {
+        features: &features,
+        keep: &keep,
+        lab: &lab,
+        rgb,
+        reference: reference.as_ref(),
+        mm_per_unit,
+        origin,
+        settings: s,
+    };
+    let outcomes: Vec<Outcome> = members.par_iter().map(|m| ctx.analyse(m)).collect();
     let mut fruit = Vec::new();
     let mut rejected = 0;
     let mut landmarks = Vec::new();
-    for m in members {
-        if m.len() < s.min_points {
-            rejected += 1;
-            continue;
+    for o in outcomes {
+        match o {
+            Outcome::TooSmall => rejected += 1,
+            Outcome::Rejected(l) => {
+                landmarks.push(l);
+                rejected += 1;
+            }
+            Outcome::NoColour(l) => landmarks.push(l),
+            Outcome::Fruit(l, f) => {
+                landmarks.push(l);
+                fruit.push(*f);
+            }
         }
-        let pts: Vec<[f64; 3]> = m
-            .iter()
-            .map(|&k| [features[k][0], features[k][1], features[k][2]])
-            .collect();
-        let n = pts.len() as f64;
-        landmarks.push(pts.iter().fold([0.0; 3], |a, p| {
-            [a[0] + p[0] / n, a[1] + p[1] / n, a[2] + p[2] / n]
-        }));
-        let Ok(e) = fit_cluster(&pts) else {
-            rejected += 1;
-            continue;
-        };
-        let size = diameters(&e, 2);
-        let q = quality(&e, &pts);
-        // The ball's shadowed side, if any of it escaped the white mask, is no fruit.
-        let on_ball = reference.is_some_and(|r| norm3(e.centre) < r.sphere.radius * mm_per_unit);
-        let fruit_like = !on_ball
-            && (s.fruit_mm.0..=s.fruit_mm.1).contains(&size.transverse)
-            && (s.shape_index.0..=s.shape_index.1).contains(&size.shape_index)
-            && q.rms_rel <= 2.0 * s.gate.max_rms_rel;
-        if !fruit_like {
-            rejected += 1;
-            continue;
-        }
-        // 6. Colour: a*–b* slope, hue, stage, k-index.
-        let idx: Vec<usize> = m.iter().map(|&k| keep[k]).collect();
-        let fl: Vec<[f64; 3]> = idx.iter().map(|&i| lab[i]).collect();
-        let Some(colour) = colour_stats(&fl) else { continue };
-        let mean_rgb = {
-            let n = idx.len() as f64;
-            let sum = idx
-                .iter()
-                .fold([0.0; 3], |a, &i| [0, 1, 2].map(|k| a[k] + f64::from(rgb[i][k])));
-            sum.map(|v| (v / n).round() as u8)
-        };
-        let centre_cloud = [0, 1, 2].map(|k| e.centre[k] / mm_per_unit + origin[k]);
-        let offsets: Vec<[f64; 3]> = pts
-            .iter()
-            .map(|p| [0, 1, 2].map(|k| p[k] - e.centre[k]))
-            .collect();
-        let red_share = front_red_share(&offsets, &fl);
-        fruit.push(FruitObservation {
-            centre_mm: e.centre,
-            centre_cloud,
-            ellipsoid: e,
-            size,
-            quality: q,
-            good: s.gate.passes(&q),
-            stage: Stage::from_red_share(red_share),
-            red_share,
-            stage_hue: classify_stage(&colour, &s.hue_bounds),
-            colour,
-            k_index: ripeness_k(mean_rgb),
-            points: idx.len(),
-            members: idx,
-        });
     }
     Ok(DayResult {
         reference,

@@ -1,11 +1,14 @@
 //! A uniform grid over the first three coordinates for fixed-radius neighbour queries.
 //!
 //! Cells are `radius` wide, so every neighbour within `radius` of a point lies in the 27 cells around the
-//! point's cell. Points are copied in cell order (cache-friendly scans) and each occupied cell keeps the
-//! list of its occupied neighbour cells, so a query costs no hashing. Coordinates past the third (colour,
-//! say) take part in the distance but not in the cell.
+//! point's cell. Points are sorted by their cell's packed key (x, then y, then z: a cache-friendly order)
+//! and each occupied cell keeps the list of its occupied neighbour cells, itself first (the likeliest
+//! neighbours, so capped counts stop early), so a query costs no lookup. Coordinates past the third
+//! (colour, say) take part in the distance but not in the cell. Queries come in two spaces: input indices
+//! (`for_each_neighbour`) and sorted slots (`*_slot`, `for_each_close_pair`), the latter for passes that
+//! walk the points in memory order.
 
-use std::collections::HashMap;
+use rayon::prelude::*;
 
 use crate::GrowError;
 
@@ -20,20 +23,23 @@ pub struct Grid<const D: usize> {
     slot: Vec<u32>,
     /// Per cell, the range of its points in `sorted`.
     ranges: Vec<(u32, u32)>,
-    /// Per cell, the occupied cells among its 27 (itself included), as indices into `ranges`.
-    neighbours: Vec<Vec<u32>>,
+    /// Cell `c`'s occupied neighbour cells (itself first) are `adjacent[adjacent_at[c]..adjacent_at[c + 1]]`.
+    adjacent: Vec<u32>,
+    /// See `adjacent`.
+    adjacent_at: Vec<u32>,
     /// Per sorted point, its cell.
     cell_of: Vec<u32>,
     radius2: f64,
 }
 
-/// The integer cell of a coordinate triple.
-fn cell_key(p: &[f64], inv: f64) -> [i64; 3] {
-    [
-        (p[0] * inv).floor() as i64,
-        (p[1] * inv).floor() as i64,
-        (p[2] * inv).floor() as i64,
-    ]
+/// Bits of each axis's cell number in a packed key: 2^21 cells (6 km at a 3 mm radius) per axis.
+const AXIS_BITS: u32 = 21;
+/// Largest cell number on an axis, leaving room for the neighbour above it.
+const AXIS_MAX: u64 = (1 << AXIS_BITS) - 2;
+
+/// The packed key of cell `(x, y, z)` (each offset by one so the neighbour below cell 0 exists).
+fn pack(x: u64, y: u64, z: u64) -> u64 {
+    (x << (2 * AXIS_BITS)) | (y << AXIS_BITS) | z
 }
 
 /// Squared Euclidean distance over all `D` coordinates.
@@ -52,8 +58,8 @@ impl<const D: usize> Grid<D> {
     /// Builds the grid for queries of `radius` (> 0) over `points` (finite, `D` ≥ 3).
     ///
     /// # Errors
-    /// A non-positive radius, fewer than three coordinates, more than `u32::MAX` points or a non-finite
-    /// coordinate.
+    /// A non-positive radius, fewer than three coordinates, more than `u32::MAX` points, a non-finite
+    /// coordinate, or a cloud spanning more than 2^21 − 2 radii along an axis.
     pub fn new(points: &[[f64; D]], radius: f64) -> Result<Self, GrowError> {
         if D < 3 {
             return Err(GrowError::BadSetting {
@@ -80,62 +86,89 @@ impl<const D: usize> Grid<D> {
             return Err(GrowError::NotFinite { what: "point", index });
         }
         let inv = 1.0 / radius;
-        // 1. The cell of every point; cells numbered in order of first appearance.
-        let mut ids: HashMap<[i64; 3], u32> = HashMap::new();
-        let mut keys: Vec<[i64; 3]> = Vec::new();
-        let cell: Vec<u32> = points
-            .iter()
-            .map(|p| {
-                let k = cell_key(p, inv);
-                *ids.entry(k).or_insert_with(|| {
-                    keys.push(k);
-                    (keys.len() - 1) as u32
-                })
+        let lo = points.iter().fold([f64::INFINITY; 3], |lo, p| {
+            [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])]
+        });
+        let hi = points.iter().fold([f64::NEG_INFINITY; 3], |hi, p| {
+            [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])]
+        });
+        if let Some(k) = (0..3).find(|&k| (hi[k] - lo[k]) * inv >= (AXIS_MAX - 1) as f64) {
+            return Err(GrowError::BadSetting {
+                what: "cloud extent in radii",
+                value: (hi[k] - lo[k]) * inv,
+                why: "under 2^21 - 3 along each axis",
+            });
+        }
+        let cell_xyz = |p: &[f64; D]| [0, 1, 2].map(|k| ((p[k] - lo[k]) * inv).floor() as u64 + 1);
+        // 1. Points sorted by packed cell key (ties by input index, so the order is deterministic).
+        let mut keyed: Vec<(u64, u32)> = points
+            .par_iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let c = cell_xyz(p);
+                (pack(c[0], c[1], c[2]), i as u32)
             })
             .collect();
-        // 2. Counting sort of the points by cell.
-        let mut counts = vec![0u32; keys.len() + 1];
-        for &c in &cell {
-            counts[c as usize + 1] += 1;
-        }
-        for k in 1..counts.len() {
-            counts[k] += counts[k - 1];
-        }
-        let ranges: Vec<(u32, u32)> = (0..keys.len()).map(|c| (counts[c], counts[c + 1])).collect();
-        let mut next = counts;
-        let mut order = vec![0u32; points.len()];
+        keyed.par_sort_unstable();
+        let order: Vec<u32> = keyed.iter().map(|&(_, i)| i).collect();
         let mut slot = vec![0u32; points.len()];
-        for (i, &c) in cell.iter().enumerate() {
-            let at = next[c as usize];
-            next[c as usize] += 1;
-            order[at as usize] = i as u32;
-            slot[i] = at;
+        for (k, &i) in order.iter().enumerate() {
+            slot[i as usize] = k as u32;
         }
-        let sorted: Vec<[f64; D]> = order.iter().map(|&i| points[i as usize]).collect();
-        let cell_of: Vec<u32> = order.iter().map(|&i| cell[i as usize]).collect();
-        // 3. Each cell's occupied neighbours.
-        let neighbours = keys
-            .iter()
-            .map(|k| {
+        // 2. Cells: runs of one key.
+        let mut keys: Vec<u64> = Vec::new();
+        let mut ranges: Vec<(u32, u32)> = Vec::new();
+        let mut cell_of = vec![0u32; points.len()];
+        for (k, &(key, _)) in keyed.iter().enumerate() {
+            if keys.last() != Some(&key) {
+                keys.push(key);
+                ranges.push((k as u32, k as u32));
+            }
+            let last = ranges.len() - 1;
+            ranges[last].1 = k as u32 + 1;
+            cell_of[k] = last as u32;
+        }
+        drop(keyed);
+        let sorted: Vec<[f64; D]> = order.par_iter().map(|&i| points[i as usize]).collect();
+        // 3. Each cell's occupied neighbours: per (dx, dy), the cells from z − 1 to z + 1 are one run of
+        // the sorted keys, found by one binary search.
+        let mask = (1u64 << AXIS_BITS) - 1;
+        let lists: Vec<Vec<u32>> = keys
+            .par_iter()
+            .enumerate()
+            .map(|(c, &key)| {
+                let (x, y, z) = (key >> (2 * AXIS_BITS), (key >> AXIS_BITS) & mask, key & mask);
                 let mut out = Vec::with_capacity(27);
-                for dx in -1..=1 {
-                    for dy in -1..=1 {
-                        for dz in -1..=1 {
-                            if let Some(&c) = ids.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
-                                out.push(c);
+                out.push(c as u32);
+                for nx in x - 1..=x + 1 {
+                    for ny in y - 1..=y + 1 {
+                        let (first, last) = (pack(nx, ny, z - 1), pack(nx, ny, z + 1));
+                        let mut at = keys.partition_point(|&k| k < first);
+                        while at < keys.len() && keys[at] <= last {
+                            if at != c {
+                                out.push(at as u32);
                             }
+                            at += 1;
                         }
                     }
                 }
                 out
             })
             .collect();
+        let mut adjacent_at = Vec::with_capacity(lists.len() + 1);
+        adjacent_at.push(0u32);
+        let mut adjacent = Vec::with_capacity(lists.iter().map(Vec::len).sum());
+        for l in &lists {
+            adjacent.extend_from_slice(l);
+            adjacent_at.push(adjacent.len() as u32);
+        }
         Ok(Self {
             sorted,
             order,
             slot,
             ranges,
-            neighbours,
+            adjacent,
+            adjacent_at,
             cell_of,
             radius2: radius * radius,
         })
@@ -153,30 +186,95 @@ impl<const D: usize> Grid<D> {
         self.sorted.is_empty()
     }
 
-    /// Calls `f(j)` for every input point `j` within the radius of input point `i` (itself included),
-    /// stopping early when `f` returns `false`.
-    pub fn for_each_neighbour(&self, i: usize, mut f: impl FnMut(usize) -> bool) {
-        let s = self.slot[i] as usize;
-        let p = &self.sorted[s];
-        for &c in &self.neighbours[self.cell_of[s] as usize] {
+    /// Number of occupied cells.
+    #[must_use]
+    pub fn cells(&self) -> usize {
+        self.ranges.len()
+    }
+
+    /// The input index of the point in sorted slot `k`.
+    #[must_use]
+    pub fn input_index(&self, k: usize) -> usize {
+        self.order[k] as usize
+    }
+
+    /// The sorted slot of input point `i`.
+    #[must_use]
+    pub fn slot_of(&self, i: usize) -> usize {
+        self.slot[i] as usize
+    }
+
+    fn adjacent_cells(&self, c: usize) -> &[u32] {
+        &self.adjacent[self.adjacent_at[c] as usize..self.adjacent_at[c + 1] as usize]
+    }
+
+    /// Calls `f(l)` for every sorted slot `l` within the radius of the point in slot `k` (itself
+    /// included), stopping early when `f` returns `false`.
+    pub fn for_each_neighbour_slot(&self, k: usize, mut f: impl FnMut(usize) -> bool) {
+        let p = &self.sorted[k];
+        for &c in self.adjacent_cells(self.cell_of[k] as usize) {
             let (lo, hi) = self.ranges[c as usize];
-            for k in lo as usize..hi as usize {
-                if dist2(p, &self.sorted[k]) <= self.radius2 && !f(self.order[k] as usize) {
+            for l in lo as usize..hi as usize {
+                if dist2(p, &self.sorted[l]) <= self.radius2 && !f(l) {
                     return;
                 }
             }
         }
     }
 
-    /// The number of points within the radius of input point `i` (itself included), counted up to `cap`.
+    /// Calls `f(j)` for every input point `j` within the radius of input point `i` (itself included),
+    /// stopping early when `f` returns `false`.
+    pub fn for_each_neighbour(&self, i: usize, mut f: impl FnMut(usize) -> bool) {
+        self.for_each_neighbour_slot(self.slot[i] as usize, |l| f(self.order[l] as usize));
+    }
+
+    /// The number of points within the radius of the point in sorted slot `k` (itself included), counted
+    /// up to `cap`.
     #[must_use]
-    pub fn count_within(&self, i: usize, cap: usize) -> usize {
+    pub fn count_within_slot(&self, k: usize, cap: usize) -> usize {
         let mut n = 0;
-        self.for_each_neighbour(i, |_| {
+        self.for_each_neighbour_slot(k, |_| {
             n += 1;
             n < cap
         });
         n
+    }
+
+    /// The number of points within the radius of input point `i` (itself included), counted up to `cap`.
+    #[must_use]
+    pub fn count_within(&self, i: usize, cap: usize) -> usize {
+        self.count_within_slot(self.slot[i] as usize, cap)
+    }
+
+    /// Calls `f(k, l)` (sorted slots, `k` in cell `cell`) once for every pair of distinct points within the
+    /// radius whose other point lies in `cell` or a higher-numbered cell — so over all cells, every close
+    /// pair once — skipping points `keep(slot)` refuses before measuring. Half the distances of a query
+    /// per point.
+    pub fn for_each_close_pair(
+        &self,
+        cell: usize,
+        keep: impl Fn(usize) -> bool,
+        mut f: impl FnMut(usize, usize),
+    ) {
+        let (lo, hi) = self.ranges[cell];
+        for &d in self.adjacent_cells(cell) {
+            if (d as usize) < cell {
+                continue;
+            }
+            let (dlo, dhi) = self.ranges[d as usize];
+            for k in lo as usize..hi as usize {
+                if !keep(k) {
+                    continue;
+                }
+                let p = &self.sorted[k];
+                let start = if d as usize == cell { k + 1 } else { dlo as usize };
+                for l in start..dhi as usize {
+                    if keep(l) && dist2(p, &self.sorted[l]) <= self.radius2 {
+                        f(k, l);
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -215,8 +313,49 @@ mod tests {
     }
 
     #[test]
+    fn close_pairs_are_every_pair_within_the_radius_once() {
+        let mut rng = Rng::new(4, 0);
+        let pts: Vec<[f64; 4]> = (0..500)
+            .map(|_| {
+                [
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(-1.0, 1.0),
+                    rng.uniform(0.0, 0.5),
+                    rng.unit(),
+                ]
+            })
+            .collect();
+        let r = 0.19;
+        let g = Grid::new(&pts, r).unwrap();
+        let odd = |i: usize| i % 3 != 0;
+        let mut got = Vec::new();
+        for c in 0..g.cells() {
+            g.for_each_close_pair(
+                c,
+                |k| odd(g.input_index(k)),
+                |k, l| {
+                    let (a, b) = (g.input_index(k), g.input_index(l));
+                    got.push((a.min(b), a.max(b)));
+                },
+            );
+        }
+        got.sort_unstable();
+        let mut want = Vec::new();
+        for a in 0..pts.len() {
+            for b in a + 1..pts.len() {
+                if odd(a) && odd(b) && dist2(&pts[a], &pts[b]) <= r * r {
+                    want.push((a, b));
+                }
+            }
+        }
+        assert!(want.len() > 100);
+        assert_eq!(got, want);
+    }
+
+    #[test]
     fn refuses_bad_input() {
         assert!(Grid::new(&[[0.0, f64::NAN, 0.0]], 1.0).is_err());
         assert!(Grid::new(&[[0.0, 0.0, 0.0]], 0.0).is_err());
+        assert!(Grid::new(&[[0.0, 0.0, 0.0], [1e9, 0.0, 0.0]], 1.0).is_err());
     }
 }

@@ -143,7 +143,10 @@ pub fn minimise(problem: &impl Problem, p0: &[f64], s: LmSettings) -> LmResult {
     }
 }
 
-/// Fills a Jacobian by central differences of a residual function (for the shape fits).
+/// Fills a Jacobian by central differences of a residual function (the reference the shape fits' analytic
+/// Jacobians are tested against). The step is the textbook `ε^(1/3) · max(|p|, 1)`, which balances
+/// truncation and rounding error for parameters of order one or larger (a step relative to `|p|` alone
+/// loses most digits at a parameter of 0).
 pub fn numeric_jacobian(
     p: &[f64],
     m: usize,
@@ -156,7 +159,7 @@ pub fn numeric_jacobian(
     let (mut plus, mut minus) = (Vec::new(), Vec::new());
     let mut q = p.to_vec();
     for k in 0..n {
-        let h = 1e-7 * (p[k].abs() + 1e-3);
+        let h = f64::EPSILON.cbrt() * p[k].abs().max(1.0);
         q[k] = p[k] + h;
         let a = f(&q, &mut plus);
         q[k] = p[k] - h;

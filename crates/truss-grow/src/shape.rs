@@ -262,6 +262,8 @@ impl SpheroidProblem<'_> {
         (self.n0 + self.e1 * p[3] + self.e2 * p[4]).normalize()
     }
 
+    /// The residuals alone, straight from their definition (the analytic Jacobian's reference).
+    #[cfg(test)]
     fn residuals(&self, p: &[f64], r: &mut Vec<f64>) -> bool {
         r.clear();
         let c = Vector3::new(p[0], p[1], p[2]);
@@ -299,16 +301,56 @@ impl SpheroidProblem<'_> {
 }
 
 impl Problem for SpheroidProblem<'_> {
+    /// Residuals and their analytic Jacobian. With `w = q − c`, `L = |w|`, `h = w·n`, `α = 1/t²`,
+    /// `β = 1/v² − 1/t²`, the spheroid's scaled radius is `s² = α L² + β h²` and the residual `r = L (1 − 1/s)`,
+    /// so `∂r = (1 − 1/s) ∂L + L ∂(s²) / (2 s³)`, with `∂(s²)/∂c = −2 (α w + β h n)`,
+    /// `∂(s²)/∂tilt = 2 β h (w · ∂n)`, `∂(s²)/∂log t = −2 α (L² − h²)` and `∂(s²)/∂log v = −2 h² / v²`.
     fn eval(&self, p: &[f64], r: &mut Vec<f64>, jac: &mut Vec<f64>) -> bool {
-        if !self.residuals(p, r) {
+        if !(p[5].is_finite() && p[6].is_finite()) {
             return false;
         }
-        lm::numeric_jacobian(
-            p,
-            r.len(),
-            &|q: &[f64], out: &mut Vec<f64>| self.residuals(q, out),
-            jac,
-        )
+        r.clear();
+        jac.clear();
+        let c = Vector3::new(p[0], p[1], p[2]);
+        let m = self.n0 + self.e1 * p[3] + self.e2 * p[4];
+        let m_norm = m.norm();
+        let n = m / m_norm;
+        // ∂n/∂p3 and ∂n/∂p4: the tilt directions projected off n, over |m|.
+        let dn3 = (self.e1 - n * n.dot(&self.e1)) / m_norm;
+        let dn4 = (self.e2 - n * n.dot(&self.e2)) / m_norm;
+        let (t, v) = (p[5].exp(), p[6].exp());
+        let alpha = 1.0 / (t * t);
+        let inv_v2 = 1.0 / (v * v);
+        let beta = inv_v2 - alpha;
+        for q in self.points {
+            let w = Vector3::from(*q) - c;
+            let l2 = w.norm_squared();
+            let l = l2.sqrt();
+            let h = w.dot(&n);
+            let s2 = alpha * l2 + beta * h * h;
+            if !(s2 > 0.0 && l > 0.0) {
+                r.push(-t.min(v));
+                jac.extend_from_slice(&[0.0; 7]);
+                continue;
+            }
+            let s = s2.sqrt();
+            r.push(l * (1.0 - 1.0 / s));
+            let k_l = 1.0 - 1.0 / s;
+            let k_s = l / (2.0 * s2 * s);
+            // Centre: ∂L/∂c = −w / L, ∂(s²)/∂c = −2 (α w + β h n).
+            let dc = -(w * (k_l / l)) - (w * alpha + n * (beta * h)) * (2.0 * k_s);
+            let two_bh = 2.0 * beta * h * k_s;
+            jac.extend_from_slice(&[
+                dc[0],
+                dc[1],
+                dc[2],
+                two_bh * w.dot(&dn3),
+                two_bh * w.dot(&dn4),
+                -2.0 * alpha * (l2 - h * h).max(0.0) * k_s,
+                -2.0 * h * h * inv_v2 * k_s,
+            ]);
+        }
+        true
     }
 }
 
@@ -344,6 +386,70 @@ pub fn fit_spheroid(points: &[[f64; 3]], start: &Ellipsoid, axis: usize) -> Resu
         },
     );
     Ok(problem.ellipsoid(&out.params))
+}
+
+/// Rounds of voxel-size refinement in [`even_subsample`]: each rescales the voxel by the square root of
+/// the occupied-voxel excess (a surface's voxel count goes as 1 / size²), so two or three land near `max`.
+const SUBSAMPLE_ROUNDS: usize = 4;
+
+/// At most `max` of `points`, spread evenly over the surface they sample: one point (the first in input
+/// order) per occupied voxel, the voxel sized so about `max` voxels are occupied, then an even stride
+/// over those if still more. Dense patches of a cloud (surfaces near the camera, overlapping views) then
+/// weigh in a fit by their area, not by their point count. All points when there are at most `max`.
+#[must_use]
+pub fn even_subsample(points: &[[f64; 3]], max: usize) -> Vec<[f64; 3]> {
+    if points.len() <= max || max == 0 {
+        return if max == 0 { Vec::new() } else { points.to_vec() };
+    }
+    let (lo, hi) = points
+        .iter()
+        .fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), p| {
+            (
+                [0, 1, 2].map(|k| lo[k].min(p[k])),
+                [0, 1, 2].map(|k| hi[k].max(p[k])),
+            )
+        });
+    let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0f64, f64::max);
+    if !(extent > 0.0 && extent.is_finite()) {
+        return points
+            .iter()
+            .step_by(points.len().div_ceil(max))
+            .copied()
+            .collect();
+    }
+    // A closed surface spanning `extent` has an area near π extent²: that many voxels of size h over h².
+    let mut h = extent * (std::f64::consts::PI / max as f64).sqrt();
+    let mut keyed: Vec<([i64; 3], u32)> = Vec::with_capacity(points.len());
+    let mut picked: Vec<u32> = Vec::new();
+    for _ in 0..SUBSAMPLE_ROUNDS {
+        keyed.clear();
+        keyed.extend(
+            points
+                .iter()
+                .enumerate()
+                .map(|(i, p)| ([0, 1, 2].map(|k| ((p[k] - lo[k]) / h).floor() as i64), i as u32)),
+        );
+        keyed.sort_unstable();
+        picked.clear();
+        picked.extend(
+            keyed
+                .iter()
+                .enumerate()
+                .filter(|(j, (key, _))| *j == 0 || keyed[j - 1].0 != *key)
+                .map(|(_, (_, i))| *i),
+        );
+        if picked.len() <= max && 10 * picked.len() >= 9 * max {
+            break;
+        }
+        h *= (picked.len() as f64 / max as f64).sqrt();
+    }
+    picked.sort_unstable();
+    let stride = picked.len().div_ceil(max).max(1);
+    picked
+        .iter()
+        .step_by(stride)
+        .map(|&i| points[i as usize])
+        .collect()
 }
 
 /// How well a shape explains its cloud.
@@ -416,5 +522,94 @@ impl QualityGate {
     #[must_use]
     pub fn passes(&self, q: &FitQuality) -> bool {
         q.rms_rel <= self.max_rms_rel && q.coverage >= self.min_coverage
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use truss_core::rng::Rng;
+
+    /// A unit sphere sampled uniformly, plus a cap (z > 0.8, 10 % of the area) sampled ten times as densely:
+    /// the even subsample puts about the cap's area share in it, a stride through the points about half.
+    #[test]
+    fn even_subsample_weighs_by_area_not_density() {
+        let mut rng = Rng::new(11, 0);
+        let mut unit = || loop {
+            let v = [0, 1, 2].map(|_| rng.uniform(-1.0, 1.0));
+            let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            if n > 0.1 && n <= 1.0 {
+                break v.map(|c| c / n * 30.0);
+            }
+        };
+        let mut pts: Vec<[f64; 3]> = (0..6000).map(|_| unit()).collect();
+        let mut cap = 0;
+        while cap < 5400 {
+            let p = unit();
+            if p[2] > 24.0 {
+                pts.push(p);
+                cap += 1;
+            }
+        }
+        let sample = even_subsample(&pts, 800);
+        assert!(
+            sample.len() <= 800 && sample.len() >= 600,
+            "{} points",
+            sample.len()
+        );
+        let share = sample.iter().filter(|p| p[2] > 24.0).count() as f64 / sample.len() as f64;
+        assert!((0.07..0.16).contains(&share), "cap share {share}");
+        assert_eq!(even_subsample(&pts[..500], 800).len(), 500);
+        assert!(even_subsample(&pts, 0).is_empty());
+    }
+
+    #[test]
+    fn spheroid_jacobian_equals_central_differences() {
+        let mut rng = Rng::new(7, 0);
+        let points: Vec<[f64; 3]> = (0..300)
+            .map(|_| {
+                [
+                    rng.uniform(-15.0, 15.0),
+                    rng.uniform(-15.0, 15.0),
+                    rng.uniform(-12.0, 12.0),
+                ]
+            })
+            .collect();
+        let n0 = Vector3::new(0.2, -0.1, 1.0).normalize();
+        let e1 = n0.cross(&Vector3::x()).normalize();
+        let e2 = n0.cross(&e1);
+        let problem = SpheroidProblem {
+            points: &points,
+            n0,
+            e1,
+            e2,
+        };
+        for p in [
+            [0.5, -1.0, 2.0, 0.1, -0.2, 14f64.ln(), 12f64.ln()],
+            [-2.0, 0.3, 0.0, -0.3, 0.25, 10f64.ln(), 16f64.ln()],
+        ] {
+            let (mut r, mut jac) = (Vec::new(), Vec::new());
+            assert!(problem.eval(&p, &mut r, &mut jac));
+            let mut want_r = Vec::new();
+            assert!(problem.residuals(&p, &mut want_r));
+            let mut want = Vec::new();
+            assert!(lm::numeric_jacobian(
+                &p,
+                r.len(),
+                &|q: &[f64], out: &mut Vec<f64>| problem.residuals(q, out),
+                &mut want,
+            ));
+            for (a, b) in r.iter().zip(&want_r) {
+                assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "residual {a} vs {b}");
+            }
+            for (k, (a, b)) in jac.iter().zip(&want).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
+                    "Jacobian entry {k} (row {}, column {}): analytic {a}, numeric {b}",
+                    k / 7,
+                    k % 7
+                );
+            }
+        }
     }
 }
