@@ -1,5 +1,5 @@
 //! `truss detect`: a YOLO ONNX model (`--detector yolo[:MODEL.onnx]`, the grammar of `truss count`) on an
-//! image, a folder of images or a run directory; writes the detections `truss count --detector file:PATH`
+//! image, a folder of images, a run directory or a recording; writes the detections `truss count --detector file:PATH`
 //! reads, every object of the model, and annotated images.
 
 use std::path::PathBuf;
@@ -14,7 +14,8 @@ use truss_detect::yolo::{
 /// Flags of `truss detect`.
 #[derive(Args)]
 pub struct DetectArgs {
-    /// An image (PNG / JPEG), a folder of images, or a run directory.
+    /// An image (PNG / JPEG), a folder of images, a run directory, or a recording (.mcap, .db3, .bag,
+    /// a rosbag2 folder).
     pub input: PathBuf,
     /// The YOLO ONNX model (ultralytics detect / v5 / pose / seg layout), in `truss count`'s grammar:
     /// yolo[:MODEL.onnx] on tract (pure Rust) or yolo-ort[:MODEL.onnx] on ONNX Runtime (build with
@@ -55,9 +56,11 @@ pub struct DetectArgs {
     /// Runtime threads (0 = all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
-    /// On a run directory, annotate every Nth frame (images and folders: every image).
+    /// On a run directory or a recording, annotate every Nth frame (images and folders: every image).
     #[arg(long, default_value_t = 50)]
     pub annotate_every: u64,
+    #[command(flatten)]
+    pub topics: crate::recording::TopicArgs,
 }
 
 /// The model file (`None`: the bundled model) and runtime the flags name.
@@ -124,7 +127,15 @@ pub fn detect(args: &DetectArgs) -> Result<()> {
         );
     }
     truss_io::prepare_output(&args.out, &truss_io::DETECT_OUTPUT, args.force)?;
-    let o = truss_pipeline::detect_to_folder(&mut model, &args.input, &args.out, args.annotate_every)?;
+    let o = if crate::recording::is_recording(&args.input) {
+        let mut source = crate::recording::open_source(&args.input, &args.topics)?;
+        let o =
+            truss_pipeline::detect_source_to_folder(&mut model, &mut source, &args.out, args.annotate_every)?;
+        crate::recording::report_stats(&source);
+        o
+    } else {
+        truss_pipeline::detect_to_folder(&mut model, &args.input, &args.out, args.annotate_every)?
+    };
     let per = |s: f64| s * 1e3 / o.frames.max(1) as f64;
     println!(
         "{} frames, {} objects; per frame: preprocess {:.1} ms, inference {:.1} ms, decode {:.1} ms -> {}",

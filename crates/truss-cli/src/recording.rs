@@ -66,12 +66,13 @@ fn byte_bar(verb: &str) -> ProgressBar {
     bar
 }
 
-/// The frames of a recording.
-fn open_source(rec: &Path, topics: &TopicArgs) -> Result<RecordingSource> {
+/// Opens a recording's frames with the topics the flags name (or the ones truss picks).
+pub fn open_source(rec: &Path, topics: &TopicArgs) -> Result<RecordingSource> {
     Ok(RecordingSource::open(rec, &topics.options())?)
 }
 
-fn report_stats(source: &RecordingSource) {
+/// Prints on stderr what pairing frames skipped or filled in, when anything.
+pub fn report_stats(source: &RecordingSource) {
     let s = source.stats();
     if s.color_unpaired + s.depth_unpaired + s.out_of_order + s.odometry_clamped + s.frame_gaps > 0 {
         eprintln!(

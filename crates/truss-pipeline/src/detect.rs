@@ -23,14 +23,16 @@ pub struct DetectOutcome {
     pub times: StageTimes,
 }
 
-/// The frames of `input`: a run's frames, or images in name order (with their file names).
-enum Input {
+/// The frames of `input`: a run's or a recording's frames, or images in name order (with their file
+/// names).
+enum Input<'a> {
+    Frames(&'a mut dyn FrameSource),
     Run(Box<RunReader>),
     Images(Vec<PathBuf>),
 }
 
 /// The frames of `input`: one image, a folder's PNG / JPEG images in name order, or a run's frames.
-fn open_input(input: &Path) -> Result<Input, PipelineError> {
+fn open_input(input: &Path) -> Result<Input<'static>, PipelineError> {
     if input.is_file() {
         return Ok(Input::Images(vec![input.to_owned()]));
     }
@@ -78,6 +80,29 @@ pub fn detect_to_folder(
     out: &Path,
     annotate_every: u64,
 ) -> Result<DetectOutcome, PipelineError> {
+    detect_input(model, open_input(input)?, out, annotate_every)
+}
+
+/// [`detect_to_folder`] over the frames of any source (a recording: `truss detect REC`), annotating
+/// every `annotate_every`-th frame.
+///
+/// # Errors
+/// A frame that cannot be read, the model failing on a frame, or an output that cannot be written.
+pub fn detect_source_to_folder(
+    model: &mut YoloModel,
+    source: &mut dyn FrameSource,
+    out: &Path,
+    annotate_every: u64,
+) -> Result<DetectOutcome, PipelineError> {
+    detect_input(model, Input::Frames(source), out, annotate_every)
+}
+
+fn detect_input(
+    model: &mut YoloModel,
+    mut input: Input<'_>,
+    out: &Path,
+    annotate_every: u64,
+) -> Result<DetectOutcome, PipelineError> {
     let classes: Vec<Option<Class>> = model.names().iter().map(|n| truss_class(n)).collect();
     let os = |path: &Path| {
         let path = path.to_owned();
@@ -93,7 +118,6 @@ pub fn detect_to_folder(
         "frame,class_id,class,score,x1,y1,x2,y2,keypoints,mask_area"
     )
     .map_err(os(&objects_path))?;
-    let mut input = open_input(input)?;
     if let Input::Images(images) = &input {
         let path = out.join("images.csv");
         let mut text = String::from("frame,file\n");
@@ -103,7 +127,7 @@ pub fn detect_to_folder(
         truss_io::write_atomic(&path, text.as_bytes())?;
     }
     let annotate_every = match input {
-        Input::Run(_) => annotate_every.max(1),
+        Input::Frames(_) | Input::Run(_) => annotate_every.max(1),
         Input::Images(_) => 1,
     };
     let mut outcome = DetectOutcome::default();
@@ -113,6 +137,10 @@ pub fn detect_to_folder(
     loop {
         // 1. The next frame.
         let frame = match &mut input {
+            Input::Frames(source) => match source.next_frame() {
+                Some(f) => f?,
+                None => break,
+            },
             Input::Run(reader) => match reader.next_frame() {
                 Some(f) => f?,
                 None => break,

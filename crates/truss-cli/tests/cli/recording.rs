@@ -155,3 +155,30 @@ fn a_stored_recording_is_dated_by_its_first_frame() {
     // tools/golden/ros_recordings.py stamps the first frame 1,700,000,000 s after the Unix epoch.
     assert!(runs.contains("\"started_at\":\"2023-11-14T22:13:20Z\""), "{runs}");
 }
+
+#[test]
+fn detecting_on_a_recording_gives_the_run_directory_detections() {
+    let dir = temp_dir("rec-detect");
+    let run = sim(&dir);
+    let detect = |input: &Path, out: &str| {
+        let out = dir.join(out);
+        let o = truss(&[
+            "detect",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--conf",
+            "0.01",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(out.join("annotated/000000.png").is_file());
+        std::fs::read_to_string(out.join("detections.csv")).unwrap()
+    };
+    let want = detect(&run, "run-detect");
+    assert!(
+        want.lines().count() > 1,
+        "the bundled model finds something:\n{want}"
+    );
+    // Lossless, aligned colour: the same pixels, the same boxes.
+    assert_eq!(detect(&fixture("row_zstd.mcap"), "mcap-detect"), want);
+}
