@@ -19,6 +19,7 @@ mod ripeness;
 mod show;
 mod sim;
 mod stereo;
+mod val;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -43,6 +44,9 @@ enum Command {
     Eval(count::EvalArgs),
     /// Run the main job on the bundled default: simulate a short row, count it, evaluate, report.
     Demo(sim::DemoArgs),
+    /// Score a detector on labelled images (YOLO label folders or COCO json): AP50, AP50-95, precision,
+    /// recall per class, the confusion of classes, images of the misses.
+    Val(val::ValArgs),
     /// Score truss's ripeness classifier and seed 000's k-index on photos with YOLO labels (0 green, 1 red).
     Ripeness(ripeness::RipenessArgs),
     /// What a recording (ROS 2 MCAP / SQLite3, ROS 1 or RealSense bag) holds, and which topics truss would use.
@@ -93,6 +97,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Detect(args) => detect::detect(&args),
         Command::Demo(args) => sim::demo(&args),
         Command::Ripeness(args) => ripeness::ripeness(&args),
+        Command::Val(args) => val::val(&args),
         Command::Show(args) => show::show(&args),
         Command::Info(args) => recording::info(&args),
         Command::Import(args) => recording::import(&args),

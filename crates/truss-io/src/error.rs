@@ -132,6 +132,14 @@ pub enum IoError {
         /// What is wrong.
         message: String,
     },
+    /// A dataset file (an ultralytics `data.yaml`) that is not valid YAML or lacks its class names.
+    #[error("{path}: {message}")]
+    Dataset {
+        /// The dataset file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 impl IoError {

@@ -52,6 +52,13 @@ pub const DETECT_OUTPUT: OutputKind = OutputKind {
     entries: &["objects.csv", "images.csv", "annotated"],
 };
 
+/// The folder of `truss val --out`: its report and the images of its misses.
+pub const VAL_OUTPUT: OutputKind = OutputKind {
+    name: "val",
+    manifest: "val.json",
+    entries: &["misses"],
+};
+
 /// The folder of `truss stereo`.
 pub const STEREO_OUTPUT: OutputKind = OutputKind {
     name: "stereo",

@@ -11,3 +11,4 @@ mod row;
 mod stereo;
 mod stereo_sim;
 mod store;
+mod val;
