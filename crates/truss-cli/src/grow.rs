@@ -190,7 +190,7 @@ pub fn grow(args: &GrowArgs) -> Result<()> {
 fn write_fruit_days(path: &Path, results: &[(u32, DayResult)], tracks: &[Track]) -> Result<()> {
     let mut s = String::from(
         "fruit,day,points,cx_mm,cy_mm,cz_mm,cloud_x,cloud_y,cloud_z,mm_per_unit,semi_a_mm,semi_b_mm,semi_c_mm,\
-         vertical_mm,transverse_mm,volume_mm3,shape_index,rms_mm,coverage,good,ab_slope,hue_deg,mean_l,mean_a,mean_b,k_index,red_share,stage,stage_hue\n",
+         vertical_mm,transverse_mm,volume_mm3,hull_volume_mm3,shape_index,rms_mm,coverage,good,ab_slope,hue_deg,mean_l,mean_a,mean_b,k_index,red_share,stage,stage_hue\n",
     );
     let mut rows: Vec<(u32, usize, String)> = Vec::new();
     for (k, tr) in tracks.iter().enumerate() {
@@ -203,7 +203,7 @@ fn write_fruit_days(path: &Path, results: &[(u32, DayResult)], tracks: &[Track])
             let mut line = String::new();
             let _ = write!(
                 line,
-                "{k},{day},{},{:.3},{:.3},{:.3},{:.6},{:.6},{:.6},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{:.4},{:.4},{:.3},{},{:.4},{:.2},{:.2},{:.2},{:.2},{:.4},{:.4},{},{}",
+                "{k},{day},{},{:.3},{:.3},{:.3},{:.6},{:.6},{:.6},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{:.1},{:.4},{:.4},{:.3},{},{:.4},{:.2},{:.2},{:.2},{:.2},{:.4},{:.4},{},{}",
                 f.points,
                 c[0],
                 c[1],
@@ -218,6 +218,7 @@ fn write_fruit_days(path: &Path, results: &[(u32, DayResult)], tracks: &[Track])
                 f.size.vertical,
                 f.size.transverse,
                 f.size.volume,
+                f.hull_volume,
                 f.size.shape_index,
                 f.quality.rms,
                 f.quality.coverage,

@@ -9,6 +9,7 @@ use crate::colour::{
     ColourStats, HUE_BOUNDS, Stage, classify_stage, colour_stats, front_red_share, lab_points,
 };
 use crate::dbscan::{Dbscan, NOISE};
+use crate::hull::convex_hull;
 use crate::shape::{
     Diameters, Ellipsoid, FitQuality, QualityGate, Sphere, diameters, even_subsample,
     fit_ellipsoid_algebraic, fit_sphere, fit_spheroid, quality,
@@ -84,6 +85,9 @@ pub struct FruitObservation {
     pub ellipsoid: Ellipsoid,
     /// Diameters, volume, shape index (mm, mm³).
     pub size: Diameters,
+    /// Volume of the convex hull of the cluster's points, mm³ (the seed's second volume; a one-sided cloud
+    /// gives less than the fruit's), 0 when they span no volume.
+    pub hull_volume: f64,
     /// Residual and coverage.
     pub quality: FitQuality,
     /// Whether the fit passed the gate.
@@ -351,6 +355,7 @@ impl ClusterContext<'_> {
                 centre_cloud,
                 ellipsoid: e,
                 size,
+                hull_volume: convex_hull(&pts).map_or(0.0, |h| h.volume),
                 quality: q,
                 good: s.gate.passes(&q),
                 stage: Stage::from_red_share(red_share),

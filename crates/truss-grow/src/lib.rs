@@ -4,7 +4,7 @@
 //! The steps, each its own module: a uniform [`grid`] for radius queries; [`dbscan`] over space + CIELAB
 //! colour with scikit-learn's labels; the [`shape`] fits (the seed's least-squares ellipsoid, eq. 1–3, a
 //! geometric spheroid for partial clouds, the reference sphere and eq. 4's scale) with residual and
-//! coverage; [`colour`] (the a*–b* slope, hue, the stage classifier); the [`logistic`] curve (eq. 5) by
+//! coverage; the convex [`hull`] and its volume; [`colour`] (the a*–b* slope, hue, the stage classifier); the [`logistic`] curve (eq. 5) by
 //! Levenberg–Marquardt ([`lm`]); [`day`] runs them on one day's cloud, [`season`] links days and fits curves. No file I/O: readers live in truss-io.
 
 pub mod colour;
@@ -12,6 +12,7 @@ pub mod day;
 pub mod dbscan;
 mod error;
 pub mod grid;
+pub mod hull;
 pub mod lm;
 pub mod logistic;
 pub mod season;
@@ -20,10 +21,11 @@ pub mod shape;
 pub use colour::{ColourStats, Stage, classify_stage, colour_stats, lab_points};
 pub use dbscan::{Clustering, Dbscan, NOISE, space_colour_features};
 pub use error::GrowError;
+pub use hull::{Hull, convex_hull};
 pub use logistic::{CurveFit, Logistic, fit_logistic};
 pub use shape::{
-    Diameters, Ellipsoid, FitQuality, Sphere, diameters, fit_ellipsoid_algebraic, fit_sphere, fit_spheroid,
-    quality,
+    Diameters, Ellipsoid, FitQuality, Sphere, diameters, even_subsample, fit_ellipsoid_algebraic, fit_sphere,
+    fit_spheroid, quality,
 };
 
 /// Eq. 4: a length measured in cloud units, in millimetres, given the reference sphere's measured diameter
