@@ -53,6 +53,9 @@ enum Command {
     Info(recording::InfoArgs),
     /// Write a recording's frames as a run directory.
     Import(recording::ImportArgs),
+    /// Write a run (or a count with its run) as an MCAP recording for viewers such as Foxglove: ROS 2
+    /// frames, the count's track boxes and fruit as Foxglove annotations.
+    Export(recording::ExportArgs),
     /// Draw one frame of a run: colour with ground-truth boxes, above false-colour depth.
     Show(show::ShowArgs),
     /// Calibrate a camera (or a stereo pair) from chessboard images.
@@ -101,6 +104,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Show(args) => show::show(&args),
         Command::Info(args) => recording::info(&args),
         Command::Import(args) => recording::import(&args),
+        Command::Export(args) => recording::export(&args),
         Command::Calib(args) => calib::calib(&args),
         Command::Stereo(args) => stereo::stereo(&args),
         Command::Db(cmd) => db::db(&cmd),

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use truss_count::CountConfig;
@@ -173,4 +173,75 @@ pub fn import(args: &ImportArgs) -> Result<()> {
     report_stats(&source);
     println!("imported {} frames into {}", stats.frames, args.out.display());
     Ok(())
+}
+
+/// Flags of `truss export`.
+#[derive(Args)]
+pub struct ExportArgs {
+    /// A run directory, or a count folder (`truss count --out`): its run's frames with the count's tracks
+    /// and fruit drawn.
+    pub input: PathBuf,
+    /// The MCAP file to write (ROS 2 CDR frames in realsense-ros's layout, Foxglove annotations).
+    #[arg(long)]
+    pub mcap: PathBuf,
+    /// The stamp of the run's time 0, seconds since 1970-01-01 UTC (0: none, as a simulated run has no
+    /// clock).
+    #[arg(long, default_value_t = 0)]
+    pub start_unix_s: i64,
+}
+
+/// `truss export`.
+pub fn export(args: &ExportArgs) -> Result<()> {
+    let count_summary = args.input.join(truss_io::count_files::SUMMARY);
+    let (run, overlay) = if count_summary.is_file() {
+        let summary = truss_io::check_count(&args.input, None)?;
+        let read = |f: &str| args.input.join(f);
+        let overlay = truss_ros::CountOverlay {
+            tuples: truss_io::read_tuples(&read(truss_io::count_files::TUPLES))?,
+            tracks: truss_io::read_mot(&read(truss_io::count_files::TRACKS))?,
+            fruits: truss_io::read_counted_fruits(&read(truss_io::count_files::FRUITS))?,
+        };
+        (PathBuf::from(summary.source.path), Some(overlay))
+    } else {
+        (args.input.clone(), None)
+    };
+    let mut reader = truss_io::RunReader::open(&run)?;
+    let bar = crate::count::frame_spinner("exporting");
+    let epoch_ns = args
+        .start_unix_s
+        .checked_mul(1_000_000_000)
+        .context("--start-unix-s is too far from 1970")?;
+    let stats = truss_ros::export_mcap(
+        &mut ProgressFrames(&mut reader, &bar),
+        &args.mcap,
+        epoch_ns,
+        overlay.as_ref(),
+    )?;
+    bar.finish_and_clear();
+    println!(
+        "exported {} frames ({} messages{}) into {}",
+        stats.frames,
+        stats.messages,
+        if overlay.is_some() {
+            ", with the count's tracks and fruit"
+        } else {
+            ""
+        },
+        args.mcap.display()
+    );
+    Ok(())
+}
+
+/// A frame source that ticks a progress bar per frame.
+struct ProgressFrames<'a>(&'a mut dyn truss_io::FrameSource, &'a ProgressBar);
+
+impl truss_io::FrameSource for ProgressFrames<'_> {
+    fn camera(&self) -> &truss_core::Camera {
+        self.0.camera()
+    }
+
+    fn next_frame(&mut self) -> Option<Result<truss_core::Frame, truss_io::IoError>> {
+        self.1.inc(1);
+        self.0.next_frame()
+    }
 }

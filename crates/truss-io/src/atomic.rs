@@ -84,6 +84,16 @@ impl Write for AtomicFile {
     }
 }
 
+impl std::io::Seek for AtomicFile {
+    /// Seeks in the temporary file (writers that patch a header after the data, such as MCAP's).
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        match &mut self.out {
+            Some(out) => out.seek(pos),
+            None => Err(std::io::Error::other("the file was already committed")),
+        }
+    }
+}
+
 impl Drop for AtomicFile {
     fn drop(&mut self) {
         if self.out.take().is_some() {

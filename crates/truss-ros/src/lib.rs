@@ -12,9 +12,11 @@
 //! [`Frame`]: truss_core::Frame
 
 mod builtin;
+mod cdr_write;
 mod container;
 pub mod decode;
 mod error;
+pub mod export;
 mod frames;
 pub mod imaging;
 pub mod messages;
@@ -27,6 +29,7 @@ pub use builtin::DEFINITIONS as BUILTIN_DEFINITIONS;
 pub use container::{Connection, Format, RawMessage, Recording};
 pub use decode::{Encoding, Value};
 pub use error::RosError;
+pub use export::{CountOverlay, ExportStats, export_mcap};
 pub use frames::{MAX_IN_FLIGHT, RecordingSource, SourceOptions, SourceStats};
 pub use select::{Selection, TopicFlags};
 pub use survey::{Survey, TopicSurvey, import, survey};

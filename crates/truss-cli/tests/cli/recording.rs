@@ -182,3 +182,61 @@ fn detecting_on_a_recording_gives_the_run_directory_detections() {
     // Lossless, aligned colour: the same pixels, the same boxes.
     assert_eq!(detect(&fixture("row_zstd.mcap"), "mcap-detect"), want);
 }
+
+#[test]
+fn an_exported_count_reads_back_and_counts_the_same() {
+    let dir = temp_dir("rec-export");
+    let run = sim(&dir);
+    let count = |input: &Path, out: &str| {
+        let out = dir.join(out);
+        let o = truss(&[
+            "count",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--detector",
+            "color",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
+        (read("tuples.csv"), read("fruits.csv"), out)
+    };
+    let (tuples, fruits, counted) = count(&run, "run-count");
+    let mcap = dir.join("row.mcap");
+    let o = truss(&[
+        "export",
+        counted.to_str().unwrap(),
+        "--mcap",
+        mcap.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        said.contains("exported 10 frames") && said.contains("with the count's tracks and fruit"),
+        "{said}"
+    );
+    // Round trip: the export's frames give the run's count.
+    let (t2, f2, _) = count(&mcap, "mcap-count");
+    assert_eq!((t2, f2), (tuples.clone(), fruits));
+    // The Foxglove topics are there, one annotation message per frame and the fruit once.
+    let o = truss(&["info", "--json", mcap.to_str().unwrap()]);
+    let info = String::from_utf8_lossy(&o.stdout);
+    for (topic, ty, n) in [
+        ("/truss/tracks", "foxglove.ImageAnnotations", 10),
+        ("/truss/fruits", "foxglove.SceneUpdate", 1),
+    ] {
+        let want = format!("\"count\":{n},");
+        let entry = info.split("{\"count\"").find(|e| e.contains(topic)).unwrap_or("");
+        assert!(
+            format!("{{\"count\"{entry}").contains(&want) && entry.contains(ty),
+            "{topic}: {info}"
+        );
+    }
+    // A run without a count exports its frames only.
+    let plain = dir.join("plain.mcap");
+    let o = truss(&["export", run.to_str().unwrap(), "--mcap", plain.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("tracks"));
+    assert!(tuples.lines().count() > 1, "the row has counted trusses");
+}
