@@ -22,6 +22,10 @@ pub struct BenchGrowArgs {
     /// A Python with numpy and scikit-learn: times sklearn's DBSCAN in the same run (tools/bench_grow_sklearn.py).
     #[arg(long)]
     sklearn_python: Option<PathBuf>,
+    /// Data folder holding `tomatopgt-clouds/` (default: $TRUSS_DATA, else ../shared/data); its real
+    /// photogrammetry PLYs are read and clustered too, skipped with a note when absent.
+    #[arg(long)]
+    data: Option<PathBuf>,
     /// Threads of truss's passes (the bar is on 2 cores); scikit-learn runs on one.
     #[arg(long, default_value_t = 2)]
     threads: usize,
@@ -147,6 +151,14 @@ pub fn bench_grow(args: &BenchGrowArgs) -> Result<()> {
             Some((s, same))
         }
     };
+    // 5. The real TomatoPGT clouds (young plants, no fruit, unknown unit): read, then DBSCAN over space +
+    // colour with the day step's settings in units of the cloud's own spacing.
+    let data = args
+        .data
+        .clone()
+        .or_else(|| std::env::var_os("TRUSS_DATA").map(PathBuf::from))
+        .unwrap_or_else(|| PathBuf::from("../shared/data"));
+    let pgt = pool.install(|| tomatopgt(&data.join(TOMATOPGT_DIR), &settings))?;
     let out = serde_json::json!({
         "points": n,
         "plants": plants,
@@ -159,6 +171,7 @@ pub fn bench_grow(args: &BenchGrowArgs) -> Result<()> {
         "sklearn_over_truss_1_thread": sklearn.map(|s| s.0 / dbscan_1_s),
         "labels_equal_sklearn": sklearn.map(|s| s.1),
         "threads": args.threads,
+        "tomatopgt": pgt,
     });
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -180,6 +193,99 @@ pub fn bench_grow(args: &BenchGrowArgs) -> Result<()> {
                 s / dbscan_1_s
             );
         }
+        match pgt.as_array() {
+            Some(files) => {
+                for f in files {
+                    println!(
+                        "{}: {} points, spacing {:.3e}, {} clusters ({} points of noise, largest {}), read {:.3} s, DBSCAN {:.3} s",
+                        f["file"].as_str().unwrap_or("?"),
+                        f["points"],
+                        f["spacing"].as_f64().unwrap_or(f64::NAN),
+                        f["clusters"],
+                        f["noise"],
+                        f["largest_cluster"],
+                        f["read_s"].as_f64().unwrap_or(f64::NAN),
+                        f["dbscan_s"].as_f64().unwrap_or(f64::NAN),
+                    );
+                }
+            }
+            None => println!(
+                "TomatoPGT clouds: {}",
+                pgt["skipped"].as_str().unwrap_or("skipped")
+            ),
+        }
     }
     Ok(())
+}
+
+/// The TomatoPGT folder under the data folder (`SOURCE.txt` there says what it holds).
+const TOMATOPGT_DIR: &str = "tomatopgt-clouds";
+
+/// Each PLY of `dir` read and clustered like a day's non-white points, with lengths in units of the
+/// cloud's median spacing (a fused cloud's is 1 mm, the day step's unit): eps 3 spacings, colour
+/// `colour_mm` spacings per CIELAB unit. A JSON array of per-file figures, or `{"skipped": why}`.
+fn tomatopgt(dir: &std::path::Path, settings: &DaySettings) -> Result<serde_json::Value> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(
+            serde_json::json!({ "skipped": format!("{} not found: give --data DIR or set TRUSS_DATA", dir.display()) }),
+        );
+    };
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("ply")))
+        .collect();
+    files.sort();
+    let mut out = Vec::new();
+    for path in files {
+        let t = Instant::now();
+        let cloud = truss_io::ply::read_ply(&path)?;
+        let read_s = t.elapsed().as_secs_f64();
+        let rgb = cloud
+            .colours
+            .clone()
+            .unwrap_or_else(|| vec![[128, 128, 128]; cloud.points.len()]);
+        let spacing = truss_grow::day::median_spacing(&cloud.points);
+        if !(spacing > 0.0) {
+            bail!("{}: no two distinct points", path.display());
+        }
+        let t = Instant::now();
+        let lab = truss_grow::lab_points(&rgb);
+        let features: Vec<[f64; 5]> = cloud
+            .points
+            .iter()
+            .zip(&lab)
+            .map(|(p, c)| {
+                [
+                    p[0],
+                    p[1],
+                    p[2],
+                    c[1] * settings.colour_mm * spacing,
+                    c[2] * settings.colour_mm * spacing,
+                ]
+            })
+            .collect();
+        let c = Dbscan {
+            eps: settings.eps_mm * spacing,
+            min_samples: settings.min_samples,
+        }
+        .fit(&features)?;
+        let dbscan_s = t.elapsed().as_secs_f64();
+        let mut sizes = vec![0usize; c.clusters];
+        for &l in &c.labels {
+            if l >= 0 {
+                sizes[l as usize] += 1;
+            }
+        }
+        out.push(serde_json::json!({
+            "file": path.file_name().map(|f| f.to_string_lossy().into_owned()),
+            "points": cloud.points.len(),
+            "spacing": spacing,
+            "clusters": c.clusters,
+            "noise": c.labels.iter().filter(|&&l| l < 0).count(),
+            "largest_cluster": sizes.iter().copied().max().unwrap_or(0),
+            "read_s": read_s,
+            "dbscan_s": dbscan_s,
+        }));
+    }
+    Ok(serde_json::Value::Array(out))
 }

@@ -85,8 +85,8 @@ pub struct FruitObservation {
     pub ellipsoid: Ellipsoid,
     /// Diameters, volume, shape index (mm, mm³).
     pub size: Diameters,
-    /// Volume of the convex hull of the cluster's points, mm³ (the seed's second volume; a one-sided cloud
-    /// gives less than the fruit's), 0 when they span no volume.
+    /// Volume of the convex hull of (an even subsample of [`HULL_POINTS`] of) the cluster's points, mm³ (the
+    /// seed's second volume; a one-sided cloud gives less than the fruit's), 0 when they span no volume.
     pub hull_volume: f64,
     /// Residual and coverage.
     pub quality: FitQuality,
@@ -144,8 +144,10 @@ fn is_white(lab: &[f64; 3]) -> bool {
     lab[0] > WHITE_MIN_L && lab[1].hypot(lab[2]) < WHITE_MAX_CHROMA
 }
 
-/// Median nearest-neighbour distance of (a sample of) `pts`, brute force: the ball has a few thousand.
-fn median_spacing(pts: &[[f64; 3]]) -> f64 {
+/// Median nearest-neighbour distance of (an even sample of 400 of) `pts`, brute force against all of
+/// them: the ball has a few thousand points, a small plant's cloud tens of thousands. 0 for fewer than two.
+#[must_use]
+pub fn median_spacing(pts: &[[f64; 3]]) -> f64 {
     let step = (pts.len() / SPACING_SAMPLES).max(1);
     let mut d: Vec<f64> = (0..pts.len())
         .step_by(step)
@@ -355,7 +357,7 @@ impl ClusterContext<'_> {
                 centre_cloud,
                 ellipsoid: e,
                 size,
-                hull_volume: convex_hull(&pts).map_or(0.0, |h| h.volume),
+                hull_volume: convex_hull(&even_subsample(&pts, HULL_POINTS)).map_or(0.0, |h| h.volume),
                 quality: q,
                 good: s.gate.passes(&q),
                 stage: Stage::from_red_share(red_share),
@@ -369,6 +371,11 @@ impl ClusterContext<'_> {
         )
     }
 }
+
+/// Points of a fruit's convex hull ([`even_subsample`]): on a convex surface nearly every point is a hull
+/// vertex, so the hull costs about points × faces; 400 evenly spread points inscribe a polyhedron about
+/// 2 % below a sphere's volume (1 % at 3,000, `hull` tests) at a tenth of the full cluster's cost.
+pub const HULL_POINTS: usize = 400;
 
 /// Analyses one day's cloud (`points` in any unit and frame, `rgb` 8-bit sRGB per point).
 ///
