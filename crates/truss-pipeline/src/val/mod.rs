@@ -17,6 +17,10 @@ use truss_metrics::detection::{
     ApFigures, Confusion, Dt, Gt, ImageBoxes, Selection, coco_ap, confusion, match_image,
 };
 
+mod classes;
+
+use classes::{ClassMap, class_map, mapped_indices};
+
 use crate::PipelineError;
 use crate::picture::draw_box;
 
@@ -158,17 +162,6 @@ fn figures_json(f: &ApFigures) -> Value {
         "detections": f.detections,
         "true_positives": f.true_positives,
     })
-}
-
-/// The label indices of the mapped pairs' label classes, sorted, each once.
-fn mapped_indices(label_names: &[String], mapped: &[(String, String)]) -> Vec<usize> {
-    let mut v: Vec<usize> = mapped
-        .iter()
-        .filter_map(|(_, l)| label_names.iter().position(|n| n == l))
-        .collect();
-    v.sort_unstable();
-    v.dedup();
-    v
 }
 
 /// One image to score: its file, its position among the folder's images in name order (the frame
@@ -436,71 +429,6 @@ impl Sources for ImageSources {
             Ok(())
         }))
     }
-}
-
-/// How detector classes map onto label classes.
-struct ClassMap {
-    /// Detector class id → label class index.
-    table: Vec<Option<usize>>,
-    /// `(detector class, label class)` pairs in use.
-    pairs: Vec<(String, String)>,
-    /// Detector classes mapped onto nothing.
-    ignored: Vec<String>,
-}
-
-/// The detector classes `model` mapped onto the label classes `labels` by `map` (empty: by name).
-///
-/// # Errors
-/// A map entry naming a class the detector or the labels lack; no class mapped at all.
-fn class_map(
-    model: &[String],
-    labels: &[String],
-    map: &[(String, String)],
-) -> Result<ClassMap, PipelineError> {
-    let mut table = vec![None; model.len()];
-    if map.is_empty() {
-        for (i, m) in model.iter().enumerate() {
-            table[i] = labels.iter().position(|l| l == m);
-        }
-    }
-    for (m, l) in map {
-        let Some(i) = model.iter().position(|n| n == m) else {
-            return Err(PipelineError::Setting(format!(
-                "--map {m}={l}: the detector has no class {m:?} (its classes: {})",
-                model.join(", ")
-            )));
-        };
-        let Some(j) = labels.iter().position(|n| n == l) else {
-            return Err(PipelineError::Setting(format!(
-                "--map {m}={l}: the labels have no class {l:?} (their classes: {})",
-                labels.join(", ")
-            )));
-        };
-        table[i] = Some(j);
-    }
-    let pairs: Vec<(String, String)> = table
-        .iter()
-        .enumerate()
-        .filter_map(|(i, j)| j.map(|j| (model[i].clone(), labels[j].clone())))
-        .collect();
-    if pairs.is_empty() {
-        return Err(PipelineError::Setting(format!(
-            "no class of the detector ({}) is a label class ({}): map them with --map DETECTOR=LABEL,...",
-            model.join(", "),
-            labels.join(", ")
-        )));
-    }
-    let ignored = model
-        .iter()
-        .zip(&table)
-        .filter(|(_, j)| j.is_none())
-        .map(|(m, _)| m.clone())
-        .collect();
-    Ok(ClassMap {
-        table,
-        pairs,
-        ignored,
-    })
 }
 
 /// Scores `settings.detector` on the labelled images.
