@@ -72,6 +72,47 @@ fn detections_from_labels(dir: &Path, drop: Option<(usize, usize)>) -> (String, 
     (csv, kept)
 }
 
+/// The labels of `dir` as a COCO ground-truth file, its images listed in reverse name order (so `truss
+/// val` must find each image's frame by name); every label is kept.
+fn coco_from_labels(dir: &Path) -> String {
+    let names = ["truss", "fruit_mature", "fruit_immature"];
+    let (w, h) = (320.0, 180.0);
+    let mut stems: Vec<_> = std::fs::read_dir(dir.join("images"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    stems.sort();
+    let (mut images, mut annotations) = (Vec::new(), Vec::new());
+    for (id, image) in stems.iter().enumerate().rev() {
+        images.push(
+            serde_json::json!({"id": id + 10, "file_name": image.file_name().unwrap().to_str(),
+            "width": 320, "height": 180}),
+        );
+        let label = dir
+            .join("labels")
+            .join(image.file_stem().unwrap())
+            .with_extension("txt");
+        for text in std::fs::read_to_string(label).unwrap().lines() {
+            let f: Vec<f64> = text.split_whitespace().map(|v| v.parse().unwrap()).collect();
+            if f.is_empty() {
+                continue;
+            }
+            let (bw, bh) = (f[3] * w, f[4] * h);
+            annotations.push(
+                serde_json::json!({"id": annotations.len() + 1, "image_id": id + 10,
+                "category_id": f[0] as usize + 1, "bbox": [f[1] * w - bw / 2.0, f[2] * h - bh / 2.0, bw, bh],
+                "iscrowd": 0}),
+            );
+        }
+    }
+    let categories: Vec<Value> = names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| serde_json::json!({"id": i + 1, "name": n}))
+        .collect();
+    serde_json::json!({"images": images, "annotations": annotations, "categories": categories}).to_string()
+}
+
 fn val(args: &[&str]) -> (bool, String, String) {
     let o = truss(&[&["val"][..], args].concat());
     let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
@@ -139,6 +180,26 @@ fn val_scores_a_simulated_export_with_exact_figures() {
     assert_eq!(j["miss_images"], 1);
     assert_eq!(std::fs::read_dir(out_dir.join("misses")).unwrap().count(), 1);
     assert!(out_dir.join("val.json").is_file());
+
+    // The same labels as a COCO file give the same figures.
+    let coco = dir.join("gt.json");
+    std::fs::write(&coco, coco_from_labels(&dir)).unwrap();
+    let (ok, out, err) = val(&[
+        images,
+        "--labels",
+        coco.to_str().unwrap(),
+        "--detector",
+        &spec,
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let c: Value = serde_json::from_str(&out).unwrap();
+    let recall = c["agnostic"]["recall"].as_f64().unwrap();
+    assert!(
+        (recall - (n - 1) as f64 / n as f64).abs() < 1e-9,
+        "COCO recall {recall}, n {n}"
+    );
+    assert_eq!(c["classes"], j["classes"], "COCO and YOLO labels disagree");
 
     // The table names the classes.
     let (ok, out, err) = val(&[images, "--labels", labels, "--detector", &spec]);
