@@ -12,6 +12,7 @@ mod detect;
 mod detector;
 mod grow;
 mod grow_bench;
+mod grow_compare;
 mod grow_eval;
 mod recording;
 mod report;
@@ -73,6 +74,8 @@ enum Command {
     Grow(grow::GrowArgs),
     /// Score a `truss grow` folder against its simulated season's truth.
     EvalGrow(grow_eval::EvalGrowArgs),
+    /// Two `truss grow` folders (seasons) side by side: medians of A, x0, d, g_max, plateau and harvest days.
+    GrowCompare(grow_compare::GrowCompareArgs),
     /// Measure speed.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -111,6 +114,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Report(args) => report::report(&args),
         Command::Grow(args) => grow::grow(&args),
         Command::EvalGrow(args) => grow_eval::eval_grow(&args),
+        Command::GrowCompare(args) => grow_compare::grow_compare(&args),
         Command::Bench(cmd) => bench::bench(&cmd),
     }
 }
