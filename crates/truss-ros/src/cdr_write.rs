@@ -27,7 +27,7 @@ impl Cdr {
     }
 
     fn align(&mut self, n: usize) {
-        while (self.buf.len() - CDR_LE_HEADER.len()) % n != 0 {
+        while !(self.buf.len() - CDR_LE_HEADER.len()).is_multiple_of(n) {
             self.buf.push(0);
         }
     }

@@ -226,7 +226,9 @@ mod tests {
         let versions = s
             .query("SELECT version FROM truss_schema ORDER BY version", &[])
             .unwrap();
-        assert_eq!(versions.rows, vec![vec![Value::Int(1)], vec![Value::Int(2)]]);
+        let every: Vec<Vec<Value>> = (1..=SCHEMA_VERSION).map(|v| vec![Value::Int(v)]).collect();
+        assert_eq!(versions.rows, every, "each migration applied once, in order");
+        assert!(s.db.table_exists("grow_series").unwrap(), "migration 3's tables");
     }
 
     #[test]
