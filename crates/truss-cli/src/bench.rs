@@ -32,6 +32,9 @@ pub enum BenchCommand {
     /// Seed 003 on a 1M-point day cloud: DBSCAN against scikit-learn's (--sklearn-python, same features,
     /// eps and min_samples, one thread each) and the whole day, cloud to fruit table.
     Grow(crate::grow_bench::BenchGrowArgs),
+    /// Frames/s read and decoded from an MCAP with raw images (a simulated row exported, or REC) against the
+    /// same frames from a run directory and Python rosbags (--rosbags-python), with the reader's peak memory.
+    Read(crate::bench_read::BenchReadArgs),
     /// The results store: concurrent writers into SQLite (and PostgreSQL with --postgres), every run then
     /// checked present once with matching totals; `truss db rows` on a store of 1,000 runs.
     Store(crate::bench_store::BenchStoreArgs),
@@ -103,6 +106,7 @@ pub fn bench(cmd: &BenchCommand) -> Result<()> {
         BenchCommand::Grow(args) => crate::grow_bench::bench_grow(args),
         BenchCommand::Detect(args) => crate::bench_detect::bench_detect(args),
         BenchCommand::Store(args) => crate::bench_store::bench_store(args),
+        BenchCommand::Read(args) => crate::bench_read::bench_read(args),
     }
 }
 

@@ -3,6 +3,7 @@
 mod bench;
 mod bench_detect;
 mod bench_locate;
+mod bench_read;
 mod bench_store;
 mod calib;
 mod compare;
