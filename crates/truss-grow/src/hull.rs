@@ -112,14 +112,22 @@ pub fn convex_hull(points: &[[f64; 3]]) -> Option<Hull> {
         0,
         tol,
     );
-    // 3. Add each face's farthest outside point until no face has any.
-    while let Some(f) = faces.iter().position(|f| f.alive && !f.outside.is_empty()) {
+    // 3. Add each face's farthest outside point until no face has any. `alive` lists the live faces
+    // (the visibility scan's), `pending` those that may hold outside points.
+    let mut alive: Vec<usize> = (0..4).collect();
+    let mut pending: Vec<usize> = (0..4).collect();
+    while let Some(f) = pending.pop() {
+        if !faces[f].alive || faces[f].outside.is_empty() {
+            continue;
+        }
         let p = *faces[f]
             .outside
             .iter()
             .max_by(|&&a, &&b| faces[f].distance(&pts[a]).total_cmp(&faces[f].distance(&pts[b])))?;
-        let visible: Vec<usize> = (0..faces.len())
-            .filter(|&g| faces[g].alive && faces[g].distance(&pts[p]) > tol)
+        let visible: Vec<usize> = alive
+            .iter()
+            .copied()
+            .filter(|&g| faces[g].distance(&pts[p]) > tol)
             .collect();
         // The horizon: edges of visible faces whose reverse is on no visible face.
         let edges: Vec<(usize, usize)> = visible
@@ -139,18 +147,21 @@ pub fn convex_hull(points: &[[f64; 3]]) -> Option<Hull> {
             && horizon
                 .iter()
                 .all(|&(a, _)| horizon.iter().filter(|&&(_, b)| b == a).count() == 1);
-        let mut orphans = Vec::new();
-        if loop_ok {
-            for &g in &visible {
-                faces[g].alive = false;
-                orphans.append(&mut faces[g].outside);
-            }
-        } else {
+        if !loop_ok {
             faces[f].outside.retain(|&q| q != p);
+            pending.push(f);
             continue;
         }
+        let mut orphans = Vec::new();
+        for &g in &visible {
+            faces[g].alive = false;
+            orphans.append(&mut faces[g].outside);
+        }
+        alive.retain(|&g| faces[g].alive);
         let first_new = faces.len();
         for (a, b) in horizon {
+            alive.push(faces.len());
+            pending.push(faces.len());
             faces.push(Face::new([a, b, p], &pts));
         }
         assign(
@@ -163,13 +174,13 @@ pub fn convex_hull(points: &[[f64; 3]]) -> Option<Hull> {
     }
     // 4. Volume: tetrahedra from an inside point (the initial tetrahedron's centroid) to every face.
     let o = (pts[i0] + pts[i1] + pts[i2] + pts[i3]) / 4.0;
-    let alive: Vec<&Face> = faces.iter().filter(|f| f.alive).collect();
-    let volume = alive
+    let live: Vec<&Face> = faces.iter().filter(|f| f.alive).collect();
+    let volume = live
         .iter()
         .map(|f| (pts[f.v[0]] - o).dot(&(pts[f.v[1]] - o).cross(&(pts[f.v[2]] - o))) / 6.0)
         .sum();
     Some(Hull {
-        triangles: alive.iter().map(|f| f.v).collect(),
+        triangles: live.iter().map(|f| f.v).collect(),
         volume,
     })
 }
