@@ -62,7 +62,7 @@ pub struct BenchStereoArgs {
 /// Flags of `truss bench count`.
 #[derive(Args)]
 pub struct BenchCountArgs {
-    /// Run directory to count (its first `--frames` frames are loaded into memory).
+    /// Run directory or recording to count (its first `--frames` frames are loaded into memory).
     run: std::path::PathBuf,
     /// Frames to load.
     #[arg(long, default_value_t = 100)]
@@ -70,12 +70,14 @@ pub struct BenchCountArgs {
     /// Passes over the loaded frames per measurement.
     #[arg(long, default_value_t = 5)]
     repeat: usize,
-    /// Detector.
+    /// Detector (a recording has no ground truth for the oracle: name yolo or color).
     #[arg(long, default_value = crate::count::ORACLE_DETECTOR)]
     detector: crate::detector::DetectorSpec,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    topics: crate::recording::TopicArgs,
 }
 
 /// Flags of `truss bench sim`.
@@ -143,7 +145,19 @@ fn bench_sim(args: &BenchSimArgs) -> Result<()> {
 }
 
 fn bench_count(args: &BenchCountArgs) -> Result<()> {
-    let r = truss_pipeline::bench::count_rates(&args.run, &args.detector, args.frames, args.repeat)?;
+    let r = if crate::recording::is_recording(&args.run) {
+        crate::recording::refuse_oracle(&args.detector)?;
+        let mut source = crate::recording::open_source(&args.run, &args.topics)?;
+        truss_pipeline::bench::count_rates_of(
+            &args.run,
+            &mut source,
+            &args.detector,
+            args.frames,
+            args.repeat,
+        )?
+    } else {
+        truss_pipeline::bench::count_rates(&args.run, &args.detector, args.frames, args.repeat)?
+    };
     let (n, ours, paper, camera) = (r.frames, r.truss_fps, r.paper_fps, r.camera);
     /// Seed 000 §3: 0.18 s per frame for tuple creation.
     const SEED_SECONDS_PER_FRAME: f64 = 0.18;

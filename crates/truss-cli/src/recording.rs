@@ -94,10 +94,21 @@ pub fn count(
     force: bool,
     topics: &TopicArgs,
 ) -> Result<CountOutcome> {
+    refuse_oracle(spec)?;
     let mut source = open_source(rec, topics)?;
     let outcome = crate::count::count_source(rec, &mut source, out, spec, config, progress, force)?;
     report_stats(&source);
     Ok(outcome)
+}
+
+/// The oracle detector reads a simulated run's ground truth, which a recording has not.
+pub fn refuse_oracle(spec: &DetectorSpec) -> Result<()> {
+    if matches!(spec, DetectorSpec::Oracle(_)) {
+        anyhow::bail!(
+            "--detector {spec}: the oracle degrades a simulated run's ground truth, and a recording has none;              use yolo[:MODEL.onnx] or color"
+        );
+    }
+    Ok(())
 }
 
 /// Flags of `truss info`.

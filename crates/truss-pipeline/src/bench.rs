@@ -35,7 +35,20 @@ pub fn count_rates(
     frames: usize,
     repeat: usize,
 ) -> Result<CountRates, PipelineError> {
-    let mut reader = RunReader::open(run)?;
+    count_rates_of(run, &mut RunReader::open(run)?, spec, frames, repeat)
+}
+
+/// [`count_rates`] over the frames of any source (a recording), named `run` in errors.
+///
+/// # Errors
+/// As [`count_rates`].
+pub fn count_rates_of(
+    run: &Path,
+    reader: &mut dyn FrameSource,
+    spec: &DetectorSpec,
+    frames: usize,
+    repeat: usize,
+) -> Result<CountRates, PipelineError> {
     let camera = *reader.camera();
     let mut detector = build_detector(spec, run, &camera.intrinsics, default_max_depth_m())?;
     let mut detected = Vec::new();

@@ -240,3 +240,34 @@ fn an_exported_count_reads_back_and_counts_the_same() {
     assert!(!String::from_utf8_lossy(&o.stdout).contains("tracks"));
     assert!(tuples.lines().count() > 1, "the row has counted trusses");
 }
+
+#[test]
+fn bench_count_reads_a_recording_and_the_oracle_is_refused_on_one() {
+    let rec = fixture("row_lz4.mcap");
+    let o = truss(&[
+        "bench",
+        "count",
+        rec.to_str().unwrap(),
+        "--detector",
+        "color",
+        "--repeat",
+        "1",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("\"frames\": 10,"), "{out}");
+    let dir = temp_dir("rec-oracle");
+    let o = truss(&[
+        "count",
+        rec.to_str().unwrap(),
+        "--out",
+        dir.join("c").to_str().unwrap(),
+        "--detector",
+        "oracle",
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("a recording has none"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+}
