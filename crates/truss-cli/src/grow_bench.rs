@@ -245,7 +245,7 @@ fn tomatopgt(dir: &std::path::Path, settings: &DaySettings) -> Result<serde_json
             .clone()
             .unwrap_or_else(|| vec![[128, 128, 128]; cloud.points.len()]);
         let spacing = truss_grow::day::median_spacing(&cloud.points);
-        if !(spacing > 0.0) {
+        if spacing.is_nan() || spacing <= 0.0 {
             bail!("{}: no two distinct points", path.display());
         }
         let t = Instant::now();
