@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use truss_core::{DepthImage, Frame, Intrinsics, RgbImage};
-use truss_io::{FrameSource as _, RunReader, count_files, gt_files, paths};
+use truss_io::{FrameSource, RunReader, count_files, gt_files, paths};
 
 use crate::PipelineError;
 
@@ -47,18 +47,66 @@ pub fn frame_picture(
             break reader.load(&record)?;
         }
     };
-    let mut rgb = frame.rgb.clone();
     let mot_path = run.join(paths::GT_DIR).join(gt_files::TRUSSES_MOT);
-    if mot_path.is_file() {
-        for b in truss_io::read_mot(&mot_path)?
-            .iter()
-            .filter(|b| b.frame == frame.index + 1)
-        {
-            draw_box(&mut rgb, b.bbox, if b.mark > 0.0 { SCORED } else { IGNORED });
-        }
+    let truth = if mot_path.is_file() {
+        truss_io::read_mot(&mot_path)?
+    } else {
+        Vec::new()
+    };
+    compose(&frame, &truth, count, reader.camera().intrinsics, shrink_by)
+}
+
+/// [`frame_picture`] of frame `index` of any source (a recording, named `name`: a count of it must be
+/// of that source), without ground truth.
+///
+/// # Errors
+/// As [`frame_picture`].
+pub fn source_frame_picture(
+    name: &Path,
+    source: &mut dyn FrameSource,
+    index: u64,
+    shrink_by: u32,
+    count: Option<&Path>,
+) -> Result<RgbImage, PipelineError> {
+    if shrink_by == 0 {
+        return Err(PipelineError::Setting("--shrink must be at least 1".into()));
     }
     if let Some(count) = count {
-        draw_count(&mut rgb, count, &frame, reader.camera().intrinsics)?;
+        truss_io::check_count(count, Some(name))?;
+    }
+    let frame = loop {
+        match source.next_frame() {
+            Some(f) => {
+                let f = f?;
+                if f.index == index {
+                    break f;
+                }
+            }
+            None => {
+                return Err(PipelineError::Setting(format!(
+                    "{} has no frame {index}",
+                    name.display()
+                )));
+            }
+        }
+    };
+    compose(&frame, &[], count, source.camera().intrinsics, shrink_by)
+}
+
+/// The picture of `frame`: its truth boxes of this frame, the count's tracks and fruit, then depth below.
+fn compose(
+    frame: &Frame,
+    truth: &[truss_io::MotRecord],
+    count: Option<&Path>,
+    k: Intrinsics,
+    shrink_by: u32,
+) -> Result<RgbImage, PipelineError> {
+    let mut rgb = frame.rgb.clone();
+    for b in truth.iter().filter(|b| b.frame == frame.index + 1) {
+        draw_box(&mut rgb, b.bbox, if b.mark > 0.0 { SCORED } else { IGNORED });
+    }
+    if let Some(count) = count {
+        draw_count(&mut rgb, count, frame, k)?;
     }
     let mut panels = vec![shrink(&rgb, shrink_by)];
     if let Some(depth) = &frame.depth {

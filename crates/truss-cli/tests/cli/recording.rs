@@ -271,3 +271,47 @@ fn bench_count_reads_a_recording_and_the_oracle_is_refused_on_one() {
     assert!(err.contains("a recording has none"), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
 }
+
+#[test]
+fn show_draws_a_recordings_frame_with_its_count() {
+    let dir = temp_dir("rec-show");
+    std::fs::create_dir_all(&dir).unwrap();
+    let rec = fixture("row_zstd.mcap");
+    let count = dir.join("c");
+    let o = truss(&[
+        "count",
+        rec.to_str().unwrap(),
+        "--out",
+        count.to_str().unwrap(),
+        "--detector",
+        "color",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let png = dir.join("f.png");
+    let o = truss(&[
+        "show",
+        rec.to_str().unwrap(),
+        "--frame",
+        "4",
+        "--shrink",
+        "1",
+        "--count",
+        count.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let img = image::open(&png).unwrap();
+    // Colour above depth, each 64x36.
+    assert_eq!((img.width(), img.height()), (64, 72));
+    let o = truss(&[
+        "show",
+        rec.to_str().unwrap(),
+        "--frame",
+        "10",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("has no frame 10"));
+}
