@@ -58,6 +58,27 @@ fn a_season_both_ways_meets_the_bar() {
         assert!(json_number(&j, "curve_a_err_median") <= 0.03, "{cloud}: {j}");
         assert!(json_number(&j, "curve_x0_err_days_median") <= 1.0, "{cloud}: {j}");
     }
+    // The same season through both cloud paths, side by side: the same curve medians.
+    let (fused_s, mvs_s) = (dir.join("out-fused"), dir.join("out-mvs"));
+    let cmp = ok(&truss(&[
+        "grow-compare",
+        fused_s.to_str().unwrap(),
+        mvs_s.to_str().unwrap(),
+        "--json",
+    ]));
+    let v: serde_json::Value = serde_json::from_str(&cmp).unwrap();
+    assert!(v["a"]["fruit"].as_u64().unwrap() >= 5, "{cmp}");
+    for k in ["a_mm", "x0_day", "d_per_day", "g_max_mm_per_day", "plateau95_day"] {
+        let (a, b) = (v["a"][k].as_f64().unwrap(), v["b"][k].as_f64().unwrap());
+        assert!((a - b).abs() <= 0.02 * a.abs(), "{k}: {a} vs {b}");
+    }
+    let o = truss(&[
+        "grow-compare",
+        series.to_str().unwrap(),
+        fused_s.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("growth.csv"), "{err}");
     // Into the season's record: stored once, its forecasts in the report.
     let db = dir.join("truss.db");
     let (db_s, fused) = (db.to_str().unwrap(), dir.join("out-fused"));
