@@ -86,14 +86,34 @@ pub struct ColourStats {
     pub hue_deg: f64,
 }
 
-/// CIELAB of 8-bit sRGB points, as `[L*, a*, b*]`.
+/// Clouds smaller than this convert every point directly; larger ones convert each distinct colour once.
+const DISTINCT_COLOURS_FROM: usize = 65_536;
+
+/// CIELAB of 8-bit sRGB points, as `[L*, a*, b*]` (truss-core's conversion). A large cloud repeats its
+/// 8-bit colours, so each distinct colour is converted once (in parallel) and looked up per point: the
+/// values are the same as converting every point.
 #[must_use]
 pub fn lab_points(rgb: &[[u8; 3]]) -> Vec<[f64; 3]> {
     use rayon::prelude::*;
+    let lab = |c: [u8; 3]| {
+        let Lab { l, a, b } = lab_from_srgb(c);
+        [l, a, b]
+    };
+    if rgb.len() < DISTINCT_COLOURS_FROM {
+        return rgb.par_iter().map(|&c| lab(c)).collect();
+    }
+    let key = |c: &[u8; 3]| u32::from(c[0]) << 16 | u32::from(c[1]) << 8 | u32::from(c[2]);
+    let mut distinct: Vec<u32> = rgb.par_iter().map(key).collect();
+    distinct.par_sort_unstable();
+    distinct.dedup();
+    let table: Vec<[f64; 3]> = distinct
+        .par_iter()
+        .map(|&k| lab([(k >> 16) as u8, (k >> 8) as u8, k as u8]))
+        .collect();
     rgb.par_iter()
-        .map(|&c| {
-            let Lab { l, a, b } = lab_from_srgb(c);
-            [l, a, b]
+        .map(|c| {
+            let k = key(c);
+            table[distinct.partition_point(|&d| d < k)]
         })
         .collect()
 }
@@ -243,6 +263,20 @@ pub fn front_red_share(offsets: &[[f64; 3]], lab: &[[f64; 3]]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Above the distinct-colour threshold, the looked-up values equal converting every point.
+    #[test]
+    fn lab_points_by_distinct_colour_equal_direct_conversion() {
+        let mut rng = truss_core::rng::Rng::new(3, 0);
+        let rgb: Vec<[u8; 3]> = (0..DISTINCT_COLOURS_FROM + 5000)
+            .map(|_| [0, 1, 2].map(|_| rng.uniform(0.0, 64.0) as u8 * 4))
+            .collect();
+        let got = lab_points(&rgb);
+        for (c, l) in rgb.iter().zip(&got) {
+            let Lab { l: wl, a, b } = lab_from_srgb(*c);
+            assert_eq!(*l, [wl, a, b], "{c:?}");
+        }
+    }
 
     #[test]
     fn slope_of_a_line() {
