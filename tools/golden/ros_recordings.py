@@ -38,10 +38,16 @@ from rosbags.typesys import Stores, get_typestore
 EPOCH_S = 1_700_000_000
 CHUNK_BYTES = 64 * 1024
 JPEG_QUALITY = 90
-# The unaligned depth camera of row_realsense.bag: size, focal length, offset from the colour camera.
-DEPTH_SIZE = (48, 27)
-DEPTH_FOCAL_PX = 24.0
+# The unaligned depth camera of row_realsense.bag: size and focal length per pixel of colour width (the
+# committed 64x36 fixtures: a 48x27 depth camera with a 24 px focal length), offset from the colour camera.
+DEPTH_SIZE_RATIO = 0.75
+DEPTH_FOCAL_PER_COLOUR_PX = 24.0 / 64.0
 DEPTH_OFFSET_M = -0.015
+
+
+def depth_camera(w, h):
+    """(width, height, focal px) of the unaligned depth camera for a w x h colour camera."""
+    return round(w * DEPTH_SIZE_RATIO), round(h * DEPTH_SIZE_RATIO), DEPTH_FOCAL_PER_COLOUR_PX * w
 
 MSG = {
     "builtin_interfaces/Time": "int32 sec\nuint32 nanosec",
@@ -266,14 +272,14 @@ def warp_depth(depth, cam):
     """The colour camera's aligned depth (mm) as the unaligned depth camera would see it: every colour pixel
     deprojected, moved into the depth camera (DEPTH_OFFSET_M along x), projected, nearest kept."""
     w, h, fx, fy, cx, cy = intrinsics(cam)
-    dw, dh = DEPTH_SIZE
+    dw, dh, df = depth_camera(w, h)
     dcx, dcy = (dw - 1) / 2, (dh - 1) / 2
     v, u = np.nonzero(depth)
     z = depth[v, u].astype(np.float64) / 1000.0
     x = (u - cx) / fx * z - DEPTH_OFFSET_M
     y = (v - cy) / fy * z
-    pu = np.round(DEPTH_FOCAL_PX * x / z + dcx).astype(int)
-    pv = np.round(DEPTH_FOCAL_PX * y / z + dcy).astype(int)
+    pu = np.round(df * x / z + dcx).astype(int)
+    pv = np.round(df * y / z + dcy).astype(int)
     ok = (pu >= 0) & (pu < dw) & (pv >= 0) & (pv < dh)
     out = np.full((dh, dw), np.iinfo(np.uint16).max, dtype=np.uint16)
     np.minimum.at(out, (pv[ok], pu[ok]), np.round(z[ok] * 1000).astype(np.uint16))
@@ -283,7 +289,7 @@ def warp_depth(depth, cam):
 
 def realsense_messages(cam, frames):
     w, h, fx, fy, cx, cy = intrinsics(cam)
-    dw, dh = DEPTH_SIZE
+    dw, dh, df = depth_camera(w, h)
     color, depth = "/device_0/sensor_1/Color_0", "/device_0/sensor_0/Depth_0"
     t0 = stamp(0)[1]
     # Each stream's tf/0: its extrinsic to the device's reference stream (here the depth stream).
@@ -301,7 +307,7 @@ def realsense_messages(cam, frames):
                     camera_info(t, "Color_0", w, h, fx, fy, cx, cy)))
         out.append((color + "/image/data", "sensor_msgs/Image", ns + 1000, image(t, "Color_0", f["rgb"], "rgb8")))
         out.append((depth + "/info/camera_info", "sensor_msgs/CameraInfo", ns + 2000,
-                    camera_info(t, "Depth_0", dw, dh, DEPTH_FOCAL_PX, DEPTH_FOCAL_PX, (dw - 1) / 2, (dh - 1) / 2)))
+                    camera_info(t, "Depth_0", dw, dh, df, df, (dw - 1) / 2, (dh - 1) / 2)))
         out.append((depth + "/image/data", "sensor_msgs/Image", ns + 3000,
                     image(t, "Depth_0", warp_depth(f["depth"], cam), "16UC1")))
         out.append(("/odom", "nav_msgs/Odometry", ns + 5000, odometry(t, *f["odom"])))

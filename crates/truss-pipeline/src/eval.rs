@@ -60,6 +60,20 @@ pub fn evaluate(
     detections: Option<(&Path, f32)>,
 ) -> Result<CountEvaluation, PipelineError> {
     truss_io::check_count(out, Some(run))?;
+    score(run, out, detections)
+}
+
+/// [`evaluate`] without checking that the count was made from `run` itself: for a count of a recording
+/// of that run (the recording's identity is not the run directory's). The count must still be whole.
+///
+/// # Errors
+/// As [`evaluate`].
+pub fn score(
+    run: &Path,
+    out: &Path,
+    detections: Option<(&Path, f32)>,
+) -> Result<CountEvaluation, PipelineError> {
+    truss_io::check_count(out, None)?;
     let truth = read_count_truth(run)?;
     let mut tracks: BoxesByFrame<Hypothesis> = BTreeMap::new();
     for r in truss_io::read_mot(&out.join(count_files::TRACKS))? {

@@ -19,6 +19,6 @@ pub use count::{CountOutcome, count_run, summary_file, write_track_boxes};
 pub use detect::{DetectOutcome, detect_source_to_folder, detect_to_folder};
 pub use detector::{build_detector, default_max_depth_m};
 pub use error::PipelineError;
-pub use eval::{evaluate, read_count_truth};
+pub use eval::{evaluate, read_count_truth, score};
 pub use locate::{GT_SIZE_FACTOR, LOCATE_METHODS, LocateScores, detect_fruit, locate_run, quantile};
 pub use val::{Labels, MISSES_DIR, ValReport, ValSettings, validate};
