@@ -191,22 +191,24 @@ fn rosbags(python: &Path, rec: &Path) -> Result<Rate> {
 /// `truss bench read`. Steps: 1. a recording (given, or a simulated row exported); 2. the run directory
 /// read (simulated rows); 3. the MCAP read in a child process; 4. rosbags on the same file.
 pub fn bench_read(args: &BenchReadArgs) -> Result<()> {
-    if let Some(rec) = &args.recording {
-        if args.json && args.rosbags_python.is_none() {
-            // The child of step 3: read, report, nothing else.
-            let mut source = truss_ros::RecordingSource::open(rec, &truss_ros::SourceOptions::default())?;
-            let (frames, seconds, early, peak) = read_all(&mut source, args.frames)?;
-            let r = Rate {
-                name: String::new(),
-                frames,
-                seconds,
-                early_rss_mb: early,
-                peak_rss_mb: peak,
-            };
-            println!("{}", serde_json::json!({"mcap": r.json()}));
-            return Ok(());
-        }
+    if let Some(rec) = &args.recording
+        && args.json
+        && args.rosbags_python.is_none()
+    {
+        // The child of step 3: read, report, nothing else.
+        let mut source = truss_ros::RecordingSource::open(rec, &truss_ros::SourceOptions::default())?;
+        let (frames, seconds, early, peak) = read_all(&mut source, args.frames)?;
+        let r = Rate {
+            name: String::new(),
+            frames,
+            seconds,
+            early_rss_mb: early,
+            peak_rss_mb: peak,
+        };
+        println!("{}", serde_json::json!({"mcap": r.json()}));
+        return Ok(());
     }
+
     // 1. The recording.
     let scratch = args
         .keep

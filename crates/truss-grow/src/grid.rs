@@ -327,7 +327,7 @@ mod tests {
             .collect();
         let r = 0.19;
         let g = Grid::new(&pts, r).unwrap();
-        let odd = |i: usize| i % 3 != 0;
+        let odd = |i: usize| !i.is_multiple_of(3);
         let mut got = Vec::new();
         for c in 0..g.cells() {
             g.for_each_close_pair(
