@@ -29,12 +29,7 @@ pub fn frame_picture(
     shrink_by: u32,
     count: Option<&Path>,
 ) -> Result<RgbImage, PipelineError> {
-    if shrink_by == 0 {
-        return Err(PipelineError::Setting("--shrink must be at least 1".into()));
-    }
-    if let Some(count) = count {
-        truss_io::check_count(count, Some(run))?;
-    }
+    check_request(run, shrink_by, count)?;
     let mut reader = RunReader::open(run)?;
     let frame = loop {
         let Some(record) = reader.next_record()? else {
@@ -68,12 +63,7 @@ pub fn source_frame_picture(
     shrink_by: u32,
     count: Option<&Path>,
 ) -> Result<RgbImage, PipelineError> {
-    if shrink_by == 0 {
-        return Err(PipelineError::Setting("--shrink must be at least 1".into()));
-    }
-    if let Some(count) = count {
-        truss_io::check_count(count, Some(name))?;
-    }
+    check_request(name, shrink_by, count)?;
     let frame = loop {
         match source.next_frame() {
             Some(f) => {
@@ -91,6 +81,17 @@ pub fn source_frame_picture(
         }
     };
     compose(&frame, &[], count, source.camera().intrinsics, shrink_by)
+}
+
+/// A shrink of at least 1, and a count (if any) whole and made from `source`.
+fn check_request(source: &Path, shrink_by: u32, count: Option<&Path>) -> Result<(), PipelineError> {
+    if shrink_by == 0 {
+        return Err(PipelineError::Setting("--shrink must be at least 1".into()));
+    }
+    if let Some(count) = count {
+        truss_io::check_count(count, Some(source))?;
+    }
+    Ok(())
 }
 
 /// The picture of `frame`: its truth boxes of this frame, the count's tracks and fruit, then depth below.

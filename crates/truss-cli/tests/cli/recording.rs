@@ -33,6 +33,22 @@ fn sim(dir: &Path) -> PathBuf {
     run
 }
 
+/// `truss count INPUT --out OUT --detector color`: its tuples.csv and fruits.csv.
+fn color_count(input: &Path, out: &Path) -> (String, String) {
+    let o = truss(&[
+        "count",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--detector",
+        "color",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
+    (read("tuples.csv"), read("fruits.csv"))
+}
+
 #[test]
 fn info_lists_topics_and_what_truss_uses() {
     let o = truss(&["info", fixture("row_wrapper.bag").to_str().unwrap()]);
@@ -59,26 +75,9 @@ fn info_lists_topics_and_what_truss_uses() {
 fn counting_a_recording_gives_the_run_directory_count() {
     let dir = temp_dir("rec-count");
     let run = sim(&dir);
-    let count = |input: &Path, out: &str| {
-        let out = dir.join(out);
-        let o = truss(&[
-            "count",
-            input.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--detector",
-            "color",
-            "--json",
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        (
-            std::fs::read_to_string(out.join("tuples.csv")).unwrap(),
-            std::fs::read_to_string(out.join("fruits.csv")).unwrap(),
-        )
-    };
-    let want = count(&run, "run-count");
+    let want = color_count(&run, &dir.join("run-count"));
     for name in ["row_lz4.mcap", "row_db3", "row_wrapper.bag"] {
-        assert_eq!(count(&fixture(name), name), want, "{name}");
+        assert_eq!(color_count(&fixture(name), &dir.join(name)), want, "{name}");
     }
 }
 
@@ -187,22 +186,8 @@ fn detecting_on_a_recording_gives_the_run_directory_detections() {
 fn an_exported_count_reads_back_and_counts_the_same() {
     let dir = temp_dir("rec-export");
     let run = sim(&dir);
-    let count = |input: &Path, out: &str| {
-        let out = dir.join(out);
-        let o = truss(&[
-            "count",
-            input.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--detector",
-            "color",
-            "--json",
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
-        (read("tuples.csv"), read("fruits.csv"), out)
-    };
-    let (tuples, fruits, counted) = count(&run, "run-count");
+    let counted = dir.join("run-count");
+    let (tuples, fruits) = color_count(&run, &counted);
     let mcap = dir.join("row.mcap");
     let o = truss(&[
         "export",
@@ -217,8 +202,10 @@ fn an_exported_count_reads_back_and_counts_the_same() {
         "{said}"
     );
     // Round trip: the export's frames give the run's count.
-    let (t2, f2, _) = count(&mcap, "mcap-count");
-    assert_eq!((t2, f2), (tuples.clone(), fruits));
+    assert_eq!(
+        color_count(&mcap, &dir.join("mcap-count")),
+        (tuples.clone(), fruits)
+    );
     // The Foxglove topics are there, one annotation message per frame and the fruit once.
     let o = truss(&["info", "--json", mcap.to_str().unwrap()]);
     let info = String::from_utf8_lossy(&o.stdout);
