@@ -23,6 +23,9 @@ pub struct BenchCompareArgs {
     /// they go to a temporary directory that is removed.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// With --out: write into method folders that hold other files (those are kept).
+    #[arg(long)]
+    force: bool,
     /// Print one JSON object per run, keyed by method.
     #[arg(long)]
     json: bool,
@@ -39,7 +42,7 @@ pub fn compare(args: &BenchCompareArgs) -> Result<()> {
             .file_name()
             .map_or_else(|| format!("run-{i}"), |n| format!("{i}-{}", n.to_string_lossy()));
         let bar = crate::count::frame_spinner("comparing");
-        let c = truss_pipeline::compare_run(run, spec, &root.join(name), &mut || bar.inc(1))?;
+        let c = truss_pipeline::compare_run(run, spec, &root.join(name), args.force, &mut || bar.inc(1))?;
         bar.finish_and_clear();
         if c.density_sampled > 0 {
             eprintln!(

@@ -43,7 +43,8 @@ pub struct Comparison {
 }
 
 /// Counts the run at `run` with every method on the detections of `spec`, writing each method's count
-/// folder under `out/<method>`, calling `progress` after each frame.
+/// folder under `out/<method>` (each empty or an earlier count, unless `force`:
+/// [`truss_io::prepare_output`]), calling `progress` after each frame.
 ///
 /// Steps per frame: 1. detect once; 2. build the tuples once untimed (warm caches); 3. for each method,
 /// its push (tuples and association, the counter timing its association itself); 4. its track boxes and
@@ -56,6 +57,7 @@ pub fn compare_run(
     run: &Path,
     spec: &DetectorSpec,
     out: &Path,
+    force: bool,
     progress: &mut dyn FnMut(),
 ) -> Result<Comparison, PipelineError> {
     let mut reader = RunReader::open(run)?;
@@ -65,7 +67,9 @@ pub fn compare_run(
     let mut lanes = Vec::new();
     for method in Method::ALL {
         let counter = method.counter(&method.settings(), &camera);
-        lanes.push((method, Lane::create(&out.join(method.name()), counter, true)?));
+        let dir = out.join(method.name());
+        truss_io::prepare_output(&dir, &truss_io::COUNT_OUTPUT, force)?;
+        lanes.push((method, Lane::create(&dir, counter, true)?));
     }
     let mut detections = Vec::new();
     let mut frames = 0u64;

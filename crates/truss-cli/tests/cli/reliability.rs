@@ -168,6 +168,43 @@ fn outputs_go_to_empty_folders_or_over_their_own_kind() {
     assert_eq!(partial, 0);
 }
 
+#[test]
+fn bench_compare_writes_only_over_its_own_counts() {
+    let run = simulate("rel-compare", "5", "0.2");
+    let out = temp_dir("rel-compare-out");
+    let compare = |extra: &[&str]| {
+        let mut args = vec![
+            "bench",
+            "compare",
+            s(&run),
+            "--detector",
+            "oracle",
+            "--json",
+            "--out",
+            s(&out),
+        ];
+        args.extend_from_slice(extra);
+        truss(&args)
+    };
+    let o = compare(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Again over its own counts: fine. Over a method folder holding a stranger: refused, then --force.
+    let o = compare(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let method = std::fs::read_dir(&out)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path()
+        .join("truss");
+    assert!(method.join("tuples.csv").is_file(), "{}", method.display());
+    std::fs::write(method.join("notes.txt"), "mine").unwrap();
+    fails_with(&compare(&[]), &["notes.txt", "--force"]);
+    assert!(compare(&["--force"]).status.success());
+    assert!(method.join("notes.txt").is_file() && method.join("tuples.csv").is_file());
+}
+
 /// Kills a count of a 300-frame run at many moments, into a folder holding a count of another run: the
 /// folder is then either the earlier count, whole, or the new one, whole, or refused; never a mix.
 #[test]
