@@ -175,6 +175,23 @@ struct Element {
     props: Vec<Prop>,
 }
 
+impl Element {
+    /// The fewest bytes one record takes in `format`: binary, each scalar's size and each list's count
+    /// (an element without properties takes none); ASCII, a character per value and the line's end.
+    fn min_record_bytes(&self, format: PlyFormat) -> usize {
+        match format {
+            PlyFormat::Ascii => self.props.len().max(1),
+            PlyFormat::BinaryLittleEndian | PlyFormat::BinaryBigEndian => self
+                .props
+                .iter()
+                .map(|p| match p {
+                    Prop::Scalar(_, t) | Prop::List(t, _) => t.size(),
+                })
+                .sum(),
+        }
+    }
+}
+
 fn malformed(path: &Path, line: usize, message: impl Into<String>) -> IoError {
     IoError::Malformed {
         path: path.to_path_buf(),
@@ -285,6 +302,20 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<PlyCloud, IoError> {
     if elements[vi].count == 0 {
         return Err(malformed(path, line_no, "no vertices (element vertex 0)"));
     }
+    // Counts the body cannot hold are refused before anything is allocated or looped over.
+    let need = elements[..=vi].iter().fold(0usize, |n, e| {
+        n.saturating_add(e.count.saturating_mul(e.min_record_bytes(format)))
+    });
+    let have = bytes.len().saturating_sub(pos);
+    if need > have {
+        return Err(malformed(
+            path,
+            line_no,
+            format!(
+                "the header's element counts need at least {need} bytes of data, the file holds {have} (truncated, or a wrong count)"
+            ),
+        ));
+    }
     // 2. The body: elements before the vertices are skipped, the vertices read.
     let mut body = Body {
         bytes,
@@ -292,7 +323,8 @@ pub fn parse_ply(bytes: &[u8], path: &Path) -> Result<PlyCloud, IoError> {
         format,
         line: line_no,
     };
-    for e in &elements[..vi] {
+    // A binary element without properties takes no bytes: nothing to skip, whatever its count.
+    for e in elements[..vi].iter().filter(|e| e.min_record_bytes(format) > 0) {
         for k in 0..e.count {
             body.record(&e.props, &mut |_, _| {})
                 .map_err(|m| malformed(path, body.line, format!("{} {k}: {m}", e.name)))?;
@@ -564,8 +596,37 @@ mod tests {
         let mut bytes = bin.into_bytes();
         bytes.extend_from_slice(&[0u8; 20]);
         let e = parse_ply(&bytes, p).unwrap_err().to_string();
-        assert!(e.contains("vertex 1 of 2") && e.contains("truncated"), "{e}");
+        assert!(
+            e.contains("at least 24 bytes") && e.contains("holds 20 (truncated"),
+            "{e}"
+        );
         assert!(parse_ply(b"PLY?\n", p).is_err());
+    }
+
+    /// Found by the `ply` fuzz target (a timeout): an element of no properties declaring 10^12 records
+    /// looped 10^12 times over nothing, and a huge vertex count reserved memory for it before reading.
+    #[test]
+    fn counts_the_data_cannot_hold_cost_nothing() {
+        let p = Path::new("x.ply");
+        let body = [0u8; 12];
+        let with = |elements: &str| {
+            let mut b = format!("ply\nformat binary_big_endian 1.0\n{elements}end_header\n").into_bytes();
+            b.extend_from_slice(&body);
+            b
+        };
+        let xyz = "property float x\nproperty float y\nproperty float z\n";
+        let empty_first = with(&format!("element marker 1000000000000\nelement vertex 1\n{xyz}"));
+        let cloud = parse_ply(&empty_first, p).unwrap();
+        assert_eq!(cloud.points.len(), 1);
+        let huge = with(&format!("element vertex 1000000000000\n{xyz}"));
+        let e = parse_ply(&huge, p).unwrap_err().to_string();
+        assert!(
+            e.contains("need at least 12000000000000 bytes") && e.contains("holds 12"),
+            "{e}"
+        );
+        let ascii = "ply\nformat ascii 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 3\n";
+        let e = parse_ply(ascii.as_bytes(), p).unwrap_err().to_string();
+        assert!(e.contains("wrong count"), "{e}");
     }
 
     #[test]
