@@ -124,7 +124,7 @@ fn scan_channels(path: &Path, size: u64) -> Result<Table, RosError> {
     let mut channels = HashMap::new();
     let mut pass = Pass::open(path, size)?;
     let mut on_record = |op: u8, data: &[u8]| {
-        match mcap::parse_record(op, data) {
+        match parse_used(op, data) {
             Ok(mcap::records::Record::Schema { header, data }) => {
                 schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
             }
@@ -157,6 +157,93 @@ fn scan_channels(path: &Path, size: u64) -> Result<Table, RosError> {
         );
     }
     Ok(table)
+}
+
+/// MCAP opcodes of the records truss reads (the spec's numbering).
+mod op {
+    pub const SCHEMA: u8 = 0x03;
+    pub const CHANNEL: u8 = 0x04;
+    pub const MESSAGE: u8 = 0x05;
+}
+
+/// `mcap::parse_record` for the records truss reads (schemas, channels, messages), other records skipped
+/// unparsed. A schema or channel whose length fields point past the record is an error before `mcap`
+/// parses it: its parser reserves what a length field says first (a 9 KB fuzzed file asked for 3.5 GB).
+fn parse_used(op: u8, data: &[u8]) -> Result<mcap::records::Record<'_>, String> {
+    let fits = match op {
+        op::MESSAGE => true,
+        // id, name, encoding, data.
+        op::SCHEMA => Fields::at(data, 2).string().string().bytes().fits(),
+        // id, schema id, topic, message encoding, metadata (a byte-length-prefixed string map).
+        op::CHANNEL => Fields::at(data, 4).string().string().string_map().fits(),
+        _ => {
+            return Ok(mcap::records::Record::Unknown {
+                opcode: op,
+                data: std::borrow::Cow::Borrowed(&[]),
+            });
+        }
+    };
+    if !fits {
+        return Err(format!(
+            "a {} record whose length fields point past its end",
+            if op == op::SCHEMA { "schema" } else { "channel" }
+        ));
+    }
+    mcap::parse_record(op, data).map_err(|e| e.to_string())
+}
+
+/// Walks a record's u32-length-prefixed fields, checking each lies within the record.
+#[derive(Clone, Copy)]
+struct Fields<'a> {
+    data: &'a [u8],
+    pos: Option<usize>,
+}
+
+impl<'a> Fields<'a> {
+    fn at(data: &'a [u8], pos: usize) -> Self {
+        Self {
+            data,
+            pos: (pos <= data.len()).then_some(pos),
+        }
+    }
+
+    /// A u32 length and that many bytes (strings, byte arrays and maps are all laid out so).
+    fn bytes(mut self) -> Self {
+        self.pos = self.pos.and_then(|p| {
+            let len = u32::from_le_bytes(self.data.get(p..p + 4)?.try_into().ok()?) as usize;
+            let end = (p + 4).checked_add(len)?;
+            (end <= self.data.len()).then_some(end)
+        });
+        self
+    }
+
+    fn string(self) -> Self {
+        self.bytes()
+    }
+
+    /// A u32 byte length, then key and value strings filling exactly that many bytes.
+    fn string_map(self) -> Self {
+        let Some(start) = self.pos else { return self };
+        let end = self.bytes().pos;
+        let mut inner = Fields {
+            data: self.data.get(..end.unwrap_or(0)).unwrap_or_default(),
+            pos: end.map(|_| start + 4),
+        };
+        while let (Some(p), Some(e)) = (inner.pos, end) {
+            if p >= e {
+                break;
+            }
+            inner = inner.string().string();
+        }
+        Fields {
+            data: self.data,
+            pos: if inner.pos == end { end } else { None },
+        }
+    }
+
+    fn fits(&self) -> bool {
+        self.pos.is_some()
+    }
 }
 
 /// One linear pass over the records of a file, decompressing chunks as they come.
@@ -240,27 +327,25 @@ impl MessageStream for McapStream {
     fn next_message(&mut self) -> Result<Option<RawMessage>, RosError> {
         let by_channel = &self.by_channel;
         let mut bad = None;
-        let found = self
-            .pass
-            .next_record(|op, data| match mcap::parse_record(op, data) {
-                Ok(mcap::records::Record::Message { header, data }) => {
-                    let connection = *by_channel.get(&header.channel_id)?;
-                    Some(RawMessage {
-                        connection,
-                        log_time_ns: header.log_time,
-                        data: data.into_owned(),
-                    })
-                }
-                Ok(_) => None,
-                Err(e) => {
-                    bad = Some(e.to_string());
-                    Some(RawMessage {
-                        connection: usize::MAX,
-                        log_time_ns: 0,
-                        data: Vec::new(),
-                    })
-                }
-            })?;
+        let found = self.pass.next_record(|op, data| match parse_used(op, data) {
+            Ok(mcap::records::Record::Message { header, data }) => {
+                let connection = *by_channel.get(&header.channel_id)?;
+                Some(RawMessage {
+                    connection,
+                    log_time_ns: header.log_time,
+                    data: data.into_owned(),
+                })
+            }
+            Ok(_) => None,
+            Err(e) => {
+                bad = Some(e);
+                Some(RawMessage {
+                    connection: usize::MAX,
+                    log_time_ns: 0,
+                    data: Vec::new(),
+                })
+            }
+        })?;
         if let Some(e) = bad {
             return Err(RosError::container(&self.pass.path, e));
         }
@@ -269,5 +354,69 @@ impl MessageStream for McapStream {
 
     fn progress(&self) -> (u64, u64) {
         (self.pass.read, self.pass.size)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn field(out: &mut Vec<u8>, bytes: &[u8]) {
+        out.extend_from_slice(&u32::try_from(bytes.len()).unwrap().to_le_bytes());
+        out.extend_from_slice(bytes);
+    }
+
+    /// A channel record: id 1, schema 0, topic, encoding, then the metadata map's bytes as given.
+    fn channel(map: &[u8]) -> Vec<u8> {
+        let mut r = vec![1, 0, 0, 0];
+        field(&mut r, b"/odom");
+        field(&mut r, b"cdr");
+        field(&mut r, map);
+        r
+    }
+
+    #[test]
+    fn a_channel_whose_lengths_fit_is_parsed() {
+        let mut map = Vec::new();
+        field(&mut map, b"k");
+        field(&mut map, b"v");
+        match parse_used(op::CHANNEL, &channel(&map)).unwrap() {
+            mcap::records::Record::Channel(c) => {
+                assert_eq!((c.topic.as_str(), c.metadata["k"].as_str()), ("/odom", "v"));
+            }
+            other => panic!("{other:?}"),
+        }
+        // Records truss does not read are not parsed at all.
+        assert!(matches!(
+            parse_used(0x0b, &[0xff; 3]),
+            Ok(mcap::records::Record::Unknown { .. })
+        ));
+    }
+
+    /// Found by the `recording` fuzz target (out of memory): a metadata string claiming 3.5 GB inside a
+    /// small record made `mcap` reserve 3.5 GB before failing.
+    #[test]
+    fn lengths_past_the_record_are_refused_before_mcap_parses() {
+        let mut map = Vec::new();
+        map.extend_from_slice(&3_503_345_872u32.to_le_bytes());
+        map.extend_from_slice(b"key");
+        let e = parse_used(op::CHANNEL, &channel(&map)).unwrap_err();
+        assert!(
+            e.contains("channel record whose length fields point past its end"),
+            "{e}"
+        );
+        let mut short_topic = vec![1, 0, 0, 0];
+        short_topic.extend_from_slice(&100u32.to_le_bytes());
+        assert!(parse_used(op::CHANNEL, &short_topic).is_err());
+        let mut schema = vec![1, 0];
+        field(&mut schema, b"pkg/msg/T");
+        field(&mut schema, b"ros2msg");
+        schema.extend_from_slice(&u32::MAX.to_le_bytes());
+        assert!(
+            parse_used(op::SCHEMA, &schema)
+                .unwrap_err()
+                .contains("schema record")
+        );
     }
 }
