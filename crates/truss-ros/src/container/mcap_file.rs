@@ -98,6 +98,10 @@ impl Table {
 
 /// The summary section, when the file has a valid one (a truncated file has none).
 fn read_summary(file: &mut File) -> Option<mcap::Summary> {
+    if !summary_lengths_fit(file)? {
+        return None;
+    }
+    file.rewind().ok()?;
     let mut reader = SummaryReader::new();
     while let Some(event) = reader.next_event() {
         match event.ok()? {
@@ -112,6 +116,45 @@ fn read_summary(file: &mut File) -> Option<mcap::Summary> {
         }
     }
     reader.finish()
+}
+
+/// Bytes from the footer record's start to the file's end: opcode, length, summary start, summary offset
+/// start, summary CRC, then the closing magic.
+const FOOTER_AND_MAGIC: u64 = 1 + 8 + 8 + 8 + 4 + 8;
+
+/// Whether every schema and channel record of the summary section has length fields within itself
+/// (`Some(true)` also for a file without a summary): `mcap`'s summary reader parses them itself and
+/// reserves what a length field says first. `None` where the footer cannot be read.
+fn summary_lengths_fit(file: &mut File) -> Option<bool> {
+    use std::io::SeekFrom;
+    let len = file.seek(SeekFrom::End(0)).ok()?;
+    let footer_at = len.checked_sub(FOOTER_AND_MAGIC)?;
+    file.seek(SeekFrom::Start(footer_at)).ok()?;
+    let mut footer = [0u8; 29];
+    file.read_exact(&mut footer).ok()?;
+    let summary_start = u64::from_le_bytes(footer[9..17].try_into().ok()?);
+    if summary_start == 0 {
+        return Some(true);
+    }
+    let size = footer_at.checked_sub(summary_start)?;
+    file.seek(SeekFrom::Start(summary_start)).ok()?;
+    let mut bytes = vec![0u8; usize::try_from(size).ok()?];
+    file.read_exact(&mut bytes).ok()?;
+    let mut pos = 0usize;
+    while let Some(head) = bytes.get(pos..pos + 9) {
+        let body_len = usize::try_from(u64::from_le_bytes(head[1..9].try_into().ok()?)).ok()?;
+        let Some(body) = (pos + 9)
+            .checked_add(body_len)
+            .and_then(|end| bytes.get(pos + 9..end))
+        else {
+            return Some(false);
+        };
+        if matches!(head[0], op::SCHEMA | op::CHANNEL) && parse_used(head[0], body).is_err() {
+            return Some(false);
+        }
+        pos += 9 + body_len;
+    }
+    Some(true)
 }
 
 /// A file without summary: one pass over every record for the channels (memory: one chunk). A pass that
@@ -392,6 +435,46 @@ mod tests {
             parse_used(0x0b, &[0xff; 3]),
             Ok(mcap::records::Record::Unknown { .. })
         ));
+    }
+
+    /// A file of magic, a summary holding `record` (a channel), a footer pointing at it, and magic.
+    fn with_summary(record: &[u8]) -> File {
+        let mut b = b"\x89MCAP0\r\n".to_vec();
+        b.push(op::CHANNEL);
+        b.extend_from_slice(&(record.len() as u64).to_le_bytes());
+        b.extend_from_slice(record);
+        b.push(0x02);
+        b.extend_from_slice(&20u64.to_le_bytes());
+        b.extend_from_slice(&8u64.to_le_bytes());
+        b.extend_from_slice(&[0u8; 12]);
+        b.extend_from_slice(b"\x89MCAP0\r\n");
+        let path = std::env::temp_dir().join(format!(
+            "truss-mcap-summary-{}-{}",
+            std::process::id(),
+            record.len()
+        ));
+        std::fs::write(&path, b).unwrap();
+        File::open(path).unwrap()
+    }
+
+    /// Found by the `recording` fuzz target again, through the summary: `mcap`'s summary reader parses
+    /// channels itself, so a summary whose channel lengths point past the record is not handed to it.
+    #[test]
+    fn a_summary_with_lengths_past_a_record_is_not_read() {
+        let mut good = Vec::new();
+        field(&mut good, b"k");
+        field(&mut good, b"v");
+        assert_eq!(
+            summary_lengths_fit(&mut with_summary(&channel(&good))),
+            Some(true)
+        );
+        let mut bad = Vec::new();
+        bad.extend_from_slice(&3_817_584_921u32.to_le_bytes());
+        bad.extend_from_slice(b"key");
+        assert_eq!(
+            summary_lengths_fit(&mut with_summary(&channel(&bad))),
+            Some(false)
+        );
     }
 
     /// Found by the `recording` fuzz target (out of memory): a metadata string claiming 3.5 GB inside a
