@@ -3,12 +3,11 @@
 //! one run; and the reader's peak memory early and late in the recording, to show it does not grow.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use truss_core::{Camera, Frame};
-use truss_io::{FrameSource, IoError, RunReader};
+use truss_io::RunReader;
+use truss_pipeline::read_bench::{Passes, ReadFigures, read_all};
 use truss_sim::{Preset, SimConfig, Simulation};
 
 /// Metres the demo row's robot moves per frame (6 m in 300 frames).
@@ -43,72 +42,6 @@ pub struct BenchReadArgs {
     /// Keep the simulated run and MCAP in this folder instead of a temporary one.
     #[arg(long)]
     keep: Option<PathBuf>,
-}
-
-/// This process's peak resident memory so far, MB (Linux `VmHWM`; `None` elsewhere).
-fn peak_rss_mb() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb / 1024.0)
-}
-
-/// Reads every frame of `source`: frames, seconds, and the peak RSS after the first third and at the end.
-fn read_all(source: &mut dyn FrameSource, expected: u64) -> Result<(u64, f64, Option<f64>, Option<f64>)> {
-    let t = Instant::now();
-    let (mut n, mut early) = (0u64, None);
-    while let Some(frame) = source.next_frame() {
-        std::hint::black_box(frame?);
-        n += 1;
-        if n == expected.div_ceil(3) {
-            early = peak_rss_mb();
-        }
-    }
-    Ok((n, t.elapsed().as_secs_f64(), early, peak_rss_mb()))
-}
-
-/// A run read `passes` times over, as one longer row: frame indices, times and odometry continue.
-struct Passes {
-    run: PathBuf,
-    reader: RunReader,
-    left: u64,
-    pass: u64,
-    frames: u64,
-    duration_s: f64,
-    length_m: f64,
-}
-
-impl FrameSource for Passes {
-    fn camera(&self) -> &Camera {
-        self.reader.camera()
-    }
-
-    fn next_frame(&mut self) -> Option<Result<Frame, IoError>> {
-        loop {
-            match self.reader.next_frame() {
-                Some(Ok(mut f)) => {
-                    #[allow(clippy::cast_precision_loss)] // a few passes
-                    let pass = self.pass as f64;
-                    f.index += self.pass * self.frames;
-                    f.timestamp_s += pass * self.duration_s;
-                    if let Some(o) = &mut f.odometry {
-                        o.x_m += pass * self.length_m;
-                    }
-                    return Some(Ok(f));
-                }
-                Some(Err(e)) => return Some(Err(e)),
-                None if self.left > 1 => {
-                    self.left -= 1;
-                    self.pass += 1;
-                    match RunReader::open(&self.run) {
-                        Ok(r) => self.reader = r,
-                        Err(e) => return Some(Err(e)),
-                    }
-                }
-                None => return None,
-            }
-        }
-    }
 }
 
 /// The figures of one reader.
@@ -197,13 +130,18 @@ pub fn bench_read(args: &BenchReadArgs) -> Result<()> {
     {
         // The child of step 3: read, report, nothing else.
         let mut source = truss_ros::RecordingSource::open(rec, &truss_ros::SourceOptions::default())?;
-        let (frames, seconds, early, peak) = read_all(&mut source, args.frames)?;
+        let ReadFigures {
+            frames,
+            seconds,
+            rss_after_a_third_mb,
+            peak_rss_mb,
+        } = read_all(&mut source, args.frames)?;
         let r = Rate {
             name: String::new(),
             frames,
             seconds,
-            early_rss_mb: early,
-            peak_rss_mb: peak,
+            early_rss_mb: rss_after_a_third_mb,
+            peak_rss_mb,
         };
         println!("{}", serde_json::json!({"mcap": r.json()}));
         return Ok(());
@@ -226,24 +164,15 @@ pub fn bench_read(args: &BenchReadArgs) -> Result<()> {
             config.length_m = length;
             let summary = Simulation::new(config)?.write_run(&run, |_| {})?;
             let rec = scratch.join("row.mcap");
-            let mut passes = Passes {
-                reader: RunReader::open(&run)?,
-                run: run.clone(),
-                left: args.passes.max(1),
-                pass: 0,
-                frames: summary.frames,
-                #[allow(clippy::cast_precision_loss)] // frame counts
-                duration_s: summary.frames as f64 / config_fps(&run)?,
-                length_m: length,
-            };
+            let mut passes = Passes::open(&run, summary.frames, length, args.passes)?;
             truss_ros::export_mcap(&mut passes, &rec, 0, None)?;
             // 2. The run directory, in this process.
             let mut reader = RunReader::open(&run)?;
-            let (frames, seconds, _, _) = read_all(&mut reader, summary.frames)?;
+            let f = read_all(&mut reader, summary.frames)?;
             rates.push(Rate {
                 name: "truss, run directory (PNG)".into(),
-                frames,
-                seconds,
+                frames: f.frames,
+                seconds: f.seconds,
                 early_rss_mb: None,
                 peak_rss_mb: None,
             });
@@ -295,12 +224,4 @@ pub fn bench_read(args: &BenchReadArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// A simulated run's frame rate, from the two first frames' times.
-fn config_fps(run: &Path) -> Result<f64> {
-    let mut r = RunReader::open(run)?;
-    let a = r.next_frame().context("no frames")??.timestamp_s;
-    let b = r.next_frame().context("one frame only")??.timestamp_s;
-    Ok(1.0 / (b - a).max(1e-6))
 }

@@ -12,6 +12,7 @@ mod error;
 mod eval;
 mod locate;
 pub mod picture;
+pub mod read_bench;
 mod val;
 
 pub use compare::{Comparison, MethodFigures, compare_run};
