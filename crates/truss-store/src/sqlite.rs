@@ -1,7 +1,7 @@
 //! The SQLite backend: one file, WAL journal, a busy timeout so that concurrent writers queue.
 
 use std::path::Path;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use rusqlite::types::ValueRef;
 use rusqlite::{Connection, ErrorCode, OpenFlags};
@@ -32,11 +32,33 @@ impl Sqlite {
             .map_err(|e| map_err(&location, &e))?;
         let mut s = Self { conn, location };
         // The journal mode is the first read of the file: a file that is not a database fails here.
-        s.query("PRAGMA journal_mode = WAL", &[])?;
+        s.set_wal()?;
         s.batch("PRAGMA foreign_keys = ON")?;
         Ok(s)
     }
+
+    /// Switches the file to WAL, retrying while another opener holds the lock. Switching a new file's
+    /// journal needs an exclusive lock, and two openers that both read the file first would deadlock
+    /// waiting for it, so SQLite answers "database is locked" at once instead of calling the busy
+    /// handler: the retry is the busy handler's job done here, up to the same timeout.
+    fn set_wal(&mut self) -> Result<(), StoreError> {
+        let start = Instant::now();
+        loop {
+            let tried = self.conn.query_row("PRAGMA journal_mode = WAL", [], |_| Ok(()));
+            match tried {
+                Err(rusqlite::Error::SqliteFailure(f, _))
+                    if f.code == ErrorCode::DatabaseBusy && start.elapsed() < BUSY_TIMEOUT =>
+                {
+                    std::thread::sleep(WAL_RETRY);
+                }
+                other => return other.map_err(|e| map_err(&self.location, &e)),
+            }
+        }
+    }
 }
+
+/// The pause between tries to switch the journal: a rival opener's switch takes about a millisecond.
+const WAL_RETRY: Duration = Duration::from_millis(5);
 
 /// An rusqlite error as the store's, a damaged or foreign file as [`StoreError::Corrupt`].
 fn map_err(location: &str, e: &rusqlite::Error) -> StoreError {
@@ -127,5 +149,38 @@ impl Backend for Sqlite {
 
     fn id_column(&self) -> &'static str {
         "INTEGER PRIMARY KEY"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    /// Openers of one new file, all at once: each gets the store (none "database is locked").
+    #[test]
+    fn openers_racing_on_a_new_file_all_open_it() {
+        const OPENERS: usize = 8;
+        const ROUNDS: usize = 20;
+        let dir = std::env::temp_dir().join(format!("truss-store-race-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for round in 0..ROUNDS {
+            let path = dir.join(format!("race-{round}.db"));
+            let start = std::sync::Barrier::new(OPENERS);
+            std::thread::scope(|s| {
+                let openers: Vec<_> = (0..OPENERS)
+                    .map(|_| {
+                        s.spawn(|| {
+                            start.wait();
+                            crate::Store::open(&path.display().to_string()).map(|_| ())
+                        })
+                    })
+                    .collect();
+                for o in openers {
+                    o.join().unwrap().unwrap();
+                }
+            });
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
