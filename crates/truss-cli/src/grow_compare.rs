@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use truss_grow::compare::{CurveRow, SeasonSummary, summarise};
 
-use crate::grow_eval::Table;
+use truss_io::Table;
 
 /// Flags of `truss grow-compare`.
 #[derive(Args)]
@@ -26,17 +26,17 @@ pub struct GrowCompareArgs {
 
 /// A folder's growth.csv as curve rows.
 fn curves(dir: &std::path::Path) -> Result<Vec<CurveRow>> {
-    let t = Table::open(dir.join("growth.csv"))?;
-    (0..t.rows.len())
+    let t = Table::read(&dir.join("growth.csv"))?;
+    (0..t.len())
         .map(|r| {
             Ok(CurveRow {
-                good_days: t.f(r, "good_days")? as usize,
-                a_mm: t.f(r, "a_mm")?,
-                x0_day: t.f(r, "x0_day")?,
-                d_per_day: t.f(r, "d_per_day")?,
-                g_max_mm_per_day: t.f(r, "g_max_mm_per_day")?,
-                plateau95_day: t.f(r, "plateau95_day")?,
-                harvest_day: t.f(r, "harvest_day").unwrap_or(f64::NAN),
+                good_days: t.number(r, "good_days")? as usize,
+                a_mm: t.number(r, "a_mm")?,
+                x0_day: t.number(r, "x0_day")?,
+                d_per_day: t.number(r, "d_per_day")?,
+                g_max_mm_per_day: t.number(r, "g_max_mm_per_day")?,
+                plateau95_day: t.number(r, "plateau95_day")?,
+                harvest_day: t.number(r, "harvest_day").unwrap_or(f64::NAN),
             })
         })
         .collect()

@@ -8,6 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use truss_grow::Stage;
 use truss_grow::eval::{ObservedCurve, ObservedDay, TruthCurve, TruthDay, evaluate};
+use truss_io::Table;
 use truss_sim::growth::Similarity;
 
 /// Flags of `truss eval-grow`.
@@ -22,52 +23,6 @@ pub struct EvalGrowArgs {
     json: bool,
 }
 
-/// A CSV: header → column index, and rows of fields.
-pub(crate) struct Table {
-    cols: HashMap<String, usize>,
-    /// The rows' fields.
-    pub(crate) rows: Vec<Vec<String>>,
-    path: PathBuf,
-}
-
-impl Table {
-    /// Reads `path` (header line, then rows).
-    pub(crate) fn open(path: PathBuf) -> Result<Self> {
-        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-        let mut lines = text.lines();
-        let header = lines
-            .next()
-            .with_context(|| format!("{}: empty", path.display()))?;
-        let cols = header
-            .split(',')
-            .enumerate()
-            .map(|(i, h)| (h.to_string(), i))
-            .collect();
-        let rows = lines
-            .filter(|l| !l.is_empty())
-            .map(|l| l.split(',').map(str::to_string).collect())
-            .collect();
-        Ok(Self { cols, rows, path })
-    }
-    /// Field `col` of row `row` as a number.
-    pub(crate) fn f(&self, row: usize, col: &str) -> Result<f64> {
-        let c = *self
-            .cols
-            .get(col)
-            .with_context(|| format!("{}: no column {col}", self.path.display()))?;
-        let v = &self.rows[row][c];
-        v.parse()
-            .with_context(|| format!("{}:{}: {col} = {v:?}", self.path.display(), row + 2))
-    }
-    fn s(&self, row: usize, col: &str) -> Result<&str> {
-        let c = *self
-            .cols
-            .get(col)
-            .with_context(|| format!("{}: no column {col}", self.path.display()))?;
-        Ok(&self.rows[row][c])
-    }
-}
-
 /// `truss eval-grow`: the files read into rows (truth centres carried into each day's cloud frame for MVS
 /// clouds), scored by `truss_grow::eval::evaluate`, printed.
 pub fn eval_grow(args: &EvalGrowArgs) -> Result<()> {
@@ -77,28 +32,37 @@ pub fn eval_grow(args: &EvalGrowArgs) -> Result<()> {
     )?;
     let mvs = grow["cloud"].as_str() == Some("mvs");
     // 1. Truth per day (visible fruit), each centre in that day's cloud frame.
-    let gt = Table::open(args.series.join("gt/fruit_days.csv"))?;
-    let tf = Table::open(args.series.join("gt/transforms.csv"))?;
-    let curves = Table::open(args.series.join("gt/curves.csv"))?;
+    let gt = Table::read(&args.series.join("gt/fruit_days.csv"))?;
+    let tf = Table::read(&args.series.join("gt/transforms.csv"))?;
+    let curves = Table::read(&args.series.join("gt/curves.csv"))?;
     let mut sims: HashMap<u32, Similarity> = HashMap::new();
-    for r in 0..tf.rows.len() {
-        let q = [tf.f(r, "qw")?, tf.f(r, "qx")?, tf.f(r, "qy")?, tf.f(r, "qz")?];
+    for r in 0..tf.len() {
+        let q = [
+            tf.number(r, "qw")?,
+            tf.number(r, "qx")?,
+            tf.number(r, "qy")?,
+            tf.number(r, "qz")?,
+        ];
         sims.insert(
-            tf.f(r, "day")? as u32,
+            tf.number(r, "day")? as u32,
             Similarity {
-                s: tf.f(r, "scale")?,
+                s: tf.number(r, "scale")?,
                 q,
-                t: [tf.f(r, "tx")?, tf.f(r, "ty")?, tf.f(r, "tz")?],
+                t: [tf.number(r, "tx")?, tf.number(r, "ty")?, tf.number(r, "tz")?],
             },
         );
     }
     let mut truth = Vec::new();
-    for r in 0..gt.rows.len() {
-        if gt.f(r, "visible")? < 0.5 {
+    for r in 0..gt.len() {
+        if gt.number(r, "visible")? < 0.5 {
             continue;
         }
-        let day = gt.f(r, "day")? as u32;
-        let c = [gt.f(r, "cx_m")?, gt.f(r, "cy_m")?, gt.f(r, "cz_m")?];
+        let day = gt.number(r, "day")? as u32;
+        let c = [
+            gt.number(r, "cx_m")?,
+            gt.number(r, "cy_m")?,
+            gt.number(r, "cz_m")?,
+        ];
         let (centre, units_per_m) = if mvs {
             let s = sims
                 .get(&day)
@@ -109,49 +73,53 @@ pub fn eval_grow(args: &EvalGrowArgs) -> Result<()> {
         };
         truth.push(TruthDay {
             day,
-            fruit: gt.f(r, "fruit")? as u32,
+            fruit: gt.number(r, "fruit")? as u32,
             centre,
             units_per_m,
-            transverse_mm: gt.f(r, "transverse_mm")?,
-            volume_mm3: gt.f(r, "volume_mm3")?,
-            stage: Stage::from_name(gt.s(r, "stage")?)
-                .with_context(|| format!("bad stage in {}", gt.path.display()))?,
+            transverse_mm: gt.number(r, "transverse_mm")?,
+            volume_mm3: gt.number(r, "volume_mm3")?,
+            stage: Stage::from_name(gt.text(r, "stage")?)
+                .with_context(|| format!("bad stage in {}", gt.path().display()))?,
         });
     }
-    let truth_curves = (0..curves.rows.len())
+    let truth_curves = (0..curves.len())
         .map(|r| {
             Ok(TruthCurve {
-                fruit: curves.f(r, "fruit")? as u32,
-                a_mm: curves.f(r, "a_mm")?,
-                x0_day: curves.f(r, "x0_day")?,
+                fruit: curves.number(r, "fruit")? as u32,
+                a_mm: curves.number(r, "a_mm")?,
+                x0_day: curves.number(r, "x0_day")?,
             })
         })
         .collect::<Result<Vec<_>>>()?;
     // 2. The estimates.
-    let est = Table::open(args.dir.join("fruit_days.csv"))?;
-    let observed = (0..est.rows.len())
+    let est = Table::read(&args.dir.join("fruit_days.csv"))?;
+    let observed = (0..est.len())
         .map(|r| {
             Ok(ObservedDay {
-                track: est.f(r, "fruit")? as u32,
-                day: est.f(r, "day")? as u32,
-                centre: [est.f(r, "cloud_x")?, est.f(r, "cloud_y")?, est.f(r, "cloud_z")?],
-                good: est.f(r, "good")? > 0.5,
-                transverse_mm: est.f(r, "transverse_mm")?,
-                volume_mm3: est.f(r, "volume_mm3")?,
-                hull_volume_mm3: est.f(r, "hull_volume_mm3").unwrap_or(f64::NAN),
-                stage: Stage::from_name(est.s(r, "stage")?).unwrap_or(Stage::Green),
-                hue_deg: est.f(r, "hue_deg")?,
+                track: est.number(r, "fruit")? as u32,
+                day: est.number(r, "day")? as u32,
+                centre: [
+                    est.number(r, "cloud_x")?,
+                    est.number(r, "cloud_y")?,
+                    est.number(r, "cloud_z")?,
+                ],
+                good: est.number(r, "good")? > 0.5,
+                transverse_mm: est.number(r, "transverse_mm")?,
+                volume_mm3: est.number(r, "volume_mm3")?,
+                hull_volume_mm3: est.number(r, "hull_volume_mm3").unwrap_or(f64::NAN),
+                stage: Stage::from_name(est.text(r, "stage")?).unwrap_or(Stage::Green),
+                hue_deg: est.number(r, "hue_deg")?,
             })
         })
         .collect::<Result<Vec<_>>>()?;
-    let growth = Table::open(args.dir.join("growth.csv"))?;
-    let fitted = (0..growth.rows.len())
+    let growth = Table::read(&args.dir.join("growth.csv"))?;
+    let fitted = (0..growth.len())
         .map(|r| {
             Ok(ObservedCurve {
-                track: growth.f(r, "fruit")? as u32,
-                good_days: growth.f(r, "good_days")? as usize,
-                a_mm: growth.f(r, "a_mm")?,
-                x0_day: growth.f(r, "x0_day")?,
+                track: growth.number(r, "fruit")? as u32,
+                good_days: growth.number(r, "good_days")? as usize,
+                a_mm: growth.number(r, "a_mm")?,
+                x0_day: growth.number(r, "x0_day")?,
             })
         })
         .collect::<Result<Vec<_>>>()?;

@@ -32,6 +32,7 @@ mod out_dir;
 pub mod ply;
 mod run;
 mod stereo_files;
+mod table;
 mod yaml_file;
 mod yolo_labels;
 
@@ -63,6 +64,7 @@ pub use stereo_files::{
     BOXES_HEADER, LOCATED_HEADER, POINTS_HEADER, read_gray_image, write_box_centres, write_located,
     write_points_csv, write_points_ply,
 };
+pub use table::Table;
 pub use yolo_labels::{
     YoloLabel, format_yolo_labels, list_labelled_images, parse_yolo_labels, read_yolo_labels,
     write_yolo_labels,

@@ -4,6 +4,8 @@
 
 use std::path::Path;
 
+use truss_io::Table;
+
 use crate::backend::Value;
 use crate::ingest::{Added, RunMeta, content_hash};
 use crate::{Store, StoreError, time};
@@ -76,110 +78,24 @@ pub struct GrowthRecord {
     pub content_hash: String,
 }
 
-/// A CSV of plain fields (no quoting: `truss grow` writes numbers and stage names), by column name.
-struct Table {
-    header: Vec<String>,
-    rows: Vec<Vec<String>>,
-}
-
-impl Table {
-    fn parse(path: &Path, text: &str) -> Result<Self, StoreError> {
-        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-        let header: Vec<String> = lines
-            .next()
-            .ok_or_else(|| StoreError::invalid(path.display(), "empty file"))?
-            .split(',')
-            .map(|h| h.trim().to_owned())
-            .collect();
-        let mut rows = Vec::new();
-        for (i, line) in lines.enumerate() {
-            let row: Vec<String> = line.split(',').map(|f| f.trim().to_owned()).collect();
-            if row.len() != header.len() {
-                return Err(StoreError::invalid(
-                    path.display(),
-                    format!(
-                        "line {}: {} fields, the header has {}",
-                        i + 2,
-                        row.len(),
-                        header.len()
-                    ),
-                ));
-            }
-            rows.push(row);
-        }
-        Ok(Self { header, rows })
-    }
-
-    fn column(&self, path: &Path, name: &str) -> Result<usize, StoreError> {
-        self.header
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| StoreError::invalid(path.display(), format!("no column `{name}`")))
-    }
-}
-
-/// A number field; NaN (or empty) as `None`.
-fn number(path: &Path, line: usize, field: &str) -> Result<Option<f64>, StoreError> {
-    if field.is_empty() || field.eq_ignore_ascii_case("nan") {
-        return Ok(None);
-    }
-    let v: f64 = field.parse().map_err(|_| {
-        StoreError::invalid(path.display(), format!("line {line}: `{field}` is not a number"))
-    })?;
-    Ok(v.is_finite().then_some(v))
-}
-
-fn required(path: &Path, line: usize, field: &str) -> Result<f64, StoreError> {
-    number(path, line, field)?.ok_or_else(|| {
-        StoreError::invalid(
-            path.display(),
-            format!("line {line}: a value is needed, not `{field}`"),
-        )
-    })
-}
-
-fn integer(path: &Path, line: usize, field: &str) -> Result<i64, StoreError> {
-    field.parse().map_err(|_| {
-        StoreError::invalid(
-            path.display(),
-            format!("line {line}: `{field}` is not a whole number"),
-        )
-    })
-}
-
 fn read_text(path: &Path) -> Result<String, StoreError> {
     std::fs::read_to_string(path).map_err(|e| truss_io::IoError::os(path, e).into())
 }
 
 fn read_curves(path: &Path, text: &str) -> Result<Vec<FruitCurve>, StoreError> {
     let t = Table::parse(path, text)?;
-    let col = |n: &str| t.column(path, n);
-    let [fruit, seen, a, x0, d, g, r2, plateau, harvest] = [
-        col("fruit")?,
-        col("days_seen")?,
-        col("a_mm")?,
-        col("x0_day")?,
-        col("d_per_day")?,
-        col("g_max_mm_per_day")?,
-        col("r2")?,
-        col("plateau95_day")?,
-        col("harvest_day")?,
-    ];
-    t.rows
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            let line = i + 2;
+    (0..t.len())
+        .map(|r| {
             Ok(FruitCurve {
-                fruit: integer(path, line, &r[fruit])?,
-                days_seen: integer(path, line, &r[seen])?,
-                a_mm: number(path, line, &r[a])?,
-                x0_day: number(path, line, &r[x0])?,
-                d_per_day: number(path, line, &r[d])?,
-                g_max_mm_per_day: number(path, line, &r[g])?,
-                r2: number(path, line, &r[r2])?,
-                plateau_day: number(path, line, &r[plateau])?,
-                harvest_day: number(path, line, &r[harvest])?,
+                fruit: t.integer(r, "fruit")?,
+                days_seen: t.integer(r, "days_seen")?,
+                a_mm: t.optional(r, "a_mm")?,
+                x0_day: t.optional(r, "x0_day")?,
+                d_per_day: t.optional(r, "d_per_day")?,
+                g_max_mm_per_day: t.optional(r, "g_max_mm_per_day")?,
+                r2: t.optional(r, "r2")?,
+                plateau_day: t.optional(r, "plateau95_day")?,
+                harvest_day: t.optional(r, "harvest_day")?,
             })
         })
         .collect()
@@ -187,27 +103,15 @@ fn read_curves(path: &Path, text: &str) -> Result<Vec<FruitCurve>, StoreError> {
 
 fn read_fruit_days(path: &Path, text: &str) -> Result<Vec<FruitDay>, StoreError> {
     let t = Table::parse(path, text)?;
-    let col = |n: &str| t.column(path, n);
-    let [fruit, day, transverse, vertical, volume, stage] = [
-        col("fruit")?,
-        col("day")?,
-        col("transverse_mm")?,
-        col("vertical_mm")?,
-        col("volume_mm3")?,
-        col("stage")?,
-    ];
-    t.rows
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            let line = i + 2;
+    (0..t.len())
+        .map(|r| {
             Ok(FruitDay {
-                fruit: integer(path, line, &r[fruit])?,
-                day: integer(path, line, &r[day])?,
-                transverse_mm: required(path, line, &r[transverse])?,
-                vertical_mm: required(path, line, &r[vertical])?,
-                volume_mm3: required(path, line, &r[volume])?,
-                stage: r[stage].clone(),
+                fruit: t.integer(r, "fruit")?,
+                day: t.integer(r, "day")?,
+                transverse_mm: t.required(r, "transverse_mm")?,
+                vertical_mm: t.required(r, "vertical_mm")?,
+                volume_mm3: t.required(r, "volume_mm3")?,
+                stage: t.text(r, "stage")?.to_owned(),
             })
         })
         .collect()

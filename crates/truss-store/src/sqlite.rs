@@ -155,7 +155,6 @@ impl Backend for Sqlite {
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
-    use super::*;
 
     /// Openers of one new file, all at once: each gets the store (none "database is locked").
     #[test]
