@@ -8,7 +8,7 @@ use truss_core::ripeness_k;
 use crate::colour::{
     ColourStats, HUE_BOUNDS, Stage, classify_stage, colour_stats, front_red_share, lab_points,
 };
-use crate::dbscan::{Dbscan, NOISE};
+use crate::dbscan::{Clustering, Dbscan, NOISE};
 use crate::hull::convex_hull;
 use crate::shape::{
     Diameters, Ellipsoid, FitQuality, QualityGate, Sphere, diameters, even_subsample,
@@ -142,6 +142,94 @@ fn norm3(p: [f64; 3]) -> f64 {
 
 fn is_white(lab: &[f64; 3]) -> bool {
     lab[0] > WHITE_MIN_L && lab[1].hypot(lab[2]) < WHITE_MAX_CHROMA
+}
+
+/// The points that are not white (the reference ball, the backdrop): those the fruit are found among.
+#[must_use]
+pub fn coloured(lab: &[[f64; 3]]) -> Vec<usize> {
+    (0..lab.len())
+        .into_par_iter()
+        .filter(|&i| !is_white(&lab[i]))
+        .collect()
+}
+
+/// The day step's DBSCAN features of the points `keep`: position in mm from `origin` (`mm_per_unit` per
+/// cloud unit), then a* and b* times `colour_mm` (mm per CIELAB unit), so that one eps spans both.
+#[must_use]
+pub fn features(
+    points: &[[f64; 3]],
+    lab: &[[f64; 3]],
+    keep: &[usize],
+    origin: [f64; 3],
+    mm_per_unit: f64,
+    colour_mm: f64,
+) -> Vec<[f64; 5]> {
+    keep.par_iter()
+        .map(|&i| {
+            let p = points[i];
+            let m = [0, 1, 2].map(|k| (p[k] - origin[k]) * mm_per_unit);
+            [m[0], m[1], m[2], lab[i][1] * colour_mm, lab[i][2] * colour_mm]
+        })
+        .collect()
+}
+
+/// A cloud of unknown unit clustered by [`cluster_in_spacing_units`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpacingClusters {
+    /// The cloud's median nearest-neighbour spacing, in its own unit.
+    pub spacing: f64,
+    /// The clustering (labels per point).
+    pub clustering: Clustering,
+    /// Points of each cluster.
+    pub sizes: Vec<usize>,
+}
+
+/// Clusters every point of a cloud whose unit is unknown (no reference ball: a photogrammetry cloud)
+/// over space and colour with the day step's settings, lengths in units of the cloud's median spacing
+/// (a fused cloud's is 1 mm, the day step's unit): eps `eps_mm` spacings, `colour_mm` spacings per
+/// CIELAB unit.
+///
+/// # Errors
+/// Lengths that differ, or fewer than two distinct points.
+pub fn cluster_in_spacing_units(
+    points: &[[f64; 3]],
+    rgb: &[[u8; 3]],
+    s: &DaySettings,
+) -> Result<SpacingClusters, GrowError> {
+    if points.len() != rgb.len() {
+        return Err(GrowError::TooFewPoints {
+            what: "colours",
+            got: rgb.len(),
+            need: points.len(),
+        });
+    }
+    let spacing = median_spacing(points);
+    if spacing.is_nan() || spacing <= 0.0 {
+        return Err(GrowError::TooFewPoints {
+            what: "distinct points",
+            got: usize::from(!points.is_empty()),
+            need: 2,
+        });
+    }
+    let lab = lab_points(rgb);
+    let all: Vec<usize> = (0..points.len()).collect();
+    let features = features(points, &lab, &all, [0.0; 3], 1.0, s.colour_mm * spacing);
+    let clustering = Dbscan {
+        eps: s.eps_mm * spacing,
+        min_samples: s.min_samples,
+    }
+    .fit(&features)?;
+    let mut sizes = vec![0usize; clustering.clusters];
+    for &l in &clustering.labels {
+        if l != NOISE {
+            sizes[l as usize] += 1;
+        }
+    }
+    Ok(SpacingClusters {
+        spacing,
+        clustering,
+        sizes,
+    })
 }
 
 /// Median nearest-neighbour distance of (an even sample of 400 of) `pts`, brute force against all of
@@ -405,18 +493,8 @@ pub fn analyse_day(points: &[[f64; 3]], rgb: &[[u8; 3]], s: &DaySettings) -> Res
         (None, None) => return Err(GrowError::NoReference),
     };
     // 3. Space (mm, from the ball) + colour (a*, b*) features of the non-white points.
-    let keep: Vec<usize> = (0..points.len())
-        .into_par_iter()
-        .filter(|&i| !is_white(&lab[i]))
-        .collect();
-    let features: Vec<[f64; 5]> = keep
-        .par_iter()
-        .map(|&i| {
-            let p = points[i];
-            let m = [0, 1, 2].map(|k| (p[k] - origin[k]) * mm_per_unit);
-            [m[0], m[1], m[2], lab[i][1] * s.colour_mm, lab[i][2] * s.colour_mm]
-        })
-        .collect();
+    let keep = coloured(&lab);
+    let features = features(points, &lab, &keep, origin, mm_per_unit, s.colour_mm);
     // 4. DBSCAN.
     let c = Dbscan {
         eps: s.eps_mm,

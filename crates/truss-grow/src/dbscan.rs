@@ -160,26 +160,6 @@ fn union(parent: &[AtomicU32], a: u32, b: u32) {
     }
 }
 
-/// Space + colour features: `[x, y, z, L*·w, a*·w, b*·w]`, where `w` converts one CIELAB unit to the
-/// coordinates' unit, so one `eps` bounds the Euclidean distance in both (the seed's "DBSCAN on colour
-/// values" alongside space, §3.5 step 1).
-#[must_use]
-pub fn space_colour_features(xyz: &[[f64; 3]], lab: &[[f64; 3]], colour_weight: f64) -> Vec<[f64; 6]> {
-    xyz.iter()
-        .zip(lab)
-        .map(|(p, c)| {
-            [
-                p[0],
-                p[1],
-                p[2],
-                c[0] * colour_weight,
-                c[1] * colour_weight,
-                c[2] * colour_weight,
-            ]
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -21,7 +21,7 @@ pub mod season;
 pub mod shape;
 
 pub use colour::{ColourStats, Stage, classify_stage, colour_stats, lab_points};
-pub use dbscan::{Clustering, Dbscan, NOISE, space_colour_features};
+pub use dbscan::{Clustering, Dbscan, NOISE};
 pub use error::GrowError;
 pub use hull::{Hull, convex_hull};
 pub use logistic::{CurveFit, Logistic, fit_logistic};

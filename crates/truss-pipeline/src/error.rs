@@ -37,6 +37,9 @@ pub enum PipelineError {
         /// The run directory or recording.
         run: PathBuf,
     },
+    /// A growth step refused its cloud.
+    #[error(transparent)]
+    Grow(#[from] truss_grow::GrowError),
     /// A setting outside its domain.
     #[error("{0}")]
     Setting(String),

@@ -10,6 +10,7 @@ mod detect;
 mod detector;
 mod error;
 mod eval;
+pub mod grow_bench;
 mod locate;
 pub mod picture;
 pub mod read_bench;
