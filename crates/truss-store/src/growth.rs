@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use truss_io::Table;
+use truss_io::{IoError, Table};
 
 use crate::backend::Value;
 use crate::ingest::{Added, RunMeta, content_hash};
@@ -82,7 +82,17 @@ fn read_text(path: &Path) -> Result<String, StoreError> {
     std::fs::read_to_string(path).map_err(|e| truss_io::IoError::os(path, e).into())
 }
 
-fn read_curves(path: &Path, text: &str) -> Result<Vec<FruitCurve>, StoreError> {
+/// A malformed table as the store's refusal of the folder (a file it cannot read stays an I/O error).
+fn refused(e: IoError) -> StoreError {
+    match e {
+        IoError::Malformed { path, line, message } => {
+            StoreError::invalid(path.display(), format!("line {line}: {message}"))
+        }
+        other => other.into(),
+    }
+}
+
+fn read_curves(path: &Path, text: &str) -> Result<Vec<FruitCurve>, IoError> {
     let t = Table::parse(path, text)?;
     (0..t.len())
         .map(|r| {
@@ -101,7 +111,7 @@ fn read_curves(path: &Path, text: &str) -> Result<Vec<FruitCurve>, StoreError> {
         .collect()
 }
 
-fn read_fruit_days(path: &Path, text: &str) -> Result<Vec<FruitDay>, StoreError> {
+fn read_fruit_days(path: &Path, text: &str) -> Result<Vec<FruitDay>, IoError> {
     let t = Table::parse(path, text)?;
     (0..t.len())
         .map(|r| {
@@ -146,8 +156,8 @@ impl GrowthRecord {
             source: text_of(field("series")?),
             cloud: text_of(field("cloud")?),
             days,
-            curves: read_curves(&growth_path, &growth_text)?,
-            fruit_days: read_fruit_days(&days_path, &days_text)?,
+            curves: read_curves(&growth_path, &growth_text).map_err(refused)?,
+            fruit_days: read_fruit_days(&days_path, &days_text).map_err(refused)?,
             content_hash: content_hash(&[
                 (GROW_SUMMARY_FILE, summary_text.as_bytes()),
                 (GROWTH_FILE, growth_text.as_bytes()),

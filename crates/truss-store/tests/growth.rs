@@ -153,7 +153,7 @@ fn files_that_disagree_are_refused_with_what_is_wrong() {
     ));
     assert!(e.contains("on day 30"), "{e}");
     let e = refused(&grow_dir("g-fields", 30, 1, "0,1,1\n", ""));
-    assert!(e.contains("growth.csv:2: 3 fields, the header has 15"), "{e}");
+    assert!(e.contains("line 2: 3 fields, the header has 15"), "{e}");
     let e = refused(&grow_dir(
         "g-number",
         30,
