@@ -390,16 +390,7 @@ impl ClusterContext<'_> {
         let landmark = pts.iter().fold([0.0; 3], |a, p| {
             [a[0] + p[0] / n, a[1] + p[1] / n, a[2] + p[2] / n]
         });
-        let extent = (0..3)
-            .map(|k| {
-                let (lo, hi) = pts
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                        (lo.min(p[k]), hi.max(p[k]))
-                    });
-                hi - lo
-            })
-            .fold(0.0f64, f64::max);
+        let extent = crate::grid::largest_extent(&pts);
         if extent > MAX_EXTENT_FRUITS * s.fruit_mm.1 {
             return Outcome::Rejected(landmark);
         }

@@ -278,15 +278,29 @@ impl<const D: usize> Grid<D> {
     }
 }
 
+/// The largest of a point set's extents along x, y and z (0 for no points).
+pub(crate) fn largest_extent<P: std::ops::Index<usize, Output = f64>>(pts: &[P]) -> f64 {
+    (0..3)
+        .map(|k| {
+            let (lo, hi) = pts
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                    (lo.min(p[k]), hi.max(p[k]))
+                });
+            if pts.is_empty() { 0.0 } else { hi - lo }
+        })
+        .fold(0.0f64, f64::max)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use truss_core::rng::Rng;
 
-    #[test]
-    fn neighbours_equal_brute_force() {
-        let mut rng = Rng::new(3, 0);
-        let pts: Vec<[f64; 4]> = (0..400)
+    /// `n` points in a 2 x 2 x 0.5 box with a fourth coordinate in [0, 1).
+    fn random_points(seed: u64, n: usize) -> Vec<[f64; 4]> {
+        let mut rng = Rng::new(seed, 0);
+        (0..n)
             .map(|_| {
                 [
                     rng.uniform(-1.0, 1.0),
@@ -295,7 +309,12 @@ mod tests {
                     rng.unit(),
                 ]
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn neighbours_equal_brute_force() {
+        let pts = random_points(3, 400);
         let r = 0.21;
         let g = Grid::new(&pts, r).unwrap();
         for i in 0..pts.len() {
@@ -314,17 +333,7 @@ mod tests {
 
     #[test]
     fn close_pairs_are_every_pair_within_the_radius_once() {
-        let mut rng = Rng::new(4, 0);
-        let pts: Vec<[f64; 4]> = (0..500)
-            .map(|_| {
-                [
-                    rng.uniform(-1.0, 1.0),
-                    rng.uniform(-1.0, 1.0),
-                    rng.uniform(0.0, 0.5),
-                    rng.unit(),
-                ]
-            })
-            .collect();
+        let pts = random_points(4, 500);
         let r = 0.19;
         let g = Grid::new(&pts, r).unwrap();
         let odd = |i: usize| !i.is_multiple_of(3);

@@ -61,16 +61,7 @@ pub fn convex_hull(points: &[[f64; 3]]) -> Option<Hull> {
             if pts[i].x > pts[hi].x { i } else { hi },
         )
     });
-    let extent = (0..3)
-        .map(|k| {
-            let (lo, hi) = pts
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                    (lo.min(p[k]), hi.max(p[k]))
-                });
-            hi - lo
-        })
-        .fold(0.0f64, f64::max);
+    let extent = crate::grid::largest_extent(&pts);
     let tol = PLANE_TOLERANCE * extent;
     let (i0, i1) = if (pts[i1] - pts[i0]).norm() > tol {
         (i0, i1)

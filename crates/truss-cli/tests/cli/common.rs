@@ -25,6 +25,31 @@ pub fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
+/// `truss sim` of a `length_m` row at `width` x `height` into `run`, which it returns; fails the test if
+/// the simulator does.
+pub fn simulate_into(run: PathBuf, seed: &str, length_m: &str, width: &str, height: &str) -> PathBuf {
+    let o = truss(&[
+        "sim",
+        "--seed",
+        seed,
+        "--length-m",
+        length_m,
+        "--width",
+        width,
+        "--height",
+        height,
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run
+}
+
+/// [`simulate_into`] a new scratch folder named `name`.
+pub fn simulate(name: &str, seed: &str, length_m: &str, width: &str, height: &str) -> PathBuf {
+    simulate_into(temp_dir(name), seed, length_m, width, height)
+}
+
 /// One numeric field of a JSON text: the first `"key":` in it (with or without a space after the colon).
 pub fn json_number(json: &str, key: &str) -> f64 {
     let pat = format!("\"{key}\":");

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{temp_dir, truss};
+use crate::common::{simulate_into, temp_dir, truss};
 
 fn fixture(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -15,22 +15,7 @@ fn fixture(name: &str) -> PathBuf {
 
 /// The run the fixtures were recorded from.
 fn sim(dir: &Path) -> PathBuf {
-    let run = dir.join("run");
-    let o = truss(&[
-        "sim",
-        "--seed",
-        "5",
-        "--length-m",
-        "0.2",
-        "--width",
-        "64",
-        "--height",
-        "36",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    run
+    simulate_into(dir.join("run"), "5", "0.2", "64", "36")
 }
 
 /// `truss count INPUT --out OUT --detector color`: its tuples.csv and fruits.csv.

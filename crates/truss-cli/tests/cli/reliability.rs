@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use crate::common::{data, temp_dir, truss};
+use crate::common::{data, simulate, temp_dir, truss};
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -30,26 +30,6 @@ fn fails_with(o: &Output, parts: &[&str]) {
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-/// A simulated row (noon, no noise), 160x90, into a scratch folder `name`.
-fn simulate(name: &str, seed: &str, length_m: &str) -> PathBuf {
-    let run = temp_dir(name);
-    let o = truss(&[
-        "sim",
-        "--seed",
-        seed,
-        "--length-m",
-        length_m,
-        "--width",
-        "160",
-        "--height",
-        "90",
-        "--out",
-        s(&run),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    run
 }
 
 fn count(run: &Path, out: &Path, extra: &[&str]) -> Output {
@@ -79,8 +59,8 @@ fn copy_run(from: &Path, to: &Path) {
 
 #[test]
 fn a_count_is_scored_only_against_its_own_run_and_only_whole() {
-    let a = simulate("rel-a", "3", "0.3");
-    let b = simulate("rel-b", "4", "0.3");
+    let a = simulate("rel-a", "3", "0.3", "160", "90");
+    let b = simulate("rel-b", "4", "0.3", "160", "90");
     let out = temp_dir("rel-count");
     assert!(count(&a, &out, &[]).status.success());
     assert!(truss(&["eval", s(&a), s(&out)]).status.success());
@@ -113,7 +93,7 @@ fn a_count_is_scored_only_against_its_own_run_and_only_whole() {
 
 #[test]
 fn outputs_go_to_empty_folders_or_over_their_own_kind() {
-    let run = simulate("rel-out", "5", "0.2");
+    let run = simulate("rel-out", "5", "0.2", "160", "90");
     // sim over an earlier run removes the earlier run's stale frames.
     let stale = run.join("rgb/999999.png");
     std::fs::copy(run.join("rgb/000000.png"), &stale).unwrap();
@@ -170,7 +150,7 @@ fn outputs_go_to_empty_folders_or_over_their_own_kind() {
 
 #[test]
 fn bench_compare_writes_only_over_its_own_counts() {
-    let run = simulate("rel-compare", "5", "0.2");
+    let run = simulate("rel-compare", "5", "0.2", "160", "90");
     let out = temp_dir("rel-compare-out");
     let compare = |extra: &[&str]| {
         let mut args = vec![
@@ -211,8 +191,8 @@ fn bench_compare_writes_only_over_its_own_counts() {
 fn a_killed_count_never_leaves_a_folder_that_scores_as_another_count() {
     /// Kill points, spread over twice the count's duration (a spawned count starts slower).
     const KILLS: u32 = 24;
-    let a = simulate("rel-kill-a", "8", "6");
-    let b = simulate("rel-kill-b", "9", "6");
+    let a = simulate("rel-kill-a", "8", "6", "160", "90");
+    let b = simulate("rel-kill-b", "9", "6", "160", "90");
     let (ref_a, ref_b) = (temp_dir("rel-kill-ref-a"), temp_dir("rel-kill-ref-b"));
     let t = std::time::Instant::now();
     assert!(count(&a, &ref_a, &[]).status.success());
@@ -267,7 +247,7 @@ fn a_killed_count_never_leaves_a_folder_that_scores_as_another_count() {
 
 #[test]
 fn runs_that_cannot_be_counted_are_refused_by_name() {
-    let run = simulate("rel-runs", "6", "0.2");
+    let run = simulate("rel-runs", "6", "0.2", "160", "90");
     let out = temp_dir("rel-runs-out");
     // A header-only frames.csv.
     let empty = temp_dir("rel-runs-empty");
@@ -350,7 +330,7 @@ fn runs_that_cannot_be_counted_are_refused_by_name() {
 
 #[test]
 fn detections_of_another_run_are_refused() {
-    let run = simulate("rel-dets", "2", "0.3");
+    let run = simulate("rel-dets", "2", "0.3", "160", "90");
     // The ground truth's boxes as a detections file (what a perfect outside detector would give).
     let dets = temp_dir("rel-dets-detect");
     let file = dets.join("detections.csv");

@@ -2,7 +2,7 @@
 
 #![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
 
-use crate::common::{json_number, temp_dir, truss};
+use crate::common::{json_number, simulate, temp_dir, truss};
 
 use std::path::PathBuf;
 use std::process::Output;
@@ -14,26 +14,6 @@ fn text(o: &Output) -> (String, String) {
         String::from_utf8_lossy(&o.stdout).into_owned(),
         String::from_utf8_lossy(&o.stderr).into_owned(),
     )
-}
-
-/// A simulated row (noon, no noise) of `length_m` at `width` x `height`, into a scratch folder `name`.
-fn simulate(name: &str, seed: &str, length_m: &str, width: &str, height: &str) -> PathBuf {
-    let run = temp_dir(name);
-    let o = truss(&[
-        "sim",
-        "--seed",
-        seed,
-        "--length-m",
-        length_m,
-        "--width",
-        width,
-        "--height",
-        height,
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o).1);
-    run
 }
 
 #[test]
