@@ -4,7 +4,6 @@
 
 use crate::common::{json_number, simulate, temp_dir, truss};
 
-use std::path::PathBuf;
 use std::process::Output;
 
 use truss_io::{FrameSource, RunReader};
