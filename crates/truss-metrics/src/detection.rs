@@ -24,20 +24,12 @@ use truss_core::BBox;
 /// COCOeval's `maxDets[-1]`: detections kept per image (per class when one class is scored), best first.
 pub const MAX_DETS: usize = 100;
 
-/// COCOeval's number of recall thresholds (`recThrs`: 0, 0.01, ..., 1).
-pub const RECALL_POINTS: usize = 101;
+pub use crate::coco::{IOU_STEPS, RECALL_POINTS, iou_thresholds};
 
-/// COCOeval's number of IoU thresholds (`iouThrs`: 0.5, 0.55, ..., 0.95).
-pub const IOU_STEPS: usize = 10;
+use crate::coco::{Scored, accumulate, greedy_match};
 
 /// The IoU at which precision, recall, AP50 and the confusion are measured (PASCAL VOC's, COCO's `AP50`).
 pub const MATCH_IOU: f64 = 0.5;
-
-/// numpy's `np.spacing(1)`, which COCOeval adds to precision's denominator.
-const EPS: f64 = f64::EPSILON;
-
-/// COCOeval caps a match's IoU threshold just below 1 so that a perfect overlap still matches at 1.0.
-const IOU_CAP: f64 = 1.0 - 1e-10;
 
 /// A labelled (ground-truth) box of one image.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,7 +72,7 @@ pub enum Selection {
 
 impl Selection {
     /// The classes selected, in order.
-    fn classes(&self) -> &[usize] {
+    pub(crate) fn classes(&self) -> &[usize] {
         match self {
             Self::Class(c) => std::slice::from_ref(c),
             Self::Agnostic(cs) => cs,
@@ -105,31 +97,6 @@ pub struct ApFigures {
     pub detections: usize,
     /// Detections matched at IoU 0.5.
     pub true_positives: usize,
-}
-
-/// COCOeval's IoU thresholds, as `np.linspace(.5, .95, 10)` computes them (so a boundary IoU compares
-/// the same way).
-#[must_use]
-pub fn iou_thresholds() -> [f64; IOU_STEPS] {
-    let (start, stop) = (0.5_f64, 0.95_f64);
-    let step = (stop - start) / (IOU_STEPS - 1) as f64;
-    let mut t = [0.0; IOU_STEPS];
-    for (i, v) in t.iter_mut().enumerate() {
-        *v = i as f64 * step + start;
-    }
-    t[IOU_STEPS - 1] = stop;
-    t
-}
-
-/// COCOeval's recall thresholds, as `np.linspace(0, 1, 101)` computes them.
-fn recall_thresholds() -> [f64; RECALL_POINTS] {
-    let step = 1.0 / (RECALL_POINTS - 1) as f64;
-    let mut r = [0.0; RECALL_POINTS];
-    for (i, v) in r.iter_mut().enumerate() {
-        *v = i as f64 * step;
-    }
-    r[RECALL_POINTS - 1] = 1.0;
-    r
 }
 
 /// IoU as pycocotools' `maskUtils.iou` computes it for two non-crowd boxes (in `f64`).
@@ -191,29 +158,11 @@ pub fn match_image(image: &ImageBoxes, select: &Selection) -> ImageMatch {
                 .collect()
         })
         .collect();
-    // 4. Greedy matching per threshold.
+    // 4. Greedy matching per threshold (no label is ignored).
+    let ignore = vec![false; gt.len()];
     let matches = iou_thresholds()
         .iter()
-        .map(|&t| {
-            let mut taken = vec![false; gt.len()];
-            ious.iter()
-                .map(|row| {
-                    let mut best = t.min(IOU_CAP);
-                    let mut m = None;
-                    for (g, &iou) in row.iter().enumerate() {
-                        if taken[g] || iou < best {
-                            continue;
-                        }
-                        best = iou;
-                        m = Some(g);
-                    }
-                    if let Some(g) = m {
-                        taken[g] = true;
-                    }
-                    m
-                })
-                .collect()
-        })
+        .map(|&t| greedy_match(&ious, &ignore, t))
         .collect();
     ImageMatch { gt, dt, matches }
 }
@@ -230,18 +179,23 @@ pub fn match_image(image: &ImageBoxes, select: &Selection) -> ImageMatch {
 pub fn coco_ap(images: &[ImageBoxes], select: &Selection) -> ApFigures {
     // 1. Per image.
     let mut labels = 0usize;
-    let mut scored: Vec<(f32, Vec<bool>)> = Vec::new();
+    let mut scored: Vec<Scored> = Vec::new();
     for image in images {
         let m = match_image(image, select);
         labels += m.gt.len();
         for (k, &d) in m.dt.iter().enumerate() {
-            let hit = m.matches.iter().map(|per_t| per_t[k].is_some()).collect();
-            scored.push((image.dt[d].score, hit));
+            let mut hit = [false; IOU_STEPS];
+            for (h, per_t) in hit.iter_mut().zip(&m.matches) {
+                *h = per_t[k].is_some();
+            }
+            scored.push(Scored {
+                score: f64::from(image.dt[d].score),
+                hit,
+                ignored: [false; IOU_STEPS],
+            });
         }
     }
-    // 2. All detections, best first, stable.
-    scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let true_positives = scored.iter().filter(|(_, hit)| hit[0]).count();
+    let true_positives = scored.iter().filter(|s| s.hit[0]).count();
     let mut f = ApFigures {
         labels,
         detections: scored.len(),
@@ -258,41 +212,11 @@ pub fn coco_ap(images: &[ImageBoxes], select: &Selection) -> ApFigures {
         },
         ..ApFigures::default()
     };
-    if labels == 0 {
-        return f;
+    // 2.-5. COCOeval's accumulation; 6. the summaries.
+    if let Some((ap, _)) = accumulate(scored, labels) {
+        f.ap50 = Some(ap[0]);
+        f.ap50_95 = Some(ap.iter().sum::<f64>() / IOU_STEPS as f64);
     }
-    let recall_at = recall_thresholds();
-    let mut ap = [0.0; IOU_STEPS];
-    for (t, ap_t) in ap.iter_mut().enumerate() {
-        // 3. Cumulative counts.
-        let (mut tp, mut fp) = (0.0_f64, 0.0_f64);
-        let mut rc = Vec::with_capacity(scored.len());
-        let mut pr = Vec::with_capacity(scored.len());
-        for (_, hit) in &scored {
-            if hit[t] {
-                tp += 1.0;
-            } else {
-                fp += 1.0;
-            }
-            rc.push(tp / labels as f64);
-            pr.push(tp / (fp + tp + EPS));
-        }
-        // 4. The precision envelope.
-        for i in (1..pr.len()).rev() {
-            if pr[i] > pr[i - 1] {
-                pr[i - 1] = pr[i];
-            }
-        }
-        // 5. Sampled at the recall thresholds (np.searchsorted, side 'left').
-        let sum: f64 = recall_at
-            .iter()
-            .map(|&r| pr.get(rc.partition_point(|&x| x < r)).copied().unwrap_or(0.0))
-            .sum();
-        *ap_t = sum / RECALL_POINTS as f64;
-    }
-    // 6. The summaries.
-    f.ap50 = Some(ap[0]);
-    f.ap50_95 = Some(ap.iter().sum::<f64>() / IOU_STEPS as f64);
     f
 }
 
@@ -356,18 +280,6 @@ mod tests {
             score,
             bbox: BBox::new(x, 0.0, x + 10.0, 10.0),
         }
-    }
-
-    #[test]
-    fn thresholds_are_numpys() {
-        let t = iou_thresholds();
-        assert_eq!(t[0], 0.5);
-        assert_eq!(t[9], 0.95);
-        // np.linspace(.5, .95, 10)[1] == 0.55 exactly in float64; [3] == 0.65 likewise.
-        assert!((t[1] - 0.55).abs() < 1e-15 && (t[3] - 0.65).abs() < 1e-15);
-        let r = recall_thresholds();
-        assert_eq!((r[0], r[100]), (0.0, 1.0));
-        assert_eq!(r[7], 7.0 * 0.01);
     }
 
     /// Two labels, three detections, worked by hand. Ranked: d1 (0.9) hits label A, d2 (0.8) is a false

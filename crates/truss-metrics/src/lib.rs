@@ -1,7 +1,8 @@
 //! Evaluation metrics of the seed papers: CLEAR-MOT (MOTA of seed 000 eq. 7, MOTP, FP, FN, IDSW) and IDF1
 //! computed as py-motmetrics does, with MOTChallenge's ignored boxes; counting accuracy (eq. 8); and the
-//! coefficient of determination of per-truss fruit counts (eq. 9); and detection AP as pycocotools'
-//! COCOeval computes it ([`detection`]).
+//! coefficient of determination of per-truss fruit counts (eq. 9); detection AP as pycocotools'
+//! COCOeval computes it ([`detection`]); and keypoint AP by OKS and PCK ([`keypoints`], seed 001), both
+//! on COCOeval's shared matching and accumulation ([`coco`]).
 //!
 //! ```
 //! use truss_core::BBox;
@@ -13,8 +14,10 @@
 //! assert_eq!((m.mota, m.idf1), (1.0, 1.0));
 //! ```
 
+pub mod coco;
 mod count_eval;
 pub mod detection;
+pub mod keypoints;
 
 pub use count_eval::{BoxesByFrame, CountEvaluation, CountTruth, MissSplit, evaluate_count};
 
