@@ -177,12 +177,12 @@ def main():
             "recall50": float(a.eval["recall"][0, 0, 0, -1]),
         },
     }
-    import pycocotools
+    from importlib.metadata import version
 
     doc = {
         "about": "written by tools/golden/coco_kpt_ap.py: pycocotools COCOeval (keypoints, default keypoint "
                  "parameters, truss's tomato sigmas) on a made-up set",
-        "pycocotools": getattr(pycocotools, "__version__", "unknown"),
+        "pycocotools": version("pycocotools"),
         "numpy": np.__version__,
         "sigmas": SIGMAS,
         "ground_truth": gt,

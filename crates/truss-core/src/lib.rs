@@ -1,5 +1,5 @@
-//! The shared vocabulary of truss: boxes, detections, classes, cameras, odometry, frames, image views and
-//! colour conversion.
+//! The shared vocabulary of truss: boxes, detections, classes, the tomato keypoints, cameras, odometry,
+//! frames, image views and colour conversion.
 //!
 //! Every other crate speaks in these types, so one concept has exactly one type. Everything here is plain
 //! data and pure functions with no I/O.
@@ -22,6 +22,7 @@ mod detection;
 mod error;
 mod frame;
 mod image;
+mod keypoints;
 mod records;
 pub mod rng;
 mod stereo_records;
@@ -36,5 +37,6 @@ pub use detection::{Class, Detection};
 pub use error::CoreError;
 pub use frame::{Frame, FrameIndex};
 pub use image::{DepthImage, GrayImage, Image, RgbImage};
+pub use keypoints::{TOMATO_FLIP_IDX, TOMATO_KEYPOINT_NAMES, TOMATO_KEYPOINTS, TomatoKeypoint};
 pub use records::{FruitRecord, TupleRow};
 pub use stereo_records::{BoxCentre, CloudPoint, FruitCentre, LocatedDetection};

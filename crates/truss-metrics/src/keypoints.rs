@@ -33,21 +33,10 @@ use truss_core::BBox;
 use crate::coco::{EPS, IOU_STEPS, Scored, accumulate, greedy_match, iou_thresholds};
 use crate::detection::Selection;
 
-/// Keypoints per tomato (seed 001 §III.A: the four vertices of the outline's axes, the one at the calyx
-/// replaced by the two points where the calyx meets the fruit).
-pub const TOMATO_KEYPOINTS: usize = 5;
+pub use truss_core::{TOMATO_FLIP_IDX, TOMATO_KEYPOINT_NAMES, TOMATO_KEYPOINTS};
 
-/// The tomato keypoints in order. `calyx_left` / `calyx_right` are the seed's P1 / P2 (their midpoint P3
-/// is where fruit and pedicel meet); `bottom` is the vertex opposite the calyx (the triangle's apex, where
-/// the growth vector q1 starts); `side_left` / `side_right` are the other axis's vertices. Left and right
-/// as seen in the image, so a horizontal flip swaps them ([`TOMATO_FLIP_IDX`]).
-pub const TOMATO_KEYPOINT_NAMES: [&str; TOMATO_KEYPOINTS] =
-    ["calyx_left", "calyx_right", "bottom", "side_left", "side_right"];
-
-/// ultralytics' `flip_idx` for [`TOMATO_KEYPOINT_NAMES`]: each keypoint's mirror under a horizontal flip.
-pub const TOMATO_FLIP_IDX: [usize; TOMATO_KEYPOINTS] = [1, 0, 2, 4, 3];
-
-/// Per-keypoint OKS sigmas σ_i of the tomato keypoints, in [`TOMATO_KEYPOINT_NAMES`] order.
+/// Per-keypoint OKS sigmas σ_i of the tomato keypoints, in [`TOMATO_KEYPOINT_NAMES`] order (P1, P2,
+/// bottom, left and right side; [`truss_core::TomatoKeypoint`]).
 ///
 /// COCO measured its 17 person sigmas as the spread of redundant human labels; no such study exists for
 /// tomatoes, so each takes the COCO sigma of the most alike kind of point. The calyx points P1, P2 are
