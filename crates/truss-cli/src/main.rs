@@ -6,6 +6,7 @@ mod bench_locate;
 mod bench_read;
 mod bench_store;
 mod calib;
+mod cloud;
 mod compare;
 mod count;
 mod db;
@@ -73,6 +74,8 @@ enum Command {
     Report(report::ReportArgs),
     /// Seed 003: fruit size, ripeness and growth curves from a season of point clouds (a series folder).
     Grow(grow::GrowArgs),
+    /// Fuse a run's or a recording's RGB-D frames into one metric point cloud (PLY), as `truss grow` reads.
+    Cloud(cloud::CloudArgs),
     /// Score a `truss grow` folder against its simulated season's truth.
     EvalGrow(grow_eval::EvalGrowArgs),
     /// Two `truss grow` folders (seasons) side by side: medians of A, x0, d, g_max, plateau and harvest days.
@@ -114,6 +117,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Db(cmd) => db::db(&cmd),
         Command::Report(args) => report::report(&args),
         Command::Grow(args) => grow::grow(&args),
+        Command::Cloud(args) => cloud::cloud(&args),
         Command::EvalGrow(args) => grow_eval::eval_grow(&args),
         Command::GrowCompare(args) => grow_compare::grow_compare(&args),
         Command::Bench(cmd) => bench::bench(&cmd),

@@ -40,6 +40,14 @@ pub enum GrowError {
         /// Why.
         why: &'static str,
     },
+    /// A frame that cannot be fused.
+    #[error("frame {frame}: no {what}")]
+    FrameLacks {
+        /// The frame's index.
+        frame: u64,
+        /// What it lacks.
+        what: &'static str,
+    },
     /// A cloud of unknown unit without a reference ball to scale it.
     #[error(
         "no reference sphere found and the cloud's scale is unknown (give a metric cloud or put the ball in view)"

@@ -5,7 +5,7 @@
 //! colour with scikit-learn's labels; the [`shape`] fits (the seed's least-squares ellipsoid, eq. 1–3, a
 //! geometric spheroid for partial clouds, the reference sphere and eq. 4's scale) with residual and
 //! coverage; the convex [`hull`] and its volume; [`colour`] (the a*–b* slope, hue, the stage classifier); the [`logistic`] curve (eq. 5) by
-//! Levenberg–Marquardt ([`lm`]); [`day`] runs them on one day's cloud, [`season`] links days and fits curves, [`compare`] sets two seasons side by side, [`eval`] scores a season against its truth. No file I/O: readers live in truss-io.
+//! Levenberg–Marquardt ([`lm`]); [`fuse`] makes a metric cloud from RGB-D frames and their poses; [`day`] runs them on one day's cloud, [`season`] links days and fits curves, [`compare`] sets two seasons side by side, [`eval`] scores a season against its truth. No file I/O: readers live in truss-io.
 
 pub mod colour;
 pub mod compare;
@@ -13,6 +13,7 @@ pub mod day;
 pub mod dbscan;
 mod error;
 pub mod eval;
+pub mod fuse;
 pub mod grid;
 pub mod hull;
 pub mod lm;

@@ -4,6 +4,7 @@
 //! this crate wires truss-io's readers and writers to them.
 
 pub mod bench;
+pub mod cloud;
 pub mod compare;
 mod count;
 mod detect;

@@ -204,3 +204,63 @@ fn bad_clouds_give_one_line_errors() {
     assert!(!o.status.success() && e.contains("no reference sphere"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `truss cloud` on a simulated row: the fused points near each true fruit lie on its surface (a wrong
+/// pose or deprojection would scatter other surfaces through the fruit's ball), and bad input is refused.
+#[test]
+fn cloud_fuses_a_run_onto_the_true_fruit_surfaces() {
+    let run = crate::common::simulate("cloud-run", "5", "0.3", "320", "180");
+    let ply = temp_dir("cloud-out").with_extension("ply");
+    let j = ok(&truss(&[
+        "cloud",
+        run.to_str().unwrap(),
+        "--out",
+        ply.to_str().unwrap(),
+        "--json",
+    ]));
+    let cloud = truss_io::ply::read_ply(&ply).unwrap();
+    assert_eq!(json_number(&j, "points") as usize, cloud.points.len(), "{j}");
+    assert!(cloud.property("frame").is_some() && cloud.property("samples").is_some());
+    let fruits = truss_io::read_fruits(&run.join("gt").join(truss_io::gt_files::FRUITS)).unwrap();
+    // Points within 1.1 radii of a fruit centre: how many lie on the surface shell (0.75 to 1.1 radii,
+    // room for the oblate fruit and the depth noise)? Scattered through the ball at random, 68 % would.
+    let (mut near, mut on_shell, mut fruit_seen) = (0usize, 0usize, 0usize);
+    for f in &fruits {
+        let r = f.diameter_m / 2.0;
+        let d: Vec<f64> = cloud
+            .points
+            .iter()
+            .map(|p| {
+                (0..3)
+                    .map(|k| (p[k] - f.position_m[k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    / r
+            })
+            .filter(|&d| d < 1.1)
+            .collect();
+        if d.len() >= 20 {
+            fruit_seen += 1;
+            near += d.len();
+            on_shell += d.iter().filter(|&&d| d >= 0.75).count();
+        }
+    }
+    assert!(fruit_seen >= 5, "{fruit_seen} fruit with points near them");
+    let share = on_shell as f64 / near as f64;
+    assert!(
+        share > 0.95,
+        "{share:.3} of {near} points near fruit lie on their surfaces"
+    );
+    // Bad input: a folder as --out, a stride of 0.
+    let o = truss(&["cloud", run.to_str().unwrap(), "--out", run.to_str().unwrap()]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("a folder"));
+    let o = truss(&[
+        "cloud",
+        run.to_str().unwrap(),
+        "--out",
+        ply.to_str().unwrap(),
+        "--every",
+        "0",
+    ]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--every"));
+}

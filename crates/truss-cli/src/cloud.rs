@@ -1,0 +1,97 @@
+//! `truss cloud INPUT --out cloud.ply`: a run's or a recording's RGB-D frames fused into one metric point
+//! cloud (seed 003's fused cloud); the work is truss-pipeline's `cloud`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+use clap::Args;
+use truss_grow::fuse::FuseSettings;
+use truss_io::{FrameSource, RunReader};
+
+use crate::recording::TopicArgs;
+
+/// Flags of `truss cloud`.
+#[derive(Args)]
+pub struct CloudArgs {
+    /// A run directory or a recording (.mcap, .db3, .bag, a rosbag2 folder).
+    pub input: PathBuf,
+    /// The PLY file to write (binary: x y z in the track frame, metres; red green blue; samples, and the
+    /// frame, u and v of the first pixel behind each point).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Depths at or beyond this are left out, metres [default: seed 000's 0.7 m gate].
+    #[arg(long)]
+    pub max_depth_m: Option<f64>,
+    /// Voxel edge, millimetres [default: 2].
+    #[arg(long)]
+    pub voxel_mm: Option<f64>,
+    /// Fuse every N-th frame (1: all).
+    #[arg(long, default_value_t = 1)]
+    pub every: u64,
+    /// Print the figures as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub topics: TopicArgs,
+}
+
+/// `truss cloud`.
+pub fn cloud(args: &CloudArgs) -> Result<()> {
+    if args.out.is_dir() {
+        bail!(
+            "--out {}: a folder; give the .ply file to write",
+            args.out.display()
+        );
+    }
+    let defaults = FuseSettings::default();
+    let settings = FuseSettings {
+        max_depth_m: args.max_depth_m.unwrap_or(defaults.max_depth_m),
+        voxel_m: args.voxel_mm.map_or(defaults.voxel_m, |mm| mm / 1000.0),
+        // The outlier radius stays three voxels.
+        outlier_radius_m: args
+            .voxel_mm
+            .map_or(defaults.outlier_radius_m, |mm| 3.0 * mm / 1000.0),
+        ..defaults
+    };
+    let mut source: Box<dyn FrameSource> = if crate::recording::is_recording(&args.input) {
+        Box::new(crate::recording::open_source(&args.input, &args.topics)?)
+    } else {
+        Box::new(RunReader::open(&args.input)?)
+    };
+    let bar = if args.json {
+        indicatif::ProgressBar::hidden()
+    } else {
+        crate::count::frame_spinner("fusing")
+    };
+    let t = Instant::now();
+    let c =
+        truss_pipeline::cloud::fuse_source(&args.input, source.as_mut(), settings, args.every, &mut || {
+            bar.inc(1);
+        })?;
+    bar.finish_and_clear();
+    let seconds = t.elapsed().as_secs_f64();
+    truss_pipeline::cloud::write_fused_ply(&args.out, &c)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "frames": c.frames,
+                "samples": c.samples_total,
+                "points": c.points.len(),
+                "outliers": c.outliers,
+                "seconds": seconds,
+            })
+        );
+    } else {
+        println!(
+            "fused {} frames ({} pixels) into {} points ({} outliers removed) in {seconds:.2} s: {}",
+            c.frames,
+            c.samples_total,
+            c.points.len(),
+            c.outliers,
+            args.out.display()
+        );
+    }
+    Ok(())
+}

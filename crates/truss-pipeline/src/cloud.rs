@@ -1,0 +1,96 @@
+//! `truss cloud`: a run's or a recording's RGB-D frames fused into one metric point cloud
+//! (`truss_grow::fuse`), written as PLY with each point's sample count and source pixel.
+
+use std::path::Path;
+
+use truss_grow::fuse::{FuseSettings, FusedCloud, Fusion};
+use truss_io::FrameSource;
+use truss_io::ply::{PlyCloud, PlyFormat, PlyProperty, PlyType, write_ply};
+
+use crate::PipelineError;
+
+/// Fuses every `every`-th frame of `source` (1: all), calling `tick` after each frame read.
+///
+/// # Errors
+/// `every` of 0, a frame that cannot be read or lacks depth or odometry, a bad setting, or a source with
+/// no frames.
+pub fn fuse_source(
+    name: &Path,
+    source: &mut dyn FrameSource,
+    settings: FuseSettings,
+    every: u64,
+    tick: &mut dyn FnMut(),
+) -> Result<FusedCloud, PipelineError> {
+    if every == 0 {
+        return Err(PipelineError::Setting("--every must be at least 1".into()));
+    }
+    let camera = *source.camera();
+    let mut fusion = Fusion::new(camera.intrinsics, camera.depth_scale_m, settings)?;
+    let mut read = 0u64;
+    while let Some(frame) = source.next_frame() {
+        let frame = frame?;
+        if read.is_multiple_of(every) {
+            fusion.add(&frame)?;
+        }
+        read += 1;
+        tick();
+    }
+    if read == 0 {
+        return Err(PipelineError::NoFrames { run: name.to_owned() });
+    }
+    Ok(fusion.finish()?)
+}
+
+/// The fused cloud as PLY vertices: `x y z` (track frame, metres), colours, then `samples` (pixels
+/// averaged into the point) and `frame`, `u`, `v` (the first pixel behind it).
+#[must_use]
+pub fn fused_ply(c: &FusedCloud) -> PlyCloud {
+    let prop = |name: &str, kind: PlyType, values: Vec<f64>| PlyProperty {
+        name: name.to_owned(),
+        kind,
+        values,
+    };
+    PlyCloud {
+        points: c.points.clone(),
+        normals: None,
+        colours: Some(c.colours.clone()),
+        extra: vec![
+            prop(
+                "samples",
+                PlyType::U32,
+                c.samples
+                    .iter()
+                    .map(|&n| n.min(u64::from(u32::MAX)) as f64)
+                    .collect(),
+            ),
+            prop(
+                "frame",
+                PlyType::U32,
+                c.pixels.iter().map(|p| p.0 as f64).collect(),
+            ),
+            prop(
+                "u",
+                PlyType::U16,
+                c.pixels.iter().map(|p| f64::from(p.1)).collect(),
+            ),
+            prop(
+                "v",
+                PlyType::U16,
+                c.pixels.iter().map(|p| f64::from(p.2)).collect(),
+            ),
+        ],
+    }
+}
+
+/// Writes [`fused_ply`] to `path` as binary little-endian PLY.
+///
+/// # Errors
+/// The file cannot be written.
+pub fn write_fused_ply(path: &Path, c: &FusedCloud) -> Result<(), PipelineError> {
+    Ok(write_ply(
+        path,
+        &fused_ply(c),
+        PlyFormat::BinaryLittleEndian,
+        false,
+    )?)
+}
