@@ -1,0 +1,290 @@
+//! Seed 001's picking pipeline for one frame, as numbered steps.
+
+use truss_core::{Intrinsics, TOMATO_KEYPOINTS, TomatoKeypoint};
+
+use crate::depth::{depth_direct_m, depth_on_surface_m, fruit_median_depth_m};
+use crate::pedicel::{PedicelLine, Seeker, approach, assign, centre_line, cut_point, fuse};
+use crate::{FruitDetection, FruitPick, Geometry, Keypoint, PickError, PickInput, PickSettings, PickStatus};
+
+/// The keypoints the growth vector and P3 need (the sides only describe the outline).
+const NEEDED: [TomatoKeypoint; 3] = [
+    TomatoKeypoint::CalyxLeft,
+    TomatoKeypoint::CalyxRight,
+    TomatoKeypoint::Bottom,
+];
+
+/// A fruit after steps 1–2.
+#[derive(Debug, Clone, Default)]
+struct Lifted {
+    /// The keypoints.
+    keypoints: [Keypoint; TOMATO_KEYPOINTS],
+    /// P3 in the image.
+    p3_px: [f64; 2],
+    /// Its status so far (`None`: still a candidate).
+    status: Option<PickStatus>,
+    /// P3 in 3D.
+    p3_m: Option<[f64; 3]>,
+    /// The bottom keypoint in 3D.
+    bottom_m: Option<[f64; 3]>,
+    /// q1, unit.
+    q1: Option<[f64; 3]>,
+}
+
+impl Lifted {
+    /// The fruit's centre for the clearance check: the midpoint of its growth axis (bottom to P3).
+    fn centre_m(&self) -> Option<[f64; 3]> {
+        let (a, b) = (self.bottom_m?, self.p3_m?);
+        Some([0, 1, 2].map(|i| (a[i] + b[i]) / 2.0))
+    }
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+fn unit(a: [f64; 3]) -> Option<[f64; 3]> {
+    let n = norm(a);
+    (n > 0.0 && n.is_finite()).then(|| a.map(|v| v / n))
+}
+
+/// Checks the input's sizes and values.
+fn check(input: &PickInput<'_>) -> Result<(), PickError> {
+    let k = &input.intrinsics;
+    for (what, w, h) in [
+        ("the colour image", input.rgb.width(), input.rgb.height()),
+        ("the depth image", input.depth.width(), input.depth.height()),
+    ] {
+        if (w, h) != (k.width, k.height) {
+            return Err(PickError::SizeMismatch {
+                what,
+                found_w: w,
+                found_h: h,
+                width: k.width,
+                height: k.height,
+            });
+        }
+    }
+    for (fruit, f) in input.fruits.iter().enumerate() {
+        if f.keypoints.len() != TOMATO_KEYPOINTS {
+            return Err(PickError::KeypointCount {
+                fruit,
+                found: f.keypoints.len(),
+                expected: TOMATO_KEYPOINTS,
+            });
+        }
+        for (i, kp) in f.keypoints.iter().enumerate() {
+            for v in [kp.x, kp.y, kp.confidence] {
+                if !v.is_finite() {
+                    return Err(PickError::NotFinite {
+                        what: format!("fruit {fruit} keypoint {i}"),
+                        value: v,
+                    });
+                }
+            }
+        }
+    }
+    for (pedicel, m) in input.pedicels.iter().enumerate() {
+        let expected = m.width.saturating_mul(m.height);
+        if m.bits.len() != expected {
+            return Err(PickError::MaskSize {
+                pedicel,
+                width: m.width,
+                height: m.height,
+                expected,
+                found: m.bits.len(),
+            });
+        }
+    }
+    let pose = input
+        .pose
+        .rotation
+        .iter()
+        .flatten()
+        .chain(&input.pose.translation_m);
+    if let Some(&v) = pose.clone().find(|v| !v.is_finite()) {
+        return Err(PickError::NotFinite {
+            what: "the camera pose".into(),
+            value: v,
+        });
+    }
+    Ok(())
+}
+
+/// Steps 1–2 for one fruit: keypoints to 3D (eq. 1–2) with truss's depth rule, P3, q1.
+fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
+    let mut keypoints = [Keypoint::default(); TOMATO_KEYPOINTS];
+    keypoints.copy_from_slice(&f.keypoints[..TOMATO_KEYPOINTS]);
+    let (p1, p2) = (keypoints[0], keypoints[1]);
+    let mut out = Lifted {
+        keypoints,
+        p3_px: [(p1.x + p2.x) / 2.0, (p1.y + p2.y) / 2.0],
+        ..Lifted::default()
+    };
+    // 1a. The keypoints the growth vector needs must be confident.
+    if NEEDED
+        .iter()
+        .any(|k| keypoints[k.index()].confidence < s.keypoint_confidence)
+    {
+        out.status = Some(PickStatus::KeypointsNotConfident);
+        return out;
+    }
+    // 1b. Their depth: the neighbourhood median on the fruit (module depth), then eq. 2.
+    let Some(surface) = fruit_median_depth_m(input.depth, &f.bbox) else {
+        out.status = Some(PickStatus::DepthMissing);
+        return out;
+    };
+    let lift_one = |k: TomatoKeypoint| {
+        let kp = keypoints[k.index()];
+        let r = s.depth_radius_px;
+        let z = depth_on_surface_m(
+            input.depth,
+            (kp.x, kp.y),
+            r,
+            surface,
+            s.fruit_depth_band_m,
+            s.min_depth_samples,
+        )?;
+        Some(input.intrinsics.deproject(kp.x, kp.y, z))
+    };
+    let (Some(a), Some(b), Some(bottom)) = (
+        lift_one(TomatoKeypoint::CalyxLeft),
+        lift_one(TomatoKeypoint::CalyxRight),
+        lift_one(TomatoKeypoint::Bottom),
+    ) else {
+        out.status = Some(PickStatus::DepthMissing);
+        return out;
+    };
+    // 2. P3 = (P1 + P2) / 2 and q1 from the bottom to P3, unit (seed §III.D).
+    let p3 = [0, 1, 2].map(|i| (a[i] + b[i]) / 2.0);
+    out.p3_m = Some(p3);
+    out.bottom_m = Some(bottom);
+    out.q1 = unit(sub(p3, bottom));
+    if out.q1.is_none() {
+        out.status = Some(PickStatus::KeypointsNotConfident);
+    }
+    out
+}
+
+/// The search radius in pixels for `radius_m` at P3's depth.
+fn radius_px(k: &Intrinsics, p3_m: [f64; 3], radius_m: f64) -> f64 {
+    radius_m * k.fx.max(k.fy) / p3_m[2].max(f64::MIN_POSITIVE)
+}
+
+/// Picks every fruit of one frame: seed 001's steps with truss's depth rule, pedicel matching, cut point
+/// and reasons.
+///
+/// 1. each fruit's P1, P2 and bottom keypoints must reach the confidence setting; lifted to 3D by eq. 1–2
+///    with truss's depth rule (the median of on-fruit depths around each keypoint, module `depth`);
+/// 2. P3 = (P1 + P2) / 2 and the growth vector q1 from the bottom keypoint to P3, unit;
+/// 3. each fruit's pedicel: the instance whose nearest pixel lies within `pedicel_search_m` of P3 and that
+///    grows out of the calyx side, nearest first, each instance used once;
+/// 4. P4 from the pedicel's pixels whose colour is stem-green and whose depth agrees with the pedicel's
+///    median (the seed's fusion);
+/// 5. the seed's P = (P3 + P4) / 2 in the image, lifted with the depth read straight from the map at P;
+///    truss's cut point `cut_offset_m` above P3 along the pedicel's 3D centre line, the pedicel direction
+///    and the cutter's approach;
+/// 6. the status: the first failing step's reason, `Crowded` when another fruit's centre lies within
+///    `gripper_clearance_m` of the cut point, else `Pickable`; every result also in the track frame.
+///
+/// # Errors
+/// [`PickError`] for settings out of their domain, images that do not fit the intrinsics, a fruit without
+/// five keypoints, a mask whose bits do not fill it, or values that are not finite.
+pub fn pick_frame(input: &PickInput<'_>, s: &PickSettings) -> Result<Vec<FruitPick>, PickError> {
+    s.validate()?;
+    check(input)?;
+    let k = input.intrinsics;
+    // 1.–2. Keypoints to 3D, P3, q1.
+    let lifted: Vec<Lifted> = input.fruits.iter().map(|f| lift(f, input, s)).collect();
+    // 3. Pedicels to fruit.
+    let pixels: Vec<Vec<(u32, u32)>> = input
+        .pedicels
+        .iter()
+        .map(|m| m.pixels(k.width, k.height).collect())
+        .collect();
+    let seekers: Vec<Option<Seeker>> = lifted
+        .iter()
+        .map(|l| {
+            let (p3_m, None) = (l.p3_m?, l.status) else {
+                return None;
+            };
+            let bottom = l.keypoints[TomatoKeypoint::Bottom.index()];
+            Some(Seeker {
+                p3: l.p3_px,
+                q1: [l.p3_px[0] - bottom.x, l.p3_px[1] - bottom.y],
+                radius_px: radius_px(&k, p3_m, s.pedicel_search_m),
+            })
+        })
+        .collect();
+    let owner = assign(&seekers, &pixels);
+    let centres: Vec<Option<[f64; 3]>> = lifted.iter().map(Lifted::centre_m).collect();
+    let mut picks = Vec::with_capacity(lifted.len());
+    for (i, (f, l)) in input.fruits.iter().zip(&lifted).enumerate() {
+        let mut status = l.status;
+        let mut camera = Geometry {
+            q1: l.q1,
+            p3_m: l.p3_m,
+            ..Geometry::default()
+        };
+        let (mut p4_px, mut p_px) = (None, None);
+        let pedicel = owner[i];
+        if status.is_none() && pedicel.is_none() {
+            status = Some(PickStatus::NoPedicel);
+        }
+        if let (None, Some(p), Some(p3_m), Some(q1)) = (status, pedicel, l.p3_m, l.q1) {
+            // 4. The seed's fusion of colour and depth.
+            let kept = fuse(&input.pedicels[p], input.rgb, input.depth, s);
+            let line: Option<PedicelLine> = (kept.len() >= s.min_pedicel_pixels)
+                .then(|| centre_line(&kept, &k, p3_m, q1))
+                .flatten();
+            match line {
+                None => status = Some(PickStatus::PedicelHidden),
+                Some(line) => {
+                    // 5. The seed's P, truss's cut point and the cutter pose.
+                    p4_px = Some(line.p4_px);
+                    camera.p4_m = Some(line.p4_m);
+                    let p = [
+                        (l.p3_px[0] + line.p4_px[0]) / 2.0,
+                        (l.p3_px[1] + line.p4_px[1]) / 2.0,
+                    ];
+                    p_px = Some(p);
+                    camera.p_seed_m =
+                        depth_direct_m(input.depth, p[0], p[1]).map(|z| k.deproject(p[0], p[1], z));
+                    let cut = cut_point(&line, p3_m, s.cut_offset_m);
+                    camera.cut_m = Some(cut);
+                    camera.pedicel_dir = Some(line.dir);
+                    camera.approach = approach(cut, line.dir);
+                    // 6. The clearance around the cut.
+                    let crowded = centres
+                        .iter()
+                        .enumerate()
+                        .any(|(j, c)| j != i && c.is_some_and(|c| norm(sub(c, cut)) < s.gripper_clearance_m));
+                    status = Some(if crowded {
+                        PickStatus::Crowded
+                    } else {
+                        PickStatus::Pickable
+                    });
+                }
+            }
+        }
+        picks.push(FruitPick {
+            frame: input.frame,
+            fruit: i,
+            class_id: f.class_id,
+            class: f.class.clone(),
+            score: f.score,
+            keypoints: l.keypoints,
+            p3_px: l.p3_px,
+            p4_px,
+            p_px,
+            pedicel,
+            track: camera.in_track(&input.pose),
+            camera,
+            status: status.unwrap_or(PickStatus::PedicelHidden),
+        });
+    }
+    Ok(picks)
+}
