@@ -38,8 +38,8 @@ from pycocotools.cocoeval import COCOeval
 
 OUT = Path(__file__).resolve().parents[2] / "crates/truss-metrics/tests/fixtures/coco_kpt_golden.json"
 SEED = 22
-SIGMAS = [0.035, 0.035, 0.05, 0.05, 0.05]  # calyx_left, calyx_right, bottom, side_left, side_right
-NAMES = ["calyx_left", "calyx_right", "bottom", "side_left", "side_right"]
+SIGMAS = [0.035, 0.035, 0.05, 0.05, 0.05]  # p1, p2, bottom, left, right (truss_core::TOMATO_KEYPOINT_NAMES)
+NAMES = ["p1", "p2", "bottom", "left", "right"]
 CATEGORIES = [
     {"id": 1, "name": "unripe", "keypoints": NAMES, "skeleton": [[1, 2], [2, 3], [3, 1]]},
     {"id": 2, "name": "ripe", "keypoints": NAMES, "skeleton": [[1, 2], [2, 3], [3, 1]]},

@@ -9,27 +9,21 @@ pub const TOMATO_KEYPOINTS: usize = 5;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum TomatoKeypoint {
     /// P1: where the calyx meets the fruit, on the image's left of the growth axis.
-    CalyxLeft,
+    P1,
     /// P2: where the calyx meets the fruit, on the image's right.
-    CalyxRight,
+    P2,
     /// The outline's vertex opposite the calyx (the blossom end): the triangle's apex, where the growth
     /// vector q1 starts.
     Bottom,
     /// The other axis's vertex on the image's left.
-    SideLeft,
+    Left,
     /// The other axis's vertex on the image's right.
-    SideRight,
+    Right,
 }
 
 impl TomatoKeypoint {
     /// Every keypoint in index order.
-    pub const ALL: [Self; TOMATO_KEYPOINTS] = [
-        Self::CalyxLeft,
-        Self::CalyxRight,
-        Self::Bottom,
-        Self::SideLeft,
-        Self::SideRight,
-    ];
+    pub const ALL: [Self; TOMATO_KEYPOINTS] = [Self::P1, Self::P2, Self::Bottom, Self::Left, Self::Right];
 
     /// The keypoint's index in a keypoint list.
     #[must_use]
@@ -45,8 +39,7 @@ impl TomatoKeypoint {
 }
 
 /// The keypoint names in index order ([`TomatoKeypoint`]).
-pub const TOMATO_KEYPOINT_NAMES: [&str; TOMATO_KEYPOINTS] =
-    ["calyx_left", "calyx_right", "bottom", "side_left", "side_right"];
+pub const TOMATO_KEYPOINT_NAMES: [&str; TOMATO_KEYPOINTS] = ["p1", "p2", "bottom", "left", "right"];
 
 /// ultralytics' `flip_idx`: each keypoint's mirror under a horizontal flip (left and right swap).
 pub const TOMATO_FLIP_IDX: [usize; TOMATO_KEYPOINTS] = [1, 0, 2, 4, 3];
@@ -57,16 +50,17 @@ mod tests {
 
     #[test]
     fn order_names_and_mirrors_agree() {
+        use TomatoKeypoint::{Bottom, Left, P1, P2, Right};
+        let mirror = |k: TomatoKeypoint| TomatoKeypoint::ALL[TOMATO_FLIP_IDX[k.index()]];
+        for (k, m) in [(P1, P2), (P2, P1), (Bottom, Bottom), (Left, Right), (Right, Left)] {
+            assert_eq!(mirror(k), m);
+        }
         for (i, k) in TomatoKeypoint::ALL.into_iter().enumerate() {
             assert_eq!(k.index(), i);
-            let mirror = TomatoKeypoint::ALL[TOMATO_FLIP_IDX[i]];
-            // A flip swaps left and right and keeps the bottom; flipping twice is the identity.
-            assert_eq!(TOMATO_FLIP_IDX[mirror.index()], i);
-            assert_eq!(
-                k.name().replace("left", "right"),
-                mirror.name().replace("left", "right")
-            );
         }
-        assert_eq!(TomatoKeypoint::Bottom.name(), "bottom");
+        assert_eq!(
+            (P1.name(), Bottom.name(), Right.name()),
+            ("p1", "bottom", "right")
+        );
     }
 }

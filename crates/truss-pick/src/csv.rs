@@ -1,7 +1,7 @@
 //! `picks.csv`: one row per fruit and frame, with a header of named columns.
 //!
-//! Columns, in order: `frame, fruit, class_id, class, score`; per keypoint (`calyx_left, calyx_right,
-//! bottom, side_left, side_right`) `<name>_x, <name>_y, <name>_conf` (pixels, confidence); `p3_u, p3_v,
+//! Columns, in order: `frame, fruit, class_id, class, score`; per keypoint (`p1, p2,
+//! bottom, left, right`) `<name>_x, <name>_y, <name>_conf` (pixels, confidence); `p3_u, p3_v,
 //! p4_u, p4_v, p_u, p_v` (pixels) and `pedicel` (the instance's index); then for the camera frame (`cam_`)
 //! and the track frame (`track_`): `q1_x, q1_y, q1_z` (unit), `p3_{x,y,z}_m`, `p4_{x,y,z}_m`,
 //! `p_seed_{x,y,z}_m` (the seed's P), `cut_{x,y,z}_m` (truss's cut point), `pedicel_d{x,y,z}` and

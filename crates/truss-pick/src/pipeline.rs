@@ -7,11 +7,7 @@ use crate::pedicel::{PedicelLine, Seeker, approach, assign, centre_line, cut_poi
 use crate::{FruitDetection, FruitPick, Geometry, Keypoint, PickError, PickInput, PickSettings, PickStatus};
 
 /// The keypoints the growth vector and P3 need (the sides only describe the outline).
-const NEEDED: [TomatoKeypoint; 3] = [
-    TomatoKeypoint::CalyxLeft,
-    TomatoKeypoint::CalyxRight,
-    TomatoKeypoint::Bottom,
-];
+const NEEDED: [TomatoKeypoint; 3] = [TomatoKeypoint::P1, TomatoKeypoint::P2, TomatoKeypoint::Bottom];
 
 /// A fruit after steps 1–2.
 #[derive(Debug, Clone, Default)]
@@ -151,8 +147,8 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
         Some(input.intrinsics.deproject(kp.x, kp.y, z))
     };
     let (Some(a), Some(b), Some(bottom)) = (
-        lift_one(TomatoKeypoint::CalyxLeft),
-        lift_one(TomatoKeypoint::CalyxRight),
+        lift_one(TomatoKeypoint::P1),
+        lift_one(TomatoKeypoint::P2),
         lift_one(TomatoKeypoint::Bottom),
     ) else {
         out.status = Some(PickStatus::DepthMissing);

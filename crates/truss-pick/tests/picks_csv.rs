@@ -65,9 +65,7 @@ fn picks_round_trip_exactly() {
     write_picks(&mut out, &picks()).unwrap();
     let text = String::from_utf8(out.clone()).unwrap();
     let header = text.lines().next().unwrap();
-    assert!(
-        header.starts_with("frame,fruit,class_id,class,score,calyx_left_x,calyx_left_y,calyx_left_conf,")
-    );
+    assert!(header.starts_with("frame,fruit,class_id,class,score,p1_x,p1_y,p1_conf,"));
     assert!(
         header.contains(",cam_cut_x_m,cam_cut_y_m,cam_cut_z_m,") && header.contains(",track_p_seed_z_m,")
     );
