@@ -104,6 +104,10 @@ pub(crate) struct PedicelLine {
     pub dir: [f64; 3],
     /// The 3D points' extent along `dir` from `centre_m`, metres.
     pub extent: (f64, f64),
+    /// The pedicel's radius estimated from its width: the points' spread across the line (the scatter's
+    /// second principal variance λ2 of a band of width 2r is r²/3; `p²/4` restores what sampling at pixel
+    /// pitch `p` takes off it), metres.
+    pub radius_m: f64,
 }
 
 /// Step 5a: P4 and the centre line through the fused pixels' 3D points (each lifted with its own depth,
@@ -145,6 +149,12 @@ pub(crate) fn centre_line(
     if !(largest.is_finite() && largest > 0.0) {
         return None;
     }
+    let second = (0..3)
+        .filter(|&j| j != i)
+        .map(|j| eig.eigenvalues[j])
+        .fold(0.0_f64, f64::max);
+    let pitch = centre[2] / ((k.fx + k.fy) / 2.0);
+    let radius_m = (3.0 * second.max(0.0) + pitch * pitch / 4.0).sqrt();
     let mut dir: Vector3<f64> = eig.eigenvectors.column(i).into_owned();
     let away = centre - Vector3::from(p3_m);
     let sign = if away.norm() > 0.0 && dir.dot(&away).abs() > 1e-12 {
@@ -167,16 +177,27 @@ pub(crate) fn centre_line(
         centre_m: centre.into(),
         dir: dir.into(),
         extent: (lo, hi),
+        radius_m,
     })
 }
 
+/// The mean depth of a cylinder's visible half behind its front, as a share of its radius: points seen
+/// at lateral offset `x` lie `√(r² − x²)` in front of the axis, whose mean over `x` is `π/4 · r`.
+const SURFACE_TO_AXIS: f64 = std::f64::consts::FRAC_PI_4;
+
 /// Step 5b, truss's cut point: the foot of P3 on the centre line moved `offset_m` along it away from the
-/// fruit, clamped to the visible pedicel.
-pub(crate) fn cut_point(line: &PedicelLine, p3_m: [f64; 3], offset_m: f64) -> [f64; 3] {
+/// fruit, clamped to the visible pedicel; with `on_axis`, moved back along the view ray from the visible
+/// surface the depth map sees to the pedicel's axis ([`SURFACE_TO_AXIS`] of the estimated radius).
+pub(crate) fn cut_point(line: &PedicelLine, p3_m: [f64; 3], offset_m: f64, on_axis: bool) -> [f64; 3] {
     let (c, d) = (Vector3::from(line.centre_m), Vector3::from(line.dir));
     let t0 = (Vector3::from(p3_m) - c).dot(&d);
     let t = (t0 + offset_m).clamp(line.extent.0, line.extent.1);
-    (c + d * t).into()
+    let cut = c + d * t;
+    if on_axis && cut.norm() > 0.0 {
+        (cut + cut.normalize() * (SURFACE_TO_AXIS * line.radius_m)).into()
+    } else {
+        cut.into()
+    }
 }
 
 /// Step 5c, the cutter's approach: from the camera toward the cut point, with its component along the

@@ -181,8 +181,8 @@ fn radius_px(k: &Intrinsics, p3_m: [f64; 3], radius_m: f64) -> f64 {
 /// 4. P4 from the pedicel's pixels whose colour is stem-green and whose depth agrees with the pedicel's
 ///    median (the seed's fusion);
 /// 5. the seed's P = (P3 + P4) / 2 in the image, lifted with the depth read straight from the map at P;
-///    truss's cut point `cut_offset_m` above P3 along the pedicel's 3D centre line, the pedicel direction
-///    and the cutter's approach;
+///    truss's cut point `cut_offset_m` above P3 along the pedicel's 3D centre line (moved from the visible
+///    surface to the axis with `cut_on_axis`), the pedicel direction and the cutter's approach;
 /// 6. the status: the first failing step's reason, `Crowded` when another fruit's centre lies within
 ///    `gripper_clearance_m` of the cut point, else `Pickable`; every result also in the track frame.
 ///
@@ -249,7 +249,7 @@ pub fn pick_frame(input: &PickInput<'_>, s: &PickSettings) -> Result<Vec<FruitPi
                     p_px = Some(p);
                     camera.p_seed_m =
                         depth_direct_m(input.depth, p[0], p[1]).map(|z| k.deproject(p[0], p[1], z));
-                    let cut = cut_point(&line, p3_m, s.cut_offset_m);
+                    let cut = cut_point(&line, p3_m, s.cut_offset_m, s.cut_on_axis);
                     camera.cut_m = Some(cut);
                     camera.pedicel_dir = Some(line.dir);
                     camera.approach = approach(cut, line.dir);

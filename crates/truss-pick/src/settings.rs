@@ -46,6 +46,11 @@ pub struct PickSettings {
     /// the calyx and the knuckle, the abscission zone 10–30 mm up a tomato pedicel, so the cut leaves a short
     /// stub and keeps the sepals on the fruit). Clamped to the visible pedicel.
     pub cut_offset_m: f64,
+    /// Whether the cut point moves from the pedicel's visible surface, which is what the depth map and so
+    /// the fitted line see, back along the view ray to the pedicel's axis: true (the cut closes on the
+    /// stem's middle; the shift is π/4 of the radius estimated from the stem's width, 1–2 mm for a tomato
+    /// pedicel, a third to half of the 4 mm error budget).
+    pub cut_on_axis: bool,
     /// A fruit is crowded when another fruit's 3D centre lies within this many metres of its cut point:
     /// 0.03 (a cutter's jaw about 10 mm wide beside a 20 mm fruit radius: a fruit whose centre is nearer
     /// than that has its body in the jaws' way).
@@ -69,6 +74,7 @@ impl Default for PickSettings {
             stem_min_l_star: 15.0,
             min_pedicel_pixels: 12,
             cut_offset_m: 0.01,
+            cut_on_axis: true,
             gripper_clearance_m: 0.03,
             success_tolerance_m: 0.005,
         }

@@ -1,7 +1,8 @@
 //! The pipeline on hand-built RGB-D frames whose answers are known in closed form: a fruit disc on a
 //! fronto-parallel plane, a pedicel strip on the same plane, the background far behind. With depth
 //! constant on the plane, eq. 2 is linear in the pixel, so P3, P4, P, q1, the centre line and the cut
-//! point follow from the pixel coordinates alone.
+//! point follow from the pixel coordinates alone. A flat stem has no depth to move from its surface to
+//! its axis, so these frames run with `cut_on_axis` off; a cylindrical stem checks that step.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // tests fail loudly
 
@@ -39,6 +40,9 @@ fn on_plane(u: f64, v: f64) -> [f64; 3] {
 struct Scene {
     rgb: Vec<u8>,
     depth: Vec<u16>,
+    /// Metres per depth unit.
+    scale_m: f64,
+    settings: PickSettings,
     fruits: Vec<FruitDetection>,
     pedicels: Vec<PedicelMask>,
 }
@@ -48,6 +52,11 @@ impl Scene {
         Self {
             rgb: [GREY].repeat((W * H) as usize).concat(),
             depth: vec![FAR_MM; (W * H) as usize],
+            scale_m: 0.001,
+            settings: PickSettings {
+                cut_on_axis: false,
+                ..PickSettings::default()
+            },
             fruits: Vec::new(),
             pedicels: Vec::new(),
         }
@@ -111,7 +120,7 @@ impl Scene {
 
     fn run(&self, pose: CameraPose) -> Result<Vec<FruitPick>, PickError> {
         let rgb = RgbImage::new(W, H, self.rgb.clone()).unwrap();
-        let depth = DepthImage::new(W, H, self.depth.clone(), 0.001).unwrap();
+        let depth = DepthImage::new(W, H, self.depth.clone(), self.scale_m).unwrap();
         let input = PickInput {
             frame: 7,
             rgb: &rgb,
@@ -121,7 +130,7 @@ impl Scene {
             fruits: &self.fruits,
             pedicels: &self.pedicels,
         };
-        pick_frame(&input, &PickSettings::default())
+        pick_frame(&input, &self.settings)
     }
 }
 
@@ -217,6 +226,58 @@ fn a_slanted_pedicel_gives_its_direction_and_the_cut_along_it() {
     let t = (p3[0] - c[0]) * r - (p3[1] - c[1]) * r + 0.01;
     close("cut", p.camera.cut_m, [c[0] + t * r, c[1] - t * r, Z]);
     close("P4", p.camera.p4_m, c);
+}
+
+/// A round stem: a vertical cylinder of radius 2 mm whose axis runs up from P3 in the fruit's plane
+/// (x = 0, z = 0.4 m), its depth the front surface each pixel's ray meets (0.1 mm units). The depth map
+/// sees the surface, 1.2–2 mm in front of the axis; truss's cut is on the axis, 10 mm above P3, to within
+/// 0.3 mm (the depth's quantisation and the stem's five pixels across), and 1.5 mm nearer without the
+/// axis step.
+#[test]
+fn a_round_pedicel_is_cut_on_its_axis_not_its_surface() {
+    let mut s = Scene::new();
+    s.fruit(100, 100, 20);
+    s.depth.iter_mut().for_each(|d| *d *= 10);
+    s.scale_m = 0.0001;
+    s.settings = PickSettings::default();
+    let (r, z_axis) = (0.002, Z);
+    let mut columns = Vec::new();
+    for u in 90..=110u32 {
+        let a = (f64::from(u) - CX) / F;
+        // The ray (a t, ., t) meets (x, z) on the circle x² + (z − z_axis)² = r² at its nearer root.
+        let disc = z_axis * z_axis - (1.0 + a * a) * (z_axis * z_axis - r * r);
+        if disc < 0.0 {
+            continue;
+        }
+        let t = (z_axis - disc.sqrt()) / (1.0 + a * a);
+        columns.push(u);
+        for v in 50..=79u32 {
+            s.paint(u, v, GREEN, (t * 1e4).round() as u16);
+        }
+    }
+    assert_eq!(columns, vec![98, 99, 100, 101, 102]);
+    let (width, height) = (columns.len(), 30);
+    s.pedicels.push(PedicelMask {
+        score: 0.9,
+        x: 98,
+        y: 50,
+        width,
+        height,
+        bits: vec![true; width * height],
+    });
+    let want = [0.0, -0.01, z_axis];
+    let err = |c: [f64; 3]| (0..3).map(|i| (c[i] - want[i]).powi(2)).sum::<f64>().sqrt();
+    let p = &s.run(CameraPose::identity()).unwrap()[0];
+    assert_eq!(p.status, PickStatus::Pickable, "{p:?}");
+    let on_axis = err(p.camera.cut_m.unwrap());
+    assert!(
+        on_axis < 3e-4,
+        "cut {:?} is {on_axis} m from the axis point",
+        p.camera.cut_m
+    );
+    s.settings.cut_on_axis = false;
+    let surface = err(s.run(CameraPose::identity()).unwrap()[0].camera.cut_m.unwrap());
+    assert!(surface > 1.5e-3, "on the surface: {surface} m");
 }
 
 #[test]
