@@ -3,7 +3,7 @@
 //! on an RGB-D frame to each fruit's 3D growth vector q1, P3, P4, the seed's picking point
 //! P = (P3 + P4) / 2, truss's own cut point on the pedicel's 3D centre line with the cutter's pose, and a
 //! status saying whether the fruit can be picked or why not ([`pick_frame`]); and `picks.csv`
-//! ([`write_picks`], [`read_picks`]).
+//! ([`write_picks`], [`read_picks`]); and the figures such picks score against exact truth ([`eval`]).
 //!
 //! ```
 //! use truss_core::{BBox, DepthImage, Intrinsics, RgbImage};
@@ -37,6 +37,7 @@
 mod csv;
 pub mod depth;
 mod error;
+pub mod eval;
 mod pedicel;
 mod pipeline;
 mod settings;
