@@ -3,7 +3,8 @@
 //! Columns, in order: `frame, fruit, class_id, class, score`; per keypoint (`p1, p2,
 //! bottom, left, right`) `<name>_x, <name>_y, <name>_conf` (pixels, confidence); `p3_u, p3_v,
 //! p4_u, p4_v, p_u, p_v` (pixels) and `pedicel` (the instance's index); then for the camera frame (`cam_`)
-//! and the track frame (`track_`): `q1_x, q1_y, q1_z` (unit), `p3_{x,y,z}_m`, `p4_{x,y,z}_m`,
+//! and the track frame (`track_`): `q1_{x,y,z}` (truss's, unit), `q1_seed_{x,y,z}` (the seed's, unit),
+//! `centre_{x,y,z}_m` (the fruit's centre), `p3_{x,y,z}_m`, `p4_{x,y,z}_m`,
 //! `p_seed_{x,y,z}_m` (the seed's P), `cut_{x,y,z}_m` (truss's cut point), `pedicel_d{x,y,z}` and
 //! `approach_{x,y,z}` (unit); last `status`. An empty field is a value a step could not give. Numbers are
 //! written in their shortest form that reads back to the same value.
@@ -15,8 +16,10 @@ use truss_core::{TOMATO_KEYPOINT_NAMES, TOMATO_KEYPOINTS};
 use crate::{FruitPick, Geometry, Keypoint, PickError, PickStatus};
 
 /// The vectors of a [`Geometry`] with their column stems and axis suffixes, in column order.
-const VECTORS: [(&str, [&str; 3]); 7] = [
+const VECTORS: [(&str, [&str; 3]); 9] = [
     ("q1", ["_x", "_y", "_z"]),
+    ("q1_seed", ["_x", "_y", "_z"]),
+    ("centre", ["_x_m", "_y_m", "_z_m"]),
     ("p3", ["_x_m", "_y_m", "_z_m"]),
     ("p4", ["_x_m", "_y_m", "_z_m"]),
     ("p_seed", ["_x_m", "_y_m", "_z_m"]),
@@ -47,9 +50,11 @@ pub fn picks_header() -> Vec<String> {
     h
 }
 
-fn vectors(g: &Geometry) -> [Option<[f64; 3]>; 7] {
+fn vectors(g: &Geometry) -> [Option<[f64; 3]>; 9] {
     [
         g.q1,
+        g.q1_seed,
+        g.centre_m,
         g.p3_m,
         g.p4_m,
         g.p_seed_m,
@@ -162,6 +167,8 @@ impl Row<'_> {
     fn geometry(&mut self) -> Result<Geometry, PickError> {
         Ok(Geometry {
             q1: self.vec3()?,
+            q1_seed: self.vec3()?,
+            centre_m: self.vec3()?,
             p3_m: self.vec3()?,
             p4_m: self.vec3()?,
             p_seed_m: self.vec3()?,

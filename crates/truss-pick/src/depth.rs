@@ -12,6 +12,75 @@ use truss_core::{BBox, DepthImage};
 /// shrunk to half its semi-axes, which stays on the fruit when the box is loose or the outline oblate.
 pub const FRUIT_CORE_SHARE: f64 = 0.5;
 
+/// How far behind the fruit's median depth its centre lies, as a share of its radius: the median depth of
+/// the [`FRUIT_CORE_SHARE`] core of a sphere's front is `√(1 − 0.125) = 0.935` radii in front of the
+/// centre (the core's points are spread evenly over a disc of half the radius, so the squared distance
+/// from the axis of view is uniform on `[0, r²/4]`, with median `r²/8`).
+pub const FRONT_TO_CENTRE: f64 = 0.935;
+
+/// The fruit's centre in 3D and its radius: in the image, the midpoint of its side keypoints (the
+/// outline's other axis) when `sides` gives them, else the box's centre; its radius half their distance
+/// (else half the box's shorter side); its depth the fruit's median depth `surface_m` plus
+/// [`FRONT_TO_CENTRE`] radii, the radius in metres at the centre's own depth
+/// (`z = surface / (1 − 0.935 r_px / f)`). `None` for a fruit too large for the view to have a centre in
+/// front of the camera.
+#[must_use]
+pub fn fruit_centre_m(
+    k: &truss_core::Intrinsics,
+    bbox: &BBox,
+    sides: Option<([f64; 2], [f64; 2])>,
+    surface_m: f64,
+) -> Option<([f64; 3], f64)> {
+    let (c, r_px) = match sides {
+        Some((a, b)) => (
+            [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0],
+            (a[0] - b[0]).hypot(a[1] - b[1]) / 2.0,
+        ),
+        None => {
+            let (cx, cy) = bbox.center();
+            (
+                [f64::from(cx), f64::from(cy)],
+                f64::from(bbox.width().min(bbox.height())) / 2.0,
+            )
+        }
+    };
+    let f = (k.fx + k.fy) / 2.0;
+    let shrink = 1.0 - FRONT_TO_CENTRE * r_px / f;
+    let z = surface_m / shrink;
+    (shrink > 0.0 && z.is_finite() && r_px > 0.0).then(|| (k.deproject(c[0], c[1], z), r_px * z / f))
+}
+
+/// P3's distance from the fruit's centre as a share of the outline's radius: 0.85. P3, the midpoint of a
+/// chord of the circle where the calyx meets the fruit, lies on the growth axis `cos θ` of the polar radius
+/// from the centre; θ, the calyx circle's polar angle, is about 0.3–0.4 rad (cos θ ≈ 0.94), and a tomato's
+/// polar radius is 0.8–1.0 of the equatorial one the outline shows (0.9 on average): 0.94 × 0.9.
+pub const CALYX_DISTANCE_SHARE: f64 = 0.85;
+
+/// truss's growth direction from the fruit's shape instead of depth at the outline: P3 placed where its
+/// pixel's ray meets the sphere of [`CALYX_DISTANCE_SHARE`] radii around the centre (the nearer crossing:
+/// P1 and P2 are seen, so the calyx faces the camera or lies on the outline; where the ray passes
+/// outside, its point nearest the centre), then the unit vector from the centre to it. Scaling the centre
+/// and radius together (an error in the fruit's depth) leaves the direction unchanged.
+#[must_use]
+pub fn growth_direction(
+    k: &truss_core::Intrinsics,
+    centre_m: [f64; 3],
+    radius_m: f64,
+    p3_px: [f64; 2],
+) -> Option<[f64; 3]> {
+    let r = k.ray(p3_px[0], p3_px[1]);
+    let n = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+    let d = r.map(|v| v / n);
+    let b = d[0] * centre_m[0] + d[1] * centre_m[1] + d[2] * centre_m[2];
+    let c2 = centre_m.iter().map(|v| v * v).sum::<f64>();
+    let rho = CALYX_DISTANCE_SHARE * radius_m;
+    let disc = b * b - (c2 - rho * rho);
+    let t = if disc >= 0.0 { b - disc.sqrt() } else { b };
+    let v = [0, 1, 2].map(|i| t * d[i] - centre_m[i]);
+    let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    (len > 0.0 && len.is_finite()).then(|| v.map(|x| x / len))
+}
+
 /// The median of `values` (the upper middle for an even count, as truss-core's `median_depth_m`); `None`
 /// when empty.
 pub(crate) fn median(values: &mut [f64]) -> Option<f64> {
@@ -122,5 +191,35 @@ mod tests {
         let m = fruit_median_depth_m(&d, &BBox::new(0.0, 0.0, 4.0, 8.0));
         assert!(m.is_some_and(|m| (m - 0.4).abs() < 1e-12), "{m:?}");
         Ok(())
+    }
+
+    /// A calyx seen inside the outline: the point `CALYX_DISTANCE_SHARE` radii from the centre along q1
+    /// projects to P3's pixel and lies on the camera's side of the centre; one seen outside it gives the
+    /// direction to the ray's nearest point, across the ray. The same fruit twice as far (centre and
+    /// radius doubled) gives the same direction.
+    #[test]
+    fn growth_direction_is_the_calyx_on_the_shape_and_ignores_scale() {
+        let k = truss_core::Intrinsics::new(640, 480, 400.0, 400.0, 319.5, 239.5);
+        let (c, r) = ([0.01, 0.02, 0.3], 0.03);
+        let (cu, cv) = k.project(c).unwrap_or_default();
+        let p3 = [cu + 5.0, cv - 0.6 * r * 400.0 / 0.3];
+        let q = growth_direction(&k, c, r, p3).unwrap_or_default();
+        let x = [0, 1, 2].map(|i| c[i] + CALYX_DISTANCE_SHARE * r * q[i]);
+        let (u, v) = k.project(x).unwrap_or_default();
+        assert!(
+            (u - p3[0]).abs() < 1e-9 && (v - p3[1]).abs() < 1e-9 && q[2] < -0.5,
+            "{q:?} -> ({u}, {v})"
+        );
+        let outside = [cu, cv - 2.0 * r * 400.0 / 0.3];
+        let q = growth_direction(&k, c, r, outside).unwrap_or_default();
+        let ray = k.ray(outside[0], outside[1]);
+        assert!(
+            (q[0] * ray[0] + q[1] * ray[1] + q[2] * ray[2]).abs() < 1e-12 && q[1] < -0.9,
+            "{q:?}"
+        );
+        let k = truss_core::Intrinsics::new(640, 480, 400.0, 400.0, 319.5, 239.5);
+        let a = growth_direction(&k, [0.02, -0.01, 0.3], 0.025, [350.0, 200.0]).unwrap_or_default();
+        let b = growth_direction(&k, [0.04, -0.02, 0.6], 0.05, [350.0, 200.0]).unwrap_or_default();
+        assert!((0..3).all(|i| (a[i] - b[i]).abs() < 1e-12), "{a:?} {b:?}");
     }
 }

@@ -30,8 +30,8 @@
 //! };
 //! let picks = pick_frame(&input, &PickSettings::default()).unwrap();
 //! assert_eq!(picks[0].status, PickStatus::NoPedicel);
-//! // q1 points up the image (toward the calyx): -y in the camera frame.
-//! assert!(picks[0].camera.q1.is_some_and(|q| (q[1] + 1.0).abs() < 1e-12));
+//! // The seed's q1 points up the image (from the bottom keypoint to the calyx): -y in the camera frame.
+//! assert!(picks[0].camera.q1_seed.is_some_and(|q| (q[1] + 1.0).abs() < 1e-12));
 //! ```
 
 mod csv;

@@ -2,7 +2,9 @@
 
 use truss_core::{Intrinsics, TOMATO_KEYPOINTS, TomatoKeypoint};
 
-use crate::depth::{depth_direct_m, depth_on_surface_m, fruit_median_depth_m};
+use crate::depth::{
+    depth_direct_m, depth_on_surface_m, fruit_centre_m, fruit_median_depth_m, growth_direction,
+};
 use crate::pedicel::{PedicelLine, Seeker, approach, assign, centre_line, cut_point, fuse};
 use crate::{FruitDetection, FruitPick, Geometry, Keypoint, PickError, PickInput, PickSettings, PickStatus};
 
@@ -20,18 +22,12 @@ struct Lifted {
     status: Option<PickStatus>,
     /// P3 in 3D.
     p3_m: Option<[f64; 3]>,
-    /// The bottom keypoint in 3D.
-    bottom_m: Option<[f64; 3]>,
-    /// q1, unit.
+    /// The fruit's centre in 3D.
+    centre_m: Option<[f64; 3]>,
+    /// truss's q1 (centre to P3), unit.
     q1: Option<[f64; 3]>,
-}
-
-impl Lifted {
-    /// The fruit's centre for the clearance check: the midpoint of its growth axis (bottom to P3).
-    fn centre_m(&self) -> Option<[f64; 3]> {
-        let (a, b) = (self.bottom_m?, self.p3_m?);
-        Some([0, 1, 2].map(|i| (a[i] + b[i]) / 2.0))
-    }
+    /// The seed's q1 (bottom to P3), unit.
+    q1_seed: Option<[f64; 3]>,
 }
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -154,13 +150,22 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
         out.status = Some(PickStatus::DepthMissing);
         return out;
     };
-    // 2. P3 = (P1 + P2) / 2 and q1 from the bottom to P3, unit (seed §III.D).
+    // 2. P3 = (P1 + P2) / 2 (seed §III.D); the fruit's centre; q1 from the centre to P3 placed on the
+    //    fruit's shape (truss, module depth) and from the bottom keypoint to P3 (the seed), unit.
     let p3 = [0, 1, 2].map(|i| (a[i] + b[i]) / 2.0);
+    let (left, right) = (
+        keypoints[TomatoKeypoint::Left.index()],
+        keypoints[TomatoKeypoint::Right.index()],
+    );
+    let sides = (left.confidence >= s.keypoint_confidence && right.confidence >= s.keypoint_confidence)
+        .then_some(([left.x, left.y], [right.x, right.y]));
     out.p3_m = Some(p3);
-    out.bottom_m = Some(bottom);
-    out.q1 = unit(sub(p3, bottom));
+    let centre = fruit_centre_m(&input.intrinsics, &f.bbox, sides, surface);
+    out.centre_m = centre.map(|c| c.0);
+    out.q1 = centre.and_then(|(c, r)| growth_direction(&input.intrinsics, c, r, out.p3_px));
+    out.q1_seed = unit(sub(p3, bottom));
     if out.q1.is_none() {
-        out.status = Some(PickStatus::KeypointsNotConfident);
+        out.status = Some(PickStatus::DepthMissing);
     }
     out
 }
@@ -175,7 +180,9 @@ fn radius_px(k: &Intrinsics, p3_m: [f64; 3], radius_m: f64) -> f64 {
 ///
 /// 1. each fruit's P1, P2 and bottom keypoints must reach the confidence setting; lifted to 3D by eq. 1–2
 ///    with truss's depth rule (the median of on-fruit depths around each keypoint, module `depth`);
-/// 2. P3 = (P1 + P2) / 2 and the growth vector q1 from the bottom keypoint to P3, unit;
+/// 2. P3 = (P1 + P2) / 2; the fruit's centre (the side keypoints' midpoint, one radius and a bit behind
+///    the fruit's median depth); truss's growth vector q1 from the centre to P3 placed on the fruit's
+///    shape (`depth::growth_direction`) and the seed's from the bottom keypoint to P3, unit;
 /// 3. each fruit's pedicel: the instance whose nearest pixel lies within `pedicel_search_m` of P3 and that
 ///    grows out of the calyx side, nearest first, each instance used once;
 /// 4. P4 from the pedicel's pixels whose colour is stem-green and whose depth agrees with the pedicel's
@@ -216,12 +223,14 @@ pub fn pick_frame(input: &PickInput<'_>, s: &PickSettings) -> Result<Vec<FruitPi
         })
         .collect();
     let owner = assign(&seekers, &pixels);
-    let centres: Vec<Option<[f64; 3]>> = lifted.iter().map(Lifted::centre_m).collect();
+    let centres: Vec<Option<[f64; 3]>> = lifted.iter().map(|l| l.centre_m).collect();
     let mut picks = Vec::with_capacity(lifted.len());
     for (i, (f, l)) in input.fruits.iter().zip(&lifted).enumerate() {
         let mut status = l.status;
         let mut camera = Geometry {
             q1: l.q1,
+            q1_seed: l.q1_seed,
+            centre_m: l.centre_m,
             p3_m: l.p3_m,
             ..Geometry::default()
         };

@@ -36,8 +36,8 @@ pub struct PickSettings {
     /// (a* < 0) while turning and ripe fruit are red (a* > 0); grey highlights and shadows sit near 0, so
     /// a margin of 3 keeps them out.
     pub stem_max_a_star: f64,
-    /// Stem pixels must be at least this light, CIELAB L* (15): in deeper shadow the sensor's noise decides
-    /// the hue.
+    /// Stem pixels must be at least this light, CIELAB L* (10): in deeper shadow (sRGB values under about
+    /// 25) the sensor's noise decides the hue.
     pub stem_min_l_star: f64,
     /// Fewest pixels of a pedicel that pass the colour and depth checks for it to count as seen: 12 (a
     /// 3 mm pedicel at 0.3 m is about 9 px wide; fewer than a few rows of it give no direction).
@@ -71,7 +71,7 @@ impl Default for PickSettings {
             pedicel_search_m: 0.015,
             pedicel_depth_band_m: 0.02,
             stem_max_a_star: -3.0,
-            stem_min_l_star: 15.0,
+            stem_min_l_star: 10.0,
             min_pedicel_pixels: 12,
             cut_offset_m: 0.01,
             cut_on_axis: true,

@@ -195,8 +195,15 @@ impl std::fmt::Display for PickStatus {
 /// A fruit's geometry in one frame of reference (camera or track); `None` where a step could not give it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Geometry {
-    /// Seed 001's growth vector q1, unit: from the bottom keypoint to P3.
+    /// truss's growth vector, unit: from the fruit's centre to P3 placed on the fruit's shape
+    /// ([`crate::depth::growth_direction`]; P3, the midpoint of a chord of the calyx circle, lies on the
+    /// growth axis, while the bottom keypoint is a point of the outline, the blossom end only when the axis
+    /// lies across the view).
     pub q1: Option<[f64; 3]>,
+    /// Seed 001's growth vector q1, unit: from the bottom keypoint to P3.
+    pub q1_seed: Option<[f64; 3]>,
+    /// The fruit's centre ([`crate::depth::fruit_centre_m`]), metres.
+    pub centre_m: Option<[f64; 3]>,
     /// P3, where fruit and pedicel meet (midpoint of P1 and P2), metres.
     pub p3_m: Option<[f64; 3]>,
     /// P4, the centroid of the pedicel's pixels whose colour and depth agree, metres.
@@ -221,6 +228,8 @@ impl Geometry {
         let d = |v: Option<[f64; 3]>| v.map(|v| pose.direction(v));
         Self {
             q1: d(self.q1),
+            q1_seed: d(self.q1_seed),
+            centre_m: p(self.centre_m),
             p3_m: p(self.p3_m),
             p4_m: p(self.p4_m),
             p_seed_m: p(self.p_seed_m),

@@ -134,6 +134,21 @@ impl Scene {
     }
 }
 
+/// The fruit centre the pipeline places behind a flat disc of radius `r` px at `(u, v)` on the plane:
+/// one radius (× 0.935, `truss_pick::depth::FRONT_TO_CENTRE`) behind the plane, the radius in metres
+/// at the centre's depth.
+fn centre(u: f64, v: f64, r: f64) -> [f64; 3] {
+    let z = Z / (1.0 - truss_pick::depth::FRONT_TO_CENTRE * r / F);
+    [z * (u - CX) / F, z * (v - CY) / F, z]
+}
+
+/// The unit vector from `b` to `a`.
+fn unit(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    d.map(|x| x / n)
+}
+
 fn close(what: &str, got: Option<[f64; 3]>, want: [f64; 3]) {
     let got = got.unwrap_or_else(|| panic!("{what}: none"));
     for i in 0..3 {
@@ -170,6 +185,11 @@ fn a_fruit_and_its_pedicel_on_a_plane_give_the_closed_form_points() {
     // P3 = (P1 + P2) / 2 = (100, 80); q1 from the bottom (100, 120) up: -y.
     assert_eq!(p.p3_px, [100.0, 80.0]);
     close("P3", p.camera.p3_m, on_plane(100.0, 80.0));
+    close("the seed's q1", p.camera.q1_seed, [0.0, -1.0, 0.0]);
+    // truss's q1: P3 is on the outline (20 px from the centre (100, 100), beyond the 0.85 radii where
+    // the calyx sits on the sphere), so its ray passes outside the calyx sphere and q1 runs from the
+    // centre to the ray's nearest point: the ray through the principal point is the z axis, so -y.
+    close("centre", p.camera.centre_m, centre(100.0, 100.0, 20.0));
     close("q1", p.camera.q1, [0.0, -1.0, 0.0]);
     // P4: the centroid of the 3 x 30 stem, (100, 64.5).
     assert_eq!(p.p4_px, Some([100.0, 64.5]));
@@ -190,7 +210,7 @@ fn a_fruit_and_its_pedicel_on_a_plane_give_the_closed_form_points() {
         p.track.cut_m,
         [1.5 + p3[0], p3[1] - 0.01, Z],
     );
-    close("q1 in the track frame", p.track.q1, [0.0, -1.0, 0.0]);
+    close("q1 in the track frame", p.track.q1_seed, [0.0, -1.0, 0.0]);
 }
 
 /// A stem one pixel wide running up and to the right at 45°: the centre line, the foot of P3 on it and
@@ -280,6 +300,23 @@ fn a_round_pedicel_is_cut_on_its_axis_not_its_surface() {
     assert!(surface > 1.5e-3, "on the surface: {surface} m");
 }
 
+/// A fruit whose calyx faces the camera: P1 and P2 either side of the outline's centre, so P3 is at the
+/// centre in the image and truss's growth vector points straight back along that pixel's ray; the seed's
+/// (bottom keypoint to P3) lies in the image plane.
+#[test]
+fn a_fruit_facing_the_camera_grows_toward_it() {
+    let mut s = standard();
+    let kp = &mut s.fruits[0].keypoints;
+    kp[0].x = 96.0;
+    kp[0].y = 100.0;
+    kp[1].x = 104.0;
+    kp[1].y = 100.0;
+    let p = &s.run(CameraPose::identity()).unwrap()[0];
+    let toward = unit([0.0; 3], on_plane(100.0, 100.0));
+    close("q1", p.camera.q1, toward);
+    close("the seed's q1", p.camera.q1_seed, [0.0, -1.0, 0.0]);
+}
+
 #[test]
 fn a_hole_at_the_keypoints_and_at_p_is_survived_by_the_neighbourhood_rule_only() {
     let mut s = standard();
@@ -311,7 +348,7 @@ fn a_keypoint_below_the_confidence_is_not_confident() {
     s.fruits[0].keypoints[2].confidence = 0.3; // the bottom
     let p = &s.run(CameraPose::identity()).unwrap()[0];
     assert_eq!(
-        (p.status, p.camera.q1, p.pedicel),
+        (p.status, p.camera.q1_seed, p.pedicel),
         (PickStatus::KeypointsNotConfident, None, None)
     );
     // A side keypoint is not needed.
@@ -387,15 +424,25 @@ fn a_pedicel_mostly_covered_is_hidden() {
 
 #[test]
 fn another_fruit_within_the_clearance_of_the_cut_is_crowded() {
+    // A second fruit of radius 15 px beside the stem: at (130, 72) its centre is 27.5 mm from the cut at
+    // (0, -0.01, 0.4) m, within the 30 mm clearance; at (140, 72), 34.8 mm: clear.
+    let cut = [0.0, -0.01, Z];
+    let dist = |c: [f64; 3]| (0..3).map(|i| (c[i] - cut[i]).powi(2)).sum::<f64>().sqrt();
+    let clearance = PickSettings::default().gripper_clearance_m;
+    let (near, far) = (centre(130.0, 72.0, 15.0), centre(140.0, 72.0, 15.0));
+    assert!(
+        dist(near) < clearance && dist(far) > clearance,
+        "{} {}",
+        dist(near),
+        dist(far)
+    );
     let mut s = standard();
-    // A second fruit of radius 15 px at (135, 72): its centre (the midpoint of its bottom and P3) is
-    // (0.028, -0.0064, 0.4) m, 28.2 mm from the cut at (0, -0.01, 0.4); the clearance is 30 mm.
-    s.fruit(135, 72, 15);
+    s.fruit(130, 72, 15);
     let picks = s.run(CameraPose::identity()).unwrap();
     assert_eq!(picks[0].status, PickStatus::Crowded);
+    close("the neighbour's centre", picks[1].camera.centre_m, near);
     assert!(picks[0].camera.cut_m.is_some());
     assert_eq!(picks[1].status, PickStatus::NoPedicel);
-    // 5 px further right (32.2 mm): clear.
     let mut s = standard();
     s.fruit(140, 72, 15);
     assert_eq!(

@@ -15,6 +15,8 @@ fn picks() -> Vec<FruitPick> {
     };
     let full = Geometry {
         q1: Some([0.0, -1.0, 0.0]),
+        q1_seed: Some([0.0, -0.6, 0.8]),
+        centre_m: None,
         p3_m: Some([0.001, -0.0125, 0.4]),
         p4_m: Some([1e-5, -0.03, 0.4012345678901234]),
         p_seed_m: None,
@@ -72,7 +74,7 @@ fn picks_round_trip_exactly() {
     assert!(header.ends_with(",track_approach_z,status"));
     assert_eq!(
         picks_header().len(),
-        5 + 3 * TOMATO_KEYPOINT_NAMES.len() + 7 + 2 * 7 * 3 + 1
+        5 + 3 * TOMATO_KEYPOINT_NAMES.len() + 7 + 2 * 9 * 3 + 1
     );
     assert_eq!(read_picks(out.as_slice()).unwrap(), picks());
     // Status names as written.
