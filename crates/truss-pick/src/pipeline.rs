@@ -8,7 +8,8 @@ use crate::depth::{
 use crate::pedicel::{PedicelLine, Seeker, approach, assign, centre_line, cut_point, fuse};
 use crate::{FruitDetection, FruitPick, Geometry, Keypoint, PickError, PickInput, PickSettings, PickStatus};
 
-/// The keypoints the growth vector and P3 need (the sides only describe the outline).
+/// The keypoints that must be confident: P1 and P2 give P3, the bottom gives the growth vector's sense in
+/// the image (the pedicel grows out on the calyx side) and the seed's q1; the sides only refine the centre.
 const NEEDED: [TomatoKeypoint; 3] = [TomatoKeypoint::P1, TomatoKeypoint::P2, TomatoKeypoint::Bottom];
 
 /// A fruit after steps 1–2.
@@ -142,14 +143,12 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
         )?;
         Some(input.intrinsics.deproject(kp.x, kp.y, z))
     };
-    let (Some(a), Some(b), Some(bottom)) = (
-        lift_one(TomatoKeypoint::P1),
-        lift_one(TomatoKeypoint::P2),
-        lift_one(TomatoKeypoint::Bottom),
-    ) else {
+    let (Some(a), Some(b)) = (lift_one(TomatoKeypoint::P1), lift_one(TomatoKeypoint::P2)) else {
         out.status = Some(PickStatus::DepthMissing);
         return out;
     };
+    // Only the seed's growth vector needs the bottom's depth.
+    let bottom = lift_one(TomatoKeypoint::Bottom);
     // 2. P3 = (P1 + P2) / 2 (seed §III.D); the fruit's centre; q1 from the centre to P3 placed on the
     //    fruit's shape (truss, module depth) and from the bottom keypoint to P3 (the seed), unit.
     let p3 = [0, 1, 2].map(|i| (a[i] + b[i]) / 2.0);
@@ -163,7 +162,7 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
     let centre = fruit_centre_m(&input.intrinsics, &f.bbox, sides, surface);
     out.centre_m = centre.map(|c| c.0);
     out.q1 = centre.and_then(|(c, r)| growth_direction(&input.intrinsics, c, r, out.p3_px));
-    out.q1_seed = unit(sub(p3, bottom));
+    out.q1_seed = bottom.and_then(|bottom| unit(sub(p3, bottom)));
     if out.q1.is_none() {
         out.status = Some(PickStatus::DepthMissing);
     }

@@ -145,7 +145,7 @@ pub enum PickStatus {
     Pickable,
     /// A keypoint the growth vector needs (P1, P2, the bottom) is below the confidence setting.
     KeypointsNotConfident,
-    /// The fruit or one of those keypoints has no usable depth.
+    /// The fruit, P1 or P2 has no usable depth (the bottom's is needed only for the seed's q1).
     DepthMissing,
     /// No pedicel instance starts at this fruit's P3 (or every one near it went to a nearer fruit).
     NoPedicel,

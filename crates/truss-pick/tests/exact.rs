@@ -370,6 +370,16 @@ fn no_depth_around_a_calyx_point_is_depth_missing() {
     }
     let p = &s.run(CameraPose::identity()).unwrap()[0];
     assert_eq!((p.status, p.camera.p3_m), (PickStatus::DepthMissing, None));
+    // No depth around the bottom keypoint: only the seed's q1 is lost.
+    let mut s = standard();
+    for y in 113..=126 {
+        for x in 93..=107 {
+            s.depth[(y * W + x) as usize] = 0;
+        }
+    }
+    let p = &s.run(CameraPose::identity()).unwrap()[0];
+    assert_eq!((p.status, p.camera.q1_seed), (PickStatus::Pickable, None));
+    close("q1", p.camera.q1, [0.0, -1.0, 0.0]);
     // No depth on the fruit at all.
     let mut s = standard();
     s.depth
