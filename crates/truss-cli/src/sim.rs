@@ -10,8 +10,10 @@ use truss_sim::{LightingPreset, OdometryNoise, Preset, RunSummary, SimConfig, Si
 /// Flags of `truss sim`.
 #[derive(Args)]
 pub struct SimArgs {
-    /// Run length: row-short (6 m, 300 frames) or row-full (60 m, 3000 frames); or growth, a season of
-    /// daily point clouds of one plant (seed 003: `truss grow`).
+    /// Run length: row-short (6 m, 300 frames) or row-full (60 m, 3000 frames); pick, seed 001's two-stage
+    /// capture (an overview pass, then close-ups of single trusses at 0.20-0.30 m; 640x480) with the picking
+    /// truth (keypoints, pedicel images, cut points) in gt/; or growth, a season of daily point clouds of one
+    /// plant (seed 003: `truss grow`).
     #[arg(long, default_value = "row-short")]
     preset: String,
     /// With --preset growth: days of the season [default: 40].
@@ -61,12 +63,13 @@ pub struct SceneArgs {
     /// Track length in metres (overrides the preset's).
     #[arg(long)]
     length_m: Option<f64>,
-    /// Image width; the focal length scales with it (823.88 px at 1280).
-    #[arg(long, default_value_t = 1280)]
-    width: u32,
-    /// Image height.
-    #[arg(long, default_value_t = 720)]
-    height: u32,
+    /// Image width; the focal length scales with it (823.88 px at 1280) [default: 1280; 640 for --preset
+    /// pick].
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height [default: 720; 480 for --preset pick].
+    #[arg(long)]
+    height: Option<u32>,
     /// Distance from the camera to the target ridge, metres (default: drawn in 0.40–0.50).
     #[arg(long)]
     ridge_distance_m: Option<f64>,
@@ -79,7 +82,9 @@ pub struct SceneArgs {
 impl SceneArgs {
     fn config(&self, preset: &str, seed: u64) -> Result<SimConfig> {
         let preset = Preset::from_name(preset)?;
-        let mut c = SimConfig::preset(preset, seed).with_size(self.width, self.height);
+        let (w, h) = preset.size();
+        let mut c =
+            SimConfig::preset(preset, seed).with_size(self.width.unwrap_or(w), self.height.unwrap_or(h));
         c.lighting = LightingPreset::from_name(&self.lighting)?;
         c.odometry_noise = OdometryNoise::from_level(self.odometry_noise);
         c.drop_rate = self.drop_rate;

@@ -29,6 +29,7 @@ mod label_sets;
 mod manifest;
 mod mot;
 mod out_dir;
+pub mod pick_truth;
 pub mod ply;
 mod run;
 mod stereo_files;

@@ -18,6 +18,10 @@ pub enum Preset {
     RowShort,
     /// One 60 m side of a ridge, as in the seed's experiments: 3000 frames.
     RowFull,
+    /// Seed 001's two-stage capture for picking, 640x480: an overview pass along 0.45 m of ridge at the
+    /// ridge distance (0.40–0.50 m), then close-ups 0.20–0.30 m from single trusses; with the picking truth
+    /// (`truss_io::pick_truth`).
+    Pick,
 }
 
 impl Preset {
@@ -27,10 +31,21 @@ impl Preset {
         match self {
             Self::RowShort => 6.0,
             Self::RowFull => 60.0,
+            // The overview's stretch plus a view's width on either side for the scene.
+            Self::Pick => PICK_LENGTH_M,
         }
     }
 
-    /// Parses `row-short` or `row-full`.
+    /// Image size of the preset (the pick preset's is seed 001's 640x480).
+    #[must_use]
+    pub fn size(self) -> (u32, u32) {
+        match self {
+            Self::RowShort | Self::RowFull => (REFERENCE_WIDTH, 720),
+            Self::Pick => (640, 480),
+        }
+    }
+
+    /// Parses `row-short`, `row-full` or `pick`.
     ///
     /// # Errors
     /// [`SimError::Config`] for any other name.
@@ -38,12 +53,16 @@ impl Preset {
         match name {
             "row-short" => Ok(Self::RowShort),
             "row-full" => Ok(Self::RowFull),
+            "pick" => Ok(Self::Pick),
             other => Err(SimError::Config(format!(
-                "unknown preset {other:?}; expected row-short or row-full"
+                "unknown preset {other:?}; expected row-short, row-full or pick"
             ))),
         }
     }
 }
+
+/// Track length of the pick preset's scene, metres: its overview covers 0.45 m.
+const PICK_LENGTH_M: f64 = 0.5;
 
 /// Lighting of the greenhouse at three times of day (seed 000 §2.1 records at 6–8, 12–14 and 16–17 h).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -212,18 +231,22 @@ pub struct SimConfig {
     /// When set, a right camera this far along the travel direction (same intrinsics, rectified): each
     /// frame also gets its right image and the left image's exact disparity (seed 002).
     pub stereo_baseline_m: Option<f64>,
+    /// Seed 001's two-stage pick capture (overview, then close-ups; [`Preset::Pick`]) with the picking
+    /// truth in `gt/`, instead of the robot's pass along the row.
+    pub pick: bool,
 }
 
 impl SimConfig {
     /// The settings of a preset at the seed's camera and robot, noon light, no noise.
     #[must_use]
     pub fn preset(preset: Preset, seed: u64) -> Self {
+        let (width, height) = preset.size();
         Self {
             seed,
             length_m: preset.length_m(),
-            width: REFERENCE_WIDTH,
-            height: 720,
-            focal_px: REFERENCE_FOCAL_PX,
+            width,
+            height,
+            focal_px: REFERENCE_FOCAL_PX * f64::from(width) / f64::from(REFERENCE_WIDTH),
             lighting: LightingPreset::Noon,
             speed_mps: SEED_SPEED_MPS,
             fps: SEED_FPS,
@@ -231,6 +254,7 @@ impl SimConfig {
             drop_rate: 0.0,
             ridge_distance_m: None,
             stereo_baseline_m: None,
+            pick: preset == Preset::Pick,
         }
     }
 
@@ -305,6 +329,13 @@ impl SimConfig {
             return bad(format!(
                 "stereo baseline {b} m must be in (0, {MAX_STEREO_BASELINE_M}]"
             ));
+        }
+        if self.pick
+            && (self.stereo_baseline_m.is_some() || self.drop_rate > 0.0 || *n != OdometryNoise::NONE)
+        {
+            return bad(
+                "the pick preset's capture has no stereo camera, dropped frames or odometry noise".to_owned(),
+            );
         }
         if let Some(d) = self.ridge_distance_m
             && !(MIN_RIDGE_DISTANCE_M..=MAX_RIDGE_DISTANCE_M).contains(&d)

@@ -18,16 +18,21 @@
 //! ```
 
 mod config;
+pub mod fruit;
 pub mod growth;
+pub mod pick;
 pub mod render;
 pub mod scene;
+pub mod shape;
 pub mod yolo;
 
 use std::path::Path;
 
 use rayon::prelude::*;
 use truss_core::{Camera, DepthImage, Distortion, Frame, Intrinsics, Odometry, RgbImage, Stereo};
-use truss_io::{BoxesWriter, GtBox, GtPose, IoError, MotRecord, MotWriter, RunWriter, gt_files, paths};
+use truss_io::{
+    BoxesWriter, GtBox, GtPose, IoError, MotRecord, MotWriter, RunWriter, gt_files, paths, pick_truth,
+};
 
 pub use config::{
     Lighting, LightingPreset, OdometryNoise, Preset, REFERENCE_FOCAL_PX, REFERENCE_WIDTH, SimConfig,
@@ -58,8 +63,19 @@ pub struct FramePlan {
     pub timestamp_s: f64,
     /// True camera position along the track, metres.
     pub true_x_m: f64,
+    /// True camera offset down (track y) and toward the ridge (track z) from the row's camera path,
+    /// metres: zero on the row presets; the pick preset's close-ups move the camera.
+    pub true_yz_m: [f64; 2],
     /// The odometry reading.
     pub odometry: Odometry,
+}
+
+impl FramePlan {
+    /// The camera's true position, track frame, metres.
+    #[must_use]
+    pub fn camera_m(&self) -> [f64; 3] {
+        [self.true_x_m, self.true_yz_m[0], self.true_yz_m[1]]
+    }
 }
 
 /// A rendered frame with everything known about it.
@@ -73,6 +89,8 @@ pub struct SimFrame {
     pub boxes: Vec<MotRecord>,
     /// Every truss and fruit in view, on every ridge (`gt/boxes.csv`).
     pub objects: Vec<GtBox>,
+    /// The picking truth of the view, for pick captures ([`SimConfig::pick`]).
+    pub pick: Option<pick::PickFrame>,
 }
 
 /// Totals of a written run.
@@ -115,7 +133,11 @@ impl Simulation {
         config.validate()?;
         let scene = Scene::generate(config.seed, config.length_m, config.ridge_distance_m);
         let k = Intrinsics::centered(config.width, config.height, config.focal_px, config.focal_px);
-        let plan = plan_frames(&config);
+        let plan = if config.pick {
+            pick::plan(&config, &scene)
+        } else {
+            plan_frames(&config)
+        };
         let mut camera = Camera::pinhole(k);
         camera.stereo = config.stereo_baseline_m.map(|b| Stereo {
             baseline_m: b,
@@ -166,7 +188,7 @@ impl Simulation {
         let (rgb, rendered) = render::render(
             &self.scene,
             k,
-            plan.true_x_m,
+            plan.camera_m(),
             &light,
             self.config.seed,
             plan.index,
@@ -179,8 +201,12 @@ impl Simulation {
             self.config.seed,
             plan.index,
         );
-        let objects = render::object_boxes(&self.scene, &rendered, k, plan.true_x_m, plan.index);
+        let objects = render::object_boxes(&self.scene, &rendered, k, plan.camera_m(), plan.index);
         let boxes = render::truss_boxes(&objects);
+        let pick = self
+            .config
+            .pick
+            .then(|| pick::pick_frame(&self.scene, &rendered, k, plan.camera_m(), plan.index));
         let frame = Frame {
             index: plan.index,
             timestamp_s: plan.timestamp_s,
@@ -193,6 +219,7 @@ impl Simulation {
             rendered,
             boxes,
             objects,
+            pick,
         }
     }
 
@@ -208,7 +235,7 @@ impl Simulation {
         let (rgb, _) = render::render(
             &self.scene,
             k,
-            plan.true_x_m + b,
+            [plan.true_x_m + b, plan.true_yz_m[0], plan.true_yz_m[1]],
             &light,
             self.config.seed,
             plan.index | RIGHT_VIEW_FRAME_BIT,
@@ -279,6 +306,7 @@ impl Simulation {
             })
             .collect();
         truss_io::write_poses(&gt_dir.join(gt_files::POSES), &poses)?;
+        let mut picks = self.pick_writer(&gt_dir)?;
         let mut mot = MotWriter::create(&gt_dir.join(gt_files::TRUSSES_MOT))?;
         let mut objects = BoxesWriter::create(&gt_dir.join(gt_files::BOXES))?;
         let batch = 2 * rayon::current_num_threads();
@@ -290,15 +318,25 @@ impl Simulation {
                 .map(|p| {
                     let f = self.render(p);
                     self.write_right(dir, p, &f)?;
+                    if let Some(pick) = &f.pick {
+                        let k = &self.camera.intrinsics;
+                        let path = pick_truth::pedicel_image_path(&gt_dir, p.index);
+                        pick_truth::write_pedicel_image(&path, k.width, k.height, pick.pedicels.clone())?;
+                    }
                     writer
                         .write_images(&f.frame)
-                        .map(|record| (record, f.boxes, f.objects))
+                        .map(|record| (record, f.boxes, f.objects, f.pick))
                 })
                 .collect();
             for r in results {
-                let (record, boxes, objs) = r?;
+                let (record, boxes, objs, pick) = r?;
                 for o in &objs {
                     objects.write(o)?;
+                }
+                if let (Some(w), Some(pick)) = (&mut picks, pick) {
+                    for row in &pick.keypoints {
+                        w.write(row)?;
+                    }
                 }
                 writer.push(&record)?;
                 for b in &boxes {
@@ -311,6 +349,9 @@ impl Simulation {
         }
         mot.finish()?;
         objects.finish()?;
+        if let Some(w) = picks {
+            w.finish()?;
+        }
         // frames.csv last: a run interrupted before this line has no frame index and is refused.
         writer.finish()?;
         let mut summary = RunSummary {
@@ -327,6 +368,28 @@ impl Simulation {
             summary.immature += u64::from(t.immature);
         }
         Ok(summary)
+    }
+}
+
+impl Simulation {
+    /// For pick captures, writes the static picking truth (`gt/pick_fruits.csv`, `gt/pick_cameras.csv`),
+    /// creates `gt/pedicels/` and opens `gt/keypoints.csv`; `None` for row runs.
+    fn pick_writer(&self, gt_dir: &Path) -> Result<Option<pick_truth::KeypointsWriter>, IoError> {
+        if !self.config.pick {
+            return Ok(None);
+        }
+        pick_truth::write_pick_fruits(
+            &gt_dir.join(pick_truth::files::PICK_FRUITS),
+            &pick::fruit_truth(&self.scene),
+        )?;
+        let cameras: Vec<(u64, [f64; 3])> = self.plan.iter().map(|p| (p.index, p.camera_m())).collect();
+        pick_truth::write_pick_cameras(&gt_dir.join(pick_truth::files::PICK_CAMERAS), &cameras)?;
+        let pedicels = gt_dir.join(pick_truth::files::PEDICELS_DIR);
+        std::fs::create_dir_all(&pedicels).map_err(|source| IoError::Os {
+            path: pedicels.clone(),
+            source,
+        })?;
+        pick_truth::KeypointsWriter::create(&gt_dir.join(pick_truth::files::KEYPOINTS)).map(Some)
     }
 }
 
@@ -373,6 +436,7 @@ fn plan_frames(config: &SimConfig) -> Vec<FramePlan> {
             index: n,
             timestamp_s: t,
             true_x_m,
+            true_yz_m: [0.0, 0.0],
             odometry: odo,
         });
     }

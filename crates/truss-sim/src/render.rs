@@ -8,6 +8,7 @@ use truss_io::{GtBox, MotRecord};
 
 use crate::config::{Lighting, WHITE_BALANCE_STRENGTH};
 use crate::scene::{Kind, Material, Primitive, Scene, Shape, label, unlabel};
+use crate::shape::{dot, normalize, scale};
 use truss_core::rng::{bounded_normal, hash3};
 
 /// Distance of the greenhouse's end wall and roof behind the crop, metres.
@@ -68,22 +69,6 @@ impl Rays {
     }
 }
 
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn scale(a: [f32; 3], s: f32) -> [f32; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-fn normalize(a: [f32; 3]) -> [f32; 3] {
-    scale(a, 1.0 / dot(a, a).sqrt())
-}
-
 /// The pixel rectangle `(u0, u1, v0, v1)` (inclusive) that a camera-frame box may cover, clipped to the
 /// image when `clip`; `None` when it is off-image or crosses the near plane.
 pub(crate) fn pixel_bounds(
@@ -125,72 +110,6 @@ pub(crate) fn pixel_bounds(
     (u0 <= u1 && v0 <= v1).then_some((u0, u1, v0, v1))
 }
 
-/// Depth `z` of the first hit of the ray `(rx, ry, 1)` with a sphere, if any.
-#[inline]
-pub(crate) fn hit_sphere(rx: f32, ry: f32, c: [f32; 3], r: f32) -> Option<f32> {
-    let a = rx * rx + ry * ry + 1.0;
-    let b = rx * c[0] + ry * c[1] + c[2];
-    let cc = dot(c, c) - r * r;
-    let disc = b * b - a * cc;
-    (disc >= 0.0).then(|| (b - disc.sqrt()) / a)
-}
-
-/// Depth and unnormalised outward normal of the first hit of the ray `(rx, ry, 1)` with a capsule
-/// (after Quílez's ray–capsule intersection, for a ray from the origin with an unnormalised direction).
-#[inline]
-fn hit_capsule(rd: [f32; 3], pa: [f32; 3], pb: [f32; 3], r: f32) -> Option<(f32, [f32; 3])> {
-    let ba = sub(pb, pa);
-    let oa = scale(pa, -1.0);
-    let baba = dot(ba, ba);
-    let bard = dot(ba, rd);
-    let baoa = dot(ba, oa);
-    let rdoa = dot(rd, oa);
-    let oaoa = dot(oa, oa);
-    let rdrd = dot(rd, rd);
-    let a = baba * rdrd - bard * bard;
-    let b = baba * rdoa - baoa * bard;
-    let c = baba * oaoa - baoa * baoa - r * r * baba;
-    let h = b * b - a * c;
-    if h < 0.0 || a <= f32::EPSILON * baba * rdrd {
-        return None;
-    }
-    let t = (-b - h.sqrt()) / a;
-    let y = baoa + t * bard;
-    if y > 0.0 && y < baba {
-        let p = scale(rd, t);
-        let axis = [
-            pa[0] + ba[0] * y / baba,
-            pa[1] + ba[1] * y / baba,
-            pa[2] + ba[2] * y / baba,
-        ];
-        return Some((t * rd[2], sub(p, axis)));
-    }
-    // The caps are spheres at the ends.
-    let cap = if y <= 0.0 { pa } else { pb };
-    let b = dot(rd, cap);
-    let c = dot(cap, cap) - r * r;
-    let h = b * b - rdrd * c;
-    if h <= 0.0 {
-        return None;
-    }
-    let t = (b - h.sqrt()) / rdrd;
-    Some((t * rd[2], sub(scale(rd, t), cap)))
-}
-
-/// Depth and normal of a hit of the ray with a lens-shaped leaflet.
-#[inline]
-fn hit_leaflet(rd: [f32; 3], c: [f32; 3], e1: [f32; 3], e2: [f32; 3], n: [f32; 3]) -> Option<f32> {
-    let denom = dot(n, rd);
-    if denom.abs() < 1e-6 {
-        return None;
-    }
-    let t = dot(n, c) / denom;
-    let d = sub(scale(rd, t), c);
-    let s = dot(d, e1) / dot(e1, e1);
-    let q = dot(d, e2) / dot(e2, e2);
-    (t > 0.0 && s.abs() <= 1.0 && q.abs() <= 1.0 - s * s).then_some(t * rd[2])
-}
-
 /// Blinn–Phong shading of a surface point seen along `rd` with unit normal `n`, linear RGB.
 #[inline]
 fn shade(m: &Material, n: [f32; 3], rd: [f32; 3], light: &Lighting) -> [f32; 3] {
@@ -207,31 +126,6 @@ fn shade(m: &Material, n: [f32; 3], rd: [f32; 3], light: &Lighting) -> [f32; 3] 
     }
     let diffuse = light.ambient + light.intensity * ndl;
     std::array::from_fn(|i| (m.albedo[i] * diffuse + spec * light.intensity) * light.color[i])
-}
-
-/// A primitive moved into the camera frame of a camera at `camera_x` along the track.
-fn to_camera(shape: &Shape, camera_x: f32) -> Shape {
-    let m = |p: [f32; 3]| [p[0] - camera_x, p[1], p[2]];
-    match *shape {
-        Shape::Sphere { center, radius } => Shape::Sphere {
-            center: m(center),
-            radius,
-        },
-        Shape::Capsule { a, b, radius } => Shape::Capsule {
-            a: m(a),
-            b: m(b),
-            radius,
-        },
-        Shape::Leaflet {
-            center,
-            along,
-            across,
-        } => Shape::Leaflet {
-            center: m(center),
-            along,
-            across,
-        },
-    }
 }
 
 /// The frame buffers while drawing.
@@ -261,29 +155,31 @@ fn texture(seed: u64, a: f32, b: f32) -> f32 {
     (h >> 40) as f32 / (1u64 << 24) as f32
 }
 
-/// Draws the floor and the far wall behind everything.
-fn draw_background(buf: &mut Buffers, rays: &Rays, camera_x: f32, light: &Lighting, seed: u64) {
+/// Draws the floor and the far wall behind everything, for a camera at `camera` (track frame).
+fn draw_background(buf: &mut Buffers, rays: &Rays, camera: [f32; 3], light: &Lighting, seed: u64) {
     const FLOOR: [f32; 3] = [0.42, 0.42, 0.38];
     const WALL: [f32; 3] = [0.50, 0.55, 0.58];
     /// Floor and wall texture cells, metres.
     const CELL_M: f32 = 0.05;
+    let [camera_x, camera_y, camera_z] = camera;
+    let (floor_y, wall_z) = (CAMERA_HEIGHT_M - camera_y, WALL_Z_M - camera_z);
     for (v, &ry) in rays.y.iter().enumerate() {
         for (u, &rx) in rays.x.iter().enumerate() {
-            let floor_z = if ry > 0.0 {
-                CAMERA_HEIGHT_M / ry
-            } else {
-                f32::INFINITY
-            };
-            let (z, albedo, normal, kind, tex) = if floor_z < WALL_Z_M {
-                let t = texture(seed, (camera_x + rx * floor_z) / CELL_M, floor_z / CELL_M);
+            let floor_z = if ry > 0.0 { floor_y / ry } else { f32::INFINITY };
+            let (z, albedo, normal, kind, tex) = if floor_z < wall_z {
+                let t = texture(
+                    seed,
+                    (camera_x + rx * floor_z) / CELL_M,
+                    (camera_z + floor_z) / CELL_M,
+                );
                 (floor_z, FLOOR, [0.0, -1.0, 0.0], Kind::Ground, t)
             } else {
                 let t = texture(
                     seed,
-                    (camera_x + rx * WALL_Z_M) / (4.0 * CELL_M),
-                    ry * WALL_Z_M / (4.0 * CELL_M),
+                    (camera_x + rx * wall_z) / (4.0 * CELL_M),
+                    (camera_y + ry * wall_z) / (4.0 * CELL_M),
                 );
-                (WALL_Z_M, WALL, [0.0, 0.0, -1.0], Kind::Background, t)
+                (wall_z, WALL, [0.0, 0.0, -1.0], Kind::Background, t)
             };
             let m = Material {
                 albedo: albedo.map(|c| c * (0.8 + 0.4 * tex)),
@@ -296,56 +192,48 @@ fn draw_background(buf: &mut Buffers, rays: &Rays, camera_x: f32, light: &Lighti
     }
 }
 
-/// Draws one primitive into the buffers of a camera at `camera_x` along the track.
-fn draw(buf: &mut Buffers, rays: &Rays, p: &Primitive, camera_x: f32, k: &Intrinsics, light: &Lighting) {
-    let shape = to_camera(&p.shape, camera_x);
+/// Draws one primitive into the buffers of a camera at `camera` (track frame).
+fn draw(buf: &mut Buffers, rays: &Rays, p: &Primitive, camera: [f32; 3], k: &Intrinsics, light: &Lighting) {
+    let shape = p.shape.translated(camera.map(|c| -c));
     let (lo, hi) = p.bounds;
-    let lo = [lo[0] - camera_x, lo[1], lo[2]];
-    let hi = [hi[0] - camera_x, hi[1], hi[2]];
+    let lo: [f32; 3] = std::array::from_fn(|i| lo[i] - camera[i]);
+    let hi: [f32; 3] = std::array::from_fn(|i| hi[i] - camera[i]);
     let Some((u0, u1, v0, v1)) = pixel_bounds(lo, hi, k, true) else {
         return;
     };
     let (u0, u1, v0, v1) = (u0 as usize, u1 as usize, v0 as usize, v1 as usize);
-    // A leaflet's plane normal, once per primitive rather than per pixel.
-    let leaf_normal = match shape {
-        Shape::Leaflet { along, across, .. } => normalize([
-            along[1] * across[2] - along[2] * across[1],
-            along[2] * across[0] - along[0] * across[2],
-            along[0] * across[1] - along[1] * across[0],
-        ]),
-        _ => [0.0, 0.0, -1.0],
-    };
     for v in v0..=v1 {
         let ry = rays.y[v];
         for u in u0..=u1 {
-            let rx = rays.x[u];
-            let rd = [rx, ry, 1.0];
+            let rd = [rays.x[u], ry, 1.0];
             let i = v * buf.width + u;
-            let hit = match shape {
-                Shape::Sphere { center, radius } => hit_sphere(rx, ry, center, radius)
-                    .filter(|&z| z < buf.z[i])
-                    .map(|z| (z, scale(sub(scale(rd, z), center), 1.0 / radius))),
-                Shape::Capsule { a, b, radius } => hit_capsule(rd, a, b, radius)
-                    .filter(|&(z, _)| z < buf.z[i])
-                    .map(|(z, n)| (z, normalize(n))),
-                Shape::Leaflet {
-                    center,
-                    along,
-                    across,
-                } => {
-                    let n = leaf_normal;
-                    hit_leaflet(rd, center, along, across, n)
-                        .filter(|&z| z < buf.z[i])
-                        // Two-sided: the normal faces the viewer.
-                        .map(|z| (z, if dot(n, rd) > 0.0 { scale(n, -1.0) } else { n }))
-                }
-            };
-            if let Some((z, n)) = hit {
+            if let Some((z, n)) = shape.hit(rd).filter(|&(z, _)| z < buf.z[i]) {
                 let color = shade(&p.material, n, rd, light);
                 buf.write(i, z, color, p.label);
             }
         }
     }
+}
+
+/// Depth of the first surface the ray `rd = (x/z, y/z, 1)` of a camera at `camera` (track frame) meets
+/// among the scene's primitives whose label `skip` does not reject, and its label; `None` when it meets
+/// none (the floor and wall are not primitives).
+#[must_use]
+pub fn first_hit(
+    scene: &Scene,
+    camera: [f32; 3],
+    rd: [f32; 3],
+    skip: impl Fn(u32) -> bool,
+) -> Option<(f32, u32)> {
+    let offset = camera.map(|c| -c);
+    // The ray's x over the crop's depth bounds which primitives it can meet.
+    let far = (scene.max_z() - camera[2]).max(0.0);
+    let (x0, x1) = (camera[0], camera[0] + rd[0] * far);
+    scene
+        .primitives_between(x0.min(x1), x0.max(x1))
+        .filter(|p| !skip(p.label))
+        .filter_map(|p| p.shape.translated(offset).hit(rd).map(|(z, _)| (z, p.label)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
 }
 
 /// Linear light to 8-bit sRGB, tabulated: the final pass converts a million pixels per frame.
@@ -375,7 +263,7 @@ impl SrgbTable {
     }
 }
 
-/// Renders the view of a camera at `camera_x` (metres along the track) for frame `frame`: the colour image
+/// Renders the view of a camera at `camera` (track frame, metres; looking along +z) for frame `frame`: the colour image
 /// as the camera records it (white-balanced, sRGB, with sensor noise) and the exact scene behind it.
 ///
 /// Steps: 1. floor and wall for every pixel; 2. every primitive near the view, ray-cast inside its
@@ -384,7 +272,7 @@ impl SrgbTable {
 pub fn render(
     scene: &Scene,
     k: &Intrinsics,
-    camera_x: f64,
+    camera: [f64; 3],
     light: &Lighting,
     seed: u64,
     frame: u64,
@@ -397,13 +285,13 @@ pub fn render(
         color: vec![[0.0; 3]; w * h],
         labels: vec![0; w * h],
     };
-    let cam_x = camera_x as f32;
+    let cam = camera.map(|c| c as f32);
     // 1. Background.
-    draw_background(&mut buf, &rays, cam_x, light, seed);
+    draw_background(&mut buf, &rays, cam, light, seed);
     // 2. The crop: everything within the widest view of the nearest ridges.
-    let half_view = scene.max_z() * (k.cx.max(f64::from(k.width) - k.cx) / k.fx) as f32;
-    for p in scene.primitives_between(cam_x - half_view, cam_x + half_view) {
-        draw(&mut buf, &rays, p, cam_x, k, light);
+    let half_view = (scene.max_z() - cam[2]).max(0.0) * (k.cx.max(f64::from(k.width) - k.cx) / k.fx) as f32;
+    for p in scene.primitives_between(cam[0] - half_view, cam[0] + half_view) {
+        draw(&mut buf, &rays, p, cam, k, light);
     }
     // 3. Camera: white balance (partial), sRGB, noise.
     let table = srgb_table();
@@ -519,12 +407,15 @@ impl Extent {
     }
 }
 
-/// The pixels a set of spheres (camera frame) would cover with nothing in front and no image border.
-fn coverage(spheres: &[([f32; 3], f32)], k: &Intrinsics) -> Extent {
+/// The pixels a set of shapes (camera frame) would cover with nothing in front and no image border.
+fn coverage(shapes: &[Shape], k: &Intrinsics) -> Extent {
     let mut ext = Extent::new();
-    let Some((u0, u1, v0, v1)) = spheres
+    let Some((u0, u1, v0, v1)) = shapes
         .iter()
-        .filter_map(|&(c, r)| pixel_bounds(c.map(|x| x - r), c.map(|x| x + r), k, false))
+        .filter_map(|s| {
+            let (lo, hi) = s.bounds();
+            pixel_bounds(lo, hi, k, false)
+        })
         .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1), a.2.min(b.2), a.3.max(b.3)))
     else {
         return ext;
@@ -533,7 +424,7 @@ fn coverage(spheres: &[([f32; 3], f32)], k: &Intrinsics) -> Extent {
         let ry = ((f64::from(v) - k.cy) / k.fy) as f32;
         for u in u0..=u1 {
             let rx = ((f64::from(u) - k.cx) / k.fx) as f32;
-            if spheres.iter().any(|&(c, r)| hit_sphere(rx, ry, c, r).is_some()) {
+            if shapes.iter().any(|s| s.hit([rx, ry, 1.0]).is_some()) {
                 ext.add(u, v);
             }
         }
@@ -541,26 +432,25 @@ fn coverage(spheres: &[([f32; 3], f32)], k: &Intrinsics) -> Extent {
     ext
 }
 
-/// Camera-frame sphere of a fruit.
-fn fruit_in_camera(scene: &Scene, fruit: usize, camera_x: f32) -> ([f32; 3], f32) {
-    let (c, r) = scene.fruit_sphere(fruit);
-    ([c[0] - camera_x, c[1], c[2]], r)
+/// Camera-frame spheroid of a fruit seen from a camera at `camera` (track frame).
+fn fruit_in_camera(scene: &Scene, fruit: usize, camera: [f32; 3]) -> Shape {
+    scene.fruit_shape(fruit).translated(camera.map(|c| -c))
 }
 
 /// The pixels a truss's fruit would cover with nothing in front and no image border.
-fn full_extent(scene: &Scene, truss: usize, k: &Intrinsics, camera_x: f32) -> Extent {
-    let spheres: Vec<([f32; 3], f32)> = scene
+fn full_extent(scene: &Scene, truss: usize, k: &Intrinsics, camera: [f32; 3]) -> Extent {
+    let shapes: Vec<Shape> = scene
         .truss_fruits(truss)
-        .map(|f| fruit_in_camera(scene, f, camera_x))
+        .map(|f| fruit_in_camera(scene, f, camera))
         .collect();
-    coverage(&spheres, k)
+    coverage(&shapes, k)
 }
 
-/// The box a target truss's fruit would cover in a view with nothing in front and no image border, or
-/// `None` when none of it is in front of the camera.
+/// The box a target truss's fruit would cover in a view from a camera at `camera` (track frame) with
+/// nothing in front and no image border, or `None` when none of it is in front of the camera.
 #[must_use]
-pub fn unoccluded_box(scene: &Scene, truss: usize, k: &Intrinsics, camera_x: f64) -> Option<BBox> {
-    let ext = full_extent(scene, truss, k, camera_x as f32);
+pub fn unoccluded_box(scene: &Scene, truss: usize, k: &Intrinsics, camera: [f64; 3]) -> Option<BBox> {
+    let ext = full_extent(scene, truss, k, camera.map(|c| c as f32));
     (ext.pixels > 0).then(|| ext.bbox())
 }
 
@@ -571,10 +461,10 @@ pub const MIN_SCORED_VISIBILITY: f32 = 0.5;
 pub const TRUSS_MOT_CLASS: i32 = 1;
 
 /// Every truss and fruit, on every ridge, with visible pixels in a rendered view: a box tight around its
-/// visible (fruit) pixels, its visible share of its unoccluded, unclipped pixels, and whether the image border
+/// visible fruit pixels ([`Kind::Fruit`]; a fruit's calyx is not counted), its visible share of its unoccluded, unclipped pixels, and whether the image border
 /// cuts it. Trusses come first, then fruit, each in id order.
 #[must_use]
-pub fn object_boxes(scene: &Scene, r: &Rendered, k: &Intrinsics, camera_x: f64, frame: u64) -> Vec<GtBox> {
+pub fn object_boxes(scene: &Scene, r: &Rendered, k: &Intrinsics, camera: [f64; 3], frame: u64) -> Vec<GtBox> {
     let w = k.width as usize;
     let mut trusses: BTreeMap<usize, Extent> = BTreeMap::new();
     let mut fruits: BTreeMap<usize, Extent> = BTreeMap::new();
@@ -590,7 +480,7 @@ pub fn object_boxes(scene: &Scene, r: &Rendered, k: &Intrinsics, camera_x: f64, 
             .add(u, v);
         fruits.entry(fruit).or_insert_with(Extent::new).add(u, v);
     }
-    let cam_x = camera_x as f32;
+    let cam = camera.map(|c| c as f32);
     let (wi, hi) = (k.width as i32, k.height as i32);
     let make = |class: Class, id: u64, ridge: u8, seen: &Extent, full: &Extent| {
         let visibility = (seen.pixels as f32 / full.pixels.max(seen.pixels) as f32).min(1.0);
@@ -613,7 +503,7 @@ pub fn object_boxes(scene: &Scene, r: &Rendered, k: &Intrinsics, camera_x: f64, 
             truth.id,
             truth.ridge,
             seen,
-            &full_extent(scene, t, k, cam_x),
+            &full_extent(scene, t, k, cam),
         ));
     }
     for (&f, seen) in &fruits {
@@ -624,7 +514,7 @@ pub fn object_boxes(scene: &Scene, r: &Rendered, k: &Intrinsics, camera_x: f64, 
             Class::FruitImmature
         };
         let ridge = scene.truth.trusses[scene.fruit_truss[f]].ridge;
-        let full = coverage(&[fruit_in_camera(scene, f, cam_x)], k);
+        let full = coverage(&[fruit_in_camera(scene, f, cam)], k);
         out.push(make(class, truth.id, ridge, seen, &full));
     }
     out

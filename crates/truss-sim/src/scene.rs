@@ -8,6 +8,8 @@ use truss_io::{GroundTruth, GtFruit, GtTruss};
 
 use truss_core::rng::Rng;
 
+use crate::fruit::{FruitGeometry, TrussTilt};
+
 /// A fruit is mature (red) from this ripeness on; below it is immature (green). The fruit's colour crosses
 /// from green-dominant to red-dominant exactly here, so the label matches what an annotator sees.
 pub const MATURE_RIPENESS: f64 = 0.5;
@@ -53,6 +55,9 @@ const TRUSS_REACH_M: f64 = 1.6;
 
 /// Random stream of the scene's layout; ridges use the next three.
 const SCENE_STREAM: u64 = 0x5CE4E;
+/// Random stream of the fruit's shapes (axis, oblateness, calyx, pedicel), one per ridge from this on: apart
+/// from the layout's, so the greenhouse's layout is the one grown before fruit had shapes.
+const SHAPE_STREAM: u64 = 0x5AA9E;
 
 /// Kind of surface, in the top bits of a pixel label.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -66,16 +71,21 @@ pub enum Kind {
     Leaf = 2,
     /// A main stem or a leaf's midrib.
     Stem = 3,
-    /// A truss's peduncle, rachis or pedicels; the index is the truss's index.
+    /// A truss's peduncle or rachis; the index is the truss's index.
     Peduncle = 4,
     /// A fruit; the index is the fruit's index.
     Fruit = 5,
+    /// A fruit's pedicel from its calyx through the knuckle to the rachis; the index is the fruit's index.
+    Pedicel = 6,
+    /// A fruit's calyx (the green disc on its top and its sepals); the index is the fruit's index. Fruit
+    /// boxes and visible shares count [`Kind::Fruit`] pixels only.
+    Calyx = 7,
 }
 
 /// Bits of a label that hold the object index.
 const INDEX_BITS: u32 = 28;
 
-/// A pixel label: what surface is seen and, for fruit and peduncles, which object.
+/// A pixel label: what surface is seen and, for fruit, their parts and peduncles, which object.
 #[must_use]
 pub fn label(kind: Kind, index: usize) -> u32 {
     let i = index as u32 & ((1 << INDEX_BITS) - 1);
@@ -91,90 +101,17 @@ pub fn unlabel(label: u32) -> (Kind, usize) {
         3 => Kind::Stem,
         4 => Kind::Peduncle,
         5 => Kind::Fruit,
+        6 => Kind::Pedicel,
+        7 => Kind::Calyx,
         _ => Kind::Background,
     };
     (kind, (label & ((1 << INDEX_BITS) - 1)) as usize)
 }
 
-/// How a surface reflects light.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Material {
-    /// Diffuse colour, linear RGB.
-    pub albedo: [f32; 3],
-    /// Specular strength (scaled by the lighting's).
-    pub specular: f32,
-    /// Highlight sharpness as a power of two: exponent `2^sharpness`.
-    pub sharpness: u8,
-}
-
-/// The geometric shapes the renderer draws.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Shape {
-    /// A sphere (fruit).
-    Sphere {
-        /// Centre.
-        center: [f32; 3],
-        /// Radius.
-        radius: f32,
-    },
-    /// A cylinder with hemispherical caps (stems, peduncles).
-    Capsule {
-        /// One end.
-        a: [f32; 3],
-        /// The other end.
-        b: [f32; 3],
-        /// Radius.
-        radius: f32,
-    },
-    /// A flat, lens-shaped leaflet: inside where `|t| <= 1 - s²` in its own axes.
-    Leaflet {
-        /// Centre.
-        center: [f32; 3],
-        /// Unit axis along the leaflet, times its half-length.
-        along: [f32; 3],
-        /// Unit axis across the leaflet, times its half-width.
-        across: [f32; 3],
-    },
-}
-
-/// One thing in the scene.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Primitive {
-    /// Its shape, track frame.
-    pub shape: Shape,
-    /// Its material.
-    pub material: Material,
-    /// The label written where it is seen.
-    pub label: u32,
-    /// Axis-aligned bounds, track frame.
-    pub bounds: ([f32; 3], [f32; 3]),
-}
+pub use crate::shape::{Material, Primitive, Shape};
 
 fn f32s(v: [f64; 3]) -> [f32; 3] {
     v.map(|x| x as f32)
-}
-
-impl Shape {
-    fn bounds(&self) -> ([f32; 3], [f32; 3]) {
-        match *self {
-            Self::Sphere { center: c, radius: r } => (c.map(|x| x - r), c.map(|x| x + r)),
-            Self::Capsule { a, b, radius: r } => (
-                std::array::from_fn(|i| a[i].min(b[i]) - r),
-                std::array::from_fn(|i| a[i].max(b[i]) + r),
-            ),
-            Self::Leaflet {
-                center: c,
-                along: e1,
-                across: e2,
-            } => {
-                let ext: [f32; 3] = std::array::from_fn(|i| e1[i].abs() + e2[i].abs());
-                (
-                    std::array::from_fn(|i| c[i] - ext[i]),
-                    std::array::from_fn(|i| c[i] + ext[i]),
-                )
-            }
-        }
-    }
 }
 
 /// The whole greenhouse stretch: render primitives, sorted along the track, and the ground truth.
@@ -192,8 +129,8 @@ pub struct Scene {
     max_width_x: f32,
     /// The farthest point of any primitive from the camera plane, metres.
     max_z: f32,
-    /// Centre and radius of each fruit, track frame.
-    fruit_spheres: Vec<([f32; 3], f32)>,
+    /// Shape, calyx and pedicel of each fruit, track frame.
+    fruit_geometry: Vec<FruitGeometry>,
     /// For each truss, the range of its fruit indices.
     truss_fruit_ranges: Vec<std::ops::Range<usize>>,
 }
@@ -225,7 +162,7 @@ const LEAF: Material = Material {
     specular: 0.12,
     sharpness: 3,
 };
-const STEM: Material = Material {
+pub(crate) const STEM: Material = Material {
     albedo: [0.11, 0.20, 0.05],
     specular: 0.05,
     sharpness: 2,
@@ -262,6 +199,9 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 /// Builds a scene as it grows: primitives and ground truth.
 struct Builder {
     rng: Rng,
+    /// The fruit shapes' own stream ([`SHAPE_STREAM`]).
+    shape_rng: Rng,
+    fruit_geometry: Vec<FruitGeometry>,
     primitives: Vec<Primitive>,
     truth: GroundTruth,
     fruit_truss: Vec<usize>,
@@ -270,12 +210,7 @@ struct Builder {
 
 impl Builder {
     fn push(&mut self, shape: Shape, material: Material, label: u32) {
-        self.primitives.push(Primitive {
-            shape,
-            material,
-            label,
-            bounds: shape.bounds(),
-        });
+        self.primitives.push(Primitive::new(shape, material, label));
     }
 
     fn capsule(&mut self, a: [f64; 3], b: [f64; 3], radius: f64, material: Material, label: u32) {
@@ -445,6 +380,7 @@ impl Builder {
         let last = fruit.last().map_or(p1w, |f| add(attach, f.0));
         self.capsule(p1w, last, 0.0025, STEM, ped);
         let (mut mature, mut immature, mut sum) = (0_u32, 0_u32, [0.0; 3]);
+        let tilt = TrussTilt::draw(&mut self.shape_rng);
         for (on_rachis, center, d, ripeness) in fruit {
             let c = add(attach, center);
             let is_mature = ripeness >= MATURE_RIPENESS;
@@ -454,30 +390,8 @@ impl Builder {
                 immature += 1;
             }
             sum = add(sum, c);
-            self.capsule(add(attach, on_rachis), c, 0.0015, STEM, ped);
-            let fruit_index = self.truth.fruits.len();
-            let material = Material {
-                albedo: fruit_albedo(ripeness),
-                specular: FRUIT_SPECULAR,
-                sharpness: FRUIT_SHARPNESS,
-            };
-            self.push(
-                Shape::Sphere {
-                    center: f32s(c),
-                    radius: (d / 2.0) as f32,
-                },
-                material,
-                label(Kind::Fruit, fruit_index),
-            );
-            self.truth.fruits.push(GtFruit {
-                id: fruit_index as u64 + 1,
-                truss_id: truss_index as u64 + 1,
-                position_m: c,
-                diameter_m: d,
-                ripeness,
-                mature: is_mature,
-            });
-            self.fruit_truss.push(truss_index);
+            let geometry = FruitGeometry::grow(&mut self.shape_rng, tilt, c, add(attach, on_rachis), d);
+            self.emit_fruit(geometry, ripeness, truss_index);
         }
         let position_m = scale(sum, 1.0 / f64::from(mature + immature));
         self.truth.trusses.push(GtTruss {
@@ -488,6 +402,31 @@ impl Builder {
             immature,
             ridge,
         });
+    }
+
+    /// Adds a fruit of truss `truss_index`: its calyx, pedicel and spheroid, and its ground truth.
+    fn emit_fruit(&mut self, geometry: FruitGeometry, ripeness: f64, truss_index: usize) {
+        let fruit_index = self.truth.fruits.len();
+        for (shape, material, is_pedicel) in geometry.parts(STEM) {
+            let kind = if is_pedicel { Kind::Pedicel } else { Kind::Calyx };
+            self.push(shape, material, label(kind, fruit_index));
+        }
+        let material = Material {
+            albedo: fruit_albedo(ripeness),
+            specular: FRUIT_SPECULAR,
+            sharpness: FRUIT_SHARPNESS,
+        };
+        self.push(geometry.shape(), material, label(Kind::Fruit, fruit_index));
+        self.fruit_geometry.push(geometry);
+        self.truth.fruits.push(GtFruit {
+            id: fruit_index as u64 + 1,
+            truss_id: truss_index as u64 + 1,
+            position_m: geometry.center,
+            diameter_m: 2.0 * geometry.equatorial_radius_m,
+            ripeness,
+            mature: ripeness >= MATURE_RIPENESS,
+        });
+        self.fruit_truss.push(truss_index);
     }
 
     /// Whether a truss's `fruit` (rachis point, centre, diameter, ripeness; relative to `attach`) hung at
@@ -525,6 +464,8 @@ impl Scene {
         let next_ridge = d + rng.uniform(NEXT_RIDGE_OFFSET_M.0, NEXT_RIDGE_OFFSET_M.1);
         let mut b = Builder {
             rng,
+            shape_rng: Rng::new(seed, SHAPE_STREAM),
+            fruit_geometry: Vec::new(),
             primitives: Vec::new(),
             truth: GroundTruth::default(),
             fruit_truss: Vec::new(),
@@ -535,8 +476,48 @@ impl Scene {
         // same seed begins with exactly the same greenhouse.
         for (ridge, plane) in [(0, d), (1, far_side), (2, next_ridge)] {
             b.rng = Rng::new(seed, SCENE_STREAM + 1 + u64::from(ridge));
+            b.shape_rng = Rng::new(seed, SHAPE_STREAM + 1 + u64::from(ridge));
             b.ridge(ridge, plane, x0, x1);
         }
+        Self::assemble(b, d)
+    }
+
+    /// A scene built by hand from fruit (with their ripeness) of one truss on the target ridge, plus any
+    /// other primitives (e.g. a leaf in front of a fruit): for tests with exact geometry.
+    #[must_use]
+    pub fn hand_built(
+        ridge_distance_m: f64,
+        fruits: &[(FruitGeometry, f64)],
+        others: Vec<Primitive>,
+    ) -> Self {
+        let mut b = Builder {
+            rng: Rng::new(0, SCENE_STREAM),
+            shape_rng: Rng::new(0, SHAPE_STREAM),
+            fruit_geometry: Vec::new(),
+            primitives: others,
+            truth: GroundTruth::default(),
+            fruit_truss: Vec::new(),
+            next_plant: 1,
+        };
+        let mut sum = [0.0; 3];
+        for &(g, ripeness) in fruits {
+            b.emit_fruit(g, ripeness, 0);
+            sum = add(sum, g.center);
+        }
+        let mature = b.truth.fruits.iter().filter(|f| f.mature).count() as u32;
+        b.truth.trusses.push(GtTruss {
+            id: 1,
+            plant: 1,
+            position_m: scale(sum, 1.0 / fruits.len().max(1) as f64),
+            mature,
+            immature: fruits.len() as u32 - mature,
+            ridge: 0,
+        });
+        Self::assemble(b, ridge_distance_m)
+    }
+
+    /// The scene of a finished builder: primitives sorted along the track, and the indices.
+    fn assemble(mut b: Builder, d: f64) -> Self {
         b.primitives
             .sort_by(|p, q| p.bounds.0[0].total_cmp(&q.bounds.0[0]));
         let max_width_x = b
@@ -545,15 +526,6 @@ impl Scene {
             .map(|p| p.bounds.1[0] - p.bounds.0[0])
             .fold(0.0, f32::max);
         let max_z = b.primitives.iter().map(|p| p.bounds.1[2]).fold(0.0, f32::max);
-        let fruit_spheres = b
-            .truth
-            .fruits
-            .iter()
-            .map(|f| {
-                let r = (f.diameter_m / 2.0) as f32;
-                (f32s(f.position_m), r)
-            })
-            .collect();
         let mut truss_fruit_ranges = vec![0..0; b.truth.trusses.len()];
         for (i, &t) in b.fruit_truss.iter().enumerate() {
             let r = &mut truss_fruit_ranges[t];
@@ -569,7 +541,7 @@ impl Scene {
             primitives: b.primitives,
             max_width_x,
             max_z,
-            fruit_spheres,
+            fruit_geometry: b.fruit_geometry,
             truss_fruit_ranges,
         }
     }
@@ -580,10 +552,16 @@ impl Scene {
         self.max_z
     }
 
-    /// Centre (track frame) and radius of a fruit, by index, as the renderer draws it.
+    /// The shape, calyx and pedicel of a fruit, by index (track frame).
     #[must_use]
-    pub fn fruit_sphere(&self, fruit: usize) -> ([f32; 3], f32) {
-        self.fruit_spheres[fruit]
+    pub fn fruit(&self, fruit: usize) -> &FruitGeometry {
+        &self.fruit_geometry[fruit]
+    }
+
+    /// The spheroid of a fruit, by index, as the renderer draws it (track frame).
+    #[must_use]
+    pub fn fruit_shape(&self, fruit: usize) -> Shape {
+        self.fruit_geometry[fruit].shape()
     }
 
     /// The indices of a truss's fruit (they are contiguous).
@@ -712,6 +690,8 @@ mod tests {
             Kind::Stem,
             Kind::Peduncle,
             Kind::Fruit,
+            Kind::Pedicel,
+            Kind::Calyx,
         ] {
             assert_eq!(unlabel(label(kind, 12345)), (kind, 12345));
         }

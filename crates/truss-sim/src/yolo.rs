@@ -272,8 +272,8 @@ impl Simulation {
                 .par_iter()
                 .map(|p| {
                     let (rgb, rendered) =
-                        render::render(&self.scene, &k, p.true_x_m, &light, self.config.seed, p.index);
-                    let objects = render::object_boxes(&self.scene, &rendered, &k, p.true_x_m, p.index);
+                        render::render(&self.scene, &k, p.camera_m(), &light, self.config.seed, p.index);
+                    let objects = render::object_boxes(&self.scene, &rendered, &k, p.camera_m(), p.index);
                     let (keep, ignore) = split_labels(&objects, k.width, k.height, shrink);
                     let stem = self.export_stem(p.index);
                     let image = shrink_image(&rgb, shrink);

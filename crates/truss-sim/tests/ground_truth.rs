@@ -1,5 +1,5 @@
 //! The simulator against its own exact scene, checked with geometry computed here independently of the
-//! renderer: ray–sphere depth, tangent-plane projections of spheres, and the robot's true path.
+//! renderer: ray–spheroid depth, tangent-plane projections of spheroids, and the robot's true path.
 
 #![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
 
@@ -20,29 +20,65 @@ fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
-/// Depth (z) where the ray through pixel `(u, v)` first meets a sphere, in f64.
-fn ray_sphere_z(k: &Intrinsics, u: f64, v: f64, c: [f64; 3], r: f64) -> Option<f64> {
+/// A fruit's spheroid in a camera frame, f64: centre, unit axis, polar and equatorial semi-axes.
+struct Spheroid {
+    c: [f64; 3],
+    a: [f64; 3],
+    p: f64,
+    e: f64,
+}
+
+impl Spheroid {
+    /// Fruit `i` seen from the camera at `camera` (track frame).
+    fn of(scene: &truss_sim::Scene, i: usize, camera: [f64; 3]) -> Self {
+        let g = scene.fruit(i);
+        Self {
+            c: [0, 1, 2].map(|k| g.center[k] - camera[k]),
+            a: g.axis,
+            p: g.polar_radius_m,
+            e: g.equatorial_radius_m,
+        }
+    }
+
+    /// The shape matrix `A = e² I + (p² - e²) a aᵀ` (the spheroid is `(x - c)ᵀ A⁻¹ (x - c) = 1`).
+    fn shape(&self, i: usize, j: usize) -> f64 {
+        let id = if i == j { 1.0 } else { 0.0 };
+        self.e * self.e * id + (self.p * self.p - self.e * self.e) * self.a[i] * self.a[j]
+    }
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Depth (z) where the ray through pixel `(u, v)` first meets a spheroid, in f64: with `w = t d - c`,
+/// `|w|²/e² + k (w·a)² = 1`, `k = 1/p² - 1/e²`.
+fn ray_spheroid_z(k: &Intrinsics, u: f64, v: f64, s: &Spheroid) -> Option<f64> {
     let d = [(u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0];
-    let a = d[0] * d[0] + d[1] * d[1] + 1.0;
-    let b = d[0] * c[0] + d[1] * c[1] + c[2];
-    let cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2] - r * r;
+    let (ie2, kk) = (1.0 / (s.e * s.e), 1.0 / (s.p * s.p) - 1.0 / (s.e * s.e));
+    let (da, ca) = (dot(d, s.a), dot(s.c, s.a));
+    let a = dot(d, d) * ie2 + kk * da * da;
+    let b = dot(d, s.c) * ie2 + kk * da * ca;
+    let cc = dot(s.c, s.c) * ie2 + kk * ca * ca - 1.0;
     let disc = b * b - a * cc;
     (disc >= 0.0).then(|| (b - disc.sqrt()) / a)
 }
 
-/// Exact pixel extent `(u_min, u_max, v_min, v_max)` of a sphere's image: the tangent planes through the
-/// camera's y (for u) and x (for v) axes.
-fn sphere_extent(k: &Intrinsics, c: [f64; 3], r: f64) -> (f64, f64, f64, f64) {
-    let along = |x: f64, f: f64, centre: f64| {
-        let theta = x.atan2(c[2]);
-        let alpha = (r / x.hypot(c[2])).asin();
-        (
-            centre + f * (theta - alpha).tan(),
-            centre + f * (theta + alpha).tan(),
-        )
+/// Exact pixel extent `(u_min, u_max, v_min, v_max)` of a spheroid's image: the planes through the camera's
+/// y axis (for u) and x axis (for v) tangent to it. The plane `x = t z` (normal `n = (1, 0, -t)`) is tangent
+/// where `(n·c)² = nᵀ A n`, a quadratic in `t`.
+fn spheroid_extent(k: &Intrinsics, s: &Spheroid) -> (f64, f64, f64, f64) {
+    let along = |i: usize, f: f64, centre: f64| {
+        let (ci, cz) = (s.c[i], s.c[2]);
+        let qa = cz * cz - s.shape(2, 2);
+        let qb = ci * cz - s.shape(i, 2);
+        let qc = ci * ci - s.shape(i, i);
+        let r = (qb * qb - qa * qc).sqrt();
+        let (t0, t1) = ((qb - r) / qa, (qb + r) / qa);
+        (centre + f * t0.min(t1), centre + f * t0.max(t1))
     };
-    let (u0, u1) = along(c[0], k.fx, k.cx);
-    let (v0, v1) = along(c[1], k.fy, k.cy);
+    let (u0, u1) = along(0, k.fx, k.cx);
+    let (v0, v1) = along(1, k.fy, k.cy);
     (u0, u1, v0, v1)
 }
 
@@ -98,7 +134,7 @@ fn unoccluded_fruit_centres_show_their_colour_class_and_surface_depth() {
                 }
                 // Depth: the sensor's reading at the pixel is the true surface within the noise model's
                 // hard bound (3.46 sigma) plus half a quantisation step.
-                let z = ray_sphere_z(&k, pu, pv, c, fruit.diameter_m / 2.0).unwrap();
+                let z = ray_spheroid_z(&k, pu, pv, &Spheroid::of(scene, i, plan.camera_m())).unwrap();
                 let ridge = scene.truth.trusses[scene.fruit_truss[i]].ridge;
                 depth_checked += u32::from(ridge == 0);
                 if let Some(d) = depth.depth_m(x, y) {
@@ -163,12 +199,8 @@ fn truss_boxes_are_tight_around_visible_fruit() {
             let fruit = &scene.truth.fruits[(o.id - 1) as usize];
             assert_eq!(o.class == truss_core::Class::FruitMature, fruit.mature);
             if o.visibility >= 0.999 && !o.cut {
-                let c = [
-                    fruit.position_m[0] - plan.true_x_m,
-                    fruit.position_m[1],
-                    fruit.position_m[2],
-                ];
-                let (u0, u1, v0, v1) = sphere_extent(&k, c, fruit.diameter_m / 2.0);
+                let (u0, u1, v0, v1) =
+                    spheroid_extent(&k, &Spheroid::of(scene, (o.id - 1) as usize, plan.camera_m()));
                 let bb = o.bbox;
                 let err = [
                     f64::from(bb.x1) - u0,
@@ -206,12 +238,7 @@ fn truss_boxes_are_tight_around_visible_fruit() {
             // The exact extent of the truss's fruit with nothing in front and no border.
             let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
             for fruit in scene.truth.fruits.iter().filter(|fr| fr.truss_id == b.id) {
-                let c = [
-                    fruit.position_m[0] - plan.true_x_m,
-                    fruit.position_m[1],
-                    fruit.position_m[2],
-                ];
-                let e = sphere_extent(&k, c, fruit.diameter_m / 2.0);
+                let e = spheroid_extent(&k, &Spheroid::of(scene, (fruit.id - 1) as usize, plan.camera_m()));
                 (u0, u1, v0, v1) = (u0.min(e.0), u1.max(e.1), v0.min(e.2), v1.max(e.3));
             }
             let bb = b.bbox;
@@ -236,7 +263,7 @@ fn truss_boxes_are_tight_around_visible_fruit() {
                 assert!(b.visibility >= 0.5);
             }
             // The renderer's own unoccluded extent (used for visibility and border cuts) is the exact one.
-            let full = truss_sim::render::unoccluded_box(scene, t, &k, plan.true_x_m).unwrap();
+            let full = truss_sim::render::unoccluded_box(scene, t, &k, plan.camera_m()).unwrap();
             let (fx1, fx2, fy1, fy2) = (
                 f64::from(full.x1),
                 f64::from(full.x2),

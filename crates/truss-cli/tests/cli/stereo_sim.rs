@@ -84,17 +84,19 @@ fn simulated_pair_locates_fruit_centres_within_millimetres() {
         median_mm(&json, "tangent") < median_mm(&json, "box_centres"),
         "{json}"
     );
-    // truss on the same pairs (both views' rims fitted around a first estimate) beats both, and meets the
-    // issue's bar (median <= 3 mm): 0.31 mm on these five frames.
+    // truss on the same pairs (both views' rims fitted around a first estimate) beats both and meets the
+    // issue's bar (median <= 3 mm). Its rim model is a sphere: on the spherical fruit of the simulator
+    // before issue 22 it located these five frames' fruit to 0.10 mm (rim fit 0.10 mm, 33 fruit); since
+    // fruit are oblate spheroids (vertical / transverse 0.8-1.0) with a calyx, the sphere is biased by the
+    // oblateness: 2.28 mm (rim fit 2.28 mm, 31 fruit). A spheroid rim fit is locate's follow-up; until then
+    // the rim fit's bar here is the issue's 3 mm rather than the sphere-era 1 mm.
     assert!(
         median_mm(&json, "truss_paired") < median_mm(&json, "tangent"),
         "{json}"
     );
     assert!(median_mm(&json, "truss_paired") <= 3.0, "{json}");
-    // Fruit whose rims take the fit are located to a fraction of a millimetre: 0.26 mm median on these five
-    // frames, 0.11–0.22 mm on 15-frame runs of held-out seeds 3, 4, 5 and 9 (smooth simulated spheres).
     assert!(number_in(&json, "truss_rim_fit", "fruit") >= 10.0, "{json}");
-    assert!(median_mm(&json, "truss_rim_fit") <= 1.0, "{json}");
+    assert!(median_mm(&json, "truss_rim_fit") <= 3.0, "{json}");
     // Every located fruit has a plausible size (a wrong disparity would give metres).
     assert!(number_in(&json, "truss", "p90_mm") < 100.0, "{json}");
     let _ = std::fs::remove_dir_all(&run);
