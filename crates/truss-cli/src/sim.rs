@@ -33,6 +33,11 @@ pub struct SimArgs {
     /// fruit_immature), ignore/*.txt (boxes too occluded or small to demand) and data.yaml. No depth, no run.
     #[arg(long, conflicts_with = "out")]
     export_yolo: Option<PathBuf>,
+    /// With --export-yolo: what to label — detect (boxes of trusses and fruit), pose (fruit boxes with seed
+    /// 001's five keypoints: `kpt_shape: [5, 3]`, `flip_idx` in data.yaml; classes fruit_mature,
+    /// fruit_immature) or seg (each fruit's pedicel as a polygon; class pedicel) [default: detect].
+    #[arg(long)]
+    task: Option<String>,
     /// With --export-yolo: export one frame in this many [default: 10].
     #[arg(long)]
     export_every: Option<usize>,
@@ -157,15 +162,17 @@ pub fn sim(args: &SimArgs) -> Result<()> {
     }
     let config = args.scene.config(&args.preset, args.seed)?;
     if let Some(dir) = &args.export_yolo {
+        let task = truss_sim::yolo_pick::Task::from_name(args.task.as_deref().unwrap_or("detect"))?;
         return export_yolo(
             config,
             dir,
+            task,
             args.export_every.unwrap_or(DEFAULT_EXPORT_EVERY),
             args.export_shrink.unwrap_or(1),
         );
     }
-    if args.export_every.is_some() || args.export_shrink.is_some() {
-        anyhow::bail!("--export-every and --export-shrink only apply with --export-yolo DIR");
+    if args.export_every.is_some() || args.export_shrink.is_some() || args.task.is_some() {
+        anyhow::bail!("--export-every, --export-shrink and --task only apply with --export-yolo DIR");
     }
     let Some(out) = &args.out else {
         anyhow::bail!("truss sim needs --out DIR (or --export-yolo DIR)");
@@ -180,7 +187,13 @@ pub fn sim(args: &SimArgs) -> Result<()> {
 const DEFAULT_EXPORT_EVERY: usize = 10;
 
 /// `truss sim --export-yolo`.
-fn export_yolo(config: SimConfig, dir: &Path, every: usize, shrink: u32) -> Result<()> {
+fn export_yolo(
+    config: SimConfig,
+    dir: &Path,
+    task: truss_sim::yolo_pick::Task,
+    every: usize,
+    shrink: u32,
+) -> Result<()> {
     if every == 0 || shrink == 0 {
         anyhow::bail!("--export-every ({every}) and --export-shrink ({shrink}) must be at least 1");
     }
@@ -194,12 +207,23 @@ fn export_yolo(config: SimConfig, dir: &Path, every: usize, shrink: u32) -> Resu
     );
     let start = std::time::Instant::now();
     let s = sim
-        .export_yolo(dir, every, shrink, |n| bar.set_position(n))
+        .export_yolo_task(dir, task, every, shrink, |n| bar.set_position(n))
         .with_context(|| format!("exporting to {}", dir.display()))?;
     bar.finish_and_clear();
     let c = sim.config();
+    let labels = match task {
+        truss_sim::yolo_pick::Task::Detect => format!(
+            "{} truss, {} fruit_mature, {} fruit_immature labels",
+            s.labels[0], s.labels[1], s.labels[2]
+        ),
+        truss_sim::yolo_pick::Task::Pose => format!(
+            "{} fruit_mature, {} fruit_immature labels with 5 keypoints",
+            s.labels[0], s.labels[1]
+        ),
+        truss_sim::yolo_pick::Task::Seg => format!("{} pedicel polygons", s.labels[0]),
+    };
     println!(
-        "exported {} images ({}x{}, {} light, seed {}) to {} in {:.1} s: {} truss, {} fruit_mature, {} fruit_immature labels, {} ignored boxes",
+        "exported {} images ({}x{}, {} light, seed {}) to {} in {:.1} s: {labels}, {} ignored boxes",
         s.images,
         c.width / shrink,
         c.height / shrink,
@@ -207,9 +231,6 @@ fn export_yolo(config: SimConfig, dir: &Path, every: usize, shrink: u32) -> Resu
         c.seed,
         dir.display(),
         start.elapsed().as_secs_f64(),
-        s.labels[0],
-        s.labels[1],
-        s.labels[2],
         s.ignored
     );
     Ok(())

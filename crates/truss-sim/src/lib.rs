@@ -25,6 +25,7 @@ pub mod render;
 pub mod scene;
 pub mod shape;
 pub mod yolo;
+pub mod yolo_pick;
 
 use std::path::Path;
 

@@ -15,7 +15,8 @@ use rayon::prelude::*;
 use truss_core::{BBox, Class, RgbImage};
 use truss_io::{GtBox, IoError};
 
-use crate::{FramePlan, SimError, Simulation, render};
+use crate::yolo_pick::{MIN_PEDICEL_PX, PoseLabel, Task, mask_polygon, pixels_box_line, seg_line};
+use crate::{FramePlan, SimError, Simulation, pick, render};
 
 /// Least visible share of a labelled truss: the oracle detector's default `min_truss_visibility` (a truss
 /// with less than a third of its fruit in view is rarely found by a detector).
@@ -125,23 +126,29 @@ pub fn split_labels(
     height: u32,
     shrink: u32,
 ) -> (Vec<YoloLabel>, Vec<YoloLabel>) {
-    let min_side = MIN_BOX_PX * shrink.max(1) as f32;
     let (mut keep, mut ignore) = (Vec::new(), Vec::new());
     for o in objects {
-        let min_vis = if o.class.is_fruit() {
-            MIN_FRUIT_VISIBILITY
-        } else {
-            MIN_TRUSS_VISIBILITY
-        };
         let label = YoloLabel::from_bbox(o.class, &o.bbox, width, height);
-        let big = o.bbox.x2 - o.bbox.x1 >= min_side && o.bbox.y2 - o.bbox.y1 >= min_side;
-        if o.visibility >= min_vis && big {
+        if demanded(o, shrink) {
             keep.push(label);
         } else {
             ignore.push(label);
         }
     }
     (keep, ignore)
+}
+
+/// Whether an object is labelled (visible share and size in an image `shrink` times smaller) rather than
+/// ignored.
+fn demanded(o: &GtBox, shrink: u32) -> bool {
+    let min_side = MIN_BOX_PX * shrink.max(1) as f32;
+    let min_vis = if o.class.is_fruit() {
+        MIN_FRUIT_VISIBILITY
+    } else {
+        MIN_TRUSS_VISIBILITY
+    };
+    let big = o.bbox.x2 - o.bbox.x1 >= min_side && o.bbox.y2 - o.bbox.y1 >= min_side;
+    o.visibility >= min_vis && big
 }
 
 /// Averages `factor` x `factor` blocks (an area downscale; the image's edge rows and columns that do not fill
@@ -181,23 +188,11 @@ pub fn shrink_image(rgb: &RgbImage, factor: u32) -> RgbImage {
 pub struct ExportSummary {
     /// Images written.
     pub images: u64,
-    /// Labelled boxes per class, [`Class::ALL`] order.
+    /// Labelled objects per class id of the task's `data.yaml` (detect: [`Class::ALL`] order; pose: mature,
+    /// immature fruit; seg: pedicels).
     pub labels: [u64; 3],
     /// Ignored boxes.
     pub ignored: u64,
-}
-
-/// The `data.yaml` of an export.
-fn data_yaml() -> String {
-    let names: Vec<String> = Class::ALL
-        .iter()
-        .enumerate()
-        .map(|(i, c)| format!("  {i}: {}", c.name()))
-        .collect();
-    format!(
-        "# written by `truss sim --export-yolo`\npath: .\ntrain: {IMAGES_DIR}\nval: {IMAGES_DIR}\nnames:\n{}\n",
-        names.join("\n")
-    )
 }
 
 fn os_error(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
@@ -209,10 +204,10 @@ fn os_error(path: &Path) -> impl FnOnce(std::io::Error) -> SimError + '_ {
     }
 }
 
-fn write_labels(path: &Path, labels: &[YoloLabel]) -> Result<(), SimError> {
+fn write_lines(path: &Path, lines: &[String]) -> Result<(), SimError> {
     let mut text = String::new();
-    for l in labels {
-        text.push_str(&l.to_line());
+    for l in lines {
+        text.push_str(l);
         text.push('\n');
     }
     let mut f = std::fs::File::create(path).map_err(os_error(path))?;
@@ -235,7 +230,7 @@ impl Simulation {
     }
 
     /// Renders every `every`-th planned frame (colour and labels only: no depth model, no run files),
-    /// shrinks it `shrink` times and adds it to the YOLO dataset in `dir` (created or appended to):
+    /// shrinks it `shrink` times and adds it to the YOLO detector dataset in `dir` (created or appended to):
     /// `images/STEM.png`, `labels/STEM.txt`, `ignore/STEM.txt` and `data.yaml`. `progress` gets the number of
     /// images done.
     ///
@@ -244,6 +239,22 @@ impl Simulation {
     pub fn export_yolo(
         &self,
         dir: &Path,
+        every: usize,
+        shrink: u32,
+        progress: impl Fn(u64) + Sync,
+    ) -> Result<ExportSummary, SimError> {
+        self.export_yolo_task(dir, Task::Detect, every, shrink, progress)
+    }
+
+    /// [`Simulation::export_yolo`] for a task: detector boxes, pose labels (fruit boxes with their five
+    /// keypoints) or pedicel polygons ([`crate::yolo_pick`]), each with its `data.yaml`.
+    ///
+    /// # Errors
+    /// As [`Simulation::export_yolo`].
+    pub fn export_yolo_task(
+        &self,
+        dir: &Path,
+        task: Task,
         every: usize,
         shrink: u32,
         progress: impl Fn(u64) + Sync,
@@ -261,40 +272,102 @@ impl Simulation {
             std::fs::create_dir_all(d).map_err(os_error(d))?;
         }
         let yaml = dir.join(DATA_YAML);
-        std::fs::write(&yaml, data_yaml()).map_err(os_error(&yaml))?;
+        std::fs::write(&yaml, task.data_yaml()).map_err(os_error(&yaml))?;
         let chosen: Vec<&FramePlan> = self.plan.iter().step_by(every).collect();
         let batch = 2 * rayon::current_num_threads();
         let mut summary = ExportSummary::default();
-        let k = self.camera.intrinsics;
-        let light = self.config.lighting.lighting();
         for chunk in chosen.chunks(batch) {
-            let results: Vec<Result<(Vec<YoloLabel>, usize), SimError>> = chunk
+            let results: Vec<Result<TaskLabels, SimError>> = chunk
                 .par_iter()
                 .map(|p| {
-                    let (rgb, rendered) =
-                        render::render(&self.scene, &k, p.camera_m(), &light, self.config.seed, p.index);
-                    let objects = render::object_boxes(&self.scene, &rendered, &k, p.camera_m(), p.index);
-                    let (keep, ignore) = split_labels(&objects, k.width, k.height, shrink);
+                    let (rgb, labels) = self.task_labels(p, task, shrink);
                     let stem = self.export_stem(p.index);
                     let image = shrink_image(&rgb, shrink);
                     truss_io::write_rgb_png(&dirs[0].join(format!("{stem}.png")), &image)?;
-                    write_labels(&dirs[1].join(format!("{stem}.txt")), &keep)?;
-                    write_labels(&dirs[2].join(format!("{stem}.txt")), &ignore)?;
-                    Ok((keep, ignore.len()))
+                    write_lines(&dirs[1].join(format!("{stem}.txt")), &labels.keep)?;
+                    write_lines(&dirs[2].join(format!("{stem}.txt")), &labels.ignore)?;
+                    Ok(labels)
                 })
                 .collect();
             for r in results {
-                let (keep, ignored) = r?;
-                for l in keep {
-                    summary.labels[l.class_id] += 1;
+                let labels = r?;
+                for (n, c) in summary.labels.iter_mut().zip(labels.per_class) {
+                    *n += c;
                 }
-                summary.ignored += ignored as u64;
+                summary.ignored += labels.ignore.len() as u64;
                 summary.images += 1;
                 progress(summary.images);
             }
         }
         Ok(summary)
     }
+
+    /// One frame's image and label lines for a task.
+    fn task_labels(&self, p: &FramePlan, task: Task, shrink: u32) -> (RgbImage, TaskLabels) {
+        let k = self.camera.intrinsics;
+        let light = self.config.lighting.lighting();
+        let (rgb, rendered) =
+            render::render(&self.scene, &k, p.camera_m(), &light, self.config.seed, p.index);
+        let objects = render::object_boxes(&self.scene, &rendered, &k, p.camera_m(), p.index);
+        let mut out = TaskLabels::default();
+        match task {
+            Task::Detect => {
+                let (keep, ignore) = split_labels(&objects, k.width, k.height, shrink);
+                for l in &keep {
+                    out.per_class[l.class_id] += 1;
+                }
+                out.keep = keep.iter().map(YoloLabel::to_line).collect();
+                out.ignore = ignore.iter().map(YoloLabel::to_line).collect();
+            }
+            Task::Pose => {
+                let truth = pick::pick_frame(&self.scene, &rendered, &k, p.camera_m(), p.index);
+                for o in objects.iter().filter(|o| o.class.is_fruit()) {
+                    let row = truth.keypoints.iter().find(|r| r.fruit_id == o.id);
+                    match row.and_then(|r| PoseLabel::new(o, r, k.width, k.height)) {
+                        Some(l) if demanded(o, shrink) => {
+                            out.per_class[l.bbox.class_id] += 1;
+                            out.keep.push(l.to_line());
+                        }
+                        Some(l) => out.ignore.push(l.bbox.to_line()),
+                        None => {}
+                    }
+                }
+            }
+            Task::Seg => {
+                let truth = pick::pick_frame(&self.scene, &rendered, &k, p.camera_m(), p.index);
+                let mut pixels = std::collections::BTreeMap::<u16, Vec<usize>>::new();
+                for (i, &id) in truth.pedicels.iter().enumerate() {
+                    if id > 0 {
+                        pixels.entry(id).or_default().push(i);
+                    }
+                }
+                let (w, h) = (k.width as usize, k.height as usize);
+                let min_px = MIN_PEDICEL_PX * (shrink as usize).pow(2);
+                for px in pixels.values() {
+                    let mut mask = vec![false; w * h];
+                    for &i in px {
+                        mask[i] = true;
+                    }
+                    match mask_polygon(&mask, w, h) {
+                        Some(poly) if px.len() >= min_px && poly.len() >= 3 => {
+                            out.per_class[0] += 1;
+                            out.keep.push(seg_line(&poly, k.width, k.height));
+                        }
+                        _ => out.ignore.push(pixels_box_line(px, k.width, k.height)),
+                    }
+                }
+            }
+        }
+        (rgb, out)
+    }
+}
+
+/// The label lines of one exported frame.
+#[derive(Debug, Default)]
+struct TaskLabels {
+    keep: Vec<String>,
+    ignore: Vec<String>,
+    per_class: [u64; 3],
 }
 
 #[cfg(test)]
