@@ -40,6 +40,31 @@ pub(crate) fn recall_thresholds() -> [f64; RECALL_POINTS] {
     r
 }
 
+/// COCOeval's `evaluateImg` order of one image's entries (positions into the inputs): the labels of
+/// `classes` grouped by class in that order (each class in input order), ignored ones last; the detections
+/// of `classes` grouped the same way, then best score first (stable), the best `max_dets` kept.
+/// `labels[i]` is label `i`'s (class, ignored), `detections[i]` detection `i`'s (class, score).
+pub(crate) fn coco_order(
+    labels: &[(usize, bool)],
+    detections: &[(usize, f64)],
+    classes: &[usize],
+    max_dets: usize,
+) -> (Vec<usize>, Vec<usize>) {
+    let pick = |class: usize| classes.iter().position(|&c| c == class);
+    let mut gt: Vec<usize> = (0..labels.len())
+        .filter(|&i| pick(labels[i].0).is_some())
+        .collect();
+    gt.sort_by_key(|&i| pick(labels[i].0));
+    gt.sort_by_key(|&i| labels[i].1);
+    let mut dt: Vec<usize> = (0..detections.len())
+        .filter(|&i| pick(detections[i].0).is_some())
+        .collect();
+    dt.sort_by_key(|&i| pick(detections[i].0));
+    dt.sort_by(|&a, &b| detections[b].1.total_cmp(&detections[a].1));
+    dt.truncate(max_dets);
+    (gt, dt)
+}
+
 /// COCOeval's greedy match of one image at one threshold (`evaluateImg`, no crowd ground truth).
 ///
 /// `similarity[d][g]`: detection `d` (best score first) against ground truth `g` (ignored ones last,

@@ -26,7 +26,7 @@ pub const MAX_DETS: usize = 100;
 
 pub use crate::coco::{IOU_STEPS, RECALL_POINTS, iou_thresholds};
 
-use crate::coco::{Scored, accumulate, greedy_match};
+use crate::coco::{Scored, accumulate, coco_order, greedy_match};
 
 /// The IoU at which precision, recall, AP50 and the confusion are measured (PASCAL VOC's, COCO's `AP50`).
 pub const MATCH_IOU: f64 = 0.5;
@@ -135,20 +135,11 @@ pub struct ImageMatch {
 /// or above the threshold (of equal IoUs, the later label).
 #[must_use]
 pub fn match_image(image: &ImageBoxes, select: &Selection) -> ImageMatch {
-    // 1. The selection in COCOeval's order.
+    // 1–2. The selection in COCOeval's order, detections best score first, at most MAX_DETS.
     let classes = select.classes();
-    let pick = |class: usize| classes.iter().position(|&c| c == class);
-    let mut gt: Vec<usize> = (0..image.gt.len())
-        .filter(|&i| pick(image.gt[i].class).is_some())
-        .collect();
-    gt.sort_by_key(|&i| pick(image.gt[i].class));
-    let mut dt: Vec<usize> = (0..image.dt.len())
-        .filter(|&i| pick(image.dt[i].class).is_some())
-        .collect();
-    dt.sort_by_key(|&i| pick(image.dt[i].class));
-    // 2. Best score first, stable; at most MAX_DETS.
-    dt.sort_by(|&a, &b| image.dt[b].score.total_cmp(&image.dt[a].score));
-    dt.truncate(MAX_DETS);
+    let labels: Vec<(usize, bool)> = image.gt.iter().map(|g| (g.class, false)).collect();
+    let dets: Vec<(usize, f64)> = image.dt.iter().map(|d| (d.class, f64::from(d.score))).collect();
+    let (gt, dt) = coco_order(&labels, &dets, classes, MAX_DETS);
     // 3. IoUs, detection-major.
     let ious: Vec<Vec<f64>> = dt
         .iter()

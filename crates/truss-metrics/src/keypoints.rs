@@ -30,7 +30,7 @@
 
 use truss_core::BBox;
 
-use crate::coco::{EPS, IOU_STEPS, Scored, accumulate, greedy_match, iou_thresholds};
+use crate::coco::{EPS, IOU_STEPS, Scored, accumulate, coco_order, greedy_match, iou_thresholds};
 use crate::detection::Selection;
 
 pub use truss_core::{TOMATO_FLIP_IDX, TOMATO_KEYPOINT_NAMES, TOMATO_KEYPOINTS};
@@ -219,22 +219,12 @@ fn check(images: &[ImageKeypoints], sigmas: &[f64]) -> Result<(), KeypointError>
 /// before an ignored one).
 #[must_use]
 pub fn match_keypoints(image: &ImageKeypoints, select: &Selection, sigmas: &[f64]) -> KeypointMatch {
-    // 1. The selection in COCOeval's order.
+    // 1–2. The selection in COCOeval's order, detections best score first, at most MAX_DETS.
     let classes = select.classes();
-    let pick = |class: usize| classes.iter().position(|&c| c == class);
-    let mut gt: Vec<usize> = (0..image.gt.len())
-        .filter(|&i| pick(image.gt[i].class).is_some())
-        .collect();
-    gt.sort_by_key(|&i| pick(image.gt[i].class));
-    gt.sort_by_key(|&i| image.gt[i].ignored());
-    let gt_ignore: Vec<bool> = gt.iter().map(|&i| image.gt[i].ignored()).collect();
-    let mut dt: Vec<usize> = (0..image.dt.len())
-        .filter(|&i| pick(image.dt[i].class).is_some())
-        .collect();
-    dt.sort_by_key(|&i| pick(image.dt[i].class));
-    // 2. Best score first, stable; at most MAX_DETS.
-    dt.sort_by(|&a, &b| image.dt[b].score.total_cmp(&image.dt[a].score));
-    dt.truncate(MAX_DETS);
+    let labels: Vec<(usize, bool)> = image.gt.iter().map(|g| (g.class, g.ignored())).collect();
+    let dets: Vec<(usize, f64)> = image.dt.iter().map(|d| (d.class, f64::from(d.score))).collect();
+    let (gt, dt) = coco_order(&labels, &dets, classes, MAX_DETS);
+    let gt_ignore: Vec<bool> = gt.iter().map(|&i| labels[i].1).collect();
     // 3. OKS, detection-major.
     let oks: Vec<Vec<f64>> = dt
         .iter()
