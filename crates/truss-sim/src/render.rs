@@ -8,7 +8,7 @@ use truss_io::{GtBox, MotRecord};
 
 use crate::config::{Lighting, WHITE_BALANCE_STRENGTH};
 use crate::scene::{Kind, Material, Primitive, Scene, Shape, label, unlabel};
-use crate::shape::{dot, normalize, scale};
+use crate::shape::{Prepared, dot, normalize, scale};
 use truss_core::rng::{bounded_normal, hash3};
 
 /// Distance of the greenhouse's end wall and roof behind the crop, metres.
@@ -202,13 +202,17 @@ fn draw(buf: &mut Buffers, rays: &Rays, p: &Primitive, camera: [f32; 3], k: &Int
         return;
     };
     let (u0, u1, v0, v1) = (u0 as usize, u1 as usize, v0 as usize, v1 as usize);
+    // The ray test's per-primitive parts once rather than per pixel.
+    let prepared = Prepared::new(shape);
     for v in v0..=v1 {
         let ry = rays.y[v];
         for u in u0..=u1 {
             let rd = [rays.x[u], ry, 1.0];
             let i = v * buf.width + u;
-            if let Some((z, n)) = shape.hit(rd).filter(|&(z, _)| z < buf.z[i]) {
-                let color = shade(&p.material, n, rd, light);
+            let z = prepared.hit_z(rd);
+            // The normal and shading only for the surface that wins the depth test.
+            if let Some(z) = z.filter(|&z| z < buf.z[i]) {
+                let color = shade(&p.material, shape.normal_at(scale(rd, z), rd), rd, light);
                 buf.write(i, z, color, p.label);
             }
         }
@@ -232,7 +236,7 @@ pub fn first_hit(
     scene
         .primitives_between(x0.min(x1), x0.max(x1))
         .filter(|p| !skip(p.label))
-        .filter_map(|p| p.shape.translated(offset).hit(rd).map(|(z, _)| (z, p.label)))
+        .filter_map(|p| p.shape.translated(offset).hit_z(rd).map(|z| (z, p.label)))
         .min_by(|a, b| a.0.total_cmp(&b.0))
 }
 
@@ -410,12 +414,17 @@ impl Extent {
 /// The pixels a set of shapes (camera frame) would cover with nothing in front and no image border.
 fn coverage(shapes: &[Shape], k: &Intrinsics) -> Extent {
     let mut ext = Extent::new();
-    let Some((u0, u1, v0, v1)) = shapes
+    // Each shape's pixel rectangle, so that a pixel is ray-tested only against the shapes that may cover it.
+    let prepared: Vec<(Prepared, (i32, i32, i32, i32))> = shapes
         .iter()
-        .filter_map(|s| {
+        .filter_map(|&s| {
             let (lo, hi) = s.bounds();
-            pixel_bounds(lo, hi, k, false)
+            pixel_bounds(lo, hi, k, false).map(|r| (Prepared::new(s), r))
         })
+        .collect();
+    let Some((u0, u1, v0, v1)) = prepared
+        .iter()
+        .map(|p| p.1)
         .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1), a.2.min(b.2), a.3.max(b.3)))
     else {
         return ext;
@@ -424,7 +433,10 @@ fn coverage(shapes: &[Shape], k: &Intrinsics) -> Extent {
         let ry = ((f64::from(v) - k.cy) / k.fy) as f32;
         for u in u0..=u1 {
             let rx = ((f64::from(u) - k.cx) / k.fx) as f32;
-            if shapes.iter().any(|s| s.hit([rx, ry, 1.0]).is_some()) {
+            let covered = prepared.iter().any(|(s, r)| {
+                (r.0..=r.1).contains(&u) && (r.2..=r.3).contains(&v) && s.hit_z([rx, ry, 1.0]).is_some()
+            });
+            if covered {
                 ext.add(u, v);
             }
         }

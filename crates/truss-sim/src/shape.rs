@@ -112,7 +112,7 @@ pub(crate) fn normalize(a: [f32; 3]) -> [f32; 3] {
     scale(a, 1.0 / dot(a, a).sqrt())
 }
 
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+pub(crate) fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],
@@ -186,15 +186,22 @@ impl Shape {
     /// `rd = (x/z, y/z, 1)` from the origin with this shape (camera frame), if any.
     #[must_use]
     pub fn hit(&self, rd: [f32; 3]) -> Option<(f32, [f32; 3])> {
+        self.hit_z(rd).map(|z| (z, self.normal_at(scale(rd, z), rd)))
+    }
+
+    /// Depth of the first hit of the ray `rd = (x/z, y/z, 1)` from the origin with this shape (camera
+    /// frame), if any: [`Shape::hit`] without the normal, for depth tests and coverage.
+    #[must_use]
+    #[inline(always)]
+    pub fn hit_z(&self, rd: [f32; 3]) -> Option<f32> {
         match *self {
-            Self::Sphere { center, radius } => hit_sphere(rd[0], rd[1], center, radius)
-                .map(|z| (z, scale(sub(scale(rd, z), center), 1.0 / radius))),
+            Self::Sphere { center, radius } => hit_sphere(rd[0], rd[1], center, radius),
             Self::Spheroid {
                 center,
                 axis,
                 polar,
                 equatorial,
-            } => hit_spheroid(rd, center, axis, polar, equatorial).map(|(z, n)| (z, normalize(n))),
+            } => hit_spheroid(rd, center, axis, polar, equatorial).map(|(z, _)| z),
             Self::SpheroidCap {
                 center,
                 axis,
@@ -202,18 +209,163 @@ impl Shape {
                 equatorial,
                 min_axial,
             } => hit_spheroid(rd, center, axis, polar, equatorial)
-                .filter(|&(z, _)| dot(sub(scale(rd, z), center), axis) >= min_axial)
-                .map(|(z, n)| (z, normalize(n))),
-            Self::Capsule { a, b, radius } => hit_capsule(rd, a, b, radius).map(|(z, n)| (z, normalize(n))),
+                .map(|(z, _)| z)
+                .filter(|&z| dot(sub(scale(rd, z), center), axis) >= min_axial),
+            Self::Capsule { a, b, radius } => hit_capsule(rd, a, b, radius).map(|(z, _)| z),
             Self::Leaflet {
                 center,
                 along,
                 across,
-            } => {
-                let n = normalize(cross(along, across));
-                hit_leaflet(rd, center, along, across, n)
-                    .map(|z| (z, if dot(n, rd) > 0.0 { scale(n, -1.0) } else { n }))
+            } => hit_leaflet(rd, center, along, across, cross(along, across)),
+        }
+    }
+
+    /// Unit outward normal at the surface point `p` (camera frame) seen along `rd`; a leaflet's faces the
+    /// viewer.
+    #[must_use]
+    pub fn normal_at(&self, p: [f32; 3], rd: [f32; 3]) -> [f32; 3] {
+        match *self {
+            Self::Sphere { center, radius } => scale(sub(p, center), 1.0 / radius),
+            Self::Spheroid {
+                center,
+                axis,
+                polar,
+                equatorial,
             }
+            | Self::SpheroidCap {
+                center,
+                axis,
+                polar,
+                equatorial,
+                ..
+            } => {
+                let inv_e2 = 1.0 / (equatorial * equatorial);
+                let k = 1.0 / (polar * polar) - inv_e2;
+                let w = sub(p, center);
+                let wa = dot(w, axis);
+                normalize(std::array::from_fn(|i| w[i] * inv_e2 + k * wa * axis[i]))
+            }
+            Self::Capsule { a, b, .. } => {
+                let ba = sub(b, a);
+                let t = (dot(sub(p, a), ba) / dot(ba, ba).max(f32::MIN_POSITIVE)).clamp(0.0, 1.0);
+                normalize(sub(p, [a[0] + ba[0] * t, a[1] + ba[1] * t, a[2] + ba[2] * t]))
+            }
+            Self::Leaflet { along, across, .. } => {
+                let n = normalize(cross(along, across));
+                if dot(n, rd) > 0.0 { scale(n, -1.0) } else { n }
+            }
+        }
+    }
+}
+
+/// A shape with the per-primitive parts of its ray test computed once, for the many rays of one view
+/// (camera frame). Spheroids (most of a frame's pixels) skip every division and root until a ray is known
+/// to hit.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Prepared {
+    /// A spheroid or cap: `A t² - 2 B t + C = 0` with `A = rd·rd / e² + k (rd·a)²`,
+    /// `B = rd·c / e² + k (rd·a)(c·a)` and the constant `C` (see [`hit_spheroid`]).
+    Spheroid {
+        /// Centre.
+        c: [f32; 3],
+        /// Unit axis.
+        axis: [f32; 3],
+        /// `1 / e²`.
+        inv_e2: f32,
+        /// `1 / p² - 1 / e²`.
+        k: f32,
+        /// `c·a`.
+        ca: f32,
+        /// `C = c·c / e² + k (c·a)² - 1`.
+        cc: f32,
+        /// For a cap, the least offset along the axis; `-inf` for a whole spheroid.
+        min_axial: f32,
+    },
+    /// A leaflet with its plane normal (unnormalised).
+    Leaflet {
+        /// Centre.
+        c: [f32; 3],
+        /// Half-length axis.
+        e1: [f32; 3],
+        /// Half-width axis.
+        e2: [f32; 3],
+        /// `e1 × e2`.
+        n: [f32; 3],
+    },
+    /// Any other shape, tested as it is.
+    Plain(Shape),
+}
+
+impl Prepared {
+    /// Prepares a camera-frame shape.
+    pub(crate) fn new(shape: Shape) -> Self {
+        let spheroid = |c: [f32; 3], axis: [f32; 3], p: f32, e: f32, min_axial: f32| {
+            let inv_e2 = 1.0 / (e * e);
+            let k = 1.0 / (p * p) - inv_e2;
+            let ca = dot(c, axis);
+            Self::Spheroid {
+                c,
+                axis,
+                inv_e2,
+                k,
+                ca,
+                cc: dot(c, c) * inv_e2 + k * ca * ca - 1.0,
+                min_axial,
+            }
+        };
+        match shape {
+            Shape::Spheroid {
+                center,
+                axis,
+                polar,
+                equatorial,
+            } => spheroid(center, axis, polar, equatorial, f32::NEG_INFINITY),
+            Shape::SpheroidCap {
+                center,
+                axis,
+                polar,
+                equatorial,
+                min_axial,
+            } => spheroid(center, axis, polar, equatorial, min_axial),
+            Shape::Leaflet {
+                center,
+                along,
+                across,
+            } => Self::Leaflet {
+                c: center,
+                e1: along,
+                e2: across,
+                n: cross(along, across),
+            },
+            other => Self::Plain(other),
+        }
+    }
+
+    /// Depth of the first hit of the ray `rd = (x/z, y/z, 1)`, as [`Shape::hit_z`].
+    #[inline(always)]
+    pub(crate) fn hit_z(&self, rd: [f32; 3]) -> Option<f32> {
+        match *self {
+            Self::Spheroid {
+                c,
+                axis,
+                inv_e2,
+                k,
+                ca,
+                cc,
+                min_axial,
+            } => {
+                let ra = dot(rd, axis);
+                let a = dot(rd, rd) * inv_e2 + k * ra * ra;
+                let b = dot(rd, c) * inv_e2 + k * ra * ca;
+                let disc = b * b - a * cc;
+                if disc < 0.0 || a <= 0.0 {
+                    return None;
+                }
+                let t = (b - disc.sqrt()) / a;
+                (t > 0.0 && t * ra - ca >= min_axial).then_some(t * rd[2])
+            }
+            Self::Leaflet { c, e1, e2, n } => hit_leaflet(rd, c, e1, e2, n),
+            Self::Plain(s) => s.hit_z(rd),
         }
     }
 }
@@ -305,7 +457,7 @@ pub(crate) fn hit_capsule(rd: [f32; 3], pa: [f32; 3], pb: [f32; 3], r: f32) -> O
     Some((t * rd[2], sub(scale(rd, t), cap)))
 }
 
-/// Depth of a hit of the ray with a lens-shaped leaflet whose plane has unit normal `n`.
+/// Depth of a hit of the ray with a lens-shaped leaflet whose plane has normal `n` (any length).
 #[inline]
 pub(crate) fn hit_leaflet(rd: [f32; 3], c: [f32; 3], e1: [f32; 3], e2: [f32; 3], n: [f32; 3]) -> Option<f32> {
     let denom = dot(n, rd);
