@@ -26,6 +26,11 @@ pub struct CloudArgs {
     /// Voxel edge, millimetres [default: 2].
     #[arg(long)]
     pub voxel_mm: Option<f64>,
+    /// A detector's boxes for these frames (`truss detect`'s detections.csv, or any file of its columns):
+    /// each fruit box labels the points it covers (PLY property `instance`), and `truss grow` splits its
+    /// clusters between them.
+    #[arg(long)]
+    pub detections: Option<PathBuf>,
     /// Fuse every N-th frame (1: all).
     #[arg(long, default_value_t = 1)]
     pub every: u64,
@@ -64,11 +69,20 @@ pub fn cloud(args: &CloudArgs) -> Result<()> {
     } else {
         crate::count::frame_spinner("fusing")
     };
+    let detections = args
+        .detections
+        .as_deref()
+        .map(truss_io::read_detections)
+        .transpose()?;
     let t = Instant::now();
-    let c =
-        truss_pipeline::cloud::fuse_source(&args.input, source.as_mut(), settings, args.every, &mut || {
-            bar.inc(1);
-        })?;
+    let c = truss_pipeline::cloud::fuse_source(
+        &args.input,
+        source.as_mut(),
+        settings,
+        args.every,
+        detections.as_ref(),
+        &mut || bar.inc(1),
+    )?;
     bar.finish_and_clear();
     let seconds = t.elapsed().as_secs_f64();
     truss_pipeline::cloud::write_fused_ply(&args.out, &c)?;
@@ -80,6 +94,7 @@ pub fn cloud(args: &CloudArgs) -> Result<()> {
                 "samples": c.samples_total,
                 "points": c.points.len(),
                 "outliers": c.outliers,
+                "fruit_labelled": c.instances.iter().copied().max().map_or(0, |m| m + 1),
                 "seconds": seconds,
             })
         );

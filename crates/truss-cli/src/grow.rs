@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use truss_grow::day::{DayResult, DaySettings, analyse_day};
+use truss_grow::day::{DayResult, DaySettings, analyse_day_with};
 use truss_grow::season::{FruitCurves, LinkSettings, fruit_curves, link};
 use truss_io::ply::read_ply;
 use truss_sim::growth::{GrowthConfig, Season, write_season};
@@ -82,7 +82,13 @@ pub fn analyse_file(path: &Path, settings: &DaySettings) -> Result<DayResult> {
             path.display()
         );
     };
-    analyse_day(&cloud.points, rgb, settings).with_context(|| format!("{}", path.display()))
+    // A fused cloud whose points a detector's boxes labelled (`truss cloud --detections`) splits its
+    // clusters by them.
+    let instances: Option<Vec<i64>> = cloud
+        .property(truss_pipeline::cloud::INSTANCE_PROPERTY)
+        .map(|v| v.iter().map(|&i| i as i64).collect());
+    analyse_day_with(&cloud.points, rgb, instances.as_deref(), settings)
+        .with_context(|| format!("{}", path.display()))
 }
 
 /// One track's rows: (day, index of the fruit in that day's result).

@@ -232,6 +232,50 @@ pub fn cluster_in_spacing_units(
     })
 }
 
+/// Fewest labelled points of a cluster that make a detected fruit of it: fewer are a box's stray pixels
+/// (its ellipse reaching a neighbour's edge), not a fruit to split the cluster for.
+const MIN_INSTANCE_POINTS: usize = 10;
+
+/// The members of one cluster, split between the detected fruit (instance ids ≥ 0 with at least
+/// [`MIN_INSTANCE_POINTS`] members) they hold, each member to the nearest fruit's labelled centroid in
+/// space; one part when the cluster holds fewer than two such fruit.
+fn split_by_instances(
+    members: Vec<usize>,
+    features: &[[f64; 5]],
+    instance: impl Fn(usize) -> i64,
+) -> Vec<Vec<usize>> {
+    let mut sums: std::collections::BTreeMap<i64, ([f64; 3], usize)> = std::collections::BTreeMap::new();
+    for &k in &members {
+        let id = instance(k);
+        if id >= 0 {
+            let e = sums.entry(id).or_insert(([0.0; 3], 0));
+            for (sum, v) in e.0.iter_mut().zip(&features[k]) {
+                *sum += v;
+            }
+            e.1 += 1;
+        }
+    }
+    let centroids: Vec<[f64; 3]> = sums
+        .values()
+        .filter(|(_, n)| *n >= MIN_INSTANCE_POINTS)
+        .map(|(sum, n)| sum.map(|v| v / *n as f64))
+        .collect();
+    if centroids.len() < 2 {
+        return vec![members];
+    }
+    let mut parts = vec![Vec::new(); centroids.len()];
+    for k in members {
+        let p = [features[k][0], features[k][1], features[k][2]];
+        let nearest = (0..centroids.len())
+            .min_by(|&a, &b| {
+                crate::grid::dist2(&p, &centroids[a]).total_cmp(&crate::grid::dist2(&p, &centroids[b]))
+            })
+            .unwrap_or(0);
+        parts[nearest].push(k);
+    }
+    parts
+}
+
 /// Median nearest-neighbour distance of (an even sample of 400 of) `pts`, brute force against all of
 /// them: the ball has a few thousand points, a small plant's cloud tens of thousands. 0 for fewer than two.
 #[must_use]
@@ -461,6 +505,30 @@ pub const HULL_POINTS: usize = 400;
 /// # Errors
 /// Lengths that differ, a non-finite coordinate, or no reference ball where the unit is unknown.
 pub fn analyse_day(points: &[[f64; 3]], rgb: &[[u8; 3]], s: &DaySettings) -> Result<DayResult, GrowError> {
+    analyse_day_with(points, rgb, None, s)
+}
+
+/// [`analyse_day`], with each point's fruit from a detector where known (`instances`, −1 for none: boxes
+/// lifted onto a fused cloud by `truss cloud --detections`): a cluster holding points of several fruit is
+/// split between them, each of its points going to the fruit whose labelled points' centroid is nearest.
+///
+/// # Errors
+/// As [`analyse_day`], or `instances` of another length than the points.
+pub fn analyse_day_with(
+    points: &[[f64; 3]],
+    rgb: &[[u8; 3]],
+    instances: Option<&[i64]>,
+    s: &DaySettings,
+) -> Result<DayResult, GrowError> {
+    if let Some(inst) = instances
+        && inst.len() != points.len()
+    {
+        return Err(GrowError::TooFewPoints {
+            what: "instance labels",
+            got: inst.len(),
+            need: points.len(),
+        });
+    }
     if points.len() != rgb.len() {
         return Err(GrowError::TooFewPoints {
             what: "colours",
@@ -500,6 +568,13 @@ pub fn analyse_day(points: &[[f64; 3]], rgb: &[[u8; 3]], s: &DaySettings) -> Res
         } else {
             members[l as usize].push(k);
         }
+    }
+    // 4b. Clusters that hold several detected fruit split between them.
+    if let Some(inst) = instances {
+        members = members
+            .into_iter()
+            .flat_map(|m| split_by_instances(m, &features, |k| inst[keep[k]]))
+            .collect();
     }
     // 5. Fit every cluster (in parallel); keep the fruit-shaped ones, in cluster order.
     let ctx = ClusterContext {

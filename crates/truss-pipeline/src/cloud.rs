@@ -1,7 +1,10 @@
 //! `truss cloud`: a run's or a recording's RGB-D frames fused into one metric point cloud
 //! (`truss_grow::fuse`), written as PLY with each point's sample count and source pixel.
 
+use std::collections::BTreeMap;
 use std::path::Path;
+
+use truss_core::{BBox, Class, Detection, FrameIndex};
 
 use truss_grow::fuse::{FuseSettings, FusedCloud, Fusion};
 use truss_io::FrameSource;
@@ -9,7 +12,9 @@ use truss_io::ply::{PlyCloud, PlyFormat, PlyProperty, PlyType, write_ply};
 
 use crate::PipelineError;
 
-/// Fuses every `every`-th frame of `source` (1: all), calling `tick` after each frame read.
+/// Fuses every `every`-th frame of `source` (1: all), calling `tick` after each frame read. With
+/// `detections` (a detector's, by frame), each frame's fruit boxes label the points they cover
+/// ([`Fusion::add_labelled`]): the cloud's `instances`.
 ///
 /// # Errors
 /// `every` of 0, a frame that cannot be read or lacks depth or odometry, a bad setting, or a source with
@@ -19,6 +24,7 @@ pub fn fuse_source(
     source: &mut dyn FrameSource,
     settings: FuseSettings,
     every: u64,
+    detections: Option<&BTreeMap<FrameIndex, Vec<Detection>>>,
     tick: &mut dyn FnMut(),
 ) -> Result<FusedCloud, PipelineError> {
     if every == 0 {
@@ -30,7 +36,14 @@ pub fn fuse_source(
     while let Some(frame) = source.next_frame() {
         let frame = frame?;
         if read.is_multiple_of(every) {
-            fusion.add(&frame)?;
+            let fruit: Vec<BBox> = detections
+                .and_then(|d| d.get(&frame.index))
+                .into_iter()
+                .flatten()
+                .filter(|d| d.class != Class::Truss)
+                .map(|d| d.bbox)
+                .collect();
+            fusion.add_labelled(&frame, &fruit)?;
         }
         read += 1;
         tick();
@@ -42,7 +55,8 @@ pub fn fuse_source(
 }
 
 /// The fused cloud as PLY vertices: `x y z` (track frame, metres), colours, then `samples` (pixels
-/// averaged into the point) and `frame`, `u`, `v` (the first pixel behind it).
+/// averaged into the point), `frame`, `u`, `v` (the first pixel behind it) and, when boxes labelled it,
+/// `instance` (its fruit, −1 for none: what `truss grow` splits its clusters by).
 #[must_use]
 pub fn fused_ply(c: &FusedCloud) -> PlyCloud {
     let prop = |name: &str, kind: PlyType, values: Vec<f64>| PlyProperty {
@@ -78,9 +92,21 @@ pub fn fused_ply(c: &FusedCloud) -> PlyCloud {
                 PlyType::U16,
                 c.pixels.iter().map(|p| f64::from(p.2)).collect(),
             ),
-        ],
+        ]
+        .into_iter()
+        .chain((!c.instances.is_empty()).then(|| {
+            prop(
+                INSTANCE_PROPERTY,
+                PlyType::I32,
+                c.instances.iter().map(|&i| i as f64).collect(),
+            )
+        }))
+        .collect(),
     }
 }
+
+/// The PLY vertex property that names each point's fruit (−1: none).
+pub const INSTANCE_PROPERTY: &str = "instance";
 
 /// Writes [`fused_ply`] to `path` as binary little-endian PLY.
 ///

@@ -264,3 +264,77 @@ fn cloud_fuses_a_run_onto_the_true_fruit_surfaces() {
     ]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--every"));
 }
+
+/// `truss cloud --detections` with the run's true fruit boxes, then `truss grow`: the boxes split the
+/// clusters that hold touching fruit of a truss, so more fruit are found, each near a true fruit of about
+/// its size.
+#[test]
+fn fruit_boxes_split_a_fused_row_into_more_true_fruit() {
+    let run = crate::common::simulate("cloud-det-run", "5", "0.6", "640", "360");
+    let dir = temp_dir("cloud-det");
+    std::fs::create_dir_all(&dir).unwrap();
+    // The true boxes of fruit at least half visible, as a detector's file.
+    let boxes = std::fs::read_to_string(run.join("gt/boxes.csv")).unwrap();
+    let mut det = String::from("frame,class,score,x1,y1,x2,y2\n");
+    for l in boxes.lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        if f[1].starts_with("fruit") && f[3] == "0" && f[8].parse::<f64>().unwrap() >= 0.5 {
+            det.push_str(&format!(
+                "{},{},0.9,{},{},{},{}\n",
+                f[0], f[1], f[4], f[5], f[6], f[7]
+            ));
+        }
+    }
+    let detections = dir.join("detections.csv");
+    std::fs::write(&detections, det).unwrap();
+    let fruits = truss_io::read_fruits(&run.join("gt").join(truss_io::gt_files::FRUITS)).unwrap();
+    let mut found = Vec::new();
+    for with_boxes in [false, true] {
+        let series = dir.join(format!("series-{with_boxes}"));
+        std::fs::create_dir_all(series.join("day_000")).unwrap();
+        std::fs::write(series.join("series.json"), "{\"days\": 1}").unwrap();
+        let ply = series.join("day_000/cloud.ply");
+        let mut args = vec![
+            "cloud",
+            run.to_str().unwrap(),
+            "--out",
+            ply.to_str().unwrap(),
+            "--json",
+        ];
+        if with_boxes {
+            args.extend(["--detections", detections.to_str().unwrap()]);
+        }
+        let j = ok(&truss(&args));
+        assert_eq!(json_number(&j, "fruit_labelled") > 0.0, with_boxes, "{j}");
+        let out = dir.join(format!("grown-{with_boxes}"));
+        ok(&truss(&[
+            "grow",
+            series.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]));
+        let t = truss_io::Table::read(&out.join("fruit_days.csv")).unwrap();
+        // Good fits within 5 mm of a true centre and 2 mm of its diameter.
+        let mut right = 0;
+        for r in 0..t.len() {
+            if t.number(r, "good").unwrap() < 0.5 {
+                continue;
+            }
+            let c = ["cx_mm", "cy_mm", "cz_mm"].map(|k| t.number(r, k).unwrap() / 1000.0);
+            let d = t.number(r, "transverse_mm").unwrap();
+            right += usize::from(fruits.iter().any(|f| {
+                let dist = (0..3)
+                    .map(|k| (c[k] - f.position_m[k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                dist < 0.005 && (d - f.diameter_m * 1000.0).abs() < 2.0
+            }));
+        }
+        found.push(right);
+    }
+    // Measured: 2 without boxes, 9 with them.
+    assert!(
+        found[1] >= 5 && found[1] >= 2 * found[0],
+        "true fruit found without boxes, with: {found:?}"
+    );
+}
