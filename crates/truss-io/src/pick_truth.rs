@@ -4,6 +4,10 @@
 //! `gt/pick_cameras.csv` (the camera's true position per frame) and `gt/pedicels/NNNNNN.png` (16-bit: the
 //! id of the fruit whose pedicel is seen at each pixel, 0 elsewhere).
 //!
+//! The camera looks along the track frame's +z without rotation, so a frame's camera-frame point is its
+//! track-frame point minus that frame's camera position; the growth axis and every direction are the same
+//! in both frames.
+//!
 //! Keypoint order (`truss_core::TomatoKeypoint`; geometry in `truss_sim::fruit`): `p1`, `p2` (where the calyx meets the fruit surface, image left and
 //! right), `bottom` (the outline's vertex opposite the calyx), `left`, `right` (the outline's other axis);
 //! flip order `[1, 0, 2, 4, 3]`. Visibility: 2 visible, 1 inside the image but hidden behind something
