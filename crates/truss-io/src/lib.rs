@@ -58,9 +58,12 @@ pub use label_sets::{CocoImage, CocoLabels, read_coco_labels, read_dataset_names
 pub use manifest::{SourceIdentity, check_count, count_file_hashes, file_hash, source_identity};
 pub use mot::{MotRecord, MotWriter, read_mot};
 pub use out_dir::{
-    COUNT_OUTPUT, DETECT_OUTPUT, OutputKind, RUN_OUTPUT, STEREO_OUTPUT, VAL_OUTPUT, prepare_output,
+    COUNT_OUTPUT, DETECT_OUTPUT, OutputKind, PICK_OUTPUT, RUN_OUTPUT, STEREO_OUTPUT, VAL_OUTPUT,
+    prepare_output,
 };
-pub use run::{FrameRecord, RunReader, RunWriter, paths, read_rgb_image, write_depth_png, write_rgb_png};
+pub use run::{
+    FrameRecord, RunReader, RunWriter, paths, read_depth_png, read_rgb_image, write_depth_png, write_rgb_png,
+};
 pub use stereo_files::{
     BOXES_HEADER, LOCATED_HEADER, POINTS_HEADER, read_gray_image, write_box_centres, write_located,
     write_points_csv, write_points_ply,

@@ -52,6 +52,13 @@ pub const DETECT_OUTPUT: OutputKind = OutputKind {
     entries: &["objects.csv", "images.csv", "annotated"],
 };
 
+/// The folder of `truss pick`: picks.csv (written last) and the annotated frames.
+pub const PICK_OUTPUT: OutputKind = OutputKind {
+    name: "pick",
+    manifest: "picks.csv",
+    entries: &["annotated"],
+};
+
 /// The folder of `truss val --out`: its report and the images of its misses.
 pub const VAL_OUTPUT: OutputKind = OutputKind {
     name: "val",

@@ -356,6 +356,15 @@ pub(crate) fn read_depth(path: &Path, referenced_by: &str, scale_m: f64) -> Resu
     })
 }
 
+/// Reads a 16-bit depth PNG given on the command line (an image + depth pair, not a run's frame), with
+/// `scale_m` metres per unit (RealSense: 0.001).
+///
+/// # Errors
+/// A missing or undecodable file, or any format but 16-bit grey.
+pub fn read_depth_png(path: &Path, scale_m: f64) -> Result<DepthImage, IoError> {
+    read_depth(path, "the command line", scale_m)
+}
+
 /// Encodes PNGs with fast settings: the renderer writes a 1280x720 RGB-D pair per frame and fast deflate
 /// keeps encoding well under the rendering time, at files about 1.5x larger than the best compression.
 fn png_encoder<W: std::io::Write>(w: W) -> image::codecs::png::PngEncoder<W> {

@@ -40,6 +40,17 @@ pub enum PipelineError {
     /// A growth step refused its cloud.
     #[error(transparent)]
     Grow(#[from] truss_grow::GrowError),
+    /// The picking pipeline refused its input or settings, or picks.csv could not be written or read.
+    #[error(transparent)]
+    Pick(#[from] truss_pick::PickError),
+    /// The picking pipeline refused one frame.
+    #[error("frame {frame}: {source}")]
+    PickAt {
+        /// The frame.
+        frame: u64,
+        /// What the pipeline said.
+        source: truss_pick::PickError,
+    },
     /// A setting outside its domain.
     #[error("{0}")]
     Setting(String),

@@ -1,0 +1,530 @@
+//! `truss pick`'s pipeline (seed 001): RGB-D frames — every frame of a run directory or recording, or one
+//! image + depth pair — through a pose model's fruit (five keypoints) and a segmentation model's pedicels
+//! into [`truss_pick::pick_frame`], written as `picks.csv` with annotated frames.
+//!
+//! The models plug in through two small traits, [`FruitFinder`] and [`PedicelFinder`]: ultralytics pose and
+//! seg ONNX models ([`PoseModel`], [`SegModel`], adapted by [`fruit_detections`] and [`pedicel_masks`]), or
+//! on a simulated run the oracle of [`crate::pick_oracle`].
+
+use std::path::Path;
+use std::time::Instant;
+
+use truss_core::{Camera, Frame, TOMATO_KEYPOINT_NAMES, TOMATO_KEYPOINTS};
+use truss_detect::yolo::{Layout, YoloModel, YoloObject, names_preview};
+use truss_io::{AtomicFile, FrameSource, IoError, read_depth_png, read_rgb_image, write_rgb_png};
+pub use truss_pick::{
+    CameraPose, FruitDetection, FruitPick, Keypoint, PedicelMask, PickInput, PickSettings, PickStatus,
+};
+
+use crate::PipelineError;
+pub use crate::pick_draw::annotate;
+
+/// Class names (any case, as a part of the name) a segmentation model's pedicel class goes by: the
+/// botanical names of a fruit's stem (pedicel; peduncle, used loosely for it in the picking literature)
+/// and the plain one (stem).
+pub const PEDICEL_NAMES: [&str; 3] = ["pedicel", "peduncle", "stem"];
+
+/// The folder of annotated frames inside a pick output.
+pub const ANNOTATED_DIR: &str = "annotated";
+/// The picks file inside a pick output.
+pub const PICKS_FILE: &str = "picks.csv";
+
+/// What finds the fruit with their five keypoints in a frame: a pose model, or the oracle.
+pub trait FruitFinder {
+    /// Appends the fruit of `frame` to `out`.
+    ///
+    /// # Errors
+    /// The model failed, or its output is not seed 001's five keypoints per fruit.
+    fn fruits(&mut self, frame: &Frame, out: &mut Vec<FruitDetection>) -> Result<(), PipelineError>;
+}
+
+/// What finds the pedicel instances in a frame: a segmentation model, the oracle, or nothing.
+pub trait PedicelFinder {
+    /// Appends the pedicels of `frame` to `out`.
+    ///
+    /// # Errors
+    /// The model failed.
+    fn pedicels(&mut self, frame: &Frame, out: &mut Vec<PedicelMask>) -> Result<(), PipelineError>;
+}
+
+/// A pedicel finder that finds none: every fruit comes out `no_pedicel` (a pose model without a seg model
+/// still gives keypoints, P3 and the growth vector).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoPedicels;
+
+impl PedicelFinder for NoPedicels {
+    fn pedicels(&mut self, _: &Frame, _: &mut Vec<PedicelMask>) -> Result<(), PipelineError> {
+        Ok(())
+    }
+}
+
+/// The message for a pose model whose objects carry `found` keypoints.
+fn keypoint_count_message(found: usize) -> String {
+    format!(
+        "pose model gives {found} keypoints; truss needs {TOMATO_KEYPOINTS} ({})",
+        TOMATO_KEYPOINT_NAMES.join(", ")
+    )
+}
+
+/// Checks that `model` (loaded from `path`) is a pose model with seed 001's five keypoints.
+///
+/// # Errors
+/// [`PipelineError::Setting`]: a model of another layout (no keypoints), or a keypoint count other than
+/// five.
+pub fn check_pose_model(model: &YoloModel, path: &Path) -> Result<(), PipelineError> {
+    match model.layout() {
+        Layout::Pose { keypoints, .. } if keypoints == TOMATO_KEYPOINTS => Ok(()),
+        Layout::Pose { keypoints, .. } => Err(PipelineError::Setting(format!(
+            "{}: {}",
+            path.display(),
+            keypoint_count_message(keypoints)
+        ))),
+        other => Err(PipelineError::Setting(format!(
+            "{}: the pose model gives no keypoints (its outputs are the {} layout); truss pick needs an \
+             ultralytics pose model with {TOMATO_KEYPOINTS} keypoints ({})",
+            path.display(),
+            layout_name(other),
+            TOMATO_KEYPOINT_NAMES.join(", ")
+        ))),
+    }
+}
+
+/// The name of a layout in messages.
+fn layout_name(layout: Layout) -> &'static str {
+    match layout {
+        Layout::Detect { .. } => "detect",
+        Layout::V5 { .. } => "YOLOv5 detect",
+        Layout::Pose { .. } => "pose",
+        Layout::Seg { .. } => "seg",
+    }
+}
+
+/// The first class of `names` that names a pedicel ([`PEDICEL_NAMES`], any case), if any.
+#[must_use]
+pub fn pedicel_class(names: &[String]) -> Option<usize> {
+    names.iter().position(|n| {
+        let n = n.to_ascii_lowercase();
+        PEDICEL_NAMES.iter().any(|p| n.contains(p))
+    })
+}
+
+/// Checks that `model` (loaded from `path`) is a segmentation model with a pedicel class, and returns
+/// that class's id.
+///
+/// # Errors
+/// [`PipelineError::Setting`]: a model of another layout (no masks), or no class named like a pedicel.
+pub fn check_seg_model(model: &YoloModel, path: &Path) -> Result<usize, PipelineError> {
+    if !matches!(model.layout(), Layout::Seg { .. }) {
+        return Err(PipelineError::Setting(format!(
+            "{}: the seg model gives no masks (its outputs are the {} layout); truss pick needs an ultralytics \
+             seg model with a pedicel class",
+            path.display(),
+            layout_name(model.layout())
+        )));
+    }
+    pedicel_class(model.names()).ok_or_else(|| {
+        PipelineError::Setting(format!(
+            "{}: the seg model has no class named like pedicel, peduncle or stem (its classes: {}); give \
+             --seg-names to rename them",
+            path.display(),
+            names_preview(model.names())
+        ))
+    })
+}
+
+/// A pose model's objects as fruit: class, score, box and the five keypoints, each keypoint's confidence
+/// the model's visibility (1 for models without one).
+///
+/// # Errors
+/// [`PipelineError::Setting`] when an object's keypoint count is not five.
+pub fn fruit_detections(
+    objects: &[YoloObject],
+    names: &[String],
+) -> Result<Vec<FruitDetection>, PipelineError> {
+    objects
+        .iter()
+        .map(|o| {
+            if o.keypoints.len() != TOMATO_KEYPOINTS {
+                return Err(PipelineError::Setting(keypoint_count_message(o.keypoints.len())));
+            }
+            Ok(FruitDetection {
+                class_id: o.class_id,
+                class: names
+                    .get(o.class_id)
+                    .cloned()
+                    .unwrap_or_else(|| format!("class{}", o.class_id)),
+                score: o.score,
+                bbox: o.bbox,
+                keypoints: o
+                    .keypoints
+                    .iter()
+                    .map(|k| Keypoint {
+                        x: f64::from(k.x),
+                        y: f64::from(k.y),
+                        confidence: f64::from(k.visibility),
+                    })
+                    .collect(),
+            })
+        })
+        .collect()
+}
+
+/// A segmentation model's objects of class `pedicel_class` as pedicel masks (objects without a mask are
+/// skipped).
+#[must_use]
+pub fn pedicel_masks(objects: &[YoloObject], pedicel_class: usize) -> Vec<PedicelMask> {
+    objects
+        .iter()
+        .filter(|o| o.class_id == pedicel_class)
+        .filter_map(|o| {
+            let m = o.mask.as_ref()?;
+            Some(PedicelMask {
+                score: o.score,
+                x: m.x,
+                y: m.y,
+                width: m.width,
+                height: m.height,
+                bits: m.bits.clone(),
+            })
+        })
+        .collect()
+}
+
+/// An ultralytics pose model as a [`FruitFinder`].
+pub struct PoseModel {
+    model: YoloModel,
+    objects: Vec<YoloObject>,
+}
+
+impl PoseModel {
+    /// Wraps `model` (loaded from `path`, named in errors).
+    ///
+    /// # Errors
+    /// As [`check_pose_model`].
+    pub fn new(model: YoloModel, path: &Path) -> Result<Self, PipelineError> {
+        check_pose_model(&model, path)?;
+        Ok(Self {
+            model,
+            objects: Vec::new(),
+        })
+    }
+}
+
+impl FruitFinder for PoseModel {
+    fn fruits(&mut self, frame: &Frame, out: &mut Vec<FruitDetection>) -> Result<(), PipelineError> {
+        self.objects.clear();
+        self.model
+            .detect(&frame.rgb, &mut self.objects)
+            .map_err(|source| PipelineError::AtFrame {
+                frame: frame.index,
+                source,
+            })?;
+        out.extend(fruit_detections(&self.objects, self.model.names())?);
+        Ok(())
+    }
+}
+
+/// An ultralytics seg model's pedicel class as a [`PedicelFinder`].
+pub struct SegModel {
+    model: YoloModel,
+    class: usize,
+    objects: Vec<YoloObject>,
+}
+
+impl SegModel {
+    /// Wraps `model` (loaded from `path`, named in errors).
+    ///
+    /// # Errors
+    /// As [`check_seg_model`].
+    pub fn new(model: YoloModel, path: &Path) -> Result<Self, PipelineError> {
+        let class = check_seg_model(&model, path)?;
+        Ok(Self {
+            model,
+            class,
+            objects: Vec::new(),
+        })
+    }
+}
+
+impl PedicelFinder for SegModel {
+    fn pedicels(&mut self, frame: &Frame, out: &mut Vec<PedicelMask>) -> Result<(), PipelineError> {
+        self.objects.clear();
+        self.model
+            .detect(&frame.rgb, &mut self.objects)
+            .map_err(|source| PipelineError::AtFrame {
+                frame: frame.index,
+                source,
+            })?;
+        out.extend(pedicel_masks(&self.objects, self.class));
+        Ok(())
+    }
+}
+
+/// One colour image with its aligned depth image as a one-frame [`FrameSource`] (frame 0, no odometry).
+pub struct ImagePair {
+    camera: Camera,
+    frame: Option<Frame>,
+}
+
+impl ImagePair {
+    /// Reads the colour image at `rgb` and the 16-bit depth PNG at `depth` (in `camera`'s depth scale).
+    ///
+    /// # Errors
+    /// Either file missing or undecodable, depth that is not 16-bit grey.
+    pub fn open(rgb: &Path, depth: &Path, camera: Camera) -> Result<Self, PipelineError> {
+        let frame = Frame {
+            index: 0,
+            timestamp_s: 0.0,
+            rgb: read_rgb_image(rgb)?,
+            depth: Some(read_depth_png(depth, camera.depth_scale_m)?),
+            odometry: None,
+        };
+        Ok(Self {
+            camera,
+            frame: Some(frame),
+        })
+    }
+}
+
+impl FrameSource for ImagePair {
+    fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    fn next_frame(&mut self) -> Option<Result<Frame, IoError>> {
+        self.frame.take().map(Ok)
+    }
+}
+
+/// How [`pick_source`] runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PickOptions {
+    /// The picking pipeline's settings.
+    pub settings: PickSettings,
+    /// Annotate every Nth frame (1: every frame).
+    pub annotate_every: u64,
+}
+
+impl Default for PickOptions {
+    fn default() -> Self {
+        Self {
+            settings: PickSettings::default(),
+            annotate_every: 1,
+        }
+    }
+}
+
+/// Seconds spent in each stage of [`pick_source`], summed over the frames.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PickTimes {
+    /// Reading and decoding the frames.
+    pub read_s: f64,
+    /// The fruit and pedicel finders (the models).
+    pub find_s: f64,
+    /// [`truss_pick::pick_frame`].
+    pub pick_s: f64,
+    /// Drawing and writing the annotated frames and picks.csv.
+    pub write_s: f64,
+}
+
+impl PickTimes {
+    /// The whole pipeline's time.
+    #[must_use]
+    pub fn total_s(&self) -> f64 {
+        self.read_s + self.find_s + self.pick_s + self.write_s
+    }
+}
+
+/// What [`pick_source`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PickOutcome {
+    /// Frames picked.
+    pub frames: u64,
+    /// Fruit found in them.
+    pub fruits: usize,
+    /// Pedicel instances found in them.
+    pub pedicels: usize,
+    /// Fruit per status, in [`PickStatus::ALL`]'s order.
+    pub by_status: [usize; PickStatus::ALL.len()],
+    /// Time per stage.
+    pub times: PickTimes,
+}
+
+impl PickOutcome {
+    /// Fruit of `status`.
+    #[must_use]
+    pub fn count(&self, status: PickStatus) -> usize {
+        PickStatus::ALL
+            .iter()
+            .position(|&s| s == status)
+            .map_or(0, |i| self.by_status[i])
+    }
+}
+
+/// The camera's pose in the track frame for a frame: along the track by its odometry, as truss-count
+/// places fruit (the origin for frames without odometry).
+#[must_use]
+pub fn camera_pose(frame: &Frame) -> CameraPose {
+    frame
+        .odometry
+        .map_or_else(CameraPose::identity, |o| CameraPose::along_track(o.x_m))
+}
+
+/// Runs every frame of `source` through `fruits`, `pedicels` and [`truss_pick::pick_frame`], writing
+/// `out/picks.csv` (last, whole or not at all) and `out/annotated/NNNNNN.png` for every
+/// `annotate_every`-th frame. `out` must exist (`truss_io::prepare_output` with `PICK_OUTPUT`).
+///
+/// Steps per frame: 1. read it (frames without depth refused); 2. the fruit and pedicels; 3. pick them
+/// (the camera's pose from the odometry, [`camera_pose`]); 4. count statuses and, where due, write the
+/// annotated frame. Then 5. picks.csv.
+///
+/// # Errors
+/// A frame that cannot be read or has no depth, a finder failing, the pipeline refusing its input, or an
+/// output that cannot be written.
+pub fn pick_source(
+    source: &mut dyn FrameSource,
+    fruits: &mut dyn FruitFinder,
+    pedicels: &mut dyn PedicelFinder,
+    out: &Path,
+    options: &PickOptions,
+) -> Result<PickOutcome, PipelineError> {
+    options.settings.validate()?;
+    let annotated = out.join(ANNOTATED_DIR);
+    std::fs::create_dir_all(&annotated).map_err(|e| IoError::os(&annotated, e))?;
+    let k = source.camera().intrinsics;
+    let every = options.annotate_every.max(1);
+    let mut outcome = PickOutcome::default();
+    let mut picks: Vec<FruitPick> = Vec::new();
+    let (mut found, mut masks) = (Vec::new(), Vec::new());
+    loop {
+        // 1. The next frame, with depth.
+        let t0 = Instant::now();
+        let Some(frame) = source.next_frame() else { break };
+        let frame = frame?;
+        let Some(depth) = frame.depth.as_ref() else {
+            return Err(PipelineError::Setting(format!(
+                "frame {} has no depth: truss pick needs RGB-D frames (a depth image aligned to the colour \
+                 image)",
+                frame.index
+            )));
+        };
+        // 2. Fruit and pedicels.
+        let t1 = Instant::now();
+        found.clear();
+        masks.clear();
+        fruits.fruits(&frame, &mut found)?;
+        pedicels.pedicels(&frame, &mut masks)?;
+        // 3. Picking.
+        let t2 = Instant::now();
+        let input = PickInput {
+            frame: frame.index,
+            rgb: &frame.rgb,
+            depth,
+            intrinsics: k,
+            pose: camera_pose(&frame),
+            fruits: &found,
+            pedicels: &masks,
+        };
+        let frame_picks =
+            truss_pick::pick_frame(&input, &options.settings).map_err(|source| PipelineError::PickAt {
+                frame: frame.index,
+                source,
+            })?;
+        // 4. Statuses and the annotated frame.
+        let t3 = Instant::now();
+        for p in &frame_picks {
+            if let Some(i) = PickStatus::ALL.iter().position(|&s| s == p.status) {
+                outcome.by_status[i] += 1;
+            }
+        }
+        if frame.index % every == 0 {
+            let mut img = frame.rgb.clone();
+            annotate(&mut img, &k, &frame_picks, &masks);
+            write_rgb_png(&annotated.join(format!("{:06}.png", frame.index)), &img)?;
+        }
+        outcome.frames += 1;
+        outcome.fruits += frame_picks.len();
+        outcome.pedicels += masks.len();
+        picks.extend(frame_picks);
+        let t4 = Instant::now();
+        outcome.times.read_s += (t1 - t0).as_secs_f64();
+        outcome.times.find_s += (t2 - t1).as_secs_f64();
+        outcome.times.pick_s += (t3 - t2).as_secs_f64();
+        outcome.times.write_s += (t4 - t3).as_secs_f64();
+    }
+    // 5. picks.csv, whole or not at all.
+    let t = Instant::now();
+    let path = out.join(PICKS_FILE);
+    let mut file = AtomicFile::create(&path)?;
+    truss_pick::write_picks(&mut file, &picks)?;
+    file.commit()?;
+    outcome.times.write_s += t.elapsed().as_secs_f64();
+    Ok(outcome)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use truss_core::BBox;
+    use truss_detect::yolo::{Keypoint as YoloKeypoint, Mask};
+
+    fn object(class_id: usize, keypoints: usize) -> YoloObject {
+        YoloObject {
+            class_id,
+            score: 0.8,
+            bbox: BBox::new(10.0, 10.0, 40.0, 40.0),
+            keypoints: (0..keypoints)
+                .map(|i| YoloKeypoint {
+                    x: i as f32,
+                    y: 2.0 * i as f32,
+                    visibility: 0.25,
+                })
+                .collect(),
+            mask: None,
+        }
+    }
+
+    #[test]
+    fn pose_objects_become_fruit_and_a_wrong_count_is_named() {
+        let names = vec!["fruit_mature".to_owned(), "fruit_immature".to_owned()];
+        let fruit = fruit_detections(&[object(1, 5)], &names).unwrap_or_default();
+        assert_eq!(fruit.len(), 1);
+        assert_eq!(fruit[0].class, "fruit_immature");
+        assert_eq!(
+            fruit[0].keypoints[3],
+            Keypoint {
+                x: 3.0,
+                y: 6.0,
+                confidence: 0.25
+            }
+        );
+        let e = fruit_detections(&[object(0, 17)], &names)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert_eq!(
+            e,
+            "pose model gives 17 keypoints; truss needs 5 (p1, p2, bottom, left, right)"
+        );
+    }
+
+    #[test]
+    fn pedicel_classes_by_name_and_their_masks() {
+        let names = |n: &[&str]| n.iter().map(|s| (*s).to_owned()).collect::<Vec<_>>();
+        assert_eq!(pedicel_class(&names(&["fruit", "Tomato_Pedicel"])), Some(1));
+        assert_eq!(pedicel_class(&names(&["peduncle"])), Some(0));
+        assert_eq!(pedicel_class(&names(&["fruit", "leaf"])), None);
+        let mut with_mask = object(1, 0);
+        with_mask.mask = Some(Mask {
+            x: 3,
+            y: 4,
+            width: 2,
+            height: 1,
+            bits: vec![true, false],
+        });
+        let masks = pedicel_masks(&[object(1, 0), with_mask, object(0, 0)], 1);
+        assert_eq!(masks.len(), 1);
+        assert_eq!((masks[0].x, masks[0].y, masks[0].width), (3, 4, 2));
+        assert_eq!(masks[0].pixels(10, 10).collect::<Vec<_>>(), vec![(3, 4)]);
+    }
+}

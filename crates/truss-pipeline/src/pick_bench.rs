@@ -1,0 +1,101 @@
+//! `truss bench pick`: the picking pipeline's speed on a run — `pick_frame` alone on frames and detections
+//! held in memory, and the whole of `truss pick` (read, models, pick, annotate, write) per frame.
+
+use std::path::Path;
+use std::time::Instant;
+
+use truss_core::Frame;
+use truss_io::{FrameSource, RunReader};
+use truss_pick::{FruitDetection, PedicelMask, PickInput};
+
+use crate::PipelineError;
+use crate::pick::{FruitFinder, PedicelFinder, PickOptions, PickTimes, camera_pose, pick_source};
+
+/// What [`pick_bench`] measured.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PickBench {
+    /// Frames of the run.
+    pub frames: u64,
+    /// Fruit the finders gave over them.
+    pub fruits: usize,
+    /// `pick_frame` frames per second, best of the passes, one thread.
+    pub pick_frame_fps: f64,
+    /// The whole `truss pick` per frame, frames per second.
+    pub whole_fps: f64,
+    /// The whole run's time per stage.
+    pub times: PickTimes,
+    /// Passes of `pick_frame` over the frames.
+    pub repeat: usize,
+}
+
+/// Measures the picking pipeline on the run at `run` with `fruits` and `pedicels`, writing the whole
+/// run's output into `out` (an empty scratch folder).
+///
+/// Steps: 1. the whole pipeline once ([`pick_source`], every frame annotated as `truss pick` does);
+/// 2. the frames and the finders' output loaded into memory; 3. `pick_frame` over them `repeat` times, the
+/// best pass kept.
+///
+/// # Errors
+/// As [`pick_source`]; `repeat` of zero.
+pub fn pick_bench(
+    run: &Path,
+    fruits: &mut dyn FruitFinder,
+    pedicels: &mut dyn PedicelFinder,
+    options: &PickOptions,
+    repeat: usize,
+    out: &Path,
+) -> Result<PickBench, PipelineError> {
+    if repeat == 0 {
+        return Err(PipelineError::Setting("--repeat must be at least 1".into()));
+    }
+    // 1. The whole pipeline.
+    let outcome = pick_source(&mut RunReader::open(run)?, fruits, pedicels, out, options)?;
+    // 2. Frames and detections in memory (the finders run again: the oracle's jitter is a function of the
+    //    frame, so they give the same).
+    let mut reader = RunReader::open(run)?;
+    let k = reader.camera().intrinsics;
+    let mut held: Vec<(Frame, Vec<FruitDetection>, Vec<PedicelMask>)> = Vec::new();
+    while let Some(frame) = reader.next_frame() {
+        let frame = frame?;
+        let (mut f, mut p) = (Vec::new(), Vec::new());
+        fruits.fruits(&frame, &mut f)?;
+        pedicels.pedicels(&frame, &mut p)?;
+        held.push((frame, f, p));
+    }
+    // 3. pick_frame alone, best of `repeat`.
+    let mut best = f64::INFINITY;
+    for _ in 0..repeat {
+        let t = Instant::now();
+        for (frame, f, p) in &held {
+            let Some(depth) = frame.depth.as_ref() else {
+                continue;
+            };
+            let input = PickInput {
+                frame: frame.index,
+                rgb: &frame.rgb,
+                depth,
+                intrinsics: k,
+                pose: camera_pose(frame),
+                fruits: f,
+                pedicels: p,
+            };
+            let picks = truss_pick::pick_frame(&input, &options.settings).map_err(|source| {
+                PipelineError::PickAt {
+                    frame: frame.index,
+                    source,
+                }
+            })?;
+            std::hint::black_box(picks);
+        }
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    let rate = |n: u64, s: f64| if s > 0.0 { n as f64 / s } else { 0.0 };
+    Ok(PickBench {
+        frames: outcome.frames,
+        fruits: outcome.fruits,
+        pick_frame_fps: rate(held.len() as u64, best),
+        whole_fps: rate(outcome.frames, outcome.times.total_s()),
+        times: outcome.times,
+        repeat,
+    })
+}

@@ -1,0 +1,413 @@
+//! `truss eval-pick`: a pick output's `picks.csv` scored against its simulated run's picking truth.
+//!
+//! Per frame, the true fruit are the fruit within the arm's reach ([`REACH_M`]) that the pose export labels
+//! (`pick_oracle::labelled_fruit`: visible share and box size); the others are COCO's ignored labels (a
+//! detection of one is neither right nor wrong), and detections whose own 3D centre lies beyond reach are
+//! left out. Keypoint AP is COCOeval's (class-agnostic, [`TOMATO_SIGMAS`] with `truss_metrics::keypoints::oks`,
+//! the box area as `s²`, greedy matching best score first, 101-point interpolated precision) with its
+//! 20-detections-per-image cap lifted (`maxDets` covering every detection, as ultralytics' pose validation
+//! does): an overview frame holds up to fifty fruit. The picking figures use the matches at OKS 0.5; each
+//! true fruit is then scored by `truss_pick::eval` in the
+//! camera frame (the truth moved there by the camera's true position, `gt/pick_cameras.csv`): growth
+//! direction against the true axis, truss's cut point and the seed's P against the true pedicel's centre
+//! line, success within its radius plus `success_tolerance_m`. The success rates count fruit whose pedicel
+//! is visible: at least the seg export's `MIN_PEDICEL_PX` pixels in the frame.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use truss_io::pick_truth::{self, GtFrameKeypoints, GtPickFruit};
+use truss_io::{BoxesReader, GtBox, IoError, gt_files, paths};
+use truss_metrics::coco::{IOU_STEPS, RECALL_POINTS, iou_thresholds};
+use truss_metrics::keypoints::{ImageKeypoints, KeypointDt, KeypointGt, PCK_ALPHA, TOMATO_SIGMAS, oks};
+use truss_pick::eval::{PickErrors, PickSummary, PickTruth, angle_deg, quantile, score_pick, summarise};
+use truss_pick::{FruitPick, PickSettings, PickStatus};
+
+use crate::PipelineError;
+use crate::pick::PICKS_FILE;
+
+/// Fruit are scored within this many metres of the camera along its axis: 0.7, the counting pipeline's
+/// depth gate (seed 000), beyond which lie the far side of the ridge (0.74 m and more) and the next ridge;
+/// the seed's arm reaches the target ridge it faces, 0.2–0.5 m away.
+pub const REACH_M: f64 = 0.7;
+use crate::pick_oracle::labelled_fruit;
+
+/// A pick output's figures against the truth.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PickEvaluation {
+    /// Frames of the run scored.
+    pub frames: usize,
+    /// Detections in picks.csv.
+    pub detections: usize,
+    /// Keypoint AP at OKS 0.5 (COCOeval, [`TOMATO_SIGMAS`]); `None` without true fruit.
+    pub keypoint_ap50: Option<f64>,
+    /// Keypoint AP over OKS 0.50:0.05:0.95.
+    pub keypoint_ap50_95: Option<f64>,
+    /// PCK@0.05 over every labelled keypoint of the true fruit (a missed fruit's keypoints count as wrong).
+    pub pck05: f64,
+    /// The picking figures (truss's and the seed's P) over the true fruit.
+    pub summary: PickSummary,
+    /// Median angle of the seed's q1 (bottom keypoint to P3) to the true growth axis, degrees.
+    pub seed_angle_median_deg: Option<f64>,
+    /// Its 90th percentile.
+    pub seed_angle_p90_deg: Option<f64>,
+    /// Detections per status, in [`PickStatus::ALL`]'s order.
+    pub by_status: [usize; PickStatus::ALL.len()],
+    /// Detections within reach scored (the others' own centre lies beyond [`REACH_M`]).
+    pub detections_in_reach: usize,
+    /// Most detections within reach of one frame: above COCOeval's 20 the keypoint AP leaves the
+    /// lowest-scoring out.
+    pub max_frame_detections: usize,
+}
+
+impl PickEvaluation {
+    /// The seed's "successfully detected" share: true fruit a detection matched, over all true fruit.
+    #[must_use]
+    pub fn detected_share(&self) -> f64 {
+        if self.summary.fruits == 0 {
+            0.0
+        } else {
+            self.summary.detected as f64 / self.summary.fruits as f64
+        }
+    }
+
+    /// The figures as one JSON object (`truss eval-pick --json`).
+    #[must_use]
+    pub fn to_json(&self) -> serde_json::Value {
+        let s = &self.summary;
+        let statuses: serde_json::Map<String, serde_json::Value> = PickStatus::ALL
+            .iter()
+            .zip(self.by_status)
+            .map(|(st, n)| (st.name().to_owned(), n.into()))
+            .collect();
+        serde_json::json!({
+            "frames": self.frames,
+            "detections": self.detections,
+            "detections_in_reach": self.detections_in_reach,
+            "max_frame_detections": self.max_frame_detections,
+            "reach_m": REACH_M,
+            "fruits": s.fruits,
+            "detected": s.detected,
+            "detected_share": self.detected_share(),
+            "pedicel_visible": s.pedicel_visible,
+            "keypoint_ap50": self.keypoint_ap50,
+            "keypoint_ap50_95": self.keypoint_ap50_95,
+            "keypoint_sigmas": TOMATO_SIGMAS,
+            "pck05": self.pck05,
+            "angle_median_deg": s.angle_median_deg,
+            "angle_p90_deg": s.angle_p90_deg,
+            "seed_angle_median_deg": self.seed_angle_median_deg,
+            "seed_angle_p90_deg": self.seed_angle_p90_deg,
+            "cut_median_mm": s.cut_median_mm,
+            "cut_p90_mm": s.cut_p90_mm,
+            "seed_p_median_mm": s.seed_median_mm,
+            "seed_p_p90_mm": s.seed_p90_mm,
+            "success_rate": s.success_rate,
+            "seed_success_rate": s.seed_success_rate,
+            "statuses": statuses,
+        })
+    }
+}
+
+/// A run's picking truth, read once.
+struct Truth {
+    fruits: BTreeMap<u64, GtPickFruit>,
+    keypoints: BTreeMap<u64, Vec<GtFrameKeypoints>>,
+    cameras: BTreeMap<u64, [f64; 3]>,
+    boxes: BTreeMap<u64, Vec<GtBox>>,
+}
+
+/// Reads `run`'s picking truth.
+fn read_truth(run: &Path) -> Result<Truth, PipelineError> {
+    let gt = run.join(paths::GT_DIR);
+    let keypoints_path = gt.join(pick_truth::files::KEYPOINTS);
+    if !keypoints_path.is_file() {
+        return Err(PipelineError::Setting(format!(
+            "{}: no picking truth (gt/{} is missing): truss eval-pick scores runs of `truss sim --preset pick`",
+            run.display(),
+            pick_truth::files::KEYPOINTS
+        )));
+    }
+    let fruits = pick_truth::read_pick_fruits(&gt.join(pick_truth::files::PICK_FRUITS))?
+        .into_iter()
+        .map(|f| (f.id, f))
+        .collect();
+    let mut keypoints: BTreeMap<u64, Vec<GtFrameKeypoints>> = BTreeMap::new();
+    for k in pick_truth::read_keypoints(&keypoints_path)? {
+        keypoints.entry(k.frame).or_default().push(k);
+    }
+    let cameras: BTreeMap<u64, [f64; 3]> =
+        pick_truth::read_pick_cameras(&gt.join(pick_truth::files::PICK_CAMERAS))?
+            .into_iter()
+            .collect();
+    let mut reader = BoxesReader::open(&gt.join(gt_files::BOXES))?;
+    let mut boxes = BTreeMap::new();
+    for &frame in cameras.keys() {
+        let mut b = Vec::new();
+        reader.boxes_for(frame, &mut b)?;
+        boxes.insert(frame, b);
+    }
+    Ok(Truth {
+        fruits,
+        keypoints,
+        cameras,
+        boxes,
+    })
+}
+
+/// One true fruit of a frame: its label for the keypoint metrics and, when scored, its picking truth.
+fn labels(truth: &Truth, frame: u64) -> Vec<(KeypointGt, Option<PickTruth>)> {
+    let camera = truth.cameras.get(&frame).copied().unwrap_or_default();
+    let to_camera = |p: [f64; 3]| [p[0] - camera[0], p[1] - camera[1], p[2] - camera[2]];
+    let rows = truth.keypoints.get(&frame).map_or(&[][..], Vec::as_slice);
+    let boxes = truth.boxes.get(&frame).map_or(&[][..], Vec::as_slice);
+    let mut out = Vec::new();
+    for b in boxes.iter().filter(|b| b.class.is_fruit()) {
+        let (Some(row), Some(fruit)) = (rows.iter().find(|r| r.fruit_id == b.id), truth.fruits.get(&b.id))
+        else {
+            continue;
+        };
+        let centre_z = fruit.center_m[2] - camera[2];
+        let scored = labelled_fruit(b) && centre_z <= REACH_M;
+        let keypoints = row
+            .keypoints
+            .iter()
+            .map(|k| {
+                if scored && k.visibility > 0 {
+                    [k.u, k.v, f64::from(k.visibility)]
+                } else {
+                    [0.0; 3]
+                }
+            })
+            .collect();
+        let label = KeypointGt {
+            class: 0,
+            bbox: b.bbox,
+            area: f64::from(b.bbox.width()) * f64::from(b.bbox.height()),
+            keypoints,
+        };
+        let pick = scored.then(|| PickTruth {
+            q1: fruit.axis,
+            pedicel_m: fruit.pedicel_m.iter().map(|&p| to_camera(p)).collect(),
+            pedicel_radius_m: fruit.pedicel_radius_m,
+            pedicel_visible: row.pedicel_px as usize >= truss_sim::yolo_pick::MIN_PEDICEL_PX,
+        });
+        out.push((label, pick));
+    }
+    out
+}
+
+/// Whether a pick's fruit lies within reach by its own estimate (centre, else P3); a pick without 3D is
+/// kept (it may be a near fruit whose depth failed).
+fn in_reach(p: &FruitPick) -> bool {
+    p.camera
+        .centre_m
+        .or(p.camera.p3_m)
+        .is_none_or(|c| c[2] <= REACH_M)
+}
+
+/// What a detection is at one OKS threshold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Outcome {
+    /// Matched to a scored true fruit.
+    Hit,
+    /// Matched to nothing.
+    Miss,
+    /// Matched to an ignored label: neither.
+    Ignored,
+}
+
+/// COCOeval's greedy matching of one frame at OKS threshold `t`, without its detection cap: detections best
+/// score first (ties in input order) each take the unmatched scored label (`scored[g]`) of highest OKS at
+/// least `t`, else an unmatched ignored one (and are then ignored). Returns each label's detection and
+/// each detection's outcome.
+fn match_at(image: &ImageKeypoints, scored: &[bool], t: f64) -> (Vec<Option<usize>>, Vec<Outcome>) {
+    let mut order: Vec<usize> = (0..image.dt.len()).collect();
+    order.sort_by(|&a, &b| image.dt[b].score.total_cmp(&image.dt[a].score));
+    let mut label: Vec<Option<usize>> = vec![None; image.gt.len()];
+    let mut outcome = vec![Outcome::Miss; image.dt.len()];
+    for d in order {
+        let best = |want: bool| {
+            (0..image.gt.len())
+                .filter(|&g| label[g].is_none() && scored[g] == want)
+                .map(|g| (g, oks(&image.gt[g], &image.dt[d].keypoints, &TOMATO_SIGMAS)))
+                .filter(|&(_, o)| o >= t)
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(g, _)| g)
+        };
+        if let Some(g) = best(true) {
+            label[g] = Some(d);
+            outcome[d] = Outcome::Hit;
+        } else if let Some(g) = best(false) {
+            label[g] = Some(d);
+            outcome[d] = Outcome::Ignored;
+        }
+    }
+    (label, outcome)
+}
+
+/// COCOeval's AP per threshold from every frame's detections `(score, outcome per threshold)` and the
+/// number of scored labels; `None` without any.
+fn average_precision(
+    mut dets: Vec<(f32, [Outcome; IOU_STEPS])>,
+    positives: usize,
+) -> Option<[f64; IOU_STEPS]> {
+    if positives == 0 {
+        return None;
+    }
+    // 1. Best first, stable; 2. cumulative precision and recall; 3. the precision envelope; 4. sampled at
+    //    101 recall points (np.searchsorted, side 'left').
+    dets.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut ap = [0.0; IOU_STEPS];
+    for (t, ap_t) in ap.iter_mut().enumerate() {
+        let (mut tp, mut fp) = (0.0_f64, 0.0_f64);
+        let (mut rc, mut pr) = (Vec::with_capacity(dets.len()), Vec::with_capacity(dets.len()));
+        for d in &dets {
+            match d.1[t] {
+                Outcome::Hit => tp += 1.0,
+                Outcome::Miss => fp += 1.0,
+                Outcome::Ignored => {}
+            }
+            rc.push(tp / positives as f64);
+            pr.push(tp / (tp + fp + f64::EPSILON));
+        }
+        for i in (1..pr.len()).rev() {
+            pr[i - 1] = pr[i - 1].max(pr[i]);
+        }
+        let sum: f64 = (0..RECALL_POINTS)
+            .map(|i| {
+                let r = i as f64 * 0.01;
+                pr.get(rc.partition_point(|&x| x < r)).copied().unwrap_or(0.0)
+            })
+            .sum();
+        *ap_t = sum / RECALL_POINTS as f64;
+    }
+    Some(ap)
+}
+
+/// PCK's counts for one frame: of the labelled keypoints of scored labels, those within
+/// [`PCK_ALPHA`] of the box's longer side of the detection matched at OKS 0.5; `(correct, labelled)`.
+fn pck_counts(image: &ImageKeypoints, scored: &[bool], matched: &[Option<usize>]) -> (usize, usize) {
+    let (mut correct, mut labelled) = (0, 0);
+    for (g, gt) in image.gt.iter().enumerate().filter(|(g, _)| scored[*g]) {
+        let tolerance = PCK_ALPHA * f64::from(gt.bbox.width().max(gt.bbox.height()));
+        for (i, k) in gt.keypoints.iter().enumerate().filter(|(_, k)| k[2] > 0.0) {
+            labelled += 1;
+            let hit = matched[g]
+                .and_then(|d| image.dt[d].keypoints.get(i))
+                .is_some_and(|dk| (dk[0] - k[0]).hypot(dk[1] - k[1]) <= tolerance);
+            correct += usize::from(hit);
+        }
+    }
+    (correct, labelled)
+}
+
+/// Scores the picks in `dir/picks.csv` against `run`'s picking truth with `settings`' success tolerance.
+///
+/// Steps: 1. read the truth and the picks (a pick of a frame the run lacks is refused); 2. per frame, the
+/// true fruit as keypoint labels and the picks as detections; 3. match them at OKS 0.5 and score each
+/// true fruit (its matched pick, or a miss); 4. keypoint AP, PCK@0.05 and the summary.
+///
+/// # Errors
+/// A run without picking truth, an unreadable picks.csv, picks of frames the run does not have, or
+/// settings out of their domain.
+pub fn evaluate_picks(
+    run: &Path,
+    dir: &Path,
+    settings: &PickSettings,
+) -> Result<PickEvaluation, PipelineError> {
+    settings.validate()?;
+    // 1. Truth and picks.
+    let truth = read_truth(run)?;
+    let path = dir.join(PICKS_FILE);
+    let file = std::fs::File::open(&path).map_err(|e| IoError::os(&path, e))?;
+    let picks = truss_pick::read_picks(std::io::BufReader::new(file))?;
+    let mut by_frame: BTreeMap<u64, Vec<&FruitPick>> = BTreeMap::new();
+    let mut eval = PickEvaluation {
+        detections: picks.len(),
+        ..PickEvaluation::default()
+    };
+    for p in &picks {
+        if !truth.cameras.contains_key(&p.frame) {
+            return Err(PipelineError::Setting(format!(
+                "{}: names frame {}, which {} does not have: the picks are not this run's",
+                path.display(),
+                p.frame,
+                run.display()
+            )));
+        }
+        if let Some(i) = PickStatus::ALL.iter().position(|&s| s == p.status) {
+            eval.by_status[i] += 1;
+        }
+        by_frame.entry(p.frame).or_default().push(p);
+    }
+    let (mut frames, mut positives, mut pck_correct, mut pck_labelled) = (0, 0, 0, 0);
+    let mut all_dets: Vec<(f32, [Outcome; IOU_STEPS])> = Vec::new();
+    let mut errors: Vec<PickErrors> = Vec::new();
+    let mut seed_angles = Vec::new();
+    for &frame in truth.cameras.keys() {
+        // 2. Labels and detections.
+        let (gt, picking): (Vec<KeypointGt>, Vec<Option<PickTruth>>) =
+            labels(&truth, frame).into_iter().unzip();
+        let dets: Vec<&FruitPick> = by_frame
+            .get(&frame)
+            .map_or(&[][..], Vec::as_slice)
+            .iter()
+            .copied()
+            .filter(|p| in_reach(p))
+            .collect();
+        eval.detections_in_reach += dets.len();
+        eval.max_frame_detections = eval.max_frame_detections.max(dets.len());
+        let image = ImageKeypoints {
+            gt,
+            dt: dets
+                .iter()
+                .map(|p| KeypointDt {
+                    class: 0,
+                    score: p.score,
+                    keypoints: p.keypoints.iter().map(|k| [k.x, k.y, k.confidence]).collect(),
+                })
+                .collect(),
+        };
+        // 3. Matches per threshold; the picking figures from those at OKS 0.5.
+        let scored: Vec<bool> = picking.iter().map(Option::is_some).collect();
+        positives += scored.iter().filter(|s| **s).count();
+        let mut per_det = vec![[Outcome::Miss; IOU_STEPS]; image.dt.len()];
+        let mut matched = Vec::new();
+        for (t, &threshold) in iou_thresholds().iter().enumerate() {
+            let (label, outcome) = match_at(&image, &scored, threshold);
+            for (d, o) in outcome.into_iter().enumerate() {
+                per_det[d][t] = o;
+            }
+            if t == 0 {
+                matched = label;
+            }
+        }
+        all_dets.extend(image.dt.iter().map(|d| d.score).zip(per_det));
+        let (c, n) = pck_counts(&image, &scored, &matched);
+        (pck_correct, pck_labelled) = (pck_correct + c, pck_labelled + n);
+        for (g, t) in picking.iter().enumerate() {
+            let Some(t) = t else { continue };
+            let pick = matched[g].map(|d| &dets[d].camera);
+            errors.push(score_pick(pick, t, settings));
+            if let Some(a) = pick.and_then(|p| p.q1_seed).and_then(|q| angle_deg(q, t.q1)) {
+                seed_angles.push(a);
+            }
+        }
+        frames += 1;
+    }
+    // 4. The figures.
+    let ap = average_precision(all_dets, positives);
+    eval.frames = frames;
+    eval.keypoint_ap50 = ap.map(|a| a[0]);
+    eval.keypoint_ap50_95 = ap.map(|a| a.iter().sum::<f64>() / IOU_STEPS as f64);
+    eval.pck05 = if pck_labelled == 0 {
+        0.0
+    } else {
+        pck_correct as f64 / pck_labelled as f64
+    };
+    eval.summary = summarise(&errors);
+    eval.seed_angle_median_deg = quantile(&seed_angles, 0.5);
+    eval.seed_angle_p90_deg = quantile(&seed_angles, 0.9);
+    Ok(eval)
+}
