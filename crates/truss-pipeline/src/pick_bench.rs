@@ -36,7 +36,7 @@ pub struct PickBench {
 /// best pass kept.
 ///
 /// # Errors
-/// As [`pick_source`]; `repeat` of zero.
+/// As [`pick_source`]; `repeat` of zero; finders that do not give the same fruit twice.
 pub fn pick_bench(
     run: &Path,
     fruits: &mut dyn FruitFinder,
@@ -61,6 +61,14 @@ pub fn pick_bench(
         fruits.fruits(&frame, &mut f)?;
         pedicels.pedicels(&frame, &mut p)?;
         held.push((frame, f, p));
+    }
+    let again: usize = held.iter().map(|h| h.1.len()).sum();
+    if again != outcome.fruits {
+        return Err(PipelineError::Setting(format!(
+            "the fruit finder gave {} fruit on the first pass and {again} on the second: pick_frame would be \
+             timed on other input than truss pick ran",
+            outcome.fruits
+        )));
     }
     // 3. pick_frame alone, best of `repeat`.
     let mut best = f64::INFINITY;

@@ -98,8 +98,8 @@ fn class_of(c: Class) -> (usize, &'static str) {
 pub struct OracleFruits {
     config: OraclePickConfig,
     keypoints: BTreeMap<(u64, u64), GtFrameKeypoints>,
-    boxes: BoxesReader,
-    buf: Vec<GtBox>,
+    /// The labelled fruit boxes per frame, read at once so that frames can be asked for in any order.
+    boxes: BTreeMap<u64, Vec<GtBox>>,
 }
 
 impl OracleFruits {
@@ -112,15 +112,24 @@ impl OracleFruits {
             return Err(no_truth(run));
         }
         let gt = run.join(paths::GT_DIR);
-        let keypoints = pick_truth::read_keypoints(&gt.join(pick_truth::files::KEYPOINTS))?
-            .into_iter()
-            .map(|k| ((k.frame, k.fruit_id), k))
-            .collect();
+        let keypoints: BTreeMap<(u64, u64), GtFrameKeypoints> =
+            pick_truth::read_keypoints(&gt.join(pick_truth::files::KEYPOINTS))?
+                .into_iter()
+                .map(|k| ((k.frame, k.fruit_id), k))
+                .collect();
+        let frames: std::collections::BTreeSet<u64> = keypoints.keys().map(|k| k.0).collect();
+        let mut reader = BoxesReader::open(&gt.join(gt_files::BOXES))?;
+        let mut boxes = BTreeMap::new();
+        for frame in frames {
+            let mut b = Vec::new();
+            reader.boxes_for(frame, &mut b)?;
+            b.retain(labelled_fruit);
+            boxes.insert(frame, b);
+        }
         Ok(Self {
             config,
             keypoints,
-            boxes: BoxesReader::open(&gt.join(gt_files::BOXES))?,
-            buf: Vec::new(),
+            boxes,
         })
     }
 }
@@ -130,9 +139,7 @@ impl FruitFinder for OracleFruits {
     /// keypoint jittered, with a confidence by its visibility.
     fn fruits(&mut self, frame: &Frame, out: &mut Vec<FruitDetection>) -> Result<(), PipelineError> {
         // 1. Labelled fruit boxes.
-        self.buf.clear();
-        self.boxes.boxes_for(frame.index, &mut self.buf)?;
-        for b in self.buf.iter().filter(|b| labelled_fruit(b)) {
+        for b in self.boxes.get(&frame.index).map_or(&[][..], Vec::as_slice) {
             // 2. Their keypoints.
             let Some(truth) = self.keypoints.get(&(frame.index, b.id)) else {
                 continue;
