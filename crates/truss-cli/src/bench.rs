@@ -38,6 +38,9 @@ pub enum BenchCommand {
     /// The results store: concurrent writers into SQLite (and PostgreSQL with --postgres), every run then
     /// checked present once with matching totals; `truss db rows` on a store of 1,000 runs.
     Store(crate::bench_store::BenchStoreArgs),
+    /// Seed 001's picking: pick_frame frames/s on frames held in memory, and the whole `truss pick` per
+    /// frame (read, models or the oracle, pick, annotate, write).
+    Pick(crate::pick::BenchPickArgs),
 }
 
 /// Flags of `truss bench stereo`.
@@ -109,6 +112,7 @@ pub fn bench(cmd: &BenchCommand) -> Result<()> {
         BenchCommand::Detect(args) => crate::bench_detect::bench_detect(args),
         BenchCommand::Store(args) => crate::bench_store::bench_store(args),
         BenchCommand::Read(args) => crate::bench_read::bench_read(args),
+        BenchCommand::Pick(args) => crate::pick::bench_pick(args),
     }
 }
 

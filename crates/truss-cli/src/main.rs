@@ -17,6 +17,7 @@ mod grow_bench;
 mod grow_compare;
 mod grow_eval;
 mod recording;
+mod pick;
 mod report;
 mod ripeness;
 mod show;
@@ -80,6 +81,10 @@ enum Command {
     EvalGrow(grow_eval::EvalGrowArgs),
     /// Two `truss grow` folders (seasons) side by side: medians of A, x0, d, g_max, plateau and harvest days.
     GrowCompare(grow_compare::GrowCompareArgs),
+    /// Seed 001: each fruit's keypoints, growth vector, pedicel and 3D cut point, or why it cannot be picked.
+    Pick(pick::PickArgs),
+    /// Score a `truss pick` folder against its simulated pick run's truth.
+    EvalPick(pick::EvalPickArgs),
     /// Measure speed.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -120,6 +125,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Cloud(args) => cloud::cloud(&args),
         Command::EvalGrow(args) => grow_eval::eval_grow(&args),
         Command::GrowCompare(args) => grow_compare::grow_compare(&args),
+        Command::Pick(args) => pick::pick(&args),
+        Command::EvalPick(args) => pick::eval_pick(&args),
         Command::Bench(cmd) => bench::bench(&cmd),
     }
 }

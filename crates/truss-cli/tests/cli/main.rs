@@ -4,6 +4,7 @@ mod common;
 mod detect;
 mod grow;
 mod layout;
+mod pick;
 mod pick_sim;
 mod recording;
 mod reliability;

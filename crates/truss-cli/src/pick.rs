@@ -1,0 +1,384 @@
+//! `truss pick`, `truss eval-pick` and `truss bench pick` (seed 001): flags parsed here, the work done by
+//! `truss_pipeline::pick`, `pick_eval`, `pick_oracle` and `pick_bench`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use clap::Args;
+use truss_detect::yolo::{DecodeConfig, RuntimeKind, YoloConfig, YoloModel};
+use truss_pipeline::pick::{
+    FruitFinder, NoPedicels, PedicelFinder, PickOptions, PickOutcome, PickSettings, PickStatus, PoseModel,
+    SegModel,
+};
+use truss_pipeline::pick_oracle::{OracleFruits, OraclePedicels, OraclePickConfig, has_pick_truth};
+
+/// Flags of `truss pick`.
+#[derive(Args)]
+pub struct PickArgs {
+    /// A run directory, a recording, or a colour image (with --depth and --camera).
+    pub input: PathBuf,
+    /// Output folder: picks.csv and annotated/; empty, or an earlier `truss pick` output (replaced).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Write into --out even when it holds other files (those are kept).
+    #[arg(long)]
+    pub force: bool,
+    #[command(flatten)]
+    pub models: ModelArgs,
+    /// With an image INPUT: its aligned 16-bit depth PNG.
+    #[arg(long)]
+    pub depth: Option<PathBuf>,
+    /// With an image INPUT: the camera file (camera.yaml, ROS camera_info or OpenCV YAML) giving the
+    /// intrinsics and the depth scale.
+    #[arg(long)]
+    pub camera: Option<PathBuf>,
+    /// Annotate every Nth frame.
+    #[arg(long, default_value_t = 1)]
+    pub annotate_every: u64,
+    /// Print one JSON object instead of a line.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub topics: crate::recording::TopicArgs,
+}
+
+/// The model flags `truss pick` and `truss bench pick` share.
+#[derive(Args)]
+pub struct ModelArgs {
+    /// An ultralytics pose ONNX model of fruit with seed 001's 5 keypoints (p1, p2, bottom, left, right);
+    /// without it, a simulated pick run's oracle.
+    #[arg(long)]
+    pub pose_model: Option<PathBuf>,
+    /// An ultralytics seg ONNX model with a pedicel class (named like pedicel, peduncle or stem); without
+    /// it, a simulated pick run's oracle, else no pedicels (every fruit no_pedicel).
+    #[arg(long)]
+    pub seg_model: Option<PathBuf>,
+    /// Runtime of the models: tract (pure Rust) or ort (ONNX Runtime: build with --features ort, set
+    /// ORT_DYLIB_PATH).
+    #[arg(long, default_value = "tract")]
+    pub runtime: RuntimeKind,
+    /// Runtime threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Class names replacing the pose model's `names` metadata, comma-separated, in class-id order.
+    #[arg(long, value_delimiter = ',')]
+    pub pose_names: Option<Vec<String>>,
+    /// Class names replacing the seg model's `names` metadata (one must name the pedicel).
+    #[arg(long, value_delimiter = ',')]
+    pub seg_names: Option<Vec<String>>,
+    /// The models' confidence threshold.
+    #[arg(long, default_value_t = DecodeConfig::default().conf)]
+    pub conf: f32,
+}
+
+/// The finders the flags name, with their names for messages.
+struct Finders {
+    fruits: Box<dyn FruitFinder>,
+    pedicels: Box<dyn PedicelFinder>,
+    fruit_source: &'static str,
+    pedicel_source: &'static str,
+}
+
+fn load_model(path: &Path, m: &ModelArgs, names: Option<&Vec<String>>) -> Result<YoloModel> {
+    if !(0.0..=1.0).contains(&m.conf) {
+        bail!("--conf {} must lie in [0, 1]", m.conf);
+    }
+    let config = YoloConfig {
+        runtime: m.runtime,
+        threads: m.threads,
+        decode: DecodeConfig {
+            conf: m.conf,
+            ..DecodeConfig::default()
+        },
+        names: names.cloned(),
+    };
+    Ok(YoloModel::load(path, &config)?)
+}
+
+/// The models, or the oracle of `run` (a simulated pick run) for what no model is given.
+fn finders(m: &ModelArgs, run: Option<&Path>) -> Result<Finders> {
+    let truth = run.filter(|r| has_pick_truth(r));
+    let (fruits, fruit_source): (Box<dyn FruitFinder>, _) = match (&m.pose_model, truth) {
+        (Some(p), _) => (
+            Box::new(PoseModel::new(load_model(p, m, m.pose_names.as_ref())?, p)?),
+            "pose model",
+        ),
+        (None, Some(run)) => (
+            Box::new(OracleFruits::open(run, OraclePickConfig::default())?),
+            "oracle",
+        ),
+        (None, None) => bail!(
+            "no --pose-model: truss pick needs an ultralytics pose model with 5 keypoints, or a simulated run \
+             with picking truth (truss sim --preset pick) for the oracle"
+        ),
+    };
+    let (pedicels, pedicel_source): (Box<dyn PedicelFinder>, _) = match (&m.seg_model, truth) {
+        (Some(p), _) => (
+            Box::new(SegModel::new(load_model(p, m, m.seg_names.as_ref())?, p)?),
+            "seg model",
+        ),
+        (None, Some(run)) => (Box::new(OraclePedicels::open(run)?), "oracle"),
+        (None, None) => (Box::new(NoPedicels), "none"),
+    };
+    Ok(Finders {
+        fruits,
+        pedicels,
+        fruit_source,
+        pedicel_source,
+    })
+}
+
+/// Runs `truss pick`.
+pub fn pick(args: &PickArgs) -> Result<()> {
+    let input = &args.input;
+    let recording = crate::recording::is_recording(input);
+    let image = input.is_file() && !recording;
+    if !image && (args.depth.is_some() || args.camera.is_some()) {
+        bail!(
+            "--depth and --camera apply to an image INPUT; {} is a run or a recording",
+            input.display()
+        );
+    }
+    // Check everything before the output folder is touched.
+    let mut source: Box<dyn truss_io::FrameSource> = if image {
+        let Some(depth) = &args.depth else {
+            bail!(
+                "{}: an image needs --depth D.png (its aligned 16-bit depth): picking lifts keypoints to 3D",
+                input.display()
+            );
+        };
+        let Some(camera) = &args.camera else {
+            bail!(
+                "{}: an image needs --camera FILE (its intrinsics)",
+                input.display()
+            );
+        };
+        let camera = truss_io::read_camera_any(camera)?;
+        Box::new(truss_pipeline::pick::ImagePair::open(input, depth, camera)?)
+    } else if recording {
+        Box::new(crate::recording::open_source(input, &args.topics)?)
+    } else {
+        Box::new(truss_io::RunReader::open(input)?)
+    };
+    let run = (!image && !recording).then_some(input.as_path());
+    let mut f = finders(&args.models, run)?;
+    if f.pedicel_source == "none" && !args.json {
+        eprintln!(
+            "note: no --seg-model: without pedicels every fruit is no_pedicel (keypoints, P3 and q1 only)"
+        );
+    }
+    truss_io::prepare_output(&args.out, &truss_io::PICK_OUTPUT, args.force)?;
+    let options = PickOptions {
+        settings: PickSettings::default(),
+        annotate_every: args.annotate_every,
+    };
+    let o = truss_pipeline::pick::pick_source(
+        source.as_mut(),
+        f.fruits.as_mut(),
+        f.pedicels.as_mut(),
+        &args.out,
+        &options,
+    )?;
+    if args.json {
+        println!("{}", outcome_json(&o, f.fruit_source, f.pedicel_source));
+        return Ok(());
+    }
+    let per = |s: f64| s * 1e3 / o.frames.max(1) as f64;
+    let statuses: Vec<String> = PickStatus::ALL
+        .iter()
+        .filter(|s| o.count(**s) > 0)
+        .map(|s| format!("{} {s}", o.count(*s)))
+        .collect();
+    println!(
+        "{} frames, {} fruit ({}), {} pedicels ({}): {}; per frame: models {:.1} ms, pick {:.1} ms -> {}",
+        o.frames,
+        o.fruits,
+        f.fruit_source,
+        o.pedicels,
+        f.pedicel_source,
+        if statuses.is_empty() {
+            "no fruit".to_owned()
+        } else {
+            statuses.join(", ")
+        },
+        per(o.times.find_s),
+        per(o.times.pick_s),
+        args.out.join(truss_pipeline::pick::PICKS_FILE).display()
+    );
+    Ok(())
+}
+
+fn outcome_json(o: &PickOutcome, fruit_source: &str, pedicel_source: &str) -> serde_json::Value {
+    let per = |s: f64| s * 1e3 / o.frames.max(1) as f64;
+    let statuses: serde_json::Map<String, serde_json::Value> = PickStatus::ALL
+        .iter()
+        .map(|s| (s.name().to_owned(), o.count(*s).into()))
+        .collect();
+    serde_json::json!({
+        "frames": o.frames,
+        "fruits": o.fruits,
+        "pedicels": o.pedicels,
+        "fruit_source": fruit_source,
+        "pedicel_source": pedicel_source,
+        "statuses": statuses,
+        "ms_per_frame": {
+            "read": per(o.times.read_s),
+            "models": per(o.times.find_s),
+            "pick": per(o.times.pick_s),
+            "write": per(o.times.write_s),
+        },
+    })
+}
+
+/// Flags of `truss eval-pick`.
+#[derive(Args)]
+pub struct EvalPickArgs {
+    /// The simulated run (`truss sim --preset pick`) whose picking truth scores the picks.
+    pub run: PathBuf,
+    /// The `truss pick` output folder (its picks.csv).
+    pub dir: PathBuf,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".to_owned(), |v| format!("{v:.digits$}"))
+}
+
+/// Runs `truss eval-pick`.
+pub fn eval_pick(args: &EvalPickArgs) -> Result<()> {
+    let settings = PickSettings::default();
+    let e = truss_pipeline::pick_eval::evaluate_picks(&args.run, &args.dir, &settings)?;
+    if args.json {
+        println!("{}", e.to_json());
+        return Ok(());
+    }
+    let s = &e.summary;
+    println!(
+        "{} frames, {} detections; {} true fruit, {} detected ({:.1}%: the seed's \"successfully detected\"), {} with a visible pedicel",
+        e.frames,
+        e.detections,
+        s.fruits,
+        s.detected,
+        100.0 * e.detected_share(),
+        s.pedicel_visible
+    );
+    println!(
+        "keypoint AP@0.5 (OKS, sigmas 0.035 p1/p2, 0.05 bottom/left/right) {}, AP50-95 {}, PCK@0.05 {:.3}",
+        opt(e.keypoint_ap50, 3),
+        opt(e.keypoint_ap50_95, 3),
+        e.pck05
+    );
+    println!("{:<34} {:>10} {:>12}", "", "truss", "seed 001");
+    println!(
+        "{:<34} {:>10} {:>12}",
+        "growth angle median / p90 (deg)",
+        format!("{} / {}", opt(s.angle_median_deg, 1), opt(s.angle_p90_deg, 1)),
+        format!(
+            "{} / {}",
+            opt(e.seed_angle_median_deg, 1),
+            opt(e.seed_angle_p90_deg, 1)
+        )
+    );
+    println!(
+        "{:<34} {:>10} {:>12}",
+        "cut point to pedicel median / p90 (mm)",
+        format!("{} / {}", opt(s.cut_median_mm, 1), opt(s.cut_p90_mm, 1)),
+        format!("{} / {}", opt(s.seed_median_mm, 1), opt(s.seed_p90_mm, 1))
+    );
+    println!(
+        "{:<34} {:>10} {:>12}",
+        format!(
+            "success (within r + {:.0} mm)",
+            settings.success_tolerance_m * 1e3
+        ),
+        format!("{:.1}%", 100.0 * s.success_rate),
+        format!("{:.1}%", 100.0 * s.seed_success_rate)
+    );
+    let statuses: Vec<String> = PickStatus::ALL
+        .iter()
+        .zip(e.by_status)
+        .filter(|(_, n)| *n > 0)
+        .map(|(st, n)| format!("{n} {st}"))
+        .collect();
+    println!("statuses: {}", statuses.join(", "));
+    Ok(())
+}
+
+/// Flags of `truss bench pick`.
+#[derive(Args)]
+pub struct BenchPickArgs {
+    /// The run directory (a simulated pick run for the oracle, or any RGB-D run with --pose-model).
+    pub run: PathBuf,
+    #[command(flatten)]
+    pub models: ModelArgs,
+    /// Passes of pick_frame over the frames (the best is reported).
+    #[arg(long, default_value_t = 5)]
+    pub repeat: usize,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `truss bench pick`.
+pub fn bench_pick(args: &BenchPickArgs) -> Result<()> {
+    let mut f = finders(&args.models, Some(&args.run))?;
+    let scratch = std::env::temp_dir().join(format!("truss-bench-pick-{}", std::process::id()));
+    truss_io::prepare_output(&scratch, &truss_io::PICK_OUTPUT, false)?;
+    let result = truss_pipeline::pick_bench::pick_bench(
+        &args.run,
+        f.fruits.as_mut(),
+        f.pedicels.as_mut(),
+        &PickOptions::default(),
+        args.repeat,
+        &scratch,
+    );
+    let _ = std::fs::remove_dir_all(&scratch);
+    let b = result?;
+    let per = |s: f64| s * 1e3 / b.frames.max(1) as f64;
+    let threads = rayon::current_num_threads();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "frames": b.frames,
+                "fruits": b.fruits,
+                "fruit_source": f.fruit_source,
+                "pedicel_source": f.pedicel_source,
+                "runtime": args.models.runtime.name(),
+                "threads": threads,
+                "pick_frame_fps": b.pick_frame_fps,
+                "whole_fps": b.whole_fps,
+                "ms_per_frame": {
+                    "read": per(b.times.read_s),
+                    "models": per(b.times.find_s),
+                    "pick": per(b.times.pick_s),
+                    "write": per(b.times.write_s),
+                },
+            })
+        );
+        return Ok(());
+    }
+    println!(
+        "{} frames, {} fruit (fruit: {}, pedicels: {}, runtime {}, {threads} threads)",
+        b.frames,
+        b.fruits,
+        f.fruit_source,
+        f.pedicel_source,
+        args.models.runtime.name()
+    );
+    println!(
+        "pick_frame alone: {:.1} frames/s (best of {})",
+        b.pick_frame_fps, b.repeat
+    );
+    println!(
+        "truss pick whole: {:.1} frames/s (per frame: read {:.1} ms, models {:.1} ms, pick {:.1} ms, annotate + write {:.1} ms)",
+        b.whole_fps,
+        per(b.times.read_s),
+        per(b.times.find_s),
+        per(b.times.pick_s),
+        per(b.times.write_s)
+    );
+    Ok(())
+}

@@ -1,0 +1,223 @@
+//! `truss pick` and `truss eval-pick` (seed 001) on a simulated pick run: the oracle's picks scored against
+//! the exact truth, a scoring that notices broken keypoints, the committed tiny ONNX pose / seg models
+//! plugged in, and bad input refused in one line.
+
+#![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
+
+use std::path::{Path, PathBuf};
+
+use crate::common::{json_number, temp_dir, truss};
+
+/// A `truss sim --preset pick` run (8 frames at 640x480: an overview pass and four close-ups).
+fn pick_run(name: &str, seed: &str) -> PathBuf {
+    let run = temp_dir(name);
+    let o = truss(&[
+        "sim",
+        "--preset",
+        "pick",
+        "--seed",
+        seed,
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run
+}
+
+/// The committed tiny YOLO models of truss-detect's golden tests (tools/golden/yolo.py, our own).
+fn fixture_model(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../truss-detect/tests/fixtures/yolo")
+        .join(name)
+        .to_str()
+        .unwrap()
+        .to_owned()
+}
+
+fn eval_json(run: &Path, out: &Path) -> String {
+    let o = truss(&[
+        "eval-pick",
+        run.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The error line of a command that must fail: one line, containing `needle`.
+fn one_line_error(args: &[&str], needle: &str) {
+    let o = truss(args);
+    assert!(!o.status.success(), "{args:?} succeeded");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+    assert!(err.contains(needle), "{args:?}: {err}");
+}
+
+#[test]
+fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
+    let run = pick_run("pick-oracle", "5");
+    let out = temp_dir("pick-oracle-out");
+    let o = truss(&[
+        "pick",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(json_number(&summary, "frames"), 8.0, "{summary}");
+    assert!(summary.contains("\"fruit_source\":\"oracle\""), "{summary}");
+    assert!(out.join("annotated/000007.png").is_file());
+    // Scored against the exact truth.
+    let json = eval_json(&run, &out);
+    let n = |k: &str| json_number(&json, k);
+    assert!(n("fruits") >= 40.0, "{json}");
+    assert!(n("keypoint_ap50") >= 0.95 && n("pck05") >= 0.95, "{json}");
+    assert!(n("detected_share") >= 0.95, "{json}");
+    assert!(n("cut_median_mm") <= 4.0 && n("cut_p90_mm") <= 12.0, "{json}");
+    assert!(n("success_rate") >= 0.8, "{json}");
+    // truss's cut point beats the seed's P read straight from the depth map.
+    assert!(n("success_rate") > n("seed_success_rate") + 0.2, "{json}");
+    assert!(n("angle_median_deg") < n("angle_p90_deg"), "{json}");
+    // The same picks with P1 moved 12 px right: keypoint AP over OKS 0.50:0.95 and PCK fall.
+    let picks = std::fs::read_to_string(out.join("picks.csv")).unwrap();
+    let mut lines = picks.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "p1_x").unwrap();
+    let mut moved = header.join(",") + "\n";
+    for l in lines {
+        let mut f: Vec<String> = l.split(',').map(str::to_owned).collect();
+        f[col] = (f[col].parse::<f64>().unwrap() + 12.0).to_string();
+        moved.push_str(&(f.join(",") + "\n"));
+    }
+    std::fs::write(out.join("picks.csv"), moved).unwrap();
+    let broken = eval_json(&run, &out);
+    // One keypoint in five off leaves OKS above 0.5 (AP50 holds) but not above the stricter thresholds.
+    assert!(
+        json_number(&broken, "keypoint_ap50_95") < n("keypoint_ap50_95") - 0.2,
+        "{json}\n{broken}"
+    );
+    assert!(json_number(&broken, "pck05") < 0.9, "{broken}");
+}
+
+#[test]
+fn tiny_onnx_pose_and_seg_models_plug_in_and_bad_input_is_one_line() {
+    let run = pick_run("pick-models", "6");
+    let r = run.to_str().unwrap();
+    let out = temp_dir("pick-models-out");
+    let o = out.to_str().unwrap();
+    let (pose, seg, detect) = (
+        fixture_model("pose.onnx"),
+        fixture_model("seg.onnx"),
+        fixture_model("detect.onnx"),
+    );
+    // Random-weight models of our own: the pipeline runs them end to end (their picks mean nothing).
+    let ok = truss(&[
+        "pick",
+        r,
+        "--out",
+        o,
+        "--pose-model",
+        &pose,
+        "--seg-model",
+        &seg,
+        "--json",
+    ]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let s = String::from_utf8_lossy(&ok.stdout).into_owned();
+    assert!(s.contains("\"fruit_source\":\"pose model\"") && s.contains("\"pedicel_source\":\"seg model\""));
+    let header = std::fs::read_to_string(out.join("picks.csv")).unwrap();
+    assert!(
+        header.starts_with("frame,fruit,class_id,class,score,p1_x,"),
+        "{header}"
+    );
+    // Models that do not fit.
+    let bad = temp_dir("pick-bad-out");
+    let b = bad.to_str().unwrap();
+    one_line_error(
+        &["pick", r, "--out", b, "--pose-model", &detect],
+        "gives no keypoints",
+    );
+    one_line_error(
+        &[
+            "pick",
+            r,
+            "--out",
+            b,
+            "--pose-model",
+            &pose,
+            "--pose-names",
+            "a,b,c,d",
+        ],
+        "pose model gives 4 keypoints; truss needs 5 (p1, p2, bottom, left, right)",
+    );
+    one_line_error(
+        &[
+            "pick",
+            r,
+            "--out",
+            b,
+            "--seg-model",
+            &seg,
+            "--seg-names",
+            "leaf,fruit",
+        ],
+        "no class named like pedicel",
+    );
+    one_line_error(&["pick", r, "--out", b, "--seg-model", &pose], "gives no masks");
+    // An image without depth or camera; a run without picking truth and no model.
+    let image = run.join("rgb/000000.png");
+    let im = image.to_str().unwrap();
+    one_line_error(&["pick", im, "--out", b], "needs --depth");
+    let depth = run.join("depth/000000.png");
+    one_line_error(
+        &["pick", im, "--out", b, "--depth", depth.to_str().unwrap()],
+        "needs --camera",
+    );
+    std::fs::remove_file(run.join("gt/keypoints.csv")).unwrap();
+    one_line_error(&["pick", r, "--out", b], "no --pose-model");
+    one_line_error(&["eval-pick", r, o], "no picking truth");
+    // Nothing was written for the refusals.
+    assert!(!bad.join("picks.csv").exists());
+}
+
+#[test]
+fn an_image_and_depth_pair_picks_one_frame() {
+    let run = pick_run("pick-pair", "7");
+    let out = temp_dir("pick-pair-out");
+    let o = truss(&[
+        "pick",
+        run.join("rgb/000005.png").to_str().unwrap(),
+        "--depth",
+        run.join("depth/000005.png").to_str().unwrap(),
+        "--camera",
+        run.join("camera.yaml").to_str().unwrap(),
+        "--pose-model",
+        &fixture_model("pose.onnx"),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(json_number(&s, "frames"), 1.0, "{s}");
+    assert!(s.contains("\"pedicel_source\":\"none\""), "{s}");
+    assert!(out.join("annotated/000000.png").is_file());
+}
+
+#[test]
+fn bench_pick_times_the_oracle_run() {
+    let run = pick_run("pick-bench", "8");
+    let o = truss(&["bench", "pick", run.to_str().unwrap(), "--repeat", "1", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_eq!(json_number(&s, "frames"), 8.0, "{s}");
+    assert!(json_number(&s, "fruits") > 0.0, "{s}");
+    // pick_frame alone is faster than the whole pipeline, which also reads, annotates and writes.
+    assert!(
+        json_number(&s, "pick_frame_fps") > json_number(&s, "whole_fps"),
+        "{s}"
+    );
+}
