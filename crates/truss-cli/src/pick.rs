@@ -237,6 +237,10 @@ pub struct EvalPickArgs {
     pub run: PathBuf,
     /// The `truss pick` output folder (its picks.csv).
     pub dir: PathBuf,
+    /// Score the fruit whose centre lies within this many metres of the camera (along its axis): the arm's
+    /// reach, beyond which lie the ridge's far side and the next ridge; 0.35 scores the close-ups' fruit.
+    #[arg(long, default_value_t = truss_pipeline::pick_eval::REACH_M)]
+    pub max_distance_m: f64,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -249,16 +253,18 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 /// Runs `truss eval-pick`.
 pub fn eval_pick(args: &EvalPickArgs) -> Result<()> {
     let settings = PickSettings::default();
-    let e = truss_pipeline::pick_eval::evaluate_picks(&args.run, &args.dir, &settings)?;
+    let e = truss_pipeline::pick_eval::evaluate_picks(&args.run, &args.dir, &settings, args.max_distance_m)?;
     if args.json {
         println!("{}", e.to_json());
         return Ok(());
     }
     let s = &e.summary;
     println!(
-        "{} frames, {} detections; {} true fruit, {} detected ({:.1}%: the seed's \"successfully detected\"), {} with a visible pedicel",
+        "{} frames, {} detections ({} within {} m); {} true fruit, {} detected ({:.1}%: the seed's \"successfully detected\"), {} with a visible pedicel",
         e.frames,
         e.detections,
+        e.detections_in_reach,
+        e.reach_m,
         s.fruits,
         s.detected,
         100.0 * e.detected_share(),
@@ -270,9 +276,9 @@ pub fn eval_pick(args: &EvalPickArgs) -> Result<()> {
         opt(e.keypoint_ap50_95, 3),
         e.pck05
     );
-    println!("{:<34} {:>10} {:>12}", "", "truss", "seed 001");
+    println!("{:<42} {:>10} {:>12}", "", "truss", "seed 001");
     println!(
-        "{:<34} {:>10} {:>12}",
+        "{:<42} {:>10} {:>12}",
         "growth angle median / p90 (deg)",
         format!("{} / {}", opt(s.angle_median_deg, 1), opt(s.angle_p90_deg, 1)),
         format!(
@@ -282,13 +288,13 @@ pub fn eval_pick(args: &EvalPickArgs) -> Result<()> {
         )
     );
     println!(
-        "{:<34} {:>10} {:>12}",
+        "{:<42} {:>10} {:>12}",
         "cut point to pedicel median / p90 (mm)",
         format!("{} / {}", opt(s.cut_median_mm, 1), opt(s.cut_p90_mm, 1)),
         format!("{} / {}", opt(s.seed_median_mm, 1), opt(s.seed_p90_mm, 1))
     );
     println!(
-        "{:<34} {:>10} {:>12}",
+        "{:<42} {:>10} {:>12}",
         format!(
             "success (within r + {:.0} mm)",
             settings.success_tolerance_m * 1e3
@@ -303,6 +309,10 @@ pub fn eval_pick(args: &EvalPickArgs) -> Result<()> {
         .map(|(st, n)| format!("{n} {st}"))
         .collect();
     println!("statuses: {}", statuses.join(", "));
+    let failures: Vec<String> = e.failures.iter().map(|(why, n)| format!("{n} {why}")).collect();
+    if !failures.is_empty() {
+        println!("failed fruit with a visible pedicel: {}", failures.join(", "));
+    }
     Ok(())
 }
 

@@ -1,6 +1,6 @@
 //! `truss eval-pick`: a pick output's `picks.csv` scored against its simulated run's picking truth.
 //!
-//! Per frame, the true fruit are the fruit within the arm's reach ([`REACH_M`]) that the pose export labels
+//! Per frame, the true fruit are the fruit within the arm's reach (`reach_m`, by default [`REACH_M`]) that the pose export labels
 //! (`pick_oracle::labelled_fruit`: visible share and box size); the others are COCO's ignored labels (a
 //! detection of one is neither right nor wrong), and detections whose own 3D centre lies beyond reach are
 //! left out. Keypoint AP is COCOeval's (class-agnostic, [`TOMATO_SIGMAS`] with `truss_metrics::keypoints::oks`,
@@ -53,7 +53,12 @@ pub struct PickEvaluation {
     pub seed_angle_p90_deg: Option<f64>,
     /// Detections per status, in [`PickStatus::ALL`]'s order.
     pub by_status: [usize; PickStatus::ALL.len()],
-    /// Detections within reach scored (the others' own centre lies beyond [`REACH_M`]).
+    /// Why true fruit with a visible pedicel failed: the matched pick's status (`pickable` and `crowded`:
+    /// a cut point off the pedicel), or `missed` when no detection matched.
+    pub failures: BTreeMap<String, usize>,
+    /// The reach the figures are for, metres along the camera's axis.
+    pub reach_m: f64,
+    /// Detections within reach scored (the others' own centre lies beyond `reach_m`).
     pub detections_in_reach: usize,
     /// Most detections within reach of one frame: above COCOeval's 20 the keypoint AP leaves the
     /// lowest-scoring out.
@@ -85,7 +90,7 @@ impl PickEvaluation {
             "detections": self.detections,
             "detections_in_reach": self.detections_in_reach,
             "max_frame_detections": self.max_frame_detections,
-            "reach_m": REACH_M,
+            "reach_m": self.reach_m,
             "fruits": s.fruits,
             "detected": s.detected,
             "detected_share": self.detected_share(),
@@ -105,6 +110,7 @@ impl PickEvaluation {
             "success_rate": s.success_rate,
             "seed_success_rate": s.seed_success_rate,
             "statuses": statuses,
+            "failures": self.failures,
         })
     }
 }
@@ -156,7 +162,7 @@ fn read_truth(run: &Path) -> Result<Truth, PipelineError> {
 }
 
 /// One true fruit of a frame: its label for the keypoint metrics and, when scored, its picking truth.
-fn labels(truth: &Truth, frame: u64) -> Vec<(KeypointGt, Option<PickTruth>)> {
+fn labels(truth: &Truth, frame: u64, reach_m: f64) -> Vec<(KeypointGt, Option<PickTruth>)> {
     let camera = truth.cameras.get(&frame).copied().unwrap_or_default();
     let to_camera = |p: [f64; 3]| [p[0] - camera[0], p[1] - camera[1], p[2] - camera[2]];
     let rows = truth.keypoints.get(&frame).map_or(&[][..], Vec::as_slice);
@@ -168,7 +174,7 @@ fn labels(truth: &Truth, frame: u64) -> Vec<(KeypointGt, Option<PickTruth>)> {
             continue;
         };
         let centre_z = fruit.center_m[2] - camera[2];
-        let scored = labelled_fruit(b) && centre_z <= REACH_M;
+        let scored = labelled_fruit(b) && centre_z <= reach_m;
         let keypoints = row
             .keypoints
             .iter()
@@ -199,11 +205,11 @@ fn labels(truth: &Truth, frame: u64) -> Vec<(KeypointGt, Option<PickTruth>)> {
 
 /// Whether a pick's fruit lies within reach by its own estimate (centre, else P3); a pick without 3D is
 /// kept (it may be a near fruit whose depth failed).
-fn in_reach(p: &FruitPick) -> bool {
+fn in_reach(p: &FruitPick, reach_m: f64) -> bool {
     p.camera
         .centre_m
         .or(p.camera.p3_m)
-        .is_none_or(|c| c[2] <= REACH_M)
+        .is_none_or(|c| c[2] <= reach_m)
 }
 
 /// What a detection is at one OKS threshold.
@@ -302,7 +308,8 @@ fn pck_counts(image: &ImageKeypoints, scored: &[bool], matched: &[Option<usize>]
     (correct, labelled)
 }
 
-/// Scores the picks in `dir/picks.csv` against `run`'s picking truth with `settings`' success tolerance.
+/// Scores the picks in `dir/picks.csv` against `run`'s picking truth with `settings`' success tolerance,
+/// over the fruit within `reach_m` of the camera ([`REACH_M`] for the arm's reach; 0.35 for the close-ups).
 ///
 /// Steps: 1. read the truth and the picks (a pick of a frame the run lacks is refused); 2. per frame, the
 /// true fruit as keypoint labels and the picks as detections; 3. match them at OKS 0.5 and score each
@@ -310,13 +317,19 @@ fn pck_counts(image: &ImageKeypoints, scored: &[bool], matched: &[Option<usize>]
 ///
 /// # Errors
 /// A run without picking truth, an unreadable picks.csv, picks of frames the run does not have, or
-/// settings out of their domain.
+/// settings or a reach out of their domain.
 pub fn evaluate_picks(
     run: &Path,
     dir: &Path,
     settings: &PickSettings,
+    reach_m: f64,
 ) -> Result<PickEvaluation, PipelineError> {
     settings.validate()?;
+    if !(reach_m.is_finite() && reach_m > 0.0) {
+        return Err(PipelineError::Setting(format!(
+            "the reach {reach_m} m must be a positive number of metres"
+        )));
+    }
     // 1. Truth and picks.
     let truth = read_truth(run)?;
     let path = dir.join(PICKS_FILE);
@@ -325,6 +338,7 @@ pub fn evaluate_picks(
     let mut by_frame: BTreeMap<u64, Vec<&FruitPick>> = BTreeMap::new();
     let mut eval = PickEvaluation {
         detections: picks.len(),
+        reach_m,
         ..PickEvaluation::default()
     };
     for p in &picks {
@@ -348,13 +362,13 @@ pub fn evaluate_picks(
     for &frame in truth.cameras.keys() {
         // 2. Labels and detections.
         let (gt, picking): (Vec<KeypointGt>, Vec<Option<PickTruth>>) =
-            labels(&truth, frame).into_iter().unzip();
+            labels(&truth, frame, reach_m).into_iter().unzip();
         let dets: Vec<&FruitPick> = by_frame
             .get(&frame)
             .map_or(&[][..], Vec::as_slice)
             .iter()
             .copied()
-            .filter(|p| in_reach(p))
+            .filter(|p| in_reach(p, reach_m))
             .collect();
         eval.detections_in_reach += dets.len();
         eval.max_frame_detections = eval.max_frame_detections.max(dets.len());
@@ -389,7 +403,12 @@ pub fn evaluate_picks(
         for (g, t) in picking.iter().enumerate() {
             let Some(t) = t else { continue };
             let pick = matched[g].map(|d| &dets[d].camera);
-            errors.push(score_pick(pick, t, settings));
+            let e = score_pick(pick, t, settings);
+            if e.pedicel_visible && !e.success {
+                let why = matched[g].map_or("missed", |d| dets[d].status.name());
+                *eval.failures.entry(why.to_owned()).or_default() += 1;
+            }
+            errors.push(e);
             if let Some(a) = pick.and_then(|p| p.q1_seed).and_then(|q| angle_deg(q, t.q1)) {
                 seed_angles.push(a);
             }

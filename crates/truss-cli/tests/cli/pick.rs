@@ -81,6 +81,21 @@ fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
     // truss's cut point beats the seed's P read straight from the depth map.
     assert!(n("success_rate") > n("seed_success_rate") + 0.2, "{json}");
     assert!(n("angle_median_deg") < n("angle_p90_deg"), "{json}");
+    // The close-ups' fruit alone: fewer, and still within the bar.
+    let o = truss(&[
+        "eval-pick",
+        run.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--json",
+        "--max-distance-m",
+        "0.35",
+    ]);
+    let near = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(json_number(&near, "fruits") < n("fruits"), "{near}");
+    assert!(
+        json_number(&near, "fruits") >= 10.0 && json_number(&near, "cut_median_mm") <= 4.0,
+        "{near}"
+    );
     // The same picks with P1 moved 12 px right: keypoint AP over OKS 0.50:0.95 and PCK fall.
     let picks = std::fs::read_to_string(out.join("picks.csv")).unwrap();
     let mut lines = picks.lines();
