@@ -4,8 +4,6 @@
 use truss_core::{RgbImage, TomatoKeypoint};
 use truss_pick::{FruitPick, PedicelMask, PickStatus};
 
-use crate::picture::draw_dot;
-
 /// Colour of a pickable fruit's drawing.
 const PICKABLE: [u8; 3] = [40, 230, 60];
 /// Colour of a fruit that cannot be picked.
@@ -18,6 +16,11 @@ const PEDICEL_TINT: [u8; 3] = [255, 0, 255];
 const CUT: [u8; 3] = [255, 30, 30];
 /// Colour of the seed's picking point P.
 const SEED_P: [u8; 3] = [255, 255, 0];
+/// Keypoint dots' radius as a share of the fruit box's longer side, and its bounds in pixels: small enough
+/// that the five dots of a far fruit stay apart, large enough to see on a close-up.
+const DOT_SHARE: f64 = 0.04;
+/// See [`DOT_SHARE`].
+const DOT_PX: (f64, f64) = (1.5, 5.0);
 /// The growth arrow's length in fruit radii (from the centre, past P3).
 const ARROW_RADII: f64 = 1.6;
 
@@ -42,6 +45,14 @@ pub fn annotate(
         } else {
             NOT_PICKABLE
         };
+        // The fruit's size in the image: its keypoints' extent (the outline's axes).
+        let (xs, ys) = (p.keypoints.map(|q| q.x), p.keypoints.map(|q| q.y));
+        let extent = |v: [f64; truss_core::TOMATO_KEYPOINTS]| {
+            v.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                - v.iter().copied().fold(f64::INFINITY, f64::min)
+        };
+        let size = extent(xs).max(extent(ys));
+        let r = (DOT_SHARE * size).clamp(DOT_PX.0, DOT_PX.1);
         let at = |kp: TomatoKeypoint| {
             let q = p.keypoints[kp.index()];
             [q.x, q.y]
@@ -74,13 +85,32 @@ pub fn annotate(
         }
         for (i, q) in p.keypoints.iter().enumerate() {
             let c = if i < 2 { CALYX } else { colour };
-            draw_dot(img, q.x as f32, q.y as f32, c);
+            dot(img, q.x, q.y, r, c);
         }
         if let Some(pp) = p.p_px {
-            draw_dot(img, pp[0] as f32, pp[1] as f32, SEED_P);
+            dot(img, pp[0], pp[1], r, SEED_P);
         }
         if let Some((u, v)) = p.camera.cut_m.and_then(|c| k.project(c)) {
-            draw_dot(img, u as f32, v as f32, CUT);
+            dot(img, u, v, r + 1.0, CUT);
+        }
+    }
+}
+
+/// A filled dot of radius `r` with a one-pixel black rim.
+fn dot(img: &mut RgbImage, u: f64, v: f64, r: f64, colour: [u8; 3]) {
+    if !(u.is_finite() && v.is_finite()) {
+        return;
+    }
+    let reach = (r + 1.0).ceil() as i64;
+    for dy in -reach..=reach {
+        for dx in -reach..=reach {
+            let (x, y) = (u.round() + dx as f64, v.round() + dy as f64);
+            let d = (x - u).hypot(y - v);
+            if d <= r {
+                set(img, x, y, colour);
+            } else if d <= r + 1.0 {
+                set(img, x, y, [0, 0, 0]);
+            }
         }
     }
 }
