@@ -212,16 +212,25 @@ impl PoseModel {
 
 impl FruitFinder for PoseModel {
     fn fruits(&mut self, frame: &Frame, out: &mut Vec<FruitDetection>) -> Result<(), PipelineError> {
-        self.objects.clear();
-        self.model
-            .detect(&frame.rgb, &mut self.objects)
-            .map_err(|source| PipelineError::AtFrame {
-                frame: frame.index,
-                source,
-            })?;
+        run_model(&mut self.model, frame, &mut self.objects)?;
         out.extend(fruit_detections(&self.objects, self.model.names())?);
         Ok(())
     }
+}
+
+/// `model`'s objects in `frame` into `objects` (cleared first); an error names the frame.
+fn run_model(
+    model: &mut YoloModel,
+    frame: &Frame,
+    objects: &mut Vec<YoloObject>,
+) -> Result<(), PipelineError> {
+    objects.clear();
+    model
+        .detect(&frame.rgb, objects)
+        .map_err(|source| PipelineError::AtFrame {
+            frame: frame.index,
+            source,
+        })
 }
 
 /// An ultralytics seg model's pedicel class as a [`PedicelFinder`].
@@ -248,13 +257,7 @@ impl SegModel {
 
 impl PedicelFinder for SegModel {
     fn pedicels(&mut self, frame: &Frame, out: &mut Vec<PedicelMask>) -> Result<(), PipelineError> {
-        self.objects.clear();
-        self.model
-            .detect(&frame.rgb, &mut self.objects)
-            .map_err(|source| PipelineError::AtFrame {
-                frame: frame.index,
-                source,
-            })?;
+        run_model(&mut self.model, frame, &mut self.objects)?;
         out.extend(pedicel_masks(&self.objects, self.class));
         Ok(())
     }
