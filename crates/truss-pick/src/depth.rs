@@ -68,6 +68,19 @@ pub fn growth_direction(
     radius_m: f64,
     p3_px: [f64; 2],
 ) -> Option<[f64; 3]> {
+    growth_directions(k, centre_m, radius_m, p3_px).map(|(near, _)| near)
+}
+
+/// Both growth directions [`growth_direction`]'s sphere allows: through the nearer crossing (the calyx
+/// facing the camera) and, where the ray crosses the sphere twice, through the farther one (the calyx
+/// facing away, its keypoints seen through the outline's edge or estimated behind it).
+#[must_use]
+pub fn growth_directions(
+    k: &truss_core::Intrinsics,
+    centre_m: [f64; 3],
+    radius_m: f64,
+    p3_px: [f64; 2],
+) -> Option<([f64; 3], Option<[f64; 3]>)> {
     let r = k.ray(p3_px[0], p3_px[1]);
     let n = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
     let d = r.map(|v| v / n);
@@ -75,10 +88,16 @@ pub fn growth_direction(
     let c2 = centre_m.iter().map(|v| v * v).sum::<f64>();
     let rho = CALYX_DISTANCE_SHARE * radius_m;
     let disc = b * b - (c2 - rho * rho);
-    let t = if disc >= 0.0 { b - disc.sqrt() } else { b };
-    let v = [0, 1, 2].map(|i| t * d[i] - centre_m[i]);
-    let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    (len > 0.0 && len.is_finite()).then(|| v.map(|x| x / len))
+    let towards = |t: f64| {
+        let v = [0, 1, 2].map(|i| t * d[i] - centre_m[i]);
+        let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        (len > 0.0 && len.is_finite()).then(|| v.map(|x| x / len))
+    };
+    if disc > 0.0 {
+        Some((towards(b - disc.sqrt())?, towards(b + disc.sqrt())))
+    } else {
+        Some((towards(b)?, None))
+    }
 }
 
 /// The median of `values` (the upper middle for an even count, as truss-core's `median_depth_m`); `None`
@@ -191,6 +210,27 @@ mod tests {
         let m = fruit_median_depth_m(&d, &BBox::new(0.0, 0.0, 4.0, 8.0));
         assert!(m.is_some_and(|m| (m - 0.4).abs() < 1e-12), "{m:?}");
         Ok(())
+    }
+
+    /// A calyx facing away: its true direction (up and away from the camera) is the farther crossing of
+    /// P3's ray, exactly; the nearer one mirrors its depth component.
+    #[test]
+    fn the_farther_crossing_is_a_calyx_facing_away() {
+        let k = truss_core::Intrinsics::new(640, 480, 400.0, 400.0, 319.5, 239.5);
+        let (c, r) = ([0.01, 0.02, 0.3], 0.03);
+        let n = (0.3f64 * 0.3 + 0.9 * 0.9).sqrt();
+        let truth = [0.0, -0.9 / n, 0.3 / n];
+        let calyx = [0, 1, 2].map(|i| c[i] + CALYX_DISTANCE_SHARE * r * truth[i]);
+        let (u, v) = k.project(calyx).unwrap_or_default();
+        let (near, far) = growth_directions(&k, c, r, [u, v]).unwrap_or_default();
+        let far = far.unwrap_or_default();
+        assert!((0..3).all(|i| (far[i] - truth[i]).abs() < 1e-9), "{far:?}");
+        assert!(near[2] < 0.0 && near[1] < 0.0, "{near:?}");
+        assert_eq!(growth_direction(&k, c, r, [u, v]), Some(near));
+        // A ray that misses the sphere has one answer.
+        let (cu, cv) = k.project(c).unwrap_or_default();
+        let miss = growth_directions(&k, c, r, [cu, cv - 2.0 * r * 400.0 / 0.3]);
+        assert!(miss.is_some_and(|(_, far)| far.is_none()));
     }
 
     /// A calyx seen inside the outline: the point `CALYX_DISTANCE_SHARE` radii from the centre along q1

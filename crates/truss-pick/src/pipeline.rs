@@ -3,7 +3,8 @@
 use truss_core::{Intrinsics, TOMATO_KEYPOINTS, TomatoKeypoint};
 
 use crate::depth::{
-    depth_direct_m, depth_on_surface_m, fruit_centre_m, fruit_median_depth_m, growth_direction,
+    CALYX_DISTANCE_SHARE, depth_direct_m, depth_on_surface_m, fruit_centre_m, fruit_median_depth_m,
+    growth_directions,
 };
 use crate::pedicel::{PedicelLine, Seeker, approach, assign, centre_line, cut_point, fuse};
 use crate::{FruitDetection, FruitPick, Geometry, Keypoint, PickError, PickInput, PickSettings, PickStatus};
@@ -25,8 +26,12 @@ struct Lifted {
     p3_m: Option<[f64; 3]>,
     /// The fruit's centre in 3D.
     centre_m: Option<[f64; 3]>,
-    /// truss's q1 (centre to P3), unit.
+    /// truss's q1 (centre to P3), unit: the calyx facing the camera.
     q1: Option<[f64; 3]>,
+    /// The other q1 the fruit's shape allows: the calyx facing away.
+    q1_away: Option<[f64; 3]>,
+    /// The fruit's radius, metres.
+    radius_m: Option<f64>,
     /// The seed's q1 (bottom to P3), unit.
     q1_seed: Option<[f64; 3]>,
 }
@@ -161,12 +166,28 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
     out.p3_m = Some(p3);
     let centre = fruit_centre_m(&input.intrinsics, &f.bbox, sides, surface);
     out.centre_m = centre.map(|c| c.0);
-    out.q1 = centre.and_then(|(c, r)| growth_direction(&input.intrinsics, c, r, out.p3_px));
+    let both = centre.and_then(|(c, r)| growth_directions(&input.intrinsics, c, r, out.p3_px));
+    out.q1 = both.map(|b| b.0);
+    out.q1_away = both.and_then(|b| b.1);
+    out.radius_m = centre.map(|c| c.1);
     out.q1_seed = bottom.and_then(|bottom| unit(sub(p3, bottom)));
     if out.q1.is_none() {
         out.status = Some(PickStatus::DepthMissing);
     }
     out
+}
+
+/// Of a fruit's two possible growth vectors, the one whose calyx point (the centre plus
+/// [`CALYX_DISTANCE_SHARE`] radii along it) lies nearer the pedicel's end at the fruit: the pedicel grows
+/// out of the calyx, so its 3D points tell a calyx facing away from one facing the camera.
+fn facing_the_pedicel(l: &Lifted, line: &PedicelLine) -> Option<[f64; 3]> {
+    let (Some(near), Some(away), Some(c), Some(r)) = (l.q1, l.q1_away, l.centre_m, l.radius_m) else {
+        return l.q1;
+    };
+    let end = [0, 1, 2].map(|i| line.centre_m[i] + line.extent.0 * line.dir[i]);
+    let calyx = |q: [f64; 3]| [0, 1, 2].map(|i| c[i] + CALYX_DISTANCE_SHARE * r * q[i]);
+    let gap = |q: [f64; 3]| norm(sub(calyx(q), end));
+    Some(if gap(away) < gap(near) { away } else { near })
 }
 
 /// The search radius in pixels for `radius_m` at P3's depth.
@@ -247,6 +268,9 @@ pub fn pick_frame(input: &PickInput<'_>, s: &PickSettings) -> Result<Vec<FruitPi
             match line {
                 None => status = Some(PickStatus::PedicelHidden),
                 Some(line) => {
+                    // 4b. The calyx faces the camera or away from it: the growth vector whose calyx
+                    //     point lies nearer the pedicel's end at the fruit.
+                    camera.q1 = facing_the_pedicel(l, &line);
                     // 5. The seed's P, truss's cut point and the cutter pose.
                     p4_px = Some(line.p4_px);
                     camera.p4_m = Some(line.p4_m);
