@@ -206,7 +206,8 @@ fn radius_px(k: &Intrinsics, p3_m: [f64; 3], radius_m: f64) -> f64 {
 /// 3. each fruit's pedicel: the instance whose nearest pixel lies within `pedicel_search_m` of P3 and that
 ///    grows out of the calyx side, nearest first, each instance used once;
 /// 4. P4 from the pedicel's pixels whose colour is stem-green and whose depth agrees with the pedicel's
-///    median (the seed's fusion);
+///    median (the seed's fusion); the calyx's side (facing the camera or away) from the pedicel's 3D end,
+///    which picks q1 between the two crossings of P3's ray with the fruit's shape;
 /// 5. the seed's P = (P3 + P4) / 2 in the image, lifted with the depth read straight from the map at P;
 ///    truss's cut point `cut_offset_m` above P3 along the pedicel's 3D centre line (moved from the visible
 ///    surface to the axis with `cut_on_axis`), the pedicel direction and the cutter's approach;
