@@ -7,46 +7,18 @@
 
 use std::collections::BTreeMap;
 
+mod common;
+
+use common::{bbox, by_image, categories, class, close, fixture};
 use serde_json::Value;
-use truss_core::BBox;
 use truss_metrics::detection::{Dt, Gt, ImageBoxes, Selection, coco_ap};
-
-/// The bar: truss's values equal COCOeval's within this.
-const TOLERANCE: f64 = 1e-4;
-
-fn fixture() -> Value {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/coco_golden.json");
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-/// A COCO `[x, y, w, h]` as a box (no pixel-convention shift: labels and detections are alike).
-fn bbox(v: &Value) -> BBox {
-    let n: Vec<f32> = v
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap() as f32)
-        .collect();
-    BBox::new(n[0], n[1], n[0] + n[2], n[1] + n[3])
-}
 
 /// The fixture's images in id order (COCOeval's), categories as indices in id order, and their names.
 fn images(doc: &Value) -> (Vec<ImageBoxes>, Vec<String>) {
     let gt = &doc["ground_truth"];
-    let mut cats: Vec<(i64, String)> = gt["categories"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| (c["id"].as_i64().unwrap(), c["name"].as_str().unwrap().to_owned()))
-        .collect();
-    cats.sort();
-    let class = |v: &Value| cats.iter().position(|c| c.0 == v.as_i64().unwrap()).unwrap();
-    let mut by_id: BTreeMap<i64, ImageBoxes> = gt["images"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|i| (i["id"].as_i64().unwrap(), ImageBoxes::default()))
-        .collect();
+    let cats = categories(gt);
+    let class = |v: &Value| class(&cats, v);
+    let mut by_id: BTreeMap<i64, ImageBoxes> = by_image(gt);
     for a in gt["annotations"].as_array().unwrap() {
         assert_eq!(a["iscrowd"], 0);
         let image = by_id.get_mut(&a["image_id"].as_i64().unwrap()).unwrap();
@@ -69,17 +41,9 @@ fn images(doc: &Value) -> (Vec<ImageBoxes>, Vec<String>) {
     )
 }
 
-fn close(what: &str, ours: f64, coco: &Value) {
-    let coco = coco.as_f64().unwrap();
-    assert!(
-        (ours - coco).abs() <= TOLERANCE,
-        "{what}: truss {ours}, COCOeval {coco}"
-    );
-}
-
 #[test]
 fn ap_equals_cocoeval_on_the_fixture() {
-    let doc = fixture();
+    let doc = fixture("coco_golden.json");
     let (images, names) = images(&doc);
     let expected = &doc["expected"];
     // The fixture holds what the module must handle.

@@ -7,28 +7,14 @@
 
 use std::collections::BTreeMap;
 
+mod common;
+
+use common::{bbox, by_image, categories, class, fixture, numbers};
 use serde_json::Value;
-use truss_core::BBox;
 use truss_metrics::detection::Selection;
 use truss_metrics::keypoints::{
     ImageKeypoints, KeypointDt, KeypointGt, MAX_DETS, TOMATO_SIGMAS, keypoint_ap,
 };
-
-/// The bar: truss's values equal COCOeval's within this.
-const TOLERANCE: f64 = 1e-4;
-
-fn fixture() -> Value {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/coco_kpt_golden.json");
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-fn numbers(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
 
 /// COCO's flat `[x, y, v, ...]` as triples.
 fn triples(v: &Value) -> Vec<[f64; 3]> {
@@ -38,32 +24,15 @@ fn triples(v: &Value) -> Vec<[f64; 3]> {
 /// The fixture's images in id order (COCOeval's), categories as indices in id order, and their names.
 fn images(doc: &Value) -> (Vec<ImageKeypoints>, Vec<String>) {
     let gt = &doc["ground_truth"];
-    let mut cats: Vec<(i64, String)> = gt["categories"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| (c["id"].as_i64().unwrap(), c["name"].as_str().unwrap().to_owned()))
-        .collect();
-    cats.sort();
-    let class = |v: &Value| cats.iter().position(|c| c.0 == v.as_i64().unwrap()).unwrap();
-    let mut by_id: BTreeMap<i64, ImageKeypoints> = gt["images"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|i| (i["id"].as_i64().unwrap(), ImageKeypoints::default()))
-        .collect();
+    let cats = categories(gt);
+    let class = |v: &Value| class(&cats, v);
+    let mut by_id: BTreeMap<i64, ImageKeypoints> = by_image(gt);
     for a in gt["annotations"].as_array().unwrap() {
         assert_eq!(a["iscrowd"], 0);
-        let b = numbers(&a["bbox"]);
         let image = by_id.get_mut(&a["image_id"].as_i64().unwrap()).unwrap();
         let g = KeypointGt {
             class: class(&a["category_id"]),
-            bbox: BBox::new(
-                b[0] as f32,
-                b[1] as f32,
-                (b[0] + b[2]) as f32,
-                (b[1] + b[3]) as f32,
-            ),
+            bbox: bbox(&a["bbox"]),
             area: a["area"].as_f64().unwrap(),
             keypoints: triples(&a["keypoints"]),
         };
@@ -86,17 +55,12 @@ fn images(doc: &Value) -> (Vec<ImageKeypoints>, Vec<String>) {
 }
 
 fn close(what: &str, ours: Option<f64>, coco: &Value) {
-    let coco = coco.as_f64().unwrap();
-    let ours = ours.unwrap();
-    assert!(
-        (ours - coco).abs() <= TOLERANCE,
-        "{what}: truss {ours}, COCOeval {coco}"
-    );
+    common::close(what, ours.unwrap(), coco);
 }
 
 #[test]
 fn keypoint_ap_equals_cocoeval_on_the_fixture() {
-    let doc = fixture();
+    let doc = fixture("coco_kpt_golden.json");
     assert_eq!(numbers(&doc["sigmas"]), TOMATO_SIGMAS.to_vec());
     let (images, names) = images(&doc);
     let expected = &doc["expected"];
