@@ -50,6 +50,16 @@ pub fn simulate(name: &str, seed: &str, length_m: &str, width: &str, height: &st
     simulate_into(temp_dir(name), seed, length_m, width, height)
 }
 
+/// A committed tiny YOLO model of truss-detect's golden tests (tools/golden/yolo.py, our own), as a path.
+pub fn yolo_fixture(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../truss-detect/tests/fixtures/yolo")
+        .join(name)
+        .to_str()
+        .unwrap()
+        .to_owned()
+}
+
 /// One numeric field of a JSON text: the first `"key":` in it (with or without a space after the colon).
 pub fn json_number(json: &str, key: &str) -> f64 {
     let pat = format!("\"{key}\":");

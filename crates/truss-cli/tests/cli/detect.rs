@@ -3,23 +3,14 @@
 
 #![allow(clippy::unwrap_used, clippy::panic)] // test helpers fail loudly on broken fixtures
 
-use crate::common::{temp_dir, truss};
+use crate::common::{temp_dir, truss, yolo_fixture};
 
 use std::path::Path;
 use std::process::Output;
 
-fn fixture(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../truss-detect/tests/fixtures/yolo")
-        .join(name)
-        .to_str()
-        .unwrap()
-        .to_owned()
-}
-
 /// `--detector yolo:FIXTURE`.
 fn yolo(name: &str) -> String {
-    format!("yolo:{}", fixture(name))
+    format!("yolo:{}", yolo_fixture(name))
 }
 
 fn stderr(o: &Output) -> String {
@@ -40,7 +31,7 @@ fn detect_writes_detections_objects_and_annotations() {
     let out = temp_dir("image");
     let o = truss(&[
         "detect",
-        &fixture("wide.png"),
+        &yolo_fixture("wide.png"),
         "--detector",
         &yolo("detect.onnx"),
         "--out",
@@ -70,7 +61,7 @@ fn detect_on_a_folder_with_the_bundled_model_lists_its_images() {
     let dir = temp_dir("folder-in");
     std::fs::create_dir_all(&dir).unwrap();
     for name in ["wide.png", "tall.png"] {
-        std::fs::copy(fixture(name), dir.join(name)).unwrap();
+        std::fs::copy(yolo_fixture(name), dir.join(name)).unwrap();
     }
     let out = temp_dir("folder-out");
     let o = truss(&["detect", dir.to_str().unwrap(), "--out", out.to_str().unwrap()]);
@@ -94,11 +85,11 @@ fn detect_refuses_bad_models_in_one_line() {
     std::fs::write(&text_file, "not a model at all, just some text\n").unwrap();
     for (model, says) in [
         (text_file.to_str().unwrap().to_owned(), "is not an ONNX model"),
-        (fixture("unsupported.onnx"), "truss decodes"),
+        (yolo_fixture("unsupported.onnx"), "truss decodes"),
     ] {
         let o = truss(&[
             "detect",
-            &fixture("wide.png"),
+            &yolo_fixture("wide.png"),
             "--detector",
             &format!("yolo:{model}"),
             "--out",
@@ -123,7 +114,7 @@ fn detect_refuses_bad_models_in_one_line() {
     );
     #[cfg(not(feature = "ort"))]
     {
-        let o = truss(&["detect", &fixture("wide.png"), "--detector", "yolo-ort"]);
+        let o = truss(&["detect", &yolo_fixture("wide.png"), "--detector", "yolo-ort"]);
         assert!(
             !o.status.success() && stderr(&o).contains("--features ort"),
             "{}",
@@ -142,7 +133,7 @@ fn detect_refuses_bad_models_in_one_line() {
             "expected color[:KEY=VALUE,...], oracle[:KEY=VALUE,...], file:PATH",
         ),
     ] {
-        let o = truss(&["detect", &fixture("wide.png"), "--detector", spec]);
+        let o = truss(&["detect", &yolo_fixture("wide.png"), "--detector", spec]);
         assert!(
             !o.status.success() && stderr(&o).contains(says),
             "{spec}: {}",
@@ -153,7 +144,7 @@ fn detect_refuses_bad_models_in_one_line() {
 
 #[test]
 fn model_and_runtime_are_hidden_aliases_of_detector() {
-    let image = fixture("wide.png");
+    let image = yolo_fixture("wide.png");
     let run = |name: &str, flags: &[&str]| {
         let out = temp_dir(name);
         let mut args = vec!["detect", &image, "--out", out.to_str().unwrap()];
@@ -162,7 +153,7 @@ fn model_and_runtime_are_hidden_aliases_of_detector() {
         assert!(o.status.success(), "{}", stderr(&o));
         std::fs::read_to_string(out.join("objects.csv")).unwrap()
     };
-    let model = fixture("detect.onnx");
+    let model = yolo_fixture("detect.onnx");
     let spec = yolo("detect.onnx");
     assert_eq!(
         run("alias-model", &["--model", &model, "--runtime", "tract"]),
@@ -170,7 +161,7 @@ fn model_and_runtime_are_hidden_aliases_of_detector() {
     );
     let o = truss(&[
         "detect",
-        &fixture("wide.png"),
+        &yolo_fixture("wide.png"),
         "--detector",
         &spec,
         "--model",
@@ -227,7 +218,7 @@ fn per_class(path: &Path) -> std::collections::BTreeMap<String, usize> {
 
 /// Detections per class of the fixture model on `wide.png`, with `extra` flags, written under `name`.
 fn detections_per_class(name: &str, extra: &[&str]) -> std::collections::BTreeMap<String, usize> {
-    let (image, model) = (fixture("wide.png"), yolo("detect.onnx"));
+    let (image, model) = (yolo_fixture("wide.png"), yolo("detect.onnx"));
     let out = temp_dir(name);
     let mut args = vec!["detect", &image, "--detector", &model];
     args.extend_from_slice(extra);
@@ -238,7 +229,7 @@ fn detections_per_class(name: &str, extra: &[&str]) -> std::collections::BTreeMa
 
 #[test]
 fn class_iou_sets_one_classes_nms_and_refuses_unknown_names() {
-    let (image, model) = (fixture("wide.png"), yolo("detect.onnx"));
+    let (image, model) = (yolo_fixture("wide.png"), yolo("detect.onnx"));
     let default = detections_per_class("iou-default", &[]);
     // No NMS for any class but trusses, which keep the default IoU.
     let open = detections_per_class("iou-open", &["--iou", "1", "--class-iou", "truss=0.45"]);
@@ -270,7 +261,7 @@ fn class_iou_sets_one_classes_nms_and_refuses_unknown_names() {
 
 #[test]
 fn confident_iou_loosens_nms_for_high_scores_only() {
-    let (image, model) = (fixture("wide.png"), yolo("detect.onnx"));
+    let (image, model) = (yolo_fixture("wide.png"), yolo("detect.onnx"));
     let default = detections_per_class("confident-default", &[]);
     // Every truss box confident with IoU 1: no truss NMS at all; no box confident: plain NMS.
     let all = detections_per_class("confident-all", &["--confident-iou", "truss=0:1"]);

@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{json_number, temp_dir, truss};
+use crate::common::{json_number, temp_dir, truss, yolo_fixture};
 
 /// A `truss sim --preset pick` run (8 frames at 640x480: an overview pass and four close-ups).
 fn pick_run(name: &str, seed: &str) -> PathBuf {
@@ -22,16 +22,6 @@ fn pick_run(name: &str, seed: &str) -> PathBuf {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     run
-}
-
-/// The committed tiny YOLO models of truss-detect's golden tests (tools/golden/yolo.py, our own).
-fn fixture_model(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../truss-detect/tests/fixtures/yolo")
-        .join(name)
-        .to_str()
-        .unwrap()
-        .to_owned()
 }
 
 fn eval_json(run: &Path, out: &Path) -> String {
@@ -128,9 +118,9 @@ fn tiny_onnx_pose_and_seg_models_plug_in_and_bad_input_is_one_line() {
     let out = temp_dir("pick-models-out");
     let o = out.to_str().unwrap();
     let (pose, seg, detect) = (
-        fixture_model("pose.onnx"),
-        fixture_model("seg.onnx"),
-        fixture_model("detect.onnx"),
+        yolo_fixture("pose.onnx"),
+        yolo_fixture("seg.onnx"),
+        yolo_fixture("detect.onnx"),
     );
     // Random-weight models of our own: the pipeline runs them end to end (their picks mean nothing).
     let ok = truss(&[
@@ -214,7 +204,7 @@ fn an_image_and_depth_pair_picks_one_frame() {
         "--camera",
         run.join("camera.yaml").to_str().unwrap(),
         "--pose-model",
-        &fixture_model("pose.onnx"),
+        &yolo_fixture("pose.onnx"),
         "--out",
         out.to_str().unwrap(),
         "--json",
