@@ -45,12 +45,48 @@ pub struct SimArgs {
     /// 1280x720 [default: 1].
     #[arg(long)]
     export_shrink: Option<u32>,
+    #[command(flatten)]
+    randomise: RandomiseArgs,
     /// Write into `--out` even when it holds files that are not an earlier run (those are kept; an
     /// earlier run's files are always replaced, stale frames included).
     #[arg(long)]
     force: bool,
     #[command(flatten)]
     scene: SceneArgs,
+}
+
+/// `truss sim --export-yolo`'s domain randomisation (docs/detect.md: what tells the renders from real
+/// photos); each off at 0, its default.
+#[derive(Args)]
+pub struct RandomiseArgs {
+    /// With --export-yolo: standard deviation of each colour channel's log gain (white balance, LED light;
+    /// 0.15 covers the shared photos' magenta cast).
+    #[arg(long, default_value_t = 0.0)]
+    dr_cast: f64,
+    /// With --export-yolo: standard deviation of the log exposure gain.
+    #[arg(long, default_value_t = 0.0)]
+    dr_exposure: f64,
+    /// With --export-yolo: most saturation taken away, a share in [0, 1] (real green fruit are paler).
+    #[arg(long, default_value_t = 0.0)]
+    dr_saturation: f64,
+    /// With --export-yolo: largest Gaussian blur, pixels (the photos are far softer than the renders).
+    #[arg(long, default_value_t = 0.0)]
+    dr_blur_px: f64,
+    /// With --export-yolo: largest sensor-noise standard deviation, 8-bit levels.
+    #[arg(long, default_value_t = 0.0)]
+    dr_noise: f64,
+}
+
+impl RandomiseArgs {
+    fn settings(&self) -> truss_sim::Randomise {
+        truss_sim::Randomise {
+            cast: self.dr_cast,
+            exposure: self.dr_exposure,
+            saturation: self.dr_saturation,
+            blur_px: self.dr_blur_px,
+            noise: self.dr_noise,
+        }
+    }
 }
 
 /// Flags shared by `truss sim` and `truss demo`.
@@ -169,10 +205,15 @@ pub fn sim(args: &SimArgs) -> Result<()> {
             task,
             args.export_every.unwrap_or(DEFAULT_EXPORT_EVERY),
             args.export_shrink.unwrap_or(1),
+            args.randomise.settings(),
         );
     }
-    if args.export_every.is_some() || args.export_shrink.is_some() || args.task.is_some() {
-        anyhow::bail!("--export-every, --export-shrink and --task only apply with --export-yolo DIR");
+    if args.export_every.is_some()
+        || args.export_shrink.is_some()
+        || args.task.is_some()
+        || !args.randomise.settings().is_off()
+    {
+        anyhow::bail!("--export-every, --export-shrink, --task and --dr-* only apply with --export-yolo DIR");
     }
     let Some(out) = &args.out else {
         anyhow::bail!("truss sim needs --out DIR (or --export-yolo DIR)");
@@ -193,11 +234,13 @@ fn export_yolo(
     task: truss_sim::yolo_pick::Task,
     every: usize,
     shrink: u32,
+    randomise: truss_sim::Randomise,
 ) -> Result<()> {
     if every == 0 || shrink == 0 {
         anyhow::bail!("--export-every ({every}) and --export-shrink ({shrink}) must be at least 1");
     }
-    let sim = Simulation::new(config)?;
+    let mut sim = Simulation::new(config)?;
+    sim.set_randomise(randomise)?;
     let total = sim.plan().len().div_ceil(every) as u64;
     let bar = ProgressBar::new(total);
     bar.set_style(

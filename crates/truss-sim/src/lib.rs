@@ -21,6 +21,7 @@ mod config;
 pub mod fruit;
 pub mod growth;
 pub mod pick;
+pub mod randomise;
 pub mod render;
 pub mod scene;
 pub mod shape;
@@ -39,6 +40,7 @@ pub use config::{
     Lighting, LightingPreset, OdometryNoise, Preset, REFERENCE_FOCAL_PX, REFERENCE_WIDTH, SimConfig,
     WHITE_BALANCE_STRENGTH,
 };
+pub use randomise::Randomise;
 pub use render::Rendered;
 pub use scene::{MATURE_RIPENESS, Scene};
 pub use truss_core::rng::{BOUNDED_NORMAL_MAX, Rng};
@@ -116,6 +118,8 @@ pub struct Simulation {
     scene: Scene,
     camera: Camera,
     plan: Vec<FramePlan>,
+    /// What `export_yolo` does to each exported image (off by default).
+    randomise: Randomise,
 }
 
 /// Hash stream of the robot's odometry and frame drops.
@@ -154,7 +158,19 @@ impl Simulation {
             scene,
             camera,
             plan,
+            randomise: Randomise::default(),
         })
+    }
+
+    /// Sets the domain randomisation of the images [`Simulation::export_yolo`] writes (issue 24 item 2);
+    /// run directories are never randomised.
+    ///
+    /// # Errors
+    /// [`SimError::Config`] for a setting out of its domain.
+    pub fn set_randomise(&mut self, r: Randomise) -> Result<(), SimError> {
+        r.validate().map_err(SimError::Config)?;
+        self.randomise = r;
+        Ok(())
     }
 
     /// The settings.

@@ -282,7 +282,9 @@ impl Simulation {
                 .map(|p| {
                     let (rgb, labels) = self.task_labels(p, task, shrink);
                     let stem = self.export_stem(p.index);
-                    let image = shrink_image(&rgb, shrink);
+                    let image = self
+                        .randomise
+                        .apply(&shrink_image(&rgb, shrink), self.config.seed, p.index);
                     truss_io::write_rgb_png(&dirs[0].join(format!("{stem}.png")), &image)?;
                     write_lines(&dirs[1].join(format!("{stem}.txt")), &labels.keep)?;
                     write_lines(&dirs[2].join(format!("{stem}.txt")), &labels.ignore)?;

@@ -429,3 +429,82 @@ fn bench_compare_scores_every_method_on_the_same_detections() {
         assert!(json_number(&o, "mota") > 0.7, "{o}");
     }
 }
+
+/// `--dr-*` randomises the exported images, never their labels; off by default; a one-line error outside
+/// --export-yolo or its domain.
+#[test]
+fn export_randomisation_changes_images_not_labels() {
+    let export = |name: &str, extra: &[&str]| {
+        let dir = temp_dir(name);
+        let d = dir.to_str().unwrap().to_owned();
+        let mut args = vec![
+            "sim",
+            "--length-m",
+            "0.2",
+            "--width",
+            "160",
+            "--height",
+            "90",
+            "--export-yolo",
+            &d,
+            "--export-every",
+            "5",
+        ];
+        args.extend_from_slice(extra);
+        let o = truss(&args);
+        assert!(o.status.success(), "{}", text(&o).1);
+        dir
+    };
+    let plain = export("dr-plain", &[]);
+    let dr = export(
+        "dr-on",
+        &[
+            "--dr-cast",
+            "0.15",
+            "--dr-saturation",
+            "0.6",
+            "--dr-blur-px",
+            "1.5",
+            "--dr-noise",
+            "3",
+        ],
+    );
+    let mut stems: Vec<String> = std::fs::read_dir(plain.join("labels"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    stems.sort();
+    assert!(!stems.is_empty());
+    for s in &stems {
+        let read = |d: &std::path::Path, sub: &str, ext: &str| {
+            std::fs::read(d.join(sub).join(s.replace(".txt", ext))).unwrap()
+        };
+        assert_eq!(read(&plain, "labels", ".txt"), read(&dr, "labels", ".txt"), "{s}");
+        assert_ne!(read(&plain, "images", ".png"), read(&dr, "images", ".png"), "{s}");
+    }
+    let o = truss(&[
+        "sim",
+        "--out",
+        temp_dir("dr-run").to_str().unwrap(),
+        "--dr-noise",
+        "2",
+    ]);
+    let err = text(&o).1;
+    assert!(
+        !o.status.success() && err.contains("--dr-*") && err.lines().count() == 1,
+        "{err}"
+    );
+    let d = temp_dir("dr-bad");
+    let o = truss(&[
+        "sim",
+        "--export-yolo",
+        d.to_str().unwrap(),
+        "--dr-saturation",
+        "2",
+    ]);
+    let err = text(&o).1;
+    assert!(
+        !o.status.success() && err.contains("--dr-saturation") && err.lines().count() == 1,
+        "{err}"
+    );
+}
