@@ -355,6 +355,5 @@ pub fn demo(args: &DemoArgs) -> Result<()> {
          boxes labelled #id nM nI, dots the counted fruit (red mature, green immature)"
     );
     crate::report::demo_store(&args.out, &count_dir, &frame_png, &caption)?;
-    crate::report::demo_store(&args.out, &count_dir, &frame_png, &caption)?;
     Ok(())
 }

@@ -133,6 +133,8 @@ fn demo_counts_evaluates_and_writes_a_report() {
     ] {
         assert!(stdout.contains(needle), "{needle:?} missing from {stdout}");
     }
+    // The store and its report are written once.
+    assert_eq!(stdout.matches("store: ").count(), 1, "{stdout}");
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("truss demo") && report.contains("MOTA"));
     for f in [
