@@ -1,16 +1,13 @@
 //! `truss pick`, `truss eval-pick` and `truss bench pick` (seed 001): flags parsed here, the work done by
 //! `truss_pipeline::pick`, `pick_eval`, `pick_oracle` and `pick_bench`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use truss_detect::yolo::{DecodeConfig, RuntimeKind, YoloConfig, YoloModel};
-use truss_pipeline::pick::{
-    FruitFinder, NoPedicels, PedicelFinder, PickOptions, PickOutcome, PickSettings, PickStatus, PoseModel,
-    SegModel,
-};
-use truss_pipeline::pick_oracle::{OracleFruits, OraclePedicels, OraclePickConfig, has_pick_truth};
+use truss_detect::yolo::{DecodeConfig, RuntimeKind};
+use truss_pipeline::pick::{PickOptions, PickSettings, PickStatus};
+use truss_pipeline::pick_finders::{FinderSource, FinderSpec, finders};
 
 /// Flags of `truss pick`.
 #[derive(Args)]
@@ -71,61 +68,18 @@ pub struct ModelArgs {
     pub conf: f32,
 }
 
-/// The finders the flags name, with their names for messages.
-struct Finders {
-    fruits: Box<dyn FruitFinder>,
-    pedicels: Box<dyn PedicelFinder>,
-    fruit_source: &'static str,
-    pedicel_source: &'static str,
-}
-
-fn load_model(path: &Path, m: &ModelArgs, names: Option<&Vec<String>>) -> Result<YoloModel> {
-    if !(0.0..=1.0).contains(&m.conf) {
-        bail!("--conf {} must lie in [0, 1]", m.conf);
+impl ModelArgs {
+    fn spec(&self) -> FinderSpec {
+        FinderSpec {
+            pose_model: self.pose_model.clone(),
+            seg_model: self.seg_model.clone(),
+            runtime: self.runtime,
+            threads: self.threads,
+            pose_names: self.pose_names.clone(),
+            seg_names: self.seg_names.clone(),
+            conf: self.conf,
+        }
     }
-    let config = YoloConfig {
-        runtime: m.runtime,
-        threads: m.threads,
-        decode: DecodeConfig {
-            conf: m.conf,
-            ..DecodeConfig::default()
-        },
-        names: names.cloned(),
-    };
-    Ok(YoloModel::load(path, &config)?)
-}
-
-/// The models, or the oracle of `run` (a simulated pick run) for what no model is given.
-fn finders(m: &ModelArgs, run: Option<&Path>) -> Result<Finders> {
-    let truth = run.filter(|r| has_pick_truth(r));
-    let (fruits, fruit_source): (Box<dyn FruitFinder>, _) = match (&m.pose_model, truth) {
-        (Some(p), _) => (
-            Box::new(PoseModel::new(load_model(p, m, m.pose_names.as_ref())?, p)?),
-            "pose model",
-        ),
-        (None, Some(run)) => (
-            Box::new(OracleFruits::open(run, OraclePickConfig::default())?),
-            "oracle",
-        ),
-        (None, None) => bail!(
-            "no --pose-model: truss pick needs an ultralytics pose model with 5 keypoints, or a simulated run \
-             with picking truth (truss sim --preset pick) for the oracle"
-        ),
-    };
-    let (pedicels, pedicel_source): (Box<dyn PedicelFinder>, _) = match (&m.seg_model, truth) {
-        (Some(p), _) => (
-            Box::new(SegModel::new(load_model(p, m, m.seg_names.as_ref())?, p)?),
-            "seg model",
-        ),
-        (None, Some(run)) => (Box::new(OraclePedicels::open(run)?), "oracle"),
-        (None, None) => (Box::new(NoPedicels), "none"),
-    };
-    Ok(Finders {
-        fruits,
-        pedicels,
-        fruit_source,
-        pedicel_source,
-    })
 }
 
 /// Runs `truss pick`.
@@ -161,8 +115,8 @@ pub fn pick(args: &PickArgs) -> Result<()> {
         Box::new(truss_io::RunReader::open(input)?)
     };
     let run = (!image && !recording).then_some(input.as_path());
-    let mut f = finders(&args.models, run)?;
-    if f.pedicel_source == "none" && !args.json {
+    let mut f = finders(&args.models.spec(), run)?;
+    if f.pedicel_source == FinderSource::None && !args.json {
         eprintln!(
             "note: no --seg-model: without pedicels every fruit is no_pedicel (keypoints, P3 and q1 only)"
         );
@@ -180,10 +134,10 @@ pub fn pick(args: &PickArgs) -> Result<()> {
         &options,
     )?;
     if args.json {
-        println!("{}", outcome_json(&o, f.fruit_source, f.pedicel_source));
+        println!("{}", o.to_json(f.fruit_name(), f.pedicel_name()));
         return Ok(());
     }
-    let per = |s: f64| s * 1e3 / o.frames.max(1) as f64;
+    let [_, models_ms, pick_ms, _] = o.times.ms_per_frame(o.frames);
     let statuses: Vec<String> = PickStatus::ALL
         .iter()
         .filter(|s| o.count(**s) > 0)
@@ -193,41 +147,19 @@ pub fn pick(args: &PickArgs) -> Result<()> {
         "{} frames, {} fruit ({}), {} pedicels ({}): {}; per frame: models {:.1} ms, pick {:.1} ms -> {}",
         o.frames,
         o.fruits,
-        f.fruit_source,
+        f.fruit_name(),
         o.pedicels,
-        f.pedicel_source,
+        f.pedicel_name(),
         if statuses.is_empty() {
             "no fruit".to_owned()
         } else {
             statuses.join(", ")
         },
-        per(o.times.find_s),
-        per(o.times.pick_s),
+        models_ms,
+        pick_ms,
         args.out.join(truss_pipeline::pick::PICKS_FILE).display()
     );
     Ok(())
-}
-
-fn outcome_json(o: &PickOutcome, fruit_source: &str, pedicel_source: &str) -> serde_json::Value {
-    let per = |s: f64| s * 1e3 / o.frames.max(1) as f64;
-    let statuses: serde_json::Map<String, serde_json::Value> = PickStatus::ALL
-        .iter()
-        .map(|s| (s.name().to_owned(), o.count(*s).into()))
-        .collect();
-    serde_json::json!({
-        "frames": o.frames,
-        "fruits": o.fruits,
-        "pedicels": o.pedicels,
-        "fruit_source": fruit_source,
-        "pedicel_source": pedicel_source,
-        "statuses": statuses,
-        "ms_per_frame": {
-            "read": per(o.times.read_s),
-            "models": per(o.times.find_s),
-            "pick": per(o.times.pick_s),
-            "write": per(o.times.write_s),
-        },
-    })
 }
 
 /// Flags of `truss eval-pick`.
@@ -333,40 +265,20 @@ pub struct BenchPickArgs {
 
 /// Runs `truss bench pick`.
 pub fn bench_pick(args: &BenchPickArgs) -> Result<()> {
-    let mut f = finders(&args.models, Some(&args.run))?;
-    let scratch = std::env::temp_dir().join(format!("truss-bench-pick-{}", std::process::id()));
-    truss_io::prepare_output(&scratch, &truss_io::PICK_OUTPUT, false)?;
-    let result = truss_pipeline::pick_bench::pick_bench(
+    let mut f = finders(&args.models.spec(), Some(&args.run))?;
+    let b = truss_pipeline::pick_bench::pick_bench(
         &args.run,
         f.fruits.as_mut(),
         f.pedicels.as_mut(),
         &PickOptions::default(),
         args.repeat,
-        &scratch,
-    );
-    let _ = std::fs::remove_dir_all(&scratch);
-    let b = result?;
-    let per = |s: f64| s * 1e3 / b.frames.max(1) as f64;
+    )?;
     let threads = rayon::current_num_threads();
+    let runtime = args.models.runtime.name();
     if args.json {
         println!(
             "{}",
-            serde_json::json!({
-                "frames": b.frames,
-                "fruits": b.fruits,
-                "fruit_source": f.fruit_source,
-                "pedicel_source": f.pedicel_source,
-                "runtime": args.models.runtime.name(),
-                "threads": threads,
-                "pick_frame_fps": b.pick_frame_fps,
-                "whole_fps": b.whole_fps,
-                "ms_per_frame": {
-                    "read": per(b.times.read_s),
-                    "models": per(b.times.find_s),
-                    "pick": per(b.times.pick_s),
-                    "write": per(b.times.write_s),
-                },
-            })
+            b.to_json(f.fruit_name(), f.pedicel_name(), runtime, threads)
         );
         return Ok(());
     }
@@ -374,21 +286,18 @@ pub fn bench_pick(args: &BenchPickArgs) -> Result<()> {
         "{} frames, {} fruit (fruit: {}, pedicels: {}, runtime {}, {threads} threads)",
         b.frames,
         b.fruits,
-        f.fruit_source,
-        f.pedicel_source,
-        args.models.runtime.name()
+        f.fruit_name(),
+        f.pedicel_name(),
+        runtime
     );
     println!(
         "pick_frame alone: {:.1} frames/s (best of {})",
         b.pick_frame_fps, b.repeat
     );
+    let [read, models, pick, write] = b.times.ms_per_frame(b.frames);
     println!(
-        "truss pick whole: {:.1} frames/s (per frame: read {:.1} ms, models {:.1} ms, pick {:.1} ms, annotate + write {:.1} ms)",
-        b.whole_fps,
-        per(b.times.read_s),
-        per(b.times.find_s),
-        per(b.times.pick_s),
-        per(b.times.write_s)
+        "truss pick whole: {:.1} frames/s (per frame: read {read:.1} ms, models {models:.1} ms, pick {pick:.1} ms, annotate + write {write:.1} ms)",
+        b.whole_fps
     );
     Ok(())
 }

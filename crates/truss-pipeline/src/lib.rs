@@ -17,6 +17,7 @@ pub mod pick;
 pub mod pick_bench;
 mod pick_draw;
 pub mod pick_eval;
+pub mod pick_finders;
 pub mod pick_oracle;
 pub mod picture;
 pub mod read_bench;

@@ -336,6 +336,19 @@ impl PickTimes {
     pub fn total_s(&self) -> f64 {
         self.read_s + self.find_s + self.pick_s + self.write_s
     }
+
+    /// Milliseconds per frame over `frames` frames: read, models, pick, annotate + write.
+    #[must_use]
+    pub fn ms_per_frame(&self, frames: u64) -> [f64; 4] {
+        [self.read_s, self.find_s, self.pick_s, self.write_s].map(|s| s * 1e3 / frames.max(1) as f64)
+    }
+
+    /// [`PickTimes::ms_per_frame`] as the JSON object `truss pick` and `truss bench pick` print.
+    #[must_use]
+    pub fn ms_per_frame_json(&self, frames: u64) -> serde_json::Value {
+        let [read, models, pick, write] = self.ms_per_frame(frames);
+        serde_json::json!({ "read": read, "models": models, "pick": pick, "write": write })
+    }
 }
 
 /// What [`pick_source`] did.
@@ -361,6 +374,24 @@ impl PickOutcome {
             .iter()
             .position(|&s| s == status)
             .map_or(0, |i| self.by_status[i])
+    }
+
+    /// The outcome as `truss pick --json` prints it, with where the fruit and pedicels came from.
+    #[must_use]
+    pub fn to_json(&self, fruit_source: &str, pedicel_source: &str) -> serde_json::Value {
+        let statuses: serde_json::Map<String, serde_json::Value> = PickStatus::ALL
+            .iter()
+            .map(|s| (s.name().to_owned(), self.count(*s).into()))
+            .collect();
+        serde_json::json!({
+            "frames": self.frames,
+            "fruits": self.fruits,
+            "pedicels": self.pedicels,
+            "fruit_source": fruit_source,
+            "pedicel_source": pedicel_source,
+            "statuses": statuses,
+            "ms_per_frame": self.times.ms_per_frame_json(self.frames),
+        })
     }
 }
 

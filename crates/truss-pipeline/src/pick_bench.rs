@@ -28,8 +28,33 @@ pub struct PickBench {
     pub repeat: usize,
 }
 
+impl PickBench {
+    /// The figures as `truss bench pick --json` prints them, with the finders' sources, the runtime's name
+    /// and the threads.
+    #[must_use]
+    pub fn to_json(
+        &self,
+        fruit_source: &str,
+        pedicel_source: &str,
+        runtime: &str,
+        threads: usize,
+    ) -> serde_json::Value {
+        serde_json::json!({
+            "frames": self.frames,
+            "fruits": self.fruits,
+            "fruit_source": fruit_source,
+            "pedicel_source": pedicel_source,
+            "runtime": runtime,
+            "threads": threads,
+            "pick_frame_fps": self.pick_frame_fps,
+            "whole_fps": self.whole_fps,
+            "ms_per_frame": self.times.ms_per_frame_json(self.frames),
+        })
+    }
+}
+
 /// Measures the picking pipeline on the run at `run` with `fruits` and `pedicels`, writing the whole
-/// run's output into `out` (an empty scratch folder).
+/// run's output into a scratch folder removed afterwards.
 ///
 /// Steps: 1. the whole pipeline once ([`pick_source`], every frame annotated as `truss pick` does);
 /// 2. the frames and the finders' output loaded into memory; 3. `pick_frame` over them `repeat` times, the
@@ -43,13 +68,16 @@ pub fn pick_bench(
     pedicels: &mut dyn PedicelFinder,
     options: &PickOptions,
     repeat: usize,
-    out: &Path,
 ) -> Result<PickBench, PipelineError> {
     if repeat == 0 {
         return Err(PipelineError::Setting("--repeat must be at least 1".into()));
     }
-    // 1. The whole pipeline.
-    let outcome = pick_source(&mut RunReader::open(run)?, fruits, pedicels, out, options)?;
+    // 1. The whole pipeline, into a scratch folder.
+    let scratch = std::env::temp_dir().join(format!("truss-bench-pick-{}", std::process::id()));
+    truss_io::prepare_output(&scratch, &truss_io::PICK_OUTPUT, false)?;
+    let outcome = pick_source(&mut RunReader::open(run)?, fruits, pedicels, &scratch, options);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let outcome = outcome?;
     // 2. Frames and detections in memory (the finders run again: the oracle's jitter is a function of the
     //    frame, so they give the same).
     let mut reader = RunReader::open(run)?;
