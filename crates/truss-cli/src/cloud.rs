@@ -49,16 +49,13 @@ pub fn cloud(args: &CloudArgs) -> Result<()> {
             args.out.display()
         );
     }
-    let defaults = FuseSettings::default();
-    let settings = FuseSettings {
-        max_depth_m: args.max_depth_m.unwrap_or(defaults.max_depth_m),
-        voxel_m: args.voxel_mm.map_or(defaults.voxel_m, |mm| mm / 1000.0),
-        // The outlier radius stays three voxels.
-        outlier_radius_m: args
-            .voxel_mm
-            .map_or(defaults.outlier_radius_m, |mm| 3.0 * mm / 1000.0),
-        ..defaults
-    };
+    let mut settings = FuseSettings::default();
+    if let Some(mm) = args.voxel_mm {
+        settings = settings.with_voxel_m(mm / 1000.0);
+    }
+    if let Some(m) = args.max_depth_m {
+        settings.max_depth_m = m;
+    }
     let mut source: Box<dyn FrameSource> = if crate::recording::is_recording(&args.input) {
         Box::new(crate::recording::open_source(&args.input, &args.topics)?)
     } else {
@@ -94,7 +91,7 @@ pub fn cloud(args: &CloudArgs) -> Result<()> {
                 "samples": c.samples_total,
                 "points": c.points.len(),
                 "outliers": c.outliers,
-                "fruit_labelled": c.instances.iter().copied().max().map_or(0, |m| m + 1),
+                "fruit_labelled": c.fruit_labelled(),
                 "seconds": seconds,
             })
         );

@@ -6,9 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use truss_grow::day::{DayResult, DaySettings, analyse_day_with};
+use truss_grow::day::{DayResult, DaySettings};
 use truss_grow::season::{FruitCurves, LinkSettings, fruit_curves, link};
-use truss_io::ply::read_ply;
 use truss_sim::growth::{GrowthConfig, Season, write_season};
 
 /// Which of a series' clouds to read.
@@ -73,24 +72,6 @@ pub fn day_file(series: &Path, day: u32, kind: CloudKind) -> PathBuf {
     series.join(format!("day_{day:03}")).join(kind.file())
 }
 
-/// Reads and analyses one cloud file.
-pub fn analyse_file(path: &Path, settings: &DaySettings) -> Result<DayResult> {
-    let cloud = read_ply(path)?;
-    let Some(rgb) = cloud.colours.as_ref() else {
-        bail!(
-            "{}: the cloud has no red/green/blue properties (colour is needed)",
-            path.display()
-        );
-    };
-    // A fused cloud whose points a detector's boxes labelled (`truss cloud --detections`) splits its
-    // clusters by them.
-    let instances: Option<Vec<i64>> = cloud
-        .property(truss_pipeline::cloud::INSTANCE_PROPERTY)
-        .map(|v| v.iter().map(|&i| i as i64).collect());
-    analyse_day_with(&cloud.points, rgb, instances.as_deref(), settings)
-        .with_context(|| format!("{}", path.display()))
-}
-
 /// One track's rows: (day, index of the fruit in that day's result).
 struct Track {
     seen: Vec<(u32, usize)>,
@@ -121,7 +102,7 @@ pub fn grow(args: &GrowArgs) -> Result<()> {
             missing.push(day);
             continue;
         }
-        results.push((day, analyse_file(&path, &settings)?));
+        results.push((day, truss_pipeline::cloud::analyse_ply(&path, &settings)?));
     }
     // 2. Identity across days.
     let link_settings = LinkSettings {

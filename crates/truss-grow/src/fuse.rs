@@ -44,8 +44,7 @@ pub struct FuseSettings {
     /// Voxel edge, metres: 2 mm is about a D405-class camera's depth noise at 0.5 m, so a voxel holds one
     /// surface sample, and a 40 mm fruit keeps about a thousand voxels of its visible half.
     pub voxel_m: f64,
-    /// Radius of the outlier test, metres: three voxels reach the next voxels of the same surface in any
-    /// direction.
+    /// Radius of the outlier test, metres: three voxels ([`FuseSettings::with_voxel_m`] keeps it so).
     pub outlier_radius_m: f64,
     /// A voxel with fewer other voxels than this within the radius is an outlier (a flying pixel at a depth
     /// edge, a speck of noise): a patch of surface has about 20 within three voxels, an edge half that.
@@ -56,14 +55,30 @@ pub struct FuseSettings {
     pub inner_share: f64,
 }
 
+/// The outlier test's radius in voxel edges: three reach the next voxels of the same surface in any
+/// direction.
+const OUTLIER_RADIUS_VOXELS: f64 = 3.0;
+
 impl Default for FuseSettings {
     fn default() -> Self {
         Self {
             max_depth_m: 0.7,
             voxel_m: 0.002,
-            outlier_radius_m: 0.006,
+            outlier_radius_m: OUTLIER_RADIUS_VOXELS * 0.002,
             min_neighbours: 4,
             inner_share: 0.6,
+        }
+    }
+}
+
+impl FuseSettings {
+    /// These settings with another voxel edge, the outlier radius following it (three voxels).
+    #[must_use]
+    pub fn with_voxel_m(self, voxel_m: f64) -> Self {
+        Self {
+            voxel_m,
+            outlier_radius_m: OUTLIER_RADIUS_VOXELS * voxel_m,
+            ..self
         }
     }
 }
@@ -102,6 +117,19 @@ pub struct FusedCloud {
     /// ([`Fusion::add_labelled`]): boxes of different frames whose pixels fall in one voxel are one fruit;
     /// `-1` for a point no box labelled. Empty when no boxes were given.
     pub instances: Vec<i64>,
+}
+
+impl FusedCloud {
+    /// Fruit the boxes labelled (0 without boxes).
+    #[must_use]
+    pub fn fruit_labelled(&self) -> usize {
+        self.instances
+            .iter()
+            .filter(|&&i| i >= 0)
+            .map(|&i| i as usize + 1)
+            .max()
+            .unwrap_or(0)
+    }
 }
 
 /// Fuses frames one at a time; memory grows with the voxels, not the frames.

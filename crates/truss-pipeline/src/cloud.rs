@@ -6,9 +6,10 @@ use std::path::Path;
 
 use truss_core::{BBox, Class, Detection, FrameIndex};
 
+use truss_grow::day::{DayResult, DaySettings, analyse_day_with};
 use truss_grow::fuse::{FuseSettings, FusedCloud, Fusion};
 use truss_io::FrameSource;
-use truss_io::ply::{PlyCloud, PlyFormat, PlyProperty, PlyType, write_ply};
+use truss_io::ply::{PlyCloud, PlyFormat, PlyProperty, PlyType, read_ply, write_ply};
 
 use crate::PipelineError;
 
@@ -119,4 +120,29 @@ pub fn write_fused_ply(path: &Path, c: &FusedCloud) -> Result<(), PipelineError>
         PlyFormat::BinaryLittleEndian,
         false,
     )?)
+}
+
+/// Reads one day's cloud (PLY with colours) and analyses it (`truss grow`'s day step); a fused cloud
+/// whose points a detector's boxes labelled ([`INSTANCE_PROPERTY`], `truss cloud --detections`) splits its
+/// clusters by them.
+///
+/// # Errors
+/// An unreadable PLY, one without colours, or a cloud the day step refuses (named by its path).
+pub fn analyse_ply(path: &Path, settings: &DaySettings) -> Result<DayResult, PipelineError> {
+    let cloud = read_ply(path)?;
+    let Some(rgb) = cloud.colours.as_ref() else {
+        return Err(PipelineError::Setting(format!(
+            "{}: the cloud has no red/green/blue properties (colour is needed)",
+            path.display()
+        )));
+    };
+    let instances: Option<Vec<i64>> = cloud
+        .property(INSTANCE_PROPERTY)
+        .map(|v| v.iter().map(|&i| i as i64).collect());
+    analyse_day_with(&cloud.points, rgb, instances.as_deref(), settings).map_err(|source| {
+        PipelineError::GrowAt {
+            path: path.to_owned(),
+            source,
+        }
+    })
 }

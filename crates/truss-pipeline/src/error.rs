@@ -40,6 +40,14 @@ pub enum PipelineError {
     /// A growth step refused its cloud.
     #[error(transparent)]
     Grow(#[from] truss_grow::GrowError),
+    /// A growth step refused the cloud of a file.
+    #[error("{path}: {source}")]
+    GrowAt {
+        /// The cloud's file.
+        path: PathBuf,
+        /// What the step said.
+        source: truss_grow::GrowError,
+    },
     /// The picking pipeline refused its input or settings, or picks.csv could not be written or read.
     #[error(transparent)]
     Pick(#[from] truss_pick::PickError),
