@@ -170,7 +170,7 @@ pub struct KeypointMatch {
     /// Whether each entry of `gt` is ignored ([`KeypointGt::ignored`]).
     pub gt_ignore: Vec<bool>,
     /// Indices into the image's `dt`: the selected detections, best score first (ties in selection
-    /// order), at most [`MAX_DETS`].
+    /// order), at most the cap given ([`MAX_DETS`] in COCOeval).
     pub dt: Vec<usize>,
     /// `oks[d][g]` for the entries of `dt` and `gt`.
     pub oks: Vec<Vec<f64>>,
@@ -218,12 +218,17 @@ fn check(images: &[ImageKeypoints], sigmas: &[f64]) -> Result<(), KeypointError>
 /// kept; 3. the OKS of every pair; 4. per threshold, the greedy match (a detection takes a regular label
 /// before an ignored one).
 #[must_use]
-pub fn match_keypoints(image: &ImageKeypoints, select: &Selection, sigmas: &[f64]) -> KeypointMatch {
-    // 1–2. The selection in COCOeval's order, detections best score first, at most MAX_DETS.
+pub fn match_keypoints(
+    image: &ImageKeypoints,
+    select: &Selection,
+    sigmas: &[f64],
+    max_dets: usize,
+) -> KeypointMatch {
+    // 1–2. The selection in COCOeval's order, detections best score first, at most `max_dets`.
     let classes = select.classes();
     let labels: Vec<(usize, bool)> = image.gt.iter().map(|g| (g.class, g.ignored())).collect();
     let dets: Vec<(usize, f64)> = image.dt.iter().map(|d| (d.class, f64::from(d.score))).collect();
-    let (gt, dt) = coco_order(&labels, &dets, classes, MAX_DETS);
+    let (gt, dt) = coco_order(&labels, &dets, classes, max_dets);
     let gt_ignore: Vec<bool> = gt.iter().map(|&i| labels[i].1).collect();
     // 3. OKS, detection-major.
     let oks: Vec<Vec<f64>> = dt
@@ -282,13 +287,27 @@ pub fn keypoint_ap(
     select: &Selection,
     sigmas: &[f64],
 ) -> Result<KeypointFigures, KeypointError> {
+    keypoint_ap_capped(images, select, sigmas, MAX_DETS)
+}
+
+/// [`keypoint_ap`] with at most `max_dets` detections scored per image instead of COCOeval's
+/// [`MAX_DETS`] (a picking frame can hold more fruit than COCO's people).
+///
+/// # Errors
+/// As [`keypoint_ap`].
+pub fn keypoint_ap_capped(
+    images: &[ImageKeypoints],
+    select: &Selection,
+    sigmas: &[f64],
+    max_dets: usize,
+) -> Result<KeypointFigures, KeypointError> {
     // 1. Counts.
     check(images, sigmas)?;
     // 2. Per image.
     let mut f = KeypointFigures::default();
     let mut scored = Vec::new();
     for image in images {
-        let m = match_keypoints(image, select, sigmas);
+        let m = match_keypoints(image, select, sigmas, max_dets);
         f.labels += m.gt_ignore.iter().filter(|i| !**i).count();
         f.ignored_labels += m.gt_ignore.iter().filter(|i| **i).count();
         for (k, &d) in m.dt.iter().enumerate() {
@@ -343,10 +362,24 @@ pub fn pck(
     sigmas: &[f64],
     alpha: f64,
 ) -> Result<PckFigures, KeypointError> {
+    pck_capped(images, select, sigmas, alpha, MAX_DETS)
+}
+
+/// [`pck`] with at most `max_dets` detections matched per image (as [`keypoint_ap_capped`]).
+///
+/// # Errors
+/// As [`keypoint_ap`].
+pub fn pck_capped(
+    images: &[ImageKeypoints],
+    select: &Selection,
+    sigmas: &[f64],
+    alpha: f64,
+    max_dets: usize,
+) -> Result<PckFigures, KeypointError> {
     check(images, sigmas)?;
     let mut f = PckFigures::default();
     for image in images {
-        let m = match_keypoints(image, select, sigmas);
+        let m = match_keypoints(image, select, sigmas, max_dets);
         // The detection matched to each label at the first threshold (OKS 0.5).
         let mut matched: Vec<Option<usize>> = vec![None; m.gt.len()];
         for (k, g) in m.matches[0].iter().enumerate() {

@@ -18,8 +18,11 @@ use std::path::Path;
 
 use truss_io::pick_truth::{self, GtFrameKeypoints, GtPickFruit};
 use truss_io::{BoxesReader, GtBox, IoError, gt_files, paths};
-use truss_metrics::coco::{IOU_STEPS, RECALL_POINTS, iou_thresholds};
-use truss_metrics::keypoints::{ImageKeypoints, KeypointDt, KeypointGt, PCK_ALPHA, TOMATO_SIGMAS, oks};
+use truss_metrics::detection::Selection;
+use truss_metrics::keypoints::{
+    ImageKeypoints, KeypointDt, KeypointGt, PCK_ALPHA, TOMATO_SIGMAS, keypoint_ap_capped, match_keypoints,
+    pck_capped,
+};
 use truss_pick::eval::{PickErrors, PickSummary, PickTruth, angle_deg, quantile, score_pick, summarise};
 use truss_pick::{FruitPick, PickSettings, PickStatus};
 
@@ -212,101 +215,9 @@ fn in_reach(p: &FruitPick, reach_m: f64) -> bool {
         .is_none_or(|c| c[2] <= reach_m)
 }
 
-/// What a detection is at one OKS threshold.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Outcome {
-    /// Matched to a scored true fruit.
-    Hit,
-    /// Matched to nothing.
-    Miss,
-    /// Matched to an ignored label: neither.
-    Ignored,
-}
-
-/// COCOeval's greedy matching of one frame at OKS threshold `t`, without its detection cap: detections best
-/// score first (ties in input order) each take the unmatched scored label (`scored[g]`) of highest OKS at
-/// least `t`, else an unmatched ignored one (and are then ignored). Returns each label's detection and
-/// each detection's outcome.
-fn match_at(image: &ImageKeypoints, scored: &[bool], t: f64) -> (Vec<Option<usize>>, Vec<Outcome>) {
-    let mut order: Vec<usize> = (0..image.dt.len()).collect();
-    order.sort_by(|&a, &b| image.dt[b].score.total_cmp(&image.dt[a].score));
-    let mut label: Vec<Option<usize>> = vec![None; image.gt.len()];
-    let mut outcome = vec![Outcome::Miss; image.dt.len()];
-    for d in order {
-        let best = |want: bool| {
-            (0..image.gt.len())
-                .filter(|&g| label[g].is_none() && scored[g] == want)
-                .map(|g| (g, oks(&image.gt[g], &image.dt[d].keypoints, &TOMATO_SIGMAS)))
-                .filter(|&(_, o)| o >= t)
-                .max_by(|a, b| a.1.total_cmp(&b.1))
-                .map(|(g, _)| g)
-        };
-        if let Some(g) = best(true) {
-            label[g] = Some(d);
-            outcome[d] = Outcome::Hit;
-        } else if let Some(g) = best(false) {
-            label[g] = Some(d);
-            outcome[d] = Outcome::Ignored;
-        }
-    }
-    (label, outcome)
-}
-
-/// COCOeval's AP per threshold from every frame's detections `(score, outcome per threshold)` and the
-/// number of scored labels; `None` without any.
-fn average_precision(
-    mut dets: Vec<(f32, [Outcome; IOU_STEPS])>,
-    positives: usize,
-) -> Option<[f64; IOU_STEPS]> {
-    if positives == 0 {
-        return None;
-    }
-    // 1. Best first, stable; 2. cumulative precision and recall; 3. the precision envelope; 4. sampled at
-    //    101 recall points (np.searchsorted, side 'left').
-    dets.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let mut ap = [0.0; IOU_STEPS];
-    for (t, ap_t) in ap.iter_mut().enumerate() {
-        let (mut tp, mut fp) = (0.0_f64, 0.0_f64);
-        let (mut rc, mut pr) = (Vec::with_capacity(dets.len()), Vec::with_capacity(dets.len()));
-        for d in &dets {
-            match d.1[t] {
-                Outcome::Hit => tp += 1.0,
-                Outcome::Miss => fp += 1.0,
-                Outcome::Ignored => {}
-            }
-            rc.push(tp / positives as f64);
-            pr.push(tp / (tp + fp + f64::EPSILON));
-        }
-        for i in (1..pr.len()).rev() {
-            pr[i - 1] = pr[i - 1].max(pr[i]);
-        }
-        let sum: f64 = (0..RECALL_POINTS)
-            .map(|i| {
-                let r = i as f64 * 0.01;
-                pr.get(rc.partition_point(|&x| x < r)).copied().unwrap_or(0.0)
-            })
-            .sum();
-        *ap_t = sum / RECALL_POINTS as f64;
-    }
-    Some(ap)
-}
-
-/// PCK's counts for one frame: of the labelled keypoints of scored labels, those within
-/// [`PCK_ALPHA`] of the box's longer side of the detection matched at OKS 0.5; `(correct, labelled)`.
-fn pck_counts(image: &ImageKeypoints, scored: &[bool], matched: &[Option<usize>]) -> (usize, usize) {
-    let (mut correct, mut labelled) = (0, 0);
-    for (g, gt) in image.gt.iter().enumerate().filter(|(g, _)| scored[*g]) {
-        let tolerance = PCK_ALPHA * f64::from(gt.bbox.width().max(gt.bbox.height()));
-        for (i, k) in gt.keypoints.iter().enumerate().filter(|(_, k)| k[2] > 0.0) {
-            labelled += 1;
-            let hit = matched[g]
-                .and_then(|d| image.dt[d].keypoints.get(i))
-                .is_some_and(|dk| (dk[0] - k[0]).hypot(dk[1] - k[1]) <= tolerance);
-            correct += usize::from(hit);
-        }
-    }
-    (correct, labelled)
-}
+/// Detections matched per frame: no cap (COCOeval's 20 is for people; an overview frame holds up to
+/// about 50 fruit).
+const NO_CAP: usize = usize::MAX;
 
 /// Scores the picks in `dir/picks.csv` against `run`'s picking truth with `settings`' success tolerance,
 /// over the fruit within `reach_m` of the camera ([`REACH_M`] for the arm's reach; 0.35 for the close-ups).
@@ -355,8 +266,7 @@ pub fn evaluate_picks(
         }
         by_frame.entry(p.frame).or_default().push(p);
     }
-    let (mut frames, mut positives, mut pck_correct, mut pck_labelled) = (0, 0, 0, 0);
-    let mut all_dets: Vec<(f32, [Outcome; IOU_STEPS])> = Vec::new();
+    let mut images = Vec::new();
     let mut errors: Vec<PickErrors> = Vec::new();
     let mut seed_angles = Vec::new();
     for &frame in truth.cameras.keys() {
@@ -383,23 +293,14 @@ pub fn evaluate_picks(
                 })
                 .collect(),
         };
-        // 3. Matches per threshold; the picking figures from those at OKS 0.5.
-        let scored: Vec<bool> = picking.iter().map(Option::is_some).collect();
-        positives += scored.iter().filter(|s| **s).count();
-        let mut per_det = vec![[Outcome::Miss; IOU_STEPS]; image.dt.len()];
-        let mut matched = Vec::new();
-        for (t, &threshold) in iou_thresholds().iter().enumerate() {
-            let (label, outcome) = match_at(&image, &scored, threshold);
-            for (d, o) in outcome.into_iter().enumerate() {
-                per_det[d][t] = o;
-            }
-            if t == 0 {
-                matched = label;
+        // 3. COCOeval's matches; each scored true fruit's pick is the one matched at OKS 0.5.
+        let m = match_keypoints(&image, &Selection::Class(0), &TOMATO_SIGMAS, NO_CAP);
+        let mut matched: Vec<Option<usize>> = vec![None; image.gt.len()];
+        for (k, pos) in m.matches[0].iter().enumerate() {
+            if let Some(pos) = *pos {
+                matched[m.gt[pos]] = Some(m.dt[k]);
             }
         }
-        all_dets.extend(image.dt.iter().map(|d| d.score).zip(per_det));
-        let (c, n) = pck_counts(&image, &scored, &matched);
-        (pck_correct, pck_labelled) = (pck_correct + c, pck_labelled + n);
         for (g, t) in picking.iter().enumerate() {
             let Some(t) = t else { continue };
             let pick = matched[g].map(|d| &dets[d].camera);
@@ -413,18 +314,17 @@ pub fn evaluate_picks(
                 seed_angles.push(a);
             }
         }
-        frames += 1;
+        images.push(image);
     }
-    // 4. The figures.
-    let ap = average_precision(all_dets, positives);
-    eval.frames = frames;
-    eval.keypoint_ap50 = ap.map(|a| a[0]);
-    eval.keypoint_ap50_95 = ap.map(|a| a.iter().sum::<f64>() / IOU_STEPS as f64);
-    eval.pck05 = if pck_labelled == 0 {
-        0.0
-    } else {
-        pck_correct as f64 / pck_labelled as f64
-    };
+    // 4. The figures: keypoint AP and PCK as truss-metrics computes them (COCOeval's), without the cap.
+    let select = Selection::Class(0);
+    let refused = |e: truss_metrics::keypoints::KeypointError| PipelineError::Setting(e.to_string());
+    let ap = keypoint_ap_capped(&images, &select, &TOMATO_SIGMAS, NO_CAP).map_err(refused)?;
+    let pck = pck_capped(&images, &select, &TOMATO_SIGMAS, PCK_ALPHA, NO_CAP).map_err(refused)?;
+    eval.frames = images.len();
+    eval.keypoint_ap50 = ap.ap50;
+    eval.keypoint_ap50_95 = ap.ap50_95;
+    eval.pck05 = pck.pck;
     eval.summary = summarise(&errors);
     eval.seed_angle_median_deg = quantile(&seed_angles, 0.5);
     eval.seed_angle_p90_deg = quantile(&seed_angles, 0.9);
