@@ -25,6 +25,7 @@ mod image;
 mod keypoints;
 mod records;
 pub mod rng;
+pub mod stats;
 mod stereo_records;
 
 pub use assign::hungarian_assign;

@@ -152,15 +152,7 @@ fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| sum / f64::from(n))
 }
 
-/// The median of `values` (the upper one of an even count), `None` when empty.
-pub(crate) fn median(values: &mut [f64]) -> Option<f64> {
-    let mid = values.len() / 2;
-    if values.is_empty() {
-        return None;
-    }
-    let (_, m, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
-    Some(*m)
-}
+pub(crate) use truss_core::stats::median_in_place as median;
 
 /// The inputs of one frame.
 pub struct FrameInput<'a> {

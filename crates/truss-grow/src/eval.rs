@@ -125,18 +125,7 @@ pub struct GrowEvaluation {
     pub stage_hue_bounds_refit: [f64; 5],
 }
 
-/// Linear-interpolated quantile `q` of `v` (NaN when empty).
-#[must_use]
-pub fn quantile(v: &[f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    let pos = q * (v.len() - 1) as f64;
-    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
-}
+pub use truss_core::stats::quantile;
 
 fn ratio(a: usize, b: usize) -> f64 {
     if b == 0 { f64::NAN } else { a as f64 / b as f64 }

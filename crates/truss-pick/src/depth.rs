@@ -100,16 +100,7 @@ pub fn growth_directions(
     }
 }
 
-/// The median of `values` (the upper middle for an even count, as truss-core's `median_depth_m`); `None`
-/// when empty.
-pub(crate) fn median(values: &mut [f64]) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    let mid = values.len() / 2;
-    let (_, m, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
-    Some(*m)
-}
+pub(crate) use truss_core::stats::median_in_place as median;
 
 /// The fruit's own median depth in metres: valid depths of the pixels within [`FRUIT_CORE_SHARE`] of its
 /// box's inscribed ellipse; `None` when there are none.

@@ -120,18 +120,12 @@ pub struct PickSummary {
     pub seed_success_rate: f64,
 }
 
-/// The `q`-quantile of `values` with linear interpolation between order statistics (numpy's default);
-/// `None` when empty.
+/// The `q`-quantile of the finite `values` with linear interpolation between order statistics (numpy's
+/// default, `truss_core::stats::quantile`); `None` when there are none.
 #[must_use]
 pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
-    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let at = q.clamp(0.0, 1.0) * (v.len() - 1) as f64;
-    let (lo, hi) = (at.floor() as usize, at.ceil() as usize);
-    Some(v[lo] + (v[hi] - v[lo]) * (at - lo as f64))
+    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    (!v.is_empty()).then(|| truss_core::stats::quantile(&v, q.clamp(0.0, 1.0)))
 }
 
 /// The figures of `errors` (one per true fruit).
