@@ -15,7 +15,7 @@
 
 use std::path::Path;
 
-use truss_core::DepthImage;
+use truss_core::{DepthImage, TOMATO_KEYPOINT_NAMES, TOMATO_KEYPOINTS};
 
 use crate::IoError;
 use crate::csv::{CsvLines, LineWriter, Row};
@@ -25,20 +25,12 @@ pub mod files {
     /// One row per fruit: shape, axis, pedicel, cut point.
     pub const PICK_FRUITS: &str = "pick_fruits.csv";
     /// One row per frame and fruit with visible pixels: keypoints and cut point.
-    pub const KEYPOINTS: &str = "keypoints.csv";
+    pub const TOMATO_KEYPOINTS: &str = "keypoints.csv";
     /// One row per frame: the camera's true position.
     pub const PICK_CAMERAS: &str = "pick_cameras.csv";
     /// Per-frame 16-bit PNGs of pedicel pixels by fruit id.
     pub const PEDICELS_DIR: &str = "pedicels";
 }
-
-/// Keypoints per fruit (`truss_core::TOMATO_KEYPOINTS`).
-pub const KEYPOINT_COUNT: usize = truss_core::TOMATO_KEYPOINTS;
-/// Keypoint names, in order: the column prefixes of `keypoints.csv` (`truss_core::TOMATO_KEYPOINT_NAMES`).
-pub const KEYPOINT_NAMES: [&str; KEYPOINT_COUNT] = truss_core::TOMATO_KEYPOINT_NAMES;
-/// Where each keypoint goes under a horizontal image flip (ultralytics `flip_idx`,
-/// `truss_core::TOMATO_FLIP_IDX`).
-pub const FLIP_IDX: [usize; KEYPOINT_COUNT] = truss_core::TOMATO_FLIP_IDX;
 
 const PICK_FRUITS_HEADER: &str = "id,truss_id,ridge,x_m,y_m,z_m,axis_x,axis_y,axis_z,polar_radius_m,\
 equatorial_radius_m,calyx_angle_rad,calyx_x_m,calyx_y_m,calyx_z_m,knuckle_x_m,knuckle_y_m,knuckle_z_m,\
@@ -96,21 +88,21 @@ pub struct GtFrameKeypoints {
     /// Visible pedicel pixels of this fruit in the frame.
     pub pedicel_px: u32,
     /// The five keypoints in order.
-    pub keypoints: [GtKeypoint; KEYPOINT_COUNT],
+    pub keypoints: [GtKeypoint; TOMATO_KEYPOINTS],
     /// The true cut point.
     pub cut: GtKeypoint,
 }
 
 fn keypoints_header() -> String {
     let mut h = String::from("frame,fruit_id,pedicel_px");
-    for name in KEYPOINT_NAMES.iter().chain(std::iter::once(&"cut")) {
+    for name in TOMATO_KEYPOINT_NAMES.iter().chain(std::iter::once(&"cut")) {
         for col in ["u", "v", "vis", "x_m", "y_m", "z_m"] {
             h.push_str(&format!(",{name}_{col}"));
         }
     }
     h
 }
-const KEYPOINT_COLUMNS: usize = 3 + 6 * (KEYPOINT_COUNT + 1);
+const KEYPOINT_COLUMNS: usize = 3 + 6 * (TOMATO_KEYPOINTS + 1);
 
 fn point(p: [f64; 3]) -> String {
     format!("{:.6},{:.6},{:.6}", p[0], p[1], p[2])
@@ -247,7 +239,7 @@ pub fn read_keypoints(path: &Path) -> Result<Vec<GtFrameKeypoints>, IoError> {
             fruit_id: r.parse(1, "fruit_id")?,
             pedicel_px: r.parse(2, "pedicel_px")?,
             keypoints: [kp(0)?, kp(1)?, kp(2)?, kp(3)?, kp(4)?],
-            cut: kp(KEYPOINT_COUNT)?,
+            cut: kp(TOMATO_KEYPOINTS)?,
         });
     }
     Ok(out)
@@ -339,7 +331,7 @@ mod tests {
             frame: 4,
             fruit_id: 3,
             pedicel_px: 17,
-            keypoints: [kp; KEYPOINT_COUNT],
+            keypoints: [kp; TOMATO_KEYPOINTS],
             cut: GtKeypoint { visibility: 0, ..kp },
         };
         let mut w = KeypointsWriter::create(&dir.join("k.csv")).unwrap();

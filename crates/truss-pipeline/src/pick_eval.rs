@@ -129,12 +129,12 @@ struct Truth {
 /// Reads `run`'s picking truth.
 fn read_truth(run: &Path) -> Result<Truth, PipelineError> {
     let gt = run.join(paths::GT_DIR);
-    let keypoints_path = gt.join(pick_truth::files::KEYPOINTS);
+    let keypoints_path = gt.join(pick_truth::files::TOMATO_KEYPOINTS);
     if !keypoints_path.is_file() {
         return Err(PipelineError::Setting(format!(
             "{}: no picking truth (gt/{} is missing): truss eval-pick scores runs of `truss sim --preset pick`",
             run.display(),
-            pick_truth::files::KEYPOINTS
+            pick_truth::files::TOMATO_KEYPOINTS
         )));
     }
     let fruits = pick_truth::read_pick_fruits(&gt.join(pick_truth::files::PICK_FRUITS))?

@@ -62,7 +62,7 @@ impl Default for OraclePickConfig {
 #[must_use]
 pub fn has_pick_truth(run: &Path) -> bool {
     run.join(paths::GT_DIR)
-        .join(pick_truth::files::KEYPOINTS)
+        .join(pick_truth::files::TOMATO_KEYPOINTS)
         .is_file()
 }
 
@@ -72,7 +72,7 @@ fn no_truth(run: &Path) -> PipelineError {
         "{}: no picking truth (gt/{} is missing): without --pose-model, truss pick runs the oracle, which \
          needs a run of `truss sim --preset pick`",
         run.display(),
-        pick_truth::files::KEYPOINTS
+        pick_truth::files::TOMATO_KEYPOINTS
     ))
 }
 
@@ -113,7 +113,7 @@ impl OracleFruits {
         }
         let gt = run.join(paths::GT_DIR);
         let keypoints: BTreeMap<(u64, u64), GtFrameKeypoints> =
-            pick_truth::read_keypoints(&gt.join(pick_truth::files::KEYPOINTS))?
+            pick_truth::read_keypoints(&gt.join(pick_truth::files::TOMATO_KEYPOINTS))?
                 .into_iter()
                 .map(|k| ((k.frame, k.fruit_id), k))
                 .collect();

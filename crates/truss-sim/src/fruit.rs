@@ -16,6 +16,7 @@
 //! camera's position, so they are computed per frame. The seed's `P3 = (P1 + P2) / 2` and its growth
 //! vector `q1` from the bottom to `P3` follow from them; the 3D growth vector is [`FruitGeometry::axis`].
 
+use truss_core::TOMATO_KEYPOINTS;
 use truss_core::rng::Rng;
 
 use crate::shape::{Material, Shape};
@@ -67,11 +68,6 @@ const CALYX: Material = Material {
     specular: 0.1,
     sharpness: 3,
 };
-
-/// Keypoints of a fruit in seed 001's layout (`truss_core::TomatoKeypoint` order).
-pub const KEYPOINTS: usize = truss_core::TOMATO_KEYPOINTS;
-/// The keypoint order under a horizontal flip (ultralytics `flip_idx`).
-pub const FLIP_IDX: [usize; KEYPOINTS] = truss_core::TOMATO_FLIP_IDX;
 
 fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
@@ -347,7 +343,7 @@ impl FruitGeometry {
     /// `{|y| = 1, y·ô = 1}`: centre `ô / |ô|²`, radius `sqrt(1 - 1 / |ô|²)`; 4. its points furthest along
     /// `-axis`, `-s` and `+s`, mapped back.
     #[must_use]
-    pub fn keypoints(&self, camera: [f64; 3]) -> Option<[[f64; 3]; KEYPOINTS]> {
+    pub fn keypoints(&self, camera: [f64; 3]) -> Option<[[f64; 3]; TOMATO_KEYPOINTS]> {
         // 1. The side vector and the local frame.
         let s = self.side(camera)?;
         let t = cross(self.axis, s);
@@ -387,6 +383,7 @@ impl FruitGeometry {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+    use truss_core::TOMATO_FLIP_IDX;
 
     fn upright() -> FruitGeometry {
         FruitGeometry {
@@ -439,7 +436,7 @@ mod tests {
             f.keypoints([0.05, 0.01, 0.0]).unwrap(),
             f.keypoints([-0.05, 0.01, 0.0]).unwrap(),
         );
-        for (i, &j) in FLIP_IDX.iter().enumerate() {
+        for (i, &j) in TOMATO_FLIP_IDX.iter().enumerate() {
             assert!((a[i][0] + b[j][0]).abs() < 1e-12 && (a[i][1] - b[j][1]).abs() < 1e-12);
             assert!((a[i][2] - b[j][2]).abs() < 1e-12);
         }

@@ -406,7 +406,7 @@ impl Simulation {
             path: pedicels.clone(),
             source,
         })?;
-        pick_truth::KeypointsWriter::create(&gt_dir.join(pick_truth::files::KEYPOINTS)).map(Some)
+        pick_truth::KeypointsWriter::create(&gt_dir.join(pick_truth::files::TOMATO_KEYPOINTS)).map(Some)
     }
 }
 

@@ -12,8 +12,8 @@
 //! presets' 0.40–0.50 m, then the camera moved close, 0.20–0.30 m from one truss, facing it.
 
 use truss_core::rng::Rng;
-use truss_core::{Intrinsics, Odometry};
-use truss_io::pick_truth::{GtFrameKeypoints, GtKeypoint, GtPickFruit, KEYPOINT_COUNT};
+use truss_core::{Intrinsics, Odometry, TOMATO_KEYPOINTS};
+use truss_io::pick_truth::{GtFrameKeypoints, GtKeypoint, GtPickFruit};
 
 use crate::fruit::PEDICEL_RADIUS_M;
 use crate::render::{Rendered, first_hit};
@@ -146,7 +146,7 @@ pub fn pick_frame(scene: &Scene, r: &Rendered, k: &Intrinsics, camera: [f64; 3],
         let own_calyx = label(Kind::Calyx, f);
         let own_pedicel = label(Kind::Pedicel, f);
         let not_calyx = |l: u32| l == own_calyx;
-        let kp: [GtKeypoint; KEYPOINT_COUNT] = points.map(|p| observe(scene, k, camera, p, &not_calyx));
+        let kp: [GtKeypoint; TOMATO_KEYPOINTS] = points.map(|p| observe(scene, k, camera, p, &not_calyx));
         let cut = observe(scene, k, camera, g.cut_point(), &|l| {
             l == own_calyx || l == own_pedicel
         });

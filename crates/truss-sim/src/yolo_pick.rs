@@ -13,9 +13,9 @@
 //! [`POLYGON_TOLERANCE_PX`]. Class `0 pedicel`. Pedicels of fewer than [`MIN_PEDICEL_PX`] pixels go to
 //! `ignore/` as box lines.
 
-use truss_core::{BBox, Class};
+use truss_core::{BBox, Class, TOMATO_FLIP_IDX, TOMATO_KEYPOINTS};
 use truss_io::GtBox;
-use truss_io::pick_truth::{FLIP_IDX, GtFrameKeypoints, KEYPOINT_COUNT};
+use truss_io::pick_truth::GtFrameKeypoints;
 
 use crate::SimError;
 use crate::yolo::YoloLabel;
@@ -77,9 +77,9 @@ impl Task {
                 format!("{head}names:\n{}\n", names.join("\n"))
             }
             Self::Pose => {
-                let flip: Vec<String> = FLIP_IDX.iter().map(ToString::to_string).collect();
+                let flip: Vec<String> = TOMATO_FLIP_IDX.iter().map(ToString::to_string).collect();
                 format!(
-                    "{head}kpt_shape: [{KEYPOINT_COUNT}, 3]\nflip_idx: [{}]\nnames:\n  0: {}\n  1: {}\n",
+                    "{head}kpt_shape: [{TOMATO_KEYPOINTS}, 3]\nflip_idx: [{}]\nnames:\n  0: {}\n  1: {}\n",
                     flip.join(", "),
                     Class::FruitMature.name(),
                     Class::FruitImmature.name()
@@ -106,7 +106,7 @@ pub struct PoseLabel {
     /// The box; its class id is 0 for mature and 1 for immature fruit.
     pub bbox: YoloLabel,
     /// `(x, y, visibility)` per keypoint; `(0, 0, 0)` outside the image.
-    pub keypoints: [(f32, f32, u8); KEYPOINT_COUNT],
+    pub keypoints: [(f32, f32, u8); TOMATO_KEYPOINTS],
 }
 
 impl PoseLabel {
@@ -151,11 +151,11 @@ impl PoseLabel {
     pub fn parse(line: &str) -> Result<Self, SimError> {
         let bad = || {
             SimError::Config(format!(
-                "bad pose label line {line:?}; expected `cls cx cy w h` and {KEYPOINT_COUNT} `x y v`"
+                "bad pose label line {line:?}; expected `cls cx cy w h` and {TOMATO_KEYPOINTS} `x y v`"
             ))
         };
         let f: Vec<&str> = line.split_whitespace().collect();
-        if f.len() != 5 + 3 * KEYPOINT_COUNT {
+        if f.len() != 5 + 3 * TOMATO_KEYPOINTS {
             return Err(bad());
         }
         let num = |i: usize| f[i].parse::<f32>().map_err(|_| bad());
@@ -170,7 +170,7 @@ impl PoseLabel {
             w: num(3)?,
             h: num(4)?,
         };
-        let mut keypoints = [(0.0, 0.0, 0); KEYPOINT_COUNT];
+        let mut keypoints = [(0.0, 0.0, 0); TOMATO_KEYPOINTS];
         for (i, k) in keypoints.iter_mut().enumerate() {
             let at = 5 + 3 * i;
             let v: u8 = f[at + 2].parse().map_err(|_| bad())?;

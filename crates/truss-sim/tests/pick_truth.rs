@@ -5,9 +5,9 @@
 
 use std::path::PathBuf;
 
-use truss_core::Intrinsics;
+use truss_core::{Intrinsics, TOMATO_FLIP_IDX};
 use truss_io::pick_truth::{self, GtFrameKeypoints};
-use truss_sim::fruit::{FLIP_IDX, FruitGeometry};
+use truss_sim::fruit::FruitGeometry;
 use truss_sim::pick::{CLOSE_UP_DISTANCE_M, OVERVIEW_FRAMES, pick_frame};
 use truss_sim::render::{Rendered, render};
 use truss_sim::scene::{Kind, Scene, label};
@@ -139,7 +139,7 @@ fn hand_built_keypoints_are_visible_hidden_or_outside() {
         a.keypoints([0.02, 0.0, 0.0]).unwrap(),
         a.keypoints([-0.02, 0.0, 0.0]).unwrap(),
     );
-    for (i, &j) in FLIP_IDX.iter().enumerate() {
+    for (i, &j) in TOMATO_FLIP_IDX.iter().enumerate() {
         assert!((kl[i][0] + kr[j][0]).abs() < 1e-12);
     }
 }
@@ -199,7 +199,7 @@ fn the_pick_preset_writes_truth_that_matches_its_label_images() {
     let gt = dir.join("gt");
     let fruits = pick_truth::read_pick_fruits(&gt.join(pick_truth::files::PICK_FRUITS)).unwrap();
     assert_eq!(fruits.len(), sim.scene().truth.fruits.len());
-    let rows = pick_truth::read_keypoints(&gt.join(pick_truth::files::KEYPOINTS)).unwrap();
+    let rows = pick_truth::read_keypoints(&gt.join(pick_truth::files::TOMATO_KEYPOINTS)).unwrap();
     let cameras = pick_truth::read_pick_cameras(&gt.join(pick_truth::files::PICK_CAMERAS)).unwrap();
     let plan = sim.plan();
     assert_eq!(cameras.len(), plan.len());
