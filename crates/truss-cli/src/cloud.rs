@@ -7,7 +7,6 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use clap::Args;
 use truss_grow::fuse::FuseSettings;
-use truss_io::{FrameSource, RunReader};
 
 use crate::recording::TopicArgs;
 
@@ -56,11 +55,7 @@ pub fn cloud(args: &CloudArgs) -> Result<()> {
     if let Some(m) = args.max_depth_m {
         settings.max_depth_m = m;
     }
-    let mut source: Box<dyn FrameSource> = if crate::recording::is_recording(&args.input) {
-        Box::new(crate::recording::open_source(&args.input, &args.topics)?)
-    } else {
-        Box::new(RunReader::open(&args.input)?)
-    };
+    let mut source = crate::recording::open_frames(&args.input, &args.topics)?;
     let bar = if args.json {
         indicatif::ProgressBar::hidden()
     } else {

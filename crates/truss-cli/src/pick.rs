@@ -109,10 +109,8 @@ pub fn pick(args: &PickArgs) -> Result<()> {
         };
         let camera = truss_io::read_camera_any(camera)?;
         Box::new(truss_pipeline::pick::ImagePair::open(input, depth, camera)?)
-    } else if recording {
-        Box::new(crate::recording::open_source(input, &args.topics)?)
     } else {
-        Box::new(truss_io::RunReader::open(input)?)
+        crate::recording::open_frames(input, &args.topics)?
     };
     let run = (!image && !recording).then_some(input.as_path());
     let mut f = finders(&args.models.spec(), run)?;

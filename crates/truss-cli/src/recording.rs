@@ -50,9 +50,11 @@ impl TopicArgs {
     }
 }
 
-/// Whether `path` is a recording rather than a run directory.
-pub fn is_recording(path: &Path) -> bool {
-    !path.join(truss_io::paths::FRAMES).is_file() && Recording::detect(path).is_some()
+pub use truss_ros::is_recording;
+
+/// The frames of a run directory or a recording (with the topics the flags name).
+pub fn open_frames(path: &Path, topics: &TopicArgs) -> Result<Box<dyn truss_io::FrameSource>> {
+    Ok(truss_ros::open_frames(path, &topics.options())?)
 }
 
 fn byte_bar(verb: &str) -> ProgressBar {

@@ -12,7 +12,7 @@
 //! Memory: the queue holds at most [`MAX_IN_FLIGHT`] decoded frames.
 
 use std::collections::VecDeque;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use truss_core::{Camera, DepthImage, Frame, FrameIndex, Odometry, RgbImage};
 use truss_io::{FrameSource, IoError};
@@ -580,3 +580,22 @@ pub const EARLIEST_WALL_CLOCK_S: i64 = 946_684_800;
 
 /// Nanoseconds in a second.
 const NS_PER_S: i64 = 1_000_000_000;
+
+/// Whether `path` is a recording (MCAP, rosbag2 folder, ROS 1 bag) rather than a run directory (which
+/// has frames.csv).
+#[must_use]
+pub fn is_recording(path: &Path) -> bool {
+    !path.join(truss_io::paths::FRAMES).is_file() && Recording::detect(path).is_some()
+}
+
+/// The frames at `path`: a run directory's, or a recording's with `options` ([`is_recording`]).
+///
+/// # Errors
+/// A run directory or recording that cannot be opened.
+pub fn open_frames(path: &Path, options: &SourceOptions) -> Result<Box<dyn truss_io::FrameSource>, RosError> {
+    Ok(if is_recording(path) {
+        Box::new(RecordingSource::open(path, options)?)
+    } else {
+        Box::new(truss_io::RunReader::open(path)?)
+    })
+}

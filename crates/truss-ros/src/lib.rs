@@ -30,6 +30,6 @@ pub use container::{Connection, Format, RawMessage, Recording};
 pub use decode::{Encoding, Value};
 pub use error::RosError;
 pub use export::{CountOverlay, ExportStats, export_mcap};
-pub use frames::{MAX_IN_FLIGHT, RecordingSource, SourceOptions, SourceStats};
+pub use frames::{MAX_IN_FLIGHT, RecordingSource, SourceOptions, SourceStats, is_recording, open_frames};
 pub use select::{Selection, TopicFlags};
 pub use survey::{Survey, TopicSurvey, import, survey};
