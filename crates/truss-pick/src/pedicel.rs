@@ -36,11 +36,16 @@ fn nearest_and_centroid(pixels: &[(u32, u32)], p: [f64; 2]) -> Option<(f64, [f64
 }
 
 /// Step 3: each fruit's pedicel. A pedicel is a candidate for a fruit when its nearest pixel lies within
-/// the fruit's radius of P3 and its centroid lies on the calyx side of P3 (a positive component along q1
-/// in the image: a pedicel grows out of the calyx, so one that lies on the fruit's body side passes by
-/// rather than starts here). Candidates are taken nearest first over all fruit, each pedicel and each
+/// the seeker's radius of P3 and its centroid lies on the calyx side of P3: the cosine between q1 in the
+/// image and P3 → centroid above `min_side_cos` (a pedicel grows out of the calyx, upwards or sideways;
+/// one that lies on the fruit's body side passes by rather than starts here; a centroid at P3 itself
+/// counts as on the calyx side). Candidates are taken nearest first over all fruit, each pedicel and each
 /// fruit at most once (ties: lower fruit index, then lower pedicel index).
-pub(crate) fn assign(seekers: &[Option<Seeker>], pedicels: &[Vec<(u32, u32)>]) -> Vec<Option<usize>> {
+pub(crate) fn assign(
+    seekers: &[Option<Seeker>],
+    pedicels: &[Vec<(u32, u32)>],
+    min_side_cos: f64,
+) -> Vec<Option<usize>> {
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
     for (f, s) in seekers.iter().enumerate() {
         let Some(s) = s else { continue };
@@ -49,7 +54,9 @@ pub(crate) fn assign(seekers: &[Option<Seeker>], pedicels: &[Vec<(u32, u32)>]) -
                 continue;
             };
             let along = (c[0] - s.p3[0]) * s.q1[0] + (c[1] - s.p3[1]) * s.q1[1];
-            if dist <= s.radius_px && along > 0.0 {
+            let lengths = (c[0] - s.p3[0]).hypot(c[1] - s.p3[1]) * s.q1[0].hypot(s.q1[1]);
+            let side = if lengths > 0.0 { along / lengths } else { 1.0 };
+            if dist <= s.radius_px && side > min_side_cos {
                 pairs.push((dist, f, p));
             }
         }
@@ -237,7 +244,14 @@ mod tests {
         ];
         let strip = |x: u32, y0: u32, y1: u32| (y0..=y1).map(|y| (x, y)).collect::<Vec<_>>();
         let pedicels = [strip(41, 30, 48), strip(10, 30, 47), strip(10, 52, 70)];
-        assert_eq!(assign(&seekers, &pedicels), vec![Some(1), Some(0)]);
+        assert_eq!(assign(&seekers, &pedicels, -0.5), vec![Some(1), Some(0)]);
+        // A pedicel leaving sideways (cosine 0 to q1) is fruit 0's; one behind P3 (cosine -0.8) is not.
+        let row = |y: u32, x0: u32, x1: u32| (x0..=x1).map(|x| (x, y)).collect::<Vec<_>>();
+        let sideways = [row(50, 12, 30)];
+        assert_eq!(assign(&seekers[..1], &sideways, -0.5), vec![Some(0)]);
+        assert_eq!(assign(&seekers[..1], &sideways, 0.1), vec![None]);
+        let behind = [row(54, 4, 24)]; // nearest (10, 54), 4 px; centroid (14, 54): cosine -0.71 to q1
+        assert_eq!(assign(&seekers[..1], &behind, -0.5), vec![None]);
         // One pedicel near both: the nearer fruit takes it, the other gets none.
         let shared = [strip(22, 30, 49)];
         let close = [
@@ -252,7 +266,7 @@ mod tests {
                 radius_px: 5.0,
             }),
         ];
-        assert_eq!(assign(&close, &shared), vec![Some(0), None]);
+        assert_eq!(assign(&close, &shared, -0.5), vec![Some(0), None]);
     }
 
     #[test]

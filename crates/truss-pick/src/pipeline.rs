@@ -203,8 +203,9 @@ fn radius_px(k: &Intrinsics, p3_m: [f64; 3], radius_m: f64) -> f64 {
 /// 2. P3 = (P1 + P2) / 2; the fruit's centre (the side keypoints' midpoint, one radius and a bit behind
 ///    the fruit's median depth); truss's growth vector q1 from the centre to P3 placed on the fruit's
 ///    shape (`depth::growth_direction`) and the seed's from the bottom keypoint to P3, unit;
-/// 3. each fruit's pedicel: the instance whose nearest pixel lies within `pedicel_search_m` of P3 and that
-///    grows out of the calyx side, nearest first, each instance used once;
+/// 3. each fruit's pedicel: the instance whose nearest pixel lies within the fruit's radius plus
+///    `pedicel_search_m` of P3 and that grows out of the calyx side (`pedicel_side_min_cos`), nearest
+///    first, each instance used once;
 /// 4. P4 from the pedicel's pixels whose colour is stem-green and whose depth agrees with the pedicel's
 ///    median (the seed's fusion); the calyx's side (facing the camera or away) from the pedicel's 3D end,
 ///    which picks q1 between the two crossings of P3's ray with the fruit's shape;
@@ -239,11 +240,11 @@ pub fn pick_frame(input: &PickInput<'_>, s: &PickSettings) -> Result<Vec<FruitPi
             Some(Seeker {
                 p3: l.p3_px,
                 q1: [l.p3_px[0] - bottom.x, l.p3_px[1] - bottom.y],
-                radius_px: radius_px(&k, p3_m, s.pedicel_search_m),
+                radius_px: radius_px(&k, p3_m, s.pedicel_search_m + l.radius_m.unwrap_or(0.0)),
             })
         })
         .collect();
-    let owner = assign(&seekers, &pixels);
+    let owner = assign(&seekers, &pixels, s.pedicel_side_min_cos);
     let centres: Vec<Option<[f64; 3]>> = lifted.iter().map(|l| l.centre_m).collect();
     let mut picks = Vec::with_capacity(lifted.len());
     for (i, (f, l)) in input.fruits.iter().zip(&lifted).enumerate() {

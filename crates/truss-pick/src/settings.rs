@@ -23,11 +23,18 @@ pub struct PickSettings {
     /// Fewest on-fruit depths a keypoint needs for its median: 3 (one or two survivors of a hole are as
     /// likely to be flying pixels at the rim as fruit).
     pub min_depth_samples: usize,
-    /// A pedicel belongs to a fruit when one of its pixels lies within this many metres of the fruit's P3
-    /// (converted to pixels at P3's depth): 0.015 (a pedicel starts at its own calyx, so its nearest pixel
-    /// is at P3 up to mask and keypoint error; the next fruit's pedicel starts a fruit's width, 30–70 mm,
-    /// away).
+    /// A pedicel belongs to a fruit when one of its pixels lies within the fruit's radius plus this many
+    /// metres of the fruit's P3 (converted to pixels at P3's depth): 0.015 (a pedicel starts at its own
+    /// calyx, so its nearest pixel is at P3 up to mask and keypoint error, or, when the calyx faces away,
+    /// where the pedicel comes out from behind the fruit, up to about a radius from P3 in the image; the
+    /// next fruit's pedicel starts a fruit's width, 30–70 mm, away, and nearest-first matching gives it to
+    /// that fruit).
     pub pedicel_search_m: f64,
+    /// A pedicel belongs to a fruit only when the direction from P3 to the pedicel's centroid makes a
+    /// cosine above this with the growth vector in the image: −0.5 (a pedicel leaves the calyx upwards or
+    /// sideways towards the rachis, its centroid up to about 120° off q1 on simulated close-ups; one beyond
+    /// that lies on the fruit's body side and passes by).
+    pub pedicel_side_min_cos: f64,
     /// Stem pixels whose depth is further than this from the pedicel's median depth are dropped (seed 001
     /// §III.E's colour–depth fusion): 0.02 (a pedicel is 3–5 mm thick and runs mostly across the view;
     /// pixels of the mask that bleed onto the fruit below or the leaves behind are centimetres off).
@@ -69,6 +76,7 @@ impl Default for PickSettings {
             fruit_depth_band_m: 0.04,
             min_depth_samples: 3,
             pedicel_search_m: 0.015,
+            pedicel_side_min_cos: -0.5,
             pedicel_depth_band_m: 0.02,
             stem_max_a_star: -3.0,
             stem_min_l_star: 10.0,
@@ -103,6 +111,13 @@ impl PickSettings {
                 "depth_radius_px",
                 f64::from(self.depth_radius_px),
                 "must be at most 64",
+            );
+        }
+        if !(-1.0..=1.0).contains(&self.pedicel_side_min_cos) {
+            return bad(
+                "pedicel_side_min_cos",
+                self.pedicel_side_min_cos,
+                "must lie in [-1, 1]",
             );
         }
         if self.min_depth_samples == 0 {
