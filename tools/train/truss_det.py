@@ -64,8 +64,12 @@ class Res(nn.Module):
 
 
 class TrussDet(nn.Module):
-    def __init__(self, width=(16, 32, 64, 96, 128), neck=64):
+    """The detector; `pick_nets` reuses it with other classes (`nc`) and `extra` channels per point
+    (keypoints, mask coefficients) after the box and class rows."""
+
+    def __init__(self, width=(16, 32, 64, 96, 128), neck=64, nc=NUM_CLASSES, extra=0):
         super().__init__()
+        self.nc, self.extra = nc, extra
         c0, c1, c2, c3, c4 = width
         self.stem = nn.Sequential(conv(3, c0, 3, 2), conv(c0, c1, 3, 2), Res(c1))  # stride 4
         self.s8 = nn.Sequential(conv(c1, c2, 3, 2), Res(c2), Res(c2))
@@ -74,14 +78,16 @@ class TrussDet(nn.Module):
         self.lat8, self.lat16, self.lat32 = conv(c2, neck, 1), conv(c3, neck, 1), conv(c4, neck, 1)
         self.fuse8, self.fuse16 = conv(neck, neck, 3), conv(neck, neck, 3)
         self.heads = nn.ModuleList(
-            [nn.Sequential(conv(neck, neck, 3), nn.Conv2d(neck, 4 + NUM_CLASSES, 1)) for _ in STRIDES]
+            [nn.Sequential(conv(neck, neck, 3), nn.Conv2d(neck, 4 + nc + extra, 1)) for _ in STRIDES]
         )
         prior = 0.01  # initial class probability (focal-loss bias init)
         for h in self.heads:
-            nn.init.constant_(h[-1].bias[4:], -math.log((1 - prior) / prior))
+            nn.init.constant_(h[-1].bias[4 : 4 + nc], -math.log((1 - prior) / prior))
             nn.init.constant_(h[-1].bias[:4], 0.5)
+            nn.init.constant_(h[-1].bias[4 + nc :], 0.0)
 
-    def features(self, x):
+    def pyramid(self, x):
+        """The FPN's levels at strides 8, 16 and 32."""
         x = self.stem(x)
         f8 = self.s8(x)
         f16 = self.s16(f8)
@@ -89,7 +95,10 @@ class TrussDet(nn.Module):
         p32 = self.lat32(f32)
         p16 = self.fuse16(self.lat16(f16) + F.interpolate(p32, scale_factor=2.0, mode="nearest"))
         p8 = self.fuse8(self.lat8(f8) + F.interpolate(p16, scale_factor=2.0, mode="nearest"))
-        return [h(p) for h, p in zip(self.heads, (p8, p16, p32))]
+        return p8, p16, p32
+
+    def features(self, x):
+        return [h(p) for h, p in zip(self.heads, self.pyramid(x))]
 
     def forward(self, x):
         """Raw outputs flattened over levels: dist [B, N, 4] (strides), cls logits [B, N, C], and the
@@ -100,7 +109,7 @@ class TrussDet(nn.Module):
             b, _, h, w = o.shape
             o = o.flatten(2).transpose(1, 2)  # B, HW, 7
             dists.append(o[..., :4])
-            logits.append(o[..., 4:])
+            logits.append(o[..., 4 : 4 + self.nc])
             ys, xs = torch.meshgrid(
                 torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij"
             )
@@ -268,7 +277,10 @@ def ignore_mask(pts, ign):
     return ((x > b[None, :, 0]) & (x < b[None, :, 2]) & (y > b[None, :, 1]) & (y < b[None, :, 3])).any(1)
 
 
-def losses(model_out, gts, igns):
+def losses(model_out, gts, igns, assigned=None, labelled=None):
+    """Class and box losses of a batch; `assigned`, a list, receives each image's point-to-gt
+    assignment (for the keypoint and mask losses of `pick_nets`); `labelled[i]`, a [C] 0/1 tensor, the
+    classes image i labels (a real photo without truss labels neither demands nor punishes trusses)."""
     dist, logits, pts, strides = model_out
     boxes = decode(dist, pts, strides)
     b = dist.shape[0]
@@ -277,6 +289,8 @@ def losses(model_out, gts, igns):
     pos_pred, pos_gt = [], []
     for i in range(b):
         a = assign(pts, strides, gts[i])
+        if assigned is not None:
+            assigned.append(a)
         pos = a >= 0
         weight[i] = (~(ignore_mask(pts, igns[i]) & ~pos)).float()
         if pos.any():
@@ -292,10 +306,9 @@ def losses(model_out, gts, igns):
     # Quality focal loss (Li et al. 2020, GFL): BCE against the IoU target, scaled by |p - t|^2.
     p = logits.sigmoid()
     bce = F.binary_cross_entropy_with_logits(logits, cls_t, reduction="none")
-    cls_loss = (bce * (p - cls_t).abs().pow(2.0) * weight[..., None]).sum()
+    w = weight[..., None] if labelled is None else weight[..., None] * torch.stack(labelled)[:, None, :]
+    cls_loss = (bce * (p - cls_t).abs().pow(2.0) * w).sum()
     return cls_loss / n_pos, 2.0 * box_loss / n_pos
-
-
 
 
 def set_threads(n: int = 2):

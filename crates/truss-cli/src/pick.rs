@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use truss_detect::yolo::{DecodeConfig, RuntimeKind};
 use truss_pipeline::pick::{PickOptions, PickSettings, PickStatus};
-use truss_pipeline::pick_finders::{FinderSource, FinderSpec, finders};
+use truss_pipeline::pick_finders::{FinderSource, FinderSpec, ModelChoice, finders};
 
 /// Flags of `truss pick`.
 #[derive(Args)]
@@ -42,14 +42,15 @@ pub struct PickArgs {
 /// The model flags `truss pick` and `truss bench pick` share.
 #[derive(Args)]
 pub struct ModelArgs {
-    /// An ultralytics pose ONNX model of fruit with seed 001's 5 keypoints (p1, p2, bottom, left, right);
-    /// without it, a simulated pick run's oracle.
-    #[arg(long)]
-    pub pose_model: Option<PathBuf>,
-    /// An ultralytics seg ONNX model with a pedicel class (named like pedicel, peduncle or stem); without
-    /// it, a simulated pick run's oracle, else no pedicels (every fruit no_pedicel).
-    #[arg(long)]
-    pub seg_model: Option<PathBuf>,
+    /// The fruit with seed 001's 5 keypoints (p1, p2, bottom, left, right): `bundled` (truss-pose), an
+    /// ultralytics pose ONNX export, or `oracle` (a simulated pick run's truth).
+    #[arg(long, default_value = "bundled")]
+    pub pose_model: ModelChoice,
+    /// The pedicels: `bundled` (truss-seg), an ultralytics seg ONNX export with a class named like
+    /// pedicel, peduncle or stem, `oracle` (a simulated pick run's truth), or `none` (every fruit
+    /// no_pedicel).
+    #[arg(long, default_value = "bundled")]
+    pub seg_model: ModelChoice,
     /// Runtime of the models: tract (pure Rust) or ort (ONNX Runtime: build with --features ort, set
     /// ORT_DYLIB_PATH).
     #[arg(long, default_value = "tract")]
@@ -116,7 +117,7 @@ pub fn pick(args: &PickArgs) -> Result<()> {
     let mut f = finders(&args.models.spec(), run)?;
     if f.pedicel_source == FinderSource::None && !args.json {
         eprintln!(
-            "note: no --seg-model: without pedicels every fruit is no_pedicel (keypoints, P3 and q1 only)"
+            "note: --seg-model none: without pedicels every fruit is no_pedicel (keypoints, P3 and q1 only)"
         );
     }
     truss_io::prepare_output(&args.out, &truss_io::PICK_OUTPUT, args.force)?;
@@ -249,7 +250,7 @@ pub fn eval_pick(args: &EvalPickArgs) -> Result<()> {
 /// Flags of `truss bench pick`.
 #[derive(Args)]
 pub struct BenchPickArgs {
-    /// The run directory (a simulated pick run for the oracle, or any RGB-D run with --pose-model).
+    /// The run directory (any RGB-D run; a simulated pick run for the oracle).
     pub run: PathBuf,
     #[command(flatten)]
     pub models: ModelArgs,

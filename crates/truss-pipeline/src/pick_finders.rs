@@ -1,21 +1,54 @@
-//! Where the picking pipeline's fruit and pedicels come from: a user's ultralytics pose / seg models, or,
-//! for what no model is given, a simulated pick run's oracle (`truss pick`, `truss bench pick`).
+//! Where the picking pipeline's fruit and pedicels come from: truss's bundled pose / seg models, a user's
+//! ultralytics exports, a simulated pick run's oracle, or (pedicels) nothing (`truss pick`, `truss bench
+//! pick`).
 
 use std::path::{Path, PathBuf};
+use std::str::FromStr;
 
-use truss_detect::yolo::{DecodeConfig, RuntimeKind, YoloConfig, YoloModel};
+use truss_detect::yolo::{
+    BUNDLED_POSE_MODEL, BUNDLED_SEG_MODEL, DecodeConfig, RuntimeKind, YoloConfig, YoloModel,
+    bundled_pose_model, bundled_seg_model,
+};
 
 use crate::PipelineError;
 use crate::pick::{FruitFinder, NoPedicels, PedicelFinder, PoseModel, SegModel};
 use crate::pick_oracle::{OracleFruits, OraclePedicels, OraclePickConfig, has_pick_truth};
 
+/// Which model finds the fruit or the pedicels, as `--pose-model` / `--seg-model` name it.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum ModelChoice {
+    /// truss's bundled model (`bundled`, the default).
+    #[default]
+    Bundled,
+    /// A simulated pick run's truth as a model would see it (`oracle`).
+    Oracle,
+    /// No model (`none`; pedicels only: every fruit `no_pedicel`).
+    Nothing,
+    /// An ultralytics ONNX export at this path.
+    File(PathBuf),
+}
+
+impl FromStr for ModelChoice {
+    type Err = std::convert::Infallible;
+
+    /// `bundled`, `oracle`, `none`, or else a path (`./oracle` for a file of that name).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Ok(match s {
+            "bundled" => Self::Bundled,
+            "oracle" => Self::Oracle,
+            "none" => Self::Nothing,
+            path => Self::File(PathBuf::from(path)),
+        })
+    }
+}
+
 /// The models and how to run them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FinderSpec {
-    /// An ultralytics pose model of fruit with seed 001's 5 keypoints.
-    pub pose_model: Option<PathBuf>,
-    /// An ultralytics seg model with a pedicel class.
-    pub seg_model: Option<PathBuf>,
+    /// The fruit with seed 001's 5 keypoints: an ultralytics pose model, or the oracle.
+    pub pose_model: ModelChoice,
+    /// The pedicels: an ultralytics seg model with a pedicel class, the oracle, or none.
+    pub seg_model: ModelChoice,
     /// The models' runtime.
     pub runtime: RuntimeKind,
     /// Runtime threads (0 = all cores).
@@ -31,6 +64,8 @@ pub struct FinderSpec {
 /// Where each kind of input comes from, for messages and JSON.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FinderSource {
+    /// truss's bundled model.
+    Bundled,
     /// A user's model.
     Model,
     /// The simulated run's truth.
@@ -44,6 +79,7 @@ impl FinderSource {
     #[must_use]
     pub fn name(self, model: &'static str) -> &'static str {
         match self {
+            Self::Bundled => "bundled",
             Self::Model => model,
             Self::Oracle => "oracle",
             Self::None => "none",
@@ -64,20 +100,42 @@ pub struct Finders {
 }
 
 impl Finders {
-    /// The fruit's source by name (`pose model` or `oracle`).
+    /// The fruit's source by name (`bundled`, `pose model` or `oracle`).
     #[must_use]
     pub fn fruit_name(&self) -> &'static str {
         self.fruit_source.name("pose model")
     }
 
-    /// The pedicels' source by name (`seg model`, `oracle` or `none`).
+    /// The pedicels' source by name (`bundled`, `seg model`, `oracle` or `none`).
     #[must_use]
     pub fn pedicel_name(&self) -> &'static str {
         self.pedicel_source.name("seg model")
     }
 }
 
-fn load_model(path: &Path, s: &FinderSpec, names: Option<&Vec<String>>) -> Result<YoloModel, PipelineError> {
+/// Which kind of model a finder loads: its bundled bytes and name.
+#[derive(Clone, Copy)]
+enum Task {
+    Pose,
+    Seg,
+}
+
+impl Task {
+    fn bundled(self) -> (&'static [u8], &'static str) {
+        match self {
+            Self::Pose => (bundled_pose_model(), BUNDLED_POSE_MODEL),
+            Self::Seg => (bundled_seg_model(), BUNDLED_SEG_MODEL),
+        }
+    }
+}
+
+/// The model at `path`, or the bundled one of `task` when `path` is `None`, with its name for messages.
+fn load_model(
+    path: Option<&Path>,
+    task: Task,
+    s: &FinderSpec,
+    names: Option<&Vec<String>>,
+) -> Result<(YoloModel, PathBuf), PipelineError> {
     if !(0.0..=1.0).contains(&s.conf) {
         return Err(PipelineError::Setting(format!(
             "--conf {} must lie in [0, 1]",
@@ -93,41 +151,70 @@ fn load_model(path: &Path, s: &FinderSpec, names: Option<&Vec<String>>) -> Resul
         },
         names: names.cloned(),
     };
-    Ok(YoloModel::load(path, &config)?)
+    if let Some(p) = path {
+        return Ok((YoloModel::load(p, &config)?, p.to_path_buf()));
+    }
+    let (bytes, name) = task.bundled();
+    Ok((
+        YoloModel::from_bytes(bytes, Path::new(name), &config)?,
+        PathBuf::from(name),
+    ))
 }
 
-/// The models `spec` names, or the oracle of `run` (a simulated pick run) for what no model is given;
-/// without a pose model or a pick run, an error; without a seg model or a pick run, no pedicels.
+/// The pick run's oracle, or an error naming the flag that asked for it.
+fn truth<'a>(run: Option<&'a Path>, flag: &str) -> Result<&'a Path, PipelineError> {
+    run.filter(|r| has_pick_truth(r)).ok_or_else(|| {
+        PipelineError::Setting(format!(
+            "{flag} oracle needs a simulated run with picking truth (truss sim --preset pick); give a model \
+             instead (or leave {flag} out for the bundled one)"
+        ))
+    })
+}
+
+/// The finders `spec` names; `run` is the run directory the frames come from (the oracle needs a
+/// simulated pick run).
 ///
 /// # Errors
-/// A model that cannot be loaded or has the wrong layout, a confidence outside [0, 1], no source of fruit,
-/// or a pick run whose truth cannot be read.
+/// A model that cannot be loaded or has the wrong layout, a confidence outside [0, 1], `--pose-model
+/// none`, or the oracle without a pick run (or with one whose truth cannot be read).
 pub fn finders(spec: &FinderSpec, run: Option<&Path>) -> Result<Finders, PipelineError> {
-    let truth = run.filter(|r| has_pick_truth(r));
-    let (fruits, fruit_source): (Box<dyn FruitFinder>, _) = match (&spec.pose_model, truth) {
-        (Some(p), _) => (
-            Box::new(PoseModel::new(load_model(p, spec, spec.pose_names.as_ref())?, p)?),
-            FinderSource::Model,
-        ),
-        (None, Some(run)) => (
-            Box::new(OracleFruits::open(run, OraclePickConfig::default())?),
+    let (fruits, fruit_source): (Box<dyn FruitFinder>, _) = match &spec.pose_model {
+        ModelChoice::Oracle => (
+            Box::new(OracleFruits::open(
+                truth(run, "--pose-model")?,
+                OraclePickConfig::default(),
+            )?),
             FinderSource::Oracle,
         ),
-        (None, None) => {
+        ModelChoice::Nothing => {
             return Err(PipelineError::Setting(
-                "no --pose-model: truss pick needs an ultralytics pose model with 5 keypoints, or a simulated \
-                 run with picking truth (truss sim --preset pick) for the oracle"
+                "--pose-model none: truss pick needs fruit; leave the flag out for the bundled pose model"
                     .into(),
             ));
         }
+        choice => {
+            let (path, source) = match choice {
+                ModelChoice::File(p) => (Some(p.as_path()), FinderSource::Model),
+                _ => (None, FinderSource::Bundled),
+            };
+            let (model, name) = load_model(path, Task::Pose, spec, spec.pose_names.as_ref())?;
+            (Box::new(PoseModel::new(model, &name)?), source)
+        }
     };
-    let (pedicels, pedicel_source): (Box<dyn PedicelFinder>, _) = match (&spec.seg_model, truth) {
-        (Some(p), _) => (
-            Box::new(SegModel::new(load_model(p, spec, spec.seg_names.as_ref())?, p)?),
-            FinderSource::Model,
+    let (pedicels, pedicel_source): (Box<dyn PedicelFinder>, _) = match &spec.seg_model {
+        ModelChoice::Oracle => (
+            Box::new(OraclePedicels::open(truth(run, "--seg-model")?)?),
+            FinderSource::Oracle,
         ),
-        (None, Some(run)) => (Box::new(OraclePedicels::open(run)?), FinderSource::Oracle),
-        (None, None) => (Box::new(NoPedicels), FinderSource::None),
+        ModelChoice::Nothing => (Box::new(NoPedicels), FinderSource::None),
+        choice => {
+            let (path, source) = match choice {
+                ModelChoice::File(p) => (Some(p.as_path()), FinderSource::Model),
+                _ => (None, FinderSource::Bundled),
+            };
+            let (model, name) = load_model(path, Task::Seg, spec, spec.seg_names.as_ref())?;
+            (Box::new(SegModel::new(model, &name)?), source)
+        }
     };
     Ok(Finders {
         fruits,

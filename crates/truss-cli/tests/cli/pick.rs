@@ -53,6 +53,10 @@ fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
         run.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
+        "--pose-model",
+        "oracle",
+        "--seg-model",
+        "oracle",
         "--json",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -109,6 +113,37 @@ fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
         "{json}\n{broken}"
     );
     assert!(json_number(&broken, "pck05") < 0.9, "{broken}");
+}
+
+#[test]
+fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
+    // Seed 5 is none of the training seeds (1000-1199, tools/train/train_pick.py, models/MODEL_CARD.md).
+    let run = pick_run("pick-bundled", "5");
+    let out = temp_dir("pick-bundled-out");
+    let o = truss(&[
+        "pick",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        summary.contains("\"fruit_source\":\"bundled\"")
+            && summary.contains("\"pedicel_source\":\"bundled\""),
+        "{summary}"
+    );
+    let json = eval_json(&run, &out);
+    let n = |k: &str| json_number(&json, k);
+    // Measured at the models' commit: AP50 0.81, 85% detected, cut median 1.8 mm, success 54% (the
+    // seed's P 24%); random weights score none of it.
+    assert!(n("keypoint_ap50") >= 0.6 && n("detected_share") >= 0.7, "{json}");
+    assert!(n("cut_median_mm") <= 4.0, "{json}");
+    assert!(
+        n("success_rate") >= 0.4 && n("success_rate") > n("seed_success_rate"),
+        "{json}"
+    );
 }
 
 #[test]
@@ -186,7 +221,14 @@ fn tiny_onnx_pose_and_seg_models_plug_in_and_bad_input_is_one_line() {
         "needs --camera",
     );
     std::fs::remove_file(run.join("gt/keypoints.csv")).unwrap();
-    one_line_error(&["pick", r, "--out", b], "no --pose-model");
+    one_line_error(
+        &["pick", r, "--out", b, "--pose-model", "oracle"],
+        "--pose-model oracle needs a simulated run with picking truth",
+    );
+    one_line_error(
+        &["pick", r, "--out", b, "--pose-model", "none"],
+        "--pose-model none",
+    );
     one_line_error(&["eval-pick", r, o], "no picking truth");
     // Nothing was written for the refusals.
     assert!(!bad.join("picks.csv").exists());
@@ -205,6 +247,8 @@ fn an_image_and_depth_pair_picks_one_frame() {
         run.join("camera.yaml").to_str().unwrap(),
         "--pose-model",
         &yolo_fixture("pose.onnx"),
+        "--seg-model",
+        "none",
         "--out",
         out.to_str().unwrap(),
         "--json",
@@ -219,7 +263,18 @@ fn an_image_and_depth_pair_picks_one_frame() {
 #[test]
 fn bench_pick_times_the_oracle_run() {
     let run = pick_run("pick-bench", "8");
-    let o = truss(&["bench", "pick", run.to_str().unwrap(), "--repeat", "1", "--json"]);
+    let o = truss(&[
+        "bench",
+        "pick",
+        run.to_str().unwrap(),
+        "--pose-model",
+        "oracle",
+        "--seg-model",
+        "oracle",
+        "--repeat",
+        "1",
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = String::from_utf8_lossy(&o.stdout).into_owned();
     assert_eq!(json_number(&s, "frames"), 8.0, "{s}");

@@ -1,5 +1,7 @@
-//! The bundled model, truss-det (`models/truss-det.onnx`, trained by `tools/train/` on simulated rows;
-//! `models/MODEL_CARD.md`): built into the library so `yolo` works from anywhere with nothing to download.
+//! The bundled models (trained by `tools/train/` on simulated rows; `models/MODEL_CARD.md`), built into the
+//! library so they work from anywhere with nothing to download: the detector truss-det
+//! (`models/truss-det.onnx`) and seed 001's picking models, truss-pose (fruit with 5 keypoints) and
+//! truss-seg (pedicels).
 //!
 //! The bytes are not behind a runtime feature: the model runs on either runtime (tract or ONNX Runtime), and
 //! a program that never calls [`bundled_model`] does not link them.
@@ -16,6 +18,24 @@ pub const BUNDLED_MODEL: &str = "models/truss-det.onnx";
 #[must_use]
 pub fn bundled_model() -> &'static [u8] {
     include_bytes!("../../../../models/truss-det.onnx")
+}
+
+/// Where the bundled fruit pose model (ultralytics pose layout, 5 keypoints) lives, and its name.
+pub const BUNDLED_POSE_MODEL: &str = "models/truss-pose.onnx";
+
+/// Where the bundled pedicel segmentation model (ultralytics seg layout) lives, and its name.
+pub const BUNDLED_SEG_MODEL: &str = "models/truss-seg.onnx";
+
+/// The bundled pose model's ONNX bytes.
+#[must_use]
+pub fn bundled_pose_model() -> &'static [u8] {
+    include_bytes!("../../../../models/truss-pose.onnx")
+}
+
+/// The bundled pedicel segmentation model's ONNX bytes.
+#[must_use]
+pub fn bundled_seg_model() -> &'static [u8] {
+    include_bytes!("../../../../models/truss-seg.onnx")
 }
 
 /// Loads the YOLO model at `path`, or the bundled model when `path` is `None`.

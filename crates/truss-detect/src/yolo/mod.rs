@@ -13,7 +13,10 @@ mod runtime;
 
 use std::path::Path;
 
-pub use bundled::{BUNDLED_MODEL, bundled_model, load_model};
+pub use bundled::{
+    BUNDLED_MODEL, BUNDLED_POSE_MODEL, BUNDLED_SEG_MODEL, bundled_model, bundled_pose_model,
+    bundled_seg_model, load_model,
+};
 pub use counting::{COUNT_CONF_FRUIT, COUNT_CONF_TRUSS, counting_config, counting_detector};
 pub use decode::{
     DecodeConfig, Keypoint, Layout, MASK_COEFFICIENTS, Mask, SUPPORTED_LAYOUTS, Tensor, YoloObject, decode,
