@@ -129,13 +129,14 @@ impl Task {
     }
 }
 
-/// The model at `path`, or the bundled one of `task` when `path` is `None`, with its name for messages.
+/// The model a file `choice` names, or else the bundled one of `task`, with its name for messages and
+/// its source.
 fn load_model(
-    path: Option<&Path>,
+    choice: &ModelChoice,
     task: Task,
     s: &FinderSpec,
     names: Option<&Vec<String>>,
-) -> Result<(YoloModel, PathBuf), PipelineError> {
+) -> Result<(YoloModel, PathBuf, FinderSource), PipelineError> {
     if !(0.0..=1.0).contains(&s.conf) {
         return Err(PipelineError::Setting(format!(
             "--conf {} must lie in [0, 1]",
@@ -151,13 +152,14 @@ fn load_model(
         },
         names: names.cloned(),
     };
-    if let Some(p) = path {
-        return Ok((YoloModel::load(p, &config)?, p.to_path_buf()));
+    if let ModelChoice::File(p) = choice {
+        return Ok((YoloModel::load(p, &config)?, p.clone(), FinderSource::Model));
     }
     let (bytes, name) = task.bundled();
     Ok((
         YoloModel::from_bytes(bytes, Path::new(name), &config)?,
         PathBuf::from(name),
+        FinderSource::Bundled,
     ))
 }
 
@@ -193,11 +195,7 @@ pub fn finders(spec: &FinderSpec, run: Option<&Path>) -> Result<Finders, Pipelin
             ));
         }
         choice => {
-            let (path, source) = match choice {
-                ModelChoice::File(p) => (Some(p.as_path()), FinderSource::Model),
-                _ => (None, FinderSource::Bundled),
-            };
-            let (model, name) = load_model(path, Task::Pose, spec, spec.pose_names.as_ref())?;
+            let (model, name, source) = load_model(choice, Task::Pose, spec, spec.pose_names.as_ref())?;
             (Box::new(PoseModel::new(model, &name)?), source)
         }
     };
@@ -208,11 +206,7 @@ pub fn finders(spec: &FinderSpec, run: Option<&Path>) -> Result<Finders, Pipelin
         ),
         ModelChoice::Nothing => (Box::new(NoPedicels), FinderSource::None),
         choice => {
-            let (path, source) = match choice {
-                ModelChoice::File(p) => (Some(p.as_path()), FinderSource::Model),
-                _ => (None, FinderSource::Bundled),
-            };
-            let (model, name) = load_model(path, Task::Seg, spec, spec.seg_names.as_ref())?;
+            let (model, name, source) = load_model(choice, Task::Seg, spec, spec.seg_names.as_ref())?;
             (Box::new(SegModel::new(model, &name)?), source)
         }
     };
