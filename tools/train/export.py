@@ -48,7 +48,6 @@ def main():
         do_constant_folding=True,
         dynamo=False,
     )
-    m = onnx.load(str(out))
     names = "{" + ", ".join(f"{i}: '{n}'" for i, n in enumerate(td.NAMES)) + "}"
     meta = {
         "description": "truss-det: truss's own anchor-free tomato truss and fruit detector (tools/train)",
@@ -60,13 +59,7 @@ def main():
         "names": names,
         "batch": "1",
     }
-    del m.metadata_props[:]
-    for k, v in meta.items():
-        p = m.metadata_props.add()
-        p.key, p.value = k, v
-    m.producer_name = "truss tools/train/export.py"
-    onnx.checker.check_model(m)
-    onnx.save(m, str(out))
+    td.write_onnx_metadata(str(out), meta, "truss tools/train/export.py")
 
     import onnxruntime as ort
 

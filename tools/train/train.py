@@ -25,6 +25,8 @@ import torch.nn.functional as F
 
 import truss_det as td
 
+# The real photos' label ids (tomato-plant-factory: 0 green, 1 red) as truss's classes.
+REAL_CLASSES = {0: 2, 1: 1}
 # Images whose statistics the BatchNorms take when starting from an ONNX file (`--init-onnx`): with 16,
 # check_init_onnx.py found training mode within 1.2e-3 px of the exported model; 32 is twice that, still
 # one batch on the CPU.
@@ -32,7 +34,7 @@ CALIB_IMAGES = 32
 
 
 def augment(img: torch.Tensor, boxes: np.ndarray, ign: np.ndarray, rng: np.random.Generator):
-    """One image [3, H, W] in 0..1 with boxes [k, 5]: flip, zoom/shift, colour, blur."""
+    """One image [3, H, W] in 0..1 with boxes [k, 5]: flip, zoom/shift, then `td.colour_jitter`."""
     _, h, w = img.shape
     boxes, ign = boxes.copy(), ign.copy()
     if rng.random() < 0.5:
@@ -64,20 +66,7 @@ def augment(img: torch.Tensor, boxes: np.ndarray, ign: np.ndarray, rng: np.rando
             out.append((b[keep], b[~keep & (area1 > 0)]))
         boxes = out[0][0]
         ign = np.concatenate([out[1][0], out[0][1], out[1][1]])
-    # Colour: white balance (a light's cast), brightness, contrast, saturation.
-    gain = torch.tensor(rng.uniform(0.75, 1.25, 3), dtype=torch.float32)[:, None, None]
-    img = img * gain * float(rng.uniform(0.7, 1.3))
-    mean = img.mean()
-    img = (img - mean) * float(rng.uniform(0.75, 1.25)) + mean
-    grey = img.mean(0, keepdim=True)
-    img = (img - grey) * float(rng.uniform(0.6, 1.4)) + grey
-    if rng.random() < 0.3:  # blur, as a rescaled or defocused frame
-        k = torch.tensor([1.0, 2.0, 1.0]) / 4.0
-        img = F.conv2d(img[:, None], k.view(1, 1, 1, 3), padding=(0, 1))
-        img = F.conv2d(img, k.view(1, 1, 3, 1), padding=(1, 0))[:, 0]
-    if rng.random() < 0.3:
-        img = img + torch.randn_like(img) * float(rng.uniform(0.0, 0.03))
-    return img.clamp(0, 1), boxes, ign
+    return td.colour_jitter(img, rng), boxes, ign
 
 
 def evaluate(model, data, bs=16):
@@ -111,6 +100,10 @@ def main():
     )
     ap.add_argument("--small-share", type=float, default=0.75, help="share of batches trained at --small")
     ap.add_argument("--warmup", type=int, default=40, help="warm-up iterations")
+    ap.add_argument("--real", default=None, help="tomato-plant-factory folder (images/, labels_yolo/: green, red)")
+    ap.add_argument("--real-repeat", type=int, default=20, help="times each real photo is seen per pass over the sim data's share")
+    ap.add_argument("--folds", type=int, default=0, help="split the real photos into this many folds (by image, sorted names)")
+    ap.add_argument("--fold", type=int, default=-1, help="the fold held out of training (-1: none)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="/tmp/truss-det/ckpt.pt")
     ap.add_argument("--init", default=None, help="start from this checkpoint's weights (a continued run)")
@@ -127,6 +120,21 @@ def main():
     t0 = time.time()
     train = td.build_cache(args.data, h, w, cache / f"train-{h}x{w}.npz")
     val = td.build_cache(args.val, h, w, cache / f"val-{h}x{w}.npz") if args.val else None
+    n_sim = len(train["images"])
+    labelled = [torch.ones(td.NUM_CLASSES)] * n_sim
+    if args.real:
+        real = td.build_cache([args.real], h, w, cache / f"real-{h}x{w}.npz", class_map=REAL_CLASSES, label_dir="labels_yolo")
+        keep = [i for i in range(len(real["images"])) if args.folds <= 0 or i % args.folds != args.fold]
+        held = [str(real["names"][i]) for i in range(len(real["images"])) if i not in keep]
+        print(f"real: {len(keep)} photos trained on, {len(held)} held out: {' '.join(held)}", flush=True)
+        reps = [i for i in keep for _ in range(args.real_repeat)]
+        train = {
+            "images": np.concatenate([train["images"], real["images"][reps]]),
+            "boxes": list(train["boxes"]) + [real["boxes"][i] for i in reps],
+            "ignore": list(train["ignore"]) + [real["ignore"][i] for i in reps],
+        }
+        no_truss = torch.tensor([0.0] + [1.0] * (td.NUM_CLASSES - 1))
+        labelled = labelled + [no_truss] * len(reps)
     n = len(train["images"])
     counts = np.bincount(np.concatenate([b[:, 0] for b in train["boxes"]]).astype(int), minlength=3)
     print(f"train: {n} images, labels per class {counts.tolist()} (cache {time.time() - t0:.0f} s)", flush=True)
@@ -167,6 +175,7 @@ def main():
                 g["lr"] = lr
             idx = perm[bi : bi + args.batch]
             imgs, gts, igns = [], [], []
+            lab = [labelled[i] for i in idx]
             for i in idx:
                 x = torch.from_numpy(train["images"][i]).permute(2, 0, 1).float() / 255.0
                 x, b, ig = augment(x, train["boxes"][i], train["ignore"][i], rng)
@@ -180,19 +189,13 @@ def main():
                 scale = torch.tensor([1.0, sw / w, sh / h, sw / w, sh / h])
                 gts = [g * scale for g in gts]
                 igns = [g * scale for g in igns]
-            cls_l, box_l = td.losses(model(x), gts, igns)
+            cls_l, box_l = td.losses(model(x), gts, igns, labelled=lab)
             loss = cls_l + box_l
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             opt.step()
-            d = min(0.9995, (1 + it) / (10 + it))
-            with torch.no_grad():
-                for pe, pm in zip(ema.state_dict().values(), model.state_dict().values()):
-                    if pe.dtype.is_floating_point:
-                        pe.mul_(d).add_(pm.detach(), alpha=1 - d)
-                    else:
-                        pe.copy_(pm)
+            td.ema_update(ema, model, it)
             run[0] += float(cls_l.detach())
             run[1] += float(box_l.detach())
             it += 1

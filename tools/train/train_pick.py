@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 import pick_nets as pn
 import truss_det as td
@@ -90,7 +89,7 @@ def build(folder: str, task: str, h: int, w: int, cache: Path):
 
 
 def augment(img, boxes, extra, ign, task, rng):
-    """Flip (keypoints swapped by flip_idx), colour, blur, noise."""
+    """Flip (keypoints swapped by flip_idx), then `td.colour_jitter`."""
     _, h, w = img.shape
     boxes, ign = boxes.copy(), ign.copy()
     extra = extra.copy() if task == "pose" else extra
@@ -103,24 +102,11 @@ def augment(img, boxes, extra, ign, task, rng):
             extra[..., 0] = np.where(extra[..., 2] > 0, w - extra[..., 0], 0.0)
         else:
             extra = extra[:, :, ::-1]
-    gain = torch.tensor(rng.uniform(0.75, 1.25, 3), dtype=torch.float32)[:, None, None]
-    img = img * gain * float(rng.uniform(0.7, 1.3))
-    mean = img.mean()
-    img = (img - mean) * float(rng.uniform(0.75, 1.25)) + mean
-    grey = img.mean(0, keepdim=True)
-    img = (img - grey) * float(rng.uniform(0.6, 1.4)) + grey
-    if rng.random() < 0.3:
-        k = torch.tensor([1.0, 2.0, 1.0]) / 4.0
-        img = F.conv2d(img[:, None], k.view(1, 1, 1, 3), padding=(0, 1))
-        img = F.conv2d(img, k.view(1, 1, 3, 1), padding=(1, 0))[:, 0]
-    if rng.random() < 0.3:
-        img = img + torch.randn_like(img) * float(rng.uniform(0.0, 0.03))
-    return img.clamp(0, 1), boxes, extra, ign
+    return td.colour_jitter(img, rng), boxes, extra, ign
 
 
 def export(model: pn.PickNet, h: int, w: int, out: Path) -> None:
     """Writes the ultralytics pose / seg ONNX layout with metadata, checked against torch by onnxruntime."""
-    import onnx
     import onnxruntime as ort
 
     model.eval()
@@ -131,7 +117,6 @@ def export(model: pn.PickNet, h: int, w: int, out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.onnx.export(graph, (x,), str(out), opset_version=12, input_names=["images"], output_names=outputs,
                       do_constant_folding=True, dynamo=False)
-    m = onnx.load(str(out))
     names = pn.SEG_NAMES if seg else pn.POSE_NAMES
     meta = {
         "description": f"truss-{model.task}: truss's own {'pedicel segmentation' if seg else 'fruit pose (seed 001, 5 keypoints)'} model (tools/train)",
@@ -145,13 +130,7 @@ def export(model: pn.PickNet, h: int, w: int, out: Path) -> None:
     }
     if not seg:
         meta["kpt_shape"] = f"[{pn.KEYPOINTS}, 3]"
-    del m.metadata_props[:]
-    for k, v in meta.items():
-        p = m.metadata_props.add()
-        p.key, p.value = k, v
-    m.producer_name = "truss tools/train/train_pick.py"
-    onnx.checker.check_model(m)
-    onnx.save(m, str(out))
+    td.write_onnx_metadata(str(out), meta, "truss tools/train/train_pick.py")
     so = ort.SessionOptions()
     so.intra_op_num_threads = 2
     sess = ort.InferenceSession(str(out), so, providers=["CPUExecutionProvider"])
@@ -229,13 +208,7 @@ def main():
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
             opt.step()
-            d = min(0.9995, (1 + it) / (10 + it))
-            with torch.no_grad():
-                for pe, pm in zip(ema.state_dict().values(), model.state_dict().values()):
-                    if pe.dtype.is_floating_point:
-                        pe.mul_(d).add_(pm.detach(), alpha=1 - d)
-                    else:
-                        pe.copy_(pm)
+            td.ema_update(ema, model, it)
             run += [float(l.detach()) for l in losses]
             it += 1
             if it % 25 == 0:

@@ -311,6 +311,50 @@ def losses(model_out, gts, igns, assigned=None, labelled=None):
     return cls_loss / n_pos, 2.0 * box_loss / n_pos
 
 
+def colour_jitter(img: torch.Tensor, rng) -> torch.Tensor:
+    """A training image's photometric augmentation ([3, H, W] in 0..1): a light's colour cast (white
+    balance), brightness, contrast, saturation, and sometimes blur (a rescaled or defocused frame) and
+    sensor noise."""
+    gain = torch.tensor(rng.uniform(0.75, 1.25, 3), dtype=torch.float32)[:, None, None]
+    img = img * gain * float(rng.uniform(0.7, 1.3))
+    mean = img.mean()
+    img = (img - mean) * float(rng.uniform(0.75, 1.25)) + mean
+    grey = img.mean(0, keepdim=True)
+    img = (img - grey) * float(rng.uniform(0.6, 1.4)) + grey
+    if rng.random() < 0.3:
+        k = torch.tensor([1.0, 2.0, 1.0]) / 4.0
+        img = F.conv2d(img[:, None], k.view(1, 1, 1, 3), padding=(0, 1))
+        img = F.conv2d(img, k.view(1, 1, 3, 1), padding=(1, 0))[:, 0]
+    if rng.random() < 0.3:
+        img = img + torch.randn_like(img) * float(rng.uniform(0.0, 0.03))
+    return img.clamp(0, 1)
+
+
+def ema_update(ema: nn.Module, model: nn.Module, it: int) -> None:
+    """One step of the weights' exponential moving average (decay rising to 0.9995 over the first steps)."""
+    d = min(0.9995, (1 + it) / (10 + it))
+    with torch.no_grad():
+        for pe, pm in zip(ema.state_dict().values(), model.state_dict().values()):
+            if pe.dtype.is_floating_point:
+                pe.mul_(d).add_(pm.detach(), alpha=1 - d)
+            else:
+                pe.copy_(pm)
+
+
+def write_onnx_metadata(path: str, meta: dict, producer: str) -> None:
+    """Replaces an exported ONNX file's metadata (the ultralytics keys truss's decoder reads), checked."""
+    import onnx
+
+    m = onnx.load(path)
+    del m.metadata_props[:]
+    for k, v in meta.items():
+        p = m.metadata_props.add()
+        p.key, p.value = k, v
+    m.producer_name = producer
+    onnx.checker.check_model(m)
+    onnx.save(m, path)
+
+
 def set_threads(n: int = 2):
     torch.set_num_threads(n)
     os.environ.setdefault("OMP_NUM_THREADS", str(n))
