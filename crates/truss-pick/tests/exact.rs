@@ -396,9 +396,9 @@ fn no_depth_around_a_calyx_point_is_depth_missing() {
 fn no_pedicel_near_p3_is_no_pedicel() {
     let mut s = Scene::new();
     s.fruit(100, 100, 20);
-    // A stem starting 30 px (24 mm) beside P3 is beyond the 15 mm search radius; one 10 px (8 mm) away
-    // is within it.
-    s.pedicel((130, 132), (50, 79));
+    // A stem starting 45 px (36 mm) beside P3 is beyond the search radius (the fruit's 16 mm radius plus
+    // 15 mm); one 10 px (8 mm) away is within it.
+    s.pedicel((145, 147), (50, 79));
     let p = &s.run(CameraPose::identity()).unwrap()[0];
     assert_eq!(
         (p.status, p.pedicel, p.camera.cut_m),

@@ -262,10 +262,12 @@ fn val_refuses_broken_inputs_in_one_line() {
     }
 }
 
-/// The real photos' figures as measured when `truss val` was written (docs/detect.md), at `--conf 0.01`
-/// with fruit_immature = green and fruit_mature = red: (detector, agnostic AP50, red AP50, green AP50).
+/// The real photos' figures (docs/detect.md), at `--conf 0.01` with fruit_immature = green and
+/// fruit_mature = red: (detector, agnostic AP50, red AP50, green AP50). The bundled model was trained on
+/// these 48 photos, so its figures are no held-out estimate (that is the cross-validation in
+/// models/MODEL_CARD.md); they pin the bundled bytes and the scoring.
 const REAL_FIGURES: [(&str, f64, f64, f64); 2] =
-    [("yolo", 0.297, 0.360, 0.135), ("color", 0.068, 0.087, 0.004)];
+    [("yolo", 0.872, 0.880, 0.800), ("color", 0.068, 0.087, 0.004)];
 
 /// How far a figure may move before the test calls it a change: the third decimal's rounding.
 const REAL_TOLERANCE: f64 = 0.001;
