@@ -29,6 +29,7 @@ import truss_det as td
 KEYPOINTS = 5  # seed 001: p1, p2 (calyx ring), bottom, left, right (truss_core::TomatoKeypoint)
 FLIP_IDX = [1, 0, 2, 4, 3]  # the keypoint a horizontal flip swaps each with
 MASK_COEFFICIENTS = 32  # ultralytics' prototype count, which truss's seg decoder expects
+PROTO_STRIDE = 4  # the prototypes' stride (ultralytics: H/4 x W/4)
 POSE_NAMES = ["fruit_mature", "fruit_immature"]
 SEG_NAMES = ["pedicel"]
 KPT_WEIGHT = 4.0  # keypoint L1 (box-size units) against the GIoU term's weight of 2
@@ -150,9 +151,9 @@ def pick_losses(out, gts, igns, kpts=None, masks=None):
             h4, w4 = p.shape[1:]
             logit = torch.einsum("pc,chw->phw", extra[i, pos], p)
             t = masks[i][j]
-            ys = (torch.arange(h4, dtype=torch.float32) + 0.5)[None, :, None] * 4
-            xs = (torch.arange(w4, dtype=torch.float32) + 0.5)[None, None, :] * 4
-            grow = 4.0  # one prototype pixel round the box: the mask's edge is scored too
+            ys = (torch.arange(h4, dtype=torch.float32) + 0.5)[None, :, None] * PROTO_STRIDE
+            xs = (torch.arange(w4, dtype=torch.float32) + 0.5)[None, None, :] * PROTO_STRIDE
+            grow = float(PROTO_STRIDE)  # one prototype pixel round the box: the mask's edge is scored too
             crop = (
                 (xs >= box[:, 0, None, None] - grow) & (xs <= box[:, 2, None, None] + grow)
                 & (ys >= box[:, 1, None, None] - grow) & (ys <= box[:, 3, None, None] + grow)

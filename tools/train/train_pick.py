@@ -27,7 +27,6 @@ import pick_nets as pn
 import truss_det as td
 from evalkit import letterbox, read_yolo, yolo_to_xyxy
 
-PROTO_STRIDE = 4  # the prototypes' stride (ultralytics: H/4 x W/4)
 
 
 def read_rows(path: Path):
@@ -43,7 +42,7 @@ def coverage(poly: np.ndarray, h: int, w: int) -> np.ndarray:
 
     im = Image.new("L", (w, h), 0)
     ImageDraw.Draw(im).polygon([tuple(p) for p in poly], fill=255, outline=255)
-    a = np.asarray(im, np.float32).reshape(h // PROTO_STRIDE, PROTO_STRIDE, w // PROTO_STRIDE, PROTO_STRIDE)
+    a = np.asarray(im, np.float32).reshape(h // pn.PROTO_STRIDE, pn.PROTO_STRIDE, w // pn.PROTO_STRIDE, pn.PROTO_STRIDE)
     return a.mean((1, 3)).astype(np.uint8)
 
 
@@ -79,7 +78,7 @@ def build(folder: str, task: str, h: int, w: int, cache: Path):
         if task == "pose":
             extra.append(np.array(e, np.float32).reshape(-1, pn.KEYPOINTS, 3))
         else:
-            extra.append(np.array(e, np.uint8).reshape(-1, h // PROTO_STRIDE, w // PROTO_STRIDE))
+            extra.append(np.array(e, np.uint8).reshape(-1, h // pn.PROTO_STRIDE, w // pn.PROTO_STRIDE))
         lab = read_yolo(f.parent.parent / "ignore" / (f.stem + ".txt"))
         ignore.append(np.concatenate([lab[:, :1], yolo_to_xyxy(lab, w0, h0, r, left, top)], 1).astype(np.float32))
     obj = lambda v: np.array(v + [None], dtype=object)[:-1]  # noqa: E731

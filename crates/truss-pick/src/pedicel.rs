@@ -245,7 +245,7 @@ mod tests {
         let strip = |x: u32, y0: u32, y1: u32| (y0..=y1).map(|y| (x, y)).collect::<Vec<_>>();
         let pedicels = [strip(41, 30, 48), strip(10, 30, 47), strip(10, 52, 70)];
         assert_eq!(assign(&seekers, &pedicels, -0.5), vec![Some(1), Some(0)]);
-        // A pedicel leaving sideways (cosine 0 to q1) is fruit 0's; one behind P3 (cosine -0.8) is not.
+        // A pedicel leaving sideways (cosine 0 to q1) is fruit 0's; one behind P3 (cosine -0.71) is not.
         let row = |y: u32, x0: u32, x1: u32| (x0..=x1).map(|x| (x, y)).collect::<Vec<_>>();
         let sideways = [row(50, 12, 30)];
         assert_eq!(assign(&seekers[..1], &sideways, -0.5), vec![Some(0)]);
