@@ -2,7 +2,7 @@
 """Recordings of a simulated row, written by writers that are not truss's: PyPI `mcap` 1.6.0 +
 `mcap-ros2-support` 0.6.0 (ROS 2 MCAP) and `rosbags` 0.11.9 (ROS 2 SQLite3, ROS 1 bags).
 
-    truss sim --seed 5 --length-m 0.3 --width 64 --height 36 --out /tmp/rosrow/run
+    truss sim --seed 5 --length-m 0.2 --width 64 --height 36 --out /tmp/rosrow/run
     python3 tools/golden/ros_recordings.py /tmp/rosrow/run crates/truss-ros/tests/fixtures/recordings
 
 Writes, for the run's frames (colour PNG, 16-bit depth PNG in mm, odometry, camera.yaml):
@@ -38,16 +38,20 @@ from rosbags.typesys import Stores, get_typestore
 EPOCH_S = 1_700_000_000
 CHUNK_BYTES = 64 * 1024
 JPEG_QUALITY = 90
-# The unaligned depth camera of row_realsense.bag: size and focal length per pixel of colour width (the
-# committed 64x36 fixtures: a 48x27 depth camera with a 24 px focal length), offset from the colour camera.
-DEPTH_SIZE_RATIO = 0.75
-DEPTH_FOCAL_PER_COLOUR_PX = 24.0 / 64.0
+# The unaligned depth camera of row_realsense.bag, a RealSense D435's: its 848x480 depth stream beside its 640x360
+# colour stream, scaled with the run's colour camera. Size: 848 / 640 of the colour's. Angular resolution: the
+# depth focal length over the colour's, (424 / tan(87 deg / 2)) / (320 / tan(69 deg / 2)) = 0.960 (the datasheet's
+# horizontal fields of view, depth 87 deg and colour 69 deg). The depth camera sits DEPTH_OFFSET_M to the colour
+# camera's left (the D435's left imager is 15 mm from its colour camera).
+DEPTH_SIZE_RATIO = 848 / 640
+DEPTH_FOCAL_RATIO = (424 / math.tan(math.radians(87 / 2))) / (320 / math.tan(math.radians(69 / 2)))
 DEPTH_OFFSET_M = -0.015
 
 
-def depth_camera(w, h):
-    """(width, height, focal px) of the unaligned depth camera for a w x h colour camera."""
-    return round(w * DEPTH_SIZE_RATIO), round(h * DEPTH_SIZE_RATIO), DEPTH_FOCAL_PER_COLOUR_PX * w
+def depth_camera(w, h, fx):
+    """(width, height, focal px) of the unaligned depth camera for a w x h colour camera of focal length fx."""
+    return round(w * DEPTH_SIZE_RATIO), round(h * DEPTH_SIZE_RATIO), DEPTH_FOCAL_RATIO * fx
+
 
 MSG = {
     "builtin_interfaces/Time": "int32 sec\nuint32 nanosec",
@@ -159,10 +163,13 @@ def intrinsics(cam):
 def ros2_messages(cam, frames, color_encoding="rgb8", jpeg_topic=False, depth_compressed=False):
     """(topic, type, log_time_ns, dict) in recording order, realsense-ros 2 topic names."""
     w, h, fx, fy, cx, cy = intrinsics(cam)
+    # base_link -> the colour camera's optical frame: 0.2 m left of the base's centre, 0.5 m up, looking left
+    # at the row (optical z = base y, optical x = base x: image right is the direction of travel), a
+    # rotation of -90 deg about x.
     out = [("/tf_static", "tf2_msgs/TFMessage", stamp(0)[1], {"transforms": [{
         "header": header(0, "base_link"), "child_frame_id": "camera_color_optical_frame",
-        "transform": {"translation": {"x": 0.0, "y": -0.2, "z": 0.5},
-                      "rotation": {"x": -0.5, "y": 0.5, "z": -0.5, "w": 0.5}}}]})]
+        "transform": {"translation": {"x": 0.0, "y": 0.2, "z": 0.5},
+                      "rotation": {"x": -math.sqrt(0.5), "y": 0.0, "z": 0.0, "w": math.sqrt(0.5)}}}]})]
     for f in frames:
         t = f["t"]
         ns = stamp(t)[1]
@@ -272,7 +279,7 @@ def warp_depth(depth, cam):
     """The colour camera's aligned depth (mm) as the unaligned depth camera would see it: every colour pixel
     deprojected, moved into the depth camera (DEPTH_OFFSET_M along x), projected, nearest kept."""
     w, h, fx, fy, cx, cy = intrinsics(cam)
-    dw, dh, df = depth_camera(w, h)
+    dw, dh, df = depth_camera(w, h, fx)
     dcx, dcy = (dw - 1) / 2, (dh - 1) / 2
     v, u = np.nonzero(depth)
     z = depth[v, u].astype(np.float64) / 1000.0
@@ -289,7 +296,7 @@ def warp_depth(depth, cam):
 
 def realsense_messages(cam, frames):
     w, h, fx, fy, cx, cy = intrinsics(cam)
-    dw, dh, df = depth_camera(w, h)
+    dw, dh, df = depth_camera(w, h, fx)
     color, depth = "/device_0/sensor_1/Color_0", "/device_0/sensor_0/Depth_0"
     t0 = stamp(0)[1]
     # Each stream's tf/0: its extrinsic to the device's reference stream (here the depth stream).

@@ -257,7 +257,9 @@ impl RecordingSource {
             self.depth_used.push_back(false);
         } else if Some(c) == self.sel.odom {
             let p = content(&self.rec, m, index, PoseMsg::from_value(&v), "odometry")?;
-            let pose = self.camera_pose(&p);
+            let pose = self
+                .camera_pose(&p)
+                .map_err(|e| self.content_error(m, index, e))?;
             if self.odom.back().is_some_and(|&(t, _)| p.stamp_ns <= t) {
                 return Ok(());
             }
@@ -353,14 +355,20 @@ impl RecordingSource {
         Ok((stamp, depth.map_err(|e| self.content_error(m, index, e))?))
     }
 
-    /// The odometry message's pose, moved to the camera frame when `--camera-frame` names one the TF tree
-    /// connects to the message's child frame.
-    fn camera_pose(&self, p: &PoseMsg) -> Transform {
-        let offset = self
-            .camera_frame
-            .as_deref()
-            .and_then(|cam| self.tf.lookup(&p.child_frame_id, cam));
-        offset.map_or(p.pose, |o| p.pose.compose(&o))
+    /// The odometry message's pose, moved to the camera frame when `--camera-frame` names one; an error
+    /// when the TF tree read so far does not connect it to the message's child frame (the base's pose
+    /// would be a silently wrong travel for an offset or rotated camera).
+    fn camera_pose(&self, p: &PoseMsg) -> Result<Transform, String> {
+        let Some(cam) = self.camera_frame.as_deref() else {
+            return Ok(p.pose);
+        };
+        self.tf.lookup(&p.child_frame_id, cam).map(|o| p.pose.compose(&o)).ok_or_else(|| {
+            format!(
+                "--camera-frame {cam}: no transform from the odometry's child frame '{}' to it on /tf_static \
+                 or /tf so far",
+                p.child_frame_id
+            )
+        })
     }
 
     fn period_ready(&mut self) -> bool {

@@ -100,6 +100,41 @@ fn lossless_aligned_recordings_give_the_run_directory_frames() {
     }
 }
 
+#[test]
+fn odometry_moves_along_tf_static_to_the_named_camera_frame() {
+    let run = run_dir("tf");
+    let expected = frames(&mut RunReader::open(&run).unwrap());
+    let with_frame = |frame: &str| TopicFlags {
+        camera_frame: Some(frame.to_owned()),
+        ..TopicFlags::default()
+    };
+    // The zstd MCAP's /tf_static puts the colour camera 0.2 m left of base_link, looking left (-90 deg about
+    // x): its x axis is the base's, so its travel along its own initial x is the run's travel. The forward-
+    // looking optical rotation (x = -y of the base) would give travel 0 and a sideways offset instead.
+    let got = frames(&mut open(
+        "row_zstd.mcap",
+        with_frame("camera_color_optical_frame"),
+    ));
+    assert_eq!(got.len(), expected.len());
+    for (g, e) in got.iter().zip(&expected) {
+        let (g, e) = (g.odometry.unwrap(), e.odometry.unwrap());
+        assert!((g.x_m - e.x_m).abs() < 1e-9, "{g:?} vs {e:?}");
+        assert!((g.y_m - e.y_m).abs() < 1e-9, "{g:?} vs {e:?}");
+        assert!((g.yaw_rad - e.yaw_rad).abs() < 1e-9, "{g:?} vs {e:?}");
+    }
+    assert!(
+        expected.last().unwrap().odometry.unwrap().x_m > 0.1,
+        "the row moves"
+    );
+    // A frame the tree does not hold is an error naming it, not the base's pose.
+    let mut source = open("row_zstd.mcap", with_frame("camera_depth_optical_frame"));
+    let err = source.next_frame().unwrap().unwrap_err().to_string();
+    assert!(
+        err.contains("/odom") && err.contains("camera_depth_optical_frame"),
+        "{err}"
+    );
+}
+
 fn count(run: &Path, source: &mut dyn FrameSource, out: &Path) -> (String, String) {
     let spec: truss_detect::DetectorSpec = "oracle".parse().unwrap();
     let config = truss_count::CountConfig::default();
@@ -211,10 +246,12 @@ fn realsense_sdk_bag_registers_unaligned_depth_into_colour() {
         &dir.join("rs"),
     );
     eprintln!("run:\n{}\nregistered:\n{}", want.0, got.0);
-    // Measured: coverage 0.923, median |error| 3 mm, 0.665 of pixels within 10 mm (a 64x36 image is mostly
-    // depth edges, which the coarser depth camera cannot hold); the same trusses counted.
-    assert!(coverage > 0.9, "{coverage}");
-    assert!(median <= 5, "{median}");
+    // Measured: coverage 0.899, median |error| 0 mm, mean 30.5 mm, 0.965 of pixels within 10 mm (the D435's
+    // depth camera beside its colour camera, 15 mm apart: the background in gaps the depth camera does not
+    // see from there, and the generator's forward-warp holes, stay holes); the same trusses counted.
+    assert!(coverage > 0.85, "{coverage}");
+    assert!(median <= 2, "{median}");
+    assert!(share > 0.9, "{share}");
     assert_eq!(got.0.lines().count(), want.0.lines().count(), "trusses counted");
 }
 
