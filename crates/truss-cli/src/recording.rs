@@ -140,12 +140,17 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     bar.finish_and_clear();
     let rec = Recording::open(&args.recording)?;
     let selection = truss_ros::select::select(&rec, &args.topics.options().topics);
+    // A stereo camera's pair, for `truss stereo REC` (absent when the recording has none).
+    let stereo = truss_ros::stereo_selection(&rec, &truss_ros::StereoTopics::default()).ok();
     if args.json {
         let mut v = serde_json::to_value(&survey)?;
         v["uses"] = match &selection {
             Ok(s) => serde_json::json!(s.reasons),
             Err(e) => serde_json::json!([e.to_string()]),
         };
+        if let Some(lines) = &stereo {
+            v["stereo_uses"] = serde_json::json!(lines);
+        }
         println!("{v}");
         return Ok(());
     }
@@ -161,6 +166,10 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     match selection {
         Ok(s) => s.reasons.iter().for_each(|r| println!("- {r}")),
         Err(e) => println!("- nothing: {e}"),
+    }
+    if let Some(lines) = stereo {
+        println!("truss stereo would use:");
+        lines.iter().for_each(|r| println!("- {r}"));
     }
     Ok(())
 }

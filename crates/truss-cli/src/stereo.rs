@@ -81,10 +81,17 @@ impl MatcherArgs {
 /// Flags of `truss stereo`.
 #[derive(Args)]
 pub struct StereoArgs {
-    /// Left image.
+    /// Left image, or a recording (ROS 2 MCAP / .db3, ROS 1 bag) of a stereo camera: its `--frame`-th left
+    /// image, the right image stamped with it, both cameras' camera_info as the calibration.
     left: PathBuf,
-    /// Right image.
-    right: PathBuf,
+    /// Right image (not with a recording).
+    right: Option<PathBuf>,
+    /// A recording's left image topic (default: an image topic named with left or infra1).
+    #[arg(long)]
+    left_topic: Option<String>,
+    /// A recording's right image topic (default: an image topic named with right or infra2).
+    #[arg(long)]
+    right_topic: Option<String>,
     /// Stereo camera file (from `truss calib --right ...`: truss or OpenCV FileStorage YAML), or the left
     /// camera's ROS camera_info (with --right-camera); the pair is rectified with it.
     #[arg(long)]
@@ -122,7 +129,8 @@ pub struct StereoArgs {
     /// Right detections of the same pair (same CSV, original right pixels), paired with --detections.
     #[arg(long, requires = "detections")]
     right_detections: Option<PathBuf>,
-    /// Frame of --detections (and --right-detections) that belongs to this pair.
+    /// Frame of --detections (and --right-detections) that belongs to this pair; with a recording, also the
+    /// left image read (0-based, in the left topic's order).
     #[arg(long, default_value_t = 0)]
     frame: u64,
     /// Output directory: empty, or an earlier `truss stereo` output (replaced).
@@ -155,10 +163,75 @@ fn parse_boxes(text: &str) -> Result<Boxes> {
     Ok(boxes)
 }
 
+/// The pair to match: two image files, or a recording's pair with its camera_infos.
+struct Pair {
+    left: RgbImage,
+    right: RgbImage,
+    /// A recording's left and right calibrations.
+    infos: Option<(truss_io::CameraInfo, truss_io::CameraInfo)>,
+    /// The pair's name in messages.
+    name: String,
+}
+
+/// Step 0 of `truss stereo`: the two images, from files or a recording.
+fn read_pair(args: &StereoArgs) -> Result<Pair> {
+    if !truss_ros::is_recording(&args.left) {
+        let right = args
+            .right
+            .as_ref()
+            .context("give the right image after the left one (or a stereo recording alone)")?;
+        if args.left_topic.is_some() || args.right_topic.is_some() {
+            bail!(
+                "--left-topic and --right-topic are for a recording; {} is an image",
+                args.left.display()
+            );
+        }
+        return Ok(Pair {
+            left: truss_io::read_rgb_image(&args.left)?,
+            right: truss_io::read_rgb_image(right)?,
+            infos: None,
+            name: format!("{} and {}", args.left.display(), right.display()),
+        });
+    }
+    if let Some(right) = &args.right {
+        bail!(
+            "{} is a recording: it holds both views; drop {}",
+            args.left.display(),
+            right.display()
+        );
+    }
+    let topics = truss_ros::StereoTopics {
+        left: args.left_topic.clone(),
+        right: args.right_topic.clone(),
+    };
+    let frame = truss_ros::read_stereo_pair(&args.left, &topics, args.frame)?;
+    for line in &frame.reasons {
+        eprintln!("{line}");
+    }
+    eprintln!(
+        "pair: left image {} (stamp {} ns), right image {:+.3} ms from it",
+        args.frame,
+        frame.stamp_ns,
+        frame.right_offset_ns as f64 * 1e-6
+    );
+    Ok(Pair {
+        name: format!("{} frame {}", args.left.display(), args.frame),
+        left: frame.left,
+        right: frame.right,
+        infos: Some((frame.left_info, frame.right_info)),
+    })
+}
+
 /// Step 1 of `truss stereo`: rectify the pair with `--camera` (a stereo camera file, or with `--right-camera`
-/// a camera_info pair), or take it as it is with `--rectified`.
-fn rectify_pair(args: &StereoArgs, left_rgb: RgbImage, right_rgb: RgbImage) -> Result<RectifiedPair> {
-    let pair_name = || format!("{} and {}", args.left.display(), args.right.display());
+/// a camera_info pair), or a recording's camera_infos, or take it as it is with `--rectified`.
+fn rectify_pair(args: &StereoArgs, pair: Pair) -> Result<RectifiedPair> {
+    let Pair {
+        left: left_rgb,
+        right: right_rgb,
+        infos,
+        name,
+    } = pair;
+    let pair_name = || name.clone();
     if args.rectified {
         let (w, h) = (left_rgb.width(), left_rgb.height());
         let geometry = match (args.focal_px, args.baseline_m) {
@@ -174,20 +247,26 @@ fn rectify_pair(args: &StereoArgs, left_rgb: RgbImage, right_rgb: RgbImage) -> R
         };
         return RectifiedPair::as_given(left_rgb, right_rgb, geometry).with_context(pair_name);
     }
-    let path = args
-        .camera
-        .as_ref()
-        .context("give --camera FILE (a stereo calibration) or --rectified")?;
-    let rig = if let Some(right_path) = &args.right_camera {
-        let l = truss_io::read_camera_info(path)?;
-        let r = truss_io::read_camera_info(right_path)?;
+    let rig_of = |l: truss_io::CameraInfo, r: truss_io::CameraInfo| {
         StereoRig::from_projections(
             (l.intrinsics, l.distortion),
             (r.intrinsics, r.distortion),
             [l.rectification, r.rectification],
             [l.projection, r.projection],
         )
-        .with_context(|| format!("{} and {}", path.display(), right_path.display()))?
+    };
+    let path = match (&args.camera, infos) {
+        (Some(path), _) => path,
+        (None, Some((l, r))) => {
+            let rig = rig_of(l, r).with_context(|| format!("{}'s camera_infos", args.left.display()))?;
+            return RectifiedPair::rectify(&left_rgb, &right_rgb, rig).with_context(pair_name);
+        }
+        (None, None) => bail!("give --camera FILE (a stereo calibration) or --rectified"),
+    };
+    let rig = if let Some(right_path) = &args.right_camera {
+        let l = truss_io::read_camera_info(path)?;
+        let r = truss_io::read_camera_info(right_path)?;
+        rig_of(l, r).with_context(|| format!("{} and {}", path.display(), right_path.display()))?
     } else {
         StereoRig::from_camera(&truss_io::read_camera_any(path)?)?.with_context(|| {
             format!(
@@ -237,18 +316,18 @@ fn fruit_boxes(
     Ok(Some((left, right)))
 }
 
-/// `truss stereo`: 1. rectify; 2. match; 3. write the disparity, its preview and the point cloud; 4. locate
+/// `truss stereo`: 0. read the pair; 1. rectify; 2. match; 3. write the disparity, its preview and the point cloud; 4. locate
 /// the asked-for boxes and detections.
 pub fn stereo(args: &StereoArgs) -> Result<()> {
     let params = args.matcher.params()?;
     if args.right_camera.is_some() && args.rectified {
         bail!("--right-camera rectifies the pair; it cannot go with --rectified");
     }
-    let left_rgb = truss_io::read_rgb_image(&args.left)?;
-    let right_rgb = truss_io::read_rgb_image(&args.right)?;
-    let (w, h) = (left_rgb.width(), left_rgb.height());
+    // 0. Read.
+    let pair = read_pair(args)?;
+    let (w, h) = (pair.left.width(), pair.left.height());
     // 1. Rectify.
-    let pair = rectify_pair(args, left_rgb, right_rgb)?;
+    let pair = rectify_pair(args, pair)?;
     // 2. Match.
     let start = std::time::Instant::now();
     let disp = compute_disparity(&pair.left, &pair.right, &params)?;

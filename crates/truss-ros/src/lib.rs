@@ -7,7 +7,8 @@
 //!    ROS 1), and [`messages`]: the types truss reads, out of a value;
 //! 3. [`RecordingSource`]: colour, depth, camera_info and odometry topics into truss [`Frame`]s —
 //!    colour and depth paired by stamp, depth registered into the colour camera where it is not aligned,
-//!    odometry interpolated to each colour stamp — a [`truss_io::FrameSource`] like a run directory.
+//!    odometry interpolated to each colour stamp — a [`truss_io::FrameSource`] like a run directory;
+//!    [`read_stereo_pair`]: a stereo camera's left / right pair with both calibrations.
 //!
 //! [`Frame`]: truss_core::Frame
 
@@ -23,6 +24,7 @@ pub mod messages;
 pub mod msgdef;
 pub mod register;
 pub mod select;
+mod stereo;
 mod survey;
 
 pub use builtin::DEFINITIONS as BUILTIN_DEFINITIONS;
@@ -32,4 +34,5 @@ pub use error::RosError;
 pub use export::{CountOverlay, ExportStats, export_mcap};
 pub use frames::{MAX_IN_FLIGHT, RecordingSource, SourceOptions, SourceStats, is_recording, open_frames};
 pub use select::{Selection, TopicFlags};
+pub use stereo::{MAX_PAIR_OFFSET_NS, StereoFrame, StereoTopics, read_stereo_pair, stereo_selection};
 pub use survey::{Survey, TopicSurvey, import, survey};

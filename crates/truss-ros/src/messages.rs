@@ -135,6 +135,10 @@ pub struct CameraInfoMsg {
     pub d: Vec<f64>,
     /// Camera matrix, row-major.
     pub k: [f64; 9],
+    /// Rectification rotation, row-major (all zero: not set).
+    pub r: [f64; 9],
+    /// Rectified projection, row-major 3x4 (a stereo pair's right camera: `P[3] = −fx·baseline`).
+    pub p: [f64; 12],
 }
 
 impl CameraInfoMsg {
@@ -150,6 +154,8 @@ impl CameraInfoMsg {
             distortion_model: v.field("distortion_model")?.as_str()?.to_owned(),
             d: floats(v.field("d")?)?,
             k: k.try_into().ok()?,
+            r: floats(v.field("r")?)?.try_into().ok()?,
+            p: floats(v.field("p")?)?.try_into().ok()?,
         })
     }
 }

@@ -64,11 +64,11 @@ pub struct Selection {
     pub reasons: Vec<String>,
 }
 
-fn is_image(c: &Connection) -> bool {
+pub(crate) fn is_image(c: &Connection) -> bool {
     c.msgtype == types::IMAGE || c.msgtype == types::COMPRESSED
 }
 
-fn lower(c: &Connection) -> String {
+pub(crate) fn lower(c: &Connection) -> String {
     c.topic.to_ascii_lowercase()
 }
 
@@ -107,7 +107,7 @@ fn depth_score(c: &Connection) -> Option<i32> {
 }
 
 /// Best by score, the first connection on ties.
-fn best(conns: &[Connection], score: impl Fn(&Connection) -> Option<i32>) -> Option<usize> {
+pub(crate) fn best(conns: &[Connection], score: impl Fn(&Connection) -> Option<i32>) -> Option<usize> {
     let mut found: Option<(i32, usize)> = None;
     for c in conns {
         if let Some(s) = score(c)
@@ -126,7 +126,7 @@ fn common_segments(a: &str, b: &str) -> usize {
 
 /// The connection of type `ty` whose topic shares the most leading segments with `near` (at least one
 /// beyond the root), preferring names containing `hint`.
-fn nearest(conns: &[Connection], ty: &str, near: &str, hint: &str) -> Option<usize> {
+pub(crate) fn nearest(conns: &[Connection], ty: &str, near: &str, hint: &str) -> Option<usize> {
     best(conns, |c| {
         (c.msgtype == ty).then(|| {
             let shared = i32::try_from(common_segments(&c.topic, near)).unwrap_or(i32::MAX);
@@ -136,7 +136,7 @@ fn nearest(conns: &[Connection], ty: &str, near: &str, hint: &str) -> Option<usi
     .filter(|&id| common_segments(&conns[id].topic, near) >= 2)
 }
 
-fn named(rec: &Recording, topic: &str, flag: &str) -> Result<usize, RosError> {
+pub(crate) fn named(rec: &Recording, topic: &str, flag: &str) -> Result<usize, RosError> {
     rec.connections()
         .iter()
         .find(|c| c.topic == topic)

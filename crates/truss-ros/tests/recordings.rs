@@ -276,3 +276,34 @@ fn a_recording_cut_mid_chunk_reads_to_the_break_then_names_the_offset() {
         eprintln!("{name}: {n} frames, then: {err}");
     }
 }
+
+#[test]
+fn a_stereo_recording_gives_each_left_image_its_right_partner_and_calibration() {
+    // The run stereo.mcap was recorded from (tools/golden/ros_stereo.py's header).
+    let dir = scratch("stereo").join("run");
+    let mut config = truss_sim::SimConfig::preset(truss_sim::Preset::RowShort, 9).with_size(160, 90);
+    config.length_m = 0.06;
+    config.ridge_distance_m = Some(0.3);
+    config.stereo_baseline_m = Some(0.06);
+    truss_sim::Simulation::new(config)
+        .unwrap()
+        .write_run(&dir, |_| {})
+        .unwrap();
+    let camera = truss_io::read_camera(&dir.join("camera.yaml")).unwrap();
+    let baseline = camera.stereo.unwrap().baseline_m;
+    let rec = fixture("stereo.mcap");
+    for frame in 0..3u64 {
+        let pair = truss_ros::read_stereo_pair(&rec, &truss_ros::StereoTopics::default(), frame).unwrap();
+        let png = |side: &str| truss_io::read_rgb_image(&dir.join(format!("{side}/{frame:06}.png"))).unwrap();
+        assert_eq!(pair.left, png("rgb"), "frame {frame}");
+        // Not the early right image (100 ms before frame 0): the one 0.5 ms after each left image.
+        assert_eq!(pair.right, png("right"), "frame {frame}");
+        assert_eq!(pair.right_offset_ns, 500_000);
+        assert_eq!(pair.left_info.intrinsics, camera.intrinsics);
+        let p = pair.right_info.projection;
+        assert!((-p[0][3] / p[0][0] - baseline).abs() < 1e-12, "{p:?}");
+        assert_eq!(pair.left_info.projection[0][3], 0.0);
+    }
+    let err = truss_ros::read_stereo_pair(&rec, &truss_ros::StereoTopics::default(), 3).unwrap_err();
+    assert!(err.to_string().contains("has 3 images"), "{err}");
+}

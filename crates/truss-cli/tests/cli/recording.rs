@@ -287,3 +287,137 @@ fn show_draws_a_recordings_frame_with_its_count() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("has no frame 10"));
 }
+
+/// `truss stereo ARGS... --out OUT`, successful: its stdout.
+fn stereo(args: &[&str], out: &Path) -> String {
+    let mut all = vec!["stereo"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&[
+        "--num-disparities",
+        "64",
+        "--mode",
+        "3way",
+        "--detector",
+        "yolo",
+        "--out",
+    ]);
+    all.push(out.to_str().unwrap());
+    let o = truss(&all);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn stereo_on_a_recording_matches_the_pair_and_its_camera_info_files() {
+    // The simulated stereo run stereo.mcap was recorded from (tools/golden/ros_stereo.py).
+    let dir = temp_dir("rec-stereo");
+    let run = dir.join("run");
+    let o = truss(&[
+        "sim",
+        "--seed",
+        "9",
+        "--length-m",
+        "0.06",
+        "--ridge-distance-m",
+        "0.3",
+        "--stereo-baseline-m",
+        "0.06",
+        "--width",
+        "160",
+        "--height",
+        "90",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let camera = truss_io::read_camera(&run.join("camera.yaml")).unwrap();
+    let (k, baseline) = (camera.intrinsics, camera.stereo.unwrap().baseline_m);
+    for (name, tx) in [("left.yaml", 0.0), ("right.yaml", -k.fx * baseline)] {
+        let mut info = truss_io::CameraInfo::mono(k, camera.distortion);
+        info.projection[0][3] = tx;
+        truss_io::write_camera_info(&dir.join(name), name, &info).unwrap();
+    }
+    let path = |p: PathBuf| p.to_str().unwrap().to_owned();
+    let (left, right) = (
+        path(run.join("rgb/000001.png")),
+        path(run.join("right/000001.png")),
+    );
+    let (l, r) = (path(dir.join("left.yaml")), path(dir.join("right.yaml")));
+    let files = stereo(
+        &[
+            &left,
+            &right,
+            "--camera",
+            &l,
+            "--right-camera",
+            &r,
+            "--frame",
+            "1",
+        ],
+        &dir.join("files"),
+    );
+    let rec = fixture("stereo.mcap");
+    let recorded = stereo(&[rec.to_str().unwrap(), "--frame", "1"], &dir.join("rec"));
+    // The same report but for the output folder and the matcher's time, and the same files byte for byte.
+    let body = |s: &str| {
+        s.lines()
+            .filter(|l| !l.starts_with("wrote"))
+            .map(|l| l.split(" valid,").next().unwrap())
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(body(&recorded), body(&files));
+    assert!(recorded.contains("located from both views"), "{recorded}");
+    for f in ["disparity.png", "points.csv", "detections_3d.csv"] {
+        let read = |d: &str| std::fs::read(dir.join(d).join(f)).unwrap();
+        assert_eq!(read("rec"), read("files"), "{f}");
+    }
+    // Another frame is another pair.
+    let other = stereo(&[rec.to_str().unwrap(), "--frame", "2"], &dir.join("rec2"));
+    assert_ne!(
+        std::fs::read(dir.join("rec2/points.csv")).unwrap(),
+        std::fs::read(dir.join("rec/points.csv")).unwrap(),
+        "{other}"
+    );
+    // Bad asks are one-line errors.
+    let bad = path(dir.join("bad"));
+    for (args, says) in [
+        (vec![rec.to_str().unwrap(), "--frame", "3"], "has 3 images"),
+        (vec![rec.to_str().unwrap(), &right], "holds both views"),
+        (vec![&left], "give the right image"),
+        (
+            vec![rec.to_str().unwrap(), "--left-topic", "/nope"],
+            "--left-topic /nope: no such topic",
+        ),
+        (
+            vec![fixture("row_zstd.mcap").to_str().unwrap()],
+            "no left image topic",
+        ),
+    ] {
+        let mut all = vec!["stereo"];
+        all.extend_from_slice(&args);
+        all.extend_from_slice(&["--out", &bad]);
+        let o = truss(&all);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(says), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn info_names_a_recordings_stereo_pair() {
+    let o = truss(&["info", fixture("stereo.mcap").to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        out.contains("truss stereo would use:\n- left: /stereo/left/image_raw"),
+        "{out}"
+    );
+    assert!(
+        out.contains("- right camera_info: /stereo/right/camera_info"),
+        "{out}"
+    );
+    // An RGB-D recording has no pair: no stereo lines.
+    let o = truss(&["info", fixture("row_wrapper.bag").to_str().unwrap()]);
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("truss stereo"));
+}
