@@ -323,6 +323,9 @@ pub fn stereo(args: &StereoArgs) -> Result<()> {
     if args.right_camera.is_some() && args.rectified {
         bail!("--right-camera rectifies the pair; it cannot go with --rectified");
     }
+    if args.right_camera.is_some() && args.camera.is_none() {
+        bail!("--right-camera is the right camera's camera_info beside the left one's --camera; give both");
+    }
     // 0. Read.
     let pair = read_pair(args)?;
     let (w, h) = (pair.left.width(), pair.left.height());

@@ -99,6 +99,11 @@ impl RosError {
     pub fn into_io(self, path: &std::path::Path) -> truss_io::IoError {
         match self {
             Self::Io(e) => e,
+            // The path is the wrapper's: not twice.
+            Self::Missing { message, .. } => truss_io::IoError::os(
+                path,
+                std::io::Error::new(std::io::ErrorKind::InvalidData, message),
+            ),
             other => truss_io::IoError::os(path, std::io::Error::new(std::io::ErrorKind::InvalidData, other)),
         }
     }

@@ -56,6 +56,9 @@ pub struct SourceStats {
     pub frame_gaps: u64,
     /// Depth images registered into the colour camera.
     pub registered: u64,
+    /// Odometry messages skipped because the TF tree read so far did not connect `--camera-frame` to their
+    /// child frame (a `/tf_static` recorded after the first odometry).
+    pub odometry_before_tf: u64,
 }
 
 struct Pending {
@@ -74,6 +77,8 @@ pub struct RecordingSource {
     tf: TfTree,
     stream_extrinsics: [Option<Transform>; 2],
     camera_frame: Option<String>,
+    /// The child frame of the last odometry message skipped for want of a transform to `camera_frame`.
+    unconnected: Option<String>,
     tolerance_ns: Option<i64>,
     color: VecDeque<Pending>,
     depth: VecDeque<(i64, DepthImage, u64)>,
@@ -156,6 +161,7 @@ impl RecordingSource {
             tf: TfTree::default(),
             stream_extrinsics: [None, None],
             camera_frame: options.topics.camera_frame.clone(),
+            unconnected: None,
             tolerance_ns,
             color: VecDeque::new(),
             depth: VecDeque::new(),
@@ -257,9 +263,20 @@ impl RecordingSource {
             self.depth_used.push_back(false);
         } else if Some(c) == self.sel.odom {
             let p = content(&self.rec, m, index, PoseMsg::from_value(&v), "odometry")?;
-            let pose = self
-                .camera_pose(&p)
-                .map_err(|e| self.content_error(m, index, e))?;
+            if self.camera_frame.is_some() && p.child_frame_id.is_empty() {
+                return Err(self.content_error(
+                    m,
+                    index,
+                    "--camera-frame needs the odometry's child frame, and a PoseStamped has none: record \
+                     nav_msgs/Odometry or leave --camera-frame out"
+                        .to_owned(),
+                ));
+            }
+            let Some(pose) = self.camera_pose(&p) else {
+                self.stats.odometry_before_tf += 1;
+                self.unconnected = Some(p.child_frame_id);
+                return Ok(());
+            };
             if self.odom.back().is_some_and(|&(t, _)| p.stamp_ns <= t) {
                 return Ok(());
             }
@@ -355,20 +372,13 @@ impl RecordingSource {
         Ok((stamp, depth.map_err(|e| self.content_error(m, index, e))?))
     }
 
-    /// The odometry message's pose, moved to the camera frame when `--camera-frame` names one; an error
-    /// when the TF tree read so far does not connect it to the message's child frame (the base's pose
-    /// would be a silently wrong travel for an offset or rotated camera).
-    fn camera_pose(&self, p: &PoseMsg) -> Result<Transform, String> {
+    /// The odometry message's pose, moved to the camera frame when `--camera-frame` names one; `None` while
+    /// the TF tree read so far does not connect that frame to the message's child frame.
+    fn camera_pose(&self, p: &PoseMsg) -> Option<Transform> {
         let Some(cam) = self.camera_frame.as_deref() else {
-            return Ok(p.pose);
+            return Some(p.pose);
         };
-        self.tf.lookup(&p.child_frame_id, cam).map(|o| p.pose.compose(&o)).ok_or_else(|| {
-            format!(
-                "--camera-frame {cam}: no transform from the odometry's child frame '{}' to it on /tf_static \
-                 or /tf so far",
-                p.child_frame_id
-            )
-        })
+        self.tf.lookup(&p.child_frame_id, cam).map(|o| p.pose.compose(&o))
     }
 
     fn period_ready(&mut self) -> bool {
@@ -402,6 +412,19 @@ impl RecordingSource {
         };
         let depth = self.pair_depth(tc, tol)?;
         let odometry = self.odometry_at(tc);
+        if odometry.is_none()
+            && let (Some(cam), Some(child)) = (&self.camera_frame, &self.unconnected)
+        {
+            // Every odometry message so far was skipped: the base's pose would be a silently wrong travel.
+            return Err(RosError::Missing {
+                path: self.rec.path().to_owned(),
+                message: format!(
+                    "--camera-frame {cam}: no transform from the odometry's child frame '{child}' to it on \
+                     /tf_static or /tf ({} odometry messages skipped)",
+                    self.stats.odometry_before_tf
+                ),
+            });
+        }
         let t0 = *self.first_ns.get_or_insert(tc);
         let steps = ((tc - t0) as f64 / period as f64).round() as FrameIndex;
         let index = match self.last {

@@ -33,6 +33,11 @@ fn floats(v: &Value) -> Option<Vec<f64>> {
     }
 }
 
+/// A fixed-size float array field.
+fn fixed<const N: usize>(v: &Value, name: &str) -> Option<[f64; N]> {
+    floats(v.field(name)?)?.try_into().ok()
+}
+
 fn take_bytes(v: Value, name: &str) -> Option<Vec<u8>> {
     let Value::Struct(fields) = v else {
         return None;
@@ -135,7 +140,7 @@ pub struct CameraInfoMsg {
     pub d: Vec<f64>,
     /// Camera matrix, row-major.
     pub k: [f64; 9],
-    /// Rectification rotation, row-major (all zero: not set).
+    /// Rectification rotation, row-major (all zero: not set, or no `r` field).
     pub r: [f64; 9],
     /// Rectified projection, row-major 3x4 (a stereo pair's right camera: `P[3] = −fx·baseline`).
     pub p: [f64; 12],
@@ -154,8 +159,9 @@ impl CameraInfoMsg {
             distortion_model: v.field("distortion_model")?.as_str()?.to_owned(),
             d: floats(v.field("d")?)?,
             k: k.try_into().ok()?,
-            r: floats(v.field("r")?)?.try_into().ok()?,
-            p: floats(v.field("p")?)?.try_into().ok()?,
+            // Absent in a trimmed definition: zero, which a stereo pair refuses and nothing else reads.
+            r: fixed(v, "r").unwrap_or([0.0; 9]),
+            p: fixed(v, "p").unwrap_or([0.0; 12]),
         })
     }
 }

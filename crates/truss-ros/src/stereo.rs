@@ -55,14 +55,19 @@ const SIDE_NAMES: [[&str; 2]; 2] = [["left", "infra1"], ["right", "infra2"]];
 /// Higher is a likelier image stream of `side` (0 left, 1 right).
 fn side_score(c: &crate::Connection, side: usize) -> Option<i32> {
     let t = lower(c);
+    // A copy rectified by `stereo_image_proc` (`image_rect`, `image_rect_color`) keeps the raw camera's D and
+    // R in its camera_info: rectifying it again would be wrong, so only a named topic (with --rectified) takes
+    // it. A RealSense's `image_rect_raw` is rectified by the camera and says so (D = 0, R = I).
+    let rectified_copy = t.contains("image_rect") && !t.contains("image_rect_raw");
     if !is_image(c)
         || t.contains("depth")
         || t.contains("disparity")
+        || rectified_copy
         || !SIDE_NAMES[side].iter().any(|n| t.contains(n))
     {
         return None;
     }
-    // Lossless beats the same stream compressed; raw beats a rectified copy (truss rectifies).
+    // Lossless beats the same stream compressed; raw is preferred by name.
     Some(2 * i32::from(c.msgtype == types::IMAGE) + i32::from(t.contains("image_raw")))
 }
 
@@ -124,6 +129,12 @@ fn pick(rec: &Recording, topics: &StereoTopics) -> Result<PairTopics, RosError> 
             ["left", "right"][side],
             conns[infos[side]].topic
         ));
+    }
+    if infos[0] == infos[1] {
+        return Err(missing(format!(
+            "the left and right images share camera_info {}: a stereo pair needs each camera's own",
+            conns[infos[0]].topic
+        )));
     }
     Ok(PairTopics {
         images,
@@ -208,6 +219,7 @@ pub fn read_stereo_pair(path: &Path, topics: &StereoTopics, frame: u64) -> Resul
     let topic = |id: usize| names[id].clone();
     let (mut left_seen, mut left, mut cal) = (0u64, None, [None, None]);
     let mut rights: std::collections::VecDeque<(i64, RawMessage, u64)> = std::collections::VecDeque::new();
+    let mut right_done = false;
     // 2. Stream.
     while let Some((m, index)) = rec.next_message()? {
         let c = m.connection;
@@ -230,8 +242,8 @@ pub fn read_stereo_pair(path: &Path, topics: &StereoTopics, frame: u64) -> Resul
                 left = Some(image(&rec, &m, index, rec.decode(&m, index)?)?);
             }
             left_seen += 1;
-        } else if c == images[1] {
-            // The stamp only; the pixels of the one image chosen are decoded in step 4.
+        } else if c == images[1] && !right_done {
+            // The stamp read here; the pixels of the one image chosen are converted in step 4.
             let v = rec.decode(&m, index)?;
             let stamp =
                 crate::messages::stamp_ns(v.field("header").and_then(|h| h.field("stamp")).unwrap_or(&v))
@@ -244,10 +256,11 @@ pub fn read_stereo_pair(path: &Path, topics: &StereoTopics, frame: u64) -> Resul
             if rights.len() > RIGHT_KEPT {
                 rights.pop_front();
             }
-            // 3. Enough read once a right image reaches the left's stamp.
-            if left.as_ref().is_some_and(|(t, _)| stamp >= *t) && cal.iter().all(Option::is_some) {
-                break;
-            }
+            // 3. The right candidates are complete once one reaches the left's stamp.
+            right_done = left.as_ref().is_some_and(|(t, _)| stamp >= *t);
+        }
+        if right_done && cal.iter().all(Option::is_some) {
+            break;
         }
     }
     let missing = |message: String| RosError::Missing {
@@ -258,6 +271,13 @@ pub fn read_stereo_pair(path: &Path, topics: &StereoTopics, frame: u64) -> Resul
         return Err(missing(format!(
             "--frame {frame}: left topic {} has {left_seen} images",
             topic(images[0])
+        )));
+    };
+    let [Some(left_info), Some(right_info)] = cal else {
+        let side = usize::from(cal[0].is_some());
+        return Err(missing(format!(
+            "camera_info topic {} has no message",
+            topic(infos[side])
         )));
     };
     // 4. The nearest right image.
@@ -274,11 +294,6 @@ pub fn read_stereo_pair(path: &Path, topics: &StereoTopics, frame: u64) -> Resul
             ))
         })?;
     let (_, right) = image(&rec, &m, index, rec.decode(&m, index)?)?;
-    let [Some(left_info), Some(right_info)] = cal else {
-        return Err(missing(
-            "a camera_info topic of the pair has no message".to_owned(),
-        ));
-    };
     // 5. Sizes.
     for (img, info, id) in [(&left, &left_info, images[0]), (&right, &right_info, images[1])] {
         let k = info.intrinsics;
@@ -302,4 +317,49 @@ pub fn read_stereo_pair(path: &Path, topics: &StereoTopics, frame: u64) -> Resul
         right_offset_ns: right_ns - stamp_ns,
         reasons,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn info(r: [f64; 9], model: &str, d: Vec<f64>) -> CameraInfoMsg {
+        CameraInfoMsg {
+            frame_id: "left".to_owned(),
+            width: 64,
+            height: 48,
+            distortion_model: model.to_owned(),
+            d,
+            k: [50.0, 0.0, 31.5, 0.0, 51.0, 23.5, 0.0, 0.0, 1.0],
+            r,
+            p: [49.0, 0.0, 30.0, -2.94, 0.0, 49.5, 22.0, 0.1, 0.0, 0.0, 1.0, 0.2],
+        }
+    }
+
+    #[test]
+    fn camera_info_matrices_are_read_row_major() {
+        // R: 90 degrees about z, not symmetric, so a transposed read would show.
+        let r = [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+        let c = calibration(&info(r, "plumb_bob", vec![0.1, -0.2, 0.001, 0.002, 0.03])).unwrap();
+        assert_eq!(c.rectification[0], [0.0, -1.0, 0.0]);
+        assert_eq!(c.rectification[1], [1.0, 0.0, 0.0]);
+        assert_eq!(c.projection[0], [49.0, 0.0, 30.0, -2.94]);
+        assert_eq!(c.projection[1], [0.0, 49.5, 22.0, 0.1]);
+        assert_eq!(c.projection[2], [0.0, 0.0, 1.0, 0.2]);
+        assert_eq!(
+            (c.intrinsics.fx, c.intrinsics.fy, c.intrinsics.cy),
+            (50.0, 51.0, 23.5)
+        );
+        assert_eq!(c.distortion.coefficients, [0.1, -0.2, 0.001, 0.002, 0.03]);
+    }
+
+    #[test]
+    fn an_uncalibrated_or_rational_camera_info_is_refused() {
+        let err = calibration(&info([0.0; 9], "plumb_bob", vec![0.0; 5])).unwrap_err();
+        assert!(err.contains("R or P is zero"), "{err}");
+        let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let d = vec![0.1, 0.0, 0.0, 0.0, 0.0, 0.05, 0.0, 0.0];
+        let err = calibration(&info(identity, "rational_polynomial", d)).unwrap_err();
+        assert!(err.contains("rational_polynomial"), "{err}");
+    }
 }

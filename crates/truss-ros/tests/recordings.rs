@@ -130,7 +130,11 @@ fn odometry_moves_along_tf_static_to_the_named_camera_frame() {
     let mut source = open("row_zstd.mcap", with_frame("camera_depth_optical_frame"));
     let err = source.next_frame().unwrap().unwrap_err().to_string();
     assert!(
-        err.contains("/odom") && err.contains("camera_depth_optical_frame"),
+        err.contains(
+            "--camera-frame camera_depth_optical_frame: no transform from the odometry's child frame \
+                      'base_link'"
+        ) && err.contains("(10 odometry messages skipped)")
+            && err.matches("row_zstd.mcap").count() == 1,
         "{err}"
     );
 }

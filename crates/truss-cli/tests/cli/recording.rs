@@ -385,6 +385,7 @@ fn stereo_on_a_recording_matches_the_pair_and_its_camera_info_files() {
         (vec![rec.to_str().unwrap(), "--frame", "3"], "has 3 images"),
         (vec![rec.to_str().unwrap(), &right], "holds both views"),
         (vec![&left], "give the right image"),
+        (vec![rec.to_str().unwrap(), "--right-camera", &r], "give both"),
         (
             vec![rec.to_str().unwrap(), "--left-topic", "/nope"],
             "--left-topic /nope: no such topic",
