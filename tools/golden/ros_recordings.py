@@ -9,7 +9,8 @@ Writes, for the run's frames (colour PNG, 16-bit depth PNG in mm, odometry, came
 - row_zstd.mcap: zstd chunks with a summary; raw rgb8 colour, the same colour as JPEG (CompressedImage),
   aligned 16UC1 depth, both camera_infos, nav_msgs/Odometry, /tf_static;
 - row_lz4.mcap: lz4 chunks, no summary section (no statistics, indexes or summary offsets); bgr8 colour,
-  depth as image_transport compressedDepth (12-byte header + 16-bit PNG);
+  depth as image_transport compressedDepth (12-byte header + 16-bit PNG); odometry stamped half-way between
+  the frames, so the reader interpolates it;
 - row_db3/: a rosbag2 SQLite3 bag (metadata.yaml + .db3), raw colour, aligned depth, odometry;
 - row_wrapper.bag: ROS 1, bz2 chunks, the realsense-ros layout (/camera/color/image_raw,
   /camera/aligned_depth_to_color/image_raw, their camera_infos), /odom;
@@ -160,8 +161,29 @@ def intrinsics(cam):
     return int(cam["width"]), int(cam["height"]), float(cam["fx"]), float(cam["fy"]), float(cam["cx"]), float(cam["cy"])
 
 
-def ros2_messages(cam, frames, color_encoding="rgb8", jpeg_topic=False, depth_compressed=False):
-    """(topic, type, log_time_ns, dict) in recording order, realsense-ros 2 topic names."""
+def midway_odometry(frames):
+    """Odometry stamped half-way between frames (and half a period before the first, after the last), its pose
+    linear between the run's: the reader must interpolate it back to each frame's stamp."""
+    out = []
+    for i in range(len(frames) + 1):
+        a, b = frames[max(i - 1, 0)], frames[min(i, len(frames) - 1)]
+        if i == 0:
+            a, b = frames[0], frames[1]
+            k = -0.5
+        elif i == len(frames):
+            a, b = frames[-2], frames[-1]
+            k = 1.5
+        else:
+            k = 0.5
+        t = a["t"] + k * (b["t"] - a["t"])
+        pose = [pa + k * (pb - pa) for pa, pb in zip(a["odom"], b["odom"])]
+        out.append((t, pose))
+    return out
+
+
+def ros2_messages(cam, frames, color_encoding="rgb8", jpeg_topic=False, depth_compressed=False, odom_midway=False):
+    """(topic, type, log_time_ns, dict) in recording order, realsense-ros 2 topic names; odometry at the frames'
+    stamps, or with `odom_midway` between them (`midway_odometry`)."""
     w, h, fx, fy, cx, cy = intrinsics(cam)
     # base_link -> the colour camera's optical frame: 0.2 m left of the base's centre, 0.5 m up, looking left
     # at the row (optical z = base y, optical x = base x: image right is the direction of travel), a
@@ -191,7 +213,12 @@ def ros2_messages(cam, frames, color_encoding="rgb8", jpeg_topic=False, depth_co
         else:
             out.append(("/camera/aligned_depth_to_color/image_raw", "sensor_msgs/Image", ns + 4000,
                         image(t, "camera_color_optical_frame", f["depth"], "16UC1")))
-        out.append(("/odom", "nav_msgs/Odometry", ns + 5000, odometry(t, *f["odom"])))
+        if not odom_midway:
+            out.append(("/odom", "nav_msgs/Odometry", ns + 5000, odometry(t, *f["odom"])))
+    if odom_midway:
+        # Each odometry message logged at its own stamp, among the frames'.
+        out += [("/odom", "nav_msgs/Odometry", stamp(t)[1] + 5000, odometry(t, *pose)) for t, pose in midway_odometry(frames)]
+        out.sort(key=lambda m: m[2])
     return out
 
 
@@ -327,7 +354,7 @@ def main():
     cam, frames = read_run(run)
     MSG["std_msgs/Float32"] = "float32 data"
     write_mcap(out / "row_zstd.mcap", ros2_messages(cam, frames, jpeg_topic=True), CompressionType.ZSTD, True)
-    write_mcap(out / "row_lz4.mcap", ros2_messages(cam, frames, "bgr8", depth_compressed=True), CompressionType.LZ4, False)
+    write_mcap(out / "row_lz4.mcap", ros2_messages(cam, frames, "bgr8", depth_compressed=True, odom_midway=True), CompressionType.LZ4, False)
     db3 = out / "row_db3"
     if db3.exists():
         for p in db3.iterdir():

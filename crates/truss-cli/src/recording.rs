@@ -76,18 +76,11 @@ pub fn open_source(rec: &Path, topics: &TopicArgs) -> Result<RecordingSource> {
 /// Prints on stderr what pairing frames skipped or filled in, when anything.
 pub fn report_stats(source: &RecordingSource) {
     let s = source.stats();
-    let skipped = s.color_unpaired + s.depth_unpaired + s.out_of_order + s.odometry_clamped + s.frame_gaps;
-    if skipped + s.odometry_before_tf > 0 {
+    if s.color_unpaired + s.depth_unpaired + s.out_of_order + s.odometry_clamped + s.frame_gaps > 0 {
         eprintln!(
             "recording: {} frames; {} colour without depth, {} depth unpaired, {} colour out of order (skipped), \
-             {} outside the odometry's span, {} frame gaps, {} odometry messages before the camera frame's TF",
-            s.frames,
-            s.color_unpaired,
-            s.depth_unpaired,
-            s.out_of_order,
-            s.odometry_clamped,
-            s.frame_gaps,
-            s.odometry_before_tf
+             {} outside the odometry's span, {} frame gaps",
+            s.frames, s.color_unpaired, s.depth_unpaired, s.out_of_order, s.odometry_clamped, s.frame_gaps
         );
     }
 }

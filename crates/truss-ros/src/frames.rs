@@ -4,8 +4,8 @@
 //! odometry after their stamp have arrived (or the recording ends), then leave as frames:
 //! 1. colour and depth paired by nearest stamp within the tolerance (default half the colour period);
 //! 2. depth not already in the colour camera registered into it ([`register_depth`]);
-//! 3. odometry interpolated to the colour stamp (position linearly, yaw on the circle), then expressed
-//!    from the first frame's pose: `x_m` travel along the initial heading, `y_m` to its left, `yaw_rad`
+//! 3. odometry interpolated to the colour stamp (position linearly, yaw on the circle), moved along the TF
+//!    tree to `--camera-frame` when one is named, then expressed from the first frame's pose: `x_m` travel along the initial heading, `y_m` to its left, `yaw_rad`
 //!    turned since (a run directory's `odom_*` columns, docs/design.md §3);
 //! 4. frame index `round((t − t₀) / period)`, so dropped frames leave gaps as in a run directory.
 //!
@@ -56,9 +56,6 @@ pub struct SourceStats {
     pub frame_gaps: u64,
     /// Depth images registered into the colour camera.
     pub registered: u64,
-    /// Odometry messages skipped because the TF tree read so far did not connect `--camera-frame` to their
-    /// child frame (a `/tf_static` recorded after the first odometry).
-    pub odometry_before_tf: u64,
 }
 
 struct Pending {
@@ -77,8 +74,8 @@ pub struct RecordingSource {
     tf: TfTree,
     stream_extrinsics: [Option<Transform>; 2],
     camera_frame: Option<String>,
-    /// The child frame of the last odometry message skipped for want of a transform to `camera_frame`.
-    unconnected: Option<String>,
+    /// The odometry's child frame (the base), the start of the TF lookup to `camera_frame`.
+    odom_child: Option<String>,
     tolerance_ns: Option<i64>,
     color: VecDeque<Pending>,
     depth: VecDeque<(i64, DepthImage, u64)>,
@@ -161,7 +158,7 @@ impl RecordingSource {
             tf: TfTree::default(),
             stream_extrinsics: [None, None],
             camera_frame: options.topics.camera_frame.clone(),
-            unconnected: None,
+            odom_child: None,
             tolerance_ns,
             color: VecDeque::new(),
             depth: VecDeque::new(),
@@ -272,11 +269,10 @@ impl RecordingSource {
                         .to_owned(),
                 ));
             }
-            let Some(pose) = self.camera_pose(&p) else {
-                self.stats.odometry_before_tf += 1;
-                self.unconnected = Some(p.child_frame_id);
-                return Ok(());
-            };
+            let pose = p.pose;
+            if self.odom_child.is_none() {
+                self.odom_child = Some(p.child_frame_id.clone());
+            }
             if self.odom.back().is_some_and(|&(t, _)| p.stamp_ns <= t) {
                 return Ok(());
             }
@@ -372,13 +368,28 @@ impl RecordingSource {
         Ok((stamp, depth.map_err(|e| self.content_error(m, index, e))?))
     }
 
-    /// The odometry message's pose, moved to the camera frame when `--camera-frame` names one; `None` while
-    /// the TF tree read so far does not connect that frame to the message's child frame.
-    fn camera_pose(&self, p: &PoseMsg) -> Option<Transform> {
+    /// A planar base pose `[x, y, yaw]` moved to the camera frame when `--camera-frame` names one, along the
+    /// TF tree as read so far (a static `/tf_static` may be recorded after the first odometry: the frames
+    /// wait for odometry beyond their stamps, so it is read by then).
+    fn camera_pose(&self, base: [f64; 3]) -> Result<[f64; 3], RosError> {
         let Some(cam) = self.camera_frame.as_deref() else {
-            return Some(p.pose);
+            return Ok(base);
         };
-        self.tf.lookup(&p.child_frame_id, cam).map(|o| p.pose.compose(&o))
+        let child = self.odom_child.as_deref().unwrap_or_default();
+        let offset = self.tf.lookup(child, cam).ok_or_else(|| RosError::Missing {
+            path: self.rec.path().to_owned(),
+            message: format!(
+                "--camera-frame {cam}: no transform from the odometry's child frame '{child}' to it on \
+                 /tf_static or /tf"
+            ),
+        })?;
+        let half = base[2] / 2.0;
+        let base = Transform {
+            translation: [base[0], base[1], 0.0],
+            rotation: [0.0, 0.0, half.sin(), half.cos()],
+        };
+        let camera = base.compose(&offset);
+        Ok([camera.translation[0], camera.translation[1], camera.yaw()])
     }
 
     fn period_ready(&mut self) -> bool {
@@ -411,20 +422,7 @@ impl RecordingSource {
             return Ok(None);
         };
         let depth = self.pair_depth(tc, tol)?;
-        let odometry = self.odometry_at(tc);
-        if odometry.is_none()
-            && let (Some(cam), Some(child)) = (&self.camera_frame, &self.unconnected)
-        {
-            // Every odometry message so far was skipped: the base's pose would be a silently wrong travel.
-            return Err(RosError::Missing {
-                path: self.rec.path().to_owned(),
-                message: format!(
-                    "--camera-frame {cam}: no transform from the odometry's child frame '{child}' to it on \
-                     /tf_static or /tf ({} odometry messages skipped)",
-                    self.stats.odometry_before_tf
-                ),
-            });
-        }
+        let odometry = self.odometry_at(tc)?;
         let t0 = *self.first_ns.get_or_insert(tc);
         let steps = ((tc - t0) as f64 / period as f64).round() as FrameIndex;
         let index = match self.last {
@@ -528,13 +526,17 @@ impl RecordingSource {
         ))
     }
 
-    /// Step 3: odometry at `tc`, relative to the first frame's.
-    fn odometry_at(&mut self, tc: i64) -> Option<Odometry> {
-        self.sel.odom?;
+    /// Step 3: odometry at `tc`, moved to the camera frame, relative to the first frame's.
+    fn odometry_at(&mut self, tc: i64) -> Result<Option<Odometry>, RosError> {
+        if self.sel.odom.is_none() {
+            return Ok(None);
+        }
         while self.odom.len() > 1 && self.odom[1].0 <= tc {
             self.odom.pop_front();
         }
-        let (t0, p0) = *self.odom.front()?;
+        let Some(&(t0, p0)) = self.odom.front() else {
+            return Ok(None);
+        };
         let pose = match self.odom.get(1) {
             Some(&(t1, p1)) if t0 <= tc => {
                 let a = (tc - t0) as f64 / (t1 - t0) as f64;
@@ -552,14 +554,15 @@ impl RecordingSource {
                 p0
             }
         };
+        let pose = self.camera_pose(pose)?;
         let (_, origin) = *self.origin.get_or_insert((tc, pose));
         let (dx, dy) = (pose[0] - origin[0], pose[1] - origin[1]);
         let (s, c) = origin[2].sin_cos();
-        Some(Odometry {
+        Ok(Some(Odometry {
             x_m: dx * c + dy * s,
             y_m: -dx * s + dy * c,
             yaw_rad: wrap(pose[2] - origin[2]),
-        })
+        }))
     }
 }
 

@@ -84,7 +84,16 @@ fn lossless_aligned_recordings_give_the_run_directory_frames() {
             assert_eq!(g.index, e.index, "{name}");
             assert_eq!(g.rgb, e.rgb, "{name} frame {}", e.index);
             assert_eq!(g.depth, e.depth, "{name} frame {}", e.index);
-            assert_eq!(g.odometry, e.odometry, "{name} frame {}", e.index);
+            if name == "row_lz4.mcap" {
+                // Its odometry is stamped half-way between frames: interpolated back, to rounding.
+                let (g, e) = (g.odometry.unwrap(), e.odometry.unwrap());
+                assert!(
+                    (g.x_m - e.x_m).abs() < 1e-12 && g.y_m == e.y_m && g.yaw_rad == e.yaw_rad,
+                    "{g:?} vs {e:?}"
+                );
+            } else {
+                assert_eq!(g.odometry, e.odometry, "{name} frame {}", e.index);
+            }
             assert!((g.timestamp_s - e.timestamp_s).abs() < 1e-9, "{name}");
         }
         // The fixtures' stamps are FIXTURE_EPOCH_S + the run's timestamps: the wall-clock start.
@@ -108,19 +117,19 @@ fn odometry_moves_along_tf_static_to_the_named_camera_frame() {
         camera_frame: Some(frame.to_owned()),
         ..TopicFlags::default()
     };
-    // The zstd MCAP's /tf_static puts the colour camera 0.2 m left of base_link, looking left (-90 deg about
-    // x): its x axis is the base's, so its travel along its own initial x is the run's travel. The forward-
-    // looking optical rotation (x = -y of the base) would give travel 0 and a sideways offset instead.
-    let got = frames(&mut open(
-        "row_zstd.mcap",
-        with_frame("camera_color_optical_frame"),
-    ));
-    assert_eq!(got.len(), expected.len());
-    for (g, e) in got.iter().zip(&expected) {
-        let (g, e) = (g.odometry.unwrap(), e.odometry.unwrap());
-        assert!((g.x_m - e.x_m).abs() < 1e-9, "{g:?} vs {e:?}");
-        assert!((g.y_m - e.y_m).abs() < 1e-9, "{g:?} vs {e:?}");
-        assert!((g.yaw_rad - e.yaw_rad).abs() < 1e-9, "{g:?} vs {e:?}");
+    // The MCAPs' /tf_static puts the colour camera 0.2 m left of base_link, looking left (-90 deg about x):
+    // its x axis is the base's, so its travel along its own initial x is the run's travel. The forward-
+    // looking optical rotation (x = -y of the base) would give travel 0 and a sideways offset instead. In
+    // the lz4 MCAP the first odometry message comes before /tf_static.
+    for name in ["row_zstd.mcap", "row_lz4.mcap"] {
+        let got = frames(&mut open(name, with_frame("camera_color_optical_frame")));
+        assert_eq!(got.len(), expected.len());
+        for (g, e) in got.iter().zip(&expected) {
+            let (g, e) = (g.odometry.unwrap(), e.odometry.unwrap());
+            assert!((g.x_m - e.x_m).abs() < 1e-9, "{name}: {g:?} vs {e:?}");
+            assert!((g.y_m - e.y_m).abs() < 1e-9, "{name}: {g:?} vs {e:?}");
+            assert!((g.yaw_rad - e.yaw_rad).abs() < 1e-9, "{name}: {g:?} vs {e:?}");
+        }
     }
     assert!(
         expected.last().unwrap().odometry.unwrap().x_m > 0.1,
@@ -133,8 +142,7 @@ fn odometry_moves_along_tf_static_to_the_named_camera_frame() {
         err.contains(
             "--camera-frame camera_depth_optical_frame: no transform from the odometry's child frame \
                       'base_link'"
-        ) && err.contains("(10 odometry messages skipped)")
-            && err.matches("row_zstd.mcap").count() == 1,
+        ) && err.matches("row_zstd.mcap").count() == 1,
         "{err}"
     );
 }

@@ -52,8 +52,9 @@ fn info_lists_topics_and_what_truss_uses() {
     assert!(out.contains("- odometry: /odom"), "{out}");
     let o = truss(&["info", "--json", fixture("row_lz4.mcap").to_str().unwrap()]);
     let json = String::from_utf8_lossy(&o.stdout);
-    // 10 messages on each of five topics, and one /tf_static.
-    assert!(json.contains("\"messages\":51"), "{json}");
+    // 10 messages on each of four topics, 11 odometry messages (half-way between frames, and one beyond
+    // each end), and one /tf_static.
+    assert!(json.contains("\"messages\":52"), "{json}");
 }
 
 #[test]
