@@ -136,8 +136,8 @@ fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
     );
     let json = eval_json(&run, &out);
     let n = |k: &str| json_number(&json, k);
-    // Measured with the bundled models: AP50 0.79, 81% detected, cut median 2.1 mm, success 53% (the
-    // seed's P 23%); random weights score none of it.
+    // Measured with the bundled models: AP50 0.79, 81% detected, cut median 1.9 mm, success 53% (the
+    // seed's P 26%); random weights score none of it.
     assert!(n("keypoint_ap50") >= 0.6 && n("detected_share") >= 0.7, "{json}");
     assert!(n("cut_median_mm") <= 4.0, "{json}");
     assert!(
