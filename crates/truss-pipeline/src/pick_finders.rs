@@ -45,9 +45,11 @@ impl FromStr for ModelChoice {
 /// The models and how to run them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FinderSpec {
-    /// The fruit with seed 001's 5 keypoints: an ultralytics pose model, or the oracle.
+    /// The fruit with seed 001's 5 keypoints: the bundled pose model, an ultralytics pose export, or the
+    /// oracle.
     pub pose_model: ModelChoice,
-    /// The pedicels: an ultralytics seg model with a pedicel class, the oracle, or none.
+    /// The pedicels: the bundled seg model, an ultralytics seg export with a pedicel class, the oracle, or
+    /// none.
     pub seg_model: ModelChoice,
     /// The models' runtime.
     pub runtime: RuntimeKind,

@@ -94,17 +94,20 @@ impl RosError {
         }
     }
 
-    /// As a truss-io error, for [`truss_io::FrameSource`]: the recording's path and this error as the cause.
+    /// As a truss-io error, for [`truss_io::FrameSource`]: the recording's path, then this error's message
+    /// (without the path again where it starts with it: `Os`, `Truncated`, `Container`, `Missing`).
     #[must_use]
     pub fn into_io(self, path: &std::path::Path) -> truss_io::IoError {
         match self {
             Self::Io(e) => e,
-            // The path is the wrapper's: not twice.
-            Self::Missing { message, .. } => truss_io::IoError::os(
-                path,
-                std::io::Error::new(std::io::ErrorKind::InvalidData, message),
-            ),
-            other => truss_io::IoError::os(path, std::io::Error::new(std::io::ErrorKind::InvalidData, other)),
+            Self::Os { path: p, source } if p == path => truss_io::IoError::os(path, source),
+            other => {
+                let text = other.to_string();
+                let text = text
+                    .strip_prefix(&format!("{}: ", path.display()))
+                    .unwrap_or(&text);
+                truss_io::IoError::os(path, std::io::Error::new(std::io::ErrorKind::InvalidData, text))
+            }
         }
     }
 }

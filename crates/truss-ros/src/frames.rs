@@ -5,8 +5,9 @@
 //! 1. colour and depth paired by nearest stamp within the tolerance (default half the colour period);
 //! 2. depth not already in the colour camera registered into it ([`register_depth`]);
 //! 3. odometry interpolated to the colour stamp (position linearly, yaw on the circle), moved along the TF
-//!    tree to `--camera-frame` when one is named, then expressed from the first frame's pose: `x_m` travel along the initial heading, `y_m` to its left, `yaw_rad`
-//!    turned since (a run directory's `odom_*` columns, docs/design.md §3);
+//!    tree to `--camera-frame` when one is named, then expressed from the first frame's pose: `x_m` travel
+//!    along the initial heading, `y_m` to its left, `yaw_rad` turned since (a run directory's `odom_*`
+//!    columns, docs/design.md §3);
 //! 4. frame index `round((t − t₀) / period)`, so dropped frames leave gaps as in a run directory.
 //!
 //! Memory: the queue holds at most [`MAX_IN_FLIGHT`] decoded frames.
@@ -244,7 +245,7 @@ impl RecordingSource {
         let v = self.rec.decode(m, index)?;
         let ty = self.rec.connections()[c].msgtype.clone();
         if c == self.sel.color {
-            let (stamp, rgb) = self.color_image(m, index, &ty, v)?;
+            let (stamp, rgb) = self.color_image(m, index, v)?;
             if self.stamps.last().is_some_and(|&t| stamp <= t) {
                 self.stats.out_of_order += 1;
                 return Ok(());
@@ -269,7 +270,6 @@ impl RecordingSource {
                         .to_owned(),
                 ));
             }
-            let pose = p.pose;
             if self.odom_child.is_none() {
                 self.odom_child = Some(p.child_frame_id.clone());
             }
@@ -277,8 +277,8 @@ impl RecordingSource {
                 return Ok(());
             }
             self.latest_odom_ns = Some(p.stamp_ns);
-            self.odom
-                .push_back((p.stamp_ns, [pose.translation[0], pose.translation[1], pose.yaw()]));
+            let t = p.pose.translation;
+            self.odom.push_back((p.stamp_ns, [t[0], t[1], p.pose.yaw()]));
         } else if Some(c) == self.sel.depth_info {
             let info = content(&self.rec, m, index, CameraInfoMsg::from_value(&v), "CameraInfo")?;
             let model = CameraModel::from_info(&info).map_err(|e| self.content_error(m, index, e))?;
@@ -300,47 +300,13 @@ impl RecordingSource {
     }
 
     fn content_error(&self, m: &RawMessage, index: u64, message: String) -> RosError {
-        RosError::Content {
-            topic: self.rec.connections()[m.connection].topic.clone(),
-            index,
-            message,
-        }
+        content_error(&self.rec, m, index, message)
     }
 
-    fn color_image(
-        &self,
-        m: &RawMessage,
-        index: u64,
-        ty: &str,
-        v: Value,
-    ) -> Result<(i64, RgbImage), RosError> {
-        let (stamp, rgb) = if ty == types::IMAGE {
-            let img = content(&self.rec, m, index, ImageMsg::from_value(v), "Image")?;
-            (img.stamp_ns, imaging::raw_rgb(&img))
-        } else {
-            let img = content(
-                &self.rec,
-                m,
-                index,
-                CompressedMsg::from_value(v),
-                "CompressedImage",
-            )?;
-            (img.stamp_ns, imaging::compressed_rgb(&img))
-        };
-        let rgb = rgb.map_err(|e| self.content_error(m, index, e))?;
-        let k = self.color_model.intrinsics;
-        if (rgb.width(), rgb.height()) != (k.width, k.height) {
-            return Err(self.content_error(
-                m,
-                index,
-                format!(
-                    "image is {}x{}, its camera_info says {}x{}",
-                    rgb.width(),
-                    rgb.height(),
-                    k.width,
-                    k.height
-                ),
-            ));
+    fn color_image(&self, m: &RawMessage, index: u64, v: Value) -> Result<(i64, RgbImage), RosError> {
+        let (stamp, rgb) = rgb_message(&self.rec, m, index, v)?;
+        if let Some(message) = size_mismatch(&rgb, &self.color_model.intrinsics) {
+            return Err(self.content_error(m, index, message));
         }
         Ok((stamp, rgb))
     }
@@ -573,12 +539,54 @@ fn wrap(a: f64) -> f64 {
     if r > std::f64::consts::PI { r - t } else { r }
 }
 
-fn content<T>(rec: &Recording, m: &RawMessage, index: u64, v: Option<T>, what: &str) -> Result<T, RosError> {
-    v.ok_or_else(|| RosError::Content {
+/// What is wrong with a message's content, with its topic and index.
+pub(crate) fn content_error(rec: &Recording, m: &RawMessage, index: u64, message: String) -> RosError {
+    RosError::Content {
         topic: rec.connections()[m.connection].topic.clone(),
         index,
-        message: format!("does not hold the fields of a {what}"),
+        message,
+    }
+}
+
+/// A colour image message (Image or CompressedImage, by its connection's type): its stamp and pixels.
+pub(crate) fn rgb_message(
+    rec: &Recording,
+    m: &RawMessage,
+    index: u64,
+    v: Value,
+) -> Result<(i64, RgbImage), RosError> {
+    let (stamp, rgb) = if rec.connections()[m.connection].msgtype == types::IMAGE {
+        let img = content(rec, m, index, ImageMsg::from_value(v), "Image")?;
+        (img.stamp_ns, imaging::raw_rgb(&img))
+    } else {
+        let img = content(rec, m, index, CompressedMsg::from_value(v), "CompressedImage")?;
+        (img.stamp_ns, imaging::compressed_rgb(&img))
+    };
+    Ok((stamp, rgb.map_err(|e| content_error(rec, m, index, e))?))
+}
+
+/// Why an image does not fit its camera_info's size, if it does not.
+pub(crate) fn size_mismatch(img: &RgbImage, k: &truss_core::Intrinsics) -> Option<String> {
+    ((img.width(), img.height()) != (k.width, k.height)).then(|| {
+        format!(
+            "image is {}x{}, its camera_info says {}x{}",
+            img.width(),
+            img.height(),
+            k.width,
+            k.height
+        )
     })
+}
+
+/// The typed view of a decoded message, or an error naming what it should have held.
+pub(crate) fn content<T>(
+    rec: &Recording,
+    m: &RawMessage,
+    index: u64,
+    v: Option<T>,
+    what: &str,
+) -> Result<T, RosError> {
+    v.ok_or_else(|| content_error(rec, m, index, format!("does not hold the fields of a {what}")))
 }
 
 impl FrameSource for RecordingSource {

@@ -12,6 +12,12 @@ pub fn stamp_ns(v: &Value) -> Option<i64> {
     Some(sec * 1_000_000_000 + nsec)
 }
 
+/// The stamp of a message's header, ns.
+#[must_use]
+pub fn header_stamp_ns(v: &Value) -> Option<i64> {
+    stamp_ns(v.field("header")?.field("stamp")?)
+}
+
 /// A header's stamp and frame id.
 fn header(v: &Value) -> Option<(i64, String)> {
     let h = v.field("header")?;
@@ -151,14 +157,13 @@ impl CameraInfoMsg {
     #[must_use]
     pub fn from_value(v: &Value) -> Option<Self> {
         let (_, frame_id) = header(v)?;
-        let k = floats(v.field("k")?)?;
         Some(Self {
             frame_id,
             width: u32_field(v, "width")?,
             height: u32_field(v, "height")?,
             distortion_model: v.field("distortion_model")?.as_str()?.to_owned(),
             d: floats(v.field("d")?)?,
-            k: k.try_into().ok()?,
+            k: fixed(v, "k")?,
             // Absent in a trimmed definition: zero, which a stereo pair refuses and nothing else reads.
             r: fixed(v, "r").unwrap_or([0.0; 9]),
             p: fixed(v, "p").unwrap_or([0.0; 12]),

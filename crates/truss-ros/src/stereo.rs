@@ -7,10 +7,11 @@ use std::path::Path;
 use truss_core::RgbImage;
 use truss_io::CameraInfo;
 
-use crate::messages::{CameraInfoMsg, CompressedMsg, ImageMsg};
+use crate::frames::{content, content_error, rgb_message, size_mismatch};
+use crate::messages::{CameraInfoMsg, header_stamp_ns};
 use crate::register::CameraModel;
 use crate::select::{best, is_image, lower, named, nearest, types};
-use crate::{RawMessage, Recording, RosError, Value, imaging};
+use crate::{RawMessage, Recording, RosError};
 
 /// Largest stamp difference between a left image and its right partner, nanoseconds: a stereo camera
 /// exposes both at once (hardware-synchronised drivers stamp them equal); 5 ms is a few millimetres of
@@ -178,24 +179,6 @@ fn calibration(msg: &CameraInfoMsg) -> Result<CameraInfo, String> {
     Ok(info)
 }
 
-/// An image message's stamp and pixels.
-fn image(rec: &Recording, m: &RawMessage, index: u64, v: Value) -> Result<(i64, RgbImage), RosError> {
-    let c = &rec.connections()[m.connection];
-    let error = |message: String| RosError::Content {
-        topic: c.topic.clone(),
-        index,
-        message,
-    };
-    let not_image = || error(format!("does not hold the fields of a {}", c.msgtype));
-    if c.msgtype == types::IMAGE {
-        let img = ImageMsg::from_value(v).ok_or_else(not_image)?;
-        Ok((img.stamp_ns, imaging::raw_rgb(&img).map_err(error)?))
-    } else {
-        let img = CompressedMsg::from_value(v).ok_or_else(not_image)?;
-        Ok((img.stamp_ns, imaging::compressed_rgb(&img).map_err(error)?))
-    }
-}
-
 /// Reads the stereo pair of left image `frame` (0-based, in the order of the left topic) from the
 /// recording at `path`.
 ///
@@ -226,32 +209,18 @@ pub fn read_stereo_pair(path: &Path, topics: &StereoTopics, frame: u64) -> Resul
         if let Some(side) = infos.iter().position(|&i| i == c) {
             if cal[side].is_none() {
                 let v = rec.decode(&m, index)?;
-                let msg = CameraInfoMsg::from_value(&v).ok_or_else(|| RosError::Content {
-                    topic: topic(c),
-                    index,
-                    message: "does not hold the fields of a CameraInfo".to_owned(),
-                })?;
-                cal[side] = Some(calibration(&msg).map_err(|message| RosError::Content {
-                    topic: topic(c),
-                    index,
-                    message,
-                })?);
+                let msg = content(&rec, &m, index, CameraInfoMsg::from_value(&v), "CameraInfo")?;
+                cal[side] = Some(calibration(&msg).map_err(|e| content_error(&rec, &m, index, e))?);
             }
         } else if c == images[0] {
             if left_seen == frame {
-                left = Some(image(&rec, &m, index, rec.decode(&m, index)?)?);
+                left = Some(rgb_message(&rec, &m, index, rec.decode(&m, index)?)?);
             }
             left_seen += 1;
         } else if c == images[1] && !right_done {
             // The stamp read here; the pixels of the one image chosen are converted in step 4.
             let v = rec.decode(&m, index)?;
-            let stamp =
-                crate::messages::stamp_ns(v.field("header").and_then(|h| h.field("stamp")).unwrap_or(&v))
-                    .ok_or_else(|| RosError::Content {
-                        topic: topic(c),
-                        index,
-                        message: "has no header stamp".to_owned(),
-                    })?;
+            let stamp = content(&rec, &m, index, header_stamp_ns(&v), "header stamp")?;
             rights.push_back((stamp, m, index));
             if rights.len() > RIGHT_KEPT {
                 rights.pop_front();
@@ -293,19 +262,11 @@ pub fn read_stereo_pair(path: &Path, topics: &StereoTopics, frame: u64) -> Resul
                 MAX_PAIR_OFFSET_NS / 1_000_000
             ))
         })?;
-    let (_, right) = image(&rec, &m, index, rec.decode(&m, index)?)?;
+    let (_, right) = rgb_message(&rec, &m, index, rec.decode(&m, index)?)?;
     // 5. Sizes.
     for (img, info, id) in [(&left, &left_info, images[0]), (&right, &right_info, images[1])] {
-        let k = info.intrinsics;
-        if (img.width(), img.height()) != (k.width, k.height) {
-            return Err(missing(format!(
-                "{}: image is {}x{}, its camera_info says {}x{}",
-                topic(id),
-                img.width(),
-                img.height(),
-                k.width,
-                k.height
-            )));
+        if let Some(message) = size_mismatch(img, &info.intrinsics) {
+            return Err(missing(format!("{}: {message}", topic(id))));
         }
     }
     Ok(StereoFrame {

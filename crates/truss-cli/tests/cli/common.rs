@@ -86,3 +86,18 @@ pub fn data(sub: &str) -> Option<PathBuf> {
         None
     }
 }
+
+/// The ROS camera_info files of a simulated stereo run's rectified pair, `left.yaml` and `right.yaml` in
+/// `dir`: identity rectification, the right P carrying -fx * baseline. Returns their paths.
+pub fn write_pair_camera_infos(run: &Path, dir: &Path) -> (PathBuf, PathBuf) {
+    let camera = truss_io::read_camera(&run.join("camera.yaml")).unwrap();
+    let (k, baseline) = (camera.intrinsics, camera.stereo.unwrap().baseline_m);
+    std::fs::create_dir_all(dir).unwrap();
+    let [left, right] = [("left.yaml", 0.0), ("right.yaml", -k.fx * baseline)].map(|(name, tx)| {
+        let mut info = truss_io::CameraInfo::mono(k, camera.distortion);
+        info.projection[0][3] = tx;
+        truss_io::write_camera_info(&dir.join(name), name, &info).unwrap();
+        dir.join(name)
+    });
+    (left, right)
+}

@@ -331,19 +331,13 @@ fn stereo_on_a_recording_matches_the_pair_and_its_camera_info_files() {
         run.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let camera = truss_io::read_camera(&run.join("camera.yaml")).unwrap();
-    let (k, baseline) = (camera.intrinsics, camera.stereo.unwrap().baseline_m);
-    for (name, tx) in [("left.yaml", 0.0), ("right.yaml", -k.fx * baseline)] {
-        let mut info = truss_io::CameraInfo::mono(k, camera.distortion);
-        info.projection[0][3] = tx;
-        truss_io::write_camera_info(&dir.join(name), name, &info).unwrap();
-    }
+    let (left_info, right_info) = crate::common::write_pair_camera_infos(&run, &dir);
     let path = |p: PathBuf| p.to_str().unwrap().to_owned();
     let (left, right) = (
         path(run.join("rgb/000001.png")),
         path(run.join("right/000001.png")),
     );
-    let (l, r) = (path(dir.join("left.yaml")), path(dir.join("right.yaml")));
+    let (l, r) = (path(left_info), path(right_info));
     let files = stereo(
         &[
             &left,

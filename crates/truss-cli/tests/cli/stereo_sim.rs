@@ -105,24 +105,8 @@ fn simulated_pair_locates_fruit_centres_within_millimetres() {
 #[test]
 fn camera_info_pair_rectifies_as_the_camera_file_does() {
     let run = stereo_run("info", "9", "0.04");
-    let camera = truss_io::read_camera(&run.join("camera.yaml")).unwrap();
-    let k = camera.intrinsics;
-    let baseline = camera.stereo.unwrap().baseline_m;
-    // ROS camera_info of the simulated pair: identity rectification, the right P carrying -fx * baseline.
     let dir = temp_dir("info-files");
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = |tx: f64| {
-        [
-            [k.fx, 0.0, k.cx, tx],
-            [0.0, k.fy, k.cy, 0.0],
-            [0.0, 0.0, 1.0, 0.0],
-        ]
-    };
-    for (name, tx) in [("left.yaml", 0.0), ("right.yaml", -k.fx * baseline)] {
-        let mut info = truss_io::CameraInfo::mono(k, camera.distortion);
-        info.projection = p(tx);
-        truss_io::write_camera_info(&dir.join(name), name, &info).unwrap();
-    }
+    let (left_info, right_info) = crate::common::write_pair_camera_infos(&run, &dir);
     let (left, right) = (run.join("rgb/000001.png"), run.join("right/000001.png"));
     let stereo = |out: &Path, camera: &[&str]| {
         let mut args = vec!["stereo", left.to_str().unwrap(), right.to_str().unwrap()];
@@ -144,9 +128,9 @@ fn camera_info_pair_rectifies_as_the_camera_file_does() {
         &b,
         &[
             "--camera",
-            dir.join("left.yaml").to_str().unwrap(),
+            left_info.to_str().unwrap(),
             "--right-camera",
-            dir.join("right.yaml").to_str().unwrap(),
+            right_info.to_str().unwrap(),
         ],
     );
     assert!(said.contains("located from both views"), "{said}");
@@ -170,7 +154,7 @@ fn camera_info_pair_rectifies_as_the_camera_file_does() {
         left.to_str().unwrap(),
         right.to_str().unwrap(),
         "--camera",
-        dir.join("left.yaml").to_str().unwrap(),
+        left_info.to_str().unwrap(),
         "--out",
         dir.join("never").to_str().unwrap(),
     ]);
