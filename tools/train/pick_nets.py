@@ -66,18 +66,8 @@ class PickNet(nn.Module):
     def forward(self, x):
         """dist [B, N, 4], logits [B, N, nc], extra [B, N, E], points [N, 2], strides [N], protos."""
         outs, protos = self.raw(x)
-        dists, logits, extras, pts, strides = [], [], [], [], []
-        for o, s in zip(outs, td.STRIDES):
-            _, _, h, w = o.shape
-            o = o.flatten(2).transpose(1, 2)
-            dists.append(o[..., :4])
-            logits.append(o[..., 4 : 4 + self.nc])
-            extras.append(o[..., 4 + self.nc :])
-            ys, xs = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij")
-            pts.append(torch.stack([(xs.flatten() + 0.5) * s, (ys.flatten() + 0.5) * s], 1))
-            strides.append(torch.full((h * w,), float(s)))
-        cat = lambda v: torch.cat(v, 1)  # noqa: E731
-        return cat(dists), cat(logits), cat(extras), torch.cat(pts, 0), torch.cat(strides, 0), protos
+        flat, pts, strides = td.flatten_levels(outs)
+        return flat[..., :4], flat[..., 4 : 4 + self.nc], flat[..., 4 + self.nc :], pts, strides, protos
 
 
 def keypoints_xy(extra, pts, strides):
@@ -102,10 +92,8 @@ class Exported(nn.Module):
         outs, protos = self.model.raw(x)
         flat = torch.cat([o.flatten(2) for o in outs], 2)  # 1, 4 + nc + E, N
         nc = self.model.nc
-        d = F.softplus(flat[:, :4]) * self.strides
         px, py = self.pts[:, 0:1], self.pts[:, 1:2]
-        x1, y1, x2, y2 = px - d[:, 0:1], py - d[:, 1:2], px + d[:, 2:3], py + d[:, 3:4]
-        box = torch.cat([(x1 + x2) * 0.5, (y1 + y2) * 0.5, x2 - x1, y2 - y1], 1)
+        box = td.export_boxes(flat[:, :4], px, py, self.strides)
         probs = torch.sigmoid(flat[:, 4 : 4 + nc])
         extra = flat[:, 4 + nc :]
         if self.model.task == "seg":

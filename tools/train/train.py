@@ -159,10 +159,10 @@ def main():
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     done = False
+    run = [0.0, 0.0]  # the losses summed since the last log line (across epochs: each line is 50 iterations)
     while not done:
         perm = rng.permutation(n)
         epoch += 1
-        run = [0.0, 0.0]
         for bi in range(0, n - args.batch + 1, args.batch):
             frac = (time.time() - start) / budget
             if frac >= 1.0:

@@ -179,10 +179,10 @@ def main():
     budget, start, it, epoch, done = args.minutes * 60.0, time.time(), 0, 0, False
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    run = np.zeros(3)  # the losses summed since the last log line (across epochs: each line is 25 iterations)
     while not done:
         epoch += 1
         perm = rng.permutation(n)
-        run = np.zeros(3)
         for bi in range(0, n - args.batch + 1, args.batch):
             frac = (time.time() - start) / budget
             if frac >= 1.0:

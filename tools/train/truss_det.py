@@ -103,19 +103,31 @@ class TrussDet(nn.Module):
     def forward(self, x):
         """Raw outputs flattened over levels: dist [B, N, 4] (strides), cls logits [B, N, C], and the
         points [N, 2] and strides [N] (input pixels)."""
-        outs = self.features(x)
-        dists, logits, pts, strides = [], [], [], []
-        for o, s in zip(outs, STRIDES):
-            b, _, h, w = o.shape
-            o = o.flatten(2).transpose(1, 2)  # B, HW, 7
-            dists.append(o[..., :4])
-            logits.append(o[..., 4 : 4 + self.nc])
-            ys, xs = torch.meshgrid(
-                torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij"
-            )
-            pts.append(torch.stack([(xs.flatten() + 0.5) * s, (ys.flatten() + 0.5) * s], 1))
-            strides.append(torch.full((h * w,), float(s)))
-        return torch.cat(dists, 1), torch.cat(logits, 1), torch.cat(pts, 0), torch.cat(strides, 0)
+        flat, pts, strides = flatten_levels(self.features(x))
+        return flat[..., :4], flat[..., 4 : 4 + self.nc], pts, strides
+
+
+def flatten_levels(outs):
+    """Per-level head outputs [B, C, h, w] as rows [B, N, C] over the levels, with each point's centre
+    [N, 2] and stride [N] in input pixels."""
+    rows, pts, strides = [], [], []
+    for o, s in zip(outs, STRIDES):
+        _, _, h, w = o.shape
+        rows.append(o.flatten(2).transpose(1, 2))
+        ys, xs = torch.meshgrid(
+            torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij"
+        )
+        pts.append(torch.stack([(xs.flatten() + 0.5) * s, (ys.flatten() + 0.5) * s], 1))
+        strides.append(torch.full((h * w,), float(s)))
+    return torch.cat(rows, 1), torch.cat(pts, 0), torch.cat(strides, 0)
+
+
+def export_boxes(dist, px, py, strides):
+    """The exported graph's boxes: distance rows [1, 4, N] (stride units, before softplus) to cx, cy, w, h
+    [1, 4, N] in input pixels, for points px, py and strides of shape [1, 1, N]."""
+    d = F.softplus(dist) * strides
+    x1, y1, x2, y2 = px - d[:, 0:1], py - d[:, 1:2], px + d[:, 2:3], py + d[:, 3:4]
+    return torch.cat([(x1 + x2) * 0.5, (y1 + y2) * 0.5, x2 - x1, y2 - y1], 1)
 
 
 def decode(dist, pts, strides):
@@ -141,11 +153,8 @@ class Exported(nn.Module):
     def forward(self, x):
         outs = self.model.features(x)
         flat = torch.cat([o.flatten(2) for o in outs], 2)  # 1, 7, N
-        d = F.softplus(flat[:, :4]) * self.strides.T[None]  # 1, 4, N
         px, py = self.pts[:, 0][None, None], self.pts[:, 1][None, None]
-        x1, y1 = px - d[:, 0:1], py - d[:, 1:2]
-        x2, y2 = px + d[:, 2:3], py + d[:, 3:4]
-        box = torch.cat([(x1 + x2) * 0.5, (y1 + y2) * 0.5, x2 - x1, y2 - y1], 1)
+        box = export_boxes(flat[:, :4], px, py, self.strides.T[None])
         return torch.cat([box, torch.sigmoid(flat[:, 4:])], 1)
 
 
