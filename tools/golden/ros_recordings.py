@@ -94,12 +94,18 @@ def msgdef(name):
     return text
 
 
-def read_run(run):
+def read_camera(run):
+    """camera.yaml's keys (a stereo block's too, unindented) as strings."""
     cam = {}
     for line in (run / "camera.yaml").read_text().splitlines():
         if ":" in line and not line.startswith("#"):
             k, v = line.split(":", 1)
             cam[k.strip()] = v.strip()
+    return cam
+
+
+def read_run(run):
+    cam = read_camera(run)
     frames = []
     lines = (run / "frames.csv").read_text().splitlines()[1:]
     for line in lines:
@@ -166,18 +172,10 @@ def midway_odometry(frames):
     linear between the run's: the reader must interpolate it back to each frame's stamp."""
     out = []
     for i in range(len(frames) + 1):
-        a, b = frames[max(i - 1, 0)], frames[min(i, len(frames) - 1)]
-        if i == 0:
-            a, b = frames[0], frames[1]
-            k = -0.5
-        elif i == len(frames):
-            a, b = frames[-2], frames[-1]
-            k = 1.5
-        else:
-            k = 0.5
+        j = min(max(i, 1), len(frames) - 1)  # the frames (j - 1, j) the sample lies between or beyond
+        a, b, k = frames[j - 1], frames[j], i - j + 0.5
         t = a["t"] + k * (b["t"] - a["t"])
-        pose = [pa + k * (pb - pa) for pa, pb in zip(a["odom"], b["odom"])]
-        out.append((t, pose))
+        out.append((t, [pa + k * (pb - pa) for pa, pb in zip(a["odom"], b["odom"])]))
     return out
 
 

@@ -25,13 +25,8 @@ RIGHT_LAG_S = 0.0005
 
 
 def read_stereo_run(run):
-    cam = {}
-    lines = (run / "camera.yaml").read_text().splitlines()
-    for line in lines:
-        if ":" in line and not line.startswith("#") and not line.startswith(" "):
-            k, v = line.split(":", 1)
-            cam[k.strip()] = v.strip()
-    baseline = next(float(l.split(":", 1)[1]) for l in lines if l.strip().startswith("baseline_m:"))
+    cam = rr.read_camera(run)
+    baseline = float(cam["baseline_m"])
     frames = []
     for line in (run / "frames.csv").read_text().splitlines()[1:]:
         f, t, rgb = line.split(",")[:3]
