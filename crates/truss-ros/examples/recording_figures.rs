@@ -43,14 +43,14 @@ fn registration_error(run: &Path, rec: &mut dyn FrameSource) -> Result<String, B
     }
     errors.sort_unstable();
     let n = errors.len().max(1) as f64;
-    let share = |f: &dyn Fn(u16) -> bool| errors.iter().filter(|&&e| f(e)).count() as f64 / n;
+    let within = |mm: u16| errors.iter().filter(|&&e| e <= mm).count() as f64 / n;
     Ok(format!(
         "coverage {:.3}, median |error| {} mm, mean {:.1} mm, {:.3} within 10 mm, {:.4} beyond 100 mm",
         errors.len() as f64 / with_truth.max(1) as f64,
         errors.get(errors.len() / 2).copied().unwrap_or(0),
         errors.iter().map(|&e| f64::from(e)).sum::<f64>() / n,
-        share(&|e| e <= 10),
-        share(&|e| e > 100)
+        within(10),
+        1.0 - within(100)
     ))
 }
 
