@@ -83,7 +83,7 @@ pub enum CountError {
 pub struct TrackBox {
     /// Track (truss) id.
     pub id: u64,
-    /// The frame the box is in: the frame just pushed, or an earlier one of a track confirmed now.
+    /// The frame the box is in: the frame just pushed, or an earlier one (see [`Counter::frame_tracks`]).
     pub frame: FrameIndex,
     /// The box.
     pub bbox: BBox,
@@ -173,8 +173,9 @@ pub trait Counter {
     /// # Errors
     /// Frames without odometry, out of order, of the wrong size, or with odometry going backwards.
     fn push(&mut self, frame: &Frame, detections: &[Detection]) -> Result<(), CountError>;
-    /// The tracks' boxes reported by the frame just pushed: its own, and those of earlier frames of tracks
-    /// confirmed in it.
+    /// The tracks' boxes released by the last [`Counter::push`] or [`Counter::finish`], of this frame or
+    /// earlier ones: every box of the trusses counted in it (truss's counter), or the frame's own boxes
+    /// and those of tracks confirmed in it (the baselines).
     fn frame_tracks(&self) -> &[TrackBox];
     /// Moves the trusses that became final to `out`.
     fn drain_final(&mut self, out: &mut Vec<TrussRecord>);

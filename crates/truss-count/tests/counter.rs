@@ -132,13 +132,22 @@ fn count_frames(
     make: impl Fn(u64) -> (Frame, Vec<Detection>),
 ) -> (Vec<TrussRecord>, truss_count::CountSummary) {
     let mut counter = TrussCounter::new(config, &camera());
-    let mut records = Vec::new();
+    let (mut records, mut reported) = (Vec::new(), std::collections::BTreeSet::new());
     for i in frames {
         let (f, d) = make(i);
         counter.push(&f, &d).unwrap();
+        reported.extend(counter.frame_tracks().iter().map(|b| b.id));
         counter.drain_final(&mut records);
     }
     let summary = counter.finish(&mut records);
+    reported.extend(counter.frame_tracks().iter().map(|b| b.id));
+    // The tracker's output is the counted trusses' boxes: no box of a track that did not count.
+    let counted: std::collections::BTreeSet<u64> = records.iter().map(|r| r.id).collect();
+    assert!(
+        reported.is_subset(&counted),
+        "boxes reported for tracks {:?} that were not counted",
+        reported.difference(&counted).collect::<Vec<_>>()
+    );
     (records, summary)
 }
 
@@ -489,9 +498,18 @@ fn a_truss_box_that_ends_with_fewer_than_two_counted_fruit_is_not_counted() {
             keep(f, j)
         }
     };
+    // Its first fruit in frames 30-33, the second in 32-35: the views of frames 32 and 33 held two, so
+    // the box was trusted and reported while tracked, but neither fruit has the five views to count, and
+    // neither do its boxes.
+    let two_briefly = |f: u64, j: usize| match j {
+        j if j == extra + 1 => (30..34).contains(&f),
+        j if j == extra + 2 => (32..36).contains(&f),
+        _ => keep(f, j),
+    };
     // (minimum, which detections are visible, trusses, fruitless tracks, (mature, immature)).
     let cases = [
         (2, &keep as &Visible<'_>, 1, 1, (2, 3)),
+        (2, &two_briefly, 1, 1, (2, 3)),
         (0, &keep, 2, 0, (2, 3)),
         (2, &one_fruit, 1, 1, (2, 3)),
         (1, &one_fruit, 2, 0, (2, 4)),
@@ -558,8 +576,10 @@ fn reported_frames(
         counter.push(&f, &d).unwrap();
         frames.extend(counter.frame_tracks().iter().filter(|b| pick(b)).map(|b| b.frame));
     }
+    let summary = counter.finish(&mut Vec::new());
+    frames.extend(counter.frame_tracks().iter().filter(|b| pick(b)).map(|b| b.frame));
     frames.sort_unstable();
-    (frames, counter.finish(&mut Vec::new()))
+    (frames, summary)
 }
 
 #[test]

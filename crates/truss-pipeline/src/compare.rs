@@ -69,7 +69,7 @@ pub fn compare_run(
         let counter = method.counter(&method.settings(), &camera);
         let dir = out.join(method.name());
         truss_io::prepare_output(&dir, &truss_io::COUNT_OUTPUT, force)?;
-        lanes.push((method, Lane::create(&dir, counter, true)?));
+        lanes.push((method, Lane::create(&dir, counter)?));
     }
     let mut detections = Vec::new();
     let mut frames = 0u64;
@@ -97,7 +97,7 @@ pub fn compare_run(
     let truth = read_count_truth(run)?;
     let mut methods = Vec::new();
     let mut density_sampled = 0;
-    for (method, mut lane) in lanes {
+    for (method, lane) in lanes {
         let per_frame = |d: Duration| d.as_secs_f64() * 1e6 / frames.max(1) as f64;
         let push_us = per_frame(lane.push_time);
         let fruit_us = lane.counter.fruit_time().map(per_frame);
@@ -105,8 +105,7 @@ pub fn compare_run(
         if let Some(n) = lane.counter.sampled_frames() {
             density_sampled = n;
         }
-        let tracks = lane.tracks.take().unwrap_or_default();
-        let (summary, rows) = lane.finish()?;
+        let (summary, rows, tracks) = lane.finish()?;
         let mut eval = truss_metrics::evaluate_count(&truth, &tracks, &rows, None);
         if !method.tracks() {
             // Density estimation has totals, not trusses: score its estimate.

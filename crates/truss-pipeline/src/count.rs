@@ -51,7 +51,7 @@ pub fn count_run(
         std::fs::remove_file(&manifest).map_err(|e| IoError::os(&manifest, e))?;
     }
     let counter = Box::new(TrussCounter::new(config.clone(), source.camera()));
-    let mut lane = Lane::create(out, counter, false)?;
+    let mut lane = Lane::create(out, counter)?;
     let mut detections = Vec::new();
     // 1. Detect, count and write each frame's track boxes.
     while let Some(frame) = source.next_frame() {
@@ -66,7 +66,7 @@ pub fn count_run(
     }
     // 2. The tracks still open, and 3. the count's files, the manifest last.
     let push_time = lane.push_time;
-    let (summary, _) = lane.finish()?;
+    let (summary, ..) = lane.finish()?;
     let post_detection_fps = summary.frames as f64 / push_time.as_secs_f64().max(1e-9);
     let mut file = summary_file(&summary, detector_spec, config, post_detection_fps);
     file.source = identity;
@@ -80,14 +80,14 @@ pub fn count_run(
     })
 }
 
-/// One counter filling one count folder as frames arrive: its track boxes go to tracks_mot.txt (and,
-/// where asked, stay in memory for scoring), its final trusses are collected, its pushes are timed.
+/// One counter filling one count folder as frames arrive: its track boxes and final trusses are
+/// collected, its pushes are timed.
 pub(crate) struct Lane {
     /// The counter.
     pub counter: Box<dyn Counter>,
-    mot: MotWriter,
-    /// The track boxes by 1-based MOT frame, when kept.
-    pub tracks: Option<BoxesByFrame<Hypothesis>>,
+    /// Every box released so far, written to tracks_mot.txt in frame order at the end (a track's boxes
+    /// are released when it ends).
+    boxes: Vec<truss_count::TrackBox>,
     records: Vec<TrussRecord>,
     dir: PathBuf,
     /// Time spent in the counter's pushes.
@@ -97,13 +97,12 @@ pub(crate) struct Lane {
 }
 
 impl Lane {
-    /// A lane writing into the folder `dir` (created), keeping its track boxes in memory when `keep_tracks`.
-    pub fn create(dir: &Path, counter: Box<dyn Counter>, keep_tracks: bool) -> Result<Self, PipelineError> {
+    /// A lane writing into the folder `dir` (created).
+    pub fn create(dir: &Path, counter: Box<dyn Counter>) -> Result<Self, PipelineError> {
         std::fs::create_dir_all(dir).map_err(|e| IoError::os(dir, e))?;
         Ok(Self {
             counter,
-            mot: MotWriter::create(&dir.join(count_files::TRACKS))?,
-            tracks: keep_tracks.then(BoxesByFrame::new),
+            boxes: Vec::new(),
             records: Vec::new(),
             dir: dir.to_owned(),
             push_time: Duration::ZERO,
@@ -122,25 +121,23 @@ impl Lane {
             })?;
         self.push_time += t.elapsed();
         self.frames += 1;
-        let boxes = self.counter.frame_tracks();
-        write_track_boxes(&mut self.mot, boxes)?;
-        if let Some(tracks) = &mut self.tracks {
-            for b in boxes {
-                tracks.entry(b.frame + 1).or_default().push(Hypothesis {
-                    id: b.id,
-                    bbox: b.bbox,
-                });
-            }
-        }
+        self.boxes.extend_from_slice(self.counter.frame_tracks());
         self.counter.drain_final(&mut self.records);
         Ok(())
     }
 
-    /// Finalises the counter and writes the folder's tuples.csv and fruits.csv: the totals and the
-    /// counted trusses' rows, by id.
-    pub fn finish(mut self) -> Result<(CountSummary, Vec<TupleRow>), PipelineError> {
+    /// Finalises the counter and writes the folder's tracks_mot.txt (by frame, then track id),
+    /// tuples.csv and fruits.csv. Returns the totals, the counted trusses' rows by id, and the track
+    /// boxes by 1-based MOT frame.
+    pub fn finish(
+        mut self,
+    ) -> Result<(CountSummary, Vec<TupleRow>, BoxesByFrame<Hypothesis>), PipelineError> {
         let summary = self.counter.finish(&mut self.records);
-        self.mot.finish()?;
+        self.boxes.extend_from_slice(self.counter.frame_tracks());
+        self.boxes.sort_by_key(|b| (b.frame, b.id));
+        let mut mot = MotWriter::create(&self.dir.join(count_files::TRACKS))?;
+        write_track_boxes(&mut mot, &self.boxes)?;
+        mot.finish()?;
         self.records.sort_by_key(|r| r.id);
         let rows: Vec<TupleRow> = self.records.iter().map(TrussRecord::row).collect();
         truss_io::write_tuples(&self.dir.join(count_files::TUPLES), &rows)?;
@@ -150,7 +147,14 @@ impl Lane {
             .flat_map(|r| r.fruits.iter().copied())
             .collect();
         truss_io::write_counted_fruits(&self.dir.join(count_files::FRUITS), &fruits)?;
-        Ok((summary, rows))
+        let mut tracks = BoxesByFrame::new();
+        for b in &self.boxes {
+            tracks.entry(b.frame + 1).or_default().push(Hypothesis {
+                id: b.id,
+                bbox: b.bbox,
+            });
+        }
+        Ok((summary, rows, tracks))
     }
 }
 

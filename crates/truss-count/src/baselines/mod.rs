@@ -321,6 +321,8 @@ impl<T: BoxTracker> Counter for TrackerCounter<T> {
     }
 
     fn finish(&mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
+        // The baselines report boxes as frames come: finishing releases none.
+        self.frame_boxes.clear();
         let keys: Vec<u64> = self.ledgers.keys().copied().collect();
         for key in keys {
             self.finalise(key);

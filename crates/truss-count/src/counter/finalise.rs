@@ -129,9 +129,12 @@ impl TrussCounter {
         })
     }
 
-    /// Finalises a track into the run's totals and the final records (if it counts).
-    fn emit(&mut self, t: Track) {
+    /// Finalises a track into the run's totals and the final records, and its boxes into the tracker's
+    /// output, if it counts.
+    fn emit(&mut self, mut t: Track) {
+        let boxes = std::mem::take(&mut t.reported);
         if let Some(r) = self.finalise(t) {
+            self.frame_boxes.extend(boxes);
             self.summary.trusses += 1;
             self.summary.mature += u64::from(r.mature);
             self.summary.immature += u64::from(r.immature);

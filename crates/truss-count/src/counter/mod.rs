@@ -142,9 +142,10 @@ impl Counter for TrussCounter {
     /// t frames; 4. predict the fruit tracks, correcting the odometry where they show a slip; 5. mark
     /// occluded tuples for post-processing; 6. associate by IoU; 7. give every tuple its truss id; 8.
     /// follow the fruit; 9. update the matched tracks, coast the missed and start new ones; 10. finalise
-    /// the tracks that can no longer match.
+    /// the tracks that can no longer match (the boxes of those that count are the push's output).
     fn push(&mut self, frame: &Frame, detections: &[Detection]) -> Result<(), CountError> {
         // 1. Inputs.
+        self.frame_boxes.clear();
         let (odometry_m, previous_frame) = self.check_frame(frame)?;
         // 2. Tuples, with the robot where the odometry and every slip corrected so far put it.
         let mut s = odometry_m + self.odometry_offset_m;
@@ -191,6 +192,7 @@ impl Counter for TrussCounter {
     }
 
     fn finish(&mut self, out: &mut Vec<TrussRecord>) -> CountSummary {
+        self.frame_boxes.clear();
         self.finalise_all();
         out.append(&mut self.finals);
         self.summary

@@ -1,6 +1,6 @@
 //! The truss tracks: a track's prediction from the robot's displacement (seed 000 eqs. 3–4), its matches,
-//! the boxes it reports (held back until it is confirmed, coasted over a missed detection), and the tracks
-//! that tuples nobody matched start.
+//! the boxes it reports (coasted over a missed detection, and held until the track ends: only a counted
+//! truss's boxes are the tracker's output), and the tracks that tuples nobody matched start.
 
 use truss_core::{BBox, FrameIndex};
 
@@ -24,6 +24,9 @@ pub(super) struct Track {
     /// Boxes of the frames before the track was confirmed, reported once it is trusted (so confirmation
     /// costs no missed frames in the tracker output).
     pending: Vec<TrackBox>,
+    /// The boxes it reported, in frame order: the tracker's output once the track ends counted (a
+    /// confirmed track that ends with too few fruit is not a truss, and neither are its boxes).
+    pub(super) reported: Vec<TrackBox>,
 }
 
 /// A box seen with the robot at `from_m`, predicted with the robot at `to_m` for an object at `depth_m`
@@ -44,6 +47,7 @@ impl Track {
             best: tuple,
             hits: 1,
             pending: Vec::new(),
+            reported: Vec::new(),
         }
     }
 
@@ -67,12 +71,12 @@ impl Track {
     }
 
     /// Reports a box of this track while it is trusted. Boxes from before its confirmation are held back
-    /// and released with the first reported one, kept only if their detection `score` reaches
+    /// and reported with the first reported one, kept only if their detection `score` reaches
     /// `c.backfill_score`.
-    fn report(&mut self, b: TrackBox, score: f32, c: &CountConfig, out: &mut Vec<TrackBox>) {
+    fn report(&mut self, b: TrackBox, score: f32, c: &CountConfig) {
         if self.trusted(c) {
-            out.append(&mut self.pending);
-            out.push(b);
+            self.reported.append(&mut self.pending);
+            self.reported.push(b);
         } else if !self.confirmed(c) && score >= c.backfill_score {
             self.pending.push(b);
         }
@@ -80,7 +84,7 @@ impl Track {
 
     /// Takes the tuple matched in `frame`: one more hit, its box reported, the view kept if it holds more
     /// fruit.
-    fn take(&mut self, frame: FrameIndex, tuple: Tuple, c: &CountConfig, out: &mut Vec<TrackBox>) {
+    fn take(&mut self, frame: FrameIndex, tuple: Tuple, c: &CountConfig) {
         self.hit(tuple.score);
         let b = TrackBox {
             id: self.id,
@@ -88,7 +92,7 @@ impl Track {
             bbox: tuple.bbox,
             predicted: false,
         };
-        self.report(b, tuple.score, c, out);
+        self.report(b, tuple.score, c);
         if tuple.fruit() > self.best.fruit() {
             self.best = tuple.clone();
         }
@@ -138,17 +142,16 @@ impl TrussCounter {
         }
     }
 
-    /// Step 9: this frame's reported boxes: the matched tracks take their tuples, trusted tracks missed in
-    /// this frame coast on their predicted box for up to `coast_frames` (only inside the image with
-    /// `coast_inside_only`), and every tuple left starts a track.
+    /// Step 9: this frame's boxes, into their tracks: the matched tracks take their tuples, trusted tracks
+    /// missed in this frame coast on their predicted box for up to `coast_frames` (only inside the image
+    /// with `coast_inside_only`), and every tuple left starts a track.
     pub(super) fn update_tracks(&mut self, frame: FrameIndex, tuples: Vec<Tuple>, sc: &Scratch) {
         let c = &self.config;
-        self.frame_boxes.clear();
         // Matched.
         let mut tuples: Vec<Option<Tuple>> = tuples.into_iter().map(Some).collect();
         for &(i, j) in &sc.pairs {
             let Some(tuple) = tuples[j].take() else { continue };
-            self.tracks[sc.live[i]].take(frame, tuple, c, &mut self.frame_boxes);
+            self.tracks[sc.live[i]].take(frame, tuple, c);
         }
         // Missed.
         for (i, &m) in sc.matched.iter().enumerate() {
@@ -158,8 +161,9 @@ impl TrussCounter {
                 let (u, _) = b.center();
                 let in_view = u >= 0.0 && u < self.k.width as f32;
                 if in_view && (!c.coast_inside_only || self.inside_image(&b)) {
-                    self.frame_boxes.push(TrackBox {
-                        id: t.id,
+                    let id = t.id;
+                    self.tracks[sc.live[i]].reported.push(TrackBox {
+                        id,
                         frame,
                         bbox: b,
                         predicted: true,
@@ -177,7 +181,7 @@ impl TrussCounter {
                 predicted: false,
             };
             let mut track = Track::new(tuple);
-            track.report(b, score, c, &mut self.frame_boxes);
+            track.report(b, score, c);
             self.tracks.push(track);
         }
     }
