@@ -100,6 +100,27 @@ pub fn growth_directions(
     }
 }
 
+/// Where P3's pixel ray meets the sphere of [`CALYX_DISTANCE_SHARE`] radii around the fruit's centre, the
+/// nearer crossing (where the ray passes outside, its point nearest the centre): P3 placed on the fruit's
+/// shape when P1 or P2 has no depth on the fruit. `None` for a ray that does not leave the camera forward.
+#[must_use]
+pub fn calyx_on_ray(
+    k: &truss_core::Intrinsics,
+    centre_m: [f64; 3],
+    radius_m: f64,
+    p3_px: [f64; 2],
+) -> Option<[f64; 3]> {
+    let r = k.ray(p3_px[0], p3_px[1]);
+    let n = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+    let d = r.map(|v| v / n);
+    let b = d[0] * centre_m[0] + d[1] * centre_m[1] + d[2] * centre_m[2];
+    let c2 = centre_m.iter().map(|v| v * v).sum::<f64>();
+    let rho = CALYX_DISTANCE_SHARE * radius_m;
+    let disc = b * b - (c2 - rho * rho);
+    let t = if disc > 0.0 { b - disc.sqrt() } else { b };
+    (t > 0.0 && t.is_finite()).then(|| d.map(|v| t * v))
+}
+
 pub(crate) use truss_core::stats::median_in_place as median;
 
 /// The fruit's own median depth in metres: valid depths of the pixels within [`FRUIT_CORE_SHARE`] of its

@@ -73,29 +73,51 @@ pub(crate) fn assign(
     out
 }
 
-/// Step 4, the seed's colour–depth fusion: of the pedicel's pixels, those with a depth and a stem-green
-/// colour (CIELAB a* ≤ `stem_max_a_star`, L* ≥ `stem_min_l_star`); then of those, the ones within
-/// `pedicel_depth_band_m` of their median depth. Returns `(x, y, depth_m)` per pixel kept.
+/// Step 4, the seed's colour–depth fusion: of the pedicel's stem-green pixels (CIELAB a* ≤
+/// `stem_max_a_star`, L* ≥ `stem_min_l_star`), those with a depth within `pedicel_depth_band_m` of the
+/// median of their depths. With `fill_pedicel_depth`, when fewer than `min_pedicel_pixels` are kept, the
+/// green pixels without depth join them at the kept pixels' median depth, or at `p3_depth_m` where none
+/// has depth: a pedicel behind the fruit's front lies in the depth camera's shadow (the infrared pair sees
+/// it from 5 cm to the side), and it leaves the calyx at P3's depth. Returns `(x, y, depth_m)` per pixel.
 pub(crate) fn fuse(
     mask: &PedicelMask,
     rgb: &RgbImage,
     depth: &DepthImage,
     s: &PickSettings,
+    p3_depth_m: f64,
 ) -> Vec<(u32, u32, f64)> {
-    let mut green: Vec<(u32, u32, f64)> = mask
+    // 1. The stem-green pixels, with their depth where the map has one.
+    let green: Vec<(u32, u32, Option<f64>)> = mask
         .pixels(depth.width(), depth.height())
         .filter_map(|(x, y)| {
-            let d = depth.depth_m(x, y)?;
             let lab = lab_from_srgb(rgb.get(x, y)?);
-            (lab.a <= s.stem_max_a_star && lab.l >= s.stem_min_l_star).then_some((x, y, d))
+            (lab.a <= s.stem_max_a_star && lab.l >= s.stem_min_l_star).then(|| (x, y, depth.depth_m(x, y)))
         })
         .collect();
-    let mut depths: Vec<f64> = green.iter().map(|p| p.2).collect();
-    let Some(m) = median(&mut depths) else {
-        return Vec::new();
-    };
-    green.retain(|p| (p.2 - m).abs() <= s.pedicel_depth_band_m);
-    green
+    // 2. Those with a depth near the median of theirs.
+    let mut depths: Vec<f64> = green.iter().filter_map(|p| p.2).collect();
+    let m = median(&mut depths);
+    let mut kept: Vec<(u32, u32, f64)> = green
+        .iter()
+        .filter_map(|&(x, y, d)| {
+            Some((
+                x,
+                y,
+                d.filter(|d| m.is_some_and(|m| (d - m).abs() <= s.pedicel_depth_band_m))?,
+            ))
+        })
+        .collect();
+    // 3. Too few: the ones in the depth camera's shadow filled.
+    if s.fill_pedicel_depth && kept.len() < s.min_pedicel_pixels {
+        let fill = m.filter(|_| !kept.is_empty()).unwrap_or(p3_depth_m);
+        kept.extend(
+            green
+                .iter()
+                .filter(|p| p.2.is_none())
+                .map(|&(x, y, _)| (x, y, fill)),
+        );
+    }
+    kept
 }
 
 /// The pedicel's fused pixels as a 3D line: P4 and the centre line.

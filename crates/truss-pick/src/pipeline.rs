@@ -3,15 +3,16 @@
 use truss_core::{Intrinsics, TOMATO_KEYPOINTS, TomatoKeypoint};
 
 use crate::depth::{
-    CALYX_DISTANCE_SHARE, depth_direct_m, depth_on_surface_m, fruit_centre_m, fruit_median_depth_m,
-    growth_directions,
+    CALYX_DISTANCE_SHARE, calyx_on_ray, depth_direct_m, depth_on_surface_m, fruit_centre_m,
+    fruit_median_depth_m, growth_directions,
 };
 use crate::pedicel::{PedicelLine, Seeker, approach, assign, centre_line, cut_point, fuse};
 use crate::{FruitDetection, FruitPick, Geometry, Keypoint, PickError, PickInput, PickSettings, PickStatus};
 
-/// The keypoints that must be confident: P1 and P2 give P3, the bottom gives the growth vector's sense in
-/// the image (the pedicel grows out on the calyx side) and the seed's q1; the sides only refine the centre.
-const NEEDED: [TomatoKeypoint; 3] = [TomatoKeypoint::P1, TomatoKeypoint::P2, TomatoKeypoint::Bottom];
+/// The keypoints that must be confident: P1 and P2 give P3. The bottom gives the seed's q1 and, where
+/// confident, the growth vector's sense in the image (the pedicel grows out on the calyx side; else the
+/// fruit's centre gives it); the sides only refine the centre.
+const NEEDED: [TomatoKeypoint; 2] = [TomatoKeypoint::P1, TomatoKeypoint::P2];
 
 /// A fruit after steps 1–2.
 #[derive(Debug, Clone, Default)]
@@ -24,6 +25,8 @@ struct Lifted {
     status: Option<PickStatus>,
     /// P3 in 3D.
     p3_m: Option<[f64; 3]>,
+    /// Where the growth vector starts in the image: the bottom keypoint when confident, else the centre.
+    base_px: [f64; 2],
     /// The fruit's centre in 3D.
     centre_m: Option<[f64; 3]>,
     /// truss's q1 (centre to P3), unit: the calyx facing the camera.
@@ -148,32 +151,54 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
         )?;
         Some(input.intrinsics.deproject(kp.x, kp.y, z))
     };
-    let (Some(a), Some(b)) = (lift_one(TomatoKeypoint::P1), lift_one(TomatoKeypoint::P2)) else {
+    let confident = |k: TomatoKeypoint| keypoints[k.index()].confidence >= s.keypoint_confidence;
+    // 2. The fruit's centre and radius (module depth); truss's q1 from the centre to P3 placed on the
+    //    fruit's shape, unit.
+    let sides = (confident(TomatoKeypoint::Left) && confident(TomatoKeypoint::Right)).then(|| {
+        let (l, r) = (
+            keypoints[TomatoKeypoint::Left.index()],
+            keypoints[TomatoKeypoint::Right.index()],
+        );
+        ([l.x, l.y], [r.x, r.y])
+    });
+    let k = &input.intrinsics;
+    let Some((centre, radius)) = fruit_centre_m(k, &f.bbox, sides, surface) else {
         out.status = Some(PickStatus::DepthMissing);
         return out;
     };
-    // Only the seed's growth vector needs the bottom's depth.
-    let bottom = lift_one(TomatoKeypoint::Bottom);
-    // 2. P3 = (P1 + P2) / 2 (seed §III.D); the fruit's centre; q1 from the centre to P3 placed on the
-    //    fruit's shape (truss, module depth) and from the bottom keypoint to P3 (the seed), unit.
-    let p3 = [0, 1, 2].map(|i| (a[i] + b[i]) / 2.0);
-    let (left, right) = (
-        keypoints[TomatoKeypoint::Left.index()],
-        keypoints[TomatoKeypoint::Right.index()],
-    );
-    let sides = (left.confidence >= s.keypoint_confidence && right.confidence >= s.keypoint_confidence)
-        .then_some(([left.x, left.y], [right.x, right.y]));
-    out.p3_m = Some(p3);
-    let centre = fruit_centre_m(&input.intrinsics, &f.bbox, sides, surface);
-    out.centre_m = centre.map(|c| c.0);
-    let both = centre.and_then(|(c, r)| growth_directions(&input.intrinsics, c, r, out.p3_px));
-    out.q1 = both.map(|b| b.0);
-    out.q1_away = both.and_then(|b| b.1);
-    out.radius_m = centre.map(|c| c.1);
-    out.q1_seed = bottom.and_then(|bottom| unit(sub(p3, bottom)));
-    if out.q1.is_none() {
+    let Some((q1, q1_away)) = growth_directions(k, centre, radius, out.p3_px) else {
         out.status = Some(PickStatus::DepthMissing);
-    }
+        return out;
+    };
+    // 2b. P3 = (P1 + P2) / 2 (seed §III.D) from their depths; where either has none on the fruit (a
+    //     keypoint on the silhouette or over a hole), where P3's ray meets the fruit's shape.
+    let p3 = match (lift_one(TomatoKeypoint::P1), lift_one(TomatoKeypoint::P2)) {
+        (Some(a), Some(b)) => [0, 1, 2].map(|i| (a[i] + b[i]) / 2.0),
+        _ => {
+            let Some(p3) = calyx_on_ray(k, centre, radius, out.p3_px) else {
+                out.status = Some(PickStatus::DepthMissing);
+                return out;
+            };
+            p3
+        }
+    };
+    // 2c. The seed's q1, from the bottom keypoint to P3, and the growth vector's start in the image.
+    let bottom_kp = keypoints[TomatoKeypoint::Bottom.index()];
+    let bottom = confident(TomatoKeypoint::Bottom)
+        .then(|| lift_one(TomatoKeypoint::Bottom))
+        .flatten();
+    out.q1_seed = bottom.and_then(|b| unit(sub(p3, b)));
+    out.base_px = if confident(TomatoKeypoint::Bottom) {
+        [bottom_kp.x, bottom_kp.y]
+    } else {
+        k.project(centre)
+            .map_or([bottom_kp.x, bottom_kp.y], |(u, v)| [u, v])
+    };
+    out.p3_m = Some(p3);
+    out.centre_m = Some(centre);
+    out.radius_m = Some(radius);
+    out.q1 = Some(q1);
+    out.q1_away = q1_away;
     out
 }
 
@@ -236,10 +261,9 @@ pub fn pick_frame(input: &PickInput<'_>, s: &PickSettings) -> Result<Vec<FruitPi
             let (p3_m, None) = (l.p3_m?, l.status) else {
                 return None;
             };
-            let bottom = l.keypoints[TomatoKeypoint::Bottom.index()];
             Some(Seeker {
                 p3: l.p3_px,
-                q1: [l.p3_px[0] - bottom.x, l.p3_px[1] - bottom.y],
+                q1: [l.p3_px[0] - l.base_px[0], l.p3_px[1] - l.base_px[1]],
                 radius_px: radius_px(&k, p3_m, s.pedicel_search_m + l.radius_m.unwrap_or(0.0)),
             })
         })
@@ -263,7 +287,7 @@ pub fn pick_frame(input: &PickInput<'_>, s: &PickSettings) -> Result<Vec<FruitPi
         }
         if let (None, Some(p), Some(p3_m), Some(q1)) = (status, pedicel, l.p3_m, l.q1) {
             // 4. The seed's fusion of colour and depth.
-            let kept = fuse(&input.pedicels[p], input.rgb, input.depth, s);
+            let kept = fuse(&input.pedicels[p], input.rgb, input.depth, s, p3_m[2]);
             let line: Option<PedicelLine> = (kept.len() >= s.min_pedicel_pixels)
                 .then(|| centre_line(&kept, &k, p3_m, q1))
                 .flatten();

@@ -49,6 +49,10 @@ pub struct PickSettings {
     /// Fewest pixels of a pedicel that pass the colour and depth checks for it to count as seen: 12 (a
     /// 3 mm pedicel at 0.3 m is about 9 px wide; fewer than a few rows of it give no direction).
     pub min_pedicel_pixels: usize,
+    /// Whether a pedicel with too few pixels of depth takes P3's depth (or that of its pixels that have
+    /// one) for the rest: true (a pedicel behind the fruit's front lies in the depth camera's infrared
+    /// shadow, about a third of the visible pedicels on the held-out pick runs; false is the seed's fusion).
+    pub fill_pedicel_depth: bool,
     /// truss's cut point lies this many metres above P3 along the pedicel's 3D centre line: 0.01 (between
     /// the calyx and the knuckle, the abscission zone 10–30 mm up a tomato pedicel, so the cut leaves a short
     /// stub and keeps the sepals on the fruit). Clamped to the visible pedicel.
@@ -80,7 +84,8 @@ impl Default for PickSettings {
             pedicel_depth_band_m: 0.02,
             stem_max_a_star: -3.0,
             stem_min_l_star: 10.0,
-            min_pedicel_pixels: 12,
+            min_pedicel_pixels: 6,
+            fill_pedicel_depth: true,
             cut_offset_m: 0.01,
             cut_on_axis: true,
             gripper_clearance_m: 0.03,

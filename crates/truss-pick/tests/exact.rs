@@ -345,12 +345,20 @@ fn a_hole_at_the_keypoints_and_at_p_is_survived_by_the_neighbourhood_rule_only()
 #[test]
 fn a_keypoint_below_the_confidence_is_not_confident() {
     let mut s = standard();
-    s.fruits[0].keypoints[2].confidence = 0.3; // the bottom
+    s.fruits[0].keypoints[0].confidence = 0.3; // P1
     let p = &s.run(CameraPose::identity()).unwrap()[0];
     assert_eq!(
         (p.status, p.camera.q1_seed, p.pedicel),
         (PickStatus::KeypointsNotConfident, None, None)
     );
+    // The bottom is the seed's q1's alone: truss's q1 and the pedicel's side come from the centre.
+    let mut s = standard();
+    s.fruits[0].keypoints[2].confidence = 0.3;
+    let p = &s.run(CameraPose::identity()).unwrap()[0];
+    assert_eq!((p.status, p.camera.q1_seed), (PickStatus::Pickable, None));
+    close("q1", p.camera.q1, [0.0, -1.0, 0.0]);
+    let p3 = on_plane(100.0, 80.0);
+    close("cut", p.camera.cut_m, [p3[0], p3[1] - 0.01, Z]);
     // A side keypoint is not needed.
     let mut s = standard();
     s.fruits[0].keypoints[4].confidence = 0.1;
@@ -361,7 +369,7 @@ fn a_keypoint_below_the_confidence_is_not_confident() {
 }
 
 #[test]
-fn no_depth_around_a_calyx_point_is_depth_missing() {
+fn no_depth_around_a_calyx_point_places_p3_on_the_fruit_shape() {
     let mut s = standard();
     for y in 74..=86 {
         for x in 89..=98 {
@@ -369,7 +377,18 @@ fn no_depth_around_a_calyx_point_is_depth_missing() {
         }
     }
     let p = &s.run(CameraPose::identity()).unwrap()[0];
-    assert_eq!((p.status, p.camera.p3_m), (PickStatus::DepthMissing, None));
+    assert_eq!(p.status, PickStatus::Pickable, "{p:?}");
+    // P3 on its pixel's ray, which passes outside the calyx sphere (P3 sits on the outline): its point
+    // nearest the fruit's centre, straight above it, so q1 points up the image.
+    let (p3, c) = (p.camera.p3_m.unwrap(), p.camera.centre_m.unwrap());
+    let (u, v) = k().project(p3).unwrap();
+    assert!((u - 100.0).abs() < 1e-9 && (v - 80.0).abs() < 1e-9, "{u} {v}");
+    let d = [p3[0] - c[0], p3[1] - c[1], p3[2] - c[2]];
+    let ray = on_plane(100.0, 80.0).map(|x| x / Z);
+    let along = d[0] * ray[0] + d[1] * ray[1] + d[2] * ray[2];
+    assert!(along.abs() < 1e-12, "P3 - centre is not across the ray: {along}");
+    let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    close("q1", p.camera.q1, d.map(|x| x / dist));
     // No depth around the bottom keypoint: only the seed's q1 is lost.
     let mut s = standard();
     for y in 113..=126 {
@@ -419,8 +438,8 @@ fn no_pedicel_near_p3_is_no_pedicel() {
 #[test]
 fn a_pedicel_mostly_covered_is_hidden() {
     let mut s = standard();
-    // A grey leaf covers all but the lowest 3 rows (9 green pixels, fewer than 12).
-    for y in 50..=76 {
+    // A grey leaf covers all but the lowest row (3 green pixels, fewer than 6).
+    for y in 50..=78 {
         for x in 99..=101 {
             s.paint(x, y, GREY, PLANE_MM - 20);
         }
@@ -430,6 +449,29 @@ fn a_pedicel_mostly_covered_is_hidden() {
         (p.status, p.pedicel, p.p4_px),
         (PickStatus::PedicelHidden, Some(0), None)
     );
+}
+
+#[test]
+fn a_pedicel_in_the_depth_cameras_shadow_takes_p3s_depth() {
+    // The stem's pixels have no depth; the fill gives them P3's, on the plane: the standard's cut.
+    let shadowed = |fill: bool| {
+        let mut s = standard();
+        s.settings.fill_pedicel_depth = fill;
+        for y in 50..=79 {
+            for x in 99..=101 {
+                s.depth[(y * W + x) as usize] = 0;
+            }
+        }
+        s.run(CameraPose::identity()).unwrap().remove(0)
+    };
+    let p = shadowed(true);
+    assert_eq!(p.status, PickStatus::Pickable, "{p:?}");
+    let p3 = on_plane(100.0, 80.0);
+    close("cut", p.camera.cut_m, [p3[0], p3[1] - 0.01, Z]);
+    close("pedicel direction", p.camera.pedicel_dir, [0.0, -1.0, 0.0]);
+    // The seed's fusion has no pixel left.
+    let p = shadowed(false);
+    assert_eq!((p.status, p.camera.cut_m), (PickStatus::PedicelHidden, None));
 }
 
 #[test]
