@@ -51,7 +51,8 @@ pub struct PickSettings {
     pub min_pedicel_pixels: usize,
     /// Whether a pedicel with too few pixels of depth takes P3's depth (or that of its pixels that have
     /// one) for the rest: true (a pedicel behind the fruit's front lies in the depth camera's infrared
-    /// shadow, about a third of the visible pedicels on the held-out pick runs; false is the seed's fusion).
+    /// shadow: of the pedicels seen with 12 pixels or more on the held-out pick runs 31–44, 21% have no
+    /// depth at all and 24% fewer than 6 pixels of it; false is the seed's fusion).
     pub fill_pedicel_depth: bool,
     /// truss's cut point lies this many metres above P3 along the pedicel's 3D centre line: 0.01 (between
     /// the calyx and the knuckle, the abscission zone 10–30 mm up a tomato pedicel, so the cut leaves a short
