@@ -81,23 +81,13 @@ pub fn growth_directions(
     radius_m: f64,
     p3_px: [f64; 2],
 ) -> Option<([f64; 3], Option<[f64; 3]>)> {
-    let r = k.ray(p3_px[0], p3_px[1]);
-    let n = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
-    let d = r.map(|v| v / n);
-    let b = d[0] * centre_m[0] + d[1] * centre_m[1] + d[2] * centre_m[2];
-    let c2 = centre_m.iter().map(|v| v * v).sum::<f64>();
-    let rho = CALYX_DISTANCE_SHARE * radius_m;
-    let disc = b * b - (c2 - rho * rho);
+    let (d, near, far) = calyx_crossings(k, centre_m, radius_m, p3_px);
     let towards = |t: f64| {
         let v = [0, 1, 2].map(|i| t * d[i] - centre_m[i]);
         let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         (len > 0.0 && len.is_finite()).then(|| v.map(|x| x / len))
     };
-    if disc > 0.0 {
-        Some((towards(b - disc.sqrt())?, towards(b + disc.sqrt())))
-    } else {
-        Some((towards(b)?, None))
-    }
+    Some((towards(near)?, far.and_then(towards)))
 }
 
 /// Where P3's pixel ray meets the sphere of [`CALYX_DISTANCE_SHARE`] radii around the fruit's centre, the
@@ -110,6 +100,18 @@ pub fn calyx_on_ray(
     radius_m: f64,
     p3_px: [f64; 2],
 ) -> Option<[f64; 3]> {
+    let (d, t, _) = calyx_crossings(k, centre_m, radius_m, p3_px);
+    (t > 0.0 && t.is_finite()).then(|| d.map(|v| t * v))
+}
+
+/// P3's unit ray `d` and the distances along it of its crossings with the calyx sphere: the nearer (or,
+/// where the ray passes outside, that of its point nearest the centre) and the farther, if any.
+fn calyx_crossings(
+    k: &truss_core::Intrinsics,
+    centre_m: [f64; 3],
+    radius_m: f64,
+    p3_px: [f64; 2],
+) -> ([f64; 3], f64, Option<f64>) {
     let r = k.ray(p3_px[0], p3_px[1]);
     let n = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
     let d = r.map(|v| v / n);
@@ -117,8 +119,11 @@ pub fn calyx_on_ray(
     let c2 = centre_m.iter().map(|v| v * v).sum::<f64>();
     let rho = CALYX_DISTANCE_SHARE * radius_m;
     let disc = b * b - (c2 - rho * rho);
-    let t = if disc > 0.0 { b - disc.sqrt() } else { b };
-    (t > 0.0 && t.is_finite()).then(|| d.map(|v| t * v))
+    if disc > 0.0 {
+        (d, b - disc.sqrt(), Some(b + disc.sqrt()))
+    } else {
+        (d, b, None)
+    }
 }
 
 pub(crate) use truss_core::stats::median_in_place as median;
