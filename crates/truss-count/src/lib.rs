@@ -1,6 +1,7 @@
 //! Counting tomato trusses and their mature / immature fruit along a greenhouse row: the method of seed 000
 //! §2.3 (YOLO detections, depth gate, odometry-based inter-frame prediction, IoU association,
-//! post-processing) and truss's improvements on it, as a streaming [`Counter`] with bounded memory; and, in
+//! post-processing) and truss's improvements on it, as a streaming [`Counter`] whose memory is bounded by the
+//! tracks open (and the boxes of each, held until it ends); and, in
 //! [`baselines`], the methods it is compared with behind the same interface (SORT, ByteTrack, DeepSORT-style,
 //! density estimation); [`Method`] names them all.
 //!
@@ -166,7 +167,7 @@ pub struct CountSummary {
 /// A streaming counter: truss's own and every baseline share this interface, and [`Method::counter`]
 /// gives any of them as a `Box<dyn Counter>`. Per frame: [`Counter::push`], then the boxes of
 /// [`Counter::frame_tracks`] and the records of [`Counter::drain_final`]; after the last frame,
-/// [`Counter::finish`].
+/// [`Counter::finish`], then [`Counter::frame_tracks`] once more (the boxes of the tracks it ended).
 pub trait Counter {
     /// Processes one frame and its detections.
     ///

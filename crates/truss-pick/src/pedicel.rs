@@ -13,7 +13,7 @@ use crate::{PedicelMask, PickSettings};
 pub(crate) struct Seeker {
     /// P3, pixels.
     pub p3: [f64; 2],
-    /// q1 in the image (bottom to P3), not normalised.
+    /// q1 in the image (the bottom keypoint, or the fruit's centre, to P3), not normalised.
     pub q1: [f64; 2],
     /// The search radius, pixels.
     pub radius_px: f64,
@@ -76,8 +76,8 @@ pub(crate) fn assign(
 /// Step 4, the seed's colour–depth fusion: of the pedicel's stem-green pixels (CIELAB a* ≤
 /// `stem_max_a_star`, L* ≥ `stem_min_l_star`), those with a depth within `pedicel_depth_band_m` of the
 /// median of their depths. With `fill_pedicel_depth`, when fewer than `min_pedicel_pixels` are kept, the
-/// green pixels without depth join them at the kept pixels' median depth, or at `p3_depth_m` where none
-/// has depth: a pedicel behind the fruit's front lies in the depth camera's shadow (the infrared pair sees
+/// green pixels without depth join them at that median (the kept pixels lie within the band of it), or
+/// at `p3_depth_m` where none is kept: a pedicel behind the fruit's front lies in the depth camera's shadow (the infrared pair sees
 /// it from 5 cm to the side), and it leaves the calyx at P3's depth. Returns `(x, y, depth_m)` per pixel.
 pub(crate) fn fuse(
     mask: &PedicelMask,

@@ -166,6 +166,9 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
         out.status = Some(PickStatus::DepthMissing);
         return out;
     };
+    // The centre counts for the other fruits' clearance even if this one goes no further.
+    out.centre_m = Some(centre);
+    out.radius_m = Some(radius);
     let Some((q1, q1_away)) = growth_directions(k, centre, radius, out.p3_px) else {
         out.status = Some(PickStatus::DepthMissing);
         return out;
@@ -195,8 +198,6 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
             .map_or([bottom_kp.x, bottom_kp.y], |(u, v)| [u, v])
     };
     out.p3_m = Some(p3);
-    out.centre_m = Some(centre);
-    out.radius_m = Some(radius);
     out.q1 = Some(q1);
     out.q1_away = q1_away;
     out
@@ -223,16 +224,19 @@ fn radius_px(k: &Intrinsics, p3_m: [f64; 3], radius_m: f64) -> f64 {
 /// Picks every fruit of one frame: seed 001's steps with truss's depth rule, pedicel matching, cut point
 /// and reasons.
 ///
-/// 1. each fruit's P1, P2 and bottom keypoints must reach the confidence setting; lifted to 3D by eq. 1–2
+/// 1. each fruit's P1 and P2 must reach the confidence setting; the keypoints are lifted to 3D by eq. 1–2
 ///    with truss's depth rule (the median of on-fruit depths around each keypoint, module `depth`);
-/// 2. P3 = (P1 + P2) / 2; the fruit's centre (the side keypoints' midpoint, one radius and a bit behind
-///    the fruit's median depth); truss's growth vector q1 from the centre to P3 placed on the fruit's
-///    shape (`depth::growth_direction`) and the seed's from the bottom keypoint to P3, unit;
+/// 2. the fruit's centre (the side keypoints' midpoint, one radius and a bit behind the fruit's median
+///    depth); truss's growth vector q1 from the centre to P3 placed on the fruit's shape
+///    (`depth::growth_direction`); P3 = (P1 + P2) / 2, or where P1 or P2 has no depth, P3's ray on the
+///    fruit's shape (`depth::calyx_on_ray`); the seed's q1 from the bottom keypoint (where confident) to
+///    P3, unit;
 /// 3. each fruit's pedicel: the instance whose nearest pixel lies within the fruit's radius plus
 ///    `pedicel_search_m` of P3 and that grows out of the calyx side (`pedicel_side_min_cos`), nearest
 ///    first, each instance used once;
 /// 4. P4 from the pedicel's pixels whose colour is stem-green and whose depth agrees with the pedicel's
-///    median (the seed's fusion); the calyx's side (facing the camera or away) from the pedicel's 3D end,
+///    median (the seed's fusion; with `fill_pedicel_depth`, a pedicel in the depth camera's shadow takes
+///    P3's depth); the calyx's side (facing the camera or away) from the pedicel's 3D end,
 ///    which picks q1 between the two crossings of P3's ray with the fruit's shape;
 /// 5. the seed's P = (P3 + P4) / 2 in the image, lifted with the depth read straight from the map at P;
 ///    truss's cut point `cut_offset_m` above P3 along the pedicel's 3D centre line (moved from the visible

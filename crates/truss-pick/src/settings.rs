@@ -8,7 +8,8 @@ use crate::PickError;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PickSettings {
-    /// Keypoint confidence below which a keypoint the pipeline needs (P1, P2, the bottom) is not trusted:
+    /// Keypoint confidence below which a keypoint is not trusted (P1 and P2 are needed; the bottom and the
+    /// sides are used where trusted):
     /// 0.5, the threshold ultralytics itself draws pose keypoints at (`kpt_conf`'s default in its
     /// plotting), so what a user sees drawn is what truss uses.
     pub keypoint_confidence: f64,
@@ -46,8 +47,10 @@ pub struct PickSettings {
     /// Stem pixels must be at least this light, CIELAB L* (10): in deeper shadow (sRGB values under about
     /// 25) the sensor's noise decides the hue.
     pub stem_min_l_star: f64,
-    /// Fewest pixels of a pedicel that pass the colour and depth checks for it to count as seen: 12 (a
-    /// 3 mm pedicel at 0.3 m is about 9 px wide; fewer than a few rows of it give no direction).
+    /// Fewest pixels of a pedicel that pass the colour and depth checks (or, with `fill_pedicel_depth`,
+    /// the colour check) for it to count as seen: 6 (two or three rows of a 2–3 px wide pedicel at the
+    /// close-ups' 0.2–0.3 m, enough for a direction; on the tuning pick runs 21–23 the bundled models
+    /// picked 59.2% at 6 and 58.7% at 12, the oracle the same).
     pub min_pedicel_pixels: usize,
     /// Whether a pedicel with too few pixels of depth takes P3's depth (or that of its pixels that have
     /// one) for the rest: true (a pedicel behind the fruit's front lies in the depth camera's infrared

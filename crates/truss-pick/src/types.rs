@@ -143,9 +143,10 @@ pub struct PickInput<'a> {
 pub enum PickStatus {
     /// Every step succeeded: the cut point and cutter pose are set.
     Pickable,
-    /// A keypoint the growth vector needs (P1, P2, the bottom) is below the confidence setting.
+    /// P1 or P2, which give P3, is below the confidence setting.
     KeypointsNotConfident,
-    /// The fruit, P1 or P2 has no usable depth (the bottom's is needed only for the seed's q1).
+    /// The fruit has no usable depth, or no centre and growth vector from it (P1 or P2 without depth is
+    /// placed on the fruit's shape; the bottom's depth is needed only for the seed's q1).
     DepthMissing,
     /// No pedicel instance starts at this fruit's P3 (or every one near it went to a nearer fruit).
     NoPedicel,

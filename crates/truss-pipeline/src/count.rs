@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use truss_core::{Detection, Frame, FruitRecord, TupleRow};
-use truss_count::{CountConfig, CountSummary, Counter, TrussCounter, TrussRecord};
+use truss_count::{CountConfig, CountSummary, Counter, TrackBox, TrussCounter, TrussRecord};
 use truss_detect::Detector;
 use truss_io::{CountSummaryFile, FrameSource, IoError, MotRecord, MotWriter, count_files, round_to};
 use truss_metrics::{BoxesByFrame, Hypothesis};
@@ -30,8 +30,8 @@ pub struct CountOutcome {
 /// interrupted count leaves a folder that [`truss_io::check_count`] refuses. (Callers that take `--out`
 /// from a user check the folder first with [`truss_io::prepare_output`].)
 ///
-/// Steps: 1. per frame, detect, push to the counter (timed) and write the tracks' boxes; 2. finalise the
-/// tracks left; 3. write the trusses, their fruit and, last, the summary.
+/// Steps: 1. per frame, detect, push to the counter (timed) and collect the boxes of the tracks it ended;
+/// 2. finalise the tracks left; 3. write the track boxes, the trusses, their fruit and, last, the summary.
 ///
 /// # Errors
 /// A frame that cannot be read, a source without frames, a detector or counter failure, or an output
@@ -53,7 +53,7 @@ pub fn count_run(
     let counter = Box::new(TrussCounter::new(config.clone(), source.camera()));
     let mut lane = Lane::create(out, counter)?;
     let mut detections = Vec::new();
-    // 1. Detect, count and write each frame's track boxes.
+    // 1. Detect, count and collect the ended tracks' boxes.
     while let Some(frame) = source.next_frame() {
         let frame = frame?;
         detections.clear();
@@ -87,7 +87,7 @@ pub(crate) struct Lane {
     pub counter: Box<dyn Counter>,
     /// Every box released so far, written to tracks_mot.txt in frame order at the end (a track's boxes
     /// are released when it ends).
-    boxes: Vec<truss_count::TrackBox>,
+    boxes: Vec<TrackBox>,
     records: Vec<TrussRecord>,
     dir: PathBuf,
     /// Time spent in the counter's pushes.
@@ -128,10 +128,8 @@ impl Lane {
 
     /// Finalises the counter and writes the folder's tracks_mot.txt (by frame, then track id),
     /// tuples.csv and fruits.csv. Returns the totals, the counted trusses' rows by id, and the track
-    /// boxes by 1-based MOT frame.
-    pub fn finish(
-        mut self,
-    ) -> Result<(CountSummary, Vec<TupleRow>, BoxesByFrame<Hypothesis>), PipelineError> {
+    /// boxes as written.
+    pub fn finish(mut self) -> Result<(CountSummary, Vec<TupleRow>, Vec<TrackBox>), PipelineError> {
         let summary = self.counter.finish(&mut self.records);
         self.boxes.extend_from_slice(self.counter.frame_tracks());
         self.boxes.sort_by_key(|b| (b.frame, b.id));
@@ -147,14 +145,7 @@ impl Lane {
             .flat_map(|r| r.fruits.iter().copied())
             .collect();
         truss_io::write_counted_fruits(&self.dir.join(count_files::FRUITS), &fruits)?;
-        let mut tracks = BoxesByFrame::new();
-        for b in &self.boxes {
-            tracks.entry(b.frame + 1).or_default().push(Hypothesis {
-                id: b.id,
-                bbox: b.bbox,
-            });
-        }
-        Ok((summary, rows, tracks))
+        Ok((summary, rows, self.boxes))
     }
 }
 
@@ -162,7 +153,7 @@ impl Lane {
 ///
 /// # Errors
 /// The write fails.
-pub fn write_track_boxes(mot: &mut MotWriter, boxes: &[truss_count::TrackBox]) -> Result<(), PipelineError> {
+pub fn write_track_boxes(mot: &mut MotWriter, boxes: &[TrackBox]) -> Result<(), PipelineError> {
     for b in boxes {
         mot.write(&MotRecord {
             frame: b.frame + 1,
@@ -218,4 +209,16 @@ pub fn summary_file(
         odometry_correction_m: round_to(s.odometry_correction_m, 4),
         post_detection_fps: round_to(fps, 1),
     }
+}
+
+/// Track boxes as MOT hypotheses by 1-based frame, for scoring.
+pub(crate) fn boxes_by_frame(boxes: &[TrackBox]) -> BoxesByFrame<Hypothesis> {
+    let mut tracks = BoxesByFrame::new();
+    for b in boxes {
+        tracks.entry(b.frame + 1).or_default().push(Hypothesis {
+            id: b.id,
+            bbox: b.bbox,
+        });
+    }
+    tracks
 }
