@@ -55,7 +55,7 @@ pub struct ModelArgs {
     /// ORT_DYLIB_PATH).
     #[arg(long, default_value = "tract")]
     pub runtime: RuntimeKind,
-    /// Runtime threads (0 = all cores).
+    /// Runtime threads of each model (0 = half the cores each: the two models run side by side).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Class names replacing the pose model's `names` metadata, comma-separated, in class-id order.

@@ -29,8 +29,9 @@ pub const ANNOTATED_DIR: &str = "annotated";
 /// The picks file inside a pick output.
 pub const PICKS_FILE: &str = "picks.csv";
 
-/// What finds the fruit with their five keypoints in a frame: a pose model, or the oracle.
-pub trait FruitFinder {
+/// What finds the fruit with their five keypoints in a frame: a pose model, or the oracle. `Send`: it runs
+/// beside the pedicel finder ([`find_in_frame`]).
+pub trait FruitFinder: Send {
     /// Appends the fruit of `frame` to `out`.
     ///
     /// # Errors
@@ -38,8 +39,9 @@ pub trait FruitFinder {
     fn fruits(&mut self, frame: &Frame, out: &mut Vec<FruitDetection>) -> Result<(), PipelineError>;
 }
 
-/// What finds the pedicel instances in a frame: a segmentation model, the oracle, or nothing.
-pub trait PedicelFinder {
+/// What finds the pedicel instances in a frame: a segmentation model, the oracle, or nothing. `Send`: it
+/// runs beside the fruit finder ([`find_in_frame`]).
+pub trait PedicelFinder: Send {
     /// Appends the pedicels of `frame` to `out`.
     ///
     /// # Errors
@@ -404,6 +406,28 @@ pub fn camera_pose(frame: &Frame) -> CameraPose {
         .map_or_else(CameraPose::identity, |o| CameraPose::along_track(o.x_m))
 }
 
+/// Step 2 of a frame: its fruit into `found` and its pedicels into `masks`, found at once on two threads
+/// (tract runs each model on one core, so a pose and a seg model take the time of the slower).
+///
+/// # Errors
+/// Either finder's failure (the fruit finder's when both fail).
+pub fn find_in_frame(
+    fruits: &mut dyn FruitFinder,
+    pedicels: &mut dyn PedicelFinder,
+    frame: &Frame,
+    found: &mut Vec<FruitDetection>,
+    masks: &mut Vec<PedicelMask>,
+) -> Result<(), PipelineError> {
+    std::thread::scope(|s| {
+        let seg = s.spawn(|| pedicels.pedicels(frame, masks));
+        let pose = fruits.fruits(frame, found);
+        let seg = seg
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        pose.and(seg)
+    })
+}
+
 /// Runs every frame of `source` through `fruits`, `pedicels` and [`truss_pick::pick_frame`], writing
 /// `out/picks.csv` (last, whole or not at all) and `out/annotated/NNNNNN.png` for every
 /// `annotate_every`-th frame. `out` must exist (`truss_io::prepare_output` with `PICK_OUTPUT`).
@@ -446,8 +470,7 @@ pub fn pick_source(
         let t1 = Instant::now();
         found.clear();
         masks.clear();
-        fruits.fruits(&frame, &mut found)?;
-        pedicels.pedicels(&frame, &mut masks)?;
+        find_in_frame(fruits, pedicels, &frame, &mut found, &mut masks)?;
         // 3. Picking.
         let t2 = Instant::now();
         let input = PickInput {
@@ -560,5 +583,55 @@ mod tests {
         assert_eq!(masks.len(), 1);
         assert_eq!((masks[0].x, masks[0].y, masks[0].width), (3, 4, 2));
         assert_eq!(masks[0].pixels(10, 10).collect::<Vec<_>>(), vec![(3, 4)]);
+    }
+
+    /// A finder giving one fruit (or failing), and one giving one pedicel (or failing), to run side by side.
+    struct Fruits(bool);
+    impl FruitFinder for Fruits {
+        fn fruits(&mut self, _: &Frame, out: &mut Vec<FruitDetection>) -> Result<(), PipelineError> {
+            if self.0 {
+                return Err(PipelineError::Setting("the fruit finder failed".into()));
+            }
+            let names = vec!["fruit_mature".to_owned(), "fruit_immature".to_owned()];
+            out.extend(fruit_detections(&[object(1, TOMATO_KEYPOINTS)], &names)?);
+            Ok(())
+        }
+    }
+    struct Pedicels(bool);
+    impl PedicelFinder for Pedicels {
+        fn pedicels(&mut self, _: &Frame, out: &mut Vec<PedicelMask>) -> Result<(), PipelineError> {
+            if self.0 {
+                return Err(PipelineError::Setting("the pedicel finder failed".into()));
+            }
+            out.push(PedicelMask {
+                score: 0.5,
+                x: 0,
+                y: 0,
+                width: 1,
+                height: 1,
+                bits: vec![true],
+            });
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn both_finders_run_and_either_failure_is_the_frames() {
+        let frame = Frame {
+            index: 0,
+            timestamp_s: 0.0,
+            rgb: truss_core::RgbImage::new(4, 4, vec![0; 48]).unwrap(),
+            depth: None,
+            odometry: None,
+        };
+        let run = |f: bool, p: bool| {
+            let (mut found, mut masks) = (Vec::new(), Vec::new());
+            let r = find_in_frame(&mut Fruits(f), &mut Pedicels(p), &frame, &mut found, &mut masks);
+            (r.map_err(|e| e.to_string()), found.len(), masks.len())
+        };
+        assert_eq!(run(false, false), (Ok(()), 1, 1));
+        assert_eq!(run(false, true).0, Err("the pedicel finder failed".into()));
+        assert_eq!(run(true, false).0, Err("the fruit finder failed".into()));
+        assert_eq!(run(true, true).0, Err("the fruit finder failed".into()));
     }
 }

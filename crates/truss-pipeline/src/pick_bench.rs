@@ -86,8 +86,7 @@ pub fn pick_bench(
     while let Some(frame) = reader.next_frame() {
         let frame = frame?;
         let (mut f, mut p) = (Vec::new(), Vec::new());
-        fruits.fruits(&frame, &mut f)?;
-        pedicels.pedicels(&frame, &mut p)?;
+        crate::pick::find_in_frame(&mut *fruits, &mut *pedicels, &frame, &mut f, &mut p)?;
         held.push((frame, f, p));
     }
     let again: usize = held.iter().map(|h| h.1.len()).sum();

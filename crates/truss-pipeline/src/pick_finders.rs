@@ -53,7 +53,8 @@ pub struct FinderSpec {
     pub seg_model: ModelChoice,
     /// The models' runtime.
     pub runtime: RuntimeKind,
-    /// Runtime threads (0 = all cores).
+    /// Runtime threads of each model (0 = half the cores each: the pose and seg models run side by side,
+    /// [`crate::pick::find_in_frame`]).
     pub threads: usize,
     /// Class names replacing the pose model's `names` metadata.
     pub pose_names: Option<Vec<String>>,
@@ -145,9 +146,14 @@ fn load_model(
             s.conf
         )));
     }
+    let per_model = if s.threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| (n.get() / 2).max(1))
+    } else {
+        s.threads
+    };
     let config = YoloConfig {
         runtime: s.runtime,
-        threads: s.threads,
+        threads: per_model,
         decode: DecodeConfig {
             conf: s.conf,
             ..DecodeConfig::default()

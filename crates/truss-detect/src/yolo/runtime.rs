@@ -55,8 +55,8 @@ impl std::fmt::Display for RuntimeKind {
     }
 }
 
-/// A loaded model, ready to run on inputs of one size.
-pub trait Runtime {
+/// A loaded model, ready to run on inputs of one size; `Send`, so that two models run side by side.
+pub trait Runtime: Send {
     /// The input's `(width, height)` (`[1, 3, height, width]`).
     fn input_size(&self) -> (usize, usize);
     /// The output shapes, as the model declares them for that input.
