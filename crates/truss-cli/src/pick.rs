@@ -67,6 +67,10 @@ pub struct ModelArgs {
     /// The models' confidence threshold.
     #[arg(long, default_value_t = DecodeConfig::default().conf)]
     pub conf: f32,
+    /// Run the pose model on each frame once, not also on the frame mirrored (whose fruit are averaged
+    /// into the frame's: the pose model's time doubles, beside the seg model's)
+    #[arg(long)]
+    pub no_pose_mirror: bool,
 }
 
 impl ModelArgs {
@@ -79,6 +83,7 @@ impl ModelArgs {
             pose_names: self.pose_names.clone(),
             seg_names: self.seg_names.clone(),
             conf: self.conf,
+            pose_mirror: !self.no_pose_mirror,
         }
     }
 }

@@ -18,6 +18,7 @@ pub mod pick_bench;
 mod pick_draw;
 pub mod pick_eval;
 pub mod pick_finders;
+mod pick_models;
 pub mod pick_oracle;
 pub mod picture;
 pub mod read_bench;

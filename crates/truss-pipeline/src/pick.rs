@@ -9,8 +9,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use truss_core::{Camera, Frame, TOMATO_KEYPOINT_NAMES, TOMATO_KEYPOINTS};
-use truss_detect::yolo::{Layout, YoloModel, YoloObject, names_preview};
+use truss_core::{Camera, Frame};
 use truss_io::{AtomicFile, FrameSource, IoError, read_depth_png, read_rgb_image, write_rgb_png};
 pub use truss_pick::{
     CameraPose, FruitDetection, FruitPick, Keypoint, PedicelMask, PickInput, PickSettings, PickStatus,
@@ -18,11 +17,10 @@ pub use truss_pick::{
 
 use crate::PipelineError;
 pub use crate::pick_draw::annotate;
-
-/// Class names (any case, as a part of the name) a segmentation model's pedicel class goes by: the
-/// botanical names of a fruit's stem (pedicel; peduncle, used loosely for it in the picking literature)
-/// and the plain one (stem).
-pub const PEDICEL_NAMES: [&str; 3] = ["pedicel", "peduncle", "stem"];
+pub use crate::pick_models::{
+    PEDICEL_NAMES, PoseModel, SegModel, check_pose_model, check_seg_model, fruit_detections, merge_mirrored,
+    pedicel_class, pedicel_masks,
+};
 
 /// The folder of annotated frames inside a pick output.
 pub const ANNOTATED_DIR: &str = "annotated";
@@ -56,211 +54,6 @@ pub struct NoPedicels;
 
 impl PedicelFinder for NoPedicels {
     fn pedicels(&mut self, _: &Frame, _: &mut Vec<PedicelMask>) -> Result<(), PipelineError> {
-        Ok(())
-    }
-}
-
-/// The message for a pose model whose objects carry `found` keypoints.
-fn keypoint_count_message(found: usize) -> String {
-    format!(
-        "pose model gives {found} keypoints; truss needs {TOMATO_KEYPOINTS} ({})",
-        TOMATO_KEYPOINT_NAMES.join(", ")
-    )
-}
-
-/// Checks that `model` (loaded from `path`) is a pose model with seed 001's five keypoints.
-///
-/// # Errors
-/// [`PipelineError::Setting`]: a model of another layout (no keypoints), or a keypoint count other than
-/// five.
-pub fn check_pose_model(model: &YoloModel, path: &Path) -> Result<(), PipelineError> {
-    match model.layout() {
-        Layout::Pose { keypoints, .. } if keypoints == TOMATO_KEYPOINTS => Ok(()),
-        Layout::Pose { keypoints, .. } => Err(PipelineError::Setting(format!(
-            "{}: {}",
-            path.display(),
-            keypoint_count_message(keypoints)
-        ))),
-        other => Err(PipelineError::Setting(format!(
-            "{}: the pose model gives no keypoints (its outputs are the {} layout); truss pick needs an \
-             ultralytics pose model with {TOMATO_KEYPOINTS} keypoints ({})",
-            path.display(),
-            layout_name(other),
-            TOMATO_KEYPOINT_NAMES.join(", ")
-        ))),
-    }
-}
-
-/// The name of a layout in messages.
-fn layout_name(layout: Layout) -> &'static str {
-    match layout {
-        Layout::Detect { .. } => "detect",
-        Layout::V5 { .. } => "YOLOv5 detect",
-        Layout::Pose { .. } => "pose",
-        Layout::Seg { .. } => "seg",
-    }
-}
-
-/// The first class of `names` that names a pedicel ([`PEDICEL_NAMES`], any case), if any.
-#[must_use]
-pub fn pedicel_class(names: &[String]) -> Option<usize> {
-    names.iter().position(|n| {
-        let n = n.to_ascii_lowercase();
-        PEDICEL_NAMES.iter().any(|p| n.contains(p))
-    })
-}
-
-/// Checks that `model` (loaded from `path`) is a segmentation model with a pedicel class, and returns
-/// that class's id.
-///
-/// # Errors
-/// [`PipelineError::Setting`]: a model of another layout (no masks), or no class named like a pedicel.
-pub fn check_seg_model(model: &YoloModel, path: &Path) -> Result<usize, PipelineError> {
-    if !matches!(model.layout(), Layout::Seg { .. }) {
-        return Err(PipelineError::Setting(format!(
-            "{}: the seg model gives no masks (its outputs are the {} layout); truss pick needs an ultralytics \
-             seg model with a pedicel class",
-            path.display(),
-            layout_name(model.layout())
-        )));
-    }
-    pedicel_class(model.names()).ok_or_else(|| {
-        PipelineError::Setting(format!(
-            "{}: the seg model has no class named like pedicel, peduncle or stem (its classes: {}); give \
-             --seg-names to rename them",
-            path.display(),
-            names_preview(model.names())
-        ))
-    })
-}
-
-/// A pose model's objects as fruit: class, score, box and the five keypoints, each keypoint's confidence
-/// the model's visibility (1 for models without one).
-///
-/// # Errors
-/// [`PipelineError::Setting`] when an object's keypoint count is not five.
-pub fn fruit_detections(
-    objects: &[YoloObject],
-    names: &[String],
-) -> Result<Vec<FruitDetection>, PipelineError> {
-    objects
-        .iter()
-        .map(|o| {
-            if o.keypoints.len() != TOMATO_KEYPOINTS {
-                return Err(PipelineError::Setting(keypoint_count_message(o.keypoints.len())));
-            }
-            Ok(FruitDetection {
-                class_id: o.class_id,
-                class: names
-                    .get(o.class_id)
-                    .cloned()
-                    .unwrap_or_else(|| format!("class{}", o.class_id)),
-                score: o.score,
-                bbox: o.bbox,
-                keypoints: o
-                    .keypoints
-                    .iter()
-                    .map(|k| Keypoint {
-                        x: f64::from(k.x),
-                        y: f64::from(k.y),
-                        confidence: f64::from(k.visibility),
-                    })
-                    .collect(),
-            })
-        })
-        .collect()
-}
-
-/// A segmentation model's objects of class `pedicel_class` as pedicel masks (objects without a mask are
-/// skipped).
-#[must_use]
-pub fn pedicel_masks(objects: &[YoloObject], pedicel_class: usize) -> Vec<PedicelMask> {
-    objects
-        .iter()
-        .filter(|o| o.class_id == pedicel_class)
-        .filter_map(|o| {
-            let m = o.mask.as_ref()?;
-            Some(PedicelMask {
-                score: o.score,
-                x: m.x,
-                y: m.y,
-                width: m.width,
-                height: m.height,
-                bits: m.bits.clone(),
-            })
-        })
-        .collect()
-}
-
-/// An ultralytics pose model as a [`FruitFinder`].
-pub struct PoseModel {
-    model: YoloModel,
-    objects: Vec<YoloObject>,
-}
-
-impl PoseModel {
-    /// Wraps `model` (loaded from `path`, named in errors).
-    ///
-    /// # Errors
-    /// As [`check_pose_model`].
-    pub fn new(model: YoloModel, path: &Path) -> Result<Self, PipelineError> {
-        check_pose_model(&model, path)?;
-        Ok(Self {
-            model,
-            objects: Vec::new(),
-        })
-    }
-}
-
-impl FruitFinder for PoseModel {
-    fn fruits(&mut self, frame: &Frame, out: &mut Vec<FruitDetection>) -> Result<(), PipelineError> {
-        run_model(&mut self.model, frame, &mut self.objects)?;
-        out.extend(fruit_detections(&self.objects, self.model.names())?);
-        Ok(())
-    }
-}
-
-/// `model`'s objects in `frame` into `objects` (cleared first); an error names the frame.
-fn run_model(
-    model: &mut YoloModel,
-    frame: &Frame,
-    objects: &mut Vec<YoloObject>,
-) -> Result<(), PipelineError> {
-    objects.clear();
-    model
-        .detect(&frame.rgb, objects)
-        .map_err(|source| PipelineError::AtFrame {
-            frame: frame.index,
-            source,
-        })
-}
-
-/// An ultralytics seg model's pedicel class as a [`PedicelFinder`].
-pub struct SegModel {
-    model: YoloModel,
-    class: usize,
-    objects: Vec<YoloObject>,
-}
-
-impl SegModel {
-    /// Wraps `model` (loaded from `path`, named in errors).
-    ///
-    /// # Errors
-    /// As [`check_seg_model`].
-    pub fn new(model: YoloModel, path: &Path) -> Result<Self, PipelineError> {
-        let class = check_seg_model(&model, path)?;
-        Ok(Self {
-            model,
-            class,
-            objects: Vec::new(),
-        })
-    }
-}
-
-impl PedicelFinder for SegModel {
-    fn pedicels(&mut self, frame: &Frame, out: &mut Vec<PedicelMask>) -> Result<(), PipelineError> {
-        run_model(&mut self.model, frame, &mut self.objects)?;
-        out.extend(pedicel_masks(&self.objects, self.class));
         Ok(())
     }
 }
@@ -523,67 +316,6 @@ pub fn pick_source(
 mod tests {
     use super::*;
     use truss_core::BBox;
-    use truss_detect::yolo::{Keypoint as YoloKeypoint, Mask};
-
-    fn object(class_id: usize, keypoints: usize) -> YoloObject {
-        YoloObject {
-            class_id,
-            score: 0.8,
-            bbox: BBox::new(10.0, 10.0, 40.0, 40.0),
-            keypoints: (0..keypoints)
-                .map(|i| YoloKeypoint {
-                    x: i as f32,
-                    y: 2.0 * i as f32,
-                    visibility: 0.25,
-                })
-                .collect(),
-            mask: None,
-        }
-    }
-
-    #[test]
-    fn pose_objects_become_fruit_and_a_wrong_count_is_named() {
-        let names = vec!["fruit_mature".to_owned(), "fruit_immature".to_owned()];
-        let fruit = fruit_detections(&[object(1, 5)], &names).unwrap_or_default();
-        assert_eq!(fruit.len(), 1);
-        assert_eq!(fruit[0].class, "fruit_immature");
-        assert_eq!(
-            fruit[0].keypoints[3],
-            Keypoint {
-                x: 3.0,
-                y: 6.0,
-                confidence: 0.25
-            }
-        );
-        let e = fruit_detections(&[object(0, 17)], &names)
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
-        assert_eq!(
-            e,
-            "pose model gives 17 keypoints; truss needs 5 (p1, p2, bottom, left, right)"
-        );
-    }
-
-    #[test]
-    fn pedicel_classes_by_name_and_their_masks() {
-        let names = |n: &[&str]| n.iter().map(|s| (*s).to_owned()).collect::<Vec<_>>();
-        assert_eq!(pedicel_class(&names(&["fruit", "Tomato_Pedicel"])), Some(1));
-        assert_eq!(pedicel_class(&names(&["peduncle"])), Some(0));
-        assert_eq!(pedicel_class(&names(&["fruit", "leaf"])), None);
-        let mut with_mask = object(1, 0);
-        with_mask.mask = Some(Mask {
-            x: 3,
-            y: 4,
-            width: 2,
-            height: 1,
-            bits: vec![true, false],
-        });
-        let masks = pedicel_masks(&[object(1, 0), with_mask, object(0, 0)], 1);
-        assert_eq!(masks.len(), 1);
-        assert_eq!((masks[0].x, masks[0].y, masks[0].width), (3, 4, 2));
-        assert_eq!(masks[0].pixels(10, 10).collect::<Vec<_>>(), vec![(3, 4)]);
-    }
 
     /// A finder giving one fruit (or failing), and one giving one pedicel (or failing), to run side by side.
     struct Fruits(bool);
@@ -592,8 +324,13 @@ mod tests {
             if self.0 {
                 return Err(PipelineError::Setting("the fruit finder failed".into()));
             }
-            let names = vec!["fruit_mature".to_owned(), "fruit_immature".to_owned()];
-            out.extend(fruit_detections(&[object(1, TOMATO_KEYPOINTS)], &names)?);
+            out.push(FruitDetection {
+                class_id: 0,
+                class: "fruit_mature".into(),
+                score: 0.8,
+                bbox: BBox::new(0.0, 0.0, 2.0, 2.0),
+                keypoints: vec![Keypoint::default(); truss_core::TOMATO_KEYPOINTS],
+            });
             Ok(())
         }
     }

@@ -62,6 +62,8 @@ pub struct FinderSpec {
     pub seg_names: Option<Vec<String>>,
     /// The models' confidence threshold.
     pub conf: f32,
+    /// Whether the pose model also runs on each frame mirrored ([`crate::pick::merge_mirrored`]).
+    pub pose_mirror: bool,
 }
 
 /// Where each kind of input comes from, for messages and JSON.
@@ -204,7 +206,7 @@ pub fn finders(spec: &FinderSpec, run: Option<&Path>) -> Result<Finders, Pipelin
         }
         choice => {
             let (model, name, source) = load_model(choice, Task::Pose, spec, spec.pose_names.as_ref())?;
-            (Box::new(PoseModel::new(model, &name)?), source)
+            (Box::new(PoseModel::new(model, &name, spec.pose_mirror)?), source)
         }
     };
     let (pedicels, pedicel_source): (Box<dyn PedicelFinder>, _) = match &spec.seg_model {
