@@ -11,7 +11,7 @@ use truss_detect::DetectorSpec;
 use truss_io::{FrameSource, RunReader};
 use truss_metrics::{CountEvaluation, count_accuracy};
 
-use crate::count::{Lane, boxes_by_frame};
+use crate::count::{Lane, hypotheses_by_frame};
 use crate::{PipelineError, build_detector, default_max_depth_m, read_count_truth};
 
 /// One method's figures on one run.
@@ -106,7 +106,7 @@ pub fn compare_run(
             density_sampled = n;
         }
         let (summary, rows, boxes) = lane.finish()?;
-        let tracks = boxes_by_frame(&boxes);
+        let tracks = hypotheses_by_frame(boxes.iter().map(|b| (b.frame + 1, b.id, b.bbox)));
         let mut eval = truss_metrics::evaluate_count(&truth, &tracks, &rows, None);
         if !method.tracks() {
             // Density estimation has totals, not trusses: score its estimate.

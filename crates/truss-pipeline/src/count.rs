@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use truss_core::{Detection, Frame, FruitRecord, TupleRow};
+use truss_core::{BBox, Detection, Frame, FruitRecord, TupleRow};
 use truss_count::{CountConfig, CountSummary, Counter, TrackBox, TrussCounter, TrussRecord};
 use truss_detect::Detector;
 use truss_io::{CountSummaryFile, FrameSource, IoError, MotRecord, MotWriter, count_files, round_to};
@@ -211,14 +211,14 @@ pub fn summary_file(
     }
 }
 
-/// Track boxes as MOT hypotheses by 1-based frame, for scoring.
-pub(crate) fn boxes_by_frame(boxes: &[TrackBox]) -> BoxesByFrame<Hypothesis> {
+/// Track boxes `(1-based MOT frame, id, box)` as MOT hypotheses by frame, for scoring: a count's own
+/// boxes or those read back from its tracks_mot.txt.
+pub(crate) fn hypotheses_by_frame(
+    boxes: impl IntoIterator<Item = (u64, u64, BBox)>,
+) -> BoxesByFrame<Hypothesis> {
     let mut tracks = BoxesByFrame::new();
-    for b in boxes {
-        tracks.entry(b.frame + 1).or_default().push(Hypothesis {
-            id: b.id,
-            bbox: b.bbox,
-        });
+    for (frame, id, bbox) in boxes {
+        tracks.entry(frame).or_default().push(Hypothesis { id, bbox });
     }
     tracks
 }

@@ -75,13 +75,8 @@ pub fn score(
 ) -> Result<CountEvaluation, PipelineError> {
     truss_io::check_count(out, None)?;
     let truth = read_count_truth(run)?;
-    let mut tracks: BoxesByFrame<Hypothesis> = BTreeMap::new();
-    for r in truss_io::read_mot(&out.join(count_files::TRACKS))? {
-        tracks.entry(r.frame).or_default().push(Hypothesis {
-            id: r.id,
-            bbox: r.bbox,
-        });
-    }
+    let mot = truss_io::read_mot(&out.join(count_files::TRACKS))?;
+    let tracks = crate::count::hypotheses_by_frame(mot.into_iter().map(|r| (r.frame, r.id, r.bbox)));
     let counted = truss_io::read_tuples(&out.join(count_files::TUPLES))?;
     let detections = match detections {
         Some((_, min_score)) if !(0.0..=1.0).contains(&min_score) => {
