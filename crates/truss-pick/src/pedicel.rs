@@ -77,8 +77,9 @@ pub(crate) fn assign(
 /// `stem_max_a_star`, L* ≥ `stem_min_l_star`), those with a depth within `pedicel_depth_band_m` of the
 /// median of their depths. With `fill_pedicel_depth`, when fewer than `min_pedicel_pixels` are kept, the
 /// green pixels without depth join them at that median (the kept pixels lie within the band of it), or
-/// at `p3_depth_m` where none is kept: a pedicel behind the fruit's front lies in the depth camera's shadow (the infrared pair sees
-/// it from 5 cm to the side), and it leaves the calyx at P3's depth. Returns `(x, y, depth_m)` per pixel.
+/// at `p3_depth_m` where none is kept: a pedicel behind the fruit's front lies in the depth camera's
+/// shadow (the infrared pair sees it from 5 cm to the side), and it leaves the calyx at P3's depth.
+/// Returns `(x, y, depth_m)` per pixel.
 pub(crate) fn fuse(
     mask: &PedicelMask,
     rgb: &RgbImage,
@@ -94,18 +95,13 @@ pub(crate) fn fuse(
             (lab.a <= s.stem_max_a_star && lab.l >= s.stem_min_l_star).then(|| (x, y, depth.depth_m(x, y)))
         })
         .collect();
-    // 2. Those with a depth near the median of theirs.
+    // 2. Those with a depth near the median of theirs (none without a median: no pixel has depth).
     let mut depths: Vec<f64> = green.iter().filter_map(|p| p.2).collect();
     let m = median(&mut depths);
+    let near = |d: f64| m.is_some_and(|m| (d - m).abs() <= s.pedicel_depth_band_m);
     let mut kept: Vec<(u32, u32, f64)> = green
         .iter()
-        .filter_map(|&(x, y, d)| {
-            Some((
-                x,
-                y,
-                d.filter(|d| m.is_some_and(|m| (d - m).abs() <= s.pedicel_depth_band_m))?,
-            ))
-        })
+        .filter_map(|&(x, y, d)| d.filter(|&d| near(d)).map(|d| (x, y, d)))
         .collect();
     // 3. Too few: the ones in the depth camera's shadow filled.
     if s.fill_pedicel_depth && kept.len() < s.min_pedicel_pixels {

@@ -176,27 +176,22 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
     // 2b. P3 = (P1 + P2) / 2 (seed §III.D) from their depths; where either has none on the fruit (a
     //     keypoint on the silhouette or over a hole), where P3's ray meets the fruit's shape.
     let p3 = match (lift_one(TomatoKeypoint::P1), lift_one(TomatoKeypoint::P2)) {
-        (Some(a), Some(b)) => [0, 1, 2].map(|i| (a[i] + b[i]) / 2.0),
-        _ => {
-            let Some(p3) = calyx_on_ray(k, centre, radius, out.p3_px) else {
-                out.status = Some(PickStatus::DepthMissing);
-                return out;
-            };
-            p3
-        }
+        (Some(a), Some(b)) => Some([0, 1, 2].map(|i| (a[i] + b[i]) / 2.0)),
+        _ => calyx_on_ray(k, centre, radius, out.p3_px),
+    };
+    let Some(p3) = p3 else {
+        out.status = Some(PickStatus::DepthMissing);
+        return out;
     };
     // 2c. The seed's q1, from the bottom keypoint to P3, and the growth vector's start in the image.
-    let bottom_kp = keypoints[TomatoKeypoint::Bottom.index()];
-    let bottom = confident(TomatoKeypoint::Bottom)
-        .then(|| lift_one(TomatoKeypoint::Bottom))
-        .flatten();
-    out.q1_seed = bottom.and_then(|b| unit(sub(p3, b)));
-    out.base_px = if confident(TomatoKeypoint::Bottom) {
-        [bottom_kp.x, bottom_kp.y]
+    let bottom = keypoints[TomatoKeypoint::Bottom.index()];
+    let bottom_px = [bottom.x, bottom.y];
+    if confident(TomatoKeypoint::Bottom) {
+        out.q1_seed = lift_one(TomatoKeypoint::Bottom).and_then(|b| unit(sub(p3, b)));
+        out.base_px = bottom_px;
     } else {
-        k.project(centre)
-            .map_or([bottom_kp.x, bottom_kp.y], |(u, v)| [u, v])
-    };
+        out.base_px = k.project(centre).map_or(bottom_px, |(u, v)| [u, v]);
+    }
     out.p3_m = Some(p3);
     out.q1 = Some(q1);
     out.q1_away = q1_away;
