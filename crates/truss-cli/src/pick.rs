@@ -55,7 +55,7 @@ pub struct ModelArgs {
     /// ORT_DYLIB_PATH).
     #[arg(long, default_value = "tract")]
     pub runtime: RuntimeKind,
-    /// Runtime threads of each model (0 = half the cores each: the two models run side by side).
+    /// Runtime threads of each model (0 = the cores shared among the models: the two run side by side).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Class names replacing the pose model's `names` metadata, comma-separated, in class-id order.
@@ -68,7 +68,7 @@ pub struct ModelArgs {
     #[arg(long, default_value_t = DecodeConfig::default().conf)]
     pub conf: f32,
     /// Run the pose model on each frame once, not also on the frame mirrored (whose fruit are averaged
-    /// into the frame's: the pose model's time doubles, beside the seg model's)
+    /// into the frame's: the pose model's time doubles, beside the seg model's).
     #[arg(long)]
     pub no_pose_mirror: bool,
 }

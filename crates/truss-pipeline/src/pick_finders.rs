@@ -53,8 +53,8 @@ pub struct FinderSpec {
     pub seg_model: ModelChoice,
     /// The models' runtime.
     pub runtime: RuntimeKind,
-    /// Runtime threads of each model (0 = half the cores each: the pose and seg models run side by side,
-    /// [`crate::pick::find_in_frame`]).
+    /// Runtime threads of each model (0 = the cores shared among the models that run: the pose and seg
+    /// models run side by side, [`crate::pick::find_in_frame`]).
     pub threads: usize,
     /// Class names replacing the pose model's `names` metadata.
     pub pose_names: Option<Vec<String>>,
@@ -134,6 +134,20 @@ impl Task {
     }
 }
 
+/// Each model's runtime threads: `s.threads`, or for 0 the cores shared among the models `s` names (a
+/// pose and a seg model run side by side; an oracle or `none` takes no core).
+fn threads_per_model(s: &FinderSpec) -> usize {
+    if s.threads > 0 {
+        return s.threads;
+    }
+    let is_model = |c: &ModelChoice| matches!(c, ModelChoice::Bundled | ModelChoice::File(_));
+    let models = [&s.pose_model, &s.seg_model]
+        .into_iter()
+        .filter(|c| is_model(c))
+        .count();
+    std::thread::available_parallelism().map_or(1, |n| (n.get() / models.max(1)).max(1))
+}
+
 /// The model a file `choice` names, or else the bundled one of `task`, with its name for messages and
 /// its source.
 fn load_model(
@@ -148,14 +162,9 @@ fn load_model(
             s.conf
         )));
     }
-    let per_model = if s.threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| (n.get() / 2).max(1))
-    } else {
-        s.threads
-    };
     let config = YoloConfig {
         runtime: s.runtime,
-        threads: per_model,
+        threads: threads_per_model(s),
         decode: DecodeConfig {
             conf: s.conf,
             ..DecodeConfig::default()

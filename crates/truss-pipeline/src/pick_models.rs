@@ -205,15 +205,16 @@ fn mirror_image(rgb: &truss_core::RgbImage) -> truss_core::RgbImage {
             }
         }
     }
-    truss_core::RgbImage::new(rgb.width(), rgb.height(), data).unwrap_or_else(|_| rgb.clone())
+    truss_core::RgbImage::new(rgb.width(), rgb.height(), data)
+        .unwrap_or_else(|_| unreachable!("the same size as rgb"))
 }
 
 /// Test-time mirroring (ultralytics' `augment`, its flip half): the fruit found in the mirrored frame, its
 /// boxes and keypoints mirrored back over an image `width` wide (pixel-centre frame) and the keypoints
 /// re-ordered by [`TOMATO_FLIP_IDX`] (the left calyx point of the mirror is the right one), are averaged
 /// into the frame's fruit they overlap by more than [`MIRROR_MATCH_IOU`] (box, score, keypoints and their
-/// confidences); fruit seen in one view only stay as they are. Two looks at each fruit halve the
-/// keypoints' independent errors.
+/// confidences); fruit seen in one view only stay as they are. Averaging two looks halves the variance
+/// of the keypoints' independent errors.
 pub fn merge_mirrored(objects: &mut [YoloObject], mirrored: &mut [YoloObject], width: u32) {
     let last = width.saturating_sub(1) as f32;
     // 1. The mirrored view's fruit, back in the frame.
