@@ -5,7 +5,8 @@
     python tools/train/train.py --data /tmp/yolo/train --val /tmp/yolo/val --imgsz 288 480 \
         --minutes 40 --out /tmp/truss-det/ckpt.pt
 
-The learning rate follows a cosine over the time budget, so the run ends when the budget does.
+The learning rate follows a cosine over the time budget, so the run ends when the budget does (or, with
+`--iters N`, over N iterations: runs that compare recipes on a shared machine then do the same work).
 Letterboxed images are cached once as a numpy array (`--cache`), so PNGs are decoded once.
 A run can start from a checkpoint (`--init`) or from an ONNX file `export.py` wrote (`--init-onnx`, e.g.
 the bundled model: its folded BatchNorms are unfolded so that training continues from its function).
@@ -91,6 +92,7 @@ def main():
     ap.add_argument("--imgsz", nargs=2, type=int, default=[288, 480], metavar=("H", "W"))
     ap.add_argument("--cache", default="/tmp/truss-det/cache", help="folder of the letterboxed-image caches")
     ap.add_argument("--minutes", type=float, default=40.0, help="training time budget")
+    ap.add_argument("--iters", type=int, default=0, help="train this many iterations instead (the cosine over them; 0: the time budget)")
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--threads", type=int, default=2)
@@ -164,7 +166,7 @@ def main():
         perm = rng.permutation(n)
         epoch += 1
         for bi in range(0, n - args.batch + 1, args.batch):
-            frac = (time.time() - start) / budget
+            frac = it / args.iters if args.iters > 0 else (time.time() - start) / budget
             if frac >= 1.0:
                 done = True
                 break

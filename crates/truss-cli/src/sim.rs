@@ -75,6 +75,21 @@ pub struct RandomiseArgs {
     /// With --export-yolo: largest sensor-noise standard deviation, 8-bit levels.
     #[arg(long, default_value_t = 0.0)]
     dr_noise: f64,
+    /// With --export-yolo: largest log gain at the image's edge of light from one side, in a random
+    /// direction (0.4: one side about 0.67x, the other 1.5x as bright).
+    #[arg(long, default_value_t = 0.0)]
+    dr_light: f64,
+    /// With --export-yolo: largest standard deviation of a smooth random log gain over cells of 8–48 px
+    /// (mottled skin and leaves, uneven light).
+    #[arg(long, default_value_t = 0.0)]
+    dr_texture: f64,
+    /// With --export-yolo: most distractors per image (bars and discs of greenhouse colours, painted
+    /// clear of every labelled object).
+    #[arg(long, default_value_t = 0)]
+    dr_distractors: u32,
+    /// With --export-yolo: worst JPEG quality, drawn in [Q, 95] per image; 0 for none.
+    #[arg(long, default_value_t = 0)]
+    dr_jpeg: u8,
 }
 
 impl RandomiseArgs {
@@ -85,6 +100,10 @@ impl RandomiseArgs {
             saturation: self.dr_saturation,
             blur_px: self.dr_blur_px,
             noise: self.dr_noise,
+            light: self.dr_light,
+            texture: self.dr_texture,
+            distractors: self.dr_distractors,
+            jpeg: self.dr_jpeg,
         }
     }
 }

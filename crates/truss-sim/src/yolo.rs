@@ -282,9 +282,12 @@ impl Simulation {
                 .map(|p| {
                     let (rgb, labels) = self.task_labels(p, task, shrink);
                     let stem = self.export_stem(p.index);
+                    let small = shrink_image(&rgb, shrink);
+                    let avoid = labelled_extents(&labels, task, small.width(), small.height());
                     let image = self
                         .randomise
-                        .apply(&shrink_image(&rgb, shrink), self.config.seed, p.index);
+                        .apply(&small, self.config.seed, p.index, &avoid)
+                        .map_err(SimError::Config)?;
                     truss_io::write_rgb_png(&dirs[0].join(format!("{stem}.png")), &image)?;
                     write_lines(&dirs[1].join(format!("{stem}.txt")), &labels.keep)?;
                     write_lines(&dirs[2].join(format!("{stem}.txt")), &labels.ignore)?;
@@ -364,6 +367,41 @@ impl Simulation {
     }
 }
 
+/// Every kept and ignored object's box `[x0, y0, x1, y1]` in the pixels of a `width` x `height` image, read
+/// back from its label lines (a seg task's kept lines are polygons; every other line is `cls cx cy w h`).
+fn labelled_extents(labels: &TaskLabels, task: Task, width: u32, height: u32) -> Vec<[f64; 4]> {
+    let (w, h) = (f64::from(width), f64::from(height));
+    let numbers = |line: &String| -> Vec<f64> {
+        line.split_whitespace()
+            .skip(1)
+            .filter_map(|v| v.parse().ok())
+            .collect()
+    };
+    let polygons = labels.keep.iter().filter(|_| task == Task::Seg).map(numbers);
+    let boxes = labels
+        .keep
+        .iter()
+        .filter(|_| task != Task::Seg)
+        .chain(&labels.ignore)
+        .map(numbers);
+    let from_polygon = polygons.filter_map(|v| {
+        let (xs, ys) = (v.iter().step_by(2), v.iter().skip(1).step_by(2));
+        let (x0, x1) = xs.fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        let (y0, y1) = ys.fold((f64::MAX, f64::MIN), |(a, b), &y| (a.min(y), b.max(y)));
+        (x0 <= x1 && y0 <= y1).then_some([x0 * w, y0 * h, x1 * w, y1 * h])
+    });
+    let from_box = boxes.filter_map(|v| {
+        let [cx, cy, bw, bh] = v.get(..4)?.try_into().ok()?;
+        Some([
+            (cx - bw / 2.0) * w,
+            (cy - bh / 2.0) * h,
+            (cx + bw / 2.0) * w,
+            (cy + bh / 2.0) * h,
+        ])
+    });
+    from_polygon.chain(from_box).collect()
+}
+
 /// The label lines of one exported frame.
 #[derive(Debug, Default)]
 struct TaskLabels {
@@ -376,6 +414,27 @@ struct TaskLabels {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    #[test]
+    fn labelled_extents_read_boxes_and_polygons_back_in_pixels() {
+        let labels = TaskLabels {
+            keep: vec!["0 0.1 0.2 0.3 0.2 0.4 0.5".into()],
+            ignore: vec!["0 0.5 0.5 0.2 0.4".into()],
+            per_class: [1, 0, 0],
+        };
+        let seg = labelled_extents(&labels, Task::Seg, 100, 50);
+        let close = |a: [f64; 4], b: [f64; 4]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9);
+        assert!(close(seg[0], [10.0, 10.0, 40.0, 25.0]), "{seg:?}");
+        assert!(close(seg[1], [40.0, 15.0, 60.0, 35.0]), "{seg:?}");
+        // Other tasks' kept lines are boxes too (a pose line's keypoints follow its box).
+        let labels = TaskLabels {
+            keep: vec!["2 0.5 0.5 0.2 0.4 0.45 0.4 2".into()],
+            ..labels
+        };
+        let pose = labelled_extents(&labels, Task::Pose, 100, 50);
+        assert_eq!(pose.len(), 2);
+        assert!(close(pose[0], [40.0, 15.0, 60.0, 35.0]), "{pose:?}");
+    }
 
     #[test]
     fn labels_round_trip_through_their_lines_and_pixels() {

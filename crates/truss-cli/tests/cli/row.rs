@@ -469,6 +469,14 @@ fn export_randomisation_changes_images_not_labels() {
             "1.5",
             "--dr-noise",
             "3",
+            "--dr-light",
+            "0.3",
+            "--dr-texture",
+            "0.1",
+            "--dr-distractors",
+            "3",
+            "--dr-jpeg",
+            "50",
         ],
     );
     let mut stems: Vec<String> = std::fs::read_dir(plain.join("labels"))
@@ -488,8 +496,8 @@ fn export_randomisation_changes_images_not_labels() {
         "sim",
         "--out",
         temp_dir("dr-run").to_str().unwrap(),
-        "--dr-noise",
-        "2",
+        "--dr-jpeg",
+        "60",
     ]);
     let err = text(&o).1;
     assert!(
@@ -507,6 +515,12 @@ fn export_randomisation_changes_images_not_labels() {
     let err = text(&o).1;
     assert!(
         !o.status.success() && err.contains("--dr-saturation") && err.lines().count() == 1,
+        "{err}"
+    );
+    let o = truss(&["sim", "--export-yolo", d.to_str().unwrap(), "--dr-jpeg", "99"]);
+    let err = text(&o).1;
+    assert!(
+        !o.status.success() && err.contains("--dr-jpeg") && err.lines().count() == 1,
         "{err}"
     );
 }
