@@ -75,8 +75,8 @@ pub struct RandomiseArgs {
     /// With --export-yolo: largest sensor-noise standard deviation, 8-bit levels.
     #[arg(long, default_value_t = 0.0)]
     dr_noise: f64,
-    /// With --export-yolo: largest log gain at the image's edge of light from one side, in a random
-    /// direction (0.4: one side about 0.67x, the other 1.5x as bright).
+    /// With --export-yolo: largest log gain of light from one side in a random direction, reached half
+    /// the image's diagonal from its centre (0.4: 0.67x there on one side, 1.5x on the other).
     #[arg(long, default_value_t = 0.0)]
     dr_light: f64,
     /// With --export-yolo: largest standard deviation of a smooth random log gain over cells of 8–48 px

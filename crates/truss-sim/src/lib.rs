@@ -55,6 +55,9 @@ pub enum SimError {
     /// Writing the run failed.
     #[error(transparent)]
     Io(#[from] IoError),
+    /// An exported image could not be randomised (its JPEG step failed to encode or decode it).
+    #[error("randomising an exported image: {0}")]
+    Randomise(String),
 }
 
 /// One frame the robot records: when, where it truly is, and what its odometry says.

@@ -32,6 +32,11 @@ const DISTRACTOR_TRIES: usize = 20;
 const DISTRACTOR_LONG: (f64, f64) = (0.05, 0.4);
 /// Its short side as a share of its long one: a string to a square tray.
 const DISTRACTOR_ASPECT: (f64, f64) = (0.03, 1.0);
+/// The share of distractors that are discs rather than bars: most greenhouse clutter is straight (pipes,
+/// strings, tray edges), some round (pots, lamps, labels).
+const DISTRACTOR_DISC_SHARE: f64 = 0.3;
+/// A distractor's shade, times its palette colour: in shadow to lit a little brighter.
+const DISTRACTOR_SHADE: (f64, f64) = (0.7, 1.1);
 
 /// How strongly each step varies; all zero (the default) leaves images as rendered.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -47,8 +52,8 @@ pub struct Randomise {
     pub blur_px: f64,
     /// Largest sensor-noise standard deviation, 8-bit levels (drawn in `[0, noise]`).
     pub noise: f64,
-    /// Largest log gain at the image's edge of light from one side (drawn in `[0, light]`; 0.4: one side
-    /// about 0.67x, the other 1.5x as bright).
+    /// Largest log gain of light from one side, reached half the image's diagonal from its centre along
+    /// the light's direction (drawn in `[0, light]`; 0.4: 0.67x there on one side, 1.5x on the other).
     pub light: f64,
     /// Largest standard deviation of the texture's log gain (drawn in `[0, texture]`).
     pub texture: f64,
@@ -85,12 +90,9 @@ impl Randomise {
             ("--dr-saturation", self.saturation),
             ("--dr-blur-px", self.blur_px),
             ("--dr-noise", self.noise),
+            ("--dr-light", self.light),
+            ("--dr-texture", self.texture),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{flag} {v}: a number of at least 0 is needed"));
-            }
-        }
-        for (flag, v) in [("--dr-light", self.light), ("--dr-texture", self.texture)] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{flag} {v}: a number of at least 0 is needed"));
             }
@@ -108,7 +110,7 @@ impl Randomise {
     }
 
     fn draws(&self, seed: u64, image: u64) -> Draws {
-        let mut rng = Rng::new(seed ^ image.wrapping_mul(0x9E37_79B9_7F4A_7C15), RANDOMISE_STREAM);
+        let mut rng = Rng::new(image_seed(seed, image), RANDOMISE_STREAM);
         let exposure = (self.exposure * rng.normal()).exp();
         let gains = [0; 3].map(|_| (self.cast * rng.normal()).exp() * exposure);
         Draws {
@@ -136,7 +138,7 @@ impl Randomise {
             return Ok(img.clone());
         }
         let d = self.draws(seed, image);
-        let mut later = Rng::new(seed ^ image.wrapping_mul(0x9E37_79B9_7F4A_7C15), LATER_STREAM);
+        let mut later = Rng::new(image_seed(seed, image), LATER_STREAM);
         let (w, h) = (img.width() as usize, img.height() as usize);
         let mut px: Vec<f64> = img.as_slice().iter().map(|&v| f64::from(v)).collect();
         // 1. Distractors where no labelled object is.
@@ -194,6 +196,12 @@ impl Randomise {
             .floor();
         jpeg_round_trip(&out, (q as u8).min(JPEG_BEST_QUALITY))
     }
+}
+
+/// The seed of image `image`'s draws in the run with `seed` (the golden-ratio multiplier spreads
+/// neighbouring frame indices over the seed's bits).
+fn image_seed(seed: u64, image: u64) -> u64 {
+    seed ^ image.wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 /// `img` encoded as a JPEG of `quality` and decoded again.
@@ -256,9 +264,9 @@ fn paint_distractors(px: &mut [f64], w: usize, h: usize, avoid: &[[f64; 4]], mos
             let short = (long * rng.uniform(DISTRACTOR_ASPECT.0, DISTRACTOR_ASPECT.1)).max(1.0);
             let (cx, cy) = (rng.uniform(0.0, w as f64), rng.uniform(0.0, h as f64));
             let angle = std::f64::consts::PI * rng.unit();
-            let disc = rng.unit() < 0.3;
+            let disc = rng.unit() < DISTRACTOR_DISC_SHARE;
             let base = PALETTE[(rng.unit() * PALETTE.len() as f64) as usize % PALETTE.len()];
-            let shade = rng.uniform(0.7, 1.1);
+            let shade = rng.uniform(DISTRACTOR_SHADE.0, DISTRACTOR_SHADE.1);
             // The shape's box, rotated: clear of every labelled object or tried again.
             let (ca, sa) = (angle.cos().abs(), angle.sin().abs());
             let (ex, ey) = (long * ca + short * sa, long * sa + short * ca);

@@ -283,11 +283,16 @@ impl Simulation {
                     let (rgb, labels) = self.task_labels(p, task, shrink);
                     let stem = self.export_stem(p.index);
                     let small = shrink_image(&rgb, shrink);
-                    let avoid = labelled_extents(&labels, task, small.width(), small.height());
+                    // Distractors alone need the objects' boxes.
+                    let avoid = if self.randomise.distractors > 0 {
+                        labelled_extents(&labels, task, small.width(), small.height())
+                    } else {
+                        Vec::new()
+                    };
                     let image = self
                         .randomise
                         .apply(&small, self.config.seed, p.index, &avoid)
-                        .map_err(SimError::Config)?;
+                        .map_err(SimError::Randomise)?;
                     truss_io::write_rgb_png(&dirs[0].join(format!("{stem}.png")), &image)?;
                     write_lines(&dirs[1].join(format!("{stem}.txt")), &labels.keep)?;
                     write_lines(&dirs[2].join(format!("{stem}.txt")), &labels.ignore)?;
