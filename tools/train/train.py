@@ -34,6 +34,27 @@ REAL_CLASSES = {0: 2, 1: 1}
 CALIB_IMAGES = 32
 
 
+def place(img: torch.Tensor, boxes: np.ndarray, ign: np.ndarray, s: float, h: int, w: int, rng: np.random.Generator):
+    """`img` scaled by `s` onto an h x w canvas of the letterbox grey at a random offset (cropped where it
+    is larger), its boxes moved with it: a box keeping under half its area is ignored instead."""
+    nh, nw = int(round(img.shape[1] * s)), int(round(img.shape[2] * s))
+    z = F.interpolate(img[None], size=(nh, nw), mode="bilinear", align_corners=False)[0]
+    ox = int(rng.integers(min(0, w - nw), max(0, w - nw) + 1))
+    oy = int(rng.integers(min(0, h - nh), max(0, h - nh) + 1))
+    canvas = torch.full((3, h, w), td.PAD_VALUE / 255.0)
+    sx0, sy0 = max(0, -ox), max(0, -oy)
+    dx0, dy0 = max(0, ox), max(0, oy)
+    cw, ch = min(nw - sx0, w - dx0), min(nh - sy0, h - dy0)
+    canvas[:, dy0 : dy0 + ch, dx0 : dx0 + cw] = z[:, sy0 : sy0 + ch, sx0 : sx0 + cw]
+    boxes, ign = boxes.copy(), ign.copy()
+    for b in (boxes, ign):
+        b[:, 1:] = b[:, 1:] * s
+        b[:, [1, 3]] += ox
+        b[:, [2, 4]] += oy
+    (boxes, cut), (kept_ign, cut_ign) = clip_boxes(boxes, 0, 0, w, h), clip_boxes(ign, 0, 0, w, h)
+    return canvas, boxes, np.concatenate([kept_ign, cut, cut_ign])
+
+
 def augment(img: torch.Tensor, boxes: np.ndarray, ign: np.ndarray, rng: np.random.Generator):
     """One image [3, H, W] in 0..1 with boxes [k, 5]: flip, zoom/shift, then `td.colour_jitter`."""
     _, h, w = img.shape
@@ -44,30 +65,49 @@ def augment(img: torch.Tensor, boxes: np.ndarray, ign: np.ndarray, rng: np.rando
             b[:, [1, 3]] = w - b[:, [3, 1]]
     if rng.random() < 0.5:  # zoom in or out about a random point, padding with the letterbox grey
         s = float(np.exp(rng.uniform(np.log(0.7), np.log(2.0))))
-        nh, nw = int(round(h * s)), int(round(w * s))
-        z = F.interpolate(img[None], size=(nh, nw), mode="bilinear", align_corners=False)[0]
-        ox = int(rng.integers(min(0, w - nw), max(0, w - nw) + 1))
-        oy = int(rng.integers(min(0, h - nh), max(0, h - nh) + 1))
-        canvas = torch.full_like(img, td.PAD_VALUE / 255.0)
-        sx0, sy0 = max(0, -ox), max(0, -oy)
-        dx0, dy0 = max(0, ox), max(0, oy)
-        cw, ch = min(nw - sx0, w - dx0), min(nh - sy0, h - dy0)
-        canvas[:, dy0 : dy0 + ch, dx0 : dx0 + cw] = z[:, sy0 : sy0 + ch, sx0 : sx0 + cw]
-        img = canvas
-        out = []
-        for b in (boxes, ign):
-            b[:, 1:] = b[:, 1:] * s
-            b[:, [1, 3]] += ox
-            b[:, [2, 4]] += oy
-            area0 = (b[:, 3] - b[:, 1]) * (b[:, 4] - b[:, 2])
-            b[:, [1, 3]] = b[:, [1, 3]].clip(0, w)
-            b[:, [2, 4]] = b[:, [2, 4]].clip(0, h)
-            area1 = (b[:, 3] - b[:, 1]) * (b[:, 4] - b[:, 2])
-            keep = (area1 > 0.5 * np.maximum(area0, 1e-6)) & (b[:, 3] - b[:, 1] > 2) & (b[:, 4] - b[:, 2] > 2)
-            out.append((b[keep], b[~keep & (area1 > 0)]))
-        boxes = out[0][0]
-        ign = np.concatenate([out[1][0], out[0][1], out[1][1]])
+        img, boxes, ign = place(img, boxes, ign, s, h, w, rng)
     return td.colour_jitter(img, rng), boxes, ign
+
+
+def clip_boxes(b: np.ndarray, x0: float, y0: float, x1: float, y1: float):
+    """Boxes [k, 5] clipped to a window: (those keeping over half their area, the other parts left in it)."""
+    area0 = (b[:, 3] - b[:, 1]) * (b[:, 4] - b[:, 2])
+    c = b.copy()
+    c[:, [1, 3]] = c[:, [1, 3]].clip(x0, x1)
+    c[:, [2, 4]] = c[:, [2, 4]].clip(y0, y1)
+    area1 = (c[:, 3] - c[:, 1]) * (c[:, 4] - c[:, 2])
+    keep = (area1 > 0.5 * np.maximum(area0, 1e-6)) & (c[:, 3] - c[:, 1] > 2) & (c[:, 4] - c[:, 2] > 2)
+    return c[keep], c[~keep & (area1 > 0)]
+
+
+def mosaic(images, boxes, ignores, picks, rng: np.random.Generator):
+    """Four cached images [H, W, 3] (uint8) tiled about a random centre, each scaled by 0.5-1 and cropped at
+    random into its quadrant (ultralytics' mosaic, on one canvas of the input size): new neighbours and
+    scales for the few real photos. Returns ([3, H, W] in 0..1, boxes, ignored boxes)."""
+    h, w = images[picks[0]].shape[:2]
+    xc, yc = int(rng.uniform(0.3, 0.7) * w), int(rng.uniform(0.3, 0.7) * h)
+    canvas = torch.full((3, h, w), td.PAD_VALUE / 255.0)
+    kept, ign = [], []
+    for q, i in enumerate(picks):
+        qx0, qy0 = (0, xc)[q % 2], (0, yc)[q // 2]
+        qw, qh = (xc, w - xc)[q % 2], (yc, h - yc)[q // 2]
+        s = float(rng.uniform(0.5, 1.0))
+        nh, nw = int(round(h * s)), int(round(w * s))
+        img = torch.from_numpy(images[i]).permute(2, 0, 1).float() / 255.0
+        img = F.interpolate(img[None], size=(nh, nw), mode="bilinear", align_corners=False, antialias=True)[0]
+        sx = int(rng.integers(0, max(0, nw - qw) + 1))
+        sy = int(rng.integers(0, max(0, nh - qh) + 1))
+        cw, ch = min(qw, nw - sx), min(qh, nh - sy)
+        canvas[:, qy0 : qy0 + ch, qx0 : qx0 + cw] = img[:, sy : sy + ch, sx : sx + cw]
+        for src, dst in ((boxes[i], kept), (ignores[i], ign)):
+            b = src.copy()
+            b[:, 1:] *= s
+            b[:, [1, 3]] += qx0 - sx
+            b[:, [2, 4]] += qy0 - sy
+            k, rest = clip_boxes(b, qx0, qy0, qx0 + cw, qy0 + ch)
+            dst.append(k)
+            ign.append(rest)
+    return canvas, np.concatenate(kept), np.concatenate(ign)
 
 
 def evaluate(model, data, bs=16):
@@ -104,6 +144,7 @@ def main():
     ap.add_argument("--warmup", type=int, default=40, help="warm-up iterations")
     ap.add_argument("--real", default=None, help="tomato-plant-factory folder (images/, labels_yolo/: green, red)")
     ap.add_argument("--real-repeat", type=int, default=20, help="times each real photo is seen per pass over the sim data's share")
+    ap.add_argument("--real-mosaic", type=float, default=0.0, help="share of real samples made a mosaic of four real photos")
     ap.add_argument("--folds", type=int, default=0, help="split the real photos into this many folds (by image, sorted names)")
     ap.add_argument("--fold", type=int, default=-1, help="the fold held out of training (-1: none)")
     ap.add_argument("--seed", type=int, default=0)
@@ -179,8 +220,13 @@ def main():
             imgs, gts, igns = [], [], []
             lab = [labelled[i] for i in idx]
             for i in idx:
-                x = torch.from_numpy(train["images"][i]).permute(2, 0, 1).float() / 255.0
-                x, b, ig = augment(x, train["boxes"][i], train["ignore"][i], rng)
+                if args.real_mosaic > 0 and i >= n_sim and rng.random() < args.real_mosaic:
+                    picks = [i] + list(rng.integers(n_sim, n, 3))
+                    x, b, ig = mosaic(train["images"], train["boxes"], train["ignore"], picks, rng)
+                    x, b, ig = augment(x, b, ig, rng)
+                else:
+                    x = torch.from_numpy(train["images"][i]).permute(2, 0, 1).float() / 255.0
+                    x, b, ig = augment(x, train["boxes"][i], train["ignore"][i], rng)
                 imgs.append(x)
                 gts.append(torch.from_numpy(np.ascontiguousarray(b, dtype=np.float32)))
                 igns.append(torch.from_numpy(np.ascontiguousarray(ig, dtype=np.float32)))
