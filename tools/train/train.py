@@ -32,6 +32,19 @@ REAL_CLASSES = {0: 2, 1: 1}
 # check_init_onnx.py found training mode within 1.2e-3 px of the exported model; 32 is twice that, still
 # one batch on the CPU.
 CALIB_IMAGES = 32
+# A mosaic's centre, as a share of each side: every quarter keeps at least 30% of the side, no sliver.
+MOSAIC_CENTRE = (0.3, 0.7)
+# A mosaic tile's scale: half to all of the cached photo's size (ultralytics' default scale gain, 0.5).
+MOSAIC_SCALE = (0.5, 1.0)
+
+
+def moved(b: np.ndarray, s: float, dx: float, dy: float) -> np.ndarray:
+    """A copy of boxes [k, 5] (cls, x1, y1, x2, y2) scaled by `s` about the origin, then shifted by (dx, dy)."""
+    b = b.copy()
+    b[:, 1:] *= s
+    b[:, [1, 3]] += dx
+    b[:, [2, 4]] += dy
+    return b
 
 
 def place(img: torch.Tensor, boxes: np.ndarray, ign: np.ndarray, s: float, h: int, w: int, rng: np.random.Generator):
@@ -46,11 +59,7 @@ def place(img: torch.Tensor, boxes: np.ndarray, ign: np.ndarray, s: float, h: in
     dx0, dy0 = max(0, ox), max(0, oy)
     cw, ch = min(nw - sx0, w - dx0), min(nh - sy0, h - dy0)
     canvas[:, dy0 : dy0 + ch, dx0 : dx0 + cw] = z[:, sy0 : sy0 + ch, sx0 : sx0 + cw]
-    boxes, ign = boxes.copy(), ign.copy()
-    for b in (boxes, ign):
-        b[:, 1:] = b[:, 1:] * s
-        b[:, [1, 3]] += ox
-        b[:, [2, 4]] += oy
+    boxes, ign = moved(boxes, s, ox, oy), moved(ign, s, ox, oy)
     (boxes, cut), (kept_ign, cut_ign) = clip_boxes(boxes, 0, 0, w, h), clip_boxes(ign, 0, 0, w, h)
     return canvas, boxes, np.concatenate([kept_ign, cut, cut_ign])
 
@@ -81,17 +90,17 @@ def clip_boxes(b: np.ndarray, x0: float, y0: float, x1: float, y1: float):
 
 
 def mosaic(images, boxes, ignores, picks, rng: np.random.Generator):
-    """Four cached images [H, W, 3] (uint8) tiled about a random centre, each scaled by 0.5-1 and cropped at
-    random into its quadrant (ultralytics' mosaic, on one canvas of the input size): new neighbours and
+    """Four cached images [H, W, 3] (uint8) tiled about a random centre, each scaled by `MOSAIC_SCALE` and
+    cropped at random into its quadrant (ultralytics' mosaic, on one canvas of the input size): new neighbours and
     scales for the few real photos. Returns ([3, H, W] in 0..1, boxes, ignored boxes)."""
     h, w = images[picks[0]].shape[:2]
-    xc, yc = int(rng.uniform(0.3, 0.7) * w), int(rng.uniform(0.3, 0.7) * h)
+    xc, yc = int(rng.uniform(*MOSAIC_CENTRE) * w), int(rng.uniform(*MOSAIC_CENTRE) * h)
     canvas = torch.full((3, h, w), td.PAD_VALUE / 255.0)
     kept, ign = [], []
     for q, i in enumerate(picks):
         qx0, qy0 = (0, xc)[q % 2], (0, yc)[q // 2]
         qw, qh = (xc, w - xc)[q % 2], (yc, h - yc)[q // 2]
-        s = float(rng.uniform(0.5, 1.0))
+        s = float(rng.uniform(*MOSAIC_SCALE))
         nh, nw = int(round(h * s)), int(round(w * s))
         img = torch.from_numpy(images[i]).permute(2, 0, 1).float() / 255.0
         img = F.interpolate(img[None], size=(nh, nw), mode="bilinear", align_corners=False, antialias=True)[0]
@@ -100,10 +109,7 @@ def mosaic(images, boxes, ignores, picks, rng: np.random.Generator):
         cw, ch = min(qw, nw - sx), min(qh, nh - sy)
         canvas[:, qy0 : qy0 + ch, qx0 : qx0 + cw] = img[:, sy : sy + ch, sx : sx + cw]
         for src, dst in ((boxes[i], kept), (ignores[i], ign)):
-            b = src.copy()
-            b[:, 1:] *= s
-            b[:, [1, 3]] += qx0 - sx
-            b[:, [2, 4]] += qy0 - sy
+            b = moved(src, s, qx0 - sx, qy0 - sy)
             k, rest = clip_boxes(b, qx0, qy0, qx0 + cw, qy0 + ch)
             dst.append(k)
             ign.append(rest)
