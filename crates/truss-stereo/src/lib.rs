@@ -15,6 +15,7 @@
 
 mod calib;
 mod corners;
+mod ellipsoid;
 mod error;
 mod locate;
 mod pair;
@@ -29,6 +30,7 @@ pub use calib::{
     distort_normalized, project_point, undistort_normalized,
 };
 pub use corners::{BoardSize, CornerParams, corner_subpix, find_chessboard};
+pub use ellipsoid::fit_ellipsoid_to_rims;
 pub use error::StereoError;
 pub use locate::{
     BORDER_MARGIN_PX, EdgeRefine, LocateMethod, Located, MAX_FRUIT_DIAMETER_M, PairParams,

@@ -13,12 +13,13 @@
 //! the strongest colour edge near it first.
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 use truss_core::{BBox, Intrinsics, RgbImage};
 
 use crate::rim::strongest_change;
 use crate::{
-    Cone, Disparity, RimFitParams, RimParams, box_disparity, fit_sphere_to_rims, point_from_disparity,
-    rim_cone, sphere_from_cones,
+    Cone, Disparity, RimFitParams, RimParams, box_disparity, fit_ellipsoid_to_rims, fit_sphere_to_rims,
+    point_from_disparity, rim_cone, sphere_from_cones,
 };
 
 /// Share of the matcher's disparity range that a pair may lie beyond it: a fruit nearer than the range
@@ -159,8 +160,9 @@ pub enum LocateMethod {
     RimAndBox,
     /// From its boxes in both views ([`sphere_from_boxes`]), where neither rim fits.
     Pair,
-    /// From the visible stretches of its rim in both views ([`crate::fit_sphere_to_rims`]), fitted around
-    /// the sphere that one of the other methods gave.
+    /// From the visible stretches of its rim in both views ([`crate::fit_sphere_to_rims`], then
+    /// [`crate::fit_ellipsoid_to_rims`] where that fit is not refused), fitted around the sphere that one of
+    /// the other methods gave.
     RimFit,
     /// From the matcher's disparity inside its left box (no partner in the right view): the front surface at
     /// the box centre, pushed back by the radius that the box's size gives at that depth.
@@ -363,7 +365,7 @@ pub struct RefineImages<'a> {
 
 /// Locates every left box. With a partner in `pairs` (from [`pair_boxes`]): see [`locate_pair`]. Without one:
 /// from the matcher's disparity ([`LocateMethod::Disparity`]). `None` where nothing works, or where the result
-/// implies a fruit wider than [`MAX_FRUIT_DIAMETER_M`].
+/// implies a fruit wider than [`MAX_FRUIT_DIAMETER_M`]. The boxes are located in parallel.
 #[must_use]
 pub fn locate_fruits(
     k: &Intrinsics,
@@ -373,7 +375,7 @@ pub fn locate_fruits(
     disparity: Option<&Disparity>,
     images: Option<RefineImages<'_>>,
 ) -> Vec<Option<Located>> {
-    left.iter()
+    left.par_iter()
         .zip(pairs)
         .map(|(l, &pair)| {
             if let Some(j) = pair
@@ -401,8 +403,10 @@ pub fn locate_fruits(
 /// A paired fruit's sphere, how it was found and its box-centre disparity. Without `images`: the boxes'
 /// tangent planes ([`LocateMethod::Pair`]). With them, steps:
 /// 1. a first estimate ([`first_estimate`]);
-/// 2. both views' rims fitted around it ([`LocateMethod::RimFit`]), or, where the fit is refused, the
-///    first estimate.
+/// 2. both views' rims fitted by a sphere around it ([`LocateMethod::RimFit`]), or, where the fit is
+///    refused, the first estimate;
+/// 3. both views' rims fitted by an ellipsoid around that sphere ([`crate::fit_ellipsoid_to_rims`]; the
+///    fruit are oblate), where that fit is not refused.
 fn locate_pair(
     k: &Intrinsics,
     baseline_m: f64,
@@ -416,9 +420,11 @@ fn locate_pair(
     };
     // 1. The first estimate.
     let (first, method, d) = first_estimate(k, baseline_m, l, r, &im)?;
-    // 2. Both views' rims, fitted around it.
+    // 2. Both views' rims, fitted by a sphere around it.
     if let Some(s) = fit_sphere_to_rims((im.left, im.right), k, baseline_m, &first, &im.fit) {
-        return Some((s, LocateMethod::RimFit, d));
+        // 3. By an ellipsoid around that sphere.
+        let fitted = fit_ellipsoid_to_rims((im.left, im.right), k, baseline_m, &s, &im.fit);
+        return Some((fitted.unwrap_or(s), LocateMethod::RimFit, d));
     }
     Some((first, method, d))
 }

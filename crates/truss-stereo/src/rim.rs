@@ -72,7 +72,7 @@ fn sample(rgb: &RgbImage, x: f32, y: f32) -> Option<[f32; 3]> {
 
 /// The strongest colour edge along one ray from `(cx, cy)` in direction `(dx, dy)`, between radii `r0` and
 /// `r1`: its radius, refined by a parabola between samples, and its colour change between samples.
-fn rim_along(
+pub(crate) fn rim_along(
     rgb: &RgbImage,
     (cx, cy): (f32, f32),
     (dx, dy): (f32, f32),
@@ -224,7 +224,7 @@ const GAUSS_NEWTON_STEPS: usize = 8;
 
 /// Step along a search line of [`fit_sphere_to_rims`], pixels: half a pixel, as [`RimParams::step_px`], so
 /// that the parabola fit has three samples across an edge.
-const FIT_STEP_PX: f32 = 0.5;
+pub(crate) const FIT_STEP_PX: f32 = 0.5;
 
 impl Default for RimFitParams {
     fn default() -> Self {
@@ -240,7 +240,7 @@ impl Default for RimFitParams {
 
 /// A rim point found in one view: the view (0 left, 1 right), its camera centre (on the x axis) and the
 /// unit ray through it.
-type RimRay = (usize, f64, Vector3<f64>);
+pub(crate) type RimRay = (usize, f64, Vector3<f64>);
 
 /// Rim points of `sphere` seen in `view` from a camera at `cam_x`: the predicted silhouette's points, each moved onto
 /// the strongest colour edge within `window` pixels along the line from the projected centre; points whose
