@@ -84,13 +84,15 @@ fn simulated_pair_locates_fruit_centres_within_millimetres() {
         median_mm(&json, "tangent") < median_mm(&json, "box_centres"),
         "{json}"
     );
-    // truss on the same pairs (both views' rims fitted around a first estimate) meets the issue's bar
-    // (median <= 3 mm). Its rim model is a sphere: on the spherical fruit of the simulator before issue 22 it
-    // located these five frames' fruit to 0.10 mm; on the oblate fruit with a calyx of the current one the
-    // sphere is biased by the oblateness, and whether it beats the raw tangent planes depends on the
-    // detector's boxes (docs/stereo.md): with stage 3's model 2.23 mm against 2.75, with stage 4's 2.46
-    // against 2.11. A spheroid rim fit is locate's follow-up; until then the bar here is the issue's 3 mm.
+    // truss on the same pairs (both views' rims fitted by a sphere, then an ellipsoid, around a first
+    // estimate) meets the issue's bar (median <= 3 mm) and beats the raw tangent planes. Measured
+    // (docs/stereo.md): 0.55 mm against the tangent planes' 2.18 with the bundled model, 0.57 against 2.11
+    // with stage 4's; the sphere fit alone gave 2.46 with stage 4's, over the tangent planes.
     assert!(median_mm(&json, "truss_paired") <= 3.0, "{json}");
+    assert!(
+        median_mm(&json, "truss_paired") < median_mm(&json, "tangent"),
+        "{json}"
+    );
     assert!(number_in(&json, "truss_rim_fit", "fruit") >= 10.0, "{json}");
     assert!(median_mm(&json, "truss_rim_fit") <= 3.0, "{json}");
     // Every located fruit has a plausible size (a wrong disparity would give metres).

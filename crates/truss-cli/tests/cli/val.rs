@@ -267,7 +267,7 @@ fn val_refuses_broken_inputs_in_one_line() {
 /// these 48 photos, so its figures are no held-out estimate (that is the cross-validation in
 /// models/MODEL_CARD.md); they pin the bundled bytes and the scoring.
 const REAL_FIGURES: [(&str, f64, f64, f64); 2] =
-    [("yolo", 0.959, 0.960, 0.948), ("color", 0.068, 0.087, 0.004)];
+    [("yolo", 0.935, 0.929, 0.913), ("color", 0.068, 0.087, 0.004)];
 
 /// How far a figure may move before the test calls it a change: the third decimal's rounding.
 const REAL_TOLERANCE: f64 = 0.001;
