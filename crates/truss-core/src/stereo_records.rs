@@ -40,7 +40,8 @@ pub struct LocatedDetection {
     pub fruit: Option<FruitCentre>,
 }
 
-/// A located fruit: a sphere in the rectified left camera's frame.
+/// A located fruit in the rectified left camera's frame: its centre and size (the sphere or, for rim-fitted
+/// fruit, the ellipsoid truss-stereo fitted; the diameter is then the larger across the line of sight).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FruitCentre {
     /// Its partner box in the right view (rectified pixels), when paired.

@@ -22,11 +22,12 @@ use crate::rim::{FIT_STEP_PX, RimFitParams, RimRay, rim_along};
 /// across-up, up-up), metres.
 type Params = SVector<f64, 6>;
 
-/// Levenberg–Marquardt steps per round: as the sphere's Gauss–Newton steps, three to halve the inlier
-/// distance from the first window to the last, more at that distance.
+/// Gauss–Newton steps per round: as for the sphere, three to halve the inlier distance from the first window
+/// to the last, more at that distance (a round ends early once a step moves the fit by less than 0.1 µm).
 const STEPS: usize = 10;
 
-/// Damping of a step, relative to the diagonal of JᵀJ.
+/// Damping of a step, relative to the diagonal of JᵀJ (Levenberg–Marquardt's, kept fixed): it keeps a
+/// direction the rims hardly see from taking a long step.
 const DAMPING: f64 = 1e-3;
 
 /// Finite-difference step of the Jacobian, metres (10 µm).
@@ -206,9 +207,9 @@ fn rim_rays_near(
 /// Steps, one round per search window of `params`:
 /// 1. predict the ellipsoid's silhouette in each view and move `rays` points of it onto the strongest colour
 ///    edge within the window;
-/// 2. fit centre and shape to all rim rays of both views by Levenberg–Marquardt on the ray-to-surface
-///    distance, keeping the rays near the fit: within the window at first, then within half as much at each
-///    step, down to `inlier_px`.
+/// 2. fit centre and shape to all rim rays of both views by Gauss–Newton with a fixed damping
+///    ([`DAMPING`]) on the ray-to-surface distance, keeping the rays near the fit: within the window at
+///    first, then within half as much at each step, down to `inlier_px`.
 ///
 /// Returns `None` when either view keeps fewer than `min_inliers_per_view` rim points, the fit diverges, its
 /// radii's ratio is below [`MIN_RATIO`] or its centre left the sphere by more than [`MAX_SHIFT_SHARE`].
@@ -228,7 +229,7 @@ pub fn fit_ellipsoid_to_rims(
         // 1. Rim rays around the current fit, left then right.
         let mut rays = rim_rays_near(left, k, &fit, (0, 0.0), params, window);
         rays.extend(rim_rays_near(right, k, &fit, (1, baseline_m), params, window));
-        // 2. Levenberg–Marquardt on the inliers of the current fit.
+        // 2. Damped Gauss–Newton on the inliers of the current fit.
         let mut p = fit.params();
         let mut tolerance = f64::from(window);
         for _ in 0..STEPS {
@@ -275,7 +276,8 @@ pub fn fit_ellipsoid_to_rims(
     }
     let (small, large) = fit.radii();
     let shift = (Vector3::from(fit.centre_m) - Vector3::from(start.centre_m)).norm();
-    if !(small > MIN_RATIO * large) || shift > MAX_SHIFT_SHARE * start.radius_m {
+    let round_enough = small > MIN_RATIO * large && small.is_finite();
+    if !round_enough || shift > MAX_SHIFT_SHARE * start.radius_m {
         return None;
     }
     Some(Sphere {
