@@ -16,7 +16,7 @@ use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector3};
 use truss_core::{Intrinsics, RgbImage};
 
 use crate::Sphere;
-use crate::rim::{FIT_STEP_PX, RimFitParams, RimRay, rim_along};
+use crate::rim::{RimFitParams, RimRay, rim_rays_along};
 
 /// Parameters of the fit: centre x, y, z, then the shape across the line of sight (across-across,
 /// across-up, up-up), metres.
@@ -153,9 +153,8 @@ fn residuals(k: &Intrinsics, ellipsoid: &Ellipsoid, rays: &[RimRay]) -> Option<V
     Some(out)
 }
 
-/// Rim points of `ellipsoid` seen in `view` from a camera at `cam_x`: its predicted silhouette's points, each
-/// moved onto the strongest colour edge within `window` pixels along the line from the projected centre, as
-/// [`crate::fit_sphere_to_rims`] does for a sphere.
+/// Rim points of `ellipsoid` seen in `view` from a camera at `cam_x`: its predicted silhouette's points moved
+/// onto the image's edges, as [`crate::fit_sphere_to_rims`] does for a sphere.
 fn rim_rays_near(
     rgb: &RgbImage,
     k: &Intrinsics,
@@ -165,39 +164,17 @@ fn rim_rays_near(
     window: f32,
 ) -> Vec<RimRay> {
     let camera = Vector3::new(cam_x, 0.0, 0.0);
-    let project = |d: &Vector3<f64>| ((k.cx + k.fx * d.x / d.z) as f32, (k.cy + k.fy * d.y / d.z) as f32);
-    let to_centre = Vector3::from(ellipsoid.centre_m) - camera;
-    if to_centre.z <= 0.0 {
-        return Vec::new();
-    }
-    let (cu, cv) = project(&to_centre);
-    let mut out = Vec::with_capacity(params.rays);
-    for d in ellipsoid.silhouette(&camera, params.rays) {
-        if d.z <= 0.0 {
-            continue;
-        }
-        let (pu, pv) = project(&d);
-        let (du, dv) = (pu - cu, pv - cv);
-        let rho = du.hypot(dv);
-        if rho <= window {
-            continue;
-        }
-        let dir = (du / rho, dv / rho);
-        let Some((r, change)) = rim_along(rgb, (cu, cv), dir, (rho - window, rho + window), FIT_STEP_PX)
-        else {
-            continue;
-        };
-        if change < params.min_change {
-            continue;
-        }
-        let (u, v) = (f64::from(cu + r * dir.0), f64::from(cv + r * dir.1));
-        out.push((
-            view,
-            cam_x,
-            Vector3::new((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0).normalize(),
-        ));
-    }
-    out
+    let centre = Vector3::from(ellipsoid.centre_m) - camera;
+    let silhouette = ellipsoid.silhouette(&camera, params.rays);
+    rim_rays_along(
+        rgb,
+        k,
+        (view, cam_x),
+        &centre,
+        &silhouette,
+        params.min_change,
+        window,
+    )
 }
 
 /// The ellipsoid (module doc) that the rims of both rectified views touch, fitted around the sphere `start`
@@ -299,38 +276,12 @@ mod tests {
         ([0.03, 0.01, 0.3], 0.03, 0.024, axis.normalize())
     }
 
-    /// A ray-traced view of the shaded fruit of [`fruit`] before a striped background, from a camera at
-    /// `cam_x`, with a flat leaf over the pixels `leaf` says.
+    /// A view of the fruit of [`fruit`] from a camera at `cam_x`, with a leaf over the pixels `leaf` says.
     fn render(k: &Intrinsics, cam_x: f64, leaf: impl Fn(u32, u32) -> bool) -> RgbImage {
         let (centre, e, p, a) = fruit();
         let along = a * a.transpose();
         let root = (Matrix3::identity() - along) / e + along / p;
-        let o = root * (Vector3::new(cam_x, 0.0, 0.0) - Vector3::from(centre));
-        let light = Vector3::new(-0.4, -0.6, -0.7).normalize();
-        let mut img = RgbImage::black(k.width, k.height);
-        for v in 0..k.height {
-            for u in 0..k.width {
-                let d = Vector3::new((f64::from(u) - k.cx) / k.fx, (f64::from(v) - k.cy) / k.fy, 1.0);
-                let s = root * d;
-                let (qa, qb, qc) = (s.norm_squared(), o.dot(&s), o.norm_squared() - 1.0);
-                let disc = qb * qb - qa * qc;
-                let rgb = if leaf(u, v) {
-                    [60.0, 140.0, 50.0]
-                } else if disc >= 0.0 {
-                    let y = o + s * ((-qb - disc.sqrt()) / qa);
-                    let n = (root * y).normalize();
-                    let shade = 0.3 + 0.7 * n.dot(&light).max(0.0);
-                    [200.0 * shade, 60.0 * shade, 40.0 * shade]
-                } else {
-                    let stripe = if (u / 7 + v / 11) % 2 == 0 { 90.0 } else { 50.0 };
-                    [40.0, stripe, 30.0]
-                };
-                let px = rgb.map(|x: f64| x.round().clamp(0.0, 255.0) as u8);
-                let i = (v as usize * k.width as usize + u as usize) * 3;
-                img.as_bytes_mut()[i..i + 3].copy_from_slice(&px);
-            }
-        }
-        img
+        crate::testkit::render(k, (centre, &root), cam_x, leaf)
     }
 
     fn error_mm(s: &Sphere, centre: [f64; 3]) -> f64 {

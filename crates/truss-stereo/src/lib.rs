@@ -22,6 +22,8 @@ mod pair;
 mod rectify;
 mod rim;
 mod sgm;
+#[cfg(test)]
+mod testkit;
 mod triangulate;
 mod views;
 

@@ -72,7 +72,7 @@ fn sample(rgb: &RgbImage, x: f32, y: f32) -> Option<[f32; 3]> {
 
 /// The strongest colour edge along one ray from `(cx, cy)` in direction `(dx, dy)`, between radii `r0` and
 /// `r1`: its radius, refined by a parabola between samples, and its colour change between samples.
-pub(crate) fn rim_along(
+fn rim_along(
     rgb: &RgbImage,
     (cx, cy): (f32, f32),
     (dx, dy): (f32, f32),
@@ -224,7 +224,7 @@ const GAUSS_NEWTON_STEPS: usize = 8;
 
 /// Step along a search line of [`fit_sphere_to_rims`], pixels: half a pixel, as [`RimParams::step_px`], so
 /// that the parabola fit has three samples across an edge.
-pub(crate) const FIT_STEP_PX: f32 = 0.5;
+const FIT_STEP_PX: f32 = 0.5;
 
 impl Default for RimFitParams {
     fn default() -> Self {
@@ -242,9 +242,8 @@ impl Default for RimFitParams {
 /// unit ray through it.
 pub(crate) type RimRay = (usize, f64, Vector3<f64>);
 
-/// Rim points of `sphere` seen in `view` from a camera at `cam_x`: the predicted silhouette's points, each moved onto
-/// the strongest colour edge within `window` pixels along the line from the projected centre; points whose
-/// edge is weaker than `min_change` (a hidden stretch of rim, behind a uniform leaf) are left out.
+/// Rim points of `sphere` seen in `view` from a camera at `cam_x`: its predicted silhouette's points moved
+/// onto the image's edges ([`rim_rays_along`]).
 fn rim_rays_near(
     rgb: &RgbImage,
     k: &Intrinsics,
@@ -253,7 +252,6 @@ fn rim_rays_near(
     params: &RimFitParams,
     window: f32,
 ) -> Vec<RimRay> {
-    let (rays, min_change) = (params.rays, params.min_change);
     let v = Vector3::new(sphere.centre_m[0] - cam_x, sphere.centre_m[1], sphere.centre_m[2]);
     let dist = v.norm();
     if v.z <= 0.0 || sphere.radius_m <= 0.0 || sphere.radius_m >= dist {
@@ -264,16 +262,47 @@ fn rim_rays_near(
     let cos = (1.0 - sin * sin).sqrt();
     let e1 = Vector3::y().cross(&axis).normalize();
     let e2 = axis.cross(&e1);
+    let silhouette: Vec<Vector3<f64>> = (0..params.rays)
+        .map(|i| {
+            let phi = std::f64::consts::TAU * i as f64 / params.rays as f64;
+            axis * cos + (e1 * phi.cos() + e2 * phi.sin()) * sin
+        })
+        .collect();
+    rim_rays_along(
+        rgb,
+        k,
+        (view, cam_x),
+        &axis,
+        &silhouette,
+        params.min_change,
+        window,
+    )
+}
+
+/// Rim points seen in `view` from a camera at `cam_x` near a predicted silhouette (rays from the camera):
+/// each point moved onto the strongest colour edge within `window` pixels along the line from the projected
+/// centre (`centre`, a ray from the camera); points whose edge is weaker than `min_change` (a hidden stretch
+/// of rim, behind a uniform leaf) are left out.
+pub(crate) fn rim_rays_along(
+    rgb: &RgbImage,
+    k: &Intrinsics,
+    (view, cam_x): (usize, f64),
+    centre: &Vector3<f64>,
+    silhouette: &[Vector3<f64>],
+    min_change: f32,
+    window: f32,
+) -> Vec<RimRay> {
     let project = |d: &Vector3<f64>| ((k.cx + k.fx * d.x / d.z) as f32, (k.cy + k.fy * d.y / d.z) as f32);
-    let (cu, cv) = project(&axis);
-    let mut out = Vec::with_capacity(rays);
-    for i in 0..rays {
-        let phi = std::f64::consts::TAU * i as f64 / rays as f64;
-        let d = axis * cos + (e1 * phi.cos() + e2 * phi.sin()) * sin;
+    if centre.z <= 0.0 {
+        return Vec::new();
+    }
+    let (cu, cv) = project(centre);
+    let mut out = Vec::with_capacity(silhouette.len());
+    for d in silhouette {
         if d.z <= 0.0 {
             continue;
         }
-        let (pu, pv) = project(&d);
+        let (pu, pv) = project(d);
         let (du, dv) = (pu - cu, pv - cv);
         let rho = du.hypot(dv);
         if rho <= window {
@@ -383,28 +412,7 @@ mod tests {
 
     /// A ray-traced view of a shaded sphere before a striped background, from a camera at `cam_x`.
     fn render(k: &Intrinsics, centre: [f64; 3], radius: f64, cam_x: f64) -> RgbImage {
-        let mut img = RgbImage::black(k.width, k.height);
-        let c = Vector3::new(centre[0] - cam_x, centre[1], centre[2]);
-        let light = Vector3::new(-0.4, -0.6, -0.7).normalize();
-        for v in 0..k.height {
-            for u in 0..k.width {
-                let d =
-                    Vector3::new((f64::from(u) - k.cx) / k.fx, (f64::from(v) - k.cy) / k.fy, 1.0).normalize();
-                let (b, disc) = (d.dot(&c), d.dot(&c).powi(2) - c.norm_squared() + radius * radius);
-                let rgb = if disc >= 0.0 {
-                    let n = (d * (b - disc.sqrt()) - c) / radius;
-                    let shade = 0.3 + 0.7 * n.dot(&light).max(0.0);
-                    [200.0 * shade, 60.0 * shade, 40.0 * shade]
-                } else {
-                    let stripe = if (u / 7 + v / 11) % 2 == 0 { 90.0 } else { 50.0 };
-                    [40.0, stripe, 30.0]
-                };
-                let px = rgb.map(|x: f64| x.round().clamp(0.0, 255.0) as u8);
-                let i = (v as usize * k.width as usize + u as usize) * 3;
-                img.as_bytes_mut()[i..i + 3].copy_from_slice(&px);
-            }
-        }
-        img
+        crate::testkit::render(k, (centre, &(Matrix3::identity() / radius)), cam_x, |_, _| false)
     }
 
     /// The silhouette's bounding box, loosened by a few pixels as a detector's would be.
