@@ -10,7 +10,7 @@
 //! fruit's axis tilted toward the camera shows a silhouette as round as a shorter polar radius would, and
 //! its extent along the line of sight stays near the equatorial radius). The extent along the line of sight
 //! moves the silhouette only through the contour's depth, a second-order effect: with the mean of the two
-//! radii instead, the test fruit below came out 0.6 mm too near.
+//! radii instead, the test fruit below came out 0.6 mm too near without its leaves and 1.2 mm with them.
 
 use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, Vector3};
 use truss_core::{Intrinsics, RgbImage};
@@ -22,15 +22,17 @@ use crate::rim::{RimFitParams, RimRay, rim_rays_along};
 /// across-up, up-up), metres.
 type Params = SVector<f64, 6>;
 
-/// Gauss–Newton steps per round: as for the sphere, three to halve the inlier distance from the first window
-/// to the last, more at that distance (a round ends early once a step moves the fit by less than 0.1 µm).
+/// Gauss–Newton steps per round: three to halve the inlier distance from the first window to the last, then
+/// up to seven at that distance (not tuned; a round ends early once a step moves the fit by less than
+/// 0.1 µm).
 const STEPS: usize = 10;
 
 /// Damping of a step, relative to the diagonal of JᵀJ (Levenberg–Marquardt's, kept fixed): it keeps a
 /// direction the rims hardly see from taking a long step.
 const DAMPING: f64 = 1e-3;
 
-/// Finite-difference step of the Jacobian, metres (10 µm).
+/// Finite-difference step of the Jacobian, metres (10 µm): far below the inlier distance (1.5 px is about
+/// 0.5 mm at 0.3 m), far above the residuals' rounding.
 const DIFF_STEP_M: f64 = 1e-5;
 
 /// Smallest ratio of the fitted radii across the line of sight: the fruit's own 0.8–1.0, widened for noise;
@@ -39,8 +41,10 @@ const MIN_RATIO: f64 = 0.7;
 
 /// Largest move of the centre away from the sphere it starts from, as a share of the sphere's radius: the
 /// sphere fitted to an oblate fruit's rims can be 1–2 cm too near or too far (a disparity error where the
-/// views see different stretches of rim), and no limit below one radius changed the fits on the simulated
-/// pairs of seeds 7, 9 and 11; beyond one radius the fit has left the fruit.
+/// views see different stretches of rim), so a tight limit refuses the fits that matter (a quarter radius
+/// left seed 9's paired median at 1.84 mm, against 1.04 mm without a limit, with a first version of this
+/// fit); one radius gave the same fits as no limit on seeds 7, 9 and 11. Beyond one radius the fit has left
+/// the fruit.
 const MAX_SHIFT_SHARE: f64 = 1.0;
 
 /// An ellipsoid with one principal axis along the line of sight from the left camera to its centre.
@@ -83,14 +87,14 @@ impl Ellipsoid {
     /// `A^(1/2)` and `A^(-1/2)` of the ellipsoid's quadric `(x - c)ᵀ A (x - c) = 1`; `None` unless both
     /// radii across the line of sight are positive.
     fn roots(&self) -> Option<(Matrix3<f64>, Matrix3<f64>)> {
+        let (small, depth) = self.radii();
+        if small <= 0.0 {
+            return None;
+        }
         let [x, y, z] = self.frame();
         let s = self.shape_m;
         let m = Matrix2::new(s[0], s[1], s[1], s[2]);
         let inv = m.try_inverse()?;
-        if self.radii().0 <= 0.0 {
-            return None;
-        }
-        let depth = self.radii().1;
         let build = |m: &Matrix2<f64>, d: f64| {
             x * x.transpose() * m[(0, 0)]
                 + (x * y.transpose() + y * x.transpose()) * m[(0, 1)]
@@ -101,7 +105,7 @@ impl Ellipsoid {
     }
 
     /// `n` points of the silhouette seen from `camera`, as unit rays from it; empty when the camera is
-    /// inside.
+    /// inside or the shape is degenerate.
     fn silhouette(&self, camera: &Vector3<f64>, n: usize) -> Vec<Vector3<f64>> {
         let Some((root, inverse)) = self.roots() else {
             return Vec::new();
@@ -118,8 +122,7 @@ impl Ellipsoid {
         let e1 = n_hat
             .cross(&Vector3::x())
             .try_normalize(1e-9)
-            .unwrap_or_else(|| n_hat.cross(&Vector3::y()));
-        let e1 = e1.normalize();
+            .unwrap_or_else(|| n_hat.cross(&Vector3::y()).normalize());
         let e2 = n_hat.cross(&e1);
         let (base, radius) = (w / d2, (1.0 - 1.0 / d2).sqrt());
         (0..n)

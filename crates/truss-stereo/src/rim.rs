@@ -410,9 +410,15 @@ pub fn fit_sphere_to_rims(
 mod tests {
     use super::*;
 
-    /// A ray-traced view of a shaded sphere before a striped background, from a camera at `cam_x`.
-    fn render(k: &Intrinsics, centre: [f64; 3], radius: f64, cam_x: f64) -> RgbImage {
-        crate::testkit::render(k, (centre, &(Matrix3::identity() / radius)), cam_x, |_, _| false)
+    /// A ray-traced view of a shaded sphere before a striped background, from a camera at `cam_x`, with a
+    /// flat leaf over the pixels `leaf` says.
+    fn render(
+        k: &Intrinsics,
+        (centre, radius): ([f64; 3], f64),
+        cam_x: f64,
+        leaf: impl Fn(u32, u32) -> bool,
+    ) -> RgbImage {
+        crate::testkit::render(k, (centre, &(Matrix3::identity() / radius)), cam_x, leaf)
     }
 
     /// The silhouette's bounding box, loosened by a few pixels as a detector's would be.
@@ -446,8 +452,8 @@ mod tests {
         let baseline = 0.06;
         for (centre, radius) in [([0.02, 0.01, 0.3], 0.03), ([0.1, -0.06, 0.28], 0.027)] {
             let (left, right) = (
-                render(&k, centre, radius, 0.0),
-                render(&k, centre, radius, baseline),
+                render(&k, (centre, radius), 0.0, |_, _| false),
+                render(&k, (centre, radius), baseline, |_, _| false),
             );
             let params = RimParams::default();
             // Boxes 3 px off on every side: the rim search must still find the silhouette.
@@ -468,24 +474,12 @@ mod tests {
     fn rims_half_hidden_in_each_view_still_give_the_sphere() {
         let k = Intrinsics::new(640, 360, 412.0, 412.0, 319.5, 179.5);
         let (baseline, centre, radius) = (0.06, [0.04, 0.0, 0.3], 0.03);
-        let (mut left, mut right) = (
-            render(&k, centre, radius, 0.0),
-            render(&k, centre, radius, baseline),
-        );
         // A leaf in front of the fruit's right half in the left view and of its lower half in the right one:
         // neither view has a box or a whole rim of the fruit.
-        let leaf = |img: &mut RgbImage, (x0, y0, x1, y1): (u32, u32, u32, u32)| {
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    let i = (y as usize * k.width as usize + x as usize) * 3;
-                    img.as_bytes_mut()[i..i + 3].copy_from_slice(&[60, 140, 50]);
-                }
-            }
-        };
-        let project = |cam_x: f64| (k.cx + k.fx * (centre[0] - cam_x) / centre[2]) as u32;
-        leaf(&mut left, (project(0.0), 0, k.width, k.height));
-        let v = k.cy as u32;
-        leaf(&mut right, (0, v, k.width, k.height));
+        let u0 = (k.cx + k.fx * centre[0] / centre[2]) as u32;
+        let v0 = k.cy as u32;
+        let left = render(&k, (centre, radius), 0.0, |u, _| u >= u0);
+        let right = render(&k, (centre, radius), baseline, |_, v| v >= v0);
         // The first estimate: 8 mm too far, 4 mm aside, 3 mm too large (one rim and a box do about this).
         let start = Sphere {
             centre_m: [centre[0] + 0.004, centre[1], centre[2] + 0.008],
@@ -494,8 +488,7 @@ mod tests {
         let s = fit_sphere_to_rims((&left, &right), &k, baseline, &start, &RimFitParams::default()).unwrap();
         assert_near(&s, centre, radius);
         // A fruit wholly hidden in one view has no depth from its rims: refused.
-        let mut hidden = right.clone();
-        leaf(&mut hidden, (0, 0, k.width, k.height));
+        let hidden = render(&k, (centre, radius), baseline, |_, _| true);
         assert!(
             fit_sphere_to_rims((&left, &hidden), &k, baseline, &start, &RimFitParams::default()).is_none()
         );
