@@ -71,6 +71,11 @@ pub struct ModelArgs {
     /// into the frame's: the pose model's time doubles, beside the seg model's).
     #[arg(long)]
     pub no_pose_mirror: bool,
+    /// The keypoint refiner, which places each fruit's keypoints again from a crop around it:
+    /// `bundled` (truss-kpt), `none`, or a tools/train/train_kpt.py export. Default: truss-kpt with the
+    /// bundled pose model, none with yours.
+    #[arg(long)]
+    pub refine_model: Option<ModelChoice>,
 }
 
 impl ModelArgs {
@@ -84,6 +89,7 @@ impl ModelArgs {
             seg_names: self.seg_names.clone(),
             conf: self.conf,
             pose_mirror: !self.no_pose_mirror,
+            refine_model: self.refine_model.clone(),
         }
     }
 }
@@ -138,7 +144,9 @@ pub fn pick(args: &PickArgs) -> Result<()> {
         &options,
     )?;
     if args.json {
-        println!("{}", o.to_json(f.fruit_name(), f.pedicel_name()));
+        let mut json = o.to_json(f.fruit_name(), f.pedicel_name());
+        json["keypoint_refiner"] = f.refiner_name().into();
+        println!("{json}");
         return Ok(());
     }
     let [_, models_ms, pick_ms, _] = o.times.ms_per_frame(o.frames);
@@ -147,8 +155,12 @@ pub fn pick(args: &PickArgs) -> Result<()> {
         .filter(|s| o.count(**s) > 0)
         .map(|s| format!("{} {s}", o.count(*s)))
         .collect();
+    let refined = match f.refiner_source {
+        FinderSource::None => String::new(),
+        _ => format!(", keypoints refined by {}", f.refiner_name()),
+    };
     println!(
-        "{} frames, {} fruit ({}), {} pedicels ({}): {}; per frame: models {:.1} ms, pick {:.1} ms -> {}",
+        "{} frames, {} fruit ({}{refined}), {} pedicels ({}): {}; per frame: models {:.1} ms, pick {:.1} ms -> {}",
         o.frames,
         o.fruits,
         f.fruit_name(),
@@ -280,17 +292,17 @@ pub fn bench_pick(args: &BenchPickArgs) -> Result<()> {
     let threads = rayon::current_num_threads();
     let runtime = args.models.runtime.name();
     if args.json {
-        println!(
-            "{}",
-            b.to_json(f.fruit_name(), f.pedicel_name(), runtime, threads)
-        );
+        let mut json = b.to_json(f.fruit_name(), f.pedicel_name(), runtime, threads);
+        json["keypoint_refiner"] = f.refiner_name().into();
+        println!("{json}");
         return Ok(());
     }
     println!(
-        "{} frames, {} fruit (fruit: {}, pedicels: {}, runtime {}, {threads} threads)",
+        "{} frames, {} fruit (fruit: {}, keypoint refiner: {}, pedicels: {}, runtime {}, {threads} threads)",
         b.frames,
         b.fruits,
         f.fruit_name(),
+        f.refiner_name(),
         f.pedicel_name(),
         runtime
     );

@@ -20,6 +20,7 @@ pub mod pick_eval;
 pub mod pick_finders;
 mod pick_models;
 pub mod pick_oracle;
+pub mod pick_refine;
 pub mod picture;
 pub mod read_bench;
 mod val;

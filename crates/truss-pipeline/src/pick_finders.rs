@@ -6,12 +6,13 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use truss_detect::yolo::{
-    BUNDLED_POSE_MODEL, BUNDLED_SEG_MODEL, DecodeConfig, RuntimeKind, YoloConfig, YoloModel,
-    bundled_pose_model, bundled_seg_model,
+    BUNDLED_KPT_MODEL, BUNDLED_POSE_MODEL, BUNDLED_SEG_MODEL, DecodeConfig, RuntimeKind, YoloConfig,
+    YoloModel, bundled_kpt_model, bundled_pose_model, bundled_seg_model,
 };
 
 use crate::PipelineError;
 use crate::pick::{FruitFinder, NoPedicels, PedicelFinder, PoseModel, SegModel};
+use crate::pick_refine::KeypointRefiner;
 use crate::pick_oracle::{OracleFruits, OraclePedicels, OraclePickConfig, has_pick_truth};
 
 /// Which model finds the fruit or the pedicels, as `--pose-model` / `--seg-model` name it.
@@ -64,6 +65,10 @@ pub struct FinderSpec {
     pub conf: f32,
     /// Whether the pose model also runs on each frame mirrored ([`crate::pick::merge_mirrored`]).
     pub pose_mirror: bool,
+    /// The keypoint refiner ([`crate::pick_refine`]): `Bundled` (truss-kpt), `Nothing`, or a file;
+    /// `None` picks truss-kpt for the bundled pose model and nothing for a user's, whose keypoints the
+    /// simulator-trained refiner has never seen.
+    pub refine_model: Option<ModelChoice>,
 }
 
 /// Where each kind of input comes from, for messages and JSON.
@@ -102,6 +107,8 @@ pub struct Finders {
     pub fruit_source: FinderSource,
     /// Where the pedicels come from.
     pub pedicel_source: FinderSource,
+    /// Where the keypoint refiner comes from ([`FinderSource::None`]: no refiner).
+    pub refiner_source: FinderSource,
 }
 
 impl Finders {
@@ -115,6 +122,12 @@ impl Finders {
     #[must_use]
     pub fn pedicel_name(&self) -> &'static str {
         self.pedicel_source.name("seg model")
+    }
+
+    /// The keypoint refiner's source by name (`bundled`, `refiner model` or `none`).
+    #[must_use]
+    pub fn refiner_name(&self) -> &'static str {
+        self.refiner_source.name("refiner model")
     }
 }
 
@@ -182,6 +195,43 @@ fn load_model(
     ))
 }
 
+/// The keypoint refiner `spec` names for a pose model from `source`.
+fn refiner(
+    spec: &FinderSpec,
+    source: FinderSource,
+) -> Result<(Option<KeypointRefiner>, FinderSource), PipelineError> {
+    let auto = if source == FinderSource::Bundled {
+        ModelChoice::Bundled
+    } else {
+        ModelChoice::Nothing
+    };
+    let threads = threads_per_model(spec);
+    let mirror = spec.pose_mirror;
+    match spec.refine_model.as_ref().unwrap_or(&auto) {
+        ModelChoice::Nothing => Ok((None, FinderSource::None)),
+        ModelChoice::Bundled => Ok((
+            Some(
+                KeypointRefiner::from_bytes(
+                    bundled_kpt_model(),
+                    Path::new(BUNDLED_KPT_MODEL),
+                    spec.runtime,
+                    threads,
+                )?
+                .with_mirror(mirror),
+            ),
+            FinderSource::Bundled,
+        )),
+        ModelChoice::File(p) => Ok((
+            Some(KeypointRefiner::load(p, spec.runtime, threads)?.with_mirror(mirror)),
+            FinderSource::Model,
+        )),
+        ModelChoice::Oracle => Err(PipelineError::Setting(
+            "--refine-model oracle: the oracle's keypoints are the truth already; use --pose-model oracle"
+                .into(),
+        )),
+    }
+}
+
 /// The pick run's oracle, or an error naming the flag that asked for it.
 fn truth<'a>(run: Option<&'a Path>, flag: &str) -> Result<&'a Path, PipelineError> {
     run.filter(|r| has_pick_truth(r)).ok_or_else(|| {
@@ -199,6 +249,7 @@ fn truth<'a>(run: Option<&'a Path>, flag: &str) -> Result<&'a Path, PipelineErro
 /// A model that cannot be loaded or has the wrong layout, a confidence outside [0, 1], `--pose-model
 /// none`, or the oracle without a pick run (or with one whose truth cannot be read).
 pub fn finders(spec: &FinderSpec, run: Option<&Path>) -> Result<Finders, PipelineError> {
+    let mut refiner_source = FinderSource::None;
     let (fruits, fruit_source): (Box<dyn FruitFinder>, _) = match &spec.pose_model {
         ModelChoice::Oracle => (
             Box::new(OracleFruits::open(
@@ -215,7 +266,12 @@ pub fn finders(spec: &FinderSpec, run: Option<&Path>) -> Result<Finders, Pipelin
         }
         choice => {
             let (model, name, source) = load_model(choice, Task::Pose, spec, spec.pose_names.as_ref())?;
-            (Box::new(PoseModel::new(model, &name, spec.pose_mirror)?), source)
+            // With a refiner, whose crops place the keypoints, the pose model's mirrored second look
+            // adds nothing measurable (docs/pick.md), so it runs once.
+            let (refine, from) = refiner(spec, source)?;
+            refiner_source = from;
+            let pose = PoseModel::new(model, &name, spec.pose_mirror && refine.is_none())?;
+            (Box::new(pose.with_refiner(refine)), source)
         }
     };
     let (pedicels, pedicel_source): (Box<dyn PedicelFinder>, _) = match &spec.seg_model {
@@ -234,5 +290,6 @@ pub fn finders(spec: &FinderSpec, run: Option<&Path>) -> Result<Finders, Pipelin
         pedicels,
         fruit_source,
         pedicel_source,
+        refiner_source,
     })
 }

@@ -9,6 +9,7 @@ use truss_pick::{FruitDetection, Keypoint, PedicelMask};
 
 use crate::PipelineError;
 use crate::pick::{FruitFinder, PedicelFinder};
+use crate::pick_refine::KeypointRefiner;
 
 /// Class names (any case, as a part of the name) a segmentation model's pedicel class goes by: the
 /// botanical names of a fruit's stem (pedicel; peduncle, used loosely for it in the picking literature)
@@ -154,6 +155,8 @@ pub struct PoseModel {
     mirror: bool,
     objects: Vec<YoloObject>,
     mirrored: Vec<YoloObject>,
+    /// Places each fruit's keypoints again from a crop around it, after the mirror's average.
+    refiner: Option<KeypointRefiner>,
 }
 
 /// A fruit of the mirrored frame is the same as one of the frame when their boxes overlap by more than
@@ -173,7 +176,15 @@ impl PoseModel {
             mirror,
             objects: Vec::new(),
             mirrored: Vec::new(),
+            refiner: None,
         })
+    }
+
+    /// The pose model with `refiner` placing each fruit's keypoints again.
+    #[must_use]
+    pub fn with_refiner(mut self, refiner: Option<KeypointRefiner>) -> Self {
+        self.refiner = refiner;
+        self
     }
 }
 
@@ -188,6 +199,9 @@ impl FruitFinder for PoseModel {
             };
             run_model(&mut self.model, &mirrored, &mut self.mirrored)?;
             merge_mirrored(&mut self.objects, &mut self.mirrored, frame.rgb.width());
+        }
+        if let Some(r) = &mut self.refiner {
+            r.refine(&frame.rgb, &mut self.objects)?;
         }
         out.extend(fruit_detections(&self.objects, self.model.names())?);
         Ok(())

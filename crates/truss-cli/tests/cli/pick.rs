@@ -134,6 +134,7 @@ fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
             && summary.contains("\"pedicel_source\":\"bundled\""),
         "{summary}"
     );
+    assert!(summary.contains("\"keypoint_refiner\":\"bundled\""), "{summary}");
     let json = eval_json(&run, &out);
     let n = |k: &str| json_number(&json, k);
     // Measured with the bundled models: AP50 0.79, 81% detected, cut median 1.9 mm, success 53% (the
@@ -143,6 +144,24 @@ fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
     assert!(
         n("success_rate") >= 0.4 && n("success_rate") > n("seed_success_rate"),
         "{json}"
+    );
+    // The same frames without the keypoint refiner: its crops place the keypoints closer to the truth.
+    let plain = temp_dir("pick-bundled-plain");
+    let o = truss(&[
+        "pick",
+        run.to_str().unwrap(),
+        "--out",
+        plain.to_str().unwrap(),
+        "--refine-model",
+        "none",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("\"keypoint_refiner\":\"none\""));
+    let unrefined = eval_json(&run, &plain);
+    assert!(
+        n("pck05") > json_number(&unrefined, "pck05") + 0.05,
+        "refined {json}\nunrefined {unrefined}"
     );
 }
 
@@ -172,6 +191,8 @@ fn tiny_onnx_pose_and_seg_models_plug_in_and_bad_input_is_one_line() {
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
     let s = String::from_utf8_lossy(&ok.stdout).into_owned();
     assert!(s.contains("\"fruit_source\":\"pose model\"") && s.contains("\"pedicel_source\":\"seg model\""));
+    // The simulator-trained refiner leaves a user's keypoints alone unless asked.
+    assert!(s.contains("\"keypoint_refiner\":\"none\""), "{s}");
     let header = std::fs::read_to_string(out.join("picks.csv")).unwrap();
     assert!(
         header.starts_with("frame,fruit,class_id,class,score,p1_x,"),
@@ -211,6 +232,10 @@ fn tiny_onnx_pose_and_seg_models_plug_in_and_bad_input_is_one_line() {
         "no class named like pedicel",
     );
     one_line_error(&["pick", r, "--out", b, "--seg-model", &pose], "gives no masks");
+    one_line_error(
+        &["pick", r, "--out", b, "--refine-model", &pose],
+        "not a keypoint refiner",
+    );
     // An image without depth or camera; a run without picking truth and no model.
     let image = run.join("rgb/000000.png");
     let im = image.to_str().unwrap();

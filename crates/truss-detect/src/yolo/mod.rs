@@ -14,8 +14,8 @@ mod runtime;
 use std::path::Path;
 
 pub use bundled::{
-    BUNDLED_MODEL, BUNDLED_POSE_MODEL, BUNDLED_SEG_MODEL, bundled_model, bundled_pose_model,
-    bundled_seg_model, load_model,
+    BUNDLED_KPT_MODEL, BUNDLED_MODEL, BUNDLED_POSE_MODEL, BUNDLED_SEG_MODEL, bundled_kpt_model,
+    bundled_model, bundled_pose_model, bundled_seg_model, load_model,
 };
 pub use counting::{COUNT_CONF_FRUIT, COUNT_CONF_TRUSS, counting_config, counting_detector};
 pub use decode::{

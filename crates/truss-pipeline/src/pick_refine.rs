@@ -1,0 +1,368 @@
+//! The keypoint refiner (truss-kpt): each fruit the pose model found looked at again alone, top-down, as
+//! SimpleBaseline-style pose estimators do, and its five keypoints placed from that crop.
+//!
+//! A refiner model (`tools/train/train_kpt.py`) takes `batch` square crops side by side as one
+//! `[1, 3, crop, crop * batch]` RGB image (0..1) and gives `[1, batch, 5, 2]`: each keypoint's x and y in
+//! its crop, 0..1. Each crop is centred on a fruit's box, `margin` times the box's longer side, resampled
+//! bilinearly (black outside the frame). Its metadata names the task (`keypoint-refine`), `crop`,
+//! `margin` and `batch`. The keypoints' confidences stay the pose model's.
+
+use std::path::{Path, PathBuf};
+
+use truss_core::{RgbImage, TOMATO_FLIP_IDX, TOMATO_KEYPOINTS};
+use truss_detect::yolo::{Runtime, RuntimeKind, YoloObject, load_bytes};
+
+use crate::PipelineError;
+
+/// The `task` metadata a refiner model carries.
+pub const REFINE_TASK: &str = "keypoint-refine";
+
+/// Fruit boxes whose longer side is below this many pixels keep the pose model's keypoints: a 40 mm
+/// fruit 0.7 m away (`truss eval-pick`'s reach) spans 24 px on the pick preset's 640x480 camera (fx 412),
+/// so smaller boxes are out of a picking arm's reach, and they are half of an overview frame's fruit.
+pub const MIN_REFINE_SIDE_PX: f32 = 24.0;
+
+/// A loaded keypoint refiner.
+pub struct KeypointRefiner {
+    runtime: Box<dyn Runtime>,
+    /// Crop side, pixels of the model's input.
+    crop: usize,
+    /// Crop side over the fruit box's longer side.
+    margin: f32,
+    /// Crops per run.
+    batch: usize,
+    /// Whether each fruit is also looked at mirrored, the two placements averaged.
+    mirror: bool,
+    /// The input strip, reused.
+    input: Vec<f32>,
+}
+
+impl KeypointRefiner {
+    /// Loads a refiner from its ONNX bytes (`name` names it in errors) on `runtime` with `threads`.
+    ///
+    /// # Errors
+    /// [`PipelineError::Setting`] for a model without the refiner's metadata or whose input or output
+    /// does not fit it; the runtime's errors.
+    pub fn from_bytes(
+        bytes: &[u8],
+        name: &Path,
+        runtime: RuntimeKind,
+        threads: usize,
+    ) -> Result<Self, PipelineError> {
+        let rt = load_bytes(bytes, name, runtime, threads)?;
+        let refuse = |why: String| {
+            PipelineError::Setting(format!(
+                "{}: not a keypoint refiner ({why}); --refine-model takes a tools/train/train_kpt.py \
+                 export, bundled or none",
+                name.display()
+            ))
+        };
+        if rt.metadata("task").as_deref() != Some(REFINE_TASK) {
+            return Err(refuse(format!("its task is not {REFINE_TASK}")));
+        }
+        let number = |key: &str| -> Result<f64, PipelineError> {
+            rt.metadata(key)
+                .and_then(|v| v.trim().parse::<f64>().ok())
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .ok_or_else(|| refuse(format!("no positive {key} in its metadata")))
+        };
+        let (crop, margin, batch) = (number("crop")?, number("margin")?, number("batch")?);
+        let (crop, batch) = (crop as usize, batch as usize);
+        if rt.input_size() != (crop * batch, crop) {
+            return Err(refuse(format!(
+                "its input is {}x{}, not {batch} crops of {crop}x{crop} side by side",
+                rt.input_size().0,
+                rt.input_size().1
+            )));
+        }
+        let want = vec![1, batch, TOMATO_KEYPOINTS, 2];
+        if rt.output_shapes().first() != Some(&want) {
+            return Err(refuse(format!(
+                "its output is {:?}, not {want:?}",
+                rt.output_shapes().first()
+            )));
+        }
+        Ok(Self {
+            runtime: rt,
+            crop,
+            margin: margin as f32,
+            batch,
+            mirror: false,
+            input: vec![0.0; 3 * crop * crop * batch],
+        })
+    }
+
+    /// The refiner with each fruit also looked at mirrored (its crop flipped left to right, the
+    /// keypoints flipped back and re-ordered by [`TOMATO_FLIP_IDX`], the two placements averaged).
+    #[must_use]
+    pub fn with_mirror(mut self, mirror: bool) -> Self {
+        self.mirror = mirror && self.batch >= 2;
+        self
+    }
+
+    /// Loads a refiner from a file.
+    ///
+    /// # Errors
+    /// The file cannot be read, or as [`KeypointRefiner::from_bytes`].
+    pub fn load(path: &Path, runtime: RuntimeKind, threads: usize) -> Result<Self, PipelineError> {
+        let bytes = std::fs::read(path).map_err(|e| {
+            PipelineError::Setting(format!("{}: cannot read the refiner: {e}", path.display()))
+        })?;
+        Self::from_bytes(&bytes, &PathBuf::from(path), runtime, threads)
+    }
+
+    /// The square a fruit's crop covers: its top-left corner and side, in the pixel-centre frame.
+    fn square(&self, o: &YoloObject) -> (f32, f32, f32) {
+        let b = o.bbox;
+        let side = self.margin * (b.x2 - b.x1).max(b.y2 - b.y1).max(1.0);
+        let (cx, cy) = ((b.x1 + b.x2) / 2.0, (b.y1 + b.y2) / 2.0);
+        (cx - side / 2.0, cy - side / 2.0, side)
+    }
+
+    /// Places again the keypoints of every object of `objects` with five whose box is at least
+    /// [`MIN_REFINE_SIDE_PX`], from crops of `rgb`.
+    ///
+    /// Steps: 1. each fruit's square crop (and, mirrored, its flipped copy), resampled into the input
+    /// strip, `batch` crops at a time, the last run padded with black; 2. the model; 3. each keypoint
+    /// from its crop's units back to the frame, the mirrored look's flipped back and averaged in.
+    ///
+    /// # Errors
+    /// The runtime's error, or an output of another size.
+    pub fn refine(&mut self, rgb: &RgbImage, objects: &mut [YoloObject]) -> Result<(), PipelineError> {
+        let looks = if self.mirror { 2 } else { 1 };
+        let big = |o: &YoloObject| (o.bbox.x2 - o.bbox.x1).max(o.bbox.y2 - o.bbox.y1) >= MIN_REFINE_SIDE_PX;
+        let fruit: Vec<usize> = (0..objects.len())
+            .filter(|&i| objects[i].keypoints.len() == TOMATO_KEYPOINTS && big(&objects[i]))
+            .collect();
+        for chunk in fruit.chunks(self.batch / looks) {
+            // 1. The crops: fruit n in slot n * looks, its mirrored copy in the slot after.
+            self.input.fill(0.0);
+            for (n, &i) in chunk.iter().enumerate() {
+                let (x0, y0, side) = self.square(&objects[i]);
+                for look in 0..looks {
+                    let at = Slot {
+                        index: n * looks + look,
+                        flipped: look == 1,
+                    };
+                    sample_crop(rgb, (x0, y0, side), self.crop, at, self.batch, &mut self.input);
+                }
+            }
+            // 2. The model.
+            let out = self.runtime.run(&self.input)?;
+            let k = out.first().map(|t| t.data.as_slice()).unwrap_or_default();
+            if k.len() != self.batch * TOMATO_KEYPOINTS * 2 {
+                return Err(PipelineError::Setting(format!(
+                    "the keypoint refiner gave {} values, not {}",
+                    k.len(),
+                    self.batch * TOMATO_KEYPOINTS * 2
+                )));
+            }
+            // 3. Back to the frame (the square's corner and the model's units share one frame).
+            let unit = |slot: usize, j: usize| {
+                let at = (slot * TOMATO_KEYPOINTS + j) * 2;
+                (k[at], k[at + 1])
+            };
+            for (n, &i) in chunk.iter().enumerate() {
+                let (x0, y0, side) = self.square(&objects[i]);
+                for (j, kp) in objects[i].keypoints.iter_mut().enumerate() {
+                    let (mut u, mut v) = unit(n * looks, j);
+                    if looks == 2 {
+                        // The mirror's keypoint TOMATO_FLIP_IDX[j] is this one, at 1 - u.
+                        let (mu, mv) = unit(n * looks + 1, TOMATO_FLIP_IDX[j]);
+                        (u, v) = (f32::midpoint(u, 1.0 - mu), f32::midpoint(v, mv));
+                    }
+                    kp.x = x0 + u * side;
+                    kp.y = y0 + v * side;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where a crop goes in the input strip: its slot, and whether it is flipped left to right.
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    index: usize,
+    flipped: bool,
+}
+
+/// Resamples the square `(x0, y0, side)` of `rgb` (top-left corner in the pixel-centre frame) into crop
+/// `at` of a `[3, crop, crop * batch]` strip (flipped left to right when asked), bilinear, RGB 0..1,
+/// black outside the image: the sampling `tools/train/train_kpt.py`'s `crop` trains on (its corner frame
+/// is this frame plus 0.5).
+fn sample_crop(
+    rgb: &RgbImage,
+    (x0, y0, side): (f32, f32, f32),
+    crop: usize,
+    at: Slot,
+    batch: usize,
+    strip: &mut [f32],
+) {
+    let (w, h) = (i64::from(rgb.width()), i64::from(rgb.height()));
+    let px = rgb.as_bytes();
+    let step = side / crop as f32;
+    let row_len = crop * batch;
+    let plane = crop * row_len;
+    let value = |x: i64, y: i64, c: usize| -> f32 {
+        if x < 0 || y < 0 || x >= w || y >= h {
+            0.0
+        } else {
+            f32::from(px[((y * w + x) * 3) as usize + c])
+        }
+    };
+    for r in 0..crop {
+        // Output pixel r's centre lies (r + 0.5) steps from the corner, in the corner frame; less 0.5
+        // in the pixel-centre frame, where pixel (x, y) is at (x, y).
+        let sy = y0 + (r as f32 + 0.5) * step;
+        let (yi, fy) = (sy.floor() as i64, sy - sy.floor());
+        for col in 0..crop {
+            let sx = x0 + (col as f32 + 0.5) * step;
+            let (xi, fx) = (sx.floor() as i64, sx - sx.floor());
+            let out_col = if at.flipped { crop - 1 - col } else { col };
+            for c in 0..3 {
+                let top = value(xi, yi, c) * (1.0 - fx) + value(xi + 1, yi, c) * fx;
+                let bottom = value(xi, yi + 1, c) * (1.0 - fx) + value(xi + 1, yi + 1, c) * fx;
+                strip[c * plane + r * row_len + at.index * crop + out_col] =
+                    (top * (1.0 - fy) + bottom * fy) / 255.0;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 9x7 image whose red channel is 10x + y and green 3y.
+    fn ramp() -> RgbImage {
+        let (w, h) = (9u32, 7u32);
+        let mut data = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                data.extend([(10 * x + y) as u8, (3 * y) as u8, 200]);
+            }
+        }
+        RgbImage::new(w, h, data).unwrap()
+    }
+
+    #[test]
+    fn a_crop_samples_the_pixel_centres_bilinearly() {
+        let img = ramp();
+        // A 4-pixel square at pixel-centre corner (1.5, 2.5) into a 4x4 crop: output pixel (r, c) samples
+        // (2 + c, 3 + r) exactly.
+        let mut strip = vec![0.0; 3 * 4 * 8];
+        let slot = |index, flipped| Slot { index, flipped };
+        sample_crop(&img, (1.5, 2.5, 4.0), 4, slot(1, false), 2, &mut strip);
+        let at = |c: usize, r: usize, col: usize| strip[c * 32 + r * 8 + 4 + col] * 255.0;
+        for r in 0..4 {
+            for col in 0..4 {
+                let (x, y) = (2 + col, 3 + r);
+                assert!((at(0, r, col) - (10 * x + y) as f32).abs() < 1e-3, "{r} {col}");
+                assert!((at(1, r, col) - (3 * y) as f32).abs() < 1e-3);
+            }
+        }
+        // Slot 0 is left alone; flipped, the columns come in reverse.
+        assert!(strip[..4].iter().all(|&v| v == 0.0));
+        let mut flipped = vec![0.0; 3 * 4 * 8];
+        sample_crop(&img, (1.5, 2.5, 4.0), 4, slot(0, true), 2, &mut flipped);
+        for col in 0..4 {
+            assert_eq!(flipped[col], strip[4 + 3 - col]);
+        }
+        // Half-way between pixels the value is their mean.
+        let mut half = vec![0.0; 3];
+        sample_crop(&img, (2.0, 3.0, 1.0), 1, slot(0, false), 1, &mut half);
+        assert!((half[0] * 255.0 - (10.0 * 2.5 + 3.5)).abs() < 1e-3, "{}", half[0] * 255.0);
+    }
+
+    #[test]
+    fn a_crop_is_black_outside_the_image() {
+        let img = ramp();
+        let mut strip = vec![1.0; 3 * 2 * 2];
+        let at = Slot {
+            index: 0,
+            flipped: false,
+        };
+        sample_crop(&img, (-10.0, -10.0, 4.0), 2, at, 1, &mut strip);
+        assert!(strip.iter().all(|&v| v == 0.0));
+    }
+
+    /// A refiner model that puts keypoint j of every crop at (0.1 + 0.2 j, 0.3), flipped or not.
+    struct Fixed {
+        batch: usize,
+    }
+
+    impl Runtime for Fixed {
+        fn input_size(&self) -> (usize, usize) {
+            (8 * self.batch, 8)
+        }
+        fn output_shapes(&self) -> Vec<Vec<usize>> {
+            vec![vec![1, self.batch, TOMATO_KEYPOINTS, 2]]
+        }
+        fn metadata(&self, _: &str) -> Option<String> {
+            None
+        }
+        fn run(&mut self, _: &[f32]) -> Result<Vec<truss_detect::yolo::Tensor>, truss_detect::DetectError> {
+            let one: Vec<f32> = (0..TOMATO_KEYPOINTS)
+                .flat_map(|j| [0.1 + 0.2 * j as f32, 0.3])
+                .collect();
+            Ok(vec![truss_detect::yolo::Tensor {
+                shape: self.output_shapes()[0].clone(),
+                data: one.repeat(self.batch),
+            }])
+        }
+    }
+
+    fn fruit(x1: f32, y1: f32, x2: f32, y2: f32) -> YoloObject {
+        let k = truss_detect::yolo::Keypoint {
+            x: 0.0,
+            y: 0.0,
+            visibility: 0.8,
+        };
+        YoloObject {
+            class_id: 0,
+            score: 0.9,
+            bbox: truss_core::BBox::new(x1, y1, x2, y2),
+            keypoints: vec![k; TOMATO_KEYPOINTS],
+            mask: None,
+        }
+    }
+
+    #[test]
+    fn crop_units_go_back_to_the_frame_and_the_mirror_is_flipped_back() {
+        let img = ramp();
+        let refiner = |mirror| KeypointRefiner {
+            runtime: Box::new(Fixed { batch: 4 }),
+            crop: 8,
+            margin: 2.0,
+            batch: 4,
+            mirror,
+            input: vec![0.0; 3 * 8 * 8 * 4],
+        };
+        // Five fruit: more than one run of the batch; each 15 px wide, 30 tall, so a 60 px square. A
+        // sixth, 10 px by 20, is too small to refine.
+        let mut objects: Vec<YoloObject> = (0..5)
+            .map(|i| fruit(15.0 * i as f32, 5.0, 15.0 * i as f32 + 15.0, 35.0))
+            .chain([fruit(0.0, 0.0, 10.0, 20.0)])
+            .collect();
+        refiner(false).refine(&img, &mut objects).unwrap();
+        for (i, o) in objects.iter().take(5).enumerate() {
+            let (x0, y0) = (15.0 * i as f32 + 7.5 - 30.0, 20.0 - 30.0);
+            for (j, k) in o.keypoints.iter().enumerate() {
+                assert!((k.x - (x0 + 60.0 * (0.1 + 0.2 * j as f32))).abs() < 1e-4, "{i} {j} {}", k.x);
+                assert!((k.y - (y0 + 60.0 * 0.3)).abs() < 1e-4);
+                assert_eq!(k.visibility, 0.8, "the pose model's confidence stays");
+            }
+        }
+        assert!(objects[5].keypoints.iter().all(|k| k.x == 0.0 && k.y == 0.0));
+        // Mirrored, keypoint j averages its own u with 1 - u of the one it swaps with: p1 (0.1) with
+        // 1 - 0.3, p2 (0.3) with 1 - 0.1, bottom (0.5) with itself, left (0.7) with 1 - 0.9, right with
+        // 1 - 0.7.
+        let mut objects = vec![fruit(0.0, 5.0, 15.0, 35.0)];
+        refiner(true).refine(&img, &mut objects).unwrap();
+        for (j, want) in [0.4, 0.6, 0.5, 0.4, 0.6].into_iter().enumerate() {
+            let k = objects[0].keypoints[j];
+            assert!((k.x - (-22.5 + 60.0 * want)).abs() < 1e-4, "{j} {}", k.x);
+        }
+    }
+}
