@@ -35,7 +35,7 @@ import truss_det as td
 
 KEYPOINTS = 5  # seed 001: p1, p2 (calyx ring), bottom, left, right
 FLIP_IDX = [1, 0, 2, 4, 3]
-CROP = 48  # crop side, pixels: a close-up fruit of 100-200 px keeps 3-5 source pixels per crop pixel
+CROP = 64  # crop side, pixels: a close-up fruit of 100-200 px keeps 2-4 source pixels per crop pixel
 MARGIN = 1.25  # crop side / the box's longer side: room for a box a few per cent off
 BATCH = 4  # crops per run (the model's input is one strip of them): a frame's last run is padded, 4 wastes at most 3
 JITTER_SHIFT = 0.05  # box centre jitter, s.d. in box sides
@@ -48,18 +48,18 @@ def conv(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
 
 
 class KptNet(nn.Module):
-    """A small encoder-decoder: 48 -> 24 -> 12 -> 6 -> 3, back up to 12 with skips, 5 heatmaps at 12 x 12
-    (about 6.7 M multiply-adds per crop)."""
+    """A small encoder-decoder: 64 -> 32 -> 16 -> 8 -> 4, back up to 16 with skips, 5 heatmaps at 16 x 16
+    (about 31 M multiply-adds per crop)."""
 
     def __init__(self):
         super().__init__()
-        self.s2 = nn.Sequential(conv(3, 12, 2), conv(12, 12))
-        self.s4 = nn.Sequential(conv(12, 24, 2), conv(24, 24))
-        self.s8 = nn.Sequential(conv(24, 48, 2), conv(48, 48))
-        self.s16 = nn.Sequential(conv(48, 64, 2), conv(64, 64))
-        self.u8 = conv(64 + 48, 32)
-        self.u4 = conv(32 + 24, 24)
-        self.head = nn.Conv2d(24, KEYPOINTS, 1)
+        self.s2 = nn.Sequential(conv(3, 16, 2), conv(16, 16))
+        self.s4 = nn.Sequential(conv(16, 32, 2), conv(32, 32))
+        self.s8 = nn.Sequential(conv(32, 64, 2), conv(64, 64), conv(64, 64))
+        self.s16 = nn.Sequential(conv(64, 96, 2), conv(96, 96))
+        self.u8 = conv(96 + 64, 64)
+        self.u4 = conv(64 + 32, 48)
+        self.head = nn.Conv2d(48, KEYPOINTS, 1)
 
     def forward(self, x):
         a = self.s4(self.s2(x))

@@ -12,8 +12,8 @@ use truss_detect::yolo::{
 
 use crate::PipelineError;
 use crate::pick::{FruitFinder, NoPedicels, PedicelFinder, PoseModel, SegModel};
-use crate::pick_refine::KeypointRefiner;
 use crate::pick_oracle::{OracleFruits, OraclePedicels, OraclePickConfig, has_pick_truth};
+use crate::pick_refine::KeypointRefiner;
 
 /// Which model finds the fruit or the pedicels, as `--pose-model` / `--seg-model` name it.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
@@ -206,23 +206,19 @@ fn refiner(
         ModelChoice::Nothing
     };
     let threads = threads_per_model(spec);
-    let mirror = spec.pose_mirror;
     match spec.refine_model.as_ref().unwrap_or(&auto) {
         ModelChoice::Nothing => Ok((None, FinderSource::None)),
         ModelChoice::Bundled => Ok((
-            Some(
-                KeypointRefiner::from_bytes(
-                    bundled_kpt_model(),
-                    Path::new(BUNDLED_KPT_MODEL),
-                    spec.runtime,
-                    threads,
-                )?
-                .with_mirror(mirror),
-            ),
+            Some(KeypointRefiner::from_bytes(
+                bundled_kpt_model(),
+                Path::new(BUNDLED_KPT_MODEL),
+                spec.runtime,
+                threads,
+            )?),
             FinderSource::Bundled,
         )),
         ModelChoice::File(p) => Ok((
-            Some(KeypointRefiner::load(p, spec.runtime, threads)?.with_mirror(mirror)),
+            Some(KeypointRefiner::load(p, spec.runtime, threads)?),
             FinderSource::Model,
         )),
         ModelChoice::Oracle => Err(PipelineError::Setting(

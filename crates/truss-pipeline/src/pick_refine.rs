@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use truss_core::{RgbImage, TOMATO_FLIP_IDX, TOMATO_KEYPOINTS};
+use truss_core::{RgbImage, TOMATO_KEYPOINTS};
 use truss_detect::yolo::{Runtime, RuntimeKind, YoloObject, load_bytes};
 
 use crate::PipelineError;
@@ -31,8 +31,6 @@ pub struct KeypointRefiner {
     margin: f32,
     /// Crops per run.
     batch: usize,
-    /// Whether each fruit is also looked at mirrored, the two placements averaged.
-    mirror: bool,
     /// The input strip, reused.
     input: Vec<f32>,
 }
@@ -87,17 +85,8 @@ impl KeypointRefiner {
             crop,
             margin: margin as f32,
             batch,
-            mirror: false,
             input: vec![0.0; 3 * crop * crop * batch],
         })
-    }
-
-    /// The refiner with each fruit also looked at mirrored (its crop flipped left to right, the
-    /// keypoints flipped back and re-ordered by [`TOMATO_FLIP_IDX`], the two placements averaged).
-    #[must_use]
-    pub fn with_mirror(mut self, mirror: bool) -> Self {
-        self.mirror = mirror && self.batch >= 2;
-        self
     }
 
     /// Loads a refiner from a file.
@@ -122,30 +111,22 @@ impl KeypointRefiner {
     /// Places again the keypoints of every object of `objects` with five whose box is at least
     /// [`MIN_REFINE_SIDE_PX`], from crops of `rgb`.
     ///
-    /// Steps: 1. each fruit's square crop (and, mirrored, its flipped copy), resampled into the input
-    /// strip, `batch` crops at a time, the last run padded with black; 2. the model; 3. each keypoint
-    /// from its crop's units back to the frame, the mirrored look's flipped back and averaged in.
+    /// Steps: 1. each fruit's square crop, resampled into the input strip, `batch` crops at a time, the
+    /// last run padded with black; 2. the model; 3. each keypoint from its crop's units back to the frame.
     ///
     /// # Errors
     /// The runtime's error, or an output of another size.
     pub fn refine(&mut self, rgb: &RgbImage, objects: &mut [YoloObject]) -> Result<(), PipelineError> {
-        let looks = if self.mirror { 2 } else { 1 };
         let big = |o: &YoloObject| (o.bbox.x2 - o.bbox.x1).max(o.bbox.y2 - o.bbox.y1) >= MIN_REFINE_SIDE_PX;
         let fruit: Vec<usize> = (0..objects.len())
             .filter(|&i| objects[i].keypoints.len() == TOMATO_KEYPOINTS && big(&objects[i]))
             .collect();
-        for chunk in fruit.chunks(self.batch / looks) {
-            // 1. The crops: fruit n in slot n * looks, its mirrored copy in the slot after.
+        for chunk in fruit.chunks(self.batch) {
+            // 1. The crops, fruit n in slot n.
             self.input.fill(0.0);
             for (n, &i) in chunk.iter().enumerate() {
-                let (x0, y0, side) = self.square(&objects[i]);
-                for look in 0..looks {
-                    let at = Slot {
-                        index: n * looks + look,
-                        flipped: look == 1,
-                    };
-                    sample_crop(rgb, (x0, y0, side), self.crop, at, self.batch, &mut self.input);
-                }
+                let square = self.square(&objects[i]);
+                sample_crop(rgb, square, self.crop, n, self.batch, &mut self.input);
             }
             // 2. The model.
             let out = self.runtime.run(&self.input)?;
@@ -158,21 +139,12 @@ impl KeypointRefiner {
                 )));
             }
             // 3. Back to the frame (the square's corner and the model's units share one frame).
-            let unit = |slot: usize, j: usize| {
-                let at = (slot * TOMATO_KEYPOINTS + j) * 2;
-                (k[at], k[at + 1])
-            };
             for (n, &i) in chunk.iter().enumerate() {
                 let (x0, y0, side) = self.square(&objects[i]);
                 for (j, kp) in objects[i].keypoints.iter_mut().enumerate() {
-                    let (mut u, mut v) = unit(n * looks, j);
-                    if looks == 2 {
-                        // The mirror's keypoint TOMATO_FLIP_IDX[j] is this one, at 1 - u.
-                        let (mu, mv) = unit(n * looks + 1, TOMATO_FLIP_IDX[j]);
-                        (u, v) = (f32::midpoint(u, 1.0 - mu), f32::midpoint(v, mv));
-                    }
-                    kp.x = x0 + u * side;
-                    kp.y = y0 + v * side;
+                    let at = (n * TOMATO_KEYPOINTS + j) * 2;
+                    kp.x = x0 + k[at] * side;
+                    kp.y = y0 + k[at + 1] * side;
                 }
             }
         }
@@ -180,22 +152,15 @@ impl KeypointRefiner {
     }
 }
 
-/// Where a crop goes in the input strip: its slot, and whether it is flipped left to right.
-#[derive(Debug, Clone, Copy)]
-struct Slot {
-    index: usize,
-    flipped: bool,
-}
-
 /// Resamples the square `(x0, y0, side)` of `rgb` (top-left corner in the pixel-centre frame) into crop
-/// `at` of a `[3, crop, crop * batch]` strip (flipped left to right when asked), bilinear, RGB 0..1,
+/// `slot` of a `[3, crop, crop * batch]` strip, bilinear, RGB 0..1,
 /// black outside the image: the sampling `tools/train/train_kpt.py`'s `crop` trains on (its corner frame
 /// is this frame plus 0.5).
 fn sample_crop(
     rgb: &RgbImage,
     (x0, y0, side): (f32, f32, f32),
     crop: usize,
-    at: Slot,
+    slot: usize,
     batch: usize,
     strip: &mut [f32],
 ) {
@@ -219,12 +184,10 @@ fn sample_crop(
         for col in 0..crop {
             let sx = x0 + (col as f32 + 0.5) * step;
             let (xi, fx) = (sx.floor() as i64, sx - sx.floor());
-            let out_col = if at.flipped { crop - 1 - col } else { col };
             for c in 0..3 {
                 let top = value(xi, yi, c) * (1.0 - fx) + value(xi + 1, yi, c) * fx;
                 let bottom = value(xi, yi + 1, c) * (1.0 - fx) + value(xi + 1, yi + 1, c) * fx;
-                strip[c * plane + r * row_len + at.index * crop + out_col] =
-                    (top * (1.0 - fy) + bottom * fy) / 255.0;
+                strip[c * plane + r * row_len + slot * crop + col] = (top * (1.0 - fy) + bottom * fy) / 255.0;
             }
         }
     }
@@ -252,8 +215,7 @@ mod tests {
         // A 4-pixel square at pixel-centre corner (1.5, 2.5) into a 4x4 crop: output pixel (r, c) samples
         // (2 + c, 3 + r) exactly.
         let mut strip = vec![0.0; 3 * 4 * 8];
-        let slot = |index, flipped| Slot { index, flipped };
-        sample_crop(&img, (1.5, 2.5, 4.0), 4, slot(1, false), 2, &mut strip);
+        sample_crop(&img, (1.5, 2.5, 4.0), 4, 1, 2, &mut strip);
         let at = |c: usize, r: usize, col: usize| strip[c * 32 + r * 8 + 4 + col] * 255.0;
         for r in 0..4 {
             for col in 0..4 {
@@ -262,32 +224,27 @@ mod tests {
                 assert!((at(1, r, col) - (3 * y) as f32).abs() < 1e-3);
             }
         }
-        // Slot 0 is left alone; flipped, the columns come in reverse.
+        // Slot 0 is left alone.
         assert!(strip[..4].iter().all(|&v| v == 0.0));
-        let mut flipped = vec![0.0; 3 * 4 * 8];
-        sample_crop(&img, (1.5, 2.5, 4.0), 4, slot(0, true), 2, &mut flipped);
-        for col in 0..4 {
-            assert_eq!(flipped[col], strip[4 + 3 - col]);
-        }
         // Half-way between pixels the value is their mean.
         let mut half = vec![0.0; 3];
-        sample_crop(&img, (2.0, 3.0, 1.0), 1, slot(0, false), 1, &mut half);
-        assert!((half[0] * 255.0 - (10.0 * 2.5 + 3.5)).abs() < 1e-3, "{}", half[0] * 255.0);
+        sample_crop(&img, (2.0, 3.0, 1.0), 1, 0, 1, &mut half);
+        assert!(
+            (half[0] * 255.0 - (10.0 * 2.5 + 3.5)).abs() < 1e-3,
+            "{}",
+            half[0] * 255.0
+        );
     }
 
     #[test]
     fn a_crop_is_black_outside_the_image() {
         let img = ramp();
         let mut strip = vec![1.0; 3 * 2 * 2];
-        let at = Slot {
-            index: 0,
-            flipped: false,
-        };
-        sample_crop(&img, (-10.0, -10.0, 4.0), 2, at, 1, &mut strip);
+        sample_crop(&img, (-10.0, -10.0, 4.0), 2, 0, 1, &mut strip);
         assert!(strip.iter().all(|&v| v == 0.0));
     }
 
-    /// A refiner model that puts keypoint j of every crop at (0.1 + 0.2 j, 0.3), flipped or not.
+    /// A refiner model that puts keypoint j of every crop at (0.1 + 0.2 j, 0.3).
     struct Fixed {
         batch: usize,
     }
@@ -329,14 +286,13 @@ mod tests {
     }
 
     #[test]
-    fn crop_units_go_back_to_the_frame_and_the_mirror_is_flipped_back() {
+    fn crop_units_go_back_to_the_frame() {
         let img = ramp();
-        let refiner = |mirror| KeypointRefiner {
+        let mut refiner = KeypointRefiner {
             runtime: Box::new(Fixed { batch: 4 }),
             crop: 8,
             margin: 2.0,
             batch: 4,
-            mirror,
             input: vec![0.0; 3 * 8 * 8 * 4],
         };
         // Five fruit: more than one run of the batch; each 15 px wide, 30 tall, so a 60 px square. A
@@ -345,24 +301,19 @@ mod tests {
             .map(|i| fruit(15.0 * i as f32, 5.0, 15.0 * i as f32 + 15.0, 35.0))
             .chain([fruit(0.0, 0.0, 10.0, 20.0)])
             .collect();
-        refiner(false).refine(&img, &mut objects).unwrap();
+        refiner.refine(&img, &mut objects).unwrap();
         for (i, o) in objects.iter().take(5).enumerate() {
             let (x0, y0) = (15.0 * i as f32 + 7.5 - 30.0, 20.0 - 30.0);
             for (j, k) in o.keypoints.iter().enumerate() {
-                assert!((k.x - (x0 + 60.0 * (0.1 + 0.2 * j as f32))).abs() < 1e-4, "{i} {j} {}", k.x);
+                assert!(
+                    (k.x - (x0 + 60.0 * (0.1 + 0.2 * j as f32))).abs() < 1e-4,
+                    "{i} {j} {}",
+                    k.x
+                );
                 assert!((k.y - (y0 + 60.0 * 0.3)).abs() < 1e-4);
                 assert_eq!(k.visibility, 0.8, "the pose model's confidence stays");
             }
         }
         assert!(objects[5].keypoints.iter().all(|k| k.x == 0.0 && k.y == 0.0));
-        // Mirrored, keypoint j averages its own u with 1 - u of the one it swaps with: p1 (0.1) with
-        // 1 - 0.3, p2 (0.3) with 1 - 0.1, bottom (0.5) with itself, left (0.7) with 1 - 0.9, right with
-        // 1 - 0.7.
-        let mut objects = vec![fruit(0.0, 5.0, 15.0, 35.0)];
-        refiner(true).refine(&img, &mut objects).unwrap();
-        for (j, want) in [0.4, 0.6, 0.5, 0.4, 0.6].into_iter().enumerate() {
-            let k = objects[0].keypoints[j];
-            assert!((k.x - (-22.5 + 60.0 * want)).abs() < 1e-4, "{j} {}", k.x);
-        }
     }
 }
