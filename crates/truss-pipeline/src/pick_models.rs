@@ -201,7 +201,7 @@ impl FruitFinder for PoseModel {
             merge_mirrored(&mut self.objects, &mut self.mirrored, frame.rgb.width());
         }
         if let Some(r) = &mut self.refiner {
-            r.refine(&frame.rgb, &mut self.objects)?;
+            r.refine(&frame.rgb, frame.depth.as_ref(), &mut self.objects)?;
         }
         out.extend(fruit_detections(&self.objects, self.model.names())?);
         Ok(())

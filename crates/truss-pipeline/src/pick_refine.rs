@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use truss_core::{RgbImage, TOMATO_KEYPOINTS};
+use truss_core::{DepthImage, RgbImage, TOMATO_KEYPOINTS};
 use truss_detect::yolo::{Runtime, RuntimeKind, YoloObject, load_bytes};
 
 use crate::PipelineError;
@@ -21,6 +21,15 @@ pub const REFINE_TASK: &str = "keypoint-refine";
 /// fruit 0.7 m away (`truss eval-pick`'s reach) spans 24 px on the pick preset's 640x480 camera (fx 412),
 /// so smaller boxes are out of a picking arm's reach, and they are half of an overview frame's fruit.
 pub const MIN_REFINE_SIDE_PX: f32 = 24.0;
+
+/// Fruit whose box centre's depth lies beyond this many metres keep the pose model's keypoints too: out of
+/// reach ([`crate::pick_eval::REACH_M`], measured to the fruit's centre) even with the fruit's radius and
+/// a few centimetres of depth noise; 1 in 7 of the boxes large enough on pick runs 31, 42, 52 and 53.
+pub const MAX_REFINE_DEPTH_M: f64 = crate::pick_eval::REACH_M + 0.1;
+
+/// Half-width of the window whose median depth a fruit's box centre reads, pixels: 5x5 pixels, within
+/// the smallest refined box, so one hole or edge pixel does not decide.
+const CENTRE_DEPTH_RADIUS_PX: u32 = 2;
 
 /// A loaded keypoint refiner.
 pub struct KeypointRefiner {
@@ -109,17 +118,32 @@ impl KeypointRefiner {
     }
 
     /// Places again the keypoints of every object of `objects` with five whose box is at least
-    /// [`MIN_REFINE_SIDE_PX`], from crops of `rgb`.
+    /// [`MIN_REFINE_SIDE_PX`] and, where `depth` reads its box centre, no farther than
+    /// [`MAX_REFINE_DEPTH_M`], from crops of `rgb`.
     ///
     /// Steps: 1. each fruit's square crop, resampled into the input strip, `batch` crops at a time, the
     /// last run padded with black; 2. the model; 3. each keypoint from its crop's units back to the frame.
     ///
     /// # Errors
     /// The runtime's error, or an output of another size.
-    pub fn refine(&mut self, rgb: &RgbImage, objects: &mut [YoloObject]) -> Result<(), PipelineError> {
+    pub fn refine(
+        &mut self,
+        rgb: &RgbImage,
+        depth: Option<&DepthImage>,
+        objects: &mut [YoloObject],
+    ) -> Result<(), PipelineError> {
         let big = |o: &YoloObject| (o.bbox.x2 - o.bbox.x1).max(o.bbox.y2 - o.bbox.y1) >= MIN_REFINE_SIDE_PX;
+        let near = |o: &YoloObject| {
+            let (cx, cy) = ((o.bbox.x1 + o.bbox.x2) / 2.0, (o.bbox.y1 + o.bbox.y2) / 2.0);
+            depth
+                .filter(|_| cx >= 0.0 && cy >= 0.0)
+                .and_then(|d| d.median_depth_m(cx as u32, cy as u32, CENTRE_DEPTH_RADIUS_PX))
+                .is_none_or(|z| z <= MAX_REFINE_DEPTH_M)
+        };
         let fruit: Vec<usize> = (0..objects.len())
-            .filter(|&i| objects[i].keypoints.len() == TOMATO_KEYPOINTS && big(&objects[i]))
+            .filter(|&i| {
+                objects[i].keypoints.len() == TOMATO_KEYPOINTS && big(&objects[i]) && near(&objects[i])
+            })
             .collect();
         for chunk in fruit.chunks(self.batch) {
             // 1. The crops, fruit n in slot n.
@@ -301,7 +325,7 @@ mod tests {
             .map(|i| fruit(15.0 * i as f32, 5.0, 15.0 * i as f32 + 15.0, 35.0))
             .chain([fruit(0.0, 0.0, 10.0, 20.0)])
             .collect();
-        refiner.refine(&img, &mut objects).unwrap();
+        refiner.refine(&img, None, &mut objects).unwrap();
         for (i, o) in objects.iter().take(5).enumerate() {
             let (x0, y0) = (15.0 * i as f32 + 7.5 - 30.0, 20.0 - 30.0);
             for (j, k) in o.keypoints.iter().enumerate() {
