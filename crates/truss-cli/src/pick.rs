@@ -68,7 +68,8 @@ pub struct ModelArgs {
     #[arg(long, default_value_t = DecodeConfig::default().conf)]
     pub conf: f32,
     /// Run the pose model on each frame once, not also on the frame mirrored (whose fruit are averaged
-    /// into the frame's: the pose model's time doubles, beside the seg model's).
+    /// into the frame's: the pose model's time doubles, beside the seg model's). With a keypoint refiner
+    /// the pose model runs once anyway.
     #[arg(long)]
     pub no_pose_mirror: bool,
     /// The keypoint refiner, which places each fruit's keypoints again from a crop around it:

@@ -63,7 +63,8 @@ pub struct FinderSpec {
     pub seg_names: Option<Vec<String>>,
     /// The models' confidence threshold.
     pub conf: f32,
-    /// Whether the pose model also runs on each frame mirrored ([`crate::pick::merge_mirrored`]).
+    /// Whether the pose model also runs on each frame mirrored ([`crate::pick::merge_mirrored`]), when no
+    /// keypoint refiner runs after it.
     pub pose_mirror: bool,
     /// The keypoint refiner ([`crate::pick_refine`]): `Bundled` (truss-kpt), `Nothing`, or a file;
     /// `None` picks truss-kpt for the bundled pose model and nothing for a user's, whose keypoints the

@@ -340,4 +340,36 @@ mod tests {
         }
         assert!(objects[5].keypoints.iter().all(|k| k.x == 0.0 && k.y == 0.0));
     }
+
+    #[test]
+    fn fruit_beyond_the_depth_gate_keep_their_keypoints() {
+        let img = ramp();
+        let mut refiner = KeypointRefiner {
+            runtime: Box::new(Fixed { batch: 4 }),
+            crop: 8,
+            margin: 2.0,
+            batch: 4,
+            input: vec![0.0; 3 * 8 * 8 * 4],
+        };
+        // Depth (mm) 500 on the left half of a 60x40 map, 1000 on the right, nothing in the top-left corner.
+        let (w, h) = (60u32, 40u32);
+        let raw: Vec<u16> = (0..w * h)
+            .map(|i| match (i % w, i / w) {
+                (x, y) if x < 10 && y < 10 => 0,
+                (x, _) if x < 30 => 500,
+                _ => 1000,
+            })
+            .collect();
+        let depth = DepthImage::new(w, h, raw, 0.001).unwrap();
+        let mut objects = vec![
+            fruit(5.0, 10.0, 20.0, 40.0),
+            fruit(35.0, 10.0, 50.0, 40.0),
+            fruit(-10.0, -10.0, 20.0, 20.0),
+        ];
+        refiner.refine(&img, Some(&depth), &mut objects).unwrap();
+        let refined = |o: &YoloObject| o.keypoints.iter().any(|k| k.x != 0.0);
+        assert!(refined(&objects[0]), "0.5 m: refined");
+        assert!(!refined(&objects[1]), "1.0 m is beyond {MAX_REFINE_DEPTH_M} m");
+        assert!(refined(&objects[2]), "no depth at the centre: refined");
+    }
 }
