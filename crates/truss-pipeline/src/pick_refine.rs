@@ -294,6 +294,17 @@ mod tests {
         }
     }
 
+    /// A refiner of [`Fixed`], 4 crops of 8x8 per run, each 2 box sides.
+    fn fixed_refiner() -> KeypointRefiner {
+        KeypointRefiner {
+            runtime: Box::new(Fixed { batch: 4 }),
+            crop: 8,
+            margin: 2.0,
+            batch: 4,
+            input: vec![0.0; 3 * 8 * 8 * 4],
+        }
+    }
+
     fn fruit(x1: f32, y1: f32, x2: f32, y2: f32) -> YoloObject {
         let k = truss_detect::yolo::Keypoint {
             x: 0.0,
@@ -312,13 +323,7 @@ mod tests {
     #[test]
     fn crop_units_go_back_to_the_frame() {
         let img = ramp();
-        let mut refiner = KeypointRefiner {
-            runtime: Box::new(Fixed { batch: 4 }),
-            crop: 8,
-            margin: 2.0,
-            batch: 4,
-            input: vec![0.0; 3 * 8 * 8 * 4],
-        };
+        let mut refiner = fixed_refiner();
         // Five fruit: more than one run of the batch; each 15 px wide, 30 tall, so a 60 px square. A
         // sixth, 10 px by 20, is too small to refine.
         let mut objects: Vec<YoloObject> = (0..5)
@@ -344,13 +349,7 @@ mod tests {
     #[test]
     fn fruit_beyond_the_depth_gate_keep_their_keypoints() {
         let img = ramp();
-        let mut refiner = KeypointRefiner {
-            runtime: Box::new(Fixed { batch: 4 }),
-            crop: 8,
-            margin: 2.0,
-            batch: 4,
-            input: vec![0.0; 3 * 8 * 8 * 4],
-        };
+        let mut refiner = fixed_refiner();
         // Depth (mm) 500 on the left half of a 60x40 map, 1000 on the right, nothing in the top-left corner.
         let (w, h) = (60u32, 40u32);
         let raw: Vec<u16> = (0..w * h)
