@@ -92,7 +92,7 @@ class Exported(nn.Module):
 
 def crop(img: np.ndarray, x0: float, y0: float, side: float) -> np.ndarray:
     """The square [x0, x0 + side) x [y0, y0 + side) of `img` (HxWx3 uint8; pixel i spans [i, i + 1)),
-    bilinear, CROP x CROP, zero outside: the sampling truss-pick's `refine` does."""
+    bilinear, CROP x CROP, zero outside: the sampling truss-pipeline's `pick_refine::sample_crop` does."""
     h, w, _ = img.shape
     t = (np.arange(CROP) + 0.5) * (side / CROP) - 0.5
     xs, ys = x0 + t, y0 + t

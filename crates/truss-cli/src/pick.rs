@@ -145,9 +145,7 @@ pub fn pick(args: &PickArgs) -> Result<()> {
         &options,
     )?;
     if args.json {
-        let mut json = o.to_json(f.fruit_name(), f.pedicel_name());
-        json["keypoint_refiner"] = f.refiner_name().into();
-        println!("{json}");
+        println!("{}", o.to_json(&f));
         return Ok(());
     }
     let [_, models_ms, pick_ms, _] = o.times.ms_per_frame(o.frames);
@@ -293,9 +291,7 @@ pub fn bench_pick(args: &BenchPickArgs) -> Result<()> {
     let threads = rayon::current_num_threads();
     let runtime = args.models.runtime.name();
     if args.json {
-        let mut json = b.to_json(f.fruit_name(), f.pedicel_name(), runtime, threads);
-        json["keypoint_refiner"] = f.refiner_name().into();
-        println!("{json}");
+        println!("{}", b.to_json(&f, runtime, threads));
         return Ok(());
     }
     println!(

@@ -17,6 +17,7 @@ pub use truss_pick::{
 
 use crate::PipelineError;
 pub use crate::pick_draw::annotate;
+use crate::pick_finders::Finders;
 pub use crate::pick_models::{
     PEDICEL_NAMES, PoseModel, SegModel, check_pose_model, check_seg_model, fruit_detections, merge_mirrored,
     pedicel_class, pedicel_masks,
@@ -171,9 +172,10 @@ impl PickOutcome {
             .map_or(0, |i| self.by_status[i])
     }
 
-    /// The outcome as `truss pick --json` prints it, with where the fruit and pedicels came from.
+    /// The outcome as `truss pick --json` prints it, with where the fruit, the keypoint refiner and the
+    /// pedicels came from.
     #[must_use]
-    pub fn to_json(&self, fruit_source: &str, pedicel_source: &str) -> serde_json::Value {
+    pub fn to_json(&self, finders: &Finders) -> serde_json::Value {
         let statuses: serde_json::Map<String, serde_json::Value> = PickStatus::ALL
             .iter()
             .map(|s| (s.name().to_owned(), self.count(*s).into()))
@@ -182,8 +184,9 @@ impl PickOutcome {
             "frames": self.frames,
             "fruits": self.fruits,
             "pedicels": self.pedicels,
-            "fruit_source": fruit_source,
-            "pedicel_source": pedicel_source,
+            "fruit_source": finders.fruit_name(),
+            "keypoint_refiner": finders.refiner_name(),
+            "pedicel_source": finders.pedicel_name(),
             "statuses": statuses,
             "ms_per_frame": self.times.ms_per_frame_json(self.frames),
         })

@@ -10,6 +10,7 @@ use truss_pick::{FruitDetection, PedicelMask, PickInput};
 
 use crate::PipelineError;
 use crate::pick::{FruitFinder, PedicelFinder, PickOptions, PickTimes, camera_pose, pick_source};
+use crate::pick_finders::Finders;
 
 /// What [`pick_bench`] measured.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -32,18 +33,13 @@ impl PickBench {
     /// The figures as `truss bench pick --json` prints them, with the finders' sources, the runtime's name
     /// and the threads.
     #[must_use]
-    pub fn to_json(
-        &self,
-        fruit_source: &str,
-        pedicel_source: &str,
-        runtime: &str,
-        threads: usize,
-    ) -> serde_json::Value {
+    pub fn to_json(&self, finders: &Finders, runtime: &str, threads: usize) -> serde_json::Value {
         serde_json::json!({
             "frames": self.frames,
             "fruits": self.fruits,
-            "fruit_source": fruit_source,
-            "pedicel_source": pedicel_source,
+            "fruit_source": finders.fruit_name(),
+            "keypoint_refiner": finders.refiner_name(),
+            "pedicel_source": finders.pedicel_name(),
             "runtime": runtime,
             "threads": threads,
             "pick_frame_fps": self.pick_frame_fps,

@@ -7,10 +7,10 @@
 //! bilinearly (black outside the frame). Its metadata names the task (`keypoint-refine`), `crop`,
 //! `margin` and `batch`. The keypoints' confidences stay the pose model's.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use truss_core::{DepthImage, RgbImage, TOMATO_KEYPOINTS};
-use truss_detect::yolo::{Runtime, RuntimeKind, YoloObject, load_bytes};
+use truss_detect::yolo::{Runtime, RuntimeKind, YoloObject, load, load_bytes};
 
 use crate::PipelineError;
 
@@ -19,7 +19,7 @@ pub const REFINE_TASK: &str = "keypoint-refine";
 
 /// Fruit boxes whose longer side is below this many pixels keep the pose model's keypoints: a 40 mm
 /// fruit 0.7 m away (`truss eval-pick`'s reach) spans 24 px on the pick preset's 640x480 camera (fx 412),
-/// so smaller boxes are out of a picking arm's reach, and they are half of an overview frame's fruit.
+/// so smaller boxes are out of a picking arm's reach (225 of pick run 31's 603 fruit).
 pub const MIN_REFINE_SIDE_PX: f32 = 24.0;
 
 /// Fruit whose box centre's depth lies beyond this many metres keep the pose model's keypoints too: out of
@@ -56,7 +56,19 @@ impl KeypointRefiner {
         runtime: RuntimeKind,
         threads: usize,
     ) -> Result<Self, PipelineError> {
-        let rt = load_bytes(bytes, name, runtime, threads)?;
+        Self::checked(load_bytes(bytes, name, runtime, threads)?, name)
+    }
+
+    /// Loads a refiner from a file.
+    ///
+    /// # Errors
+    /// The file cannot be read, or as [`KeypointRefiner::from_bytes`].
+    pub fn load(path: &Path, runtime: RuntimeKind, threads: usize) -> Result<Self, PipelineError> {
+        Self::checked(load(path, runtime, threads)?, path)
+    }
+
+    /// The refiner `rt` (loaded from `name`) runs, once its metadata, input and output fit one.
+    fn checked(rt: Box<dyn Runtime>, name: &Path) -> Result<Self, PipelineError> {
         let refuse = |why: String| {
             PipelineError::Setting(format!(
                 "{}: not a keypoint refiner ({why}); --refine-model takes a tools/train/train_kpt.py \
@@ -98,22 +110,10 @@ impl KeypointRefiner {
         })
     }
 
-    /// Loads a refiner from a file.
-    ///
-    /// # Errors
-    /// The file cannot be read, or as [`KeypointRefiner::from_bytes`].
-    pub fn load(path: &Path, runtime: RuntimeKind, threads: usize) -> Result<Self, PipelineError> {
-        let bytes = std::fs::read(path).map_err(|e| {
-            PipelineError::Setting(format!("{}: cannot read the refiner: {e}", path.display()))
-        })?;
-        Self::from_bytes(&bytes, &PathBuf::from(path), runtime, threads)
-    }
-
     /// The square a fruit's crop covers: its top-left corner and side, in the pixel-centre frame.
     fn square(&self, o: &YoloObject) -> (f32, f32, f32) {
-        let b = o.bbox;
-        let side = self.margin * (b.x2 - b.x1).max(b.y2 - b.y1).max(1.0);
-        let (cx, cy) = ((b.x1 + b.x2) / 2.0, (b.y1 + b.y2) / 2.0);
+        let side = self.margin * longer_side(o).max(1.0);
+        let (cx, cy) = o.bbox.center();
         (cx - side / 2.0, cy - side / 2.0, side)
     }
 
@@ -132,9 +132,9 @@ impl KeypointRefiner {
         depth: Option<&DepthImage>,
         objects: &mut [YoloObject],
     ) -> Result<(), PipelineError> {
-        let big = |o: &YoloObject| (o.bbox.x2 - o.bbox.x1).max(o.bbox.y2 - o.bbox.y1) >= MIN_REFINE_SIDE_PX;
+        let big = |o: &YoloObject| longer_side(o) >= MIN_REFINE_SIDE_PX;
         let near = |o: &YoloObject| {
-            let (cx, cy) = ((o.bbox.x1 + o.bbox.x2) / 2.0, (o.bbox.y1 + o.bbox.y2) / 2.0);
+            let (cx, cy) = o.bbox.center();
             depth
                 .filter(|_| cx >= 0.0 && cy >= 0.0)
                 .and_then(|d| d.median_depth_m(cx as u32, cy as u32, CENTRE_DEPTH_RADIUS_PX))
@@ -147,9 +147,9 @@ impl KeypointRefiner {
             .collect();
         for chunk in fruit.chunks(self.batch) {
             // 1. The crops, fruit n in slot n.
+            let squares: Vec<(f32, f32, f32)> = chunk.iter().map(|&i| self.square(&objects[i])).collect();
             self.input.fill(0.0);
-            for (n, &i) in chunk.iter().enumerate() {
-                let square = self.square(&objects[i]);
+            for (n, &square) in squares.iter().enumerate() {
                 sample_crop(rgb, square, self.crop, n, self.batch, &mut self.input);
             }
             // 2. The model.
@@ -163,8 +163,7 @@ impl KeypointRefiner {
                 )));
             }
             // 3. Back to the frame (the square's corner and the model's units share one frame).
-            for (n, &i) in chunk.iter().enumerate() {
-                let (x0, y0, side) = self.square(&objects[i]);
+            for (n, (&i, &(x0, y0, side))) in chunk.iter().zip(&squares).enumerate() {
                 for (j, kp) in objects[i].keypoints.iter_mut().enumerate() {
                     let at = (n * TOMATO_KEYPOINTS + j) * 2;
                     kp.x = x0 + k[at] * side;
@@ -174,6 +173,11 @@ impl KeypointRefiner {
         }
         Ok(())
     }
+}
+
+/// The longer side of `o`'s box, pixels.
+fn longer_side(o: &YoloObject) -> f32 {
+    o.bbox.width().max(o.bbox.height())
 }
 
 /// Resamples the square `(x0, y0, side)` of `rgb` (top-left corner in the pixel-centre frame) into crop
