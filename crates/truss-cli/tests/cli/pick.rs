@@ -35,6 +35,16 @@ fn eval_json(run: &Path, out: &Path) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
+/// `truss pick INPUT --out OUT FLAGS.. --json`, which must succeed: its summary.
+fn pick_json(input: &Path, out: &Path, flags: &[&str]) -> String {
+    let mut args = vec!["pick", input.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend(flags);
+    args.push("--json");
+    let o = truss(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
 /// The error line of a command that must fail: one line, containing `needle`.
 fn one_line_error(args: &[&str], needle: &str) {
     let o = truss(args);
@@ -48,19 +58,7 @@ fn one_line_error(args: &[&str], needle: &str) {
 fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
     let run = pick_run("pick-oracle", "5");
     let out = temp_dir("pick-oracle-out");
-    let o = truss(&[
-        "pick",
-        run.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--pose-model",
-        "oracle",
-        "--seg-model",
-        "oracle",
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = String::from_utf8_lossy(&o.stdout).into_owned();
+    let summary = pick_json(&run, &out, &["--pose-model", "oracle", "--seg-model", "oracle"]);
     assert_eq!(json_number(&summary, "frames"), 8.0, "{summary}");
     assert!(summary.contains("\"fruit_source\":\"oracle\""), "{summary}");
     assert!(out.join("annotated/000007.png").is_file());
@@ -120,15 +118,7 @@ fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
     // Seed 5 is none of the training seeds (1000-1199, tools/train/train_pick.py, models/MODEL_CARD.md).
     let run = pick_run("pick-bundled", "5");
     let out = temp_dir("pick-bundled-out");
-    let o = truss(&[
-        "pick",
-        run.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = String::from_utf8_lossy(&o.stdout).into_owned();
+    let summary = pick_json(&run, &out, &[]);
     assert!(
         summary.contains("\"fruit_source\":\"bundled\"")
             && summary.contains("\"pedicel_source\":\"bundled\""),
@@ -137,27 +127,22 @@ fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
     assert!(summary.contains("\"keypoint_refiner\":\"bundled\""), "{summary}");
     let json = eval_json(&run, &out);
     let n = |k: &str| json_number(&json, k);
-    // Measured with the bundled models: AP50 0.79, 81% detected, cut median 1.9 mm, success 53% (the
-    // seed's P 26%); random weights score none of it.
+    // Measured with the bundled models and truss-kpt: AP50 0.90, 92% detected, cut median 2.1 mm, success
+    // 61% (the seed's P 28%); random weights score none of it.
     assert!(n("keypoint_ap50") >= 0.6 && n("detected_share") >= 0.7, "{json}");
     assert!(n("cut_median_mm") <= 4.0, "{json}");
     assert!(
         n("success_rate") >= 0.4 && n("success_rate") > n("seed_success_rate"),
         "{json}"
     );
-    // The same frames without the keypoint refiner: its crops place the keypoints closer to the truth.
+    // The same frames without the keypoint refiner (PCK@0.05 measured 0.52 against 0.78): its crops place
+    // the keypoints closer to the truth.
     let plain = temp_dir("pick-bundled-plain");
-    let o = truss(&[
-        "pick",
-        run.to_str().unwrap(),
-        "--out",
-        plain.to_str().unwrap(),
-        "--refine-model",
-        "none",
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("\"keypoint_refiner\":\"none\""));
+    let plain_summary = pick_json(&run, &plain, &["--refine-model", "none"]);
+    assert!(
+        plain_summary.contains("\"keypoint_refiner\":\"none\""),
+        "{plain_summary}"
+    );
     let unrefined = eval_json(&run, &plain);
     assert!(
         n("pck05") > json_number(&unrefined, "pck05") + 0.05,
@@ -177,19 +162,7 @@ fn tiny_onnx_pose_and_seg_models_plug_in_and_bad_input_is_one_line() {
         yolo_fixture("detect.onnx"),
     );
     // Random-weight models of our own: the pipeline runs them end to end (their picks mean nothing).
-    let ok = truss(&[
-        "pick",
-        r,
-        "--out",
-        o,
-        "--pose-model",
-        &pose,
-        "--seg-model",
-        &seg,
-        "--json",
-    ]);
-    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
-    let s = String::from_utf8_lossy(&ok.stdout).into_owned();
+    let s = pick_json(&run, &out, &["--pose-model", &pose, "--seg-model", &seg]);
     assert!(s.contains("\"fruit_source\":\"pose model\"") && s.contains("\"pedicel_source\":\"seg model\""));
     // The simulator-trained refiner leaves a user's keypoints alone unless asked.
     assert!(s.contains("\"keypoint_refiner\":\"none\""), "{s}");
@@ -263,23 +236,18 @@ fn tiny_onnx_pose_and_seg_models_plug_in_and_bad_input_is_one_line() {
 fn an_image_and_depth_pair_picks_one_frame() {
     let run = pick_run("pick-pair", "7");
     let out = temp_dir("pick-pair-out");
-    let o = truss(&[
-        "pick",
-        run.join("rgb/000005.png").to_str().unwrap(),
+    let (depth, camera) = (run.join("depth/000005.png"), run.join("camera.yaml"));
+    let flags = [
         "--depth",
-        run.join("depth/000005.png").to_str().unwrap(),
+        depth.to_str().unwrap(),
         "--camera",
-        run.join("camera.yaml").to_str().unwrap(),
+        camera.to_str().unwrap(),
         "--pose-model",
         &yolo_fixture("pose.onnx"),
         "--seg-model",
         "none",
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s = String::from_utf8_lossy(&o.stdout).into_owned();
+    ];
+    let s = pick_json(&run.join("rgb/000005.png"), &out, &flags);
     assert_eq!(json_number(&s, "frames"), 1.0, "{s}");
     assert!(s.contains("\"pedicel_source\":\"none\""), "{s}");
     assert!(out.join("annotated/000000.png").is_file());
