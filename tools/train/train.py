@@ -15,7 +15,6 @@ the bundled model: its folded BatchNorms are unfolded so that training continues
 from __future__ import annotations
 
 import argparse
-import copy
 import math
 import time
 from pathlib import Path
@@ -196,9 +195,7 @@ def main():
         calib = torch.from_numpy(train["images"][rng.choice(n, CALIB_IMAGES, replace=False)])
         td.reinflate_batchnorm(model, calib.permute(0, 3, 1, 2).float() / 255.0)
     print(f"params: {sum(p.numel() for p in model.parameters()) / 1e6:.3f} M", flush=True)
-    ema = copy.deepcopy(model).eval()
-    for p in ema.parameters():
-        p.requires_grad_(False)
+    ema = td.ema_copy(model)
     decay_params = [p for n_, p in model.named_parameters() if p.ndim > 1]
     other = [p for n_, p in model.named_parameters() if p.ndim <= 1]
     opt = torch.optim.AdamW([{"params": decay_params, "weight_decay": 5e-4}, {"params": other, "weight_decay": 0}], lr=args.lr)

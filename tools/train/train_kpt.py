@@ -202,16 +202,9 @@ def main():
     ap.add_argument("--val", default=None, help="an export folder to report the error on")
     ap.add_argument("--minutes", type=float, default=45.0, help="0 with --init and --export: export only")
     ap.add_argument("--batch", type=int, default=128)
-    ap.add_argument("--lr", type=float, default=3e-3)
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", required=True, help="checkpoint")
-    ap.add_argument("--init", default=None, help="continue from this checkpoint")
-    ap.add_argument("--export", default=None, help="write the ONNX model here when done")
+    td.add_run_args(ap)
     args = ap.parse_args()
-    td.set_threads(args.threads)
-    torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
+    rng = td.start_run(args)
     if args.minutes <= 0 and args.init and args.export:  # export a checkpoint as it is
         net = KptNet()
         net.load_state_dict(torch.load(args.init, map_location="cpu")["model"])
@@ -225,9 +218,7 @@ def main():
     if args.init:
         net.load_state_dict(torch.load(args.init, map_location="cpu")["model"])
     print(f"params: {sum(p.numel() for p in net.parameters()) / 1e6:.3f} M", flush=True)
-    ema = copy.deepcopy(net).eval()
-    for p in ema.parameters():
-        p.requires_grad_(False)
+    ema = td.ema_copy(net)
     opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=5e-4)
     budget, start, it, run = args.minutes * 60.0, time.time(), 0, 0.0
     out = Path(args.out)

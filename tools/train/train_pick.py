@@ -15,7 +15,6 @@ coverage of the prototype grid) are cached once in an .npz (`--cache`). Augmenta
 from __future__ import annotations
 
 import argparse
-import copy
 import math
 import time
 from pathlib import Path
@@ -150,17 +149,10 @@ def main():
     ap.add_argument("--cache", default="/tmp/truss-pick/cache")
     ap.add_argument("--minutes", type=float, default=40.0)
     ap.add_argument("--batch", type=int, default=16)
-    ap.add_argument("--lr", type=float, default=3e-3)
-    ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--warmup", type=int, default=40)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", required=True, help="checkpoint")
-    ap.add_argument("--init", default=None, help="continue from this checkpoint")
-    ap.add_argument("--export", default=None, help="write the ONNX model here when done")
+    td.add_run_args(ap)
     args = ap.parse_args()
-    td.set_threads(args.threads)
-    torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
+    rng = td.start_run(args)
     h, w = args.imgsz
     t0 = time.time()
     data = build(args.data, args.task, h, w, Path(args.cache) / f"{args.task}-{h}x{w}.npz")
@@ -170,9 +162,7 @@ def main():
     if args.init:
         model.load_state_dict(torch.load(args.init, map_location="cpu")["model"])
     print(f"params: {sum(p.numel() for p in model.parameters()) / 1e6:.3f} M", flush=True)
-    ema = copy.deepcopy(model).eval()
-    for p in ema.parameters():
-        p.requires_grad_(False)
+    ema = td.ema_copy(model)
     decay = [p for p in model.parameters() if p.ndim > 1]
     other = [p for p in model.parameters() if p.ndim <= 1]
     opt = torch.optim.AdamW([{"params": decay, "weight_decay": 5e-4}, {"params": other, "weight_decay": 0}], lr=args.lr)

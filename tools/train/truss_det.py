@@ -16,9 +16,11 @@ ultralytics detect layout `[1, 4 + 3, N]` (cx, cy, w, h in input pixels, then cl
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 
+import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
@@ -362,6 +364,31 @@ def write_onnx_metadata(path: str, meta: dict, producer: str) -> None:
     m.producer_name = producer
     onnx.checker.check_model(m)
     onnx.save(m, path)
+
+
+def ema_copy(model: nn.Module) -> nn.Module:
+    """A frozen copy of `model` in eval mode, the start of its weights' moving average (`ema_update`)."""
+    ema = copy.deepcopy(model).eval()
+    for p in ema.parameters():
+        p.requires_grad_(False)
+    return ema
+
+
+def add_run_args(ap) -> None:
+    """The flags every picking trainer takes: learning rate, threads, seed, checkpoint, start, export."""
+    ap.add_argument("--lr", type=float, default=3e-3)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", required=True, help="checkpoint")
+    ap.add_argument("--init", default=None, help="continue from this checkpoint")
+    ap.add_argument("--export", default=None, help="write the ONNX model here when done")
+
+
+def start_run(args) -> np.random.Generator:
+    """Sets the threads and torch's seed from `add_run_args`' flags; the run's numpy generator."""
+    set_threads(args.threads)
+    torch.manual_seed(args.seed)
+    return np.random.default_rng(args.seed)
 
 
 def set_threads(n: int = 2):
