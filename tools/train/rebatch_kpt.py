@@ -17,6 +17,8 @@ import numpy as np
 import onnx
 from onnx import numpy_helper
 
+KEYPOINTS = 5  # seed 001's five keypoints, as train_kpt.py
+
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -26,27 +28,33 @@ def main():
     args = ap.parse_args()
     m = onnx.load(args.model)
     meta = {p.key: p for p in m.metadata_props}
+    if "task" not in meta or meta["task"].value != "keypoint-refine":
+        raise SystemExit(f"{args.model}: not a train_kpt.py export (its metadata's task is not keypoint-refine)")
     old, new, crop = int(meta["batch"].value), args.batch, int(meta["crop"].value)
     m.graph.input[0].type.tensor_type.shape.dim[3].dim_value = crop * new
     m.graph.output[0].type.tensor_type.shape.dim[1].dim_value = new
+    shapes = {n.input[1] for n in m.graph.node if n.op_type == "Reshape"}
     changed = 0
     for n in m.graph.node:
-        if n.op_type != "Constant":
+        if n.op_type != "Constant" or n.output[0] not in shapes:
             continue
         a = numpy_helper.to_array(n.attribute[0].t)
-        # The batch is the strip's reshape's third value, and the leading (or, after the leading 1, the
-        # second) value of the later reshapes' shapes.
-        if a.dtype != np.int64 or a.ndim != 1 or old not in a.tolist():
-            continue
         b = a.copy()
-        if len(a) == 4 and a[0] == 3:  # [3, CROP, BATCH, CROP]
+        # The reshapes' shapes: the strip's [3, CROP, BATCH, CROP], the output's [1, BATCH, 5, 2], and the
+        # heatmaps' [BATCH, 5, G * G] and [BATCH, 5, G, G] (told apart by position, not value: a batch of 1
+        # is also the output's leading 1).
+        if len(a) == 4 and a[0] == 3 and a[2] == old:
             b[2] = new
-        elif a[0] == 1:  # [1, BATCH, 5, 2]
+        elif len(a) == 4 and a[0] == 1 and a[1] == old and a[2:].tolist() == [KEYPOINTS, 2]:
             b[1] = new
-        else:  # [BATCH, 5, G * G], [BATCH, 5, G, G]
+        elif len(a) >= 3 and a[0] == old and a[1] == KEYPOINTS:
             b[0] = new
+        else:
+            continue
         n.attribute[0].t.CopyFrom(numpy_helper.from_array(b))
         changed += 1
+    if changed != 4:
+        raise SystemExit(f"{args.model}: found {changed} of the 4 batch shapes; is it a train_kpt.py export?")
     del m.graph.value_info[:]
     meta["batch"].value = str(new)
     onnx.checker.check_model(m)

@@ -38,6 +38,7 @@ fn config(golden: &Value, runtime: RuntimeKind) -> YoloConfig {
             max_det: golden["max_det"].as_u64().unwrap() as usize,
             class_iou: Vec::new(),
             class_confident: Vec::new(),
+            agnostic: false,
         },
         names: None,
     }

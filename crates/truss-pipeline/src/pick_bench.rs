@@ -6,10 +6,10 @@ use std::time::Instant;
 
 use truss_core::Frame;
 use truss_io::{FrameSource, RunReader};
-use truss_pick::{FruitDetection, PedicelMask, PickInput};
+use truss_pick::{FruitDetection, PedicelMask};
 
 use crate::PipelineError;
-use crate::pick::{FruitFinder, PedicelFinder, PickOptions, PickTimes, camera_pose, pick_source};
+use crate::pick::{FruitFinder, PedicelFinder, PickOptions, PickTimes, pick_one, pick_source};
 use crate::pick_finders::Finders;
 
 /// What [`pick_bench`] measured.
@@ -98,25 +98,7 @@ pub fn pick_bench(
     for _ in 0..repeat {
         let t = Instant::now();
         for (frame, f, p) in &held {
-            let Some(depth) = frame.depth.as_ref() else {
-                continue;
-            };
-            let input = PickInput {
-                frame: frame.index,
-                rgb: &frame.rgb,
-                depth,
-                intrinsics: k,
-                pose: camera_pose(frame),
-                fruits: f,
-                pedicels: p,
-            };
-            let picks = truss_pick::pick_frame(&input, &options.settings).map_err(|source| {
-                PipelineError::PickAt {
-                    frame: frame.index,
-                    source,
-                }
-            })?;
-            std::hint::black_box(picks);
+            std::hint::black_box(pick_one(frame, k, f, p, &options.settings)?);
         }
         best = best.min(t.elapsed().as_secs_f64());
     }
@@ -125,7 +107,7 @@ pub fn pick_bench(
         frames: outcome.frames,
         fruits: outcome.fruits,
         pick_frame_fps: rate(held.len() as u64, best),
-        whole_fps: rate(outcome.frames, outcome.times.total_s()),
+        whole_fps: rate(outcome.frames, outcome.times.wall_s),
         times: outcome.times,
         repeat,
     })

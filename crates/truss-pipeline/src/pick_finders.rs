@@ -133,7 +133,7 @@ impl Finders {
 }
 
 /// Which kind of model a finder loads: its bundled bytes and name.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, PartialEq, Eq)]
 enum Task {
     Pose,
     Seg,
@@ -181,6 +181,7 @@ fn load_model(
         threads: threads_per_model(s),
         decode: DecodeConfig {
             conf: s.conf,
+            agnostic: task == Task::Pose,
             ..DecodeConfig::default()
         },
         names: names.cloned(),

@@ -11,6 +11,7 @@ use std::path::Path;
 
 use truss_core::{DepthImage, RgbImage, TOMATO_KEYPOINTS};
 use truss_detect::yolo::{Runtime, RuntimeKind, YoloObject, load, load_bytes};
+use truss_metrics::keypoints::{KeypointGt, TOMATO_SIGMAS, oks};
 
 use crate::PipelineError;
 
@@ -26,6 +27,16 @@ pub const MIN_REFINE_SIDE_PX: f32 = 24.0;
 /// reach ([`crate::pick_eval::REACH_M`], measured to the fruit's centre) even with the fruit's radius and
 /// a few centimetres of depth noise; 1 in 7 of the boxes large enough on pick runs 31, 42, 52 and 53.
 pub const MAX_REFINE_DEPTH_M: f64 = crate::pick_eval::REACH_M + 0.1;
+
+/// A refined fruit whose keypoints score an OKS above this against a better-scoring fruit's is the same
+/// fruit found twice and is dropped (OKS-NMS, as top-down pose pipelines such as HRNet's run after their
+/// keypoint stage): two boxes that overlap less than NMS's IoU, one of them off the fruit, give crops in
+/// which the refiner places both keypoint sets on the one fruit they share. 0.3: one keypoint scores that
+/// 0.11 (calyx points) to 0.16 (outline) box sides from the other's, while two fruit side by side, centres
+/// a diameter apart, score about 0 ([`truss_metrics::keypoints::TOMATO_SIGMAS`], `s²` the better box's area). On the
+/// tuning pick runs 21–23 success rose from 71.1% (none) to 73.1% at 0.5 and 74.3% at 0.3; 0.2 lowered
+/// keypoint AP.
+pub const DUPLICATE_OKS: f64 = 0.3;
 
 /// Half-width of the window whose median depth a fruit's box centre reads, pixels: 5x5 pixels, within
 /// the smallest refined box, so one hole or edge pixel does not decide.
@@ -122,7 +133,8 @@ impl KeypointRefiner {
     /// [`MAX_REFINE_DEPTH_M`], from crops of `rgb`.
     ///
     /// Steps: 1. each fruit's square crop, resampled into the input strip, `batch` crops at a time, the
-    /// last run padded with black; 2. the model; 3. each keypoint from its crop's units back to the frame.
+    /// last run padded with black; 2. the model; 3. each keypoint from its crop's units back to the frame;
+    /// 4. fruit found twice dropped ([`drop_repeats`]).
     ///
     /// # Errors
     /// The runtime's error, or an output of another size.
@@ -130,7 +142,7 @@ impl KeypointRefiner {
         &mut self,
         rgb: &RgbImage,
         depth: Option<&DepthImage>,
-        objects: &mut [YoloObject],
+        objects: &mut Vec<YoloObject>,
     ) -> Result<(), PipelineError> {
         let big = |o: &YoloObject| longer_side(o) >= MIN_REFINE_SIDE_PX;
         let near = |o: &YoloObject| {
@@ -171,8 +183,45 @@ impl KeypointRefiner {
                 }
             }
         }
+        // 4. Repeats.
+        drop_repeats(objects, DUPLICATE_OKS);
         Ok(())
     }
+}
+
+/// Drops each fruit of `objects` with five keypoints whose OKS against a better-scoring one's keypoints
+/// (as ground truth: all five labelled, `s²` its box's area) exceeds `max_oks`, in score order (ties:
+/// the earlier kept); the rest keep their order.
+pub fn drop_repeats(objects: &mut Vec<YoloObject>, max_oks: f64) {
+    let points = |o: &YoloObject| -> Vec<[f64; 3]> {
+        o.keypoints
+            .iter()
+            .map(|k| [f64::from(k.x), f64::from(k.y), 2.0])
+            .collect()
+    };
+    let mut order: Vec<usize> = (0..objects.len()).collect();
+    order.sort_by(|&a, &b| objects[b].score.total_cmp(&objects[a].score).then(a.cmp(&b)));
+    let mut kept: Vec<KeypointGt> = Vec::new();
+    let mut keep = vec![true; objects.len()];
+    for i in order {
+        let o = &objects[i];
+        if o.keypoints.len() != TOMATO_KEYPOINTS {
+            continue;
+        }
+        let dt = points(o);
+        if kept.iter().any(|g| oks(g, &dt, &TOMATO_SIGMAS) > max_oks) {
+            keep[i] = false;
+        } else {
+            kept.push(KeypointGt {
+                class: 0,
+                bbox: o.bbox,
+                area: f64::from(o.bbox.width() * o.bbox.height()),
+                keypoints: dt,
+            });
+        }
+    }
+    let mut flags = keep.into_iter();
+    objects.retain(|_| flags.next().unwrap_or(true));
 }
 
 /// The longer side of `o`'s box, pixels.
@@ -374,5 +423,40 @@ mod tests {
         assert!(refined(&objects[0]), "0.5 m: refined");
         assert!(!refined(&objects[1]), "1.0 m is beyond {MAX_REFINE_DEPTH_M} m");
         assert!(refined(&objects[2]), "no depth at the centre: refined");
+    }
+
+    #[test]
+    fn a_fruit_found_twice_is_dropped_and_neighbours_are_kept() {
+        // Keypoints on a 30 px fruit at x0, with its box; `shift` moves every keypoint.
+        let at = |x0: f32, score: f32, shift: f32, bbox: (f32, f32, f32, f32)| {
+            let mut o = fruit(bbox.0, bbox.1, bbox.2, bbox.3);
+            o.score = score;
+            let pts = [(10.0, 0.0), (20.0, 0.0), (15.0, 30.0), (0.0, 15.0), (30.0, 15.0)];
+            for (k, (x, y)) in o.keypoints.iter_mut().zip(pts) {
+                k.x = x0 + x + shift;
+                k.y = y + shift;
+            }
+            o
+        };
+        let whole = (0.0, 0.0, 30.0, 30.0);
+        let mut objects = vec![
+            at(0.0, 0.6, 1.0, (10.0, 0.0, 40.0, 30.0)), // the same fruit from a box half off it, weaker
+            at(0.0, 0.9, 0.0, whole),
+            at(32.0, 0.8, 0.0, (32.0, 0.0, 62.0, 30.0)), // the next fruit, touching
+            fruit(0.0, 0.0, 30.0, 30.0),                 // no keypoints placed: all at the origin
+        ];
+        objects[3].keypoints.truncate(2);
+        drop_repeats(&mut objects, DUPLICATE_OKS);
+        let scores: Vec<f32> = objects.iter().map(|o| o.score).collect();
+        assert_eq!(scores, vec![0.9, 0.8, 0.9], "the repeat dropped, the rest in their order");
+        // Keypoints 3 px right and down (4.2 px, a seventh of the 30 px box) score exp(-18 / (2 * 900 *
+        // 0.01)) = 0.37 on the outline and 0.13 at the calyx, OKS 0.27: two fruit at 0.3, one at 0.2.
+        let pair = || vec![at(0.0, 0.9, 0.0, whole), at(0.0, 0.5, 3.0, whole)];
+        let mut two = pair();
+        drop_repeats(&mut two, DUPLICATE_OKS);
+        assert_eq!(two.len(), 2);
+        let mut one = pair();
+        drop_repeats(&mut one, 0.2);
+        assert_eq!(one.len(), 1);
     }
 }

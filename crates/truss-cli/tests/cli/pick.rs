@@ -127,8 +127,8 @@ fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
     assert!(summary.contains("\"keypoint_refiner\":\"bundled\""), "{summary}");
     let json = eval_json(&run, &out);
     let n = |k: &str| json_number(&json, k);
-    // Measured with the bundled models and truss-kpt: AP50 0.90, 92% detected, cut median 2.1 mm, success
-    // 61% (the seed's P 28%); random weights score none of it.
+    // Measured with the bundled models and truss-kpt: AP50 0.90, 92% detected, cut median 2.0 mm, success
+    // 68% (the seed's P 33%); random weights score none of it.
     assert!(n("keypoint_ap50") >= 0.6 && n("detected_share") >= 0.7, "{json}");
     assert!(n("cut_median_mm") <= 4.0, "{json}");
     assert!(

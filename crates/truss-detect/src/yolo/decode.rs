@@ -142,6 +142,9 @@ pub struct DecodeConfig {
     pub class_confident: Vec<(usize, f32, f32)>,
     /// At most this many objects per image, the best kept.
     pub max_det: usize,
+    /// NMS across classes (ultralytics' `agnostic_nms`): a box is dropped by a better one of any class,
+    /// for classes that are states of one kind of object, such as a fruit's maturity.
+    pub agnostic: bool,
 }
 
 impl Default for DecodeConfig {
@@ -154,6 +157,7 @@ impl Default for DecodeConfig {
             class_iou: Vec::new(),
             class_confident: Vec::new(),
             max_det: 300,
+            agnostic: false,
         }
     }
 }
@@ -316,7 +320,7 @@ pub fn decode(
         Some((score, iou)) if c.score >= score => iou,
         _ => iou_by_class[c.class],
     };
-    let kept = nms(candidates, limit, cfg.max_det);
+    let kept = nms(candidates, limit, cfg.max_det, cfg.agnostic);
     // 3. Back to the image.
     let (w, h) = image;
     let (xmax, ymax) = (w as f32 - 0.5, h as f32 - 0.5);
@@ -364,16 +368,21 @@ pub fn decode(
 }
 
 /// Greedy per-class NMS: in score order (ties: lower anchor first) a box is kept unless it overlaps a kept
-/// box of its class by more than its `iou` (by class and score); then the best `max_det` of all classes,
-/// in score order.
-fn nms(mut candidates: Vec<Candidate>, iou: impl Fn(&Candidate) -> f32, max_det: usize) -> Vec<Candidate> {
+/// box of its class (of any class when `agnostic`) by more than its `iou` (by class and score); then the
+/// best `max_det` of all classes, in score order.
+fn nms(
+    mut candidates: Vec<Candidate>,
+    iou: impl Fn(&Candidate) -> f32,
+    max_det: usize,
+    agnostic: bool,
+) -> Vec<Candidate> {
     candidates.sort_by(|a, b| b.score.total_cmp(&a.score).then(a.anchor.cmp(&b.anchor)));
     let mut kept: Vec<Candidate> = Vec::new();
     for c in candidates {
         let limit = iou(&c);
         let suppressed = kept
             .iter()
-            .any(|k| k.class == c.class && k.bbox.iou(&c.bbox) > limit);
+            .any(|k| (agnostic || k.class == c.class) && k.bbox.iou(&c.bbox) > limit);
         if !suppressed {
             kept.push(c);
             if kept.len() == max_det {
@@ -585,11 +594,12 @@ mod tests {
             ],
             |_| 0.45,
             300,
+            false,
         );
         let anchors: Vec<usize> = kept.iter().map(|k| k.anchor).collect();
         assert_eq!(anchors, vec![1, 3, 2]);
         assert_eq!(
-            nms(vec![c(0, 0, 0.5, 0.0), c(1, 0, 0.9, 50.0)], |_| 0.45, 1).len(),
+            nms(vec![c(0, 0, 0.5, 0.0), c(1, 0, 0.9, 50.0)], |_| 0.45, 1, false).len(),
             1
         );
         // Boxes 1 px apart overlap by IoU 0.82: one class's own IoU of 0.9 keeps both, the other's
@@ -600,14 +610,39 @@ mod tests {
             c(2, 1, 0.9, 0.0),
             c(3, 1, 0.8, 1.0),
         ];
-        let kept = nms(pairs.clone(), |c| if c.class == 1 { 0.9 } else { 0.45 }, 300);
+        let kept = nms(
+            pairs.clone(),
+            |c| if c.class == 1 { 0.9 } else { 0.45 },
+            300,
+            false,
+        );
         let anchors: Vec<usize> = kept.iter().map(|k| k.anchor).collect();
         assert_eq!(anchors, vec![0, 2, 3]);
         // A confident box (0.8 and up) is dropped only above IoU 0.9: it survives, a weaker one does not.
         let confident = |c: &Candidate| if c.score >= 0.8 { 0.9 } else { 0.45 };
-        let kept = nms(pairs[..2].to_vec(), confident, 300);
+        let kept = nms(pairs[..2].to_vec(), confident, 300, false);
         assert_eq!(kept.len(), 2);
         let weaker = vec![c(0, 0, 0.9, 0.0), c(1, 0, 0.7, 1.0)];
-        assert_eq!(nms(weaker, confident, 300).len(), 1);
+        assert_eq!(nms(weaker, confident, 300, false).len(), 1);
+    }
+
+    #[test]
+    fn agnostic_nms_drops_overlaps_of_any_class() {
+        let c = |anchor, class, score, x: f32| Candidate {
+            anchor,
+            class,
+            score,
+            bbox: BBox::new(x, 0.0, x + 10.0, 10.0),
+        };
+        // One object scored as both classes (IoU 0.82), and a second one apart.
+        let boxes = vec![c(0, 0, 0.9, 0.0), c(1, 1, 0.8, 1.0), c(2, 1, 0.7, 30.0)];
+        let anchors = |agnostic| -> Vec<usize> {
+            nms(boxes.clone(), |_| 0.45, 300, agnostic)
+                .iter()
+                .map(|k| k.anchor)
+                .collect()
+        };
+        assert_eq!(anchors(false), vec![0, 1, 2]);
+        assert_eq!(anchors(true), vec![0, 2]);
     }
 }
