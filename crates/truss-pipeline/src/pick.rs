@@ -202,8 +202,9 @@ pub fn camera_pose(frame: &Frame) -> CameraPose {
         .map_or_else(CameraPose::identity, |o| CameraPose::along_track(o.x_m))
 }
 
-/// Step 2 of a frame: its fruit into `found` and its pedicels into `masks`, found at once on two threads
-/// (tract runs each model on one core, so a pose and a seg model take the time of the slower).
+/// One frame's fruit into `found` and its pedicels into `masks`, found at once on two threads (tract runs
+/// each model on one core, so a pose and a seg model take the time of the slower); [`pick_source`] keeps
+/// a thread per finder for the whole run instead.
 ///
 /// # Errors
 /// Either finder's failure (the fruit finder's when both fail).

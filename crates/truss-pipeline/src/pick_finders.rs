@@ -55,7 +55,7 @@ pub struct FinderSpec {
     /// The models' runtime.
     pub runtime: RuntimeKind,
     /// Runtime threads of each model (0 = the cores shared among the models that run: the pose and seg
-    /// models run side by side, [`crate::pick::find_in_frame`]).
+    /// models run side by side, [`crate::pick::pick_source`]).
     pub threads: usize,
     /// Class names replacing the pose model's `names` metadata.
     pub pose_names: Option<Vec<String>>,

@@ -448,7 +448,11 @@ mod tests {
         objects[3].keypoints.truncate(2);
         drop_repeats(&mut objects, DUPLICATE_OKS);
         let scores: Vec<f32> = objects.iter().map(|o| o.score).collect();
-        assert_eq!(scores, vec![0.9, 0.8, 0.9], "the repeat dropped, the rest in their order");
+        assert_eq!(
+            scores,
+            vec![0.9, 0.8, 0.9],
+            "the repeat dropped, the rest in their order"
+        );
         // Keypoints 3 px right and down (4.2 px, a seventh of the 30 px box) score exp(-18 / (2 * 900 *
         // 0.01)) = 0.37 on the outline and 0.13 at the calyx, OKS 0.27: two fruit at 0.3, one at 0.2.
         let pair = || vec![at(0.0, 0.9, 0.0, whole), at(0.0, 0.5, 3.0, whole)];
