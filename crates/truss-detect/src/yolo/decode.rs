@@ -577,14 +577,18 @@ mod tests {
         assert!((out[0].bbox.x1 - 79.5).abs() < 1e-3, "{:?}", out[0].bbox);
     }
 
-    #[test]
-    fn nms_keeps_the_best_of_each_class_and_overlaps_across_classes() {
-        let c = |anchor, class, score, x: f32| Candidate {
+    /// A 10 px square candidate at column `x`.
+    fn c(anchor: usize, class: usize, score: f32, x: f32) -> Candidate {
+        Candidate {
             anchor,
             class,
             score,
             bbox: BBox::new(x, 0.0, x + 10.0, 10.0),
-        };
+        }
+    }
+
+    #[test]
+    fn nms_keeps_the_best_of_each_class_and_overlaps_across_classes() {
         let kept = nms(
             vec![
                 c(0, 0, 0.5, 0.0),
@@ -628,12 +632,6 @@ mod tests {
 
     #[test]
     fn agnostic_nms_drops_overlaps_of_any_class() {
-        let c = |anchor, class, score, x: f32| Candidate {
-            anchor,
-            class,
-            score,
-            bbox: BBox::new(x, 0.0, x + 10.0, 10.0),
-        };
         // One object scored as both classes (IoU 0.82), and a second one apart.
         let boxes = vec![c(0, 0, 0.9, 0.0), c(1, 1, 0.8, 1.0), c(2, 1, 0.7, 30.0)];
         let anchors = |agnostic| -> Vec<usize> {
