@@ -442,15 +442,8 @@ impl Prototypes<'_> {
     /// centre is in the box and the mask logit (coefficients . prototypes), sampled bilinearly at the
     /// centre, is positive (sigmoid > 0.5).
     fn mask(&self, coefficients: &[f32], bbox: &BBox, lb: &Letterbox) -> Mask {
-        // 1. The logit map at prototype resolution.
-        let plane = self.width * self.height;
-        let mut logit = vec![0f32; plane];
-        for (k, &c) in coefficients.iter().enumerate() {
-            for (l, &p) in logit.iter_mut().zip(&self.data[k * plane..(k + 1) * plane]) {
-                *l += c * p;
-            }
-        }
-        // 2. The box's pixels (corner frame: a pixel u spans [u, u + 1]).
+        // 1. The box's pixels (corner frame: a pixel u spans [u, u + 1]) and where their centres fall on
+        //    the prototypes.
         let (x1, y1, x2, y2) = (bbox.x1 + 0.5, bbox.y1 + 0.5, bbox.x2 + 0.5, bbox.y2 + 0.5);
         let (u0, v0, u1, v1) = (
             x1.floor() as i64,
@@ -459,20 +452,49 @@ impl Prototypes<'_> {
             y2.ceil() as i64,
         );
         let (width, height) = ((u1 - u0).max(0) as usize, (v1 - v0).max(0) as usize);
-        let mut bits = Vec::with_capacity(width * height);
         let (left, top, xmax, ymax) = (
             lb.left as f32,
             lb.top as f32,
             (self.width - 1) as f32,
             (self.height - 1) as f32,
         );
+        let px = |u: i64| ((u as f32 + 0.5) * lb.scale + left) * self.per_input.0 - 0.5;
+        let py = |v: i64| ((v as f32 + 0.5) * lb.scale + top) * self.per_input.1 - 0.5;
+        // 2. The logit (coefficients . prototypes) over the prototype pixels those samples read, each
+        //    summed in coefficient order as over the whole map.
+        let plane = self.width * self.height;
+        let mut logit = vec![0f32; plane];
+        if width > 0 && height > 0 {
+            let window = |lo: f32, hi: f32, max: f32| {
+                (
+                    lo.clamp(0.0, max).floor() as usize,
+                    (hi.clamp(0.0, max).floor() as usize + 1).min(max as usize),
+                )
+            };
+            let (wx0, wx1) = window(px(u0), px(u1 - 1), xmax);
+            let (wy0, wy1) = window(py(v0), py(v1 - 1), ymax);
+            for (k, &c) in coefficients.iter().enumerate() {
+                let proto = &self.data[k * plane..(k + 1) * plane];
+                for y in wy0..=wy1 {
+                    let row = y * self.width;
+                    for (l, &p) in logit[row + wx0..=row + wx1]
+                        .iter_mut()
+                        .zip(&proto[row + wx0..=row + wx1])
+                    {
+                        *l += c * p;
+                    }
+                }
+            }
+        }
+        // 3. The mask: centre in the box and the logit, sampled bilinearly there, positive.
+        let mut bits = Vec::with_capacity(width * height);
         for v in v0..v1 {
             let yc = v as f32 + 0.5;
-            let py = ((yc * lb.scale + top) * self.per_input.1 - 0.5).clamp(0.0, ymax);
+            let py = py(v).clamp(0.0, ymax);
             for u in u0..u1 {
                 let xc = u as f32 + 0.5;
                 let inside = xc >= x1 && xc < x2 && yc >= y1 && yc < y2;
-                let px = ((xc * lb.scale + left) * self.per_input.0 - 0.5).clamp(0.0, xmax);
+                let px = px(u).clamp(0.0, xmax);
                 bits.push(inside && sample(&logit, self.width, self.height, px, py) > 0.0);
             }
         }
@@ -642,5 +664,53 @@ mod tests {
         };
         assert_eq!(anchors(false), vec![0, 1, 2]);
         assert_eq!(anchors(true), vec![0, 2]);
+    }
+
+    #[test]
+    fn a_mask_reads_the_logit_only_where_its_box_samples_and_matches_the_whole_map() {
+        // 3 coefficients over 20x15 prototypes of a 40x30 input, a 80x60 image letterboxed at 0.5.
+        let (pw, ph, k) = (20usize, 15usize, 3usize);
+        let data: Vec<f32> = (0..k * pw * ph)
+            .map(|i| ((i * 37 % 101) as f32 - 50.0) / 25.0)
+            .collect();
+        let protos = Prototypes {
+            data: &data,
+            width: pw,
+            height: ph,
+            per_input: (0.5, 0.5),
+        };
+        let lb = Letterbox::new(80, 60, 40, 30);
+        let coefficients = [0.7, -1.3, 0.4];
+        let mut whole = vec![0f32; pw * ph];
+        for (c, proto) in coefficients.iter().zip(data.chunks_exact(pw * ph)) {
+            for (l, p) in whole.iter_mut().zip(proto) {
+                *l += c * p;
+            }
+        }
+        // Boxes inside, across every edge, and a sliver.
+        for bbox in [
+            BBox::new(10.2, 7.9, 31.6, 22.4),
+            BBox::new(-5.0, -3.0, 12.0, 9.0),
+            BBox::new(60.0, 40.0, 85.0, 64.0),
+            BBox::new(33.0, 0.0, 33.4, 59.5),
+        ] {
+            let m = protos.mask(&coefficients, &bbox, &lb);
+            let (x1, y1, x2, y2) = (bbox.x1 + 0.5, bbox.y1 + 0.5, bbox.x2 + 0.5, bbox.y2 + 0.5);
+            let mut want = Vec::new();
+            for v in m.y..m.y + m.height as i64 {
+                for u in m.x..m.x + m.width as i64 {
+                    let (xc, yc) = (u as f32 + 0.5, v as f32 + 0.5);
+                    let px = ((xc * lb.scale + lb.left as f32) * 0.5 - 0.5).clamp(0.0, (pw - 1) as f32);
+                    let py = ((yc * lb.scale + lb.top as f32) * 0.5 - 0.5).clamp(0.0, (ph - 1) as f32);
+                    let inside = xc >= x1 && xc < x2 && yc >= y1 && yc < y2;
+                    want.push(inside && sample(&whole, pw, ph, px, py) > 0.0);
+                }
+            }
+            assert_eq!(m.bits, want, "{bbox:?}");
+            assert!(
+                m.bits.iter().any(|&b| b) && m.bits.iter().any(|&b| !b),
+                "{bbox:?}: a mixed mask"
+            );
+        }
     }
 }

@@ -64,10 +64,35 @@ impl Letterbox {
         let plane = self.input_width * self.input_height;
         input.clear();
         input.resize(3 * plane, f32::from(PAD_VALUE) / 255.0);
+        if (self.scaled_width, self.scaled_height) == (rgb.width() as usize, rgb.height() as usize) {
+            self.copy(rgb, input);
+        } else {
+            self.blend(rgb, input);
+        }
+    }
+
+    /// [`Letterbox::fill`] at scale 1: every tap is one source pixel with weight 0, so the bytes
+    /// themselves give the values the blend gives.
+    fn copy(&self, rgb: &RgbImage, input: &mut [f32]) {
+        let plane = self.input_width * self.input_height;
+        let w = rgb.width() as usize;
+        for (y, src) in rgb.as_bytes().chunks_exact(3 * w.max(1)).enumerate() {
+            for c in 0..3 {
+                let start = c * plane + (self.top + y) * self.input_width + self.left;
+                for (dst, px) in input[start..start + w].iter_mut().zip(src.chunks_exact(3)) {
+                    *dst = f32::from(px[c]) / 255.0;
+                }
+            }
+        }
+    }
+
+    /// [`Letterbox::fill`]'s bilinear resize into the padded `input`.
+    fn blend(&self, rgb: &RgbImage, input: &mut [f32]) {
+        let plane = self.input_width * self.input_height;
         let (w, h) = (rgb.width() as usize, rgb.height() as usize);
+        let bytes = rgb.as_bytes();
         let xs = taps(self.scaled_width, w);
         let ys = taps(self.scaled_height, h);
-        let bytes = rgb.as_bytes();
         let mut row = vec![0f32; 3 * self.scaled_width];
         for (dy, &(y0, y1, fy)) in ys.iter().enumerate() {
             // 1. Blend the two source rows, 2. then the two columns, per channel.
@@ -158,5 +183,19 @@ mod tests {
         for (c, v) in [200.0, 50.0, 7.0].into_iter().enumerate() {
             assert!((at(c, 3, 5) - v).abs() < 1e-3, "channel {c}");
         }
+    }
+
+    #[test]
+    fn at_scale_one_the_copy_is_the_blend() {
+        // A 7x5 image with every byte different, letterboxed at scale 1 into 7x9 (2 padding rows above).
+        let img = RgbImage::new(7, 5, (0..105).map(|i| (i * 7 % 251) as u8).collect()).unwrap();
+        let lb = Letterbox::new(7, 5, 7, 9);
+        assert_eq!((lb.scaled_width, lb.scaled_height, lb.top), (7, 5, 2));
+        let mut copied = Vec::new();
+        lb.fill(&img, &mut copied);
+        let mut blended = vec![f32::from(PAD_VALUE) / 255.0; copied.len()];
+        lb.blend(&img, &mut blended);
+        assert_eq!(copied, blended);
+        assert_eq!(copied[2 * 7 + 1] * 255.0, 21.0, "row 0, pixel 1, red: byte 3 * 7");
     }
 }
