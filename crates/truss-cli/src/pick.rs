@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use truss_detect::yolo::{DecodeConfig, RuntimeKind};
 use truss_pipeline::pick::{PickOptions, PickSettings, PickStatus};
-use truss_pipeline::pick_finders::{FinderSource, FinderSpec, ModelChoice, finders};
+use truss_pipeline::pick_finders::{FinderSource, FinderSpec, ModelChoice, PEDICEL_CONF, finders};
 
 /// Flags of `truss pick`.
 #[derive(Args)]
@@ -64,9 +64,13 @@ pub struct ModelArgs {
     /// Class names replacing the seg model's `names` metadata (one must name the pedicel).
     #[arg(long, value_delimiter = ',')]
     pub seg_names: Option<Vec<String>>,
-    /// The models' confidence threshold.
+    /// The pose model's confidence threshold.
     #[arg(long, default_value_t = DecodeConfig::default().conf)]
     pub conf: f32,
+    /// The seg model's confidence threshold (lower than the fruit's: a pedicel counts only where it
+    /// starts at a fruit).
+    #[arg(long, default_value_t = PEDICEL_CONF)]
+    pub seg_conf: f32,
     /// Run the pose model on each frame once, not also on the frame mirrored (whose fruit are averaged
     /// into the frame's: the pose model's time doubles, beside the seg model's). With a keypoint refiner
     /// the pose model runs once anyway.
@@ -89,6 +93,7 @@ impl ModelArgs {
             pose_names: self.pose_names.clone(),
             seg_names: self.seg_names.clone(),
             conf: self.conf,
+            seg_conf: self.seg_conf,
             pose_mirror: !self.no_pose_mirror,
             refine_model: self.refine_model.clone(),
         }

@@ -61,8 +61,10 @@ pub struct FinderSpec {
     pub pose_names: Option<Vec<String>>,
     /// Class names replacing the seg model's `names` metadata.
     pub seg_names: Option<Vec<String>>,
-    /// The models' confidence threshold.
+    /// The pose model's confidence threshold.
     pub conf: f32,
+    /// The seg model's confidence threshold ([`PEDICEL_CONF`] by default).
+    pub seg_conf: f32,
     /// Whether the pose model also runs on each frame mirrored ([`crate::pick::merge_mirrored`]), when no
     /// keypoint refiner runs after it.
     pub pose_mirror: bool,
@@ -132,6 +134,20 @@ impl Finders {
     }
 }
 
+/// The seg model's default confidence threshold: 0.1. A pedicel counts only where it starts at a fruit's
+/// P3 (step 3's matching), so a faint mask away from every fruit costs nothing, while a missed one leaves
+/// its fruit `no_pedicel`. On the tuning pick runs 21–23 success was 74.3% at 0.25 (the pose model's
+/// threshold), 75.3% at 0.1 and 76.6% at 0.05 with the NMS IoU at 0.45; with it at [`PEDICEL_NMS_IOU`],
+/// 77.4% at 0.15 and 77.2% at 0.1 and 0.05 (about one fruit of the 393 with a visible pedicel apart;
+/// 0.1 leaves fewer without one).
+pub const PEDICEL_CONF: f32 = 0.1;
+
+/// The seg model's NMS IoU: 0.7, ultralytics' own `predict` default. Pedicels are thin and slanted, so
+/// the boxes of two pedicels of one truss overlap far more than their masks do; at the fruit's 0.45 one
+/// of them was suppressed (tuning runs 21–23 at conf 0.1: 75.3% success at 0.45, 77.2% at 0.7, 77.7% at
+/// 0.85).
+pub const PEDICEL_NMS_IOU: f32 = 0.7;
+
 /// Which kind of model a finder loads: its bundled bytes and name.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Task {
@@ -170,20 +186,32 @@ fn load_model(
     s: &FinderSpec,
     names: Option<&Vec<String>>,
 ) -> Result<(YoloModel, PathBuf, FinderSource), PipelineError> {
-    if !(0.0..=1.0).contains(&s.conf) {
+    let (flag, conf) = match task {
+        Task::Pose => ("--conf", s.conf),
+        Task::Seg => ("--seg-conf", s.seg_conf),
+    };
+    if !(0.0..=1.0).contains(&conf) {
         return Err(PipelineError::Setting(format!(
-            "--conf {} must lie in [0, 1]",
-            s.conf
+            "{flag} {conf} must lie in [0, 1]"
         )));
     }
+    let decode = match task {
+        // One fruit per place: a fruit scored as both classes is one fruit (class-agnostic NMS).
+        Task::Pose => DecodeConfig {
+            conf,
+            agnostic: true,
+            ..DecodeConfig::default()
+        },
+        Task::Seg => DecodeConfig {
+            conf,
+            iou: PEDICEL_NMS_IOU,
+            ..DecodeConfig::default()
+        },
+    };
     let config = YoloConfig {
         runtime: s.runtime,
         threads: threads_per_model(s),
-        decode: DecodeConfig {
-            conf: s.conf,
-            agnostic: task == Task::Pose,
-            ..DecodeConfig::default()
-        },
+        decode,
         names: names.cloned(),
     };
     if let ModelChoice::File(p) = choice {

@@ -148,6 +148,17 @@ fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
         n("pck05") > json_number(&unrefined, "pck05") + 0.05,
         "refined {json}\nunrefined {unrefined}"
     );
+    // truss-seg at the fruit's threshold, 0.25, against its own default, 0.1: it misses more pedicels
+    // (measured: 271 detections no_pedicel against 216, success 71% against 75%).
+    let strict = temp_dir("pick-bundled-seg-strict");
+    pick_json(&run, &strict, &["--seg-conf", "0.25"]);
+    let strict = eval_json(&run, &strict);
+    let statuses = |j: &str| serde_json::from_str::<serde_json::Value>(j).unwrap()["statuses"].clone();
+    let no_pedicel = |j: &str| statuses(j)["no_pedicel"].as_u64().unwrap_or(0);
+    assert!(
+        no_pedicel(&json) + 20 < no_pedicel(&strict),
+        "default {json}\n--seg-conf 0.25 {strict}"
+    );
 }
 
 #[test]
@@ -205,6 +216,10 @@ fn tiny_onnx_pose_and_seg_models_plug_in_and_bad_input_is_one_line() {
         "no class named like pedicel",
     );
     one_line_error(&["pick", r, "--out", b, "--seg-model", &pose], "gives no masks");
+    one_line_error(
+        &["pick", r, "--out", b, "--seg-conf", "1.5"],
+        "--seg-conf 1.5 must lie in [0, 1]",
+    );
     one_line_error(
         &["pick", r, "--out", b, "--refine-model", &pose],
         "not a keypoint refiner",
