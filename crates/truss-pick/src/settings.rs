@@ -37,8 +37,10 @@ pub struct PickSettings {
     /// that lies on the fruit's body side and passes by).
     pub pedicel_side_min_cos: f64,
     /// Stem pixels whose depth is further than this from the pedicel's median depth are dropped (seed 001
-    /// §III.E's colour–depth fusion): 0.02 (a pedicel is 3–5 mm thick and runs mostly across the view;
-    /// pixels of the mask that bleed onto the fruit below or the leaves behind are centimetres off).
+    /// §III.E's colour–depth fusion): 0.01 (a pedicel is 3–5 mm thick and runs mostly across the view;
+    /// pixels of the mask that bleed onto the fruit below or the leaves behind are one to several
+    /// centimetres off. On the tuning pick runs 21–23 the bundled models picked 77.2% at 0.02, 77.6% at
+    /// 0.0075 and 78.3% at 0.01, the cut median 1.95 → 1.34 mm; the oracle 92.4% and 92.7%).
     pub pedicel_depth_band_m: f64,
     /// Stem pixels must be green: CIELAB a* at most this (−3). Pedicels, sepals and the rachis are green
     /// (a* < 0) while turning and ripe fruit are red (a* > 0); grey highlights and shadows sit near 0, so
@@ -48,9 +50,10 @@ pub struct PickSettings {
     /// 25) the sensor's noise decides the hue.
     pub stem_min_l_star: f64,
     /// Fewest pixels of a pedicel that pass the colour and depth checks (or, with `fill_pedicel_depth`,
-    /// the colour check) for it to count as seen: 6 (two or three rows of a 2–3 px wide pedicel at the
-    /// close-ups' 0.2–0.3 m, enough for a direction; on the tuning pick runs 21–23 the bundled models
-    /// picked 59.2% at 6 and 58.7% at 12, the oracle the same).
+    /// the colour check) for it to count as seen: 4 (two rows of a 2 px wide pedicel at the close-ups'
+    /// 0.2–0.3 m, enough for a direction; on the tuning pick runs 21–23, with `pedicel_depth_band_m` 0.01,
+    /// the bundled models picked 79.4% at 3, 79.1% at 4 (cut p90 6.7 mm against 7.4), 78.9% at 5 and
+    /// 78.3% at 6; the oracle 92.7% at 3–6).
     pub min_pedicel_pixels: usize,
     /// Whether a pedicel with too few pixels of depth takes P3's depth (or that of its pixels that have
     /// one) for the rest: true (a pedicel behind the fruit's front lies in the depth camera's infrared
@@ -85,10 +88,10 @@ impl Default for PickSettings {
             min_depth_samples: 3,
             pedicel_search_m: 0.015,
             pedicel_side_min_cos: -0.5,
-            pedicel_depth_band_m: 0.02,
+            pedicel_depth_band_m: 0.01,
             stem_max_a_star: -3.0,
             stem_min_l_star: 10.0,
-            min_pedicel_pixels: 6,
+            min_pedicel_pixels: 4,
             fill_pedicel_depth: true,
             cut_offset_m: 0.01,
             cut_on_axis: true,

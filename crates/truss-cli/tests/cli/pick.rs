@@ -127,8 +127,8 @@ fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
     assert!(summary.contains("\"keypoint_refiner\":\"bundled\""), "{summary}");
     let json = eval_json(&run, &out);
     let n = |k: &str| json_number(&json, k);
-    // Measured with the bundled models and truss-kpt: AP50 0.90, 92% detected, cut median 2.0 mm, success
-    // 68% (the seed's P 33%); random weights score none of it.
+    // Measured with the bundled models and truss-kpt: AP50 0.90, 92% detected, cut median 1.7 mm, success
+    // 79% (the seed's P 35%); random weights score none of it.
     assert!(n("keypoint_ap50") >= 0.6 && n("detected_share") >= 0.7, "{json}");
     assert!(n("cut_median_mm") <= 4.0, "{json}");
     assert!(
@@ -149,7 +149,7 @@ fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
         "refined {json}\nunrefined {unrefined}"
     );
     // truss-seg at the fruit's threshold, 0.25, against its own default, 0.1: it misses more pedicels
-    // (measured: 271 detections no_pedicel against 216, success 71% against 75%).
+    // (measured: 271 detections no_pedicel against 216, success 73% against 79%).
     let strict = temp_dir("pick-bundled-seg-strict");
     pick_json(&run, &strict, &["--seg-conf", "0.25"]);
     let strict = eval_json(&run, &strict);
