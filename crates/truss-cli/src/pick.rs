@@ -261,6 +261,13 @@ pub fn eval_pick(args: &EvalPickArgs) -> Result<()> {
         .map(|(st, n)| format!("{n} {st}"))
         .collect();
     println!("statuses: {}", statuses.join(", "));
+    if let Some(precision) = e.pickable_precision() {
+        println!(
+            "pickable within reach: {} claims, {:.1}% of them cut on the fruit's pedicel",
+            e.pickable_claims,
+            100.0 * precision
+        );
+    }
     let failures: Vec<String> = e.failures.iter().map(|(why, n)| format!("{n} {why}")).collect();
     if !failures.is_empty() {
         println!("failed fruit with a visible pedicel: {}", failures.join(", "));

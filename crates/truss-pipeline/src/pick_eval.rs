@@ -11,7 +11,10 @@
 //! camera frame (the truth moved there by the camera's true position, `gt/pick_cameras.csv`): growth
 //! direction against the true axis, truss's cut point and the seed's P against the true pedicel's centre
 //! line, success within its radius plus `success_tolerance_m`. The success rates count fruit whose pedicel
-//! is visible: at least the seg export's `MIN_PEDICEL_PX` pixels in the frame.
+//! is visible: at least the seg export's `MIN_PEDICEL_PX` pixels in the frame. The pickable precision asks
+//! the other way round: of the detections within reach that truss calls `pickable`, the share matched to
+//! a true fruit and cut on its pedicel (one matched to no fruit is wrong, one matched to an ignored fruit
+//! not scored).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -59,6 +62,12 @@ pub struct PickEvaluation {
     /// Why true fruit with a visible pedicel failed: the matched pick's status (`pickable` and `crowded`:
     /// a cut point off the pedicel), or `missed` when no detection matched.
     pub failures: BTreeMap<String, usize>,
+    /// Detections within reach that truss calls `pickable` and that matched a true fruit or none
+    /// (one matched to an ignored fruit is not scored): the claims a harvester would act on.
+    pub pickable_claims: usize,
+    /// Of those, the ones matched to a true fruit whose cut point lies on its pedicel (the success
+    /// tolerance); a claim that matched no fruit is wrong.
+    pub pickable_right: usize,
     /// The reach the figures are for, metres along the camera's axis.
     pub reach_m: f64,
     /// Detections within reach scored (the others' own centre lies beyond `reach_m`).
@@ -77,6 +86,13 @@ impl PickEvaluation {
         } else {
             self.summary.detected as f64 / self.summary.fruits as f64
         }
+    }
+
+    /// The share of `pickable` claims that are right ([`Self::pickable_right`] over
+    /// [`Self::pickable_claims`]); `None` without claims.
+    #[must_use]
+    pub fn pickable_precision(&self) -> Option<f64> {
+        (self.pickable_claims > 0).then(|| self.pickable_right as f64 / self.pickable_claims as f64)
     }
 
     /// The figures as one JSON object (`truss eval-pick --json`).
@@ -112,6 +128,8 @@ impl PickEvaluation {
             "seed_p_p90_mm": s.seed_p90_mm,
             "success_rate": s.success_rate,
             "seed_success_rate": s.seed_success_rate,
+            "pickable_claims": self.pickable_claims,
+            "pickable_precision": self.pickable_precision(),
             "statuses": statuses,
             "failures": self.failures,
         })
@@ -224,7 +242,8 @@ const NO_CAP: usize = usize::MAX;
 ///
 /// Steps: 1. read the truth and the picks (a pick of a frame the run lacks is refused); 2. per frame, the
 /// true fruit as keypoint labels and the picks as detections; 3. match them at OKS 0.5 and score each
-/// true fruit (its matched pick, or a miss); 4. keypoint AP, PCK@0.05 and the summary.
+/// true fruit (its matched pick, or a miss), then each `pickable` claim; 4. keypoint AP, PCK@0.05 and
+/// the summary.
 ///
 /// # Errors
 /// A run without picking truth, an unreadable picks.csv, picks of frames the run does not have, or
@@ -296,15 +315,19 @@ pub fn evaluate_picks(
         // 3. COCOeval's matches; each scored true fruit's pick is the one matched at OKS 0.5.
         let m = match_keypoints(&image, &Selection::Class(0), &TOMATO_SIGMAS, NO_CAP);
         let mut matched: Vec<Option<usize>> = vec![None; image.gt.len()];
+        let mut matched_by: Vec<Option<usize>> = vec![None; dets.len()];
         for (k, pos) in m.matches[0].iter().enumerate() {
             if let Some(pos) = *pos {
                 matched[m.gt[pos]] = Some(m.dt[k]);
+                matched_by[m.dt[k]] = Some(m.gt[pos]);
             }
         }
+        let mut right = vec![false; picking.len()];
         for (g, t) in picking.iter().enumerate() {
             let Some(t) = t else { continue };
             let pick = matched[g].map(|d| &dets[d].camera);
             let e = score_pick(pick, t, settings);
+            right[g] = e.success;
             if e.pedicel_visible && !e.success {
                 let why = matched[g].map_or("missed", |d| dets[d].status.name());
                 *eval.failures.entry(why.to_owned()).or_default() += 1;
@@ -312,6 +335,21 @@ pub fn evaluate_picks(
             errors.push(e);
             if let Some(a) = pick.and_then(|p| p.q1_seed).and_then(|q| angle_deg(q, t.q1)) {
                 seed_angles.push(a);
+            }
+        }
+        // 3b. The pickable claims: right on a true fruit's pedicel, wrong on no fruit, unscored on an
+        //     ignored one.
+        for (d, p) in dets.iter().enumerate() {
+            if p.status != PickStatus::Pickable {
+                continue;
+            }
+            match matched_by[d] {
+                Some(g) if picking[g].is_none() => {}
+                Some(g) => {
+                    eval.pickable_claims += 1;
+                    eval.pickable_right += usize::from(right[g]);
+                }
+                None => eval.pickable_claims += 1,
             }
         }
         images.push(image);

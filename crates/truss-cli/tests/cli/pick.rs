@@ -70,6 +70,11 @@ fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
     assert!(n("detected_share") >= 0.95, "{json}");
     assert!(n("cut_median_mm") <= 4.0 && n("cut_p90_mm") <= 12.0, "{json}");
     assert!(n("success_rate") >= 0.8, "{json}");
+    // Of the fruit truss calls pickable, nearly all are cut on their pedicel (measured 96.7% of 92).
+    assert!(
+        n("pickable_precision") >= 0.85 && n("pickable_claims") >= 20.0,
+        "{json}"
+    );
     // truss's cut point beats the seed's P read straight from the depth map.
     assert!(n("success_rate") > n("seed_success_rate") + 0.2, "{json}");
     // truss's growth vector (the fruit's shape, the calyx's side told by the pedicel) beats the seed's
@@ -103,7 +108,7 @@ fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
         f[col] = (f[col].parse::<f64>().unwrap() + 12.0).to_string();
         moved.push_str(&(f.join(",") + "\n"));
     }
-    std::fs::write(out.join("picks.csv"), moved).unwrap();
+    std::fs::write(out.join("picks.csv"), &moved).unwrap();
     let broken = eval_json(&run, &out);
     // One keypoint in five off leaves OKS above 0.5 (AP50 holds) but not above the stricter thresholds.
     assert!(
@@ -111,6 +116,28 @@ fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
         "{json}\n{broken}"
     );
     assert!(json_number(&broken, "pck05") < 0.9, "{broken}");
+    // The original picks with every cut point 30 mm to the side: the claims stand, none is right.
+    let mut lines = picks.lines();
+    let cut = header.iter().position(|h| *h == "cam_cut_x_m").unwrap();
+    let mut off = lines.next().unwrap().to_owned() + "\n";
+    for l in lines {
+        let mut f: Vec<String> = l.split(',').map(str::to_owned).collect();
+        if let Ok(x) = f[cut].parse::<f64>() {
+            f[cut] = (x + 0.03).to_string();
+        }
+        off.push_str(&(f.join(",") + "\n"));
+    }
+    std::fs::write(out.join("picks.csv"), off).unwrap();
+    let off = eval_json(&run, &out);
+    assert_eq!(
+        json_number(&off, "pickable_claims"),
+        n("pickable_claims"),
+        "{off}"
+    );
+    assert!(
+        json_number(&off, "pickable_precision") < 0.1 && json_number(&off, "success_rate") < 0.1,
+        "{off}"
+    );
 }
 
 #[test]
