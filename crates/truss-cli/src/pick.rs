@@ -5,9 +5,11 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use truss_detect::yolo::{DecodeConfig, RuntimeKind};
+use truss_detect::yolo::RuntimeKind;
 use truss_pipeline::pick::{PickOptions, PickSettings, PickStatus};
-use truss_pipeline::pick_finders::{FinderSource, FinderSpec, ModelChoice, PEDICEL_CONF, finders};
+use truss_pipeline::pick_finders::{
+    FRUIT_CONF, FinderSource, FinderSpec, ModelChoice, PEDICEL_CONF, finders,
+};
 
 /// Flags of `truss pick`.
 #[derive(Args)]
@@ -64,8 +66,9 @@ pub struct ModelArgs {
     /// Class names replacing the seg model's `names` metadata (one must name the pedicel).
     #[arg(long, value_delimiter = ',')]
     pub seg_names: Option<Vec<String>>,
-    /// The pose model's confidence threshold.
-    #[arg(long, default_value_t = DecodeConfig::default().conf)]
+    /// The pose model's confidence threshold (a fruit scored lower is more often no fruit, or one placed
+    /// badly, and would still be given a cut).
+    #[arg(long, default_value_t = FRUIT_CONF)]
     pub conf: f32,
     /// The seg model's confidence threshold (lower than the fruit's: a pedicel counts only where it
     /// starts at a fruit).

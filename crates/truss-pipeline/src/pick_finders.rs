@@ -61,7 +61,7 @@ pub struct FinderSpec {
     pub pose_names: Option<Vec<String>>,
     /// Class names replacing the seg model's `names` metadata.
     pub seg_names: Option<Vec<String>>,
-    /// The pose model's confidence threshold.
+    /// The pose model's confidence threshold ([`FRUIT_CONF`] by default).
     pub conf: f32,
     /// The seg model's confidence threshold ([`PEDICEL_CONF`] by default).
     pub seg_conf: f32,
@@ -133,6 +133,14 @@ impl Finders {
         self.refiner_source.name("refiner model")
     }
 }
+
+/// The pose model's default confidence threshold in picking: 0.5. A fruit scored lower is more often no
+/// fruit at all, or a fruit placed so badly its keypoints miss the truth, and still takes a pedicel and
+/// a cut. On the tuning pick runs 21–23, against ultralytics' 0.25: the share of `pickable` claims within
+/// reach that cut a true fruit's pedicel 81.9% → 86.2% at 0.45, 87.0% at 0.5, 88.1% at 0.55 and 89.2% at
+/// 0.65; success 79.1% → 79.6%, 79.6%, 79.4% and 79.1%; keypoint AP50 0.844 until 0.5, 0.841 at 0.55 and
+/// 0.829 at 0.65.
+pub const FRUIT_CONF: f32 = 0.5;
 
 /// The seg model's default confidence threshold: 0.1. A pedicel counts only where it starts at a fruit's
 /// P3 (step 3's matching), so a faint mask away from every fruit costs nothing, while a missed one leaves

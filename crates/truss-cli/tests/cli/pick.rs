@@ -176,7 +176,7 @@ fn the_bundled_pose_and_seg_models_pick_a_held_out_run() {
         "refined {json}\nunrefined {unrefined}"
     );
     // truss-seg at the fruit's threshold, 0.25, against its own default, 0.1: it misses more pedicels
-    // (measured: 271 detections no_pedicel against 216, success 73% against 79%).
+    // (measured: 199 detections no_pedicel against 158, success 75% against 79%).
     let strict = temp_dir("pick-bundled-seg-strict");
     pick_json(&run, &strict, &["--seg-conf", "0.25"]);
     let strict = eval_json(&run, &strict);
