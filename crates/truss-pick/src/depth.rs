@@ -90,6 +90,67 @@ pub fn growth_directions(
     Some((towards(near)?, far.and_then(towards)))
 }
 
+/// The cosine of the calyx ring's polar angle θ for [`growth_directions_from_outline`]: 0.96 (θ ≈ 0.28 rad).
+/// The simulator's calyx discs span 0.18–0.26 rad (cos 0.966–0.984); on the tuning pick runs 21–23 the
+/// bundled models' growth-angle median was 9.80° at 0.92, 8.17° at 0.94, 7.31° at 0.96 and 7.69° at 0.975
+/// (the sphere rule: 9.30°), the oracle's 8.21° at 0.94 and 8.53° at 0.97 (the sphere rule: 9.71°).
+pub const CALYX_COS: f64 = 0.96;
+
+/// truss's growth direction from the outline's keypoints alone, where the bottom and both sides are
+/// known: the two directions (calyx facing the camera, calyx facing away) of a spheroid whose polar
+/// semi-axis `a` need not be known. Seen along the ray to the centre `c`, with equatorial radius `b` (half
+/// the sides' distance), the calyx ring's centre, which P3 = (P1 + P2) / 2 is, lies `d3 = a cos θ cos e`
+/// from the outline's centre toward the calyx, and the outline's vertex opposite it, the bottom, `db =
+/// √(a² cos² e + b² sin² e)` away on the other side, for an axis `e` out of the image plane. So
+/// `sin² e = (db² − (d3 / cos θ)²) / b²`, whatever the fruit's polar ratio, which the sphere rule
+/// ([`growth_directions`]) has to assume. `None` for a degenerate outline (P3 at the centre, no width).
+#[must_use]
+pub fn growth_directions_from_outline(
+    k: &truss_core::Intrinsics,
+    centre_m: [f64; 3],
+    p3_px: [f64; 2],
+    bottom_px: [f64; 2],
+    sides_px: ([f64; 2], [f64; 2]),
+) -> Option<([f64; 3], [f64; 3])> {
+    // 1. The outline in the image: its centre, radius b, and the calyx's direction u from the centre.
+    let (l, r) = sides_px;
+    let c = [(l[0] + r[0]) / 2.0, (l[1] + r[1]) / 2.0];
+    let b = (r[0] - l[0]).hypot(r[1] - l[1]) / 2.0;
+    let u = [p3_px[0] - c[0], p3_px[1] - c[1]];
+    let d3 = u[0].hypot(u[1]);
+    if !(d3 > MIN_OUTLINE_PX && b > MIN_OUTLINE_PX) {
+        return None;
+    }
+    // 2. The bottom's distance along -u, and the axis's angle e out of the image plane.
+    let db = -((bottom_px[0] - c[0]) * u[0] + (bottom_px[1] - c[1]) * u[1]) / d3;
+    let a_cos_e = d3 / CALYX_COS;
+    let sin2 = ((db * db - a_cos_e * a_cos_e) / (b * b)).clamp(0.0, 1.0);
+    let (sin_e, cos_e) = (sin2.sqrt(), (1.0 - sin2).sqrt());
+    // 3. In 3D: u lifted to the plane across the view ray at the centre, then tilted toward the camera
+    //    (calyx facing it) or away by e.
+    let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let n = norm(centre_m);
+    if !(n > 0.0 && n.is_finite()) {
+        return None;
+    }
+    let view = centre_m.map(|v| v / n);
+    let w = k.deproject(p3_px[0], p3_px[1], centre_m[2]);
+    let w = [0, 1, 2].map(|i| w[i] - centre_m[i]);
+    let along = w[0] * view[0] + w[1] * view[1] + w[2] * view[2];
+    let across = [0, 1, 2].map(|i| w[i] - along * view[i]);
+    let len = norm(across);
+    if !(len > 0.0 && len.is_finite()) {
+        return None;
+    }
+    let across = across.map(|v| v / len);
+    let tilt = |toward: f64| [0, 1, 2].map(|i| cos_e * across[i] - toward * sin_e * view[i]);
+    Some((tilt(1.0), tilt(-1.0)))
+}
+
+/// Shortest outline, pixels, that [`growth_directions_from_outline`] reads a direction from: 1 (P3 within a
+/// pixel of the centre has no direction in the image).
+const MIN_OUTLINE_PX: f64 = 1.0;
+
 /// Where P3's pixel ray meets the sphere of [`CALYX_DISTANCE_SHARE`] radii around the fruit's centre, the
 /// nearer crossing (where the ray passes outside, its point nearest the centre): P3 placed on the fruit's
 /// shape when P1 or P2 has no depth on the fruit. `None` for a ray that does not leave the camera forward.
@@ -230,6 +291,54 @@ mod tests {
     }
 
     /// A calyx facing away: its true direction (up and away from the camera) is the farther crossing of
+    /// A spheroid seen from 3 m (nearly orthographic), its keypoints from the formulas the outline rule
+    /// inverts: the axis comes back within half a degree whatever the polar ratio, and the sphere rule's
+    /// fixed ratio does not.
+    #[test]
+    fn the_outline_gives_the_axis_whatever_the_polar_ratio() {
+        let k = truss_core::Intrinsics::new(640, 480, 900.0, 900.0, 319.5, 239.5);
+        let (c, b) = ([0.0, 0.0, 3.0], 0.03);
+        let f = 900.0 / 3.0;
+        let angle = |p: [f64; 3], q: [f64; 3]| {
+            (p[0] * q[0] + p[1] * q[1] + p[2] * q[2])
+                .clamp(-1.0, 1.0)
+                .acos()
+                .to_degrees()
+        };
+        for (ratio, e_deg, toward) in [
+            (0.8, 0.0, 1.0),
+            (0.8, 30.0, 1.0),
+            (1.0, 45.0, -1.0),
+            (0.9, 15.0, -1.0),
+        ] {
+            let a = ratio * b;
+            let e = f64::to_radians(e_deg);
+            // The axis: up in the image (−y), tilted toward the camera (−z) or away.
+            let truth = [0.0, -e.cos(), -toward * e.sin()];
+            let d3 = a * CALYX_COS * e.cos() * f;
+            let db = (a * a * e.cos().powi(2) + b * b * e.sin().powi(2)).sqrt() * f;
+            let (cu, cv) = (319.5, 239.5);
+            let p3 = [cu, cv - d3];
+            let bottom = [cu, cv + db];
+            let sides = ([cu - b * f, cv], [cu + b * f, cv]);
+            let (near, away) = growth_directions_from_outline(&k, c, p3, bottom, sides).unwrap_or_default();
+            let got = if toward > 0.0 { near } else { away };
+            assert!(
+                angle(got, truth) < 0.5,
+                "ratio {ratio}, e {e_deg}: {got:?} against {truth:?}"
+            );
+            if ratio == 0.8 && e_deg == 0.0 {
+                let sphere = growth_direction(&k, c, b, p3).unwrap_or_default();
+                assert!(angle(sphere, truth) > 10.0, "the sphere rule: {sphere:?}");
+            }
+        }
+        // No width, or P3 on the centre: no direction.
+        let c2 = ([319.5, 239.5], [319.5, 239.5]);
+        assert!(growth_directions_from_outline(&k, c, [319.5, 200.0], [319.5, 260.0], c2).is_none());
+        let sides = ([300.0, 239.5], [339.0, 239.5]);
+        assert!(growth_directions_from_outline(&k, c, [319.5, 239.5], [319.5, 260.0], sides).is_none());
+    }
+
     /// P3's ray, exactly; the nearer one mirrors its depth component.
     #[test]
     fn the_farther_crossing_is_a_calyx_facing_away() {

@@ -4,7 +4,7 @@ use truss_core::{Intrinsics, TOMATO_KEYPOINTS, TomatoKeypoint};
 
 use crate::depth::{
     CALYX_DISTANCE_SHARE, calyx_on_ray, depth_direct_m, depth_on_surface_m, fruit_centre_m,
-    fruit_median_depth_m, growth_directions,
+    fruit_median_depth_m, growth_directions, growth_directions_from_outline,
 };
 use crate::pedicel::{PedicelLine, Seeker, approach, assign, centre_line, cut_point, fuse};
 use crate::{FruitDetection, FruitPick, Geometry, Keypoint, PickError, PickInput, PickSettings, PickStatus};
@@ -152,8 +152,8 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
         Some(input.intrinsics.deproject(kp.x, kp.y, z))
     };
     let confident = |k: TomatoKeypoint| keypoints[k.index()].confidence >= s.keypoint_confidence;
-    // 2. The fruit's centre and radius (module depth); truss's q1 from the centre to P3 placed on the
-    //    fruit's shape, unit.
+    // 2. The fruit's centre and radius (module depth); truss's q1 from the outline's keypoints where the
+    //    bottom and the sides are confident, else from the centre to P3 placed on the fruit's shape, unit.
     let sides = (confident(TomatoKeypoint::Left) && confident(TomatoKeypoint::Right)).then(|| {
         let (l, r) = (
             keypoints[TomatoKeypoint::Left.index()],
@@ -169,7 +169,13 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
     // The centre counts for the other fruits' clearance even if this one goes no further.
     out.centre_m = Some(centre);
     out.radius_m = Some(radius);
-    let Some((q1, q1_away)) = growth_directions(k, centre, radius, out.p3_px) else {
+    let bottom = keypoints[TomatoKeypoint::Bottom.index()];
+    let bottom_px = [bottom.x, bottom.y];
+    let from_outline = sides
+        .filter(|_| confident(TomatoKeypoint::Bottom))
+        .and_then(|sides| growth_directions_from_outline(k, centre, out.p3_px, bottom_px, sides))
+        .map(|(near, away)| (near, Some(away)));
+    let Some((q1, q1_away)) = from_outline.or_else(|| growth_directions(k, centre, radius, out.p3_px)) else {
         out.status = Some(PickStatus::DepthMissing);
         return out;
     };
@@ -184,8 +190,6 @@ fn lift(f: &FruitDetection, input: &PickInput<'_>, s: &PickSettings) -> Lifted {
         return out;
     };
     // 2c. The seed's q1, from the bottom keypoint to P3, and the growth vector's start in the image.
-    let bottom = keypoints[TomatoKeypoint::Bottom.index()];
-    let bottom_px = [bottom.x, bottom.y];
     if confident(TomatoKeypoint::Bottom) {
         out.q1_seed = lift_one(TomatoKeypoint::Bottom).and_then(|b| unit(sub(p3, b)));
         out.base_px = bottom_px;
@@ -222,8 +226,10 @@ fn radius_px(k: &Intrinsics, p3_m: [f64; 3], radius_m: f64) -> f64 {
 /// 1. each fruit's P1 and P2 must reach the confidence setting; the keypoints are lifted to 3D by eq. 1–2
 ///    with truss's depth rule (the median of on-fruit depths around each keypoint, module `depth`);
 /// 2. the fruit's centre (the side keypoints' midpoint, one radius and a bit behind the fruit's median
-///    depth); truss's growth vector q1 from the centre to P3 placed on the fruit's shape
-///    (`depth::growth_direction`); P3 = (P1 + P2) / 2, or where P1 or P2 has no depth, P3's ray on the
+///    depth); truss's growth vector q1 from the outline's keypoints, where the bottom and both sides are
+///    confident (`depth::growth_directions_from_outline`: the axis's tilt out of the image from how far
+///    P3 and the bottom lie from the outline's centre), else from the centre to P3 placed on the fruit's
+///    shape (`depth::growth_direction`); P3 = (P1 + P2) / 2, or where P1 or P2 has no depth, P3's ray on the
 ///    fruit's shape (`depth::calyx_on_ray`); the seed's q1 from the bottom keypoint (where confident) to
 ///    P3, unit;
 /// 3. each fruit's pedicel: the instance whose nearest pixel lies within the fruit's radius plus

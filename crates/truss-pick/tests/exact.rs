@@ -149,6 +149,17 @@ fn unit(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     d.map(|x| x / n)
 }
 
+/// truss's growth vector for an outline whose axis lies across the view (the bottom as far from the
+/// outline's centre as P3 or farther, so the outline rule finds no tilt): the direction from the centre
+/// `c` to P3's pixel, taken at the centre's depth, without its part along the ray to the centre.
+fn across_view(p3: (f64, f64), c: [f64; 3]) -> [f64; 3] {
+    let w = [c[2] * (p3.0 - CX) / F - c[0], c[2] * (p3.1 - CY) / F - c[1], 0.0];
+    let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+    let v = c.map(|x| x / n);
+    let along = w[0] * v[0] + w[1] * v[1] + w[2] * v[2];
+    unit([0, 1, 2].map(|i| w[i] - along * v[i]), [0.0; 3])
+}
+
 fn close(what: &str, got: Option<[f64; 3]>, want: [f64; 3]) {
     let got = got.unwrap_or_else(|| panic!("{what}: none"));
     for i in 0..3 {
@@ -186,11 +197,14 @@ fn a_fruit_and_its_pedicel_on_a_plane_give_the_closed_form_points() {
     assert_eq!(p.p3_px, [100.0, 80.0]);
     close("P3", p.camera.p3_m, on_plane(100.0, 80.0));
     close("the seed's q1", p.camera.q1_seed, [0.0, -1.0, 0.0]);
-    // truss's q1: P3 is on the outline (20 px from the centre (100, 100), beyond the 0.85 radii where
-    // the calyx sits on the sphere), so its ray passes outside the calyx sphere and q1 runs from the
-    // centre to the ray's nearest point: the ray through the principal point is the z axis, so -y.
+    // truss's q1 from the outline: P3 and the bottom both 20 px from its centre (100, 100), as far as
+    // its radius, so the axis lies across the view ray (sin² e = (20² − (20 / 0.96)²) / 20² < 0 → 0).
     close("centre", p.camera.centre_m, centre(100.0, 100.0, 20.0));
-    close("q1", p.camera.q1, [0.0, -1.0, 0.0]);
+    close(
+        "q1",
+        p.camera.q1,
+        across_view((100.0, 80.0), centre(100.0, 100.0, 20.0)),
+    );
     // P4: the centroid of the 3 x 30 stem, (100, 64.5).
     assert_eq!(p.p4_px, Some([100.0, 64.5]));
     close("P4", p.camera.p4_m, on_plane(100.0, 64.5));
@@ -379,7 +393,8 @@ fn no_depth_around_a_calyx_point_places_p3_on_the_fruit_shape() {
     let p = &s.run(CameraPose::identity()).unwrap()[0];
     assert_eq!(p.status, PickStatus::Pickable, "{p:?}");
     // P3 on its pixel's ray, which passes outside the calyx sphere (P3 sits on the outline): its point
-    // nearest the fruit's centre, straight above it, so q1 points up the image.
+    // nearest the fruit's centre, straight above it. q1 comes from the outline, which P3's depth does not
+    // touch.
     let (p3, c) = (p.camera.p3_m.unwrap(), p.camera.centre_m.unwrap());
     let (u, v) = k().project(p3).unwrap();
     assert!((u - 100.0).abs() < 1e-9 && (v - 80.0).abs() < 1e-9, "{u} {v}");
@@ -387,8 +402,12 @@ fn no_depth_around_a_calyx_point_places_p3_on_the_fruit_shape() {
     let ray = on_plane(100.0, 80.0).map(|x| x / Z);
     let along = d[0] * ray[0] + d[1] * ray[1] + d[2] * ray[2];
     assert!(along.abs() < 1e-12, "P3 - centre is not across the ray: {along}");
-    let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-    close("q1", p.camera.q1, d.map(|x| x / dist));
+    assert!(
+        d[0].abs() < 1e-12 && d[1] < 0.0,
+        "P3 is not straight above the centre: {d:?}"
+    );
+    let up = across_view((100.0, 80.0), c);
+    close("q1", p.camera.q1, up);
     // No depth around the bottom keypoint: only the seed's q1 is lost.
     let mut s = standard();
     for y in 113..=126 {
@@ -398,7 +417,7 @@ fn no_depth_around_a_calyx_point_places_p3_on_the_fruit_shape() {
     }
     let p = &s.run(CameraPose::identity()).unwrap()[0];
     assert_eq!((p.status, p.camera.q1_seed), (PickStatus::Pickable, None));
-    close("q1", p.camera.q1, [0.0, -1.0, 0.0]);
+    close("q1", p.camera.q1, up);
     // No depth on the fruit at all.
     let mut s = standard();
     s.depth
