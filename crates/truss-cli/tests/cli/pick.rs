@@ -77,11 +77,10 @@ fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
     );
     // truss's cut point beats the seed's P read straight from the depth map.
     assert!(n("success_rate") > n("seed_success_rate") + 0.2, "{json}");
-    // truss's growth vector (the fruit's shape, the calyx's side told by the pedicel) beats the seed's
-    // bottom -> P3: median 10.2 against 19.8 degrees measured, p90 37.4 (52.2 with the calyx always
-    // taken to face the camera).
-    assert!(n("angle_median_deg") + 4.0 < n("seed_angle_median_deg"), "{json}");
-    assert!(n("angle_p90_deg") < 45.0, "{json}");
+    // truss's growth vector (the outline's tilt out of the image, the calyx's side told by the pedicel)
+    // beats the seed's bottom -> P3: median 8.2 against 19.7 degrees measured, p90 20.7.
+    assert!(n("angle_median_deg") + 8.0 < n("seed_angle_median_deg"), "{json}");
+    assert!(n("angle_p90_deg") < 30.0, "{json}");
     // The close-ups' fruit alone: fewer, and still within the bar.
     let o = truss(&[
         "eval-pick",
