@@ -452,6 +452,15 @@ impl Prototypes<'_> {
             y2.ceil() as i64,
         );
         let (width, height) = ((u1 - u0).max(0) as usize, (v1 - v0).max(0) as usize);
+        if width == 0 || height == 0 {
+            return Mask {
+                x: u0,
+                y: v0,
+                width,
+                height,
+                bits: Vec::new(),
+            };
+        }
         let (left, top, xmax, ymax) = (
             lb.left as f32,
             lb.top as f32,
@@ -460,42 +469,41 @@ impl Prototypes<'_> {
         );
         let px = |u: i64| ((u as f32 + 0.5) * lb.scale + left) * self.per_input.0 - 0.5;
         let py = |v: i64| ((v as f32 + 0.5) * lb.scale + top) * self.per_input.1 - 0.5;
-        // 2. The logit (coefficients . prototypes) over the prototype pixels those samples read, each
-        //    summed in coefficient order as over the whole map.
+        // 2. The logit (coefficients . prototypes) over the window of prototype pixels those samples
+        //    read, each summed in coefficient order as over the whole map. The window reaches one pixel
+        //    past the last sample (the bilinear tap), or to the map's edge, where `sample` stops too.
+        let window = |lo: f32, hi: f32, max: f32| {
+            (
+                lo.clamp(0.0, max).floor() as usize,
+                (hi.clamp(0.0, max).floor() as usize + 1).min(max as usize),
+            )
+        };
+        let (wx0, wx1) = window(px(u0), px(u1 - 1), xmax);
+        let (wy0, wy1) = window(py(v0), py(v1 - 1), ymax);
+        let (ww, wh) = (wx1 + 1 - wx0, wy1 + 1 - wy0);
         let plane = self.width * self.height;
-        let mut logit = vec![0f32; plane];
-        if width > 0 && height > 0 {
-            let window = |lo: f32, hi: f32, max: f32| {
-                (
-                    lo.clamp(0.0, max).floor() as usize,
-                    (hi.clamp(0.0, max).floor() as usize + 1).min(max as usize),
-                )
-            };
-            let (wx0, wx1) = window(px(u0), px(u1 - 1), xmax);
-            let (wy0, wy1) = window(py(v0), py(v1 - 1), ymax);
-            for (k, &c) in coefficients.iter().enumerate() {
-                let proto = &self.data[k * plane..(k + 1) * plane];
-                for y in wy0..=wy1 {
-                    let row = y * self.width;
-                    for (l, &p) in logit[row + wx0..=row + wx1]
-                        .iter_mut()
-                        .zip(&proto[row + wx0..=row + wx1])
-                    {
-                        *l += c * p;
-                    }
+        let mut logit = vec![0f32; ww * wh];
+        for (k, &c) in coefficients.iter().enumerate() {
+            let proto = &self.data[k * plane..(k + 1) * plane];
+            for (y, l) in (wy0..=wy1).zip(logit.chunks_exact_mut(ww)) {
+                let row = y * self.width;
+                for (l, &p) in l.iter_mut().zip(&proto[row + wx0..=row + wx1]) {
+                    *l += c * p;
                 }
             }
         }
-        // 3. The mask: centre in the box and the logit, sampled bilinearly there, positive.
+        // 3. The mask: centre in the box and the logit, sampled bilinearly there (in the window's own
+        //    coordinates, an exact shift by whole pixels), positive.
+        let (ox, oy) = (wx0 as f32, wy0 as f32);
         let mut bits = Vec::with_capacity(width * height);
         for v in v0..v1 {
             let yc = v as f32 + 0.5;
-            let py = py(v).clamp(0.0, ymax);
+            let py = py(v).clamp(0.0, ymax) - oy;
             for u in u0..u1 {
                 let xc = u as f32 + 0.5;
                 let inside = xc >= x1 && xc < x2 && yc >= y1 && yc < y2;
-                let px = px(u).clamp(0.0, xmax);
-                bits.push(inside && sample(&logit, self.width, self.height, px, py) > 0.0);
+                let px = px(u).clamp(0.0, xmax) - ox;
+                bits.push(inside && sample(&logit, ww, wh, px, py) > 0.0);
             }
         }
         Mask {
