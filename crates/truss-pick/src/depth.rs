@@ -8,6 +8,27 @@
 
 use truss_core::{BBox, DepthImage};
 
+/// `a − b`.
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// The dot product.
+pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The length.
+pub(crate) fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// `a` scaled to length 1; `None` for a zero or non-finite length.
+pub(crate) fn unit(a: [f64; 3]) -> Option<[f64; 3]> {
+    let n = norm(a);
+    (n > 0.0 && n.is_finite()).then(|| a.map(|v| v / n))
+}
+
 /// The central part of a fruit's box whose depths give the fruit's own median: the inscribed ellipse
 /// shrunk to half its semi-axes, which stays on the fruit when the box is loose or the outline oblate.
 pub const FRUIT_CORE_SHARE: f64 = 0.5;
@@ -82,11 +103,7 @@ pub fn growth_directions(
     p3_px: [f64; 2],
 ) -> Option<([f64; 3], Option<[f64; 3]>)> {
     let (d, near, far) = calyx_crossings(k, centre_m, radius_m, p3_px);
-    let towards = |t: f64| {
-        let v = [0, 1, 2].map(|i| t * d[i] - centre_m[i]);
-        let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        (len > 0.0 && len.is_finite()).then(|| v.map(|x| x / len))
-    };
+    let towards = |t: f64| unit(sub(d.map(|v| t * v), centre_m));
     Some((towards(near)?, far.and_then(towards)))
 }
 
@@ -128,21 +145,10 @@ pub fn growth_directions_from_outline(
     let (sin_e, cos_e) = (sin2.sqrt(), (1.0 - sin2).sqrt());
     // 3. In 3D: u lifted to the plane across the view ray at the centre, then tilted toward the camera
     //    (calyx facing it) or away by e.
-    let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    let n = norm(centre_m);
-    if !(n > 0.0 && n.is_finite()) {
-        return None;
-    }
-    let view = centre_m.map(|v| v / n);
-    let w = k.deproject(p3_px[0], p3_px[1], centre_m[2]);
-    let w = [0, 1, 2].map(|i| w[i] - centre_m[i]);
-    let along = w[0] * view[0] + w[1] * view[1] + w[2] * view[2];
-    let across = [0, 1, 2].map(|i| w[i] - along * view[i]);
-    let len = norm(across);
-    if !(len > 0.0 && len.is_finite()) {
-        return None;
-    }
-    let across = across.map(|v| v / len);
+    let view = unit(centre_m)?;
+    let w = sub(k.deproject(p3_px[0], p3_px[1], centre_m[2]), centre_m);
+    let along = dot(w, view);
+    let across = unit([0, 1, 2].map(|i| w[i] - along * view[i]))?;
     let tilt = |toward: f64| [0, 1, 2].map(|i| cos_e * across[i] - toward * sin_e * view[i]);
     Some((tilt(1.0), tilt(-1.0)))
 }

@@ -4,7 +4,7 @@ use truss_core::{Intrinsics, TOMATO_KEYPOINTS, TomatoKeypoint};
 
 use crate::depth::{
     CALYX_DISTANCE_SHARE, calyx_on_ray, depth_direct_m, depth_on_surface_m, fruit_centre_m,
-    fruit_median_depth_m, growth_directions, growth_directions_from_outline,
+    fruit_median_depth_m, growth_directions, growth_directions_from_outline, norm, sub, unit,
 };
 use crate::pedicel::{PedicelLine, Seeker, approach, assign, centre_line, cut_point, fuse};
 use crate::{FruitDetection, FruitPick, Geometry, Keypoint, PickError, PickInput, PickSettings, PickStatus};
@@ -37,19 +37,6 @@ struct Lifted {
     radius_m: Option<f64>,
     /// The seed's q1 (bottom to P3), unit.
     q1_seed: Option<[f64; 3]>,
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn norm(a: [f64; 3]) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-
-fn unit(a: [f64; 3]) -> Option<[f64; 3]> {
-    let n = norm(a);
-    (n > 0.0 && n.is_finite()).then(|| a.map(|v| v / n))
 }
 
 /// Checks the input's sizes and values.
