@@ -151,13 +151,13 @@ pub const FRUIT_CONF: f32 = 0.5;
 pub const PEDICEL_CONF: f32 = 0.1;
 
 /// The seg model's NMS IoU: 0.7, ultralytics' own `predict` default. Pedicels are thin and slanted, so
-/// the boxes of two pedicels of one truss overlap far more than their masks do; at the fruit's 0.45 one
-/// of them was suppressed (tuning runs 21–23 at conf 0.1: 75.3% success at 0.45, 77.2% at 0.7, 77.7% at
-/// 0.85).
+/// the boxes of two pedicels of one truss overlap far more than their masks do, and at the fruit's 0.45
+/// NMS can drop one of them (tuning runs 21–23 at conf 0.1: 75.3% success at 0.45, 77.2% at 0.7, 77.7%
+/// at 0.85).
 pub const PEDICEL_NMS_IOU: f32 = 0.7;
 
 /// Which kind of model a finder loads: its bundled bytes and name.
-#[derive(Clone, Copy, PartialEq, Eq)]
+#[derive(Clone, Copy)]
 enum Task {
     Pose,
     Seg,
@@ -194,28 +194,31 @@ fn load_model(
     s: &FinderSpec,
     names: Option<&Vec<String>>,
 ) -> Result<(YoloModel, PathBuf, FinderSource), PipelineError> {
-    let (flag, conf) = match task {
-        Task::Pose => ("--conf", s.conf),
-        Task::Seg => ("--seg-conf", s.seg_conf),
+    let (flag, decode) = match task {
+        // One fruit per place: a fruit scored as both classes is one fruit (class-agnostic NMS).
+        Task::Pose => (
+            "--conf",
+            DecodeConfig {
+                conf: s.conf,
+                agnostic: true,
+                ..DecodeConfig::default()
+            },
+        ),
+        Task::Seg => (
+            "--seg-conf",
+            DecodeConfig {
+                conf: s.seg_conf,
+                iou: PEDICEL_NMS_IOU,
+                ..DecodeConfig::default()
+            },
+        ),
     };
-    if !(0.0..=1.0).contains(&conf) {
+    if !(0.0..=1.0).contains(&decode.conf) {
         return Err(PipelineError::Setting(format!(
-            "{flag} {conf} must lie in [0, 1]"
+            "{flag} {} must lie in [0, 1]",
+            decode.conf
         )));
     }
-    let decode = match task {
-        // One fruit per place: a fruit scored as both classes is one fruit (class-agnostic NMS).
-        Task::Pose => DecodeConfig {
-            conf,
-            agnostic: true,
-            ..DecodeConfig::default()
-        },
-        Task::Seg => DecodeConfig {
-            conf,
-            iou: PEDICEL_NMS_IOU,
-            ..DecodeConfig::default()
-        },
-    };
     let config = YoloConfig {
         runtime: s.runtime,
         threads: threads_per_model(s),
