@@ -19,6 +19,9 @@ import shutil
 from pathlib import Path
 
 
+FRAME_INTERVAL_S = 0.2  # the new timestamps' step: the pick preset's 5 frames/s
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="+", type=Path, help="simulated pick runs (truss sim --preset pick)")
@@ -43,7 +46,7 @@ def main():
                 i = len(rows)
                 shutil.copy(run / r["rgb"], out / "rgb" / f"{i:06}.png")
                 shutil.copy(run / r["depth"], out / "depth" / f"{i:06}.png")
-                rows.append([i, f"{0.2 * i:.6f}", f"rgb/{i:06}.png", f"depth/{i:06}.png", r["odom_x_m"], r["odom_y_m"], r["odom_yaw_rad"]])
+                rows.append([i, f"{FRAME_INTERVAL_S * i:.6f}", f"rgb/{i:06}.png", f"depth/{i:06}.png", r["odom_x_m"], r["odom_y_m"], r["odom_yaw_rad"]])
     with open(out / "frames.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["frame", "timestamp_s", "rgb", "depth", "odom_x_m", "odom_y_m", "odom_yaw_rad"])

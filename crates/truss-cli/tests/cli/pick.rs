@@ -54,6 +54,22 @@ fn one_line_error(args: &[&str], needle: &str) {
     assert!(err.contains(needle), "{args:?}: {err}");
 }
 
+/// `picks.csv` text with `by` added to every value of `column` (empty fields stay empty).
+fn shifted(picks: &str, column: &str, by: f64) -> String {
+    let mut lines = picks.lines();
+    let header = lines.next().unwrap();
+    let col = header.split(',').position(|h| h == column).unwrap();
+    let mut out = header.to_owned() + "\n";
+    for l in lines {
+        let mut f: Vec<String> = l.split(',').map(str::to_owned).collect();
+        if let Ok(x) = f[col].parse::<f64>() {
+            f[col] = (x + by).to_string();
+        }
+        out.push_str(&(f.join(",") + "\n"));
+    }
+    out
+}
+
 #[test]
 fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
     let run = pick_run("pick-oracle", "5");
@@ -98,16 +114,7 @@ fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
     );
     // The same picks with P1 moved 12 px right: keypoint AP over OKS 0.50:0.95 and PCK fall.
     let picks = std::fs::read_to_string(out.join("picks.csv")).unwrap();
-    let mut lines = picks.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = header.iter().position(|h| *h == "p1_x").unwrap();
-    let mut moved = header.join(",") + "\n";
-    for l in lines {
-        let mut f: Vec<String> = l.split(',').map(str::to_owned).collect();
-        f[col] = (f[col].parse::<f64>().unwrap() + 12.0).to_string();
-        moved.push_str(&(f.join(",") + "\n"));
-    }
-    std::fs::write(out.join("picks.csv"), &moved).unwrap();
+    std::fs::write(out.join("picks.csv"), shifted(&picks, "p1_x", 12.0)).unwrap();
     let broken = eval_json(&run, &out);
     // One keypoint in five off leaves OKS above 0.5 (AP50 holds) but not above the stricter thresholds.
     assert!(
@@ -116,17 +123,7 @@ fn oracle_picks_meet_the_truth_and_broken_keypoints_do_not() {
     );
     assert!(json_number(&broken, "pck05") < 0.9, "{broken}");
     // The original picks with every cut point 30 mm to the side: the claims stand, none is right.
-    let mut lines = picks.lines();
-    let cut = header.iter().position(|h| *h == "cam_cut_x_m").unwrap();
-    let mut off = lines.next().unwrap().to_owned() + "\n";
-    for l in lines {
-        let mut f: Vec<String> = l.split(',').map(str::to_owned).collect();
-        if let Ok(x) = f[cut].parse::<f64>() {
-            f[cut] = (x + 0.03).to_string();
-        }
-        off.push_str(&(f.join(",") + "\n"));
-    }
-    std::fs::write(out.join("picks.csv"), off).unwrap();
+    std::fs::write(out.join("picks.csv"), shifted(&picks, "cam_cut_x_m", 0.03)).unwrap();
     let off = eval_json(&run, &out);
     assert_eq!(
         json_number(&off, "pickable_claims"),
