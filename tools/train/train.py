@@ -27,10 +27,6 @@ import truss_det as td
 
 # The real photos' label ids (tomato-plant-factory: 0 green, 1 red) as truss's classes.
 REAL_CLASSES = {0: 2, 1: 1}
-# Images whose statistics the BatchNorms take when starting from an ONNX file (`--init-onnx`): with 16,
-# check_init_onnx.py found training mode within 1.2e-3 px of the exported model; 32 is twice that, still
-# one batch on the CPU.
-CALIB_IMAGES = 32
 # A mosaic's centre, as a share of each side: every quarter keeps at least 30% of the side, no sliver.
 MOSAIC_CENTRE = (0.3, 0.7)
 # A mosaic tile's scale: half to all of the cached photo's size (ultralytics' default scale gain, 0.5).
@@ -192,7 +188,7 @@ def main():
         model.load_state_dict(torch.load(args.init, map_location="cpu")["model"])
     elif args.init_onnx:
         td.load_exported_onnx(model, args.init_onnx, h, w)
-        calib = torch.from_numpy(train["images"][rng.choice(n, CALIB_IMAGES, replace=False)])
+        calib = torch.from_numpy(train["images"][rng.choice(n, td.CALIB_IMAGES, replace=False)])
         td.reinflate_batchnorm(model, calib.permute(0, 3, 1, 2).float() / 255.0)
     print(f"params: {sum(p.numel() for p in model.parameters()) / 1e6:.3f} M", flush=True)
     ema = td.ema_copy(model)

@@ -41,6 +41,9 @@ BATCH = 1  # crops per run: tract runs several crops side by side slower per cro
 JITTER_SHIFT = 0.05  # box centre jitter, s.d. in box sides
 JITTER_SCALE = 0.08  # box size jitter, s.d. of its log
 MIN_SIDE = 10.0  # fruit boxes smaller than this (pixels) are not trained on
+# Crops whose statistics the BatchNorms take when starting from an ONNX file (`--init-onnx`): a training
+# batch's worth, so training mode starts close to the exported function (as train.py's CALIB_IMAGES).
+CALIB_CROPS = 128
 
 
 def conv(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
@@ -202,6 +205,7 @@ def main():
     ap.add_argument("--val", default=None, help="an export folder to report the error on")
     ap.add_argument("--minutes", type=float, default=45.0, help="0 with --init and --export: export only")
     ap.add_argument("--batch", type=int, default=128)
+    ap.add_argument("--init-onnx", default=None, help="continue from a refiner this script exported (BatchNorm folded)")
     td.add_run_args(ap)
     args = ap.parse_args()
     rng = td.start_run(args)
@@ -217,6 +221,13 @@ def main():
     net = KptNet()
     if args.init:
         net.load_state_dict(torch.load(args.init, map_location="cpu")["model"])
+    elif args.init_onnx:
+        td.load_exported_onnx(net, args.init_onnx, CROP, CROP * BATCH, graph=Exported(net))
+        calib, _, _ = batch(images, fruit, rng.integers(0, len(fruit), CALIB_CROPS), rng)
+        td.reinflate_batchnorm(net, calib)
+        if val:
+            med, pck = evaluate(net, *val, np.random.default_rng(1))
+            print(f"{args.init_onnx}: val median {med:.4f} box sides, pck05 {pck:.3f}", flush=True)
     print(f"params: {sum(p.numel() for p in net.parameters()) / 1e6:.3f} M", flush=True)
     ema = td.ema_copy(net)
     opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=5e-4)

@@ -150,6 +150,7 @@ def main():
     ap.add_argument("--minutes", type=float, default=40.0)
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--warmup", type=int, default=40)
+    ap.add_argument("--init-onnx", default=None, help="continue from a model export_pick.py or --export wrote")
     td.add_run_args(ap)
     args = ap.parse_args()
     rng = td.start_run(args)
@@ -161,6 +162,11 @@ def main():
     model = pn.PickNet(args.task)
     if args.init:
         model.load_state_dict(torch.load(args.init, map_location="cpu")["model"])
+    elif args.init_onnx:
+        oh, ow = td.onnx_imgsz(args.init_onnx)
+        td.load_exported_onnx(model, args.init_onnx, oh, ow, graph=pn.Exported(model, oh, ow))
+        calib = torch.from_numpy(data["images"][rng.choice(n, td.CALIB_IMAGES, replace=False)])
+        td.reinflate_batchnorm(model, calib.permute(0, 3, 1, 2).float() / 255.0)
     print(f"params: {sum(p.numel() for p in model.parameters()) / 1e6:.3f} M", flush=True)
     ema = td.ema_copy(model)
     decay = [p for p in model.parameters() if p.ndim > 1]

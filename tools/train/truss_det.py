@@ -160,18 +160,25 @@ class Exported(nn.Module):
         return torch.cat([box, torch.sigmoid(flat[:, 4:])], 1)
 
 
-def load_exported_onnx(model: TrussDet, path: str, h: int, w: int) -> None:
+# Images whose statistics the BatchNorms take when starting from an ONNX file (`--init-onnx` of train.py
+# and train_pick.py): with 16, check_init_onnx.py found training mode within 1.2e-3 px of the exported
+# model; 32 is twice that, still one batch on the CPU.
+CALIB_IMAGES = 32
+
+
+def load_exported_onnx(model: nn.Module, path: str, h: int, w: int, graph: nn.Module | None = None) -> None:
     """Loads the weights of an ONNX file this script exported (BatchNorm folded into the convolutions)
     back into `model`. Each folded conv's bias goes into its BatchNorm's shift, the BatchNorm itself set
     to the identity, so `model` in eval mode computes the ONNX graph. Convolutions are paired in the
-    order the export traced them; their shapes must agree."""
+    order the export traced them; their shapes must agree. `graph` is the exported module wrapping
+    `model`, run on a `[1, 3, h, w]` input to find that order (default: truss-det's `Exported`)."""
     import onnx
     from onnx import numpy_helper
 
     g = onnx.load(path).graph
     inits = {i.name: numpy_helper.to_array(i).copy() for i in g.initializer}
     folded = [[inits[n] for n in node.input[1:]] for node in g.node if node.op_type == "Conv"]
-    graph = Exported(model, h, w).eval()
+    graph = (graph if graph is not None else Exported(model, h, w)).eval()
     called = []
     hooks = [m.register_forward_hook(lambda m, i, o: called.append(m)) for m in model.modules() if isinstance(m, nn.Conv2d)]
     with torch.no_grad():
@@ -203,7 +210,7 @@ def load_exported_onnx(model: TrussDet, path: str, h: int, w: int) -> None:
                 conv_m.bias.copy_(b)
 
 
-def reinflate_batchnorm(model: TrussDet, images: torch.Tensor) -> None:
+def reinflate_batchnorm(model: nn.Module, images: torch.Tensor) -> None:
     """Gives every identity BatchNorm (after `load_exported_onnx`) the statistics of its input on
     `images` while keeping the function: running mean m and variance v, scale sqrt(v + eps) and shift
     m + the old shift. In training mode a batch with those statistics then computes what eval mode
