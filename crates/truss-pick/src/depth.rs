@@ -148,7 +148,7 @@ pub fn growth_directions_from_outline(
     let view = unit(centre_m)?;
     let w = sub(k.deproject(p3_px[0], p3_px[1], centre_m[2]), centre_m);
     let along = dot(w, view);
-    let across = unit([0, 1, 2].map(|i| w[i] - along * view[i]))?;
+    let across = unit(sub(w, view.map(|v| along * v)))?;
     let tilt = |toward: f64| [0, 1, 2].map(|i| cos_e * across[i] - toward * sin_e * view[i]);
     Some((tilt(1.0), tilt(-1.0)))
 }
@@ -296,7 +296,6 @@ mod tests {
         Ok(())
     }
 
-    /// A calyx facing away: its true direction (up and away from the camera) is the farther crossing of
     /// A spheroid seen from 3 m (nearly orthographic), its keypoints from the formulas the outline rule
     /// inverts: the axis comes back within half a degree whatever the polar ratio, and the sphere rule's
     /// fixed ratio does not.
@@ -305,12 +304,7 @@ mod tests {
         let k = truss_core::Intrinsics::new(640, 480, 900.0, 900.0, 319.5, 239.5);
         let (c, b) = ([0.0, 0.0, 3.0], 0.03);
         let f = 900.0 / 3.0;
-        let angle = |p: [f64; 3], q: [f64; 3]| {
-            (p[0] * q[0] + p[1] * q[1] + p[2] * q[2])
-                .clamp(-1.0, 1.0)
-                .acos()
-                .to_degrees()
-        };
+        let angle = |p: [f64; 3], q: [f64; 3]| dot(p, q).clamp(-1.0, 1.0).acos().to_degrees();
         for (ratio, e_deg, toward) in [
             (0.8, 0.0, 1.0),
             (0.8, 30.0, 1.0),
@@ -345,6 +339,7 @@ mod tests {
         assert!(growth_directions_from_outline(&k, c, [319.5, 239.5], [319.5, 260.0], sides).is_none());
     }
 
+    /// A calyx facing away: its true direction (up and away from the camera) is the farther crossing of
     /// P3's ray, exactly; the nearer one mirrors its depth component.
     #[test]
     fn the_farther_crossing_is_a_calyx_facing_away() {

@@ -452,14 +452,15 @@ impl Prototypes<'_> {
             y2.ceil() as i64,
         );
         let (width, height) = ((u1 - u0).max(0) as usize, (v1 - v0).max(0) as usize);
+        let mask = |bits| Mask {
+            x: u0,
+            y: v0,
+            width,
+            height,
+            bits,
+        };
         if width == 0 || height == 0 {
-            return Mask {
-                x: u0,
-                y: v0,
-                width,
-                height,
-                bits: Vec::new(),
-            };
+            return mask(Vec::new());
         }
         let (left, top, xmax, ymax) = (
             lb.left as f32,
@@ -506,13 +507,7 @@ impl Prototypes<'_> {
                 bits.push(inside && sample(&logit, ww, wh, px, py) > 0.0);
             }
         }
-        Mask {
-            x: u0,
-            y: v0,
-            width,
-            height,
-            bits,
-        }
+        mask(bits)
     }
 }
 
