@@ -42,7 +42,7 @@ JITTER_SHIFT = 0.05  # box centre jitter, s.d. in box sides
 JITTER_SCALE = 0.08  # box size jitter, s.d. of its log
 MIN_SIDE = 10.0  # fruit boxes smaller than this (pixels) are not trained on
 # Crops whose statistics the BatchNorms take when starting from an ONNX file (`--init-onnx`): a training
-# batch's worth, so training mode starts close to the exported function (as train.py's CALIB_IMAGES).
+# batch's worth, so training mode starts close to the exported function (as truss_det.CALIB_IMAGES).
 CALIB_CROPS = 128
 
 
